@@ -1,0 +1,48 @@
+cmake_minimum_required(VERSION 3.25)
+project(quadtune VERSION 0.1.0 DESCRIPTION "Quadrotor controller tuning and verification toolkit" LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(QUADTUNE_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(QUADTUNE_BUILD_BENCHMARKS "Build the Google Benchmark targets" ON)
+option(QUADTUNE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+# No -ffast-math anywhere: results must be bit-reproducible and IEEE-conforming.
+add_compile_options(-Wall -Wextra -Wpedantic)
+if(QUADTUNE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(tomlplusplus 3 REQUIRED)
+find_package(CLI11 2 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+find_package(FastCppCsvParser REQUIRED)
+
+# Version and commit recorded in every manifest.
+execute_process(COMMAND git rev-parse HEAD WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}"
+                OUTPUT_VARIABLE QUADTUNE_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT QUADTUNE_GIT_COMMIT)
+  set(QUADTUNE_GIT_COMMIT "unknown")
+endif()
+
+add_subdirectory(sim)
+add_subdirectory(experiments)
+
+if(QUADTUNE_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()
+if(QUADTUNE_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

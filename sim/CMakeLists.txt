@@ -1,0 +1,11 @@
+# quadtune_sim: the simulator core. Pure computation, no file or console I/O: one call turns a
+# scenario (experiment + controller config + seed) into metrics and an exit status.
+add_library(quadtune_sim
+  pid.cpp
+  fuzzy_pid.cpp
+  fel.cpp
+)
+add_library(quadtune::sim ALIAS quadtune_sim)
+target_include_directories(quadtune_sim PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(quadtune_sim PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX)
+target_compile_options(quadtune_sim PRIVATE $<$<CONFIG:Release>:-O3>)
