@@ -1,9 +1,15 @@
 # quadtune_sim: the simulator core. Pure computation, no file or console I/O: one call turns a
 # scenario (experiment + controller config + seed) into metrics and an exit status.
 add_library(quadtune_sim
-  pid.cpp
-  fuzzy_pid.cpp
+  backstepping.cpp
+  disturbance.cpp
   fel.cpp
+  fuzzy_pid.cpp
+  metrics.cpp
+  pid.cpp
+  plant.cpp
+  simulator.cpp
+  trajectory.cpp
 )
 add_library(quadtune::sim ALIAS quadtune_sim)
 target_include_directories(quadtune_sim PUBLIC "${PROJECT_SOURCE_DIR}")

@@ -1,1 +1,268 @@
-// placeholder: being written
+#include "sim/fel.h"
+
+#include <algorithm>
+#include <charconv>
+#include <stdexcept>
+
+namespace quadtune {
+namespace {
+
+constexpr const char* kAxisName[3] = {"phi", "theta", "psi"};
+
+// Shortest round-trip text of v, so messages show exactly the value that was rejected.
+std::string num(double v) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
+}
+
+int round_up8(int n) { return (n + 7) / 8 * 8; }
+
+template <bool Fast>
+inline double act(double v) {
+  if constexpr (Fast) {
+    return fast_tanh(v);
+  } else {
+    return std::tanh(v);
+  }
+}
+
+// Sum of a[0..n) (n a multiple of 4) in a fixed order: four interleaved partial sums, then
+// (s0 + s1) + (s2 + s3). The order is part of the result, so it is spelled out rather than left
+// to the compiler (which may not reassociate without -ffast-math anyway).
+double sum4(const double* a, int n) {
+  double s[4] = {0.0, 0.0, 0.0, 0.0};
+  for (int i = 0; i < n; i += 4) {
+    for (int j = 0; j < 4; ++j) s[j] += a[i + j];
+  }
+  return (s[0] + s[1]) + (s[2] + s[3]);
+}
+
+}  // namespace
+
+bool FelOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& msg) {
+    if (error) *error = "fel." + msg;
+    return false;
+  };
+  if (hidden < 1 || hidden > 1000000) return fail("hidden must be in [1, 1000000], got " + std::to_string(hidden));
+  for (int a = 0; a < 3; ++a) {
+    const double eta = learning_rate[a];
+    if (!(eta >= 0.0 && eta <= 1.0)) {  // also rejects NaN
+      return fail("learning_rate[" + std::string(kAxisName[a]) + "] must be in [0, 1], got " + num(eta));
+    }
+  }
+  if (!(std::isfinite(output_scale) && output_scale > 0.0)) {
+    return fail("output_scale must be finite and > 0, got " + num(output_scale));
+  }
+  if (!(std::isfinite(init_range) && init_range >= 0.0)) {
+    return fail("init_range must be finite and >= 0, got " + num(init_range));
+  }
+  if (!(std::isfinite(init_output_range) && init_output_range >= 0.0)) {
+    return fail("init_output_range must be finite and >= 0, got " + num(init_output_range));
+  }
+  if (!(learning_signal_bound > 0.0)) {  // +inf (off) allowed, NaN rejected
+    return fail("learning_signal_bound must be > 0 (N m; inf = off), got " + num(learning_signal_bound));
+  }
+  return true;
+}
+
+// ---------------------------------------------------------------------------------------------
+FelNetwork::FelNetwork(int hidden, double output_scale, double init_range, double init_output_range, Rng& rng,
+                       bool use_fast_tanh)
+    : hidden_(hidden), stride_(0), scale_(output_scale), fast_(use_fast_tanh) {
+  if (hidden < 1) throw std::invalid_argument("FelNetwork: hidden must be >= 1, got " + std::to_string(hidden));
+  if (!std::isfinite(output_scale)) throw std::invalid_argument("FelNetwork: output_scale must be finite, got " + num(output_scale));
+  if (!(std::isfinite(init_range) && init_range >= 0.0)) {
+    throw std::invalid_argument("FelNetwork: init_range must be finite and >= 0, got " + num(init_range));
+  }
+  if (!(std::isfinite(init_output_range) && init_output_range >= 0.0)) {
+    throw std::invalid_argument("FelNetwork: init_output_range must be finite and >= 0, got " + num(init_output_range));
+  }
+  stride_ = round_up8(hidden);
+  buf_.assign(static_cast<std::size_t>(5) * stride_, 0.0);
+  scratch_.assign(stride_, 0.0);
+  const double r1 = init_range, r2 = init_output_range;
+  for (int i = 0; i < hidden_; ++i) {
+    for (int j = 0; j < 3; ++j) w1c(j)[i] = rng.uniform(-r1, r1);
+  }
+  for (int i = 0; i < hidden_; ++i) b1()[i] = rng.uniform(-r1, r1);
+  for (int i = 0; i < hidden_; ++i) w2()[i] = rng.uniform(-r2, r2);
+  b2_ = rng.uniform(-r2, r2);
+}
+
+namespace {
+
+template <bool Fast>
+double forward(const double* w0, const double* w1, const double* w2c, const double* b, const double* v, double b2,
+               int stride, double s, const std::array<double, 3>& x) {
+  double acc[4] = {0.0, 0.0, 0.0, 0.0};
+  for (int i = 0; i < stride; i += 4) {
+    for (int j = 0; j < 4; ++j) {
+      const int k = i + j;
+      acc[j] += v[k] * act<Fast>(w0[k] * x[0] + w1[k] * x[1] + w2c[k] * x[2] + b[k]);
+    }
+  }
+  return s * (((acc[0] + acc[1]) + (acc[2] + acc[3])) + b2);
+}
+
+// The hot loop of FelNetwork::step. Element-wise over hidden units (vectorisable); the output
+// sum is done afterwards by sum4 in a fixed order.
+template <bool Fast>
+void step_units(double* __restrict w0, double* __restrict w1, double* __restrict w2c, double* __restrict b,
+                double* __restrict v, double* __restrict prod, int stride, double x0, double x1, double x2,
+                double g, double eta, double xx1) {
+  const double eg = eta * g;
+  for (int i = 0; i < stride; ++i) {
+    const double net = w0[i] * x0 + w1[i] * x1 + w2c[i] * x2 + b[i];
+    const double o = act<Fast>(net);
+    const double d = g * v[i] * (1.0 - o * o);  // dE/dnet1_i with the old W2, eq. (35)
+    const double ed = eta * d;
+    const double v_new = v[i] - eg * o;  // eq. (33), (37)
+    v[i] = v_new;
+    w0[i] -= ed * x0;  // eq. (35), (37): row i of W1 moves along x
+    w1[i] -= ed * x1;
+    w2c[i] -= ed * x2;
+    b[i] -= ed;
+    prod[i] = v_new * act<Fast>(net - ed * xx1);  // W1_new x + b1_new, without the product
+  }
+}
+
+}  // namespace
+
+double FelNetwork::output(const std::array<double, 3>& x) const {
+  return fast_ ? forward<true>(w1c(0), w1c(1), w1c(2), b1(), w2(), b2_, stride_, scale_, x)
+               : forward<false>(w1c(0), w1c(1), w1c(2), b1(), w2(), b2_, stride_, scale_, x);
+}
+
+void FelNetwork::gradient(const std::array<double, 3>& x, double u_fb, FelGradient& g) const {
+  const std::size_t h = static_cast<std::size_t>(hidden_);
+  g.w1.resize(3 * h);
+  g.b1.resize(h);
+  g.w2.resize(h);
+  const double gn2 = -u_fb * scale_;  // dE/dnet2 = dE/du_fb * du_fb/du_nn * du_nn/dnet2 = u_fb * (-1) * s
+  const double* w0 = w1c(0);
+  const double* w1 = w1c(1);
+  const double* w2c = w1c(2);
+  const double* b = b1();
+  const double* v = w2();
+  for (int i = 0; i < hidden_; ++i) {
+    const double o = std::tanh(w0[i] * x[0] + w1[i] * x[1] + w2c[i] * x[2] + b[i]);
+    const double d = gn2 * v[i] * (1.0 - o * o);
+    g.w2[i] = gn2 * o;  // (33)
+    g.b1[i] = d;
+    for (int j = 0; j < 3; ++j) g.w1[3 * i + j] = d * x[j];  // (35)
+  }
+  g.b2 = gn2;
+}
+
+double FelNetwork::step(const std::array<double, 3>& x, double u_fb, double eta) {
+  const double g = -scale_ * u_fb;  // dE/dnet2 at W(k)
+  const double xx1 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + 1.0;
+  if (fast_) {
+    step_units<true>(w1c(0), w1c(1), w1c(2), b1(), w2(), scratch_.data(), stride_, x[0], x[1], x[2], g, eta, xx1);
+  } else {
+    step_units<false>(w1c(0), w1c(1), w1c(2), b1(), w2(), scratch_.data(), stride_, x[0], x[1], x[2], g, eta, xx1);
+  }
+  b2_ -= eta * g;
+  return scale_ * (sum4(scratch_.data(), stride_) + b2_);
+}
+
+FelWeights FelNetwork::weights() const {
+  FelWeights w;
+  w.hidden = hidden_;
+  w.w1.resize(3 * static_cast<std::size_t>(hidden_));
+  w.b1.assign(b1(), b1() + hidden_);
+  w.w2.assign(w2(), w2() + hidden_);
+  for (int i = 0; i < hidden_; ++i) {
+    for (int j = 0; j < 3; ++j) w.w1[3 * i + j] = w1c(j)[i];
+  }
+  w.b2 = b2_;
+  return w;
+}
+
+void FelNetwork::set_weights(const FelWeights& w) {
+  const std::size_t h = static_cast<std::size_t>(hidden_);
+  if (w.hidden != hidden_) {
+    throw std::invalid_argument("FelNetwork::set_weights: hidden must be " + std::to_string(hidden_) + ", got " +
+                                std::to_string(w.hidden));
+  }
+  auto check = [&](const std::vector<double>& a, std::size_t n, const char* name) {
+    if (a.size() != n) {
+      throw std::invalid_argument(std::string("FelNetwork::set_weights: ") + name + " must have " + std::to_string(n) +
+                                  " entries (hidden = " + std::to_string(hidden_) + "), got " +
+                                  std::to_string(a.size()));
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!std::isfinite(a[i])) {
+        throw std::invalid_argument(std::string("FelNetwork::set_weights: ") + name + "[" + std::to_string(i) +
+                                    "] is not finite (" + num(a[i]) + ")");
+      }
+    }
+  };
+  check(w.w1, 3 * h, "w1");
+  check(w.b1, h, "b1");
+  check(w.w2, h, "w2");
+  if (!std::isfinite(w.b2)) throw std::invalid_argument("FelNetwork::set_weights: b2 is not finite (" + num(w.b2) + ")");
+  for (int i = 0; i < hidden_; ++i) {
+    for (int j = 0; j < 3; ++j) w1c(j)[i] = w.w1[3 * i + j];
+    b1()[i] = w.b1[i];
+    w2()[i] = w.w2[i];
+  }
+  b2_ = w.b2;
+}
+
+// ---------------------------------------------------------------------------------------------
+namespace {
+
+const FelOptions& checked(const FelOptions& opt, const AttitudePidGains& gains, double h) {
+  std::string err;
+  if (!opt.IsValid(&err)) throw std::invalid_argument("FelAttitude: " + err);
+  if (!validate(gains, &err)) throw std::invalid_argument("FelAttitude: PID gains: " + err);
+  if (!(std::isfinite(h) && h > 0.0)) throw std::invalid_argument("FelAttitude: h must be finite and > 0 (s), got " + num(h));
+  return opt;
+}
+
+FelNetwork make_net(const FelOptions& o, Rng& rng) {
+  return FelNetwork(o.hidden, o.output_scale, o.init_range, o.init_output_range, rng, o.fast_tanh);
+}
+
+}  // namespace
+
+// Braced initialisers run left to right, so the networks are drawn phi, theta, psi.
+FelAttitude::FelAttitude(const FelOptions& opt, const AttitudePidGains& pid_gains, double h, Rng& init_rng)
+    : opt_(checked(opt, pid_gains, h)),
+      gains_(pid_gains),
+      pid_{Pid(h), Pid(h), Pid(h)},
+      net_{make_net(opt_, init_rng), make_net(opt_, init_rng), make_net(opt_, init_rng)} {}
+
+AttitudeOutput FelAttitude::update(const AttitudeInput& in) {
+  AttitudeOutput out;
+  const double bound = opt_.learning_signal_bound;
+  for (int a = 0; a < 3; ++a) {
+    const double u_pid = pid_[a].update(in.ref[a] - in.meas[a], gains_[a]);  // (38)
+    const double signal = std::clamp(u_pid, -bound, bound);
+    out.u_fb[a] = u_pid;
+    out.u_nn[a] = net_[a].step({in.ref[a], in.ref_ahead1[a], in.ref_ahead2[a]}, signal, opt_.learning_rate[a]);
+  }
+  return out;
+}
+
+std::array<FelWeights, 3> FelAttitude::weights() const {
+  return {net_[0].weights(), net_[1].weights(), net_[2].weights()};
+}
+
+void FelAttitude::set_weights(const std::array<FelWeights, 3>& w) {
+  // Check all three before touching any, so a failed call leaves the controller unchanged.
+  std::array<FelNetwork, 3> copy = net_;
+  for (int a = 0; a < 3; ++a) {
+    try {
+      copy[a].set_weights(w[a]);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(std::string("FelAttitude::set_weights[") + kAxisName[a] + "]: " + e.what());
+    }
+  }
+  net_ = std::move(copy);
+}
+
+}  // namespace quadtune

@@ -1,0 +1,50 @@
+// Experiment files: TOML -> a validated Scenario. Every key is known (an unknown key is an error),
+// every value is type- and range-checked once here, at the edge, with a message that names the
+// file, the line, the key, the value found and what is allowed.
+#pragma once
+
+#include <filesystem>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "sim/simulator.h"
+
+namespace quadtune {
+
+// A user error in an experiment file, a waypoint CSV or a --set override (exit code 2).
+class ConfigError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct Experiment {
+  std::filesystem::path path;  // the experiment file
+  std::string name;            // [experiment] name
+  std::string description;     // [experiment] description
+  Scenario scenario;           // fully resolved and validated
+  nlohmann::json resolved;     // the complete resolved configuration (manifest "config")
+  std::string config_sha256;   // SHA-256 of resolved.dump(): identical configs hash identically
+};
+
+// Loads `path`, applies `overrides` ("dotted.key=value", the value parsed as TOML and taken as a
+// string when it is not valid TOML) on top of the file, resolves defaults and validates.
+// Throws ConfigError.
+Experiment load_experiment(const std::filesystem::path& path, const std::vector<std::string>& overrides = {});
+
+// The resolved configuration of a scenario as JSON (what the manifest records under "config").
+nlohmann::json scenario_to_json(const Scenario& s);
+
+// Reads a waypoint CSV with header `t,x,y,z,psi` (s, m, m, m, rad). Throws ConfigError naming the
+// file and the line of the first problem.
+std::vector<Waypoint> read_waypoints_csv(const std::filesystem::path& file);
+
+// FEL weights as JSON ({"phi": {"hidden":H,"w1":[...],"b1":[...],"w2":[...],"b2":x}, ...}) and back.
+nlohmann::json fel_weights_to_json(const std::array<FelWeights, 3>& w);
+std::array<FelWeights, 3> fel_weights_from_json(const nlohmann::json& j, const std::string& source);
+
+std::string sha256_hex(const std::string& data);
+
+}  // namespace quadtune

@@ -1,0 +1,123 @@
+#include "experiments/output.h"
+
+#include <charconv>
+#include <cmath>
+#include <stdexcept>
+#include <system_error>
+
+#include <unistd.h>
+
+namespace quadtune {
+
+void append_number(std::string& out, double v) {
+  if (std::isnan(v)) { out += "nan"; return; }
+  if (std::isinf(v)) { out += v > 0 ? "inf" : "-inf"; return; }
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  out.append(buf, r.ptr);
+}
+
+AtomicFile::AtomicFile(const std::filesystem::path& final_path) : final_(final_path) {
+  tmp_ = final_.parent_path() / ("." + final_.filename().string() + ".tmp." + std::to_string(::getpid()));
+  f_ = std::fopen(tmp_.c_str(), "wb");
+  if (!f_) throw std::runtime_error(tmp_.string() + ": cannot create: " + std::generic_category().message(errno));
+}
+
+AtomicFile::~AtomicFile() {
+  if (f_) {
+    std::fclose(f_);
+    std::error_code ec;
+    std::filesystem::remove(tmp_, ec);
+  }
+}
+
+void AtomicFile::write(const std::string& s) {
+  if (std::fwrite(s.data(), 1, s.size(), f_) != s.size()) throw std::runtime_error(tmp_.string() + ": write failed");
+}
+
+void AtomicFile::commit() {
+  if (std::fflush(f_) != 0 || ::fsync(::fileno(f_)) != 0) throw std::runtime_error(tmp_.string() + ": flush failed");
+  std::fclose(f_);
+  f_ = nullptr;
+  std::error_code ec;
+  std::filesystem::rename(tmp_, final_, ec);
+  if (ec) {
+    std::filesystem::remove(tmp_, ec);
+    throw std::runtime_error(final_.string() + ": cannot rename into place: " + ec.message());
+  }
+}
+
+void write_text_atomic(const std::filesystem::path& path, const std::string& content) {
+  AtomicFile f(path);
+  f.write(content);
+  f.commit();
+}
+
+void TimeseriesCsvSink::begin(std::span<const std::string> extra) {
+  buf_ =
+      "t,x,y,z,vx,vy,vz,phi,theta,psi,p,q,r,"
+      "x_ref,y_ref,z_ref,vx_ref,vy_ref,vz_ref,ax_ref,ay_ref,az_ref,psi_ref,phi_ref,theta_ref,"
+      "x_meas,y_meas,z_meas,phi_meas,theta_meas,psi_meas,T,tau_phi,tau_theta,tau_psi,"
+      "u_pid_phi,u_pid_theta,u_pid_psi,u_nn_phi,u_nn_theta,u_nn_psi,mass,d_z,d_phi,d_theta,d_psi,"
+      "T_cmd,tau_phi_cmd,tau_theta_cmd,tau_psi_cmd,phi_ref_cmd,theta_ref_cmd";
+  for (const auto& c : extra) buf_ += "," + c;
+  buf_ += '\n';
+}
+
+void TimeseriesCsvSink::record(const StepRecord& r, std::span<const double> extra) {
+  auto put = [this](double v) {
+    append_number(buf_, v);
+    buf_ += ',';
+  };
+  put(r.t);
+  for (int i = 0; i < 12; ++i) put(r.state[i]);
+  for (int i = 0; i < 3; ++i) put(r.ref.pos[i]);
+  for (int i = 0; i < 3; ++i) put(r.ref.vel[i]);
+  for (int i = 0; i < 3; ++i) put(r.ref.acc[i]);
+  put(r.ref.psi);
+  put(r.phi_ref);
+  put(r.theta_ref);
+  for (double m : r.meas) put(m);
+  put(r.applied.thrust_N);
+  for (double v : r.applied.torque_Nm) put(v);
+  for (double v : r.attitude.u_fb) put(v);
+  for (double v : r.attitude.u_nn) put(v);
+  put(r.mass);
+  put(r.disturbance.d_z);
+  for (double v : r.disturbance.d_torque) put(v);
+  put(r.commanded.thrust_N);
+  for (double v : r.commanded.torque_Nm) put(v);
+  put(r.phi_ref_cmd);
+  put(r.theta_ref_cmd);
+  for (double v : extra) put(v);
+  buf_.back() = '\n';
+  if (buf_.size() > (1u << 20)) {
+    file_.write(buf_);
+    buf_.clear();
+  }
+}
+
+void TimeseriesCsvSink::commit() {
+  file_.write(buf_);
+  buf_.clear();
+  file_.commit();
+}
+
+std::string metrics_csv(const RunResult& r) {
+  std::string out = "channel,metric,value\n";
+  const bool ok = r.status == RunStatus::kOk;
+  for (int c = 0; c < kNumChannels; ++c) {
+    const bool has_iac = c != kChX && c != kChY;
+    for (int m = 0; m < (has_iac ? 7 : 6); ++m) {
+      out += kChannelNames[c];
+      out += ',';
+      out += kMetricNames[m];
+      out += ',';
+      append_number(out, ok ? r.metrics.channel[c][m] : std::numeric_limits<double>::quiet_NaN());
+      out += '\n';
+    }
+  }
+  return out;
+}
+
+}  // namespace quadtune

@@ -1,0 +1,55 @@
+// Writing results exactly as shared/spec/outputs.md specifies: full precision (shortest
+// round-trip representation, equivalent to %.17g), `nan` for undefined values, atomic writes
+// (a file appears complete under its final name or not at all).
+#pragma once
+
+#include <cstdio>
+#include <filesystem>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "sim/simulator.h"
+
+namespace quadtune {
+
+// Appends the shortest text that reads back as exactly v ("nan", "inf", "-inf" for non-finite).
+void append_number(std::string& out, double v);
+
+// A file written under a temporary name in the same directory and renamed into place by commit().
+// Destroyed without commit(), it removes the temporary: nothing half-written survives.
+class AtomicFile {
+ public:
+  explicit AtomicFile(const std::filesystem::path& final_path);
+  ~AtomicFile();
+  AtomicFile(const AtomicFile&) = delete;
+  AtomicFile& operator=(const AtomicFile&) = delete;
+  void write(const std::string& s);
+  void commit();  // flush, fsync, rename; throws std::runtime_error on an I/O error
+
+ private:
+  std::filesystem::path final_, tmp_;
+  std::FILE* f_ = nullptr;
+};
+
+void write_text_atomic(const std::filesystem::path& path, const std::string& content);
+
+// The timeseries.csv columns of outputs.md, then quadtune's extensions: the commands before
+// saturation (T_cmd, tau_*_cmd, phi_ref_cmd, theta_ref_cmd) and the controller's extra columns.
+class TimeseriesCsvSink final : public StepSink {
+ public:
+  explicit TimeseriesCsvSink(const std::filesystem::path& path) : file_(path) {}
+  void begin(std::span<const std::string> extra_columns) override;
+  void record(const StepRecord& row, std::span<const double> extra) override;
+  void commit();
+
+ private:
+  AtomicFile file_;
+  std::string buf_;
+};
+
+// metrics.csv: channel,metric,value. A diverged run's values are written as nan (its partial
+// metrics would reward flying less); the manifest says why and when it diverged.
+std::string metrics_csv(const RunResult& r);
+
+}  // namespace quadtune

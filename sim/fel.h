@@ -1,0 +1,217 @@
+// Feedback-error learning (FEL) attitude controller, paper section 4.B, eq. (29)-(39)
+// (Miyamoto, Kawato, Setoyama, Suzuki, Neural Networks 1(3), 1988).
+//
+// Per axis alpha in {phi, theta, psi}, one 3-H-1 network maps the reference window
+//   x(k) = [alpha_r(k), alpha_r(k+1), alpha_r(k+2)]^T                         (29)  (rad)
+// to a feedforward torque:
+//   net1 = W1 x + b1,  o1 = tanh(net1),  net2 = W2 o1 + b2,                   (30)
+//   u_nn = s * net2                          (s = output_scale, NOT in the paper, see FelOptions)
+// and is trained online on the PID command (the "feedback error"):
+//   E = u_pid^2 / 2,  u_pid = tau - u_nn  =>  du_pid/du_nn = -1                (31)
+//   dE/dW2 = -s u_pid o1^T,                  dE/db2 = -s u_pid                (33)
+//   dE/dW1 = -s u_pid (W2^T .* (1 - o1.^2)) x^T, dE/db1 = -s u_pid W2^T .* (1 - o1.^2)  (35)
+//   W(k+1) = W(k) - eta dE/dW(k)                                              (36), (37)
+//   tau = u_pid + u_nn                                                        (39)
+// The factor s in (33), (35) is the chain rule through u_nn = s net2; with s = 1 they are the
+// paper's equations. E is differentiated with tau held fixed (the plant is not differentiated).
+//
+// Order within control step k (paper: "Before the neural controller's input is transformed into
+// a control signal during each iteration, its weights and biases are adjusted"):
+//   1. u_pid(k) from eq. (38) on e(k) = alpha_r(k) - alpha_meas(k);
+//   2. forward pass of x(k) with W(k) gives o1 (and u_nn with W(k), which is not used);
+//   3. gradient (33), (35) with the learning signal u_pid(k); update (37) to W(k+1);
+//   4. u_nn(k) = network output for x(k) with W(k+1); the command is u_pid(k) + u_nn(k).
+#pragma once
+
+#include <array>
+#include <bit>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "sim/attitude_controller.h"
+#include "sim/pid.h"
+#include "sim/rng.h"
+
+namespace quadtune {
+
+// ---------------------------------------------------------------------------------------------
+// Fast tanh: branch-free, vectorisable with plain SSE2/AVX (no gathers, no tables, no library
+// calls), pure IEEE arithmetic (no FMA needed), deterministic. With y = 2|x|:
+//   tanh|x| = expm1(y) / (expm1(y) + 2),
+//   expm1(y) = 2^n expm1(r) + (2^n - 1),  n = round(y / ln 2),  r = y - n ln 2 (Cody-Waite,
+//   |r| <= ln2/2),  expm1(r) = r P(r), P a degree-12 Taylor polynomial,
+//   2^n built from the exponent bits (|n| <= 58 after capping y at 40).
+// The sign is restored with copysign, so fast_tanh(-x) = -fast_tanh(x) bit for bit, +-0 and
+// denormals map to themselves, +-inf to +-1, NaN to NaN.
+// Error (measured by tests/test_fel.cpp on 2e6 grid points over [-20, 20], 2e7 random points
+// and the special values; max seen 3.3e-16 absolute, 6.4e-16 relative):
+//   |fast_tanh(x) - tanh(x)| <= kFastTanhMaxAbsError and <= kFastTanhMaxRelError |tanh(x)|.
+inline constexpr double kFastTanhMaxAbsError = 5e-16;
+inline constexpr double kFastTanhMaxRelError = 1e-15;
+
+inline double fast_tanh(double x) {
+  constexpr double kLog2e = 1.4426950408889634074;
+  // ln 2 split (fdlibm) so that n * kLn2Hi is exact: kLn2Hi has its low 32 bits zero.
+  constexpr double kLn2Hi = 6.93147180369123816490e-01;
+  constexpr double kLn2Lo = 1.90821492927058770002e-10;
+  constexpr double kShift = 0x1.8p52;  // adding it rounds to an integer kept in the low bits
+  // y = 2|x|, capped at 40 (|x| > 20, where tanh rounds to +-1) so that 2^n below stays in range.
+  // The capped value is copysign(40, x), not 40: tanh(+-20) are both +-1 after the final
+  // copysign, and a non-constant arm keeps GCC's PRE from specialising the rest of the body on a
+  // constant, which would leave a conditional trapping FP op and block vectorisation.
+  // NaN fails the comparison and propagates.
+  const double y2 = 2.0 * std::fabs(x);
+  const double y = y2 > 40.0 ? std::copysign(40.0, x) : y2;
+  const double z = y * kLog2e + kShift;
+  const double n = z - kShift;  // round(y / ln 2), exact, |n| <= 58
+  const double r = (y - n * kLn2Hi) - n * kLn2Lo;
+  // expm1(r) = r P(r), P the degree-12 Taylor polynomial of (e^r - 1)/r (truncation
+  // < 1.3e-17 relative for |r| <= ln2/2), Horner form.
+  double p = 1.0 / 6227020800.0;
+  p = p * r + 1.0 / 479001600.0;
+  p = p * r + 1.0 / 39916800.0;
+  p = p * r + 1.0 / 3628800.0;
+  p = p * r + 1.0 / 362880.0;
+  p = p * r + 1.0 / 40320.0;
+  p = p * r + 1.0 / 5040.0;
+  p = p * r + 1.0 / 720.0;
+  p = p * r + 1.0 / 120.0;
+  p = p * r + 1.0 / 24.0;
+  p = p * r + 1.0 / 6.0;
+  p = p * r + 0.5;
+  p = p * r + 1.0;
+  const double q = r * p;
+  // 2^n: the low mantissa bits of z hold n (two's complement), and (n + 1023) << 52 is the IEEE
+  // bit pattern of 2^n; the shift discards z's exponent bits.
+  const double scale = std::bit_cast<double>((std::bit_cast<std::uint64_t>(z) + 1023u) << 52);
+  const double em = scale * q + (scale - 1.0);  // expm1(y); scale - 1 is exact for |n| <= 52
+  return std::copysign(em / (em + 2.0), x);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Options of the FEL attitude controller. Validate with IsValid() before constructing.
+struct FelOptions {
+  // Hidden units H per axis network (paper: 100).
+  int hidden = 100;
+  // eta per axis (phi, theta, psi) in eq. (37). Paper: "between 0 and 1", no value given.
+  // 0 freezes the network (evaluation of warm-started weights). Placeholder default; the
+  // experiment file sets it.
+  Axes learning_rate = {0.1, 0.1, 0.1};
+  // s in u_nn = s * net2 (N m per unit of net2). NOT in the paper: with +-1 initialisation,
+  // 100 tanh units give |net2| of order 5, i.e. 5 N m at s = 1, hundreds of times what a 0.43 kg
+  // drone (I ~ 2e-3 kg m^2) can take. It multiplies the gradients (33), (35) (chain rule).
+  double output_scale = 1e-3;
+  // W1, b1 drawn uniform in [-init_range, init_range] (paper: 1).
+  double init_range = 1.0;
+  // W2, b2 drawn uniform in [-init_output_range, init_output_range] (paper: 1).
+  double init_output_range = 1.0;
+  // The learning signal is clamp(u_pid, -bound, bound) (N m); only the training uses it, the
+  // command keeps the unclipped u_pid. Infinity = off (the paper clips nothing).
+  double learning_signal_bound = std::numeric_limits<double>::infinity();
+  // Use fast_tanh() in the control loop instead of std::tanh (difference <= 5e-16 absolute,
+  // about 4 times faster).
+  bool fast_tanh = true;
+
+  // True if every field is in range; otherwise writes a message naming the field to *error.
+  bool IsValid(std::string* error) const;
+};
+
+// All parameters of one network, for saving, loading and warm starts.
+struct FelWeights {
+  int hidden = 0;
+  std::vector<double> w1;  // H x 3, row-major: w1[3 i + j] = W1(i, j) (1/rad)
+  std::vector<double> b1;  // H
+  std::vector<double> w2;  // H (W2 is 1 x H)
+  double b2 = 0.0;
+};
+
+// dE/dparameters of one network for one sample (same layout as FelWeights).
+struct FelGradient {
+  std::vector<double> w1;  // H x 3 row-major
+  std::vector<double> b1;  // H
+  std::vector<double> w2;  // H
+  double b2 = 0.0;
+};
+
+// One 3-H-1 network of eq. (30) with the online update (33)-(37). Storage is structure-of-arrays
+// in one contiguous buffer (columns of W1, b1, W2), each padded to a multiple of 8 with zeros;
+// padded units have zero weights, receive zero gradient and so stay inert forever.
+class FelNetwork {
+ public:
+  // Draws, each uniform in [-r, r) via rng.uniform(-r, r), in this order: W1 row by row
+  // (for i in 0..H-1: W1(i,0), W1(i,1), W1(i,2)) with r = init_range, then b1(0..H-1) with
+  // r = init_range, then W2(0..H-1), then b2 with r = init_output_range.
+  // Throws std::invalid_argument if hidden < 1, output_scale is not finite, or a range is
+  // negative or not finite.
+  FelNetwork(int hidden, double output_scale, double init_range, double init_output_range, Rng& rng,
+             bool use_fast_tanh = true);
+
+  int hidden() const { return hidden_; }
+  double output_scale() const { return scale_; }
+  bool uses_fast_tanh() const { return fast_; }
+
+  // u_nn = s (W2 tanh(W1 x + b1) + b2) (N m), forward only; uses fast_tanh if enabled.
+  double output(const std::array<double, 3>& x) const;
+
+  // dE/dW for E = u_fb^2 / 2 with u_fb = tau - u_nn(W), tau fixed: eq. (33), (35) and their bias
+  // counterparts, times s. Always uses std::tanh (it is the reference the tests compare with).
+  // g is resized to H.
+  void gradient(const std::array<double, 3>& x, double u_fb, FelGradient& g) const;
+
+  // One control step in the paper's order: forward pass on x(k) with W(k), gradient with the
+  // learning signal u_fb(k), W(k+1) = W(k) - eta grad (37), and returns u_nn(k) computed with
+  // W(k+1) (N m). One pass over the hidden units: after the rank-one update of W1, b1,
+  //   net1_new = W1_new x + b1_new = net1 - eta delta (|x|^2 + 1),  delta = dE/db1,
+  // so the second forward pass needs no product with W1. This differs from a literal second
+  // pass only by rounding (tests: <= 1e-12 relative over a 6000-step run).
+  double step(const std::array<double, 3>& x, double u_fb, double eta);
+
+  FelWeights weights() const;
+  // Throws std::invalid_argument (naming the field, the expected and the found size) unless
+  // w.hidden == hidden() and w1, b1, w2 have 3H, H, H entries, all finite.
+  void set_weights(const FelWeights& w);
+
+ private:
+  double* w1c(int j) { return buf_.data() + j * stride_; }
+  const double* w1c(int j) const { return buf_.data() + j * stride_; }
+  double* b1() { return buf_.data() + 3 * stride_; }
+  const double* b1() const { return buf_.data() + 3 * stride_; }
+  double* w2() { return buf_.data() + 4 * stride_; }
+  const double* w2() const { return buf_.data() + 4 * stride_; }
+
+  int hidden_;
+  int stride_;    // hidden_ rounded up to a multiple of 8
+  double scale_;  // s (N m)
+  bool fast_;
+  std::vector<double> buf_;      // [W1 col 0 | W1 col 1 | W1 col 2 | b1 | W2], each stride_ long
+  std::vector<double> scratch_;  // stride_: per-unit products W2_new o1_new, summed in fixed order
+  double b2_ = 0.0;
+};
+
+// FEL attitude controller: tau_alpha = u_pid_alpha + u_nn_alpha (39) per axis, PID (38) as the
+// feedback controller and learning signal. Each run constructs its own instance.
+class FelAttitude final : public AttitudeController {
+ public:
+  // Networks for phi, theta, psi are drawn in that order from init_rng (see FelNetwork).
+  // Throws std::invalid_argument if opt, the gains or h (s, > 0) are invalid.
+  FelAttitude(const FelOptions& opt, const AttitudePidGains& pid_gains, double h, Rng& init_rng);
+
+  // Per axis a: u_pid = Pid(38) on ref - meas; signal = clamp(u_pid, +-learning_signal_bound);
+  // u_nn = net.step([ref, ref_ahead1, ref_ahead2], signal, eta_a). out.u_fb = u_pid (unclipped).
+  AttitudeOutput update(const AttitudeInput& in) override;
+
+  std::array<FelWeights, 3> weights() const;
+  void set_weights(const std::array<FelWeights, 3>& w);  // throws as FelNetwork::set_weights
+  const FelNetwork& network(int axis) const { return net_[axis]; }
+
+ private:
+  FelOptions opt_;
+  AttitudePidGains gains_;
+  std::array<Pid, 3> pid_;
+  std::array<FelNetwork, 3> net_;
+};
+
+}  // namespace quadtune

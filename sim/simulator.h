@@ -1,0 +1,150 @@
+// The closed loop of the paper (Fig. 1): trajectory -> backstepping position controller (eq. 22-28)
+// -> attitude controller (PID eq. 38, fuzzy PID, or FEL eq. 29-39) -> saturation -> plant (eq. 1-4)
+// under disturbances (eq. 43-47), a sudden weight change and measurement noise.
+//
+// simulate() is the one path through the code: the `simulate` command, the tuner and the Monte
+// Carlo campaign all call it. It touches no file: a scenario goes in, metrics and an exit status
+// come out, and an optional StepSink sees every row. Each call owns its controller, its noise
+// stream and its network, so calls may run concurrently and give the same bytes.
+//
+// Step k (t_k = k h), in order:
+//   1. measure: position and attitude + Gaussian noise (stream "measurement_noise"), velocity
+//      + optional noise (stream "velocity_noise");
+//   2. position controller on the reference at t_k -> T, phi_ref, theta_ref; tilt limit on phi_ref,
+//      theta_ref; thrust saturation;
+//   3. attitude controller -> u_fb + u_nn; torque saturation;
+//   4. log row k (true state at t_k, before the command acts), accumulate metrics;
+//   5. integrate over [t_k, t_k + h) with the command, the true mass and the disturbances held;
+//   6. divergence check on the state at t_{k+1}.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "sim/backstepping.h"
+#include "sim/disturbance.h"
+#include "sim/fel.h"
+#include "sim/fuzzy_pid.h"
+#include "sim/metrics.h"
+#include "sim/pid.h"
+#include "sim/plant.h"
+#include "sim/trajectory.h"
+
+namespace quadtune {
+
+enum class ControllerKind { kPid, kFuzzyPid, kFel };
+std::string_view to_string(ControllerKind k);
+// Parses "pid" | "fuzzy_pid" | "fel"; nullopt otherwise.
+std::optional<ControllerKind> controller_kind_from_string(std::string_view s);
+
+struct ControllerConfig {
+  ControllerKind kind = ControllerKind::kPid;
+  AttitudePidGains pid{};       // fixed PID gains; also the feedback part of FEL (eq. 38-39)
+  FuzzyPidOptions fuzzy{};      // fuzzy gain scheduling (kind == kFuzzyPid)
+  FelOptions fel{};             // network hyperparameters (kind == kFel)
+  // Warm start for FEL: weights to use instead of the random initialisation of eq. (30).
+  std::optional<std::array<FelWeights, 3>> fel_initial_weights;
+};
+
+struct ActuatorLimits {
+  double thrust_min_N = 0.0;    // T >= thrust_min (N)
+  double thrust_max_N = 6.733;  // T <= thrust_max (N)
+  Axes torque_max_Nm = {0.30, 0.30, 0.101};  // |tau| <= torque_max per axis (N m)
+  double tilt_max_rad = 0.35;   // |phi_ref|, |theta_ref| <= tilt_max (rad)
+};
+
+struct DivergenceBounds {
+  double max_tilt_rad = 1.2;           // |phi| or |theta| beyond this ends the run (rad)
+  double max_position_error_m = 10.0;  // |p_ref - p| beyond this ends the run (m)
+};
+
+struct NoiseOptions {
+  bool enabled = true;
+  double position_std_m = 0.1;     // std of x, y, z measurement noise (paper: variance 0.01)
+  double attitude_std_rad = 0.1;   // std of phi, theta, psi measurement noise (paper: variance 0.01)
+  double velocity_std_mps = 0.0;   // std of vx, vy, vz measurement noise (paper silent)
+};
+
+struct WeightChange {
+  bool enabled = true;
+  double time_s = 45.0;   // the true mass becomes factor * nominal from t_k >= time on
+  double factor = 1.1;
+};
+
+struct Scenario {
+  PlantParams plant{};            // nominal plant; the controller always uses plant.mass
+  double control_period_s = 0.01; // h
+  double duration_s = 60.0;       // N = round(duration / h) control steps
+  int integration_substeps = 1;   // RK4 steps per control period
+  StateVector initial_state = StateVector::Zero();
+  std::shared_ptr<const Trajectory> trajectory;
+  bool disturbances_enabled = true;
+  std::vector<DisturbanceTerm> disturbances;
+  NoiseOptions noise{};
+  WeightChange weight_change{};
+  ActuatorLimits limits{};
+  DivergenceBounds divergence{};
+  PositionGains position_gains{};
+  ControllerConfig controller{};
+  std::uint64_t seed = 1;
+
+  long steps() const;
+  // Checks every field; the message names the field, the value and what is allowed.
+  bool IsValid(std::string* error) const;
+};
+
+// Everything row k of a time series holds (shared/spec/outputs.md); the simulator fills one per step.
+struct StepRecord {
+  double t = 0.0;
+  StateVector state = StateVector::Zero();  // true state at t_k
+  ReferencePoint ref{};
+  double phi_ref = 0.0, theta_ref = 0.0;    // after the tilt limit (what the attitude loop tracks)
+  double phi_ref_cmd = 0.0, theta_ref_cmd = 0.0;  // eq. (27)-(28) before the tilt limit
+  std::array<double, 6> meas{};             // x y z phi theta psi as measured
+  ControlInput applied{};                   // after saturation
+  ControlInput commanded{};                 // before saturation
+  AttitudeOutput attitude{};                // u_fb, u_nn
+  double mass = 0.0;                        // true mass over [t_k, t_k + h)
+  DisturbanceValue disturbance{};           // over [t_k, t_k + h)
+};
+
+class StepSink {
+ public:
+  virtual ~StepSink() = default;
+  // Called once before the first row with the controller's extra column names.
+  virtual void begin(std::span<const std::string> /*extra_columns*/) {}
+  virtual void record(const StepRecord& row, std::span<const double> extra) = 0;
+};
+
+enum class RunStatus { kOk, kDiverged };
+std::string_view to_string(RunStatus s);
+
+struct SaturationCounts {
+  long thrust = 0;  // steps with T clipped
+  std::array<long, 3> torque{};  // steps with each torque clipped
+  long tilt = 0;    // steps with phi_ref or theta_ref clipped
+};
+
+struct RunResult {
+  RunStatus status = RunStatus::kOk;
+  std::string reason;        // why a diverged run ended; empty when ok
+  long rows = 0;             // rows logged (N when ok)
+  double t_end = 0.0;        // time the run ended (s)
+  Metrics metrics{};         // over the rows logged
+  SaturationCounts saturation{};
+  StateVector final_state = StateVector::Zero();
+  std::optional<std::array<FelWeights, 3>> fel_final_weights;  // FEL only
+};
+
+// Runs one scenario. Never throws for a diverged flight: that is a status. Throws
+// std::invalid_argument for an invalid scenario (see Scenario::IsValid).
+RunResult simulate(const Scenario& scenario, StepSink* sink = nullptr);
+
+// Runs many scenarios with OpenMP; result i belongs to scenario i whatever the thread count.
+std::vector<RunResult> simulate_batch(std::span<const Scenario> scenarios, int threads);
+
+}  // namespace quadtune
