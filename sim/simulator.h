@@ -79,7 +79,7 @@ struct Scenario {
   PlantParams plant{};            // nominal plant; the controller always uses plant.mass
   double control_period_s = 0.01; // h
   double duration_s = 60.0;       // N = round(duration / h) control steps
-  int integration_substeps = 1;   // RK4 steps per control period
+  int integration_substeps = 4;   // RK4 steps per control period (convergence test: < 1e-6 m vs 16x finer)
   StateVector initial_state = StateVector::Zero();
   std::shared_ptr<const Trajectory> trajectory;
   bool disturbances_enabled = true;

@@ -1,0 +1,79 @@
+// Inner-loop speed of the simulator core: the 60 s conical flight on one core, without writing a
+// time series (O(1) memory), and its parts. Counters: ns per control step, simulated seconds per
+// wall second.
+#include <benchmark/benchmark.h>
+
+#include "experiments/config.h"
+#include "sim/simulator.h"
+
+namespace {
+
+using namespace quadtune;
+
+Scenario conical(const std::string& controller) {
+  return load_experiment(QUADTUNE_SOURCE_DIR "/experiments/conical.toml", {"experiment.controller=\"" + controller + "\""}).scenario;
+}
+
+void flight(benchmark::State& state, const std::string& controller) {
+  const Scenario sc = conical(controller);
+  long steps = 0;
+  for (auto _ : state) {
+    RunResult r = simulate(sc);
+    benchmark::DoNotOptimize(r);
+    steps += r.rows;
+  }
+  state.counters["ns_per_step"] = benchmark::Counter(static_cast<double>(steps) * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["realtime_factor"] = benchmark::Counter(static_cast<double>(steps) * sc.control_period_s, benchmark::Counter::kIsRate);
+}
+
+void BM_ConicalFlightPid(benchmark::State& s) { flight(s, "pid"); }
+void BM_ConicalFlightFuzzyPid(benchmark::State& s) { flight(s, "fuzzy_pid"); }
+void BM_ConicalFlightFel(benchmark::State& s) { flight(s, "fel"); }
+BENCHMARK(BM_ConicalFlightPid)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ConicalFlightFuzzyPid)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ConicalFlightFel)->Unit(benchmark::kMillisecond);
+
+void BM_PlantDerivative(benchmark::State& state) {
+  PlantParams p;
+  StateVector s;
+  s << 0.1, 0.2, 2.0, 0.3, -0.2, 0.8, 0.05, -0.04, 0.08, 0.3, -0.2, 0.1;
+  ControlInput u{4.3, {0.01, -0.02, 0.003}};
+  PlantForcing f;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(s);
+    StateVector d = plant_derivative(p, s, u, f);
+    benchmark::DoNotOptimize(d);
+  }
+}
+BENCHMARK(BM_PlantDerivative);
+
+void BM_ControlPeriodRk4x4(benchmark::State& state) {
+  PlantParams p;
+  StateVector s;
+  s << 0.1, 0.2, 2.0, 0.3, -0.2, 0.8, 0.05, -0.04, 0.08, 0.3, -0.2, 0.1;
+  const StateVector s0 = s;
+  ControlInput u{4.3, {0.0, 0.0, 0.0}};
+  PlantForcing f;
+  for (auto _ : state) {
+    s = s0;
+    integrate_period(p, u, f, 0.01, 4, s);
+    benchmark::DoNotOptimize(s);
+  }
+}
+BENCHMARK(BM_ControlPeriodRk4x4);
+
+void BM_ConicalReference(benchmark::State& state) {
+  ConicalTrajectory t{ConicalParams{}};
+  double time = 0.0;
+  for (auto _ : state) {
+    ReferencePoint r = t.at(time);
+    double phi, theta;
+    feedforward_attitude(r, 9.81, phi, theta);
+    benchmark::DoNotOptimize(phi);
+    benchmark::DoNotOptimize(theta);
+    time += 0.01;
+  }
+}
+BENCHMARK(BM_ConicalReference);
+
+}  // namespace
