@@ -363,20 +363,37 @@ std::vector<Waypoint> read_waypoints_csv(const std::filesystem::path& file) {
   return out;
 }
 
+namespace {
+// Parses one experiment file; a top-level `extends = "other.toml"` (relative to this file) loads
+// that file first and lays this one over it (tables merge key by key, other values replace).
+toml::table parse_experiment_file(const std::filesystem::path& path, int depth) {
+  const std::string file = path.string();
+  if (depth > 8) throw ConfigError(file + ": extends: more than 8 levels (a cycle?)");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ConfigError(file + ": cannot open the experiment file");
+  std::stringstream buf;
+  buf << in.rdbuf();
+  toml::table t;
+  try {
+    t = toml::parse(buf.str(), file);
+  } catch (const toml::parse_error& e) {
+    throw ConfigError(file + ":" + std::to_string(e.source().begin.line) + ": " + std::string(e.description()));
+  }
+  const toml::node* ext = t.get("extends");
+  if (!ext) return t;
+  if (!ext->is_string()) throw ConfigError(where(ext, file) + ": extends: expected a file name (string), found " + describe(*ext));
+  std::filesystem::path base = ext->as_string()->get();
+  if (base.is_relative()) base = path.parent_path() / base;
+  toml::table merged = parse_experiment_file(base, depth + 1);
+  t.erase("extends");
+  merge(merged, t);
+  return merged;
+}
+}  // namespace
+
 Experiment load_experiment(const std::filesystem::path& path, const std::vector<std::string>& overrides) {
   const std::string file = path.string();
-  toml::table root;
-  {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw ConfigError(file + ": cannot open the experiment file");
-    std::stringstream buf;
-    buf << in.rdbuf();
-    try {
-      root = toml::parse(buf.str(), file);
-    } catch (const toml::parse_error& e) {
-      throw ConfigError(file + ":" + std::to_string(e.source().begin.line) + ": " + std::string(e.description()));
-    }
-  }
+  toml::table root = parse_experiment_file(path, 0);
   for (const auto& o : overrides) merge(root, parse_override(o));
 
   Experiment ex;

@@ -29,7 +29,7 @@ struct Experiment {
   std::string config_sha256;   // SHA-256 of resolved.dump(): identical configs hash identically
 };
 
-// Loads `path`, applies `overrides` ("dotted.key=value", the value parsed as TOML and taken as a
+// Loads `path` (and the file its top-level `extends = "base.toml"` names, which it overlays), applies `overrides` ("dotted.key=value", the value parsed as TOML and taken as a
 // string when it is not valid TOML) on top of the file, resolves defaults and validates.
 // Throws ConfigError.
 Experiment load_experiment(const std::filesystem::path& path, const std::vector<std::string>& overrides = {});
