@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Installs, with apt-get, whatever of quadtune's build and test dependencies is missing.
+# Idempotent: with everything present it changes nothing and does not touch the network.
+set -euo pipefail
+
+packages=(
+  cmake g++ make git
+  libeigen3-dev          # Eigen3::Eigen
+  libtomlplusplus-dev    # tomlplusplus::tomlplusplus (experiment files)
+  libcli11-dev           # CLI11::CLI11 (command line)
+  nlohmann-json3-dev     # nlohmann_json::nlohmann_json (manifests)
+  libfccp-dev            # fast-cpp-csv-parser (waypoint CSV files)
+  libssl-dev             # OpenSSL::Crypto (SHA-256 of the resolved configuration)
+  libgtest-dev           # GTest::gtest_main
+  libbenchmark-dev       # benchmark::benchmark
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -eq 0 ]; then
+  exit 0
+fi
+echo "installing: ${missing[*]}"
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
