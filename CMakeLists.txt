@@ -13,7 +13,7 @@ option(QUADTUNE_BUILD_BENCHMARKS "Build the Google Benchmark targets" ON)
 option(QUADTUNE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 
 # No -ffast-math anywhere: results must be bit-reproducible and IEEE-conforming.
-add_compile_options(-Wall -Wextra -Wpedantic)
+add_compile_options(-Wall -Wextra -Wpedantic -ffp-contract=off)  # no FMA contraction: same bytes on every x86-64
 if(QUADTUNE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)

@@ -18,26 +18,6 @@ std::string num(double v) {
 
 int round_up8(int n) { return (n + 7) / 8 * 8; }
 
-template <bool Fast>
-inline double act(double v) {
-  if constexpr (Fast) {
-    return fast_tanh(v);
-  } else {
-    return std::tanh(v);
-  }
-}
-
-// Sum of a[0..n) (n a multiple of 4) in a fixed order: four interleaved partial sums, then
-// (s0 + s1) + (s2 + s3). The order is part of the result, so it is spelled out rather than left
-// to the compiler (which may not reassociate without -ffast-math anyway).
-double sum4(const double* a, int n) {
-  double s[4] = {0.0, 0.0, 0.0, 0.0};
-  for (int i = 0; i < n; i += 4) {
-    for (int j = 0; j < 4; ++j) s[j] += a[i + j];
-  }
-  return (s[0] + s[1]) + (s[2] + s[3]);
-}
-
 }  // namespace
 
 bool FelOptions::IsValid(std::string* error) const {
@@ -81,7 +61,7 @@ FelNetwork::FelNetwork(int hidden, double output_scale, double init_range, doubl
   }
   stride_ = round_up8(hidden);
   buf_.assign(static_cast<std::size_t>(5) * stride_, 0.0);
-  scratch_.assign(stride_, 0.0);
+  scratch_.assign(2 * static_cast<std::size_t>(stride_), 0.0);
   const double r1 = init_range, r2 = init_output_range;
   for (int i = 0; i < hidden_; ++i) {
     for (int j = 0; j < 3; ++j) w1c(j)[i] = rng.uniform(-r1, r1);
@@ -93,46 +73,77 @@ FelNetwork::FelNetwork(int hidden, double output_scale, double init_range, doubl
 
 namespace {
 
-template <bool Fast>
-double forward(const double* w0, const double* w1, const double* w2c, const double* b, const double* v, double b2,
-               int stride, double s, const std::array<double, 3>& x) {
-  double acc[4] = {0.0, 0.0, 0.0, 0.0};
-  for (int i = 0; i < stride; i += 4) {
-    for (int j = 0; j < 4; ++j) {
-      const int k = i + j;
-      acc[j] += v[k] * act<Fast>(w0[k] * x[0] + w1[k] * x[1] + w2c[k] * x[2] + b[k]);
-    }
+// tanh over an array: the bulk of the cost of a step. On x86-64 a second AVX2 copy is selected
+// at load time when the CPU has it; it vectorises 4-wide instead of 2-wide and uses no FMA, so
+// each element goes through the same IEEE operations and the results are identical.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__AVX2__)
+#define QUADTUNE_FEL_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define QUADTUNE_FEL_CLONES
+#endif
+
+QUADTUNE_FEL_CLONES void tanh_array(const double* __restrict in, double* __restrict out, int n, bool fast) {
+  if (fast) {
+    for (int i = 0; i < n; ++i) out[i] = fast_tanh(in[i]);
+  } else {
+    for (int i = 0; i < n; ++i) out[i] = std::tanh(in[i]);
   }
-  return s * (((acc[0] + acc[1]) + (acc[2] + acc[3])) + b2);
 }
 
-// The hot loop of FelNetwork::step. Element-wise over hidden units (vectorisable); the output
-// sum is done afterwards by sum4 in a fixed order.
-template <bool Fast>
-void step_units(double* __restrict w0, double* __restrict w1, double* __restrict w2c, double* __restrict b,
-                double* __restrict v, double* __restrict prod, int stride, double x0, double x1, double x2,
-                double g, double eta, double xx1) {
+// net[i] = W1 row i . x + b1[i]
+void hidden_net(const double* __restrict w0, const double* __restrict w1, const double* __restrict w2c,
+                const double* __restrict b, double* __restrict net, int n, const std::array<double, 3>& x) {
+  const double x0 = x[0], x1 = x[1], x2 = x[2];
+  for (int i = 0; i < n; ++i) net[i] = w0[i] * x0 + w1[i] * x1 + w2c[i] * x2 + b[i];
+}
+
+// sum_i a[i] b[i] (n a multiple of 4) in a fixed order: four interleaved partial sums, then
+// (s0 + s1) + (s2 + s3). The order is part of the result, so it is spelled out rather than left
+// to the compiler (which may not reassociate without -ffast-math anyway).
+double dot4(const double* __restrict a, const double* __restrict b, int n) {
+  double s[4] = {0.0, 0.0, 0.0, 0.0};
+  for (int i = 0; i < n; i += 4) {
+    for (int j = 0; j < 4; ++j) s[j] += a[i + j] * b[i + j];
+  }
+  return (s[0] + s[1]) + (s[2] + s[3]);
+}
+
+// The update (33), (35), (37) of one step, element-wise over hidden units; on exit net holds
+// net1 with the updated weights (the rank-one shortcut).
+void update_units(double* __restrict w0, double* __restrict w1, double* __restrict w2c, double* __restrict b,
+                  double* __restrict v, double* __restrict net, const double* __restrict o, int n, double x0,
+                  double x1, double x2, double g, double eta, double xx1) {
   const double eg = eta * g;
-  for (int i = 0; i < stride; ++i) {
-    const double net = w0[i] * x0 + w1[i] * x1 + w2c[i] * x2 + b[i];
-    const double o = act<Fast>(net);
-    const double d = g * v[i] * (1.0 - o * o);  // dE/dnet1_i with the old W2, eq. (35)
+  for (int i = 0; i < n; ++i) {
+    const double d = g * v[i] * (1.0 - o[i] * o[i]);  // dE/dnet1_i with the old W2, eq. (35)
     const double ed = eta * d;
-    const double v_new = v[i] - eg * o;  // eq. (33), (37)
-    v[i] = v_new;
-    w0[i] -= ed * x0;  // eq. (35), (37): row i of W1 moves along x
+    v[i] -= eg * o[i];  // eq. (33), (37)
+    w0[i] -= ed * x0;   // eq. (35), (37): row i of W1 moves along x
     w1[i] -= ed * x1;
     w2c[i] -= ed * x2;
     b[i] -= ed;
-    prod[i] = v_new * act<Fast>(net - ed * xx1);  // W1_new x + b1_new, without the product
+    net[i] -= ed * xx1;  // W1_new x + b1_new without the product
   }
 }
 
 }  // namespace
 
 double FelNetwork::output(const std::array<double, 3>& x) const {
-  return fast_ ? forward<true>(w1c(0), w1c(1), w1c(2), b1(), w2(), b2_, stride_, scale_, x)
-               : forward<false>(w1c(0), w1c(1), w1c(2), b1(), w2(), b2_, stride_, scale_, x);
+  // Blocks of 64 units on the stack keep output() const and allocation-free; the sum order is
+  // that of dot4 over the whole array, as in step().
+  constexpr int kBlock = 64;
+  double net[kBlock], o[kBlock];
+  double s[4] = {0.0, 0.0, 0.0, 0.0};
+  for (int i0 = 0; i0 < stride_; i0 += kBlock) {
+    const int n = std::min(kBlock, stride_ - i0);
+    hidden_net(w1c(0) + i0, w1c(1) + i0, w1c(2) + i0, b1() + i0, net, n, x);
+    tanh_array(net, o, n, fast_);
+    const double* v = w2() + i0;
+    for (int i = 0; i < n; i += 4) {
+      for (int j = 0; j < 4; ++j) s[j] += v[i + j] * o[i + j];
+    }
+  }
+  return scale_ * (((s[0] + s[1]) + (s[2] + s[3])) + b2_);
 }
 
 void FelNetwork::gradient(const std::array<double, 3>& x, double u_fb, FelGradient& g) const {
@@ -159,13 +170,14 @@ void FelNetwork::gradient(const std::array<double, 3>& x, double u_fb, FelGradie
 double FelNetwork::step(const std::array<double, 3>& x, double u_fb, double eta) {
   const double g = -scale_ * u_fb;  // dE/dnet2 at W(k)
   const double xx1 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + 1.0;
-  if (fast_) {
-    step_units<true>(w1c(0), w1c(1), w1c(2), b1(), w2(), scratch_.data(), stride_, x[0], x[1], x[2], g, eta, xx1);
-  } else {
-    step_units<false>(w1c(0), w1c(1), w1c(2), b1(), w2(), scratch_.data(), stride_, x[0], x[1], x[2], g, eta, xx1);
-  }
+  double* net = scratch_.data();
+  double* o = net + stride_;
+  hidden_net(w1c(0), w1c(1), w1c(2), b1(), net, stride_, x);  // forward with W(k)
+  tanh_array(net, o, stride_, fast_);
+  update_units(w1c(0), w1c(1), w1c(2), b1(), w2(), net, o, stride_, x[0], x[1], x[2], g, eta, xx1);
   b2_ -= eta * g;
-  return scale_ * (sum4(scratch_.data(), stride_) + b2_);
+  tanh_array(net, o, stride_, fast_);  // forward with W(k+1)
+  return scale_ * (dot4(w2(), o, stride_) + b2_);
 }
 
 FelWeights FelNetwork::weights() const {

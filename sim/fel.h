@@ -42,15 +42,17 @@ namespace quadtune {
 // calls), pure IEEE arithmetic (no FMA needed), deterministic. With y = 2|x|:
 //   tanh|x| = expm1(y) / (expm1(y) + 2),
 //   expm1(y) = 2^n expm1(r) + (2^n - 1),  n = round(y / ln 2),  r = y - n ln 2 (Cody-Waite,
-//   |r| <= ln2/2),  expm1(r) = r P(r), P a degree-12 Taylor polynomial,
+//   |r| <= ln2/2),  expm1(r) = r P(r), P a degree-12 Taylor polynomial (Estrin's scheme),
 //   2^n built from the exponent bits (|n| <= 58 after capping y at 40).
 // The sign is restored with copysign, so fast_tanh(-x) = -fast_tanh(x) bit for bit, +-0 and
 // denormals map to themselves, +-inf to +-1, NaN to NaN.
-// Error (measured by tests/test_fel.cpp on 2e6 grid points over [-20, 20], 2e7 random points
-// and the special values; max seen 3.3e-16 absolute, 6.4e-16 relative):
-//   |fast_tanh(x) - tanh(x)| <= kFastTanhMaxAbsError and <= kFastTanhMaxRelError |tanh(x)|.
+// Error against glibc's tanh: |fast_tanh(x) - tanh(x)| <= kFastTanhMaxAbsError and
+// <= kFastTanhMaxRelError |tanh(x)|. Largest seen: 3.3e-16 absolute, 7.9e-16 (3.6 ulp)
+// relative, over 2e8 random points, the 2e6-point grid on [-20, 20] and the special values
+// checked by tests/test_fel.cpp. The relative bound leaves room for the ~4 roundings of the
+// small-|x| path plus the reference's own error.
 inline constexpr double kFastTanhMaxAbsError = 5e-16;
-inline constexpr double kFastTanhMaxRelError = 1e-15;
+inline constexpr double kFastTanhMaxRelError = 1.5e-15;
 
 inline double fast_tanh(double x) {
   constexpr double kLog2e = 1.4426950408889634074;
@@ -68,26 +70,23 @@ inline double fast_tanh(double x) {
   const double z = y * kLog2e + kShift;
   const double n = z - kShift;  // round(y / ln 2), exact, |n| <= 58
   const double r = (y - n * kLn2Hi) - n * kLn2Lo;
-  // expm1(r) = r P(r), P the degree-12 Taylor polynomial of (e^r - 1)/r (truncation
-  // < 1.3e-17 relative for |r| <= ln2/2), Horner form.
-  double p = 1.0 / 6227020800.0;
-  p = p * r + 1.0 / 479001600.0;
-  p = p * r + 1.0 / 39916800.0;
-  p = p * r + 1.0 / 3628800.0;
-  p = p * r + 1.0 / 362880.0;
-  p = p * r + 1.0 / 40320.0;
-  p = p * r + 1.0 / 5040.0;
-  p = p * r + 1.0 / 720.0;
-  p = p * r + 1.0 / 120.0;
-  p = p * r + 1.0 / 24.0;
-  p = p * r + 1.0 / 6.0;
-  p = p * r + 0.5;
-  p = p * r + 1.0;
+  // expm1(r) = r P(r), P = sum_{k=0}^{12} r^k / (k+1)! the Taylor polynomial of (e^r - 1)/r
+  // (truncation < 1.3e-17 relative for |r| <= ln2/2), by Estrin's scheme: a dependency chain
+  // about 8 operations deep instead of Horner's 24, which is what bounds the throughput here.
+  constexpr double c0 = 1.0, c1 = 0.5, c2 = 1.0 / 6.0, c3 = 1.0 / 24.0, c4 = 1.0 / 120.0, c5 = 1.0 / 720.0,
+                   c6 = 1.0 / 5040.0, c7 = 1.0 / 40320.0, c8 = 1.0 / 362880.0, c9 = 1.0 / 3628800.0,
+                   c10 = 1.0 / 39916800.0, c11 = 1.0 / 479001600.0, c12 = 1.0 / 6227020800.0;
+  const double r2 = r * r, r4 = r2 * r2, r8 = r4 * r4;
+  const double p01 = c0 + c1 * r, p23 = c2 + c3 * r, p45 = c4 + c5 * r, p67 = c6 + c7 * r, p89 = c8 + c9 * r,
+               p1011 = c10 + c11 * r;
+  const double p03 = p01 + p23 * r2, p47 = p45 + p67 * r2, p811 = p89 + p1011 * r2;
+  const double p07 = p03 + p47 * r4, p812 = p811 + c12 * r4;
+  const double p = p07 + p812 * r8;
   const double q = r * p;
   // 2^n: the low mantissa bits of z hold n (two's complement), and (n + 1023) << 52 is the IEEE
   // bit pattern of 2^n; the shift discards z's exponent bits.
   const double scale = std::bit_cast<double>((std::bit_cast<std::uint64_t>(z) + 1023u) << 52);
-  const double em = scale * q + (scale - 1.0);  // expm1(y); scale - 1 is exact for |n| <= 52
+  const double em = scale * q + (scale - 1.0);  // expm1(y); scale - 1 is exact for |n| <= 53
   return std::copysign(em / (em + 2.0), x);
 }
 
@@ -101,18 +100,24 @@ struct FelOptions {
   // experiment file sets it.
   Axes learning_rate = {0.1, 0.1, 0.1};
   // s in u_nn = s * net2 (N m per unit of net2). NOT in the paper: with +-1 initialisation,
-  // 100 tanh units give |net2| of order 5, i.e. 5 N m at s = 1, hundreds of times what a 0.43 kg
-  // drone (I ~ 2e-3 kg m^2) can take. It multiplies the gradients (33), (35) (chain rule).
+  // 100 tanh units give net2 of RMS about 3, i.e. 3 N m at s = 1, hundreds of times what a 0.43 kg
+  // drone (I ~ 2e-3 kg m^2) can take. It multiplies the gradients (33), (35) (chain rule), so
+  // the adaptation speed scales with eta s^2: on the double-integrator test of
+  // tests/test_fel.cpp, s = 1e-3 shows no visible learning in 120 s for any eta <= 1, while
+  // s = 0.1, eta = 0.1 takes over ~90 % of the torque; s = 1 diverges for eta >= 0.3 (for
+  // eta >= 0.1 with init_output_range = 1).
   double output_scale = 1e-3;
   // W1, b1 drawn uniform in [-init_range, init_range] (paper: 1).
   double init_range = 1.0;
-  // W2, b2 drawn uniform in [-init_output_range, init_output_range] (paper: 1).
+  // W2, b2 drawn uniform in [-init_output_range, init_output_range] (paper: 1). With 1 the
+  // initial u_nn is a random torque bias (RMS 3.0 s N m over seeds, H = 100) that the PID must
+  // cancel first; 0 starts the network silent (W1 still learns once W2 has moved).
   double init_output_range = 1.0;
   // The learning signal is clamp(u_pid, -bound, bound) (N m); only the training uses it, the
   // command keeps the unclipped u_pid. Infinity = off (the paper clips nothing).
   double learning_signal_bound = std::numeric_limits<double>::infinity();
-  // Use fast_tanh() in the control loop instead of std::tanh (difference <= 5e-16 absolute,
-  // about 4 times faster).
+  // Use fast_tanh() in the control loop instead of std::tanh (difference <= 5e-16 absolute;
+  // a step is about 3 times faster).
   bool fast_tanh = true;
 
   // True if every field is in range; otherwise writes a message naming the field to *error.
@@ -163,10 +168,12 @@ class FelNetwork {
 
   // One control step in the paper's order: forward pass on x(k) with W(k), gradient with the
   // learning signal u_fb(k), W(k+1) = W(k) - eta grad (37), and returns u_nn(k) computed with
-  // W(k+1) (N m). One pass over the hidden units: after the rank-one update of W1, b1,
+  // W(k+1) (N m). W1 is read once: after the rank-one update of W1, b1,
   //   net1_new = W1_new x + b1_new = net1 - eta delta (|x|^2 + 1),  delta = dE/db1,
   // so the second forward pass needs no product with W1. This differs from a literal second
-  // pass only by rounding (tests: <= 1e-12 relative over a 6000-step run).
+  // pass only by rounding (tests: <= 1e-12 relative over a 6000-step run; seen ~1e-15).
+  // The tanh loops run as AVX2 on x86-64 CPUs that have it (runtime dispatch, no FMA), with
+  // the same IEEE operations per element as the SSE2 code, so results do not depend on it.
   double step(const std::array<double, 3>& x, double u_fb, double eta);
 
   FelWeights weights() const;
@@ -187,7 +194,7 @@ class FelNetwork {
   double scale_;  // s (N m)
   bool fast_;
   std::vector<double> buf_;      // [W1 col 0 | W1 col 1 | W1 col 2 | b1 | W2], each stride_ long
-  std::vector<double> scratch_;  // stride_: per-unit products W2_new o1_new, summed in fixed order
+  std::vector<double> scratch_;  // [net1 | o1], each stride_ long: per-step work space
   double b2_ = 0.0;
 };
 
