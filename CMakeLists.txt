@@ -14,6 +14,9 @@ option(QUADTUNE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanit
 
 # No -ffast-math anywhere: results must be bit-reproducible and IEEE-conforming.
 add_compile_options(-Wall -Wextra -Wpedantic -ffp-contract=off)  # no FMA contraction: same bytes on every x86-64
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  add_compile_options(-Wno-restrict)  # GCC 12 false positive inside std::string (GCC bug 105329)
+endif()
 if(QUADTUNE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)

@@ -11,8 +11,7 @@ target_link_libraries(quadtune_experiments
 add_executable(quadtune main.cpp)
 target_link_libraries(quadtune PRIVATE quadtune::experiments CLI11::CLI11)
 
-# GCC 12 false positives: -Wrestrict inside std::string (GCC bug 105329) and -Wstringop-truncation
-# inside libfccp's csv.h (a bounded strncpy of the file name it reports in errors).
+# libfccp's csv.h copies the file name for its error messages with a bounded strncpy.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-  set_source_files_properties(config.cpp output.cpp commands.cpp PROPERTIES COMPILE_OPTIONS "-Wno-restrict;-Wno-stringop-truncation")
+  set_source_files_properties(config.cpp PROPERTIES COMPILE_OPTIONS "-Wno-stringop-truncation")
 endif()
