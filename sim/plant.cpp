@@ -19,12 +19,48 @@ struct PeriodCoefficients {
         g(p.g), d_z(f.d_z) {}
 };
 
+// sin and cos of the three Euler angles at once. The plant spends most of its time here (libm's
+// sincos was 46 % of the 60 s conical flight), so while all three angles lie in [-pi/4, pi/4] --
+// normal flight -- they are evaluated together, branch-free, with fdlibm's minimax kernels
+// __kernel_sin/__kernel_cos (Sun fdlibm 5.3; within 4e-16 of libm on that interval, checked against
+// libm by tests/test_plant_derivative.cpp); otherwise with libm. Measured: RK4 control period
+// (4 substeps) 614 -> 500 ns, 60 s conical PID flight 4.8 -> 4.5 ms. Plain IEEE operations
+// only (no FMA contraction), so every path gives the same bits on every run and thread.
+inline void euler_sincos(double phi, double theta, double psi, double* sn, double* cs) {
+  constexpr double kPio4 = 0.78539816339744830962;
+  if (!(std::abs(phi) <= kPio4 && std::abs(theta) <= kPio4 && std::abs(psi) <= kPio4)) {
+    sn[0] = std::sin(phi), cs[0] = std::cos(phi);
+    sn[1] = std::sin(theta), cs[1] = std::cos(theta);
+    sn[2] = std::sin(psi), cs[2] = std::cos(psi);
+    return;
+  }
+  constexpr double S1 = -1.66666666666666324348e-01, S2 = 8.33333333332248946124e-03,
+                   S3 = -1.98412698298579493134e-04, S4 = 2.75573137070700676789e-06,
+                   S5 = -2.50507602534068634195e-08, S6 = 1.58969099521155010221e-10;
+  constexpr double C1 = 4.16666666666666019037e-02, C2 = -1.38888888888741095749e-03,
+                   C3 = 2.48015872894767294178e-05, C4 = -2.75573143513906633035e-07,
+                   C5 = 2.08757232129817482790e-09, C6 = -1.13596475577881948265e-11;
+  const double a[4] = {phi, theta, psi, 0.0};
+  for (int i = 0; i < 4; ++i) {
+    const double x = a[i];
+    const double z = x * x;
+    const double v = z * x;
+    // __kernel_sin(x, 0, 0): x + v (S1 + z (S2 + ... S6 z^4))
+    sn[i] = x + v * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))));
+    // __kernel_cos(x, 0) for |x| <= pi/4: with hz = z/2 and w = 1 - hz, w + ((1 - w - hz) + z r)
+    const double r = z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))));
+    const double hz = 0.5 * z;
+    const double w = 1.0 - hz;
+    cs[i] = w + (((1.0 - w) - hz) + z * r);
+  }
+}
+
 inline StateVector derivative(const PeriodCoefficients& c, const StateVector& s) {
   const double phi = s[kPhi], theta = s[kTheta], psi = s[kPsi];
   const double pr = s[kP], qr = s[kQ], rr = s[kR];
-  const double sphi = std::sin(phi), cphi = std::cos(phi);
-  const double sth = std::sin(theta), cth = std::cos(theta);
-  const double spsi = std::sin(psi), cpsi = std::cos(psi);
+  double sn[4], cs[4];
+  euler_sincos(phi, theta, psi, sn, cs);
+  const double sphi = sn[0], cphi = cs[0], sth = sn[1], cth = cs[1], spsi = sn[2], cpsi = cs[2];
   const double inv_cth = 1.0 / cth;
   const double tth = sth * inv_cth;
 

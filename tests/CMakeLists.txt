@@ -8,3 +8,23 @@ endfunction()
 
 quadtune_test(test_fuzzy_pid quadtune::sim)
 quadtune_test(test_fel quadtune::sim)
+
+# Core units (sim/).
+quadtune_test(test_plant quadtune::sim)
+quadtune_test(test_trajectory quadtune::sim)
+quadtune_test(test_backstepping quadtune::sim)
+quadtune_test(test_pid quadtune::sim)
+quadtune_test(test_metrics quadtune::sim)
+quadtune_test(test_disturbance quadtune::sim)
+quadtune_test(test_simulator quadtune::sim quadtune::experiments)
+target_compile_definitions(test_simulator PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+quadtune_test(test_convergence quadtune::sim quadtune::experiments)
+target_compile_definitions(test_convergence PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# Experiment files and the command line (experiments/).
+quadtune_test(test_config quadtune::experiments)
+target_compile_definitions(test_config PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+quadtune_test(test_cli quadtune::experiments)
+target_compile_definitions(test_cli PRIVATE QUADTUNE_BIN="$<TARGET_FILE:quadtune>" QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(test_cli quadtune)
+quadtune_test(test_plant_derivative quadtune::sim)
