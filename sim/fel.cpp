@@ -61,7 +61,7 @@ FelNetwork::FelNetwork(int hidden, double output_scale, double init_range, doubl
   }
   stride_ = round_up8(hidden);
   buf_.assign(static_cast<std::size_t>(5) * stride_, 0.0);
-  scratch_.assign(2 * static_cast<std::size_t>(stride_), 0.0);
+  scratch_.assign(3 * static_cast<std::size_t>(stride_), 0.0);
   const double r1 = init_range, r2 = init_output_range;
   for (int i = 0; i < hidden_; ++i) {
     for (int j = 0; j < 3; ++j) w1c(j)[i] = rng.uniform(-r1, r1);
@@ -112,7 +112,7 @@ double dot4(const double* __restrict a, const double* __restrict b, int n) {
 // net1 with the updated weights (the rank-one shortcut).
 void update_units(double* __restrict w0, double* __restrict w1, double* __restrict w2c, double* __restrict b,
                   double* __restrict v, double* __restrict net, const double* __restrict o, int n, double x0,
-                  double x1, double x2, double g, double eta, double xx1) {
+                  double x1, double x2, double g, double eta, double xx1, double* __restrict delta) {
   const double eg = eta * g;
   for (int i = 0; i < n; ++i) {
     const double d = g * v[i] * (1.0 - o[i] * o[i]);  // dE/dnet1_i with the old W2, eq. (35)
@@ -122,8 +122,30 @@ void update_units(double* __restrict w0, double* __restrict w1, double* __restri
     w1[i] -= ed * x1;
     w2c[i] -= ed * x2;
     b[i] -= ed;
-    net[i] -= ed * xx1;  // W1_new x + b1_new without the product
+    delta[i] = -ed * xx1;
+    net[i] += delta[i];  // W1_new x + b1_new without the product
   }
+}
+
+// After update_units, o = tanh(net_old) and net = net_old + delta. Then
+//   tanh(net_old + delta) = (o + tanh delta) / (1 + o tanh delta),
+// and for |delta| <= 2^-10 the odd series tanh d = d - d^3/3 + 2 d^5/15 - 17 d^7/315 is exact to
+// double precision (the next term, 62 d^9/2835, is below 2.2e-29 |d|). That turns the second
+// forward pass into one division per unit instead of a tanh; the result is within a few ulp of
+// tanh(net_new) (tests/test_fel.cpp bounds the whole step against a naive reference). Returns
+// false, leaving o as it was, if some |delta| is larger: then the caller evaluates tanh again.
+bool tanh_after_small_shift(const double* __restrict delta, double* __restrict o, int n) {
+  constexpr double kMaxShift = 0x1p-10;
+  int big = 0;
+  for (int i = 0; i < n; ++i) big |= std::fabs(delta[i]) > kMaxShift;
+  if (big) return false;
+  constexpr double c3 = -1.0 / 3.0, c5 = 2.0 / 15.0, c7 = -17.0 / 315.0;
+  for (int i = 0; i < n; ++i) {
+    const double d = delta[i], d2 = d * d;
+    const double t = d + d * d2 * (c3 + d2 * (c5 + d2 * c7));
+    o[i] = (o[i] + t) / (1.0 + o[i] * t);
+  }
+  return true;
 }
 
 }  // namespace
@@ -174,9 +196,11 @@ double FelNetwork::step(const std::array<double, 3>& x, double u_fb, double eta)
   double* o = net + stride_;
   hidden_net(w1c(0), w1c(1), w1c(2), b1(), net, stride_, x);  // forward with W(k)
   tanh_array(net, o, stride_, fast_);
-  update_units(w1c(0), w1c(1), w1c(2), b1(), w2(), net, o, stride_, x[0], x[1], x[2], g, eta, xx1);
+  double* delta = o + stride_;
+  update_units(w1c(0), w1c(1), w1c(2), b1(), w2(), net, o, stride_, x[0], x[1], x[2], g, eta, xx1, delta);
   b2_ -= eta * g;
-  tanh_array(net, o, stride_, fast_);  // forward with W(k+1)
+  // Forward with W(k+1): from the shift of net1 where it is small (fast mode), else anew.
+  if (!(fast_ && tanh_after_small_shift(delta, o, stride_))) tanh_array(net, o, stride_, fast_);
   return scale_ * (dot4(w2(), o, stride_) + b2_);
 }
 

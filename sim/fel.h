@@ -194,7 +194,7 @@ class FelNetwork {
   double scale_;  // s (N m)
   bool fast_;
   std::vector<double> buf_;      // [W1 col 0 | W1 col 1 | W1 col 2 | b1 | W2], each stride_ long
-  std::vector<double> scratch_;  // [net1 | o1], each stride_ long: per-step work space
+  std::vector<double> scratch_;  // [net1 | o1 | delta net1], each stride_ long: per-step work space
   double b2_ = 0.0;
 };
 

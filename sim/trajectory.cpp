@@ -52,7 +52,7 @@ WaypointTrajectory::WaypointTrajectory(std::vector<Waypoint> waypoints, LegTimin
 
 ReferencePoint WaypointTrajectory::at(double t) const {
   ReferencePoint r;
-  if (t <= wp_.front().t) {
+  if (t < wp_.front().t) {
     r.pos = wp_.front().pos;
     r.psi = wp_.front().psi;
     return r;

@@ -1,0 +1,394 @@
+// The quadtune binary end to end: `simulate` writes the files of shared/spec/outputs.md with
+// their columns and keys, deterministically; bad input exits 2 with a message naming the file and
+// key and leaves no output directory; `validate`, `--version`, unknown options; the fuzzy-PID and
+// FEL controllers and the FEL warm start; a smoke run of every shipped experiment file.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#ifndef QUADTUNE_BIN
+#error "QUADTUNE_BIN must be the path of the quadtune executable"
+#endif
+#ifndef QUADTUNE_SOURCE_DIR
+#error "QUADTUNE_SOURCE_DIR must point at the source tree"
+#endif
+
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+const fs::path kExperiments = fs::path(QUADTUNE_SOURCE_DIR) / "experiments";
+const std::string kConical = (kExperiments / "conical.toml").string();
+
+// Every timeseries.csv column of shared/spec/outputs.md.
+const std::vector<std::string> kTimeseriesColumns = {
+    "t",        "x",        "y",          "z",        "vx",        "vy",        "vz",        "phi",       "theta",
+    "psi",      "p",        "q",          "r",        "x_ref",     "y_ref",     "z_ref",     "vx_ref",    "vy_ref",
+    "vz_ref",   "ax_ref",   "ay_ref",     "az_ref",   "psi_ref",   "phi_ref",   "theta_ref", "x_meas",    "y_meas",
+    "z_meas",   "phi_meas", "theta_meas", "psi_meas", "T",         "tau_phi",   "tau_theta", "tau_psi",   "u_pid_phi",
+    "u_pid_theta", "u_pid_psi", "u_nn_phi", "u_nn_theta", "u_nn_psi", "mass",   "d_z",       "d_phi",     "d_theta",
+    "d_psi"};
+
+std::string quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += (c == '\'') ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+struct Result {
+  int rc = -1;
+  std::string out, err;
+};
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream b;
+  b << in.rdbuf();
+  return b.str();
+}
+
+std::vector<std::string> split(const std::string& line, char sep = ',') {
+  std::vector<std::string> f;
+  std::string cur;
+  std::istringstream in(line);
+  while (std::getline(in, cur, sep)) f.push_back(cur);
+  if (!line.empty() && line.back() == sep) f.push_back("");
+  return f;
+}
+
+std::vector<std::string> lines(const std::string& s) {
+  std::vector<std::string> l;
+  std::istringstream in(s);
+  std::string x;
+  while (std::getline(in, x)) l.push_back(x);
+  return l;
+}
+
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() / ("quadtune_test_cli_" + std::to_string(::getpid()) + "_" + info->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+  // Runs the binary with `args` in the temp directory; captures exit code, stdout, stderr.
+  Result run(const std::vector<std::string>& args) const {
+    std::string cmd = "cd " + quote(dir_.string()) + " && " + quote(QUADTUNE_BIN);
+    for (const auto& a : args) cmd += " " + quote(a);
+    cmd += " > " + quote((dir_ / ".stdout").string()) + " 2> " + quote((dir_ / ".stderr").string());
+    const int st = std::system(cmd.c_str());
+    Result r;
+    r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    r.out = slurp(dir_ / ".stdout");
+    r.err = slurp(dir_ / ".stderr");
+    return r;
+  }
+  fs::path write(const std::string& name, const std::string& content) const {
+    const fs::path p = dir_ / name;
+    std::ofstream(p, std::ios::binary) << content;
+    return p;
+  }
+  fs::path dir_;
+};
+
+// metrics.csv as (channel, metric) -> value text.
+std::map<std::pair<std::string, std::string>, std::string> read_metrics(const fs::path& p) {
+  std::map<std::pair<std::string, std::string>, std::string> m;
+  const auto l = lines(slurp(p));
+  EXPECT_FALSE(l.empty());
+  if (l.empty()) return m;
+  EXPECT_EQ(l[0], "channel,metric,value");
+  for (std::size_t i = 1; i < l.size(); ++i) {
+    const auto f = split(l[i]);
+    EXPECT_EQ(f.size(), 3u) << l[i];
+    if (f.size() == 3) {
+      EXPECT_TRUE(m.emplace(std::make_pair(f[0], f[1]), f[2]).second) << "duplicate " << l[i];
+    }
+  }
+  return m;
+}
+
+// A timeseries.csv: header and numeric rows.
+struct Table {
+  std::vector<std::string> header;
+  std::map<std::string, std::size_t> col;
+  std::vector<std::vector<std::string>> rows;
+  double num(std::size_t row, const std::string& name) const { return std::stod(rows.at(row).at(col.at(name))); }
+};
+Table read_table(const fs::path& p) {
+  Table t;
+  const auto l = lines(slurp(p));
+  if (l.empty()) return t;
+  t.header = split(l[0]);
+  for (std::size_t i = 0; i < t.header.size(); ++i) t.col[t.header[i]] = i;
+  for (std::size_t i = 1; i < l.size(); ++i) t.rows.push_back(split(l[i]));
+  return t;
+}
+
+TEST_F(Cli, SimulateConicalWritesTheContractFiles) {
+  const fs::path out = dir_ / "out";
+  const Result r = run({"simulate", kConical, "--controller", "pid", "--no-noise", "--out", out.string()});
+  ASSERT_EQ(r.rc, 0) << r.err;
+  for (const char* f : {"timeseries.csv", "metrics.csv", "manifest.json"}) EXPECT_TRUE(fs::exists(out / f)) << f;
+  // Atomic writes leave no temporaries behind.
+  for (const auto& e : fs::directory_iterator(out))
+    EXPECT_NE(e.path().filename().string().front(), '.') << "left over: " << e.path();
+
+  // timeseries.csv: every column of outputs.md, once; 6000 rows (60 s at 0.01 s), t_k = k h.
+  const Table ts = read_table(out / "timeseries.csv");
+  for (const auto& c : kTimeseriesColumns) EXPECT_EQ(std::count(ts.header.begin(), ts.header.end(), c), 1) << c;
+  ASSERT_EQ(ts.rows.size(), 6000u);
+  for (const auto& row : ts.rows) ASSERT_EQ(row.size(), ts.header.size());
+  for (std::size_t k = 0; k < ts.rows.size(); k += 97) EXPECT_NEAR(ts.num(k, "t"), 0.01 * static_cast<double>(k), 1e-12);
+  // --no-noise: the measurement is the true state, digit for digit.
+  for (const auto& row : ts.rows) {
+    for (const char* c : {"x", "y", "z", "phi", "theta", "psi"})
+      ASSERT_EQ(row[ts.col.at(std::string(c) + "_meas")], row[ts.col.at(c)]) << c;
+  }
+  // Reference of eq. (48)-(51) and the weight change (t >= 45 s: x 1.1) visible in the log.
+  EXPECT_NEAR(ts.num(3000, "x_ref"), 0.2 * 30.0 * std::sin(10.0), 1e-12);
+  EXPECT_EQ(ts.num(3000, "d_z"), 0.0);                   // t = 30 s: eq. (43)'s window is open
+  EXPECT_NEAR(ts.num(3001, "d_z"), 0.5 * 9.81, 1e-12);  // t = 30.01 s
+  EXPECT_EQ(ts.num(4499, "mass"), 0.429);
+  EXPECT_NEAR(ts.num(4501, "mass"), 0.429 * 1.1, 1e-15);
+
+  // metrics.csv: channels x, y, z, phi, theta, psi; RMSE..ITSE for all, IAC only for z and the angles.
+  const auto m = read_metrics(out / "metrics.csv");
+  const std::vector<std::string> channels = {"x", "y", "z", "phi", "theta", "psi"};
+  const std::vector<std::string> metrics = {"RMSE", "MAE", "IAE", "ISE", "ITAE", "ITSE"};
+  EXPECT_EQ(m.size(), 6u * 6u + 4u);
+  std::set<std::string> seen;
+  for (const auto& [key, value] : m) seen.insert(key.first);
+  EXPECT_EQ(seen, std::set<std::string>(channels.begin(), channels.end()));
+  for (const auto& c : channels) {
+    for (const auto& k : metrics) {
+      ASSERT_TRUE(m.count({c, k})) << c << " " << k;
+      EXPECT_TRUE(std::isfinite(std::stod(m.at({c, k})))) << c << " " << k;
+    }
+    EXPECT_EQ(m.count({c, "IAC"}), (c == "x" || c == "y") ? 0u : 1u) << c;
+  }
+  // The metrics are those of the logged rows with e = reference - true state (outputs.md).
+  double sx2 = 0, spsi = 0, stz = 0, sT = 0, stau = 0;
+  for (std::size_t k = 0; k < ts.rows.size(); ++k) {
+    const double ex = ts.num(k, "x_ref") - ts.num(k, "x");
+    sx2 += ex * ex;
+    spsi += std::abs(ts.num(k, "psi_ref") - ts.num(k, "psi"));
+    stz += ts.num(k, "t") * std::abs(ts.num(k, "z_ref") - ts.num(k, "z"));
+    sT += std::abs(ts.num(k, "T"));
+    stau += std::abs(ts.num(k, "tau_theta"));
+  }
+  auto rel = [](double a, double b) { return std::abs(a - b) / std::max(std::abs(b), 1e-300); };
+  EXPECT_LT(rel(std::stod(m.at({"x", "RMSE"})), std::sqrt(sx2 / 6000.0)), 1e-12);
+  EXPECT_LT(rel(std::stod(m.at({"psi", "IAE"})), 0.01 * spsi), 1e-12);
+  EXPECT_LT(rel(std::stod(m.at({"z", "ITAE"})), 0.01 * stz), 1e-12);
+  EXPECT_LT(rel(std::stod(m.at({"z", "IAC"})), 0.01 * sT), 1e-12);
+  EXPECT_LT(rel(std::stod(m.at({"theta", "IAC"})), 0.01 * stau), 1e-12);
+}
+
+TEST_F(Cli, SimulateWritesTheManifestOfTheContract) {
+  const fs::path out = dir_ / "out";
+  const Result r = run({"simulate", kConical, "--controller", "pid", "--no-noise", "--out", out.string(), "--quiet"});
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const json m = json::parse(slurp(out / "manifest.json"));
+  for (const char* k : {"tool", "command", "experiment", "config_sha256", "seed", "controller", "control_period", "duration",
+                        "plant", "position_gains", "attitude_gains", "noise", "disturbances", "status", "wall_seconds", "config"})
+    EXPECT_TRUE(m.contains(k)) << k;
+  ASSERT_TRUE(m["tool"].is_object());
+  EXPECT_EQ(m["tool"]["name"], "quadtune");
+  EXPECT_TRUE(m["tool"]["version"].is_string() && !m["tool"]["version"].get<std::string>().empty());
+  EXPECT_TRUE(m["tool"]["git_commit"].is_string());
+  ASSERT_TRUE(m["command"].is_string());
+  const std::string cmd = m["command"];
+  EXPECT_NE(cmd.find("simulate"), std::string::npos) << cmd;
+  EXPECT_NE(cmd.find("--no-noise"), std::string::npos) << cmd;
+  EXPECT_EQ(m["experiment"], kConical);
+  ASSERT_TRUE(m["config_sha256"].is_string());
+  EXPECT_EQ(m["config_sha256"].get<std::string>().size(), 64u);
+  EXPECT_EQ(m["seed"], 1);
+  EXPECT_EQ(m["controller"], "pid");
+  EXPECT_EQ(m["control_period"], 0.01);
+  EXPECT_EQ(m["duration"], 60.0);
+  for (const char* k : {"mass", "Ix", "Iy", "Iz", "g"}) EXPECT_TRUE(m["plant"][k].is_number()) << k;
+  EXPECT_EQ(m["plant"]["mass"], 0.429);
+  EXPECT_EQ(m["plant"]["g"], 9.81);
+  EXPECT_EQ(m["plant"]["Ix"], 2.237568e-3);
+  for (const char* k : {"k1", "k2", "k3", "k4", "k5", "k6"}) EXPECT_TRUE(m["position_gains"][k].is_number()) << k;
+  for (const char* a : {"phi", "theta", "psi"})
+    for (const char* k : {"kp", "ki", "kd"}) {
+      ASSERT_TRUE(m["attitude_gains"][a][k].is_number()) << a << "." << k;
+      // The PID gains are those of the resolved configuration.
+      EXPECT_EQ(m["attitude_gains"][a][k], m["config"]["attitude"]["pid"][a][k]) << a << "." << k;
+    }
+  EXPECT_EQ(m["noise"], false);
+  EXPECT_EQ(m["disturbances"], true);
+  EXPECT_EQ(m["status"], "ok");
+  EXPECT_TRUE(m["wall_seconds"].is_number());
+  EXPECT_GE(m["wall_seconds"].get<double>(), 0.0);
+  ASSERT_TRUE(m["config"].is_object());
+  EXPECT_EQ(m["config"]["noise"]["enabled"], false);
+  EXPECT_EQ(m["config"]["experiment"]["controller"], "pid");
+}
+
+TEST_F(Cli, SameSeedGivesByteIdenticalFilesAndAnotherSeedDoesNot) {
+  auto sim = [&](const std::string& out, const std::string& seed) {
+    return run({"simulate", kConical, "--seed", seed, "--set", "experiment.duration=10", "--out", (dir_ / out).string(), "--quiet"});
+  };
+  ASSERT_EQ(sim("a", "7").rc, 0);
+  ASSERT_EQ(sim("b", "7").rc, 0);
+  ASSERT_EQ(sim("c", "8").rc, 0);
+  const std::string ta = slurp(dir_ / "a" / "timeseries.csv"), tb = slurp(dir_ / "b" / "timeseries.csv"),
+                    tc = slurp(dir_ / "c" / "timeseries.csv");
+  EXPECT_EQ(lines(ta).size(), 1001u);
+  EXPECT_TRUE(ta == tb) << "same seed, different timeseries.csv";
+  EXPECT_EQ(slurp(dir_ / "a" / "metrics.csv"), slurp(dir_ / "b" / "metrics.csv"));
+  EXPECT_FALSE(ta == tc) << "different seed, same timeseries.csv";
+  EXPECT_NE(slurp(dir_ / "a" / "metrics.csv"), slurp(dir_ / "c" / "metrics.csv"));
+  EXPECT_EQ(json::parse(slurp(dir_ / "c" / "manifest.json"))["seed"], 8);
+}
+
+TEST_F(Cli, BadExperimentFileExits2NamingFileAndKeyWithoutOutput) {
+  const fs::path bad = write("bad.toml", "extends = " + json(kConical).dump() + "\n[plant]\nmasss = 1\n");
+  const fs::path out = dir_ / "never";
+  const Result r = run({"simulate", bad.string(), "--out", out.string()});
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.err.find(bad.string()), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("plant.masss"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+  // A bad value: named with the key and the value.
+  const fs::path neg = write("neg.toml", "[plant]\nmass = -2.5\n");
+  const Result r2 = run({"simulate", neg.string(), "--out", out.string()});
+  EXPECT_EQ(r2.rc, 2);
+  EXPECT_NE(r2.err.find(neg.string()), std::string::npos) << r2.err;
+  EXPECT_NE(r2.err.find("plant.mass"), std::string::npos) << r2.err;
+  EXPECT_NE(r2.err.find("-2.5"), std::string::npos) << r2.err;
+  EXPECT_FALSE(fs::exists(out));
+  // A bad --set, a missing file, --init-weights with a controller that has no weights.
+  EXPECT_EQ(run({"simulate", kConical, "--set", "plant.mass", "--out", out.string()}).rc, 2);
+  const Result r3 = run({"simulate", (dir_ / "absent.toml").string(), "--out", out.string()});
+  EXPECT_EQ(r3.rc, 2);
+  EXPECT_NE(r3.err.find("absent.toml"), std::string::npos) << r3.err;
+  EXPECT_EQ(run({"simulate", kConical, "--init-weights", kConical, "--out", out.string()}).rc, 2);
+  EXPECT_FALSE(fs::exists(out));
+}
+
+TEST_F(Cli, DivergedFlightExits3AndStillWritesItsFiles) {
+  const fs::path out = dir_ / "out";
+  const Result r = run({"simulate", kConical, "--set", "limits.torque_max=[1e-9, 1e-9, 1e-9]", "--set",
+                     "initial_state.rates=[5.0, 0.0, 0.0]", "--out", out.string(), "--quiet"});
+  ASSERT_EQ(r.rc, 3) << r.err;
+  const json m = json::parse(slurp(out / "manifest.json"));
+  EXPECT_EQ(m["status"], "diverged");
+  const Table ts = read_table(out / "timeseries.csv");
+  EXPECT_GT(ts.rows.size(), 0u);
+  EXPECT_LT(ts.rows.size(), 6000u);
+  for (const auto& [key, value] : read_metrics(out / "metrics.csv")) EXPECT_EQ(value, "nan") << key.first << " " << key.second;
+}
+
+TEST_F(Cli, ValidateGoodAndBadFiles) {
+  const Result ok = run({"validate", kConical});
+  EXPECT_EQ(ok.rc, 0) << ok.err;
+  EXPECT_NE(ok.out.find("ok"), std::string::npos) << ok.out;
+  const fs::path bad = write("bad.toml", "[trajectory]\ntype = \"circle\"\n");
+  const Result b = run({"validate", bad.string()});
+  EXPECT_EQ(b.rc, 2);
+  EXPECT_NE(b.err.find(bad.string()), std::string::npos) << b.err;
+  EXPECT_NE(b.err.find("trajectory.type"), std::string::npos) << b.err;
+  EXPECT_NE(b.err.find("circle"), std::string::npos) << b.err;
+  EXPECT_EQ(run({"validate", kConical, bad.string()}).rc, 2);  // any bad file fails the command
+  EXPECT_EQ(run({"validate", kConical, "--set", "plant.mass=-1"}).rc, 2);
+}
+
+TEST_F(Cli, VersionUnknownOptionsAndMissingSubcommand) {
+  const Result v = run({"--version"});
+  EXPECT_EQ(v.rc, 0);
+  EXPECT_NE((v.out + v.err).find("quadtune"), std::string::npos) << v.out << v.err;
+  EXPECT_NE((v.out + v.err).find("0.1.0"), std::string::npos) << v.out << v.err;
+  EXPECT_EQ(run({"simulate", kConical, "--bogus", "--out", (dir_ / "o").string()}).rc, 2);
+  EXPECT_EQ(run({"--bogus"}).rc, 2);
+  EXPECT_EQ(run({}).rc, 2);
+  EXPECT_EQ(run({"fly", kConical}).rc, 2);
+  EXPECT_EQ(run({"simulate", kConical, "--controller", "lqr", "--out", (dir_ / "o").string()}).rc, 2);
+  EXPECT_EQ(run({"simulate", kConical, "--seed", "abc", "--out", (dir_ / "o").string()}).rc, 2);
+  EXPECT_FALSE(fs::exists(dir_ / "o"));
+}
+
+TEST_F(Cli, FuzzyPidSmokeRun) {
+  const fs::path out = dir_ / "fz";
+  const Result r = run({"simulate", kConical, "--controller", "fuzzy_pid", "--set", "experiment.duration=5", "--out", out.string(), "--quiet"});
+  EXPECT_TRUE(r.rc == 0 || r.rc == 3) << "rc " << r.rc << ": " << r.err;
+  ASSERT_TRUE(fs::exists(out / "manifest.json"));
+  const json m = json::parse(slurp(out / "manifest.json"));
+  EXPECT_EQ(m["controller"], "fuzzy_pid");
+  const Table ts = read_table(out / "timeseries.csv");
+  for (const auto& c : kTimeseriesColumns) EXPECT_TRUE(ts.col.count(c)) << c;
+  if (r.rc == 0) {
+    EXPECT_EQ(ts.rows.size(), 500u);
+  }
+}
+
+TEST_F(Cli, FelSmokeRunWritesWeightsThatWarmStartAnotherRun) {
+  const fs::path out = dir_ / "fel";
+  const Result r = run({"simulate", kConical, "--controller", "fel", "--set", "experiment.duration=5", "--out", out.string(), "--quiet"});
+  EXPECT_TRUE(r.rc == 0 || r.rc == 3) << "rc " << r.rc << ": " << r.err;
+  ASSERT_TRUE(fs::exists(out / "fel_weights.json")) << r.err;
+  const json w = json::parse(slurp(out / "fel_weights.json"));
+  ASSERT_TRUE(w.contains("weights"));
+  for (const char* a : {"phi", "theta", "psi"}) {
+    ASSERT_TRUE(w["weights"].contains(a)) << a;
+    const int H = w["weights"][a]["hidden"];
+    EXPECT_EQ(w["weights"][a]["w1"].size(), static_cast<std::size_t>(3 * H));
+    EXPECT_EQ(w["weights"][a]["w2"].size(), static_cast<std::size_t>(H));
+  }
+  EXPECT_EQ(json::parse(slurp(out / "manifest.json"))["controller"], "fel");
+  // Warm start from those weights.
+  const fs::path out2 = dir_ / "fel2";
+  const Result r2 = run({"simulate", kConical, "--controller", "fel", "--set", "experiment.duration=5", "--init-weights",
+                      (out / "fel_weights.json").string(), "--out", out2.string(), "--quiet"});
+  EXPECT_TRUE(r2.rc == 0 || r2.rc == 3) << "rc " << r2.rc << ": " << r2.err;
+  ASSERT_TRUE(fs::exists(out2 / "manifest.json"));
+  const json m2 = json::parse(slurp(out2 / "manifest.json"));
+  EXPECT_EQ(m2["config"]["attitude"]["fel"]["initial_weights"], (out / "fel_weights.json").string());
+  // A weights file that is not JSON is bad input.
+  const fs::path junk = write("junk.json", "{not json");
+  EXPECT_EQ(run({"simulate", kConical, "--controller", "fel", "--init-weights", junk.string(), "--out", (dir_ / "j").string()}).rc, 2);
+  EXPECT_FALSE(fs::exists(dir_ / "j"));
+}
+
+TEST_F(Cli, EveryShippedExperimentSmokeRuns) {
+  int n = 0;
+  for (const auto& e : fs::directory_iterator(kExperiments)) {
+    if (e.path().extension() != ".toml") continue;
+    ++n;
+    SCOPED_TRACE(e.path().string());
+    const fs::path out = dir_ / e.path().stem();
+    const Result r = run({"simulate", e.path().string(), "--set", "experiment.duration=2", "--out", out.string(), "--quiet"});
+    EXPECT_EQ(r.rc, 0) << r.err;
+    const Table ts = read_table(out / "timeseries.csv");
+    EXPECT_EQ(ts.rows.size(), 200u);
+    EXPECT_TRUE(fs::exists(out / "metrics.csv"));
+    ASSERT_TRUE(fs::exists(out / "manifest.json"));
+    EXPECT_EQ(json::parse(slurp(out / "manifest.json"))["status"], "ok");
+  }
+  EXPECT_GE(n, 3);  // conical, square, spiral
+}
+
+}  // namespace
