@@ -73,8 +73,8 @@ FelNetwork::FelNetwork(int hidden, double output_scale, double init_range, doubl
 
 namespace {
 
-// tanh over an array: the bulk of the cost of a step. On x86-64 a second AVX2 copy is selected
-// at load time when the CPU has it; it vectorises 4-wide instead of 2-wide and uses no FMA, so
+// tanh over an array: the bulk of the cost of a step. On x86-64 a second AVX2 copy of this and
+// the other per-unit loops is selected at load time when the CPU has it; it vectorises 4-wide instead of 2-wide and uses no FMA, so
 // each element goes through the same IEEE operations and the results are identical.
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__AVX2__)
 #define QUADTUNE_FEL_CLONES __attribute__((target_clones("avx2", "default")))
@@ -91,7 +91,7 @@ QUADTUNE_FEL_CLONES void tanh_array(const double* __restrict in, double* __restr
 }
 
 // net[i] = W1 row i . x + b1[i]
-void hidden_net(const double* __restrict w0, const double* __restrict w1, const double* __restrict w2c,
+QUADTUNE_FEL_CLONES void hidden_net(const double* __restrict w0, const double* __restrict w1, const double* __restrict w2c,
                 const double* __restrict b, double* __restrict net, int n, const std::array<double, 3>& x) {
   const double x0 = x[0], x1 = x[1], x2 = x[2];
   for (int i = 0; i < n; ++i) net[i] = w0[i] * x0 + w1[i] * x1 + w2c[i] * x2 + b[i];
@@ -100,7 +100,7 @@ void hidden_net(const double* __restrict w0, const double* __restrict w1, const 
 // sum_i a[i] b[i] (n a multiple of 4) in a fixed order: four interleaved partial sums, then
 // (s0 + s1) + (s2 + s3). The order is part of the result, so it is spelled out rather than left
 // to the compiler (which may not reassociate without -ffast-math anyway).
-double dot4(const double* __restrict a, const double* __restrict b, int n) {
+QUADTUNE_FEL_CLONES double dot4(const double* __restrict a, const double* __restrict b, int n) {
   double s[4] = {0.0, 0.0, 0.0, 0.0};
   for (int i = 0; i < n; i += 4) {
     for (int j = 0; j < 4; ++j) s[j] += a[i + j] * b[i + j];
@@ -110,7 +110,7 @@ double dot4(const double* __restrict a, const double* __restrict b, int n) {
 
 // The update (33), (35), (37) of one step, element-wise over hidden units; on exit net holds
 // net1 with the updated weights (the rank-one shortcut).
-void update_units(double* __restrict w0, double* __restrict w1, double* __restrict w2c, double* __restrict b,
+QUADTUNE_FEL_CLONES void update_units(double* __restrict w0, double* __restrict w1, double* __restrict w2c, double* __restrict b,
                   double* __restrict v, double* __restrict net, const double* __restrict o, int n, double x0,
                   double x1, double x2, double g, double eta, double xx1, double* __restrict delta) {
   const double eg = eta * g;
@@ -127,18 +127,32 @@ void update_units(double* __restrict w0, double* __restrict w1, double* __restri
   }
 }
 
-// After update_units, o = tanh(net_old) and net = net_old + delta. Then
-//   tanh(net_old + delta) = (o + tanh delta) / (1 + o tanh delta),
-// and for |delta| <= 2^-10 the odd series tanh d = d - d^3/3 + 2 d^5/15 - 17 d^7/315 is exact to
-// double precision (the next term, 62 d^9/2835, is below 2.2e-29 |d|). That turns the second
-// forward pass into one division per unit instead of a tanh; the result is within a few ulp of
-// tanh(net_new) (tests/test_fel.cpp bounds the whole step against a naive reference). Returns
-// false, leaving o as it was, if some |delta| is larger: then the caller evaluates tanh again.
-bool tanh_after_small_shift(const double* __restrict delta, double* __restrict o, int n) {
-  constexpr double kMaxShift = 0x1p-10;
-  int big = 0;
-  for (int i = 0; i < n; ++i) big |= std::fabs(delta[i]) > kMaxShift;
+// After update_units, o = tanh(net_old) and net = net_old + delta. When every shift is small,
+// tanh(net_new) follows from o without another tanh:
+//  - |delta| <= 2^-20: the Taylor series tanh(a + d) = o + (1 - o^2) d (1 - o d) + R with
+//    |R| <= |d|^3 / 3 <= 3e-19 (the third derivative of tanh is at most 2 in magnitude):
+//    exact to double precision, and no division;
+//  - |delta| <= 2^-10: tanh(a + d) = (o + tanh d) / (1 + o tanh d), with the odd series
+//    tanh d = d - d^3/3 + 2 d^5/15 - 17 d^7/315 exact to double precision (the next term,
+//    62 d^9/2835, is below 2.2e-29 |d|).
+// Either result is within a few ulp of tanh(net_new) (tests/test_fel.cpp bounds the whole step
+// against a naive reference). Returns false, leaving o as it was, if some |delta| is larger:
+// then the caller evaluates tanh again.
+QUADTUNE_FEL_CLONES bool tanh_after_small_shift(const double* __restrict delta, double* __restrict o, int n) {
+  int medium = 0, big = 0;
+  for (int i = 0; i < n; ++i) {
+    const double ad = std::fabs(delta[i]);
+    medium |= ad > 0x1p-20;
+    big |= ad > 0x1p-10;
+  }
   if (big) return false;
+  if (!medium) {
+    for (int i = 0; i < n; ++i) {
+      const double d = delta[i], oi = o[i];
+      o[i] = oi + (1.0 - oi * oi) * d * (1.0 - oi * d);
+    }
+    return true;
+  }
   constexpr double c3 = -1.0 / 3.0, c5 = 2.0 / 15.0, c7 = -17.0 / 315.0;
   for (int i = 0; i < n; ++i) {
     const double d = delta[i], d2 = d * d;

@@ -45,10 +45,14 @@ inline void euler_sincos(double phi, double theta, double psi, double* sn, doubl
     const double x = a[i];
     const double z = x * x;
     const double v = z * x;
-    // __kernel_sin(x, 0, 0): x + v (S1 + z (S2 + ... S6 z^4))
-    sn[i] = x + v * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))));
+    // The polynomials in z are evaluated in Estrin's form: the RK4 stages are sequential, so the
+    // latency of this chain (not the operation count) sets the speed of the plant.
+    const double z2 = z * z, z4 = z2 * z2;
+    // __kernel_sin(x, 0, 0): x + v (S1 + z S2 + ... + z^5 S6)
+    const double ps = (S1 + z * S2) + z2 * (S3 + z * S4) + z4 * (S5 + z * S6);
+    sn[i] = x + v * ps;
     // __kernel_cos(x, 0) for |x| <= pi/4: with hz = z/2 and w = 1 - hz, w + ((1 - w - hz) + z r)
-    const double r = z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))));
+    const double r = z * ((C1 + z * C2) + z2 * (C3 + z * C4) + z4 * (C5 + z * C6));
     const double hz = 0.5 * z;
     const double w = 1.0 - hz;
     cs[i] = w + (((1.0 - w) - hz) + z * r);

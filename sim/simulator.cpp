@@ -100,10 +100,11 @@ struct RefSample {
   double phi_ff = 0.0, theta_ff = 0.0;
 };
 
-RefSample sample(const Trajectory& traj, double t, double g) {
+// The feed-forward attitude is only needed by controllers that look the reference ahead (FEL).
+RefSample sample(const Trajectory& traj, double t, double g, bool with_feedforward) {
   RefSample s;
   s.ref = traj.at(t);
-  feedforward_attitude(s.ref, g, s.phi_ff, s.theta_ff);
+  if (with_feedforward) feedforward_attitude(s.ref, g, s.phi_ff, s.theta_ff);
   return s;
 }
 
@@ -151,7 +152,8 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
   StateVector s = sc.initial_state;
   StepRecord row;
   // References at t_k, t_{k+1}, t_{k+2} (eq. 29 looks two control steps ahead).
-  RefSample ring[3] = {sample(traj, 0.0, P.g), sample(traj, h, P.g), sample(traj, 2.0 * h, P.g)};
+  const bool ff = sc.controller.kind == ControllerKind::kFel;
+  RefSample ring[3] = {sample(traj, 0.0, P.g, ff), sample(traj, h, P.g, ff), sample(traj, 2.0 * h, P.g, ff)};
   const auto& L = sc.limits;
   const double pos_std = sc.noise.enabled ? sc.noise.position_std_m : 0.0;
   const double att_std = sc.noise.enabled ? sc.noise.attitude_std_rad : 0.0;
@@ -239,7 +241,7 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
     integrate_period(P, u, f, h, sc.integration_substeps, s);
     ring[0] = ring[1];
     ring[1] = ring[2];
-    ring[2] = sample(traj, static_cast<double>(k + 3) * h, P.g);
+    ring[2] = sample(traj, static_cast<double>(k + 3) * h, P.g, ff);
 
     // 6. divergence check at t_{k+1}.
     const double t1 = static_cast<double>(k + 1) * h;

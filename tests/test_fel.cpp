@@ -253,9 +253,12 @@ TEST(FastTanh, SpecialValues) {
 // ---------------------------------------------------------------------------------------------
 // (d) The one-pass step() (rank-one shortcut for the second forward pass, SoA storage, blocked
 // sum) against the naive reference over a 6000-step run with weights that move substantially.
-void RunFastVsNaive(bool use_fast_tanh) {
+// The learning rate sets the size of the per-step shift of net1 and so which path the second
+// forward pass takes in fast mode: eta = 0.5 mixes the tanh-addition formula (shifts <= 2^-10)
+// with a fresh tanh, 0.01 uses the addition formula, 1e-5 the quadratic Taylor step (<= 2^-20).
+void RunFastVsNaive(bool use_fast_tanh, double eta = 0.5, double min_weight_change = 1e-2) {
   const int h = 100, steps = 6000;
-  const double s = 0.1, eta = 0.5;
+  const double s = 0.1;
   Rng rng(2024);
   FelNetwork net(h, s, 1.0, 1.0, rng, use_fast_tanh);
   NaiveNet ref(net.weights(), s);
@@ -280,7 +283,7 @@ void RunFastVsNaive(bool use_fast_tanh) {
     max_w_diff = std::max(max_w_diff, std::fabs(wa[i] - wb[i]));
     max_w_change = std::max(max_w_change, std::fabs(wb[i] - w_init[i]));
   }
-  EXPECT_GT(max_w_change, 1e-2);  // the run does train the network
+  EXPECT_GT(max_w_change, min_weight_change);  // the run does train the network
   EXPECT_LE(max_diff, 1e-12 * max_u) << "max |u_fast - u_naive| = " << max_diff << ", max |u| = " << max_u;
   EXPECT_LE(max_w_diff, 1e-12 * max_abs(wb)) << "max weight difference " << max_w_diff;
   EXPECT_LE(max_self, 1e-12 * max_u);
@@ -288,6 +291,8 @@ void RunFastVsNaive(bool use_fast_tanh) {
 
 TEST(FelNetwork, OnePassStepMatchesNaiveReferenceStdTanh) { RunFastVsNaive(false); }
 TEST(FelNetwork, OnePassStepMatchesNaiveReferenceFastTanh) { RunFastVsNaive(true); }
+TEST(FelNetwork, OnePassStepMatchesNaiveReferenceSmallShifts) { RunFastVsNaive(true, 0.01, 1e-4); }
+TEST(FelNetwork, OnePassStepMatchesNaiveReferenceTinyShifts) { RunFastVsNaive(true, 1e-5, 1e-7); }
 
 // The library's tanh loop may run as an AVX2 clone; it must give the bits of the inline scalar
 // fast_tanh (no FMA, same operations), and output() must sum in the documented order.
