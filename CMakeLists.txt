@@ -30,12 +30,7 @@ find_package(nlohmann_json 3 REQUIRED)
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 find_package(FastCppCsvParser REQUIRED)
 
-# Version and commit recorded in every manifest.
-execute_process(COMMAND git rev-parse HEAD WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}"
-                OUTPUT_VARIABLE QUADTUNE_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT QUADTUNE_GIT_COMMIT)
-  set(QUADTUNE_GIT_COMMIT "unknown")
-endif()
+# The git commit recorded in every manifest is read at build time: cmake/version.cmake.
 
 add_subdirectory(sim)
 add_subdirectory(experiments)

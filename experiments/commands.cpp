@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <iterator>
 
 #include "experiments/config.h"
 #include "experiments/output.h"
@@ -61,24 +62,29 @@ int run_simulate(const SimulateArgs& args) {
   try {
     ex = load_experiment(args.experiment, overrides_of(args));
     if (args.init_weights) {
+      const std::string& wf = *args.init_weights;
       if (ex.scenario.controller.kind != ControllerKind::kFel)
         throw ConfigError("--init-weights: only the fel controller has weights (controller is " +
                           std::string(to_string(ex.scenario.controller.kind)) + ")");
-      std::ifstream in(*args.init_weights);
-      if (!in) throw ConfigError(*args.init_weights + ": cannot open the weights file");
+      if (!fs::is_regular_file(wf)) throw ConfigError(wf + ": --init-weights needs a regular file (a fel_weights.json)");
+      std::ifstream in(wf, std::ios::binary);
+      if (!in) throw ConfigError(wf + ": cannot open the weights file");
+      const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
       nlohmann::json j;
       try {
-        j = nlohmann::json::parse(in);
-      } catch (const nlohmann::json::parse_error& e) {
-        throw ConfigError(*args.init_weights + ": not valid JSON: " + e.what());
+        j = nlohmann::json::parse(text);
+      } catch (const nlohmann::json::exception& e) {
+        throw ConfigError(wf + ": not valid JSON: " + e.what());
       }
-      auto w = fel_weights_from_json(j.contains("weights") ? j.at("weights") : j, *args.init_weights);
+      auto w = fel_weights_from_json(j.is_object() && j.contains("weights") ? j.at("weights") : j, wf);
       for (int a = 0; a < 3; ++a)
         if (w[a].hidden != ex.scenario.controller.fel.hidden)
-          throw ConfigError(*args.init_weights + ": hidden = " + std::to_string(w[a].hidden) +
+          throw ConfigError(wf + ": hidden = " + std::to_string(w[a].hidden) +
                             " but attitude.fel.hidden = " + std::to_string(ex.scenario.controller.fel.hidden));
       ex.scenario.controller.fel_initial_weights = std::move(w);
-      ex.resolved["attitude"]["fel"]["initial_weights"] = *args.init_weights;
+      // The weights are part of the configuration: record where they came from and what they were.
+      ex.resolved["attitude"]["fel"]["initial_weights"] = {{"file", wf}, {"sha256", sha256_hex(text)}};
+      ex.config_sha256 = sha256_hex(ex.resolved.dump());
     }
   } catch (const ConfigError& e) {
     std::fprintf(stderr, "quadtune simulate: %s\n", e.what());
@@ -91,6 +97,10 @@ int run_simulate(const SimulateArgs& args) {
                            : fs::path(args.out);
   try {
     fs::create_directories(out);
+    // The manifest is written last and marks a complete run: remove an earlier run's manifest
+    // first, and any output of ours this run will not rewrite, so nothing stale stands beside
+    // the new files.
+    for (const char* f : {"manifest.json", "fel_weights.json"}) fs::remove(out / f);
     TimeseriesCsvSink ts(out / "timeseries.csv");
     const auto t0 = std::chrono::steady_clock::now();
     const RunResult r = simulate(sc, &ts);

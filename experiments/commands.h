@@ -19,7 +19,7 @@ inline constexpr int kExitDiverged = 3;
 struct SimulateArgs {
   std::string experiment;                 // EXPERIMENT.toml
   std::optional<std::string> controller;  // --controller
-  std::optional<std::uint64_t> seed;      // --seed
+  std::optional<std::int64_t> seed;       // --seed, in [0, 2^63 - 1] (a TOML integer)
   bool no_noise = false;                  // --no-noise
   bool no_disturbances = false;           // --no-disturbances
   std::vector<std::string> set;           // --set key=value (repeatable)

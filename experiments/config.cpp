@@ -23,6 +23,13 @@ std::string fmt(double v) {
   return o.str();
 }
 
+std::string read_file(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream buf;
+  buf << in.rdbuf();
+  return buf.str();
+}
+
 std::string where(const toml::node* n, const std::string& file) {
   if (n && n->source().path && n->source().begin.line > 0)
     return *n->source().path + ":" + std::to_string(n->source().begin.line);
@@ -145,6 +152,12 @@ class Section {
   }
 
   std::string full(const std::string& key) const { return prefix_.empty() ? key : prefix_ + "." + key; }
+  const std::string& file() const { return file_; }
+  // The file a key was written in ("--set" for an override; "" if absent or unknown).
+  std::string origin(const std::string& key) const {
+    const toml::node* n = t_ ? t_->get(key) : nullptr;
+    return n && n->source().path ? *n->source().path : std::string();
+  }
 
  private:
   const toml::node* get(const std::string& key) {
@@ -166,12 +179,16 @@ class Section {
   std::set<std::string> used_;
 };
 
-// Overlay b onto a: tables merge key by key, anything else replaces.
-void merge(toml::table& a, const toml::table& b) {
-  for (const auto& [k, v] : b) {
+// Overlay b onto a: tables merge key by key, anything else replaces. Nodes are moved, not copied,
+// because toml++ keeps a node's source position (file and line, for error messages) only on move.
+void merge(toml::table& a, toml::table&& b) {
+  for (auto&& [k, v] : b) {
     toml::node* existing = a.get(k);
-    if (existing && existing->is_table() && v.is_table()) merge(*existing->as_table(), *v.as_table());
-    else a.insert_or_assign(k, v);
+    if (existing && existing->is_table() && v.is_table()) {
+      merge(*existing->as_table(), std::move(*v.as_table()));
+    } else {
+      v.visit([&](auto&& val) { a.insert_or_assign(k, std::move(val)); });
+    }
   }
 }
 
@@ -179,6 +196,7 @@ toml::table parse_override(const std::string& o) {
   const auto eq = o.find('=');
   if (eq == std::string::npos || eq == 0) throw ConfigError("--set " + o + ": expected key=value, e.g. --set plant.mass=0.44");
   const std::string key = o.substr(0, eq), value = o.substr(eq + 1);
+  if (o.find_first_of("\r\n") != std::string::npos) throw ConfigError("--set " + o + ": a key=value may not contain a line break");
   try {
     return toml::parse(key + " = " + value, std::string_view("--set"));
   } catch (const toml::parse_error&) {
@@ -244,6 +262,7 @@ std::shared_ptr<const Trajectory> load_trajectory(Section& root, const std::file
   st.finish();
   Section wp = t.sub("waypoints");
   const bool has_file = wp.has("file");
+  const std::string wfile_origin = wp.origin("file");
   const std::string wfile = wp.text("file", "");
   const LegTiming wtiming = timing_from(wp);
   wp.finish();
@@ -276,10 +295,12 @@ std::shared_ptr<const Trajectory> load_trajectory(Section& root, const std::file
   }
   // waypoints
   if (!has_file) throw ConfigError(file.string() + ": trajectory.waypoints.file: required when trajectory.type = \"waypoints\"");
+  // A relative path is relative to the file that names it (an `extends` base or the experiment).
   std::filesystem::path csv = wfile;
-  if (csv.is_relative()) csv = file.parent_path() / csv;
+  if (csv.is_relative()) csv = (wfile_origin.empty() || wfile_origin == "--set" ? file : std::filesystem::path(wfile_origin)).parent_path() / csv;
   auto points = read_waypoints_csv(csv);
-  out["waypoints"] = {{"file", csv.string()}, {"timing", timing_name(wtiming)}, {"count", points.size()}};
+  out["waypoints"] = {{"file", csv.string()}, {"timing", timing_name(wtiming)}, {"count", points.size()},
+                      {"sha256", sha256_hex(read_file(csv))}};
   try {
     return std::make_shared<WaypointTrajectory>(std::move(points), wtiming);
   } catch (const std::invalid_argument& e) {
@@ -297,7 +318,7 @@ std::vector<DisturbanceTerm> load_disturbances(Section& d, const PlantParams& pl
     const toml::node* n = terms->get(i);
     const std::string prefix = d.full("terms") + "[" + std::to_string(i) + "]";
     if (!n->is_table()) d.fail(n, "terms", "entry " + std::to_string(i) + " is not a table");
-    Section s(n->as_table(), prefix, "");
+    Section s(n->as_table(), prefix, d.file());
     DisturbanceTerm t;
     const std::string ch = s.text("channel", "", {"z", "phi", "theta", "psi"});
     if (ch.empty()) s.fail(n, "channel", "required (\"z\", \"phi\", \"theta\" or \"psi\")");
@@ -314,6 +335,11 @@ std::vector<DisturbanceTerm> load_disturbances(Section& d, const PlantParams& pl
       amp *= I;  // an angular acceleration becomes the torque that produces it
     }
     t.amplitude = amp;
+    for (const char* k : {"omega1", "omega2", "phase"}) {
+      const bool used = (t.shape == DisturbanceShape::kSinCos && std::string(k) != "phase") ||
+                        (t.shape == DisturbanceShape::kSine && std::string(k) != "omega2");
+      if (s.has(k) && !used) s.fail(n->as_table()->get(k), k, "has no meaning for shape \"" + shape + "\"");
+    }
     t.omega1 = s.number("omega1", 0.0, any("(rad/s)"));
     t.omega2 = s.number("omega2", 0.0, any("(rad/s)"));
     t.phase = s.number("phase", 0.0, any("(rad)"));
@@ -386,7 +412,11 @@ toml::table parse_experiment_file(const std::filesystem::path& path, int depth) 
   if (base.is_relative()) base = path.parent_path() / base;
   toml::table merged = parse_experiment_file(base, depth + 1);
   t.erase("extends");
-  merge(merged, t);
+  // A name belongs to its file: one that extends another is named by its own file stem unless
+  // it sets experiment.name, so that its results never land in the base experiment's folder.
+  if (!t.at_path("experiment.name"))
+    if (toml::table* e = merged["experiment"].as_table()) e->erase("name");
+  merge(merged, std::move(t));
   return merged;
 }
 }  // namespace
@@ -394,7 +424,7 @@ toml::table parse_experiment_file(const std::filesystem::path& path, int depth) 
 Experiment load_experiment(const std::filesystem::path& path, const std::vector<std::string>& overrides) {
   const std::string file = path.string();
   toml::table root = parse_experiment_file(path, 0);
-  for (const auto& o : overrides) merge(root, parse_override(o));
+  for (const auto& o : overrides) merge(root, parse_override(o));  // parse_override returns a temporary
 
   Experiment ex;
   ex.path = path;
@@ -459,7 +489,8 @@ Experiment load_experiment(const std::filesystem::path& path, const std::vector<
   l.finish();
 
   Section dv = r.sub("divergence");
-  sc.divergence.max_tilt_rad = dv.number("max_tilt", sc.divergence.max_tilt_rad, positive("(rad)"));
+  sc.divergence.max_tilt_rad = dv.number("max_tilt", sc.divergence.max_tilt_rad,
+                                         {[](double v) { return v > 0 && v < 1.5707963267948966; }, "a number in (0, pi/2) (rad: eq. 3 is singular at pi/2)"});
   sc.divergence.max_position_error_m = dv.number("max_position_error", sc.divergence.max_position_error_m, positive("(m)"));
   dv.finish();
 
@@ -572,7 +603,10 @@ std::array<FelWeights, 3> fel_weights_from_json(const nlohmann::json& j, const s
     const std::string ax = kAxisNames[a];
     try {
       const auto& n = j.at(ax);
-      w[a].hidden = n.at("hidden").get<int>();
+      const auto hidden = n.at("hidden").get<std::int64_t>();
+      if (hidden < 1 || hidden > 100000)
+        throw ConfigError(source + ": " + ax + ".hidden must be in [1, 100000], got " + std::to_string(hidden));
+      w[a].hidden = static_cast<int>(hidden);
       w[a].w1 = n.at("w1").get<std::vector<double>>();
       w[a].b1 = n.at("b1").get<std::vector<double>>();
       w[a].w2 = n.at("w2").get<std::vector<double>>();

@@ -1,6 +1,8 @@
 // quadtune command-line entry point. Options are parsed with CLI11; every failure becomes a
 // message and an exit code (see experiments/commands.h), never an exception through main.
+#include <cstdint>
 #include <cstdio>
+#include <limits>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -28,7 +30,8 @@ int main(int argc, char** argv) {
   s->add_option("experiment", sim.experiment, "Experiment file (TOML), e.g. experiments/conical.toml")->required();
   s->add_option("--controller", sim.controller, "Attitude controller (overrides experiment.controller)")
       ->check(CLI::IsMember({"pid", "fuzzy_pid", "fel"}));
-  s->add_option("--seed", sim.seed, "Run seed: measurement noise and FEL initialisation streams (overrides experiment.seed)");
+  s->add_option("--seed", sim.seed, "Run seed >= 0: measurement noise and FEL initialisation streams (overrides experiment.seed)")
+      ->check(CLI::Range(std::int64_t{0}, std::numeric_limits<std::int64_t>::max()));
   s->add_flag("--no-noise", sim.no_noise, "Disable measurement noise (noise.enabled = false)");
   s->add_flag("--no-disturbances", sim.no_disturbances, "Disable disturbances (disturbances.enabled = false)");
   s->add_option("--set", sim.set, "Override a key of the experiment file, e.g. --set plant.mass=0.44 (repeatable)");

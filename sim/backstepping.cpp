@@ -35,8 +35,11 @@ PositionCommand backstepping(double m, double g, const PositionGains& k, const R
   PositionCommand c;
   c.thrust_N = m / (std::cos(phi_meas) * std::cos(theta_meas)) *
                (ref.acc.z() + g + (1.0 + k.k5 * k.k6) * e.z() + (k.k5 + k.k6) * de.z());  // eq. (22)
-  c.Ux = m / c.thrust_N * (ref.acc.x() + (1.0 + k.k1 * k.k2) * e.x() + (k.k1 + k.k2) * de.x());  // eq. (23)
-  c.Uy = m / c.thrust_N * (ref.acc.y() + (1.0 + k.k3 * k.k4) * e.y() + (k.k3 + k.k4) * de.y());  // eq. (24)
+  // Eq. (23)-(24) divide by T. Where eq. (22) asks for no or negative thrust (a free-fall
+  // demand), the tilt laws would flip sign or blow up; they use a floor of 1e-3 m g instead.
+  const double T = std::max(c.thrust_N, 1e-3 * m * g);
+  c.Ux = m / T * (ref.acc.x() + (1.0 + k.k1 * k.k2) * e.x() + (k.k1 + k.k2) * de.x());  // eq. (23)
+  c.Uy = m / T * (ref.acc.y() + (1.0 + k.k3 * k.k4) * e.y() + (k.k3 + k.k4) * de.y());  // eq. (24)
   desired_tilt(c.Ux, c.Uy, ref.psi, c.phi_ref, c.theta_ref);
   return c;
 }

@@ -6,7 +6,7 @@
 //   phi_r   = asin(U_x sin(psi_r) - U_y cos(psi_r))                                     eq. (27)
 //   theta_r = asin((U_x cos(psi_r) + U_y sin(psi_r)) / cos(phi_r))                       eq. (28)
 // phi, theta in eq. (22) are the measured angles; m is the nominal mass. Eq. (23)-(24) use T of
-// eq. (22) before any saturation. Where the arcsine argument leaves [-1, 1] it is clamped (the
+// eq. (22) before any saturation, floored at 1e-3 m g (only a free-fall demand reaches it). Where the arcsine argument leaves [-1, 1] it is clamped (the
 // laws ask for more tilt than exists); saturation of T and the tilt limit are applied afterwards
 // by the simulator and logged.
 #pragma once

@@ -1,7 +1,8 @@
 // External disturbances, paper eq. (43)-(47), as a list of time-windowed terms per channel.
 // Values are in SI: an acceleration (m/s^2) added to dv_z/dt for channel z, a torque (N m) added to
-// the applied torque for phi/theta/psi. Terms are evaluated at t_k and held over [t_k, t_k+h)
-// like the command, which is how they are logged.
+// the applied torque for phi/theta/psi. The simulator evaluates them at the middle of each
+// control period, t_k + h/2, and holds them over [t_k, t_k+h) like the command, which is how they
+// are logged: a window (a, b) whose ends lie on the control grid then acts over exactly [a, b).
 #pragma once
 
 #include <limits>

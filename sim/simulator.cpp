@@ -29,7 +29,7 @@ std::optional<ControllerKind> controller_kind_from_string(std::string_view s) {
 
 std::string_view to_string(RunStatus s) { return s == RunStatus::kOk ? "ok" : "diverged"; }
 
-long Scenario::steps() const { return std::lround(duration_s / control_period_s); }
+long Scenario::steps() const { return std::lround(duration_s / control_period_s); }  // IsValid bounds it
 
 namespace {
 bool fail(std::string* error, const std::string& msg) {
@@ -52,8 +52,11 @@ bool Scenario::IsValid(std::string* error) const {
   if (!positive(plant.Iz)) return fail(error, "plant.Iz must be finite and > 0 (kg m^2), got " + num(plant.Iz));
   if (!positive(plant.g)) return fail(error, "plant.g must be finite and > 0 (m/s^2), got " + num(plant.g));
   if (!positive(control_period_s)) return fail(error, "control_period must be finite and > 0 (s), got " + num(control_period_s));
-  if (!positive(duration_s) || steps() < 1)
-    return fail(error, "duration must be finite and at least one control period (s), got " + num(duration_s));
+  if (!positive(duration_s)) return fail(error, "duration must be finite and > 0 (s), got " + num(duration_s));
+  const double n_steps = duration_s / control_period_s;
+  if (!(n_steps >= 0.5 && n_steps <= kMaxSteps))
+    return fail(error, "duration / control_period must give between 1 and " + num(kMaxSteps) + " control steps, got duration " +
+                           num(duration_s) + " s / control_period " + num(control_period_s) + " s = " + num(n_steps));
   if (integration_substeps < 1 || integration_substeps > 100000)
     return fail(error, "integration_substeps must be in [1, 100000], got " + std::to_string(integration_substeps));
   if (!initial_state.allFinite()) return fail(error, "initial_state must be finite");
@@ -75,20 +78,23 @@ bool Scenario::IsValid(std::string* error) const {
   if (!std::isfinite(limits.thrust_min_N) || limits.thrust_min_N < 0.0)
     return fail(error, "limits.thrust_min must be finite and >= 0 (N), got " + num(limits.thrust_min_N));
   if (!(limits.thrust_max_N > limits.thrust_min_N) || std::isnan(limits.thrust_max_N))
-    return fail(error, "limits.thrust_max must be > limits.thrust_min (N), got " + num(limits.thrust_max_N));
+    return fail(error, "limits.thrust_max (" + num(limits.thrust_max_N) + " N) must be > limits.thrust_min (" +
+                           num(limits.thrust_min_N) + " N)");
   for (int a = 0; a < 3; ++a)
     if (!(limits.torque_max_Nm[a] > 0.0))
       return fail(error, "limits.torque_max must be > 0 on every axis (N m), got " + num(limits.torque_max_Nm[a]));
   if (!(limits.tilt_max_rad > 0.0 && limits.tilt_max_rad <= 1.5707963267948966))
     return fail(error, "limits.tilt_max must be in (0, pi/2] (rad), got " + num(limits.tilt_max_rad));
-  if (!positive(divergence.max_tilt_rad)) return fail(error, "divergence.max_tilt must be > 0 (rad), got " + num(divergence.max_tilt_rad));
+  if (!(divergence.max_tilt_rad > 0.0 && divergence.max_tilt_rad < 1.5707963267948966))
+    return fail(error, "divergence.max_tilt must be in (0, pi/2) (rad), got " + num(divergence.max_tilt_rad));
   if (!positive(divergence.max_position_error_m))
     return fail(error, "divergence.max_position_error must be > 0 (m), got " + num(divergence.max_position_error_m));
   std::string sub;
   if (!position_gains.IsValid(&sub)) return fail(error, "position_controller." + sub);
   if (!validate(controller.pid, &sub)) return fail(error, "attitude.pid." + sub);
-  if (controller.kind == ControllerKind::kFuzzyPid && !controller.fuzzy.IsValid(&sub)) return fail(error, sub);
-  if (controller.kind == ControllerKind::kFel && !controller.fel.IsValid(&sub)) return fail(error, sub);
+  // Every controller's options are checked whichever is selected: --controller may switch later.
+  if (!controller.fuzzy.IsValid(&sub)) return fail(error, sub);
+  if (!controller.fel.IsValid(&sub)) return fail(error, sub);
   return true;
 }
 
@@ -165,13 +171,18 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
     const double t = static_cast<double>(k) * h;
     const RefSample& r0 = ring[0];
 
-    // 1. measurement (true + noise); the six draws happen in a fixed order every step.
+    // 1. measurement (true + noise). With noise on, the six draws happen in a fixed order every
+    // step whatever the standard deviations, so setting one of them to 0 never shifts the others.
     std::array<double, 6> meas;
-    for (int i = 0; i < 3; ++i) meas[i] = s[kX + i] + (pos_std > 0.0 ? pos_std * noise.normal() : 0.0);
-    for (int i = 0; i < 3; ++i) meas[3 + i] = s[kPhi + i] + (att_std > 0.0 ? att_std * noise.normal() : 0.0);
+    for (int i = 0; i < 3; ++i) meas[i] = s[kX + i];
+    for (int i = 0; i < 3; ++i) meas[3 + i] = s[kPhi + i];
     Eigen::Vector3d v_meas(s[kVx], s[kVy], s[kVz]);
-    if (vel_std > 0.0)
-      for (int i = 0; i < 3; ++i) v_meas[i] += vel_std * vnoise.normal();
+    if (sc.noise.enabled) {
+      for (int i = 0; i < 3; ++i) meas[i] += pos_std * noise.normal();
+      for (int i = 0; i < 3; ++i) meas[3 + i] += att_std * noise.normal();
+      if (vel_std > 0.0)  // its own stream: drawing it or not shifts nothing else
+        for (int i = 0; i < 3; ++i) v_meas[i] += vel_std * vnoise.normal();
+    }
 
     // 2. position controller, tilt limit, thrust saturation.
     const PositionCommand pc = backstepping(P.mass, P.g, sc.position_gains, r0.ref,
@@ -201,7 +212,9 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
 
     PlantForcing f;
     f.mass_kg = P.mass * ((sc.weight_change.enabled && t >= sc.weight_change.time_s) ? sc.weight_change.factor : 1.0);
-    const DisturbanceValue dv = evaluate_disturbances(dist, t);
+    // Sampled at the middle of the period: a window (a, b) of eq. (43)-(47) whose ends lie on the
+    // control grid then acts over exactly [a, b).
+    const DisturbanceValue dv = evaluate_disturbances(dist, t + 0.5 * h);
     f.d_z = dv.d_z;
     f.d_torque_Nm = dv.d_torque;
 

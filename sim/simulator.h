@@ -8,13 +8,14 @@
 // stream and its network, so calls may run concurrently and give the same bytes.
 //
 // Step k (t_k = k h), in order:
-//   1. measure: position and attitude + Gaussian noise (stream "measurement_noise"), velocity
-//      + optional noise (stream "velocity_noise");
+//   1. measure: position and attitude + Gaussian noise (stream "measurement_noise", six draws per
+//      step), velocity + optional noise (stream "velocity_noise");
 //   2. position controller on the reference at t_k -> T, phi_ref, theta_ref; tilt limit on phi_ref,
 //      theta_ref; thrust saturation;
 //   3. attitude controller -> u_fb + u_nn; torque saturation;
 //   4. log row k (true state at t_k, before the command acts), accumulate metrics;
-//   5. integrate over [t_k, t_k + h) with the command, the true mass and the disturbances held;
+//   5. integrate over [t_k, t_k + h) with the command, the true mass and the disturbances held
+//      (disturbances sampled at t_k + h/2);
 //   6. divergence check on the state at t_{k+1}.
 #pragma once
 
@@ -76,10 +77,11 @@ struct WeightChange {
 };
 
 struct Scenario {
+  static constexpr double kMaxSteps = 1e8;  // bound on round(duration / control_period)
   PlantParams plant{};            // nominal plant; the controller always uses plant.mass
   double control_period_s = 0.01; // h
   double duration_s = 60.0;       // N = round(duration / h) control steps
-  int integration_substeps = 4;   // RK4 steps per control period (convergence test: < 1e-6 m vs 16x finer)
+  int integration_substeps = 4;   // RK4 steps per control period (tests/test_convergence.cpp: 2.3e-7 m vs 16x finer)
   StateVector initial_state = StateVector::Zero();
   std::shared_ptr<const Trajectory> trajectory;
   bool disturbances_enabled = true;

@@ -166,8 +166,11 @@ TEST_F(Cli, SimulateConicalWritesTheContractFiles) {
   }
   // Reference of eq. (48)-(51) and the weight change (t >= 45 s: x 1.1) visible in the log.
   EXPECT_NEAR(ts.num(3000, "x_ref"), 0.2 * 30.0 * std::sin(10.0), 1e-12);
-  EXPECT_EQ(ts.num(3000, "d_z"), 0.0);                   // t = 30 s: eq. (43)'s window is open
-  EXPECT_NEAR(ts.num(3001, "d_z"), 0.5 * 9.81, 1e-12);  // t = 30.01 s
+  // Eq. (43)'s window (30, 32.1) acts over exactly [30, 32.1): disturbances are sampled at t_k + h/2.
+  EXPECT_EQ(ts.num(2999, "d_z"), 0.0);                   // [29.99, 30.00)
+  EXPECT_NEAR(ts.num(3000, "d_z"), 0.5 * 9.81, 1e-12);  // [30.00, 30.01)
+  EXPECT_NEAR(ts.num(3209, "d_z"), 0.5 * 9.81, 1e-12);  // [32.09, 32.10)
+  EXPECT_EQ(ts.num(3210, "d_z"), 0.0);                   // [32.10, 32.11)
   EXPECT_EQ(ts.num(4499, "mass"), 0.429);
   EXPECT_NEAR(ts.num(4501, "mass"), 0.429 * 1.1, 1e-15);
 
@@ -366,7 +369,11 @@ TEST_F(Cli, FelSmokeRunWritesWeightsThatWarmStartAnotherRun) {
   EXPECT_TRUE(r2.rc == 0 || r2.rc == 3) << "rc " << r2.rc << ": " << r2.err;
   ASSERT_TRUE(fs::exists(out2 / "manifest.json"));
   const json m2 = json::parse(slurp(out2 / "manifest.json"));
-  EXPECT_EQ(m2["config"]["attitude"]["fel"]["initial_weights"], (out / "fel_weights.json").string());
+  EXPECT_EQ(m2["config"]["attitude"]["fel"]["initial_weights"]["file"], (out / "fel_weights.json").string());
+  EXPECT_EQ(m2["config"]["attitude"]["fel"]["initial_weights"]["sha256"].get<std::string>().size(), 64u);
+  // The warm start is part of the configuration: its hash differs from the random-init run's.
+  const json m1 = json::parse(slurp(out / "manifest.json"));
+  EXPECT_NE(m1["config_sha256"], m2["config_sha256"]);
   // A weights file that is not JSON is bad input.
   const fs::path junk = write("junk.json", "{not json");
   EXPECT_EQ(run({"simulate", kConical, "--controller", "fel", "--init-weights", junk.string(), "--out", (dir_ / "j").string()}).rc, 2);
@@ -389,6 +396,34 @@ TEST_F(Cli, EveryShippedExperimentSmokeRuns) {
     EXPECT_EQ(json::parse(slurp(out / "manifest.json"))["status"], "ok");
   }
   EXPECT_GE(n, 3);  // conical, square, spiral
+}
+
+// Regressions from the review of the first version.
+TEST_F(Cli, NegativeSeedIsBadInputNamingTheOption) {
+  const Result r = run({"simulate", kConical, "--seed", "-3", "--out", (dir_ / "o").string()});
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.err.find("--seed"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir_ / "o"));
+}
+
+TEST_F(Cli, BadWeightsFilesAreBadInput) {
+  fs::create_directories(dir_ / "adir");
+  EXPECT_EQ(run({"simulate", kConical, "--controller", "fel", "--init-weights", (dir_ / "adir").string(), "--out", (dir_ / "o").string()}).rc, 2);
+  const fs::path big = write("big.json", "{\"phi\": {\"hidden\": 1e999}}");
+  EXPECT_EQ(run({"simulate", kConical, "--controller", "fel", "--init-weights", big.string(), "--out", (dir_ / "o").string()}).rc, 2);
+  const fs::path huge = write("huge.json", "{\"phi\": {\"hidden\": 4000000000, \"w1\": [], \"b1\": [], \"w2\": [], \"b2\": 0}}");
+  const Result r = run({"simulate", kConical, "--controller", "fel", "--init-weights", huge.string(), "--out", (dir_ / "o").string()});
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.err.find("4000000000"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir_ / "o"));
+}
+
+TEST_F(Cli, ReusedOutputDirectoryKeepsNoStaleWeights) {
+  const fs::path out = dir_ / "o";
+  ASSERT_EQ(run({"simulate", kConical, "--controller", "fel", "--set", "experiment.duration=1", "--out", out.string(), "--quiet"}).rc, 0);
+  ASSERT_TRUE(fs::exists(out / "fel_weights.json"));
+  ASSERT_EQ(run({"simulate", kConical, "--controller", "pid", "--set", "experiment.duration=1", "--out", out.string(), "--quiet"}).rc, 0);
+  EXPECT_FALSE(fs::exists(out / "fel_weights.json"));
 }
 
 }  // namespace

@@ -390,3 +390,87 @@ TEST_F(WaypointCsv, ExperimentReadsTheFileRelativeToItself) {
 
 }  // namespace
 }  // namespace quadtune
+
+// ---------------------------------------------------------------------------------------------
+// Regressions from the review of the first version.
+namespace quadtune {
+namespace {
+
+TEST_F(TempDir, ErrorInAFileThatExtendsAnotherNamesItsOwnLine) {
+  const std::string base = (kExperiments / "conical.toml").string();
+  const fs::path f = write("child.toml", "extends = \"" + base + "\"\n[plant]\nmass = -1\n");
+  const std::string msg = config_error([&] { load_experiment(f); });
+  EXPECT_TRUE(contains(msg, "child.toml")) << msg;
+  EXPECT_TRUE(names_line(msg, 3)) << msg;
+  EXPECT_TRUE(contains(msg, "plant.mass")) << msg;
+}
+
+TEST_F(TempDir, DisturbanceTermErrorsNameTheFile) {
+  const fs::path f = write("d.toml", "[disturbances]\n[[disturbances.terms]]\nchannel = \"z\"\nbogus = 1\n");
+  const std::string msg = config_error([&] { load_experiment(f); });
+  EXPECT_TRUE(contains(msg, "d.toml:4")) << msg;
+  EXPECT_TRUE(contains(msg, "disturbances.terms[0].bogus")) << msg;
+}
+
+TEST_F(TempDir, ParametersAConstantDisturbanceWouldIgnoreAreErrors) {
+  const fs::path f = write("d.toml", "[disturbances]\n[[disturbances.terms]]\nchannel = \"z\"\namplitude = 1\nomega1 = 2\n");
+  const std::string msg = config_error([&] { load_experiment(f); });
+  EXPECT_TRUE(contains(msg, "omega1")) << msg;
+  EXPECT_TRUE(contains(msg, "constant")) << msg;
+}
+
+TEST_F(TempDir, AnExtendingFileIsNamedByItsOwnStem) {
+  const std::string base = (kExperiments / "conical.toml").string();
+  EXPECT_EQ(load_experiment(write("child.toml", "extends = \"" + base + "\"\n")).name, "child");
+  EXPECT_EQ(load_experiment(write("named.toml", "extends = \"" + base + "\"\n[experiment]\nname = \"mine\"\n")).name, "mine");
+}
+
+TEST_F(TempDir, WaypointFileIsRelativeToTheFileThatNamesIt) {
+  fs::create_directories(dir_ / "sub");
+  write("sub/wp.csv", "t,x,y,z,psi\n0,0,0,2,0\n5,1,0,2,0\n");
+  write("sub/base.toml", "extends = \"" + (kExperiments / "conical.toml").string() +
+                             "\"\n[trajectory]\ntype = \"waypoints\"\n[trajectory.waypoints]\nfile = \"wp.csv\"\n");
+  const Experiment ex = load_experiment(write("top.toml", "extends = \"sub/base.toml\"\n"));
+  EXPECT_EQ(ex.resolved["trajectory"]["waypoints"]["count"], 2);
+  // The CSV's contents are part of the configuration hash.
+  const std::string h1 = ex.config_sha256;
+  write("sub/wp.csv", "t,x,y,z,psi\n0,0,0,2,0\n5,2,0,2,0\n");
+  EXPECT_NE(load_experiment(dir_ / "top.toml").config_sha256, h1);
+}
+
+TEST(Regressions, StepCountOverflowIsAnErrorNamingBothKeys) {
+  const auto conical = kExperiments / "conical.toml";
+  const std::string msg = config_error([&] { load_experiment(conical, {"experiment.control_period=1e-300"}); });
+  EXPECT_TRUE(contains(msg, "duration")) << msg;
+  EXPECT_TRUE(contains(msg, "control_period")) << msg;
+}
+
+TEST(Regressions, EveryControllersOptionsAreCheckedWhicheverIsSelected) {
+  const auto conical = kExperiments / "conical.toml";
+  const std::string msg = config_error([&] { load_experiment(conical, {"attitude.fuzzy_pid.phi.kp_max=0.0001"}); });
+  EXPECT_TRUE(contains(msg, "kp_max")) << msg;
+}
+
+TEST(Regressions, SetWithALineBreakIsRejected) {
+  const auto conical = kExperiments / "conical.toml";
+  const std::string msg = config_error([&] { load_experiment(conical, {"plant.mass=0.5\nplant.Ix=9"}); });
+  EXPECT_TRUE(contains(msg, "line break")) << msg;
+}
+
+TEST(Regressions, ZeroPositionNoiseDoesNotShiftTheAttitudeNoise) {
+  const auto conical = kExperiments / "conical.toml";
+  struct Sink : StepSink {
+    std::vector<double> phi_noise;
+    void record(const StepRecord& r, std::span<const double>) override { phi_noise.push_back(r.meas[3] - r.state[kPhi]); }
+  } a, b;
+  Scenario s1 = load_experiment(conical, {"experiment.duration=1"}).scenario;
+  Scenario s2 = load_experiment(conical, {"experiment.duration=1", "noise.position_std=0"}).scenario;
+  simulate(s1, &a);
+  simulate(s2, &b);
+  ASSERT_EQ(a.phi_noise.size(), b.phi_noise.size());
+  // Same draws: at step 0 the states agree, so the attitude noise must be the same number.
+  EXPECT_EQ(a.phi_noise[0], b.phi_noise[0]);
+}
+
+}  // namespace
+}  // namespace quadtune

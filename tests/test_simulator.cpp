@@ -354,13 +354,13 @@ TEST(Simulator, FullConicalFlightLogsStepsRowsAsTheContractSays) {
   for (std::size_t k = 0; k < sink.rows.size(); ++k) {
     const StepRecord& row = sink.rows[k];
     ASSERT_EQ(row.t, static_cast<double>(k) * h);
-    // Disturbances of eq. (43)-(47) over [t_k, t_k + h), evaluated at t_k.
-    const double t = row.t;
-    const double dz = (t > 30.0 && t < 32.1) ? 0.5 * 9.81 : (t > 55.0 && t < 58.1) ? -0.45 * 9.81 : 0.0;
+    // Disturbances of eq. (43)-(47) over [t_k, t_k + h), evaluated at the middle of the period.
+    const double t = row.t, tm = t + 0.5 * h;
+    const double dz = (tm > 30.0 && tm < 32.1) ? 0.5 * 9.81 : (tm > 55.0 && tm < 58.1) ? -0.45 * 9.81 : 0.0;
     ASSERT_NEAR(row.disturbance.d_z, dz, 1e-12) << "t = " << t;
-    ASSERT_NEAR(row.disturbance.d_torque[0], 0.002 * 2.237568e-3 * std::sin(t) * std::cos(2 * t), 1e-17);
-    ASSERT_NEAR(row.disturbance.d_torque[1], (t > 20.0 && t < 23.1) ? 0.002 * 2.985236e-3 : 0.0, 1e-17);
-    ASSERT_NEAR(row.disturbance.d_torque[2], (t > 40.0 && t < 43.1) ? 0.105 * 4.80374e-3 : 0.0, 1e-17);
+    ASSERT_NEAR(row.disturbance.d_torque[0], 0.002 * 2.237568e-3 * std::sin(tm) * std::cos(2 * tm), 1e-17);
+    ASSERT_NEAR(row.disturbance.d_torque[1], (tm > 20.0 && tm < 23.1) ? 0.002 * 2.985236e-3 : 0.0, 1e-17);
+    ASSERT_NEAR(row.disturbance.d_torque[2], (tm > 40.0 && tm < 43.1) ? 0.105 * 4.80374e-3 : 0.0, 1e-17);
     // The reference logged is the conical trajectory of eq. (48)-(51) at t_k.
     ASSERT_NEAR(row.ref.pos.x(), 0.2 * t * std::sin(t / 3.0), 1e-12);
     ASSERT_NEAR(row.ref.pos.z(), 0.8 * t + 2.0, 1e-12);
