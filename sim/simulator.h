@@ -81,7 +81,7 @@ struct Scenario {
   PlantParams plant{};            // nominal plant; the controller always uses plant.mass
   double control_period_s = 0.01; // h
   double duration_s = 60.0;       // N = round(duration / h) control steps
-  int integration_substeps = 4;   // RK4 steps per control period (tests/test_convergence.cpp: 2.3e-7 m vs 16x finer)
+  int integration_substeps = 4;   // RK4 steps per control period (tests/test_convergence.cpp: 1.5e-7 m vs 16x finer)
   StateVector initial_state = StateVector::Zero();
   std::shared_ptr<const Trajectory> trajectory;
   bool disturbances_enabled = true;
