@@ -3,9 +3,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
-#include <iterator>
 
 #include "experiments/config.h"
 #include "experiments/output.h"
@@ -67,9 +65,7 @@ int run_simulate(const SimulateArgs& args) {
         throw ConfigError("--init-weights: only the fel controller has weights (controller is " +
                           std::string(to_string(ex.scenario.controller.kind)) + ")");
       if (!fs::is_regular_file(wf)) throw ConfigError(wf + ": --init-weights needs a regular file (a fel_weights.json)");
-      std::ifstream in(wf, std::ios::binary);
-      if (!in) throw ConfigError(wf + ": cannot open the weights file");
-      const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+      const std::string text = read_text_file(wf, "the weights file");
       nlohmann::json j;
       try {
         j = nlohmann::json::parse(text);

@@ -23,13 +23,6 @@ std::string fmt(double v) {
   return o.str();
 }
 
-std::string read_file(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream buf;
-  buf << in.rdbuf();
-  return buf.str();
-}
-
 std::string where(const toml::node* n, const std::string& file) {
   if (n && n->source().path && n->source().begin.line > 0)
     return *n->source().path + ":" + std::to_string(n->source().begin.line);
@@ -300,7 +293,7 @@ std::shared_ptr<const Trajectory> load_trajectory(Section& root, const std::file
   if (csv.is_relative()) csv = (wfile_origin.empty() || wfile_origin == "--set" ? file : std::filesystem::path(wfile_origin)).parent_path() / csv;
   auto points = read_waypoints_csv(csv);
   out["waypoints"] = {{"file", csv.string()}, {"timing", timing_name(wtiming)}, {"count", points.size()},
-                      {"sha256", sha256_hex(read_file(csv))}};
+                      {"sha256", sha256_hex(read_text_file(csv, "the waypoint file"))}};
   try {
     return std::make_shared<WaypointTrajectory>(std::move(points), wtiming);
   } catch (const std::invalid_argument& e) {
@@ -395,13 +388,10 @@ namespace {
 toml::table parse_experiment_file(const std::filesystem::path& path, int depth) {
   const std::string file = path.string();
   if (depth > 8) throw ConfigError(file + ": extends: more than 8 levels (a cycle?)");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw ConfigError(file + ": cannot open the experiment file");
-  std::stringstream buf;
-  buf << in.rdbuf();
+  const std::string text = read_text_file(path, "the experiment file");
   toml::table t;
   try {
-    t = toml::parse(buf.str(), file);
+    t = toml::parse(text, file);
   } catch (const toml::parse_error& e) {
     throw ConfigError(file + ":" + std::to_string(e.source().begin.line) + ": " + std::string(e.description()));
   }
@@ -620,6 +610,14 @@ std::array<FelWeights, 3> fel_weights_from_json(const nlohmann::json& j, const s
                         " (w1 needs 3*hidden, b1 and w2 hidden values)");
   }
   return w;
+}
+
+std::string read_text_file(const std::filesystem::path& p, const std::string& what) {
+  std::ifstream in(p, std::ios::binary);
+  if (!in) throw ConfigError(p.string() + ": cannot open " + what);
+  std::stringstream buf;
+  buf << in.rdbuf();
+  return buf.str();
 }
 
 std::string sha256_hex(const std::string& data) {

@@ -47,4 +47,7 @@ std::array<FelWeights, 3> fel_weights_from_json(const nlohmann::json& j, const s
 
 std::string sha256_hex(const std::string& data);
 
+// The whole file as bytes; throws ConfigError "<path>: cannot open <what>".
+std::string read_text_file(const std::filesystem::path& path, const std::string& what);
+
 }  // namespace quadtune

@@ -161,9 +161,8 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
   const bool ff = sc.controller.kind == ControllerKind::kFel;
   RefSample ring[3] = {sample(traj, 0.0, P.g, ff), sample(traj, h, P.g, ff), sample(traj, 2.0 * h, P.g, ff)};
   const auto& L = sc.limits;
-  const double pos_std = sc.noise.enabled ? sc.noise.position_std_m : 0.0;
-  const double att_std = sc.noise.enabled ? sc.noise.attitude_std_rad : 0.0;
-  const double vel_std = sc.noise.enabled ? sc.noise.velocity_std_mps : 0.0;
+  const double pos_std = sc.noise.position_std_m, att_std = sc.noise.attitude_std_rad,
+               vel_std = sc.noise.velocity_std_mps;
   const std::vector<DisturbanceTerm> none;
   const std::vector<DisturbanceTerm>& dist = sc.disturbances_enabled ? sc.disturbances : none;
 
