@@ -29,10 +29,22 @@ find_package(CLI11 2 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 find_package(FastCppCsvParser REQUIRED)
+find_package(NLopt 2.7 REQUIRED)                 # NLopt::nlopt (C API; the C++ header nlopt.hpp wraps it inline)
+find_package(Ceres 2 REQUIRED)                   # Ceres::ceres
+find_package(Boost 1.74 REQUIRED)                # Boost::headers (Boost.Math distributions)
+find_package(MPI COMPONENTS CXX)                 # optional: MPI::MPI_CXX for campaigns over several machines
 
 # The git commit recorded in every manifest is read at build time: cmake/version.cmake.
 
+# Layers, each depending only on those above it in this list:
+#   sim/           quadtune_sim           the simulator core and the key registry (no I/O)
+#   tuning/        quadtune_tuning        objective, searches (NLopt, Ceres), model fitting
+#   verification/  quadtune_verification  Monte Carlo campaigns and statistics
+#   experiments/   quadtune_experiments   experiment files (TOML), flight logs, result writers
+#   experiments/cli quadtune_cli, quadtune the commands and the binary
 add_subdirectory(sim)
+add_subdirectory(tuning)
+add_subdirectory(verification)
 add_subdirectory(experiments)
 
 if(QUADTUNE_BUILD_TESTS)

@@ -13,6 +13,11 @@ packages=(
   libssl-dev             # OpenSSL::Crypto (SHA-256 of the resolved configuration)
   libgtest-dev           # GTest::gtest_main
   libbenchmark-dev       # benchmark::benchmark
+  libnlopt-cxx-dev       # NLopt::nlopt (tune: global and local searches)
+  libceres-dev           # Ceres::ceres (tune: least squares; identify: model fitting)
+  libboost-dev           # Boost::headers (verify: Boost.Math distributions and quantiles)
+  libopenmpi-dev openmpi-bin  # MPI::MPI_CXX, mpirun (verify across ranks)
+  gnuplot-nox            # convergence.png, residuals.png and the verify figures
 )
 
 missing=()

@@ -30,3 +30,8 @@ add_dependencies(test_cli quadtune)
 quadtune_test(test_plant_derivative quadtune::sim)
 quadtune_test(test_closed_loop quadtune::experiments)
 target_compile_definitions(test_closed_loop PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# Tuning and verification (tuning/, verification/).
+quadtune_test(test_search quadtune::tuning)
+quadtune_test(test_statistics quadtune::verification)
+quadtune_test(test_identify quadtune::tuning)

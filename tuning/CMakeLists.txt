@@ -1,0 +1,10 @@
+# quadtune_tuning: the tuning objective, the searches (NLopt, Ceres) and model fitting (Ceres).
+# Depends on quadtune_sim only: no TOML, no JSON, no files.
+add_library(quadtune_tuning
+  search.cpp      # NLopt / Ceres searches over a normalised box
+  identify.cpp    # plant identification by multiple shooting (Ceres, automatic differentiation)
+)
+add_library(quadtune::tuning ALIAS quadtune_tuning)
+target_include_directories(quadtune_tuning PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(quadtune_tuning PUBLIC quadtune::sim PRIVATE NLopt::nlopt Ceres::ceres)
+target_compile_options(quadtune_tuning PRIVATE $<$<CONFIG:Release>:-O3>)

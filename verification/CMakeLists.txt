@@ -1,0 +1,8 @@
+# quadtune_verification: Monte Carlo campaigns and their statistics. Depends on quadtune_sim only.
+add_library(quadtune_verification
+  statistics.cpp  # t and BCa intervals, Clopper-Pearson, paired comparisons (Boost.Math)
+)
+add_library(quadtune::verification ALIAS quadtune_verification)
+target_include_directories(quadtune_verification PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(quadtune_verification PUBLIC quadtune::sim PRIVATE Boost::headers)
+target_compile_options(quadtune_verification PRIVATE $<$<CONFIG:Release>:-O3>)
