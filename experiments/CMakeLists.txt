@@ -6,7 +6,7 @@ add_custom_target(quadtune_version
   BYPRODUCTS "${QUADTUNE_VERSION_HEADER}"
   COMMENT "Recording the git commit in version.h")
 find_package(OpenSSL REQUIRED)
-add_library(quadtune_experiments config.cpp output.cpp commands.cpp)
+add_library(quadtune_experiments config.cpp output.cpp commands.cpp flight_log.cpp)
 add_library(quadtune::experiments ALIAS quadtune_experiments)
 add_dependencies(quadtune_experiments quadtune_version)
 target_include_directories(quadtune_experiments PUBLIC "${PROJECT_SOURCE_DIR}" "${CMAKE_CURRENT_BINARY_DIR}/include")

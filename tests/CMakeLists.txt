@@ -34,4 +34,4 @@ target_compile_definitions(test_closed_loop PRIVATE QUADTUNE_SOURCE_DIR="${PROJE
 # Tuning and verification (tuning/, verification/).
 quadtune_test(test_search quadtune::tuning)
 quadtune_test(test_statistics quadtune::verification)
-quadtune_test(test_identify quadtune::tuning)
+quadtune_test(test_identify quadtune::tuning quadtune::experiments)
