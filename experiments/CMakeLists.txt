@@ -11,7 +11,7 @@ add_library(quadtune::experiments ALIAS quadtune_experiments)
 add_dependencies(quadtune_experiments quadtune_version)
 target_include_directories(quadtune_experiments PUBLIC "${PROJECT_SOURCE_DIR}" "${CMAKE_CURRENT_BINARY_DIR}/include")
 target_link_libraries(quadtune_experiments
-  PUBLIC quadtune::sim nlohmann_json::nlohmann_json
+  PUBLIC quadtune::sim quadtune::tuning quadtune::verification nlohmann_json::nlohmann_json
   PRIVATE tomlplusplus::tomlplusplus FastCppCsvParser::FastCppCsvParser OpenSSL::Crypto)
 
 add_executable(quadtune main.cpp)

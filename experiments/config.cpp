@@ -6,11 +6,15 @@
 #include <functional>
 #include <iomanip>
 #include <set>
+#include <span>
+#include <regex>
 #include <sstream>
 
 #include <libfccp/csv.h>
 #include <openssl/evp.h>
 #include <toml++/toml.h>
+
+#include "sim/keys.h"
 
 namespace quadtune {
 namespace {
@@ -114,6 +118,35 @@ class Section {
     return v;
   }
 
+  std::vector<double> numbers(const std::string& key, const std::vector<double>& def, const Rule& rule) {
+    const toml::node* n = get(key);
+    if (!n) return def;
+    auto a = n->as_array();
+    if (!a || a->empty()) fail(n, key, "found " + (a ? std::string("an empty array") : describe(*n)) + ", expected a non-empty array of " + rule.allowed);
+    std::vector<double> v;
+    for (std::size_t i = 0; i < a->size(); ++i) v.push_back(check_number(*a->get(i), key + "[" + std::to_string(i) + "]", rule));
+    return v;
+  }
+
+  // A string or an array of strings.
+  std::vector<std::string> texts(const std::string& key, const std::vector<std::string>& def) {
+    const toml::node* n = get(key);
+    if (!n) return def;
+    if (auto s = n->as_string()) return {s->get()};
+    auto a = n->as_array();
+    if (!a) fail(n, key, "found " + describe(*n) + ", expected a string or an array of strings");
+    std::vector<std::string> v;
+    for (std::size_t i = 0; i < a->size(); ++i) {
+      auto s = a->get(i)->as_string();
+      if (!s) fail(a->get(i), key + "[" + std::to_string(i) + "]", "found " + describe(*a->get(i)) + ", expected a string");
+      v.push_back(s->get());
+    }
+    return v;
+  }
+
+  const toml::node* node(const std::string& key) const { return t_ ? t_->get(key) : nullptr; }
+  std::string where_is(const std::string& key) const { return where(node(key) ? node(key) : t_, file_); }
+
   Eigen::Vector3d vec3(const std::string& key, const Eigen::Vector3d& def, const std::string& unit) {
     const auto v = triple(key, {def.x(), def.y(), def.z()}, any(unit));
     return {v[0], v[1], v[2]};
@@ -204,107 +237,9 @@ toml::table parse_override(const std::string& o) {
   }
 }
 
-LegTiming timing_from(Section& s) {
-  return s.text("timing", "linear", {"linear", "quintic"}) == "quintic" ? LegTiming::kQuintic : LegTiming::kLinear;
-}
-
-std::shared_ptr<const Trajectory> load_trajectory(Section& root, const std::filesystem::path& file, nlohmann::json& out) {
-  Section t = root.sub("trajectory");
-  const std::string type = t.text("type", "conical", {"conical", "square", "spiral", "hover", "step", "waypoints"});
-  out = {{"type", type}};
-  // Every type's table may be present (so --set trajectory.type=... can switch); all are checked.
-  Section c = t.sub("conical");
-  ConicalParams cp;
-  cp.radius_rate = c.number("radius_rate", cp.radius_rate, any("(m/s)"));
-  cp.omega = c.number("omega", cp.omega, any("(rad/s)"));
-  cp.climb_rate = c.number("climb_rate", cp.climb_rate, any("(m/s)"));
-  cp.z0 = c.number("z0", cp.z0, any("(m)"));
-  cp.yaw_amplitude = c.number("yaw_amplitude", cp.yaw_amplitude, any("(rad)"));
-  cp.yaw_omega = c.number("yaw_omega", cp.yaw_omega, any("(rad/s)"));
-  c.finish();
-  Section sp = t.sub("spiral");
-  SpiralParams sps;
-  sps.radius = sp.number("radius", sps.radius, positive("(m)"));
-  sps.omega = sp.number("omega", sps.omega, any("(rad/s)"));
-  sps.climb_rate = sp.number("climb_rate", sps.climb_rate, any("(m/s)"));
-  sps.z0 = sp.number("z0", sps.z0, any("(m)"));
-  sps.yaw_amplitude = sp.number("yaw_amplitude", sps.yaw_amplitude, any("(rad)"));
-  sps.yaw_omega = sp.number("yaw_omega", sps.yaw_omega, any("(rad/s)"));
-  sp.finish();
-  Section sq = t.sub("square");
-  SquareParams sqp;
-  sqp.side = sq.number("side", sqp.side, positive("(m)"));
-  sqp.altitude = sq.number("altitude", sqp.altitude, any("(m)"));
-  sqp.leg_time = sq.number("leg_time", sqp.leg_time, positive("(s)"));
-  sqp.x0 = sq.number("x0", sqp.x0, any("(m)"));
-  sqp.y0 = sq.number("y0", sqp.y0, any("(m)"));
-  sqp.yaw = sq.number("yaw", sqp.yaw, any("(rad)"));
-  sqp.laps = static_cast<int>(sq.integer("laps", sqp.laps, 1, 100000));
-  sqp.timing = timing_from(sq);
-  sq.finish();
-  Section hv = t.sub("hover");
-  const Eigen::Vector3d hpos = hv.vec3("position", {0, 0, 2}, "(m)");
-  const double hyaw = hv.number("yaw", 0.0, any("(rad)"));
-  hv.finish();
-  Section st = t.sub("step");
-  const Eigen::Vector3d sfrom = st.vec3("from", {0, 0, 2}, "(m)");
-  const Eigen::Vector3d sto = st.vec3("to", {1, 0, 2}, "(m)");
-  const double syaw0 = st.number("yaw_from", 0.0, any("(rad)"));
-  const double syaw1 = st.number("yaw_to", 0.0, any("(rad)"));
-  const double stime = st.number("time", 1.0, any("(s)"));
-  st.finish();
-  Section wp = t.sub("waypoints");
-  const bool has_file = wp.has("file");
-  const std::string wfile_origin = wp.origin("file");
-  const std::string wfile = wp.text("file", "");
-  const LegTiming wtiming = timing_from(wp);
-  wp.finish();
-  t.finish();
-
-  auto timing_name = [](LegTiming l) { return l == LegTiming::kQuintic ? "quintic" : "linear"; };
-  if (type == "conical") {
-    out["conical"] = {{"radius_rate", cp.radius_rate}, {"omega", cp.omega}, {"climb_rate", cp.climb_rate},
-                      {"z0", cp.z0}, {"yaw_amplitude", cp.yaw_amplitude}, {"yaw_omega", cp.yaw_omega}};
-    return std::make_shared<ConicalTrajectory>(cp);
-  }
-  if (type == "spiral") {
-    out["spiral"] = {{"radius", sps.radius}, {"omega", sps.omega}, {"climb_rate", sps.climb_rate},
-                     {"z0", sps.z0}, {"yaw_amplitude", sps.yaw_amplitude}, {"yaw_omega", sps.yaw_omega}};
-    return std::make_shared<SpiralTrajectory>(sps);
-  }
-  if (type == "square") {
-    out["square"] = {{"side", sqp.side}, {"altitude", sqp.altitude}, {"leg_time", sqp.leg_time}, {"x0", sqp.x0},
-                     {"y0", sqp.y0}, {"yaw", sqp.yaw}, {"laps", sqp.laps}, {"timing", timing_name(sqp.timing)}};
-    return std::make_shared<WaypointTrajectory>(square_waypoints(sqp), sqp.timing);
-  }
-  if (type == "hover") {
-    out["hover"] = {{"position", {hpos.x(), hpos.y(), hpos.z()}}, {"yaw", hyaw}};
-    return std::make_shared<HoverTrajectory>(hpos, hyaw);
-  }
-  if (type == "step") {
-    out["step"] = {{"from", {sfrom.x(), sfrom.y(), sfrom.z()}}, {"to", {sto.x(), sto.y(), sto.z()}},
-                   {"yaw_from", syaw0}, {"yaw_to", syaw1}, {"time", stime}};
-    return std::make_shared<StepTrajectory>(sfrom, sto, syaw0, syaw1, stime);
-  }
-  // waypoints
-  if (!has_file) throw ConfigError(file.string() + ": trajectory.waypoints.file: required when trajectory.type = \"waypoints\"");
-  // A relative path is relative to the file that names it (an `extends` base or the experiment).
-  std::filesystem::path csv = wfile;
-  if (csv.is_relative()) csv = (wfile_origin.empty() || wfile_origin == "--set" ? file : std::filesystem::path(wfile_origin)).parent_path() / csv;
-  auto points = read_waypoints_csv(csv);
-  out["waypoints"] = {{"file", csv.string()}, {"timing", timing_name(wtiming)}, {"count", points.size()},
-                      {"sha256", sha256_hex(read_text_file(csv, "the waypoint file"))}};
-  try {
-    return std::make_shared<WaypointTrajectory>(std::move(points), wtiming);
-  } catch (const std::invalid_argument& e) {
-    throw ConfigError(csv.string() + ": " + e.what());
-  }
-}
-
-std::vector<DisturbanceTerm> load_disturbances(Section& d, const PlantParams& plant, bool& enabled) {
-  enabled = d.boolean("enabled", true);
+// disturbances.terms (disturbance_term_keys() documents them); disturbances.enabled is a registry key.
+std::vector<DisturbanceTerm> load_disturbances(Section& d, const PlantParams& plant) {
   const toml::array* terms = d.array("terms");
-  d.finish();
   if (!terms) return paper_disturbances(plant);
   std::vector<DisturbanceTerm> out;
   for (std::size_t i = 0; i < terms->size(); ++i) {
@@ -344,15 +279,6 @@ std::vector<DisturbanceTerm> load_disturbances(Section& d, const PlantParams& pl
     out.push_back(t);
   }
   return out;
-}
-
-PidGains load_pid(Section s) {
-  PidGains g;
-  g.kp = s.number("kp", g.kp, non_negative("(N m/rad)"));
-  g.ki = s.number("ki", g.ki, non_negative("(N m/(rad s))"));
-  g.kd = s.number("kd", g.kd, non_negative("(N m s/rad)"));
-  s.finish();
-  return g;
 }
 
 constexpr const char* kAxisNames[3] = {"phi", "theta", "psi"};
@@ -411,138 +337,327 @@ toml::table parse_experiment_file(const std::filesystem::path& path, int depth) 
 }
 }  // namespace
 
-Experiment load_experiment(const std::filesystem::path& path, const std::vector<std::string>& overrides) {
+namespace {
+
+// One key's TOML value into the scenario, checked against its declaration (sim/keys.h).
+void read_key(const toml::node& n, const KeySpec& k, Scenario& sc, const std::string& file) {
+  auto fail = [&](const std::string& found) -> void {
+    throw ConfigError(where(&n, file) + ": " + k.name + ": found " + found + ", expected " + k.allowed());
+  };
+  auto number = [&](const toml::node& v, bool inf_ok) {
+    double x;
+    if (inf_ok)
+      if (auto s = v.as_string(); s && s->get() == "inf") return kInf;
+    if (auto i = v.as_integer()) x = static_cast<double>(i->get());
+    else if (auto f = v.as_floating_point()) x = f->get();
+    else { fail(describe(v)); return 0.0; }
+    if (!k.range.contains(x)) fail(fmt(x));
+    return x;
+  };
+  switch (k.type) {
+    case KeyType::kNumber: *k.numbers(sc) = number(n, false); return;
+    case KeyType::kNumberOrInf: *k.numbers(sc) = number(n, true); return;
+    case KeyType::kVector3: {
+      auto a = n.as_array();
+      if (!a || a->size() != 3) fail(a ? "an array of " + std::to_string(a->size()) : describe(n));
+      double* out = k.numbers(sc);
+      for (int i = 0; i < 3; ++i) {
+        const toml::node& e = *a->get(i);
+        double x;
+        if (auto iv = e.as_integer()) x = static_cast<double>(iv->get());
+        else if (auto f = e.as_floating_point()) x = f->get();
+        else throw ConfigError(where(&n, file) + ": " + k.name + "[" + std::to_string(i) + "]: found " + describe(e) + ", expected " + k.allowed());
+        if (!k.range.contains(x))
+          throw ConfigError(where(&n, file) + ": " + k.name + "[" + std::to_string(i) + "]: found " + fmt(x) + ", expected " + k.allowed());
+        out[i] = x;
+      }
+      return;
+    }
+    case KeyType::kInteger: {
+      auto i = n.as_integer();
+      if (!i) fail(describe(n));
+      if (i->get() < k.int_lo || i->get() > k.int_hi) fail(std::to_string(i->get()));
+      k.set_int(sc, i->get());
+      return;
+    }
+    case KeyType::kBoolean: {
+      auto b = n.as_boolean();
+      if (!b) fail(describe(n));
+      *k.flag(sc) = b->get();
+      return;
+    }
+    case KeyType::kString: {
+      auto s = n.as_string();
+      if (!s) fail(describe(n));
+      if (!k.choices.empty() && std::find(k.choices.begin(), k.choices.end(), s->get()) == k.choices.end())
+        fail("\"" + s->get() + "\"");
+      k.set_text(sc, s->get());
+      return;
+    }
+    case KeyType::kTableArray: return;  // read by its own reader
+  }
+}
+
+// True when `path` is a table of the key space (a proper prefix of some key).
+bool is_key_table(const std::string& path) {
+  for (const auto& k : experiment_keys())
+    if (k.name.size() > path.size() && k.name.compare(0, path.size(), path) == 0 && k.name[path.size()] == '.') return true;
+  return false;
+}
+
+// What may stand in table `path`: the next component of every key under it.
+std::string allowed_under(const std::string& path) {
+  std::set<std::string> next;
+  const std::string pre = path.empty() ? "" : path + ".";
+  for (const auto& k : experiment_keys()) {
+    if (k.name.compare(0, pre.size(), pre) != 0) continue;
+    next.insert(k.name.substr(pre.size(), k.name.find('.', pre.size()) - pre.size()));
+  }
+  if (path.empty()) next.insert(kNonScenarioTables.begin(), kNonScenarioTables.end());
+  std::string list;
+  for (const auto& n : next) list += (list.empty() ? "" : ", ") + n;
+  return list;
+}
+
+// Every key written must be declared: reports the first that is not, with its file and line.
+void check_known_keys(const toml::table& t, const std::string& path, const std::string& file) {
+  for (const auto& [key, node] : t) {
+    const std::string full = path.empty() ? std::string(key.str()) : path + "." + std::string(key.str());
+    if (path.empty() && std::find(kNonScenarioTables.begin(), kNonScenarioTables.end(), key.str()) != kNonScenarioTables.end()) continue;
+    if (find_key(full)) continue;
+    if (is_key_table(full)) {
+      if (!node.is_table()) throw ConfigError(where(&node, file) + ": " + full + ": found " + describe(node) + ", expected a table");
+      check_known_keys(*node.as_table(), full, file);
+      continue;
+    }
+    throw ConfigError(where(&node, file) + ": " + full + ": unknown key; allowed here: " + allowed_under(path));
+  }
+}
+
+// A name becomes a folder under results/: no separators, no "..", nothing hidden.
+void check_name(const toml::node* n, const std::string& name, const std::string& file) {
+  const bool ok = !name.empty() && name.size() <= 100 && name.find("..") == std::string::npos && name.front() != '.' &&
+                  name.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_.") == std::string::npos;
+  if (!ok)
+    throw ConfigError(where(n, file) + ": experiment.name: found \"" + name +
+                      "\", expected 1-100 letters, digits, '-', '_' or '.', not starting with '.' and without \"..\" (it names a folder)");
+}
+
+}  // namespace
+
+namespace {
+
+constexpr const char* kMetricList = "RMSE, MAE, IAE, ISE, ITAE, ITSE, IAC";
+
+int index_of(std::span<const std::string_view> names, const std::string& v) {
+  for (std::size_t i = 0; i < names.size(); ++i)
+    if (names[i] == v) return static_cast<int>(i);
+  return -1;
+}
+
+// [tune]: the parameters, objective, scenario sets and search of `quadtune tune` (README).
+TuneSettings read_tune_section(const toml::node* node, const std::filesystem::path& path) {
+  TuneSettings t;
+  const std::string file = path.string();
+  if (!node) return t;
+  if (!node->is_table()) throw ConfigError(where(node, file) + ": tune: found " + describe(*node) + ", expected a table");
+  Section s(node->as_table(), "tune", file);
+  t.spaces = s.texts("space", t.spaces);
+  t.algorithm = s.text("algorithm", t.algorithm);
+  t.local_algorithm = s.text("local_algorithm", t.local_algorithm);
+  t.budget = s.integer("budget", t.budget, 1, 100000000);
+  t.max_time_s = s.number("max_time", t.max_time_s, non_negative("(s; 0 = no limit)"));
+  t.seed = static_cast<std::uint64_t>(s.integer("seed", static_cast<long>(t.seed), 0, std::numeric_limits<long>::max()));
+  t.train_seed_first = s.integer("train_seed_first", t.train_seed_first, 0, std::numeric_limits<long>::max() / 2);
+  t.train_seed_count = s.integer("train_seed_count", t.train_seed_count, 1, 1000000);
+  t.validation_seed_first = s.integer("validation_seed_first", t.validation_seed_first, 0, std::numeric_limits<long>::max() / 2);
+  t.validation_seed_count = s.integer("validation_seed_count", t.validation_seed_count, 1, 1000000);
+  t.mass_factors = s.numbers("mass_factors", t.mass_factors, positive("(true mass / nominal)"));
+  t.experiments = s.texts("experiments", t.experiments);
+  for (auto& e : t.experiments)
+    if (std::filesystem::path(e).is_relative()) e = (path.parent_path() / e).string();
+  const std::string agg = s.text("aggregate", "mean", {"mean", "mean+std", "cvar", "max"});
+  t.objective.aggregation = *aggregation_from_string(agg);
+  t.objective.std_weight = s.number("std_weight", t.objective.std_weight, non_negative(""));
+  t.objective.cvar_level = s.number("cvar_level", t.objective.cvar_level,
+                                    {[](double v) { return v >= 0.0 && v < 1.0; }, "a number in [0, 1)"});
+  if (const toml::array* terms = s.array("terms")) {
+    t.objective.terms.clear();
+    for (std::size_t i = 0; i < terms->size(); ++i) {
+      const toml::node* n = terms->get(i);
+      if (!n->is_table()) s.fail(n, "terms", "entry " + std::to_string(i) + " is not a table");
+      Section e(n->as_table(), "tune.terms[" + std::to_string(i) + "]", file);
+      std::vector<std::string> ch(kChannelNames.begin(), kChannelNames.end()), me(kMetricNames.begin(), kMetricNames.end());
+      MetricTerm term;
+      term.channel = index_of(kChannelNames, e.text("channel", "", ch));
+      term.metric = index_of(kMetricNames, e.text("metric", "", me));
+      if (term.channel < 0) e.fail(n, "channel", "required: one of x, y, z, phi, theta, psi");
+      if (term.metric < 0) e.fail(n, "metric", std::string("required: one of ") + kMetricList);
+      term.weight = e.number("weight", 1.0, non_negative(""));
+      e.finish();
+      t.objective.terms.push_back(term);
+    }
+  }
+  if (const toml::array* params = s.array("param")) {
+    for (std::size_t i = 0; i < params->size(); ++i) {
+      const toml::node* n = params->get(i);
+      if (!n->is_table()) s.fail(n, "param", "entry " + std::to_string(i) + " is not a table");
+      Section e(n->as_table(), "tune.param[" + std::to_string(i) + "]", file);
+      ParamSetting p;
+      p.origin = where(n, file);
+      p.key = e.text("key", "");
+      if (p.key.empty()) e.fail(n, "key", "required: an experiment key, e.g. \"attitude.pid.phi.kp\"");
+      if (e.has("lo")) p.lo = e.number("lo", 0.0, any(""));
+      if (e.has("hi")) p.hi = e.number("hi", 0.0, any(""));
+      if (e.has("start")) p.start = e.number("start", 0.0, any(""));
+      if (e.has("log")) p.log = e.boolean("log", false);
+      e.finish();
+      t.params.push_back(p);
+    }
+  }
+  s.finish();
+  std::string err;
+  if (!t.IsValid(&err)) throw ConfigError(where(node, file) + ": tune." + err);
+  return t;
+}
+
+// [verify]: the campaign of `quadtune verify` (README).
+CampaignSettings read_verify_section(const toml::node* node, const std::filesystem::path& path) {
+  CampaignSettings c;
+  const std::string file = path.string();
+  if (!node) return c;
+  if (!node->is_table()) throw ConfigError(where(node, file) + ": verify: found " + describe(*node) + ", expected a table");
+  Section s(node->as_table(), "verify", file);
+  if (s.has("controllers")) {
+    c.controllers.clear();
+    for (const auto& name : s.texts("controllers", {})) {
+      const auto k = controller_kind_from_string(name);
+      if (!k) s.fail(s.node("controllers"), "controllers", "found \"" + name + "\", expected pid, fuzzy_pid or fel");
+      c.controllers.push_back(*k);
+    }
+  }
+  c.runs = s.integer("runs", c.runs, 1, 100000000);
+  c.seed = static_cast<std::uint64_t>(s.integer("seed", static_cast<long>(c.seed), 0, std::numeric_limits<long>::max()));
+  c.batch = s.integer("batch", c.batch, 1, 1000000);
+  const std::string mass = s.text("mass", "list", {"list", "uniform", "normal"});
+  c.mass.kind = mass == "list" ? MassDistribution::Kind::kList : mass == "uniform" ? MassDistribution::Kind::kUniform : MassDistribution::Kind::kNormal;
+  c.mass.list = s.numbers("mass_factors", c.mass.list, positive("(true mass / nominal)"));
+  c.mass.lo = s.number("mass_lo", c.mass.lo, positive(""));
+  c.mass.hi = s.number("mass_hi", c.mass.hi, positive(""));
+  c.mass.mean = s.number("mass_mean", c.mass.mean, positive(""));
+  c.mass.std = s.number("mass_std", c.mass.std, non_negative(""));
+  if (s.has("weight_change_time")) {
+    const auto w = s.numbers("weight_change_time", {}, any("(s)"));
+    if (w.size() != 2) s.fail(s.node("weight_change_time"), "weight_change_time", "expected [lo, hi] (s): a uniform draw");
+    c.weight_change_time = {true, w[0], w[1]};
+  }
+  c.noise = s.boolean("noise", c.noise);
+  c.noise_scale = s.number("noise_scale", c.noise_scale, non_negative(""));
+  c.disturbances = s.boolean("disturbances", c.disturbances);
+  c.confidence = s.number("confidence", c.confidence, {[](double v) { return v > 0.0 && v < 1.0; }, "a number in (0, 1)"});
+  const std::string ci = s.text("ci", "both", {"t", "bca", "both"});
+  c.ci = ci == "t" ? CiMethod::kT : ci == "bca" ? CiMethod::kBca : CiMethod::kBoth;
+  c.bootstrap_resamples = static_cast<int>(s.integer("bootstrap_resamples", c.bootstrap_resamples, 100, 1000000));
+  s.finish();
+  std::string err;
+  if (!c.IsValid(&err)) throw ConfigError(where(node, file) + ": verify." + err);
+  return c;
+}
+
+}  // namespace
+
+Experiment load_experiment(const std::filesystem::path& path, const std::vector<std::string>& overrides,
+                           const std::vector<std::filesystem::path>& params_files) {
   const std::string file = path.string();
   toml::table root = parse_experiment_file(path, 0);
-  for (const auto& o : overrides) merge(root, parse_override(o));  // parse_override returns a temporary
+  // Override files, then --set, laid over the experiment like `extends` (the later wins).
+  for (const auto& pf : params_files) {
+    toml::table over = parse_experiment_file(pf, 0);
+    for (const char* t : kNonScenarioTables)
+      if (over.contains(t)) throw ConfigError(where(over.get(t), pf.string()) + ": " + t + ": an override file (--params) holds experiment keys only");
+    merge(root, std::move(over));
+  }
+  for (const auto& o : overrides) merge(root, parse_override(o));
+  check_known_keys(root, "", file);
 
   Experiment ex;
   ex.path = path;
   Scenario& sc = ex.scenario;
-  Section r(&root, "", file);
+  sc.name = path.stem().string();
+  for (const auto& k : experiment_keys())
+    if (const toml::node* n = root.at_path(k.name).node()) read_key(*n, k, sc, file);
+  check_name(root.at_path("experiment.name").node(), sc.name, file);
 
-  Section e = r.sub("experiment");
-  ex.name = e.text("name", path.stem().string());
-  ex.description = e.text("description", "");
-  sc.duration_s = e.number("duration", sc.duration_s, positive("(s)"));
-  sc.control_period_s = e.number("control_period", sc.control_period_s, positive("(s)"));
-  sc.integration_substeps = static_cast<int>(e.integer("integration_substeps", sc.integration_substeps, 1, 100000));
-  sc.seed = static_cast<std::uint64_t>(e.integer("seed", 1, 0, std::numeric_limits<long>::max()));
-  sc.controller.kind = *controller_kind_from_string(e.text("controller", "pid", {"pid", "fuzzy_pid", "fel"}));
-  e.finish();
-
-  Section p = r.sub("plant");
-  sc.plant.mass = p.number("mass", sc.plant.mass, positive("(kg)"));
-  sc.plant.Ix = p.number("Ix", sc.plant.Ix, positive("(kg m^2)"));
-  sc.plant.Iy = p.number("Iy", sc.plant.Iy, positive("(kg m^2)"));
-  sc.plant.Iz = p.number("Iz", sc.plant.Iz, positive("(kg m^2)"));
-  sc.plant.g = p.number("g", sc.plant.g, positive("(m/s^2)"));
-  p.finish();
-
-  nlohmann::json traj_json;
-  sc.trajectory = load_trajectory(r, path, traj_json);
-
-  Section is = r.sub("initial_state");
-  const bool at_ref = is.boolean("at_reference", true);
-  const ReferencePoint r0 = sc.trajectory->at(0.0);
-  Eigen::Vector3d pos = is.vec3("position", r0.pos, "(m)");
-  Eigen::Vector3d vel = is.vec3("velocity", at_ref ? r0.vel : Eigen::Vector3d::Zero(), "(m/s)");
-  Eigen::Vector3d att = is.vec3("attitude", {0.0, 0.0, r0.psi}, "(rad)");
-  const Eigen::Vector3d rates = is.vec3("rates", Eigen::Vector3d::Zero(), "(rad/s)");
-  if (at_ref && (is.has("position") || is.has("velocity")))
-    is.fail(nullptr, "at_reference", "position/velocity given while at_reference = true; set at_reference = false to use them");
-  if (!at_ref && !is.has("position")) pos = r0.pos;
-  is.finish();
-  sc.initial_state << pos, vel, att, rates;
-
-  Section d = r.sub("disturbances");
-  sc.disturbances = load_disturbances(d, sc.plant, sc.disturbances_enabled);
-
-  Section n = r.sub("noise");
-  sc.noise.enabled = n.boolean("enabled", sc.noise.enabled);
-  sc.noise.position_std_m = n.number("position_std", sc.noise.position_std_m, non_negative("(m)"));
-  sc.noise.attitude_std_rad = n.number("attitude_std", sc.noise.attitude_std_rad, non_negative("(rad)"));
-  sc.noise.velocity_std_mps = n.number("velocity_std", sc.noise.velocity_std_mps, non_negative("(m/s)"));
-  n.finish();
-
-  Section w = r.sub("weight_change");
-  sc.weight_change.enabled = w.boolean("enabled", sc.weight_change.enabled);
-  sc.weight_change.time_s = w.number("time", sc.weight_change.time_s, any("(s)"));
-  sc.weight_change.factor = w.number("factor", sc.weight_change.factor, positive("(true mass / nominal mass)"));
-  w.finish();
-
-  Section l = r.sub("limits");
-  sc.limits.thrust_min_N = l.number("thrust_min", sc.limits.thrust_min_N, non_negative("(N)"));
-  sc.limits.thrust_max_N = l.number("thrust_max", sc.limits.thrust_max_N, positive("(N)"));
-  sc.limits.torque_max_Nm = l.triple("torque_max", sc.limits.torque_max_Nm, positive("(N m)"));
-  sc.limits.tilt_max_rad = l.number("tilt_max", sc.limits.tilt_max_rad, {[](double v) { return v > 0 && v <= 1.5707963267948966; }, "a number in (0, pi/2] (rad)"});
-  l.finish();
-
-  Section dv = r.sub("divergence");
-  sc.divergence.max_tilt_rad = dv.number("max_tilt", sc.divergence.max_tilt_rad,
-                                         {[](double v) { return v > 0 && v < 1.5707963267948966; }, "a number in (0, pi/2) (rad: eq. 3 is singular at pi/2)"});
-  sc.divergence.max_position_error_m = dv.number("max_position_error", sc.divergence.max_position_error_m, positive("(m)"));
-  dv.finish();
-
-  Section pc = r.sub("position_controller");
-  double* ks[6] = {&sc.position_gains.k1, &sc.position_gains.k2, &sc.position_gains.k3,
-                   &sc.position_gains.k4, &sc.position_gains.k5, &sc.position_gains.k6};
-  for (int i = 0; i < 6; ++i) *ks[i] = pc.number("k" + std::to_string(i + 1), *ks[i], positive("(1/s)"));
-  pc.finish();
-
-  Section att_s = r.sub("attitude");
-  Section pid = att_s.sub("pid");
-  for (int a = 0; a < 3; ++a) sc.controller.pid[a] = load_pid(pid.sub(kAxisNames[a]));
-  pid.finish();
-  Section fz = att_s.sub("fuzzy_pid");
-  for (int a = 0; a < 3; ++a) {
-    Section ax = fz.sub(kAxisNames[a]);
-    auto& o = sc.controller.fuzzy.axes[a];
-    o.kp_min = ax.number("kp_min", o.kp_min, positive("(N m/rad)"));
-    o.kp_max = ax.number("kp_max", o.kp_max, positive("(N m/rad)"));
-    o.kd_min = ax.number("kd_min", o.kd_min, positive("(N m s/rad)"));
-    o.kd_max = ax.number("kd_max", o.kd_max, positive("(N m s/rad)"));
-    o.e_max = ax.number("e_max", o.e_max, positive("(rad)"));
-    o.de_max = ax.number("de_max", o.de_max, positive("(rad per control step)"));
-    ax.finish();
+  // The trajectory: a waypoint file is relative to the file that names it, and is read here.
+  nlohmann::json waypoints_json;
+  if (sc.trajectory_spec.type == TrajectoryType::kWaypoints) {
+    const toml::node* fn = root.at_path("trajectory.waypoints.file").node();
+    if (!fn) throw ConfigError(file + ": trajectory.waypoints.file: required when trajectory.type = \"waypoints\"");
+    const std::string origin = fn->source().path ? *fn->source().path : std::string();
+    std::filesystem::path csv = sc.trajectory_spec.waypoints.file;
+    if (csv.is_relative()) csv = (origin.empty() || origin == "--set" ? path : std::filesystem::path(origin)).parent_path() / csv;
+    sc.trajectory_spec.waypoints.points = read_waypoints_csv(csv);
+    waypoints_json = {{"count", sc.trajectory_spec.waypoints.points.size()},
+                      {"sha256", sha256_hex(read_text_file(csv, "the waypoint file"))}};
   }
-  fz.finish();
-  Section fl = att_s.sub("fel");
-  FelOptions& fo = sc.controller.fel;
-  fo.hidden = static_cast<int>(fl.integer("hidden", fo.hidden, 1, 100000));
-  fo.learning_rate = fl.triple("learning_rate", fo.learning_rate, open_unit("(eta, paper: between 0 and 1)"));
-  fo.output_scale = fl.number("output_scale", fo.output_scale, positive("(N m per unit of net2)"));
-  fo.init_range = fl.number("init_range", fo.init_range, non_negative(""));
-  fo.init_output_range = fl.number("init_output_range", fo.init_output_range, non_negative(""));
-  fo.learning_signal_bound = fl.number_or_inf("learning_signal_bound", fo.learning_signal_bound, positive("(N m), or \"inf\""));
-  fo.fast_tanh = fl.boolean("fast_tanh", fo.fast_tanh);
-  fl.finish();
-  att_s.finish();
+  try {
+    sc.trajectory = make_trajectory(sc.trajectory_spec);
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(file + ": trajectory: " + e.what());
+  }
 
-  r.finish();
+  // The start: on the reference unless at_reference = false.
+  const bool has_pos = root.at_path("initial_state.position").node(), has_vel = root.at_path("initial_state.velocity").node();
+  const ReferencePoint r0 = sc.trajectory->at(0.0);
+  if (sc.initial_at_reference && (has_pos || has_vel))
+    throw ConfigError(where(root.at_path(has_pos ? "initial_state.position" : "initial_state.velocity").node(), file) +
+                      ": initial_state.at_reference: position/velocity given while at_reference = true; set at_reference = false to use them");
+  if (!has_pos) sc.initial_state.segment<3>(kX) = r0.pos;
+  if (!has_vel && sc.initial_at_reference) sc.initial_state.segment<3>(kVx) = r0.vel;
+  if (!root.at_path("initial_state.attitude").node()) sc.initial_state[kPsi] = r0.psi;
+
+  // Disturbances: the paper's eq. (43)-(47) unless terms are given.
+  Section d(root["disturbances"].as_table(), "disturbances", file);
+  sc.disturbances = load_disturbances(d, sc.plant);
 
   std::string err;
   if (!sc.IsValid(&err)) throw ConfigError(file + ": " + err);
 
+  ex.name = sc.name;
+  ex.description = sc.description;
   ex.resolved = scenario_to_json(sc);
-  ex.resolved["trajectory"] = traj_json;
-  ex.resolved["experiment"]["name"] = ex.name;
-  ex.resolved["experiment"]["description"] = ex.description;
-  ex.config_sha256 = sha256_hex(ex.resolved.dump());
+  if (!waypoints_json.is_null()) ex.resolved["trajectory"]["waypoints"].update(waypoints_json);
+  ex.config_sha256 = config_hash(ex.resolved);
+  ex.tune = read_tune_section(root.at_path("tune").node(), path);
+  ex.verify = read_verify_section(root.at_path("verify").node(), path);
   return ex;
+}
+
+std::string config_hash(const nlohmann::json& resolved) {
+  // Contents, not spellings: a file named in the configuration enters by its SHA-256 only.
+  nlohmann::json j = resolved;
+  j["trajectory"]["waypoints"].erase("file");
+  if (j["attitude"]["fel"]["initial_weights"].is_object()) j["attitude"]["fel"]["initial_weights"].erase("file");
+  return sha256_hex(j.dump());
 }
 
 nlohmann::json scenario_to_json(const Scenario& s) {
   using nlohmann::json;
-  auto axes = [](const Axes& a) { return json::array({a[0], a[1], a[2]}); };
-  json j;
-  j["experiment"] = {{"duration", s.duration_s}, {"control_period", s.control_period_s},
-                     {"integration_substeps", s.integration_substeps}, {"seed", s.seed},
-                     {"controller", std::string(to_string(s.controller.kind))}};
-  j["plant"] = {{"mass", s.plant.mass}, {"Ix", s.plant.Ix}, {"Iy", s.plant.Iy}, {"Iz", s.plant.Iz}, {"g", s.plant.g}};
-  const auto& x = s.initial_state;
-  j["initial_state"] = {{"position", {x[0], x[1], x[2]}}, {"velocity", {x[3], x[4], x[5]}},
-                        {"attitude", {x[6], x[7], x[8]}}, {"rates", {x[9], x[10], x[11]}}};
+  json j = json::object();
+  Scenario& m = const_cast<Scenario&>(s);
+  for (const auto& k : experiment_keys()) {
+    json v;
+    switch (k.type) {
+      case KeyType::kNumber: v = *k.numbers(m); break;
+      case KeyType::kNumberOrInf: v = std::isinf(*k.numbers(m)) ? json("inf") : json(*k.numbers(m)); break;
+      case KeyType::kVector3: v = json::array({k.numbers(m)[0], k.numbers(m)[1], k.numbers(m)[2]}); break;
+      case KeyType::kInteger: v = k.get_int(s); break;
+      case KeyType::kBoolean: v = *k.flag(m); break;
+      case KeyType::kString: v = k.get_text(s); break;
+      case KeyType::kTableArray: continue;
+    }
+    j[json::json_pointer("/" + std::regex_replace(k.name, std::regex("\\."), "/"))] = v;
+  }
   json terms = json::array();
   for (const auto& d : s.disturbances) {
     static constexpr const char* ch[] = {"z", "phi", "theta", "psi"};
@@ -553,30 +668,8 @@ nlohmann::json scenario_to_json(const Scenario& s) {
                      {"omega1", d.omega1}, {"omega2", d.omega2}, {"phase", d.phase},
                      {"t_start", t_or(d.t_start)}, {"t_end", t_or(d.t_end)}});
   }
-  j["disturbances"] = {{"enabled", s.disturbances_enabled}, {"terms", terms}};
-  j["noise"] = {{"enabled", s.noise.enabled}, {"position_std", s.noise.position_std_m},
-                {"attitude_std", s.noise.attitude_std_rad}, {"velocity_std", s.noise.velocity_std_mps}};
-  j["weight_change"] = {{"enabled", s.weight_change.enabled}, {"time", s.weight_change.time_s}, {"factor", s.weight_change.factor}};
-  j["limits"] = {{"thrust_min", s.limits.thrust_min_N}, {"thrust_max", s.limits.thrust_max_N},
-                 {"torque_max", axes(s.limits.torque_max_Nm)}, {"tilt_max", s.limits.tilt_max_rad}};
-  j["divergence"] = {{"max_tilt", s.divergence.max_tilt_rad}, {"max_position_error", s.divergence.max_position_error_m}};
-  const auto& k = s.position_gains;
-  j["position_controller"] = {{"k1", k.k1}, {"k2", k.k2}, {"k3", k.k3}, {"k4", k.k4}, {"k5", k.k5}, {"k6", k.k6}};
-  json pid, fz;
-  for (int a = 0; a < 3; ++a) {
-    const auto& g = s.controller.pid[a];
-    pid[kAxisNames[a]] = {{"kp", g.kp}, {"ki", g.ki}, {"kd", g.kd}};
-    const auto& f = s.controller.fuzzy.axes[a];
-    fz[kAxisNames[a]] = {{"kp_min", f.kp_min}, {"kp_max", f.kp_max}, {"kd_min", f.kd_min},
-                         {"kd_max", f.kd_max}, {"e_max", f.e_max}, {"de_max", f.de_max}};
-  }
-  const auto& f = s.controller.fel;
-  const double lsb = f.learning_signal_bound;
-  j["attitude"] = {{"pid", pid}, {"fuzzy_pid", fz},
-                   {"fel", {{"hidden", f.hidden}, {"learning_rate", axes(f.learning_rate)}, {"output_scale", f.output_scale},
-                            {"init_range", f.init_range}, {"init_output_range", f.init_output_range},
-                            {"learning_signal_bound", std::isfinite(lsb) ? json(lsb) : json("inf")},
-                            {"fast_tanh", f.fast_tanh}, {"initial_weights", s.controller.fel_initial_weights ? "file" : "random"}}}};
+  j["disturbances"]["terms"] = terms;
+  j["attitude"]["fel"]["initial_weights"] = s.controller.fel_initial_weights ? "file" : "random";
   return j;
 }
 

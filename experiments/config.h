@@ -11,6 +11,8 @@
 #include <nlohmann/json.hpp>
 
 #include "sim/simulator.h"
+#include "tuning/tune.h"
+#include "verification/campaign.h"
 
 namespace quadtune {
 
@@ -22,20 +24,32 @@ class ConfigError : public std::runtime_error {
 
 struct Experiment {
   std::filesystem::path path;  // the experiment file
-  std::string name;            // [experiment] name
+  std::string name;            // [experiment] name (= scenario.name)
   std::string description;     // [experiment] description
   Scenario scenario;           // fully resolved and validated
   nlohmann::json resolved;     // the complete resolved configuration (manifest "config")
-  std::string config_sha256;   // SHA-256 of resolved.dump(): identical configs hash identically
+  std::string config_sha256;   // config_hash(resolved): identical configurations hash identically
+  TuneSettings tune;           // the [tune] section (defaults where absent)
+  CampaignSettings verify;     // the [verify] section (defaults where absent)
 };
 
-// Loads `path` (and the file its top-level `extends = "base.toml"` names, which it overlays), applies `overrides` ("dotted.key=value", the value parsed as TOML and taken as a
-// string when it is not valid TOML) on top of the file, resolves defaults and validates.
-// Throws ConfigError.
-Experiment load_experiment(const std::filesystem::path& path, const std::vector<std::string>& overrides = {});
+// Top-level tables of an experiment file that are not scenario keys: each has its own reader.
+inline constexpr std::array<const char*, 2> kNonScenarioTables = {"tune", "verify"};
 
-// The resolved configuration of a scenario as JSON (what the manifest records under "config").
+// Loads `path` (and the file its top-level `extends = "base.toml"` names, which it overlays), lays
+// each override file of `params_files` over it (same key space; the later wins), then `overrides`
+// ("dotted.key=value", the value parsed as TOML and taken as a string when it is not valid TOML),
+// resolves defaults and validates every key against the registry (sim/keys.h). Throws ConfigError.
+Experiment load_experiment(const std::filesystem::path& path, const std::vector<std::string>& overrides = {},
+                           const std::vector<std::filesystem::path>& params_files = {});
+
+// The resolved configuration of a scenario as JSON (what the manifest records under "config"):
+// every registry key by its dotted path, plus the disturbance terms.
 nlohmann::json scenario_to_json(const Scenario& s);
+
+// SHA-256 of the resolved configuration, with files entering by their contents' hash only (not
+// by how their path was spelled).
+std::string config_hash(const nlohmann::json& resolved);
 
 // Reads a waypoint CSV with header `t,x,y,z,psi` (s, m, m, m, rad). Throws ConfigError naming the
 // file and the line of the first problem.

@@ -9,6 +9,7 @@ add_library(quadtune_sim
   pid.cpp
   plant.cpp
   simulator.cpp
+  keys.cpp
   trajectory.cpp
 )
 add_library(quadtune::sim ALIAS quadtune_sim)

@@ -25,7 +25,7 @@ bool FelOptions::IsValid(std::string* error) const {
     if (error) *error = "fel." + msg;
     return false;
   };
-  if (hidden < 1 || hidden > 1000000) return fail("hidden must be in [1, 1000000], got " + std::to_string(hidden));
+  if (hidden < 1 || hidden > 100000) return fail("hidden must be in [1, 100000], got " + std::to_string(hidden));
   for (int a = 0; a < 3; ++a) {
     const double eta = learning_rate[a];
     if (!(eta >= 0.0 && eta <= 1.0)) {  // also rejects NaN

@@ -39,4 +39,12 @@ Metrics MetricsAccumulator::finish(double h) const {
   return m;
 }
 
+Metrics Metrics::undefined(long rows) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  Metrics m;
+  for (auto& c : m.channel) c = {nan, nan, nan, nan, nan, nan, nan};
+  m.rows = rows;
+  return m;
+}
+
 }  // namespace quadtune

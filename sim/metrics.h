@@ -24,6 +24,8 @@ struct ChannelMetrics {
 struct Metrics {
   std::array<ChannelMetrics, kNumChannels> channel{};
   long rows = 0;
+  // Every value NaN: the metrics of a run that diverged (shared policy, sim/simulator.cpp).
+  static Metrics undefined(long rows);
 };
 
 class MetricsAccumulator {

@@ -4,7 +4,17 @@
 //   input  u = [T tau_phi tau_theta tau_psi]          (N, N m), held constant over a control period
 // Disturbances enter as an acceleration d_z added to dv_z/dt and as torques added to the applied
 // torques (shared/spec/outputs.md).
+//
+// The equations are written once, below, as templates on the scalar type T: the simulator runs
+// them with T = double (plant_derivative, rk4_step, integrate_period), tuning/identify.cpp with
+// T = ceres::Jet so that automatic differentiation sees exactly the code the simulator runs. Any
+// T with +, -, *, / (also mixed with double), comparison with double and ADL-visible abs, sin, cos
+// works; the values of a Jet's scalar part are then the same bits as the double path.
 #pragma once
+
+#include <array>
+#include <cmath>
+#include <type_traits>
 
 #include <Eigen/Core>
 
@@ -47,5 +57,145 @@ void rk4_step(const PlantParams& p, const ControlInput& u, const PlantForcing& f
 // Advances s over one control period h with `substeps` RK4 steps (zero-order hold on u and f).
 void integrate_period(const PlantParams& p, const ControlInput& u, const PlantForcing& f, double h,
                       int substeps, StateVector& s);
+
+// ---- The same plant with a generic scalar T (the double functions above call these) ----------
+
+template <class T>
+using StateVectorT = Eigen::Matrix<T, 12, 1>;
+
+// PlantParams with scalar T (mass is not used by the derivative: the true mass is the forcing's).
+template <class T>
+struct PlantParamsT {
+  T mass, Ix, Iy, Iz, g;  // kg, kg m^2 (three), m/s^2
+};
+
+// PlantForcing with scalar T.
+template <class T>
+struct PlantForcingT {
+  T mass_kg;                   // true mass over the period (kg)
+  T d_z;                       // added to dv_z/dt (m/s^2)
+  std::array<T, 3> d_torque_Nm;  // added to the applied torques (N m)
+};
+
+inline PlantParamsT<double> to_scalar_params(const PlantParams& p) { return {p.mass, p.Ix, p.Iy, p.Iz, p.g}; }
+inline PlantForcingT<double> to_scalar_forcing(const PlantForcing& f) { return {f.mass_kg, f.d_z, f.d_torque_Nm}; }
+
+// Constants of eq. (2)-(4) over one control period (inertia ratios, inverse inertias, T/m,
+// angular accelerations from the held torques), computed once instead of in every RK4 stage.
+// The input is data (double) for every T.
+template <class T>
+struct PeriodCoefficientsT {
+  T cx, cy, cz;  // (Iy - Iz)/Ix, (Iz - Ix)/Iy, (Ix - Iy)/Iz
+  T a;           // T/m (m/s^2)
+  T ax, ay, az;  // (tau + d)/I per axis (rad/s^2)
+  T g, d_z;      // m/s^2
+  PeriodCoefficientsT(const PlantParamsT<T>& p, const ControlInput& u, const PlantForcingT<T>& f)
+      : cx((p.Iy - p.Iz) / p.Ix), cy((p.Iz - p.Ix) / p.Iy), cz((p.Ix - p.Iy) / p.Iz),
+        a(u.thrust_N / f.mass_kg), ax((u.torque_Nm[0] + f.d_torque_Nm[0]) / p.Ix),
+        ay((u.torque_Nm[1] + f.d_torque_Nm[1]) / p.Iy), az((u.torque_Nm[2] + f.d_torque_Nm[2]) / p.Iz),
+        g(p.g), d_z(f.d_z) {}
+};
+
+// sin and cos of the three Euler angles at once. The plant spends most of its time here (libm's
+// sincos was 46 % of the 60 s conical flight), so while all three angles lie in [-pi/4, pi/4] --
+// normal flight -- they are evaluated together, branch-free, with fdlibm's minimax kernels
+// __kernel_sin/__kernel_cos (Sun fdlibm 5.3; within 4e-16 of libm on that interval, checked against
+// libm by tests/test_plant_derivative.cpp); otherwise with libm. Measured: RK4 control period
+// (4 substeps) 614 -> 500 ns, 60 s conical PID flight 4.8 -> 4.5 ms. Plain IEEE operations
+// only (no FMA contraction), so every path gives the same bits on every run and thread.
+// For a Jet the same polynomials are differentiated: its scalar part is the double result bit for
+// bit, its derivative the kernel's (within 1e-15 of cos and -sin).
+template <class T>
+inline void euler_sincos(const T& phi, const T& theta, const T& psi, T* sn, T* cs) {
+  using std::abs, std::sin, std::cos;
+  constexpr double kPio4 = 0.78539816339744830962;
+  if (!(abs(phi) <= kPio4 && abs(theta) <= kPio4 && abs(psi) <= kPio4)) {
+    sn[0] = sin(phi), cs[0] = cos(phi);
+    sn[1] = sin(theta), cs[1] = cos(theta);
+    sn[2] = sin(psi), cs[2] = cos(psi);
+    return;
+  }
+  constexpr double S1 = -1.66666666666666324348e-01, S2 = 8.33333333332248946124e-03,
+                   S3 = -1.98412698298579493134e-04, S4 = 2.75573137070700676789e-06,
+                   S5 = -2.50507602534068634195e-08, S6 = 1.58969099521155010221e-10;
+  constexpr double C1 = 4.16666666666666019037e-02, C2 = -1.38888888888741095749e-03,
+                   C3 = 2.48015872894767294178e-05, C4 = -2.75573143513906633035e-07,
+                   C5 = 2.08757232129817482790e-09, C6 = -1.13596475577881948265e-11;
+  // For double a fourth, zero lane lets the compiler evaluate the lanes as two vector pairs; a Jet
+  // skips it.
+  constexpr int kLanes = std::is_same_v<T, double> ? 4 : 3;
+  const T a[4] = {phi, theta, psi, T(0.0)};
+  for (int i = 0; i < kLanes; ++i) {
+    const T x = a[i];
+    const T z = x * x;
+    const T v = z * x;
+    // The polynomials in z are evaluated in Estrin's form: the RK4 stages are sequential, so the
+    // latency of this chain (not the operation count) sets the speed of the plant.
+    const T z2 = z * z, z4 = z2 * z2;
+    // __kernel_sin(x, 0, 0): x + v (S1 + z S2 + ... + z^5 S6)
+    const T ps = (S1 + z * S2) + z2 * (S3 + z * S4) + z4 * (S5 + z * S6);
+    sn[i] = x + v * ps;
+    // __kernel_cos(x, 0) for |x| <= pi/4: with hz = z/2 and w = 1 - hz, w + ((1 - w - hz) + z r)
+    const T r = z * ((C1 + z * C2) + z2 * (C3 + z * C4) + z4 * (C5 + z * C6));
+    const T hz = 0.5 * z;
+    const T w = 1.0 - hz;
+    cs[i] = w + (((1.0 - w) - hz) + z * r);
+  }
+}
+
+// ds/dt of eq. (1)-(4) with the period's coefficients.
+template <class T>
+inline StateVectorT<T> plant_derivative_t(const PeriodCoefficientsT<T>& c, const StateVectorT<T>& s) {
+  const T phi = s[kPhi], theta = s[kTheta], psi = s[kPsi];
+  const T pr = s[kP], qr = s[kQ], rr = s[kR];
+  T sn[4], cs[4];
+  euler_sincos(phi, theta, psi, sn, cs);
+  const T sphi = sn[0], cphi = cs[0], sth = sn[1], cth = cs[1], spsi = sn[2], cpsi = cs[2];
+  const T inv_cth = 1.0 / cth;
+  const T tth = sth * inv_cth;
+
+  StateVectorT<T> d;
+  // eq. (1)
+  d[kX] = s[kVx];
+  d[kY] = s[kVy];
+  d[kZ] = s[kVz];
+  // eq. (2), with d_z added to dv_z/dt
+  d[kVx] = c.a * (cphi * sth * cpsi + sphi * spsi);
+  d[kVy] = c.a * (cphi * sth * spsi - sphi * cpsi);
+  d[kVz] = c.a * cphi * cth - c.g + c.d_z;
+  // eq. (3)
+  d[kPhi] = pr + sphi * tth * qr + cphi * tth * rr;
+  d[kTheta] = cphi * qr - sphi * rr;
+  d[kPsi] = (sphi * qr + cphi * rr) * inv_cth;
+  // eq. (4), torques plus disturbance torques
+  d[kP] = c.cx * qr * rr + c.ax;
+  d[kQ] = c.cy * pr * rr + c.ay;
+  d[kR] = c.cz * pr * qr + c.az;
+  return d;
+}
+
+// ds/dt of eq. (1)-(4), with the true mass of `f` and its disturbances.
+template <class T>
+inline StateVectorT<T> plant_derivative_t(const PlantParamsT<T>& p, const StateVectorT<T>& s, const ControlInput& u,
+                                          const PlantForcingT<T>& f) {
+  return plant_derivative_t(PeriodCoefficientsT<T>(p, u, f), s);
+}
+
+// One classical RK4 step of length dt.
+template <class T>
+inline void rk4_step_t(const PeriodCoefficientsT<T>& c, double dt, StateVectorT<T>& s) {
+  const StateVectorT<T> k1 = plant_derivative_t<T>(c, s);
+  const StateVectorT<T> k2 = plant_derivative_t<T>(c, s + (0.5 * dt) * k1);
+  const StateVectorT<T> k3 = plant_derivative_t<T>(c, s + (0.5 * dt) * k2);
+  const StateVectorT<T> k4 = plant_derivative_t<T>(c, s + dt * k3);
+  s += (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+}
+
+// One control period h in `substeps` RK4 steps (zero-order hold on the input and the forcing).
+template <class T>
+inline void integrate_period_t(const PeriodCoefficientsT<T>& c, double h, int substeps, StateVectorT<T>& s) {
+  const double dt = h / substeps;
+  for (int i = 0; i < substeps; ++i) rk4_step_t(c, dt, s);
+}
 
 }  // namespace quadtune

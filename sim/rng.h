@@ -27,6 +27,21 @@ constexpr std::uint64_t fnv1a64(std::string_view s) {
   return h;
 }
 
+// The named streams of one run (scenario seed s): Rng::for_stream(s, name). Declared once here.
+inline constexpr std::string_view kStreamMeasurementNoise = "measurement_noise";  // position and attitude noise
+inline constexpr std::string_view kStreamVelocityNoise = "velocity_noise";        // velocity noise
+inline constexpr std::string_view kStreamFelInit = "fel_init";                    // FEL weight initialisation
+inline constexpr std::string_view kStreamMassDraw = "mass_draw";                  // a campaign's mass factor and weight-change time
+
+// The seed of run `run` of a campaign with seed `campaign_seed`: the one derivation every command
+// uses. Below 2^63 so that it can be given back to `quadtune simulate --seed` to replay the run alone.
+constexpr std::uint64_t derive_seed(std::uint64_t campaign_seed, std::uint64_t run) {
+  std::uint64_t x = campaign_seed ^ fnv1a64("campaign");
+  splitmix64(x);
+  x ^= run * 0xD1B54A32D192ED03ULL;
+  return splitmix64(x) >> 1;
+}
+
 // xoshiro256++ (Blackman, Vigna 2019) with a portable Gaussian (Marsaglia polar method), so the
 // same seed gives the same numbers with any compiler and standard library.
 class Rng {

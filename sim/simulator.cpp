@@ -7,6 +7,7 @@
 
 #include <omp.h>
 
+#include "sim/keys.h"
 #include "sim/rng.h"
 
 namespace quadtune {
@@ -42,59 +43,32 @@ std::string num(double v) {
   o << v;
   return o.str();
 }
-bool positive(double v) { return std::isfinite(v) && v > 0.0; }
 }  // namespace
 
 bool Scenario::IsValid(std::string* error) const {
-  if (!positive(plant.mass)) return fail(error, "plant.mass must be finite and > 0 (kg), got " + num(plant.mass));
-  if (!positive(plant.Ix)) return fail(error, "plant.Ix must be finite and > 0 (kg m^2), got " + num(plant.Ix));
-  if (!positive(plant.Iy)) return fail(error, "plant.Iy must be finite and > 0 (kg m^2), got " + num(plant.Iy));
-  if (!positive(plant.Iz)) return fail(error, "plant.Iz must be finite and > 0 (kg m^2), got " + num(plant.Iz));
-  if (!positive(plant.g)) return fail(error, "plant.g must be finite and > 0 (m/s^2), got " + num(plant.g));
-  if (!positive(control_period_s)) return fail(error, "control_period must be finite and > 0 (s), got " + num(control_period_s));
-  if (!positive(duration_s)) return fail(error, "duration must be finite and > 0 (s), got " + num(duration_s));
+  // Each key against its declared range (sim/keys.cpp), then what relates keys to each other.
+  if (!keys_are_valid(*this, error)) return false;
   const double n_steps = duration_s / control_period_s;
   if (!(n_steps >= 0.5 && n_steps <= kMaxSteps))
-    return fail(error, "duration / control_period must give between 1 and " + num(kMaxSteps) + " control steps, got duration " +
-                           num(duration_s) + " s / control_period " + num(control_period_s) + " s = " + num(n_steps));
-  if (integration_substeps < 1 || integration_substeps > 100000)
-    return fail(error, "integration_substeps must be in [1, 100000], got " + std::to_string(integration_substeps));
-  if (!initial_state.allFinite()) return fail(error, "initial_state must be finite");
+    return fail(error, "experiment.duration / experiment.control_period must give between 1 and " + num(kMaxSteps) +
+                           " control steps, found " + num(duration_s) + " s / " + num(control_period_s) + " s = " + num(n_steps));
   if (!trajectory) return fail(error, "trajectory is missing");
   for (const auto& d : disturbances) {
     if (!std::isfinite(d.amplitude) || !std::isfinite(d.omega1) || !std::isfinite(d.omega2) || !std::isfinite(d.phase))
       return fail(error, "disturbance amplitude, omega1, omega2 and phase must be finite");
     if (std::isnan(d.t_start) || std::isnan(d.t_end) || !(d.t_start < d.t_end))
-      return fail(error, "disturbance window needs t_start < t_end, got " + num(d.t_start) + " .. " + num(d.t_end));
+      return fail(error, "disturbance window needs t_start < t_end, found " + num(d.t_start) + " .. " + num(d.t_end));
   }
-  if (!(noise.position_std_m >= 0.0) || !std::isfinite(noise.position_std_m))
-    return fail(error, "noise.position_std must be finite and >= 0 (m), got " + num(noise.position_std_m));
-  if (!(noise.attitude_std_rad >= 0.0) || !std::isfinite(noise.attitude_std_rad))
-    return fail(error, "noise.attitude_std must be finite and >= 0 (rad), got " + num(noise.attitude_std_rad));
-  if (!(noise.velocity_std_mps >= 0.0) || !std::isfinite(noise.velocity_std_mps))
-    return fail(error, "noise.velocity_std must be finite and >= 0 (m/s), got " + num(noise.velocity_std_mps));
-  if (!std::isfinite(weight_change.time_s)) return fail(error, "weight_change.time must be finite (s), got " + num(weight_change.time_s));
-  if (!positive(weight_change.factor)) return fail(error, "weight_change.factor must be finite and > 0, got " + num(weight_change.factor));
-  if (!std::isfinite(limits.thrust_min_N) || limits.thrust_min_N < 0.0)
-    return fail(error, "limits.thrust_min must be finite and >= 0 (N), got " + num(limits.thrust_min_N));
-  if (!(limits.thrust_max_N > limits.thrust_min_N) || std::isnan(limits.thrust_max_N))
-    return fail(error, "limits.thrust_max (" + num(limits.thrust_max_N) + " N) must be > limits.thrust_min (" +
-                           num(limits.thrust_min_N) + " N)");
-  for (int a = 0; a < 3; ++a)
-    if (!(limits.torque_max_Nm[a] > 0.0))
-      return fail(error, "limits.torque_max must be > 0 on every axis (N m), got " + num(limits.torque_max_Nm[a]));
-  if (!(limits.tilt_max_rad > 0.0 && limits.tilt_max_rad <= 1.5707963267948966))
-    return fail(error, "limits.tilt_max must be in (0, pi/2] (rad), got " + num(limits.tilt_max_rad));
-  if (!(divergence.max_tilt_rad > 0.0 && divergence.max_tilt_rad < 1.5707963267948966))
-    return fail(error, "divergence.max_tilt must be in (0, pi/2) (rad), got " + num(divergence.max_tilt_rad));
-  if (!positive(divergence.max_position_error_m))
-    return fail(error, "divergence.max_position_error must be > 0 (m), got " + num(divergence.max_position_error_m));
+  if (!(limits.thrust_max_N > limits.thrust_min_N))
+    return fail(error, "limits.thrust_max: expected > limits.thrust_min (" + num(limits.thrust_min_N) + " N), found " +
+                           num(limits.thrust_max_N) + " N");
+  // The components' own checks (their relations, e.g. fuzzy kp_max > kp_min). Every controller's
+  // options are checked whichever is selected: --controller may switch later.
   std::string sub;
   if (!position_gains.IsValid(&sub)) return fail(error, "position_controller." + sub);
   if (!validate(controller.pid, &sub)) return fail(error, "attitude.pid." + sub);
-  // Every controller's options are checked whichever is selected: --controller may switch later.
-  if (!controller.fuzzy.IsValid(&sub)) return fail(error, sub);
-  if (!controller.fel.IsValid(&sub)) return fail(error, sub);
+  if (!controller.fuzzy.IsValid(&sub)) return fail(error, "attitude." + sub);
+  if (!controller.fel.IsValid(&sub)) return fail(error, "attitude." + sub);
   return true;
 }
 
@@ -122,164 +96,186 @@ bool clip(double& v, double lo, double hi) {
 
 }  // namespace
 
+namespace {
+
+// The run's own attitude controller (integrators, network): never shared between runs.
+std::unique_ptr<AttitudeController> make_controller(const Scenario& sc) {
+  const double h = sc.control_period_s;
+  switch (sc.controller.kind) {
+    case ControllerKind::kPid: return std::make_unique<PidAttitude>(sc.controller.pid, h);
+    case ControllerKind::kFuzzyPid: return std::make_unique<FuzzyPidAttitude>(sc.controller.fuzzy, h);
+    case ControllerKind::kFel: {
+      Rng init = Rng::for_stream(sc.seed, kStreamFelInit);
+      auto f = std::make_unique<FelAttitude>(sc.controller.fel, sc.controller.pid, h, init);
+      if (sc.controller.fel_initial_weights) f->set_weights(*sc.controller.fel_initial_weights);
+      return f;
+    }
+  }
+  throw std::invalid_argument("unknown controller kind");
+}
+
+// Step 1: what the controller sees. With noise on, the six position/attitude draws happen in a
+// fixed order every step whatever the standard deviations, so setting one of them to 0 never
+// shifts the others; velocity noise has its own stream, so drawing it or not shifts nothing else.
+struct Measurement {
+  std::array<double, 6> pose{};  // x y z phi theta psi
+  Eigen::Vector3d velocity = Eigen::Vector3d::Zero();
+};
+Measurement measure(const StateVector& s, const NoiseOptions& n, Rng& noise, Rng& vnoise) {
+  Measurement m;
+  for (int i = 0; i < 3; ++i) m.pose[i] = s[kX + i];
+  for (int i = 0; i < 3; ++i) m.pose[3 + i] = s[kPhi + i];
+  m.velocity = {s[kVx], s[kVy], s[kVz]};
+  if (!n.enabled) return m;
+  for (int i = 0; i < 3; ++i) m.pose[i] += n.position_std_m * noise.normal();
+  for (int i = 0; i < 3; ++i) m.pose[3 + i] += n.attitude_std_rad * noise.normal();
+  if (n.velocity_std_mps > 0.0)
+    for (int i = 0; i < 3; ++i) m.velocity[i] += n.velocity_std_mps * vnoise.normal();
+  return m;
+}
+
+// Step 6: why the state at t1 ends the run, or "" when it does not.
+std::string divergence_reason(const StateVector& s, const ReferencePoint& ref, const DivergenceBounds& d, double t1) {
+  const std::string at = " at t=" + num(t1) + " s";
+  if (!s.allFinite()) return "non-finite state" + at;
+  const double tilt = std::max(std::abs(s[kPhi]), std::abs(s[kTheta]));
+  if (tilt > d.max_tilt_rad)
+    return "tilt " + num(tilt) + " rad beyond divergence.max_tilt " + num(d.max_tilt_rad) + " rad" + at;
+  const double perr = (ref.pos - s.head<3>()).norm();
+  if (perr > d.max_position_error_m)
+    return "position error " + num(perr) + " m beyond divergence.max_position_error " + num(d.max_position_error_m) + " m" + at;
+  const double yerr = std::abs(ref.psi - s[kPsi]);
+  if (yerr > d.max_yaw_error_rad)
+    return "yaw error " + num(yerr) + " rad beyond divergence.max_yaw_error " + num(d.max_yaw_error_rad) + " rad" + at;
+  return "";
+}
+
+}  // namespace
+
 RunResult simulate(const Scenario& sc, StepSink* sink) {
   std::string err;
   if (!sc.IsValid(&err)) throw std::invalid_argument(err);
 
   const double h = sc.control_period_s;
-  const long N = sc.steps();
-  const PlantParams& P = sc.plant;
+  const long n_steps = sc.steps();
+  const PlantParams& plant = sc.plant;
   const Trajectory& traj = *sc.trajectory;
+  const ActuatorLimits& limits = sc.limits;
 
-  // Per-run state: the controller (integrators, network), the random streams.
-  std::unique_ptr<AttitudeController> ctrl;
-  FelAttitude* fel = nullptr;
-  switch (sc.controller.kind) {
-    case ControllerKind::kPid: ctrl = std::make_unique<PidAttitude>(sc.controller.pid, h); break;
-    case ControllerKind::kFuzzyPid: ctrl = std::make_unique<FuzzyPidAttitude>(sc.controller.fuzzy, h); break;
-    case ControllerKind::kFel: {
-      Rng init = Rng::for_stream(sc.seed, "fel_init");
-      auto f = std::make_unique<FelAttitude>(sc.controller.fel, sc.controller.pid, h, init);
-      if (sc.controller.fel_initial_weights) f->set_weights(*sc.controller.fel_initial_weights);
-      fel = f.get();
-      ctrl = std::move(f);
-      break;
-    }
-  }
-  Rng noise = Rng::for_stream(sc.seed, "measurement_noise");
-  Rng vnoise = Rng::for_stream(sc.seed, "velocity_noise");
-
+  // Per-run state: the controller, the random streams, the metric sums.
+  const std::unique_ptr<AttitudeController> ctrl = make_controller(sc);
+  Rng noise = Rng::for_stream(sc.seed, kStreamMeasurementNoise);
+  Rng vnoise = Rng::for_stream(sc.seed, kStreamVelocityNoise);
   const std::vector<std::string> extra_names = ctrl->extra_column_names();
   std::vector<double> extra(extra_names.size());
   if (sink) sink->begin(extra_names);
 
   RunResult res;
   MetricsAccumulator acc;
-  StateVector s = sc.initial_state;
+  StateVector state = sc.initial_state;
   StepRecord row;
   // References at t_k, t_{k+1}, t_{k+2} (eq. 29 looks two control steps ahead).
-  const bool ff = sc.controller.kind == ControllerKind::kFel;
-  RefSample ring[3] = {sample(traj, 0.0, P.g, ff), sample(traj, h, P.g, ff), sample(traj, 2.0 * h, P.g, ff)};
-  const auto& L = sc.limits;
-  const double pos_std = sc.noise.position_std_m, att_std = sc.noise.attitude_std_rad,
-               vel_std = sc.noise.velocity_std_mps;
+  const bool lookahead = sc.controller.kind == ControllerKind::kFel;
+  RefSample ring[3] = {sample(traj, 0.0, plant.g, lookahead), sample(traj, h, plant.g, lookahead),
+                       sample(traj, 2.0 * h, plant.g, lookahead)};
   const std::vector<DisturbanceTerm> none;
   const std::vector<DisturbanceTerm>& dist = sc.disturbances_enabled ? sc.disturbances : none;
 
-  for (long k = 0; k < N; ++k) {
+  for (long k = 0; k < n_steps; ++k) {
     const double t = static_cast<double>(k) * h;
-    const RefSample& r0 = ring[0];
+    const RefSample& now = ring[0];
 
-    // 1. measurement (true + noise). With noise on, the six draws happen in a fixed order every
-    // step whatever the standard deviations, so setting one of them to 0 never shifts the others.
-    std::array<double, 6> meas;
-    for (int i = 0; i < 3; ++i) meas[i] = s[kX + i];
-    for (int i = 0; i < 3; ++i) meas[3 + i] = s[kPhi + i];
-    Eigen::Vector3d v_meas(s[kVx], s[kVy], s[kVz]);
-    if (sc.noise.enabled) {
-      for (int i = 0; i < 3; ++i) meas[i] += pos_std * noise.normal();
-      for (int i = 0; i < 3; ++i) meas[3 + i] += att_std * noise.normal();
-      if (vel_std > 0.0)  // its own stream: drawing it or not shifts nothing else
-        for (int i = 0; i < 3; ++i) v_meas[i] += vel_std * vnoise.normal();
-    }
+    // 1. measurement.
+    const Measurement meas = measure(state, sc.noise, noise, vnoise);
 
-    // 2. position controller, tilt limit, thrust saturation.
-    const PositionCommand pc = backstepping(P.mass, P.g, sc.position_gains, r0.ref,
-                                            Eigen::Vector3d(meas[0], meas[1], meas[2]), v_meas, meas[3], meas[4]);
+    // 2. position controller (eq. 22-28), tilt limit, thrust saturation below.
+    const PositionCommand pc = backstepping(plant.mass, plant.g, sc.position_gains, now.ref,
+                                            Eigen::Vector3d(meas.pose[0], meas.pose[1], meas.pose[2]), meas.velocity,
+                                            meas.pose[3], meas.pose[4]);
     double phi_ref = pc.phi_ref, theta_ref = pc.theta_ref;
-    const bool tilt1 = clip(phi_ref, -L.tilt_max_rad, L.tilt_max_rad);
-    const bool tilt2 = clip(theta_ref, -L.tilt_max_rad, L.tilt_max_rad);
-    res.saturation.tilt += (tilt1 || tilt2);
+    const bool tilt_phi = clip(phi_ref, -limits.tilt_max_rad, limits.tilt_max_rad);
+    const bool tilt_theta = clip(theta_ref, -limits.tilt_max_rad, limits.tilt_max_rad);
+    res.saturation.tilt += (tilt_phi || tilt_theta);
 
     // 3. attitude controller. The look-ahead of phi_ref and theta_ref (not known in advance: the
     // position loop computes them from measurements) is today's value shifted by the change of the
     // feed-forward attitude; for psi it is the trajectory's own psi_ref(t_k + j h).
     AttitudeInput ai;
     ai.t = t;
-    ai.ref = {phi_ref, theta_ref, r0.ref.psi};
-    ai.ref_ahead1 = {phi_ref + ring[1].phi_ff - r0.phi_ff, theta_ref + ring[1].theta_ff - r0.theta_ff, ring[1].ref.psi};
-    ai.ref_ahead2 = {phi_ref + ring[2].phi_ff - r0.phi_ff, theta_ref + ring[2].theta_ff - r0.theta_ff, ring[2].ref.psi};
-    ai.meas = {meas[3], meas[4], meas[5]};
+    ai.ref = {phi_ref, theta_ref, now.ref.psi};
+    ai.ref_ahead1 = {phi_ref + ring[1].phi_ff - now.phi_ff, theta_ref + ring[1].theta_ff - now.theta_ff, ring[1].ref.psi};
+    ai.ref_ahead2 = {phi_ref + ring[2].phi_ff - now.phi_ff, theta_ref + ring[2].theta_ff - now.theta_ff, ring[2].ref.psi};
+    ai.meas = {meas.pose[3], meas.pose[4], meas.pose[5]};
     const AttitudeOutput ao = ctrl->update(ai);
 
     ControlInput cmd;
     cmd.thrust_N = pc.thrust_N;
     for (int a = 0; a < 3; ++a) cmd.torque_Nm[a] = ao.u_fb[a] + ao.u_nn[a];  // eq. (39)
     ControlInput u = cmd;
-    res.saturation.thrust += clip(u.thrust_N, L.thrust_min_N, L.thrust_max_N);
-    for (int a = 0; a < 3; ++a) res.saturation.torque[a] += clip(u.torque_Nm[a], -L.torque_max_Nm[a], L.torque_max_Nm[a]);
+    res.saturation.thrust += clip(u.thrust_N, limits.thrust_min_N, limits.thrust_max_N);
+    for (int a = 0; a < 3; ++a)
+      res.saturation.torque[a] += clip(u.torque_Nm[a], -limits.torque_max_Nm[a], limits.torque_max_Nm[a]);
 
-    PlantForcing f;
-    f.mass_kg = P.mass * ((sc.weight_change.enabled && t >= sc.weight_change.time_s) ? sc.weight_change.factor : 1.0);
+    PlantForcing forcing;
+    const bool changed = sc.weight_change.enabled && t >= sc.weight_change.time_s;
+    forcing.mass_kg = plant.mass * sc.true_mass_factor * (changed ? sc.weight_change.factor : 1.0);
     // Sampled at the middle of the period: a window (a, b) of eq. (43)-(47) whose ends lie on the
     // control grid then acts over exactly [a, b).
     const DisturbanceValue dv = evaluate_disturbances(dist, t + 0.5 * h);
-    f.d_z = dv.d_z;
-    f.d_torque_Nm = dv.d_torque;
+    forcing.d_z = dv.d_z;
+    forcing.d_torque_Nm = dv.d_torque;
 
     // 4. log row k and accumulate the metrics (e = reference - true state).
-    const std::array<double, kNumChannels> e = {r0.ref.pos.x() - s[kX], r0.ref.pos.y() - s[kY], r0.ref.pos.z() - s[kZ],
-                                                phi_ref - s[kPhi], theta_ref - s[kTheta], r0.ref.psi - s[kPsi]};
-    const std::array<double, kNumChannels> ua = {0.0, 0.0, u.thrust_N, u.torque_Nm[0], u.torque_Nm[1], u.torque_Nm[2]};
-    acc.add(t, e, ua);
+    const std::array<double, kNumChannels> e = {now.ref.pos.x() - state[kX], now.ref.pos.y() - state[kY],
+                                                now.ref.pos.z() - state[kZ], phi_ref - state[kPhi],
+                                                theta_ref - state[kTheta], now.ref.psi - state[kPsi]};
+    const std::array<double, kNumChannels> effort = {0.0, 0.0, u.thrust_N, u.torque_Nm[0], u.torque_Nm[1], u.torque_Nm[2]};
+    acc.add(t, e, effort);
     if (sink) {
       row.t = t;
-      row.state = s;
-      row.ref = r0.ref;
+      row.state = state;
+      row.ref = now.ref;
       row.phi_ref = phi_ref;
       row.theta_ref = theta_ref;
       row.phi_ref_cmd = pc.phi_ref;
       row.theta_ref_cmd = pc.theta_ref;
-      row.meas = meas;
+      row.meas = meas.pose;
       row.applied = u;
       row.commanded = cmd;
       row.attitude = ao;
-      row.mass = f.mass_kg;
+      row.mass = forcing.mass_kg;
       row.disturbance = dv;
       ctrl->extra_values(extra);
       sink->record(row, extra);
     }
     res.rows = k + 1;
 
-    // 5. integrate over [t_k, t_k + h).
-    const bool finite_cmd = std::isfinite(u.thrust_N) && std::isfinite(u.torque_Nm[0]) &&
-                            std::isfinite(u.torque_Nm[1]) && std::isfinite(u.torque_Nm[2]);
-    if (!finite_cmd) {
-      res.status = RunStatus::kDiverged;
-      res.reason = "non-finite command at t=" + num(t) + " s";
+    // 5. integrate over [t_k, t_k + h), unless the command itself is already lost.
+    std::string reason;
+    if (!(std::isfinite(u.thrust_N) && std::isfinite(u.torque_Nm[0]) && std::isfinite(u.torque_Nm[1]) &&
+          std::isfinite(u.torque_Nm[2]))) {
+      reason = "non-finite command at t=" + num(t) + " s";
       res.t_end = t;
-      break;
+    } else {
+      integrate_period(plant, u, forcing, h, sc.integration_substeps, state);
+      ring[0] = ring[1];
+      ring[1] = ring[2];
+      ring[2] = sample(traj, static_cast<double>(k + 3) * h, plant.g, lookahead);
+      // 6. divergence check at t_{k+1}.
+      res.t_end = static_cast<double>(k + 1) * h;
+      reason = divergence_reason(state, ring[0].ref, sc.divergence, res.t_end);
     }
-    integrate_period(P, u, f, h, sc.integration_substeps, s);
-    ring[0] = ring[1];
-    ring[1] = ring[2];
-    ring[2] = sample(traj, static_cast<double>(k + 3) * h, P.g, ff);
-
-    // 6. divergence check at t_{k+1}.
-    const double t1 = static_cast<double>(k + 1) * h;
-    res.t_end = t1;
-    if (!s.allFinite()) {
+    if (!reason.empty()) {
       res.status = RunStatus::kDiverged;
-      res.reason = "non-finite state at t=" + num(t1) + " s";
-      break;
-    }
-    const double tilt = std::max(std::abs(s[kPhi]), std::abs(s[kTheta]));
-    if (tilt > sc.divergence.max_tilt_rad) {
-      res.status = RunStatus::kDiverged;
-      res.reason = "tilt " + num(tilt) + " rad beyond divergence.max_tilt " + num(sc.divergence.max_tilt_rad) + " rad at t=" + num(t1) + " s";
-      break;
-    }
-    const double perr = (ring[0].ref.pos - s.head<3>()).norm();
-    if (perr > sc.divergence.max_position_error_m) {
-      res.status = RunStatus::kDiverged;
-      res.reason = "position error " + num(perr) + " m beyond divergence.max_position_error " +
-                   num(sc.divergence.max_position_error_m) + " m at t=" + num(t1) + " s";
+      res.reason = std::move(reason);
       break;
     }
   }
   res.metrics = acc.finish(h);
-  res.final_state = s;
-  if (fel) res.fel_final_weights = fel->weights();
+  // Policy: a diverged run has no metrics (its partial sums would reward flying less).
+  if (res.status == RunStatus::kDiverged) res.metrics = Metrics::undefined(res.metrics.rows);
+  res.final_state = state;
+  if (auto* fel = dynamic_cast<const FelAttitude*>(ctrl.get())) res.fel_final_weights = fel->weights();
   return res;
 }
 

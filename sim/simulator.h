@@ -61,6 +61,9 @@ struct ActuatorLimits {
 struct DivergenceBounds {
   double max_tilt_rad = 1.2;           // |phi| or |theta| beyond this ends the run (rad)
   double max_position_error_m = 10.0;  // |p_ref - p| beyond this ends the run (m)
+  // |psi_ref - psi| beyond this ends the run (rad). With the other two it bounds every tracking
+  // error of a completed flight, so the tuner's divergence penalty can exceed any of them.
+  double max_yaw_error_rad = 3.141592653589793;
 };
 
 struct NoiseOptions {
@@ -78,11 +81,22 @@ struct WeightChange {
 
 struct Scenario {
   static constexpr double kMaxSteps = 1e8;  // bound on round(duration / control_period)
+  std::string name = "experiment";  // names output folders; letters, digits, '-', '_', '.' (no "..")
+  std::string description;
   PlantParams plant{};            // nominal plant; the controller always uses plant.mass
+  // True mass / nominal mass from t = 0 (a model error: a campaign's mass draw sets it); the
+  // weight change multiplies on top of it.
+  double true_mass_factor = 1.0;
   double control_period_s = 0.01; // h
   double duration_s = 60.0;       // N = round(duration / h) control steps
   int integration_substeps = 4;   // RK4 steps per control period (tests/test_convergence.cpp: 1.5e-7 m vs 16x finer)
+  // Where the flight starts. With initial_at_reference the loader sets position, velocity and yaw
+  // from the trajectory at t = 0 (attitude roll/pitch and rates from the file or 0).
+  bool initial_at_reference = true;
   StateVector initial_state = StateVector::Zero();
+  TrajectorySpec trajectory_spec{};  // the trajectory as data (manifests, the key registry)
+  // What the simulator flies: make_trajectory(trajectory_spec) when loaded from a file; tests may
+  // set any Trajectory here directly.
   std::shared_ptr<const Trajectory> trajectory;
   bool disturbances_enabled = true;
   std::vector<DisturbanceTerm> disturbances;

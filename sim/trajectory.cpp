@@ -92,4 +92,19 @@ std::vector<Waypoint> square_waypoints(const SquareParams& s) {
   return w;
 }
 
+std::shared_ptr<const Trajectory> make_trajectory(const TrajectorySpec& spec) {
+  switch (spec.type) {
+    case TrajectoryType::kConical: return std::make_shared<ConicalTrajectory>(spec.conical);
+    case TrajectoryType::kSpiral: return std::make_shared<SpiralTrajectory>(spec.spiral);
+    case TrajectoryType::kSquare:
+      return std::make_shared<WaypointTrajectory>(square_waypoints(spec.square), spec.square.timing);
+    case TrajectoryType::kHover: return std::make_shared<HoverTrajectory>(spec.hover.position, spec.hover.yaw);
+    case TrajectoryType::kStep:
+      return std::make_shared<StepTrajectory>(spec.step.from, spec.step.to, spec.step.yaw_from, spec.step.yaw_to,
+                                              spec.step.time);
+    case TrajectoryType::kWaypoints: return std::make_shared<WaypointTrajectory>(spec.waypoints.points, spec.waypoints.timing);
+  }
+  throw std::invalid_argument("unknown trajectory type");
+}
+
 }  // namespace quadtune

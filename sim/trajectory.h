@@ -129,4 +129,40 @@ struct SquareParams {
 };
 std::vector<Waypoint> square_waypoints(const SquareParams& s);
 
+struct HoverParams {
+  Eigen::Vector3d position{0.0, 0.0, 2.0};  // m
+  double yaw = 0.0;                          // rad
+};
+
+struct StepParams {
+  Eigen::Vector3d from{0.0, 0.0, 2.0};  // position before `time` (m)
+  Eigen::Vector3d to{1.0, 0.0, 2.0};    // position from `time` on (m)
+  double yaw_from = 0.0, yaw_to = 0.0;  // rad
+  double time = 1.0;                    // s
+};
+
+struct WaypointsParams {
+  std::string file;                   // where the points came from (recorded, never read here)
+  LegTiming timing = LegTiming::kLinear;
+  std::vector<Waypoint> points;       // read by the experiment loader
+};
+
+enum class TrajectoryType { kConical, kSquare, kSpiral, kHover, kStep, kWaypoints };
+
+// A trajectory as data: the type and every type's parameters (a scenario keeps them all, so that
+// switching `trajectory.type` needs nothing else). make_trajectory() builds the selected one.
+struct TrajectorySpec {
+  TrajectoryType type = TrajectoryType::kConical;
+  ConicalParams conical{};
+  SpiralParams spiral{};
+  SquareParams square{};
+  HoverParams hover{};
+  StepParams step{};
+  WaypointsParams waypoints{};
+};
+
+// Throws std::invalid_argument when the selected type's parameters cannot make a trajectory
+// (fewer than 2 waypoints, times not increasing or not finite).
+std::shared_ptr<const Trajectory> make_trajectory(const TrajectorySpec& spec);
+
 }  // namespace quadtune

@@ -1,7 +1,9 @@
 # quadtune_tuning: the tuning objective, the searches (NLopt, Ceres) and model fitting (Ceres).
 # Depends on quadtune_sim only: no TOML, no JSON, no files.
 add_library(quadtune_tuning
+  objective.cpp   # cost of a flight and of a candidate; the divergence penalty
   search.cpp      # NLopt / Ceres searches over a normalised box
+  tune.cpp        # parameter spaces, scenario sets, scoring, the tuning run
   identify.cpp    # plant identification by multiple shooting (Ceres, automatic differentiation)
 )
 add_library(quadtune::tuning ALIAS quadtune_tuning)

@@ -1,5 +1,6 @@
 # quadtune_verification: Monte Carlo campaigns and their statistics. Depends on quadtune_sim only.
 add_library(quadtune_verification
+  campaign.cpp    # run draws (common random numbers) and the parallel flights
   statistics.cpp  # t and BCa intervals, Clopper-Pearson, paired comparisons (Boost.Math)
 )
 add_library(quadtune::verification ALIAS quadtune_verification)

@@ -1,0 +1,495 @@
+#include "sim/keys.h"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+namespace quadtune {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kHalfPi = 1.5707963267948966;
+
+std::string num(double v) {
+  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
+  std::ostringstream o;
+  o.precision(17);
+  o << v;
+  return o.str();
+}
+
+KeyRange any() { return {}; }
+KeyRange positive() { return {0.0, kInf, false, false}; }
+KeyRange non_negative() { return {0.0, kInf, true, false}; }
+KeyRange closed(double lo, double hi) { return {lo, hi, true, true}; }
+KeyRange open_closed(double lo, double hi) { return {lo, hi, false, true}; }
+KeyRange open(double lo, double hi) { return {lo, hi, false, false}; }
+
+constexpr const char* kAxes[3] = {"phi", "theta", "psi"};
+
+// Builders: one line per key below. `ref` returns the field the key stands for.
+class Registry {
+ public:
+  std::vector<KeySpec> keys;
+
+  KeySpec& number(std::string name, std::string unit, KeyRange range, std::string doc,
+                  std::function<double&(Scenario&)> ref) {
+    KeySpec k = base(std::move(name), KeyType::kNumber, std::move(unit), std::move(doc));
+    k.range = range;
+    k.numbers = [ref](Scenario& s) { return &ref(s); };
+    return add(std::move(k));
+  }
+  KeySpec& number_or_inf(std::string name, std::string unit, KeyRange range, std::string doc,
+                         std::function<double&(Scenario&)> ref) {
+    KeySpec& k = number(std::move(name), std::move(unit), range, std::move(doc), std::move(ref));
+    k.type = KeyType::kNumberOrInf;
+    return k;
+  }
+  KeySpec& vector3(std::string name, std::string unit, KeyRange range, std::string doc,
+                   std::function<double*(Scenario&)> first) {
+    KeySpec k = base(std::move(name), KeyType::kVector3, std::move(unit), std::move(doc));
+    k.range = range;
+    k.numbers = std::move(first);
+    return add(std::move(k));
+  }
+  template <class Int>
+  KeySpec& integer(std::string name, std::string unit, std::int64_t lo, std::int64_t hi, std::string doc,
+                   std::function<Int&(Scenario&)> ref) {
+    KeySpec k = base(std::move(name), KeyType::kInteger, std::move(unit), std::move(doc));
+    k.int_lo = lo;
+    k.int_hi = hi;
+    k.range = closed(static_cast<double>(lo), static_cast<double>(hi));
+    k.get_int = [ref](const Scenario& s) { return static_cast<std::int64_t>(ref(const_cast<Scenario&>(s))); };
+    k.set_int = [ref](Scenario& s, std::int64_t v) { ref(s) = static_cast<Int>(v); };
+    return add(std::move(k));
+  }
+  KeySpec& boolean(std::string name, std::string doc, std::function<bool&(Scenario&)> ref) {
+    KeySpec k = base(std::move(name), KeyType::kBoolean, "", std::move(doc));
+    k.flag = [ref](Scenario& s) { return &ref(s); };
+    return add(std::move(k));
+  }
+  KeySpec& text(std::string name, std::vector<std::string> choices, std::string doc,
+                std::function<std::string(const Scenario&)> get, std::function<void(Scenario&, const std::string&)> set) {
+    KeySpec k = base(std::move(name), KeyType::kString, "", std::move(doc));
+    k.choices = std::move(choices);
+    k.get_text = std::move(get);
+    k.set_text = std::move(set);
+    return add(std::move(k));
+  }
+  KeySpec& table_array(std::string name, std::string doc, std::string default_text) {
+    KeySpec k = base(std::move(name), KeyType::kTableArray, "", std::move(doc));
+    k.default_text = std::move(default_text);
+    return add(std::move(k));
+  }
+
+ private:
+  static KeySpec base(std::string name, KeyType type, std::string unit, std::string doc) {
+    KeySpec k;
+    k.name = std::move(name);
+    k.type = type;
+    k.unit = std::move(unit);
+    k.doc = std::move(doc);
+    return k;
+  }
+  KeySpec& add(KeySpec k) {
+    keys.push_back(std::move(k));
+    return keys.back();
+  }
+};
+
+KeySpec& tune(KeySpec& k, double lo, double hi, bool log) {
+  k.tune = TuneRange{lo, hi, log};
+  return k;
+}
+KeySpec& fixed(KeySpec& k, std::string why) {
+  k.not_tunable = std::move(why);
+  return k;
+}
+
+std::string timing_name(LegTiming t) { return t == LegTiming::kQuintic ? "quintic" : "linear"; }
+LegTiming timing_from(const std::string& s) { return s == "quintic" ? LegTiming::kQuintic : LegTiming::kLinear; }
+
+constexpr const char* kTypeNames[] = {"conical", "square", "spiral", "hover", "step", "waypoints"};
+
+std::vector<KeySpec> build_keys() {
+  Registry r;
+  const std::string mission = "it defines the mission, not the controller";
+
+  // [experiment]
+  r.text("experiment.name", {}, "names the default output folders; letters, digits, '-', '_', '.'",
+         [](const Scenario& s) { return s.name; }, [](Scenario& s, const std::string& v) { s.name = v; })
+      .default_text = "the file's stem";
+  r.text("experiment.description", {}, "free text",
+         [](const Scenario& s) { return s.description; }, [](Scenario& s, const std::string& v) { s.description = v; });
+  fixed(r.number("experiment.duration", "s", positive(), "flight length; N = round(duration / control_period) steps",
+                 [](Scenario& s) -> double& { return s.duration_s; }), mission);
+  fixed(r.number("experiment.control_period", "s", positive(), "h: control and logging period",
+                 [](Scenario& s) -> double& { return s.control_period_s; }), "a numerical setting");
+  fixed(r.integer<int>("experiment.integration_substeps", "", 1, 100000, "RK4 steps per control period",
+                       [](Scenario& s) -> int& { return s.integration_substeps; }), "a numerical setting");
+  fixed(r.integer<std::uint64_t>("experiment.seed", "", 0, std::numeric_limits<std::int64_t>::max(),
+                                 "run seed: measurement-noise, velocity-noise and FEL-initialisation streams",
+                                 [](Scenario& s) -> std::uint64_t& { return s.seed; }), "a seed");
+  r.text("experiment.controller", {"pid", "fuzzy_pid", "fel"}, "attitude controller",
+         [](const Scenario& s) { return std::string(to_string(s.controller.kind)); },
+         [](Scenario& s, const std::string& v) { s.controller.kind = *controller_kind_from_string(v); });
+
+  // [plant]
+  r.number("plant.mass", "kg", positive(), "nominal mass m (the controller's; the true one changes with weight_change)",
+           [](Scenario& s) -> double& { return s.plant.mass; });
+  r.number("plant.Ix", "kg m^2", positive(), "roll inertia", [](Scenario& s) -> double& { return s.plant.Ix; });
+  r.number("plant.Iy", "kg m^2", positive(), "pitch inertia", [](Scenario& s) -> double& { return s.plant.Iy; });
+  r.number("plant.Iz", "kg m^2", positive(), "yaw inertia", [](Scenario& s) -> double& { return s.plant.Iz; });
+  r.number("plant.true_mass_factor", "", positive(), "true mass / nominal mass from t = 0 (model error; verify's mass draw sets it)",
+           [](Scenario& s) -> double& { return s.true_mass_factor; });
+  r.number("plant.g", "m/s^2", positive(), "gravitational acceleration", [](Scenario& s) -> double& { return s.plant.g; });
+
+  // [trajectory]
+  r.text("trajectory.type", {kTypeNames, kTypeNames + 6}, "reference trajectory",
+         [](const Scenario& s) { return std::string(kTypeNames[static_cast<int>(s.trajectory_spec.type)]); },
+         [](Scenario& s, const std::string& v) {
+           s.trajectory_spec.type = static_cast<TrajectoryType>(std::find(kTypeNames, kTypeNames + 6, v) - kTypeNames);
+         });
+  auto tnum = [&](std::string name, std::string unit, KeyRange range, std::string doc, std::function<double&(Scenario&)> ref) {
+    fixed(r.number("trajectory." + name, std::move(unit), range, std::move(doc), std::move(ref)), mission);
+  };
+  tnum("conical.radius_rate", "m/s", any(), "a in x = a t sin(w t) (eq. 48)", [](Scenario& s) -> double& { return s.trajectory_spec.conical.radius_rate; });
+  tnum("conical.omega", "rad/s", any(), "w (eq. 48-49)", [](Scenario& s) -> double& { return s.trajectory_spec.conical.omega; });
+  tnum("conical.climb_rate", "m/s", any(), "c in z = c t + z0 (eq. 50)", [](Scenario& s) -> double& { return s.trajectory_spec.conical.climb_rate; });
+  tnum("conical.z0", "m", any(), "z0 (eq. 50)", [](Scenario& s) -> double& { return s.trajectory_spec.conical.z0; });
+  tnum("conical.yaw_amplitude", "rad", any(), "A in psi = A sin(w_psi t) (eq. 51)", [](Scenario& s) -> double& { return s.trajectory_spec.conical.yaw_amplitude; });
+  tnum("conical.yaw_omega", "rad/s", any(), "w_psi (eq. 51)", [](Scenario& s) -> double& { return s.trajectory_spec.conical.yaw_omega; });
+  tnum("spiral.radius", "m", positive(), "helix radius R", [](Scenario& s) -> double& { return s.trajectory_spec.spiral.radius; });
+  tnum("spiral.omega", "rad/s", any(), "turn rate", [](Scenario& s) -> double& { return s.trajectory_spec.spiral.omega; });
+  tnum("spiral.climb_rate", "m/s", any(), "climb rate", [](Scenario& s) -> double& { return s.trajectory_spec.spiral.climb_rate; });
+  tnum("spiral.z0", "m", any(), "start altitude", [](Scenario& s) -> double& { return s.trajectory_spec.spiral.z0; });
+  tnum("spiral.yaw_amplitude", "rad", any(), "yaw amplitude", [](Scenario& s) -> double& { return s.trajectory_spec.spiral.yaw_amplitude; });
+  tnum("spiral.yaw_omega", "rad/s", any(), "yaw rate", [](Scenario& s) -> double& { return s.trajectory_spec.spiral.yaw_omega; });
+  tnum("square.side", "m", positive(), "side length", [](Scenario& s) -> double& { return s.trajectory_spec.square.side; });
+  tnum("square.altitude", "m", any(), "altitude", [](Scenario& s) -> double& { return s.trajectory_spec.square.altitude; });
+  tnum("square.leg_time", "s", positive(), "time per side", [](Scenario& s) -> double& { return s.trajectory_spec.square.leg_time; });
+  tnum("square.x0", "m", any(), "first vertex x", [](Scenario& s) -> double& { return s.trajectory_spec.square.x0; });
+  tnum("square.y0", "m", any(), "first vertex y", [](Scenario& s) -> double& { return s.trajectory_spec.square.y0; });
+  tnum("square.yaw", "rad", any(), "constant yaw", [](Scenario& s) -> double& { return s.trajectory_spec.square.yaw; });
+  fixed(r.integer<int>("trajectory.square.laps", "", 1, 100000, "laps",
+                       [](Scenario& s) -> int& { return s.trajectory_spec.square.laps; }), mission);
+  r.text("trajectory.square.timing", {"linear", "quintic"}, "constant speed per leg (paper) or rest-to-rest minimum jerk",
+         [](const Scenario& s) { return timing_name(s.trajectory_spec.square.timing); },
+         [](Scenario& s, const std::string& v) { s.trajectory_spec.square.timing = timing_from(v); });
+  fixed(r.vector3("trajectory.hover.position", "m", any(), "hover point",
+                  [](Scenario& s) { return s.trajectory_spec.hover.position.data(); }), mission);
+  tnum("hover.yaw", "rad", any(), "hover yaw", [](Scenario& s) -> double& { return s.trajectory_spec.hover.yaw; });
+  fixed(r.vector3("trajectory.step.from", "m", any(), "position before the step",
+                  [](Scenario& s) { return s.trajectory_spec.step.from.data(); }), mission);
+  fixed(r.vector3("trajectory.step.to", "m", any(), "position after the step",
+                  [](Scenario& s) { return s.trajectory_spec.step.to.data(); }), mission);
+  tnum("step.yaw_from", "rad", any(), "yaw before the step", [](Scenario& s) -> double& { return s.trajectory_spec.step.yaw_from; });
+  tnum("step.yaw_to", "rad", any(), "yaw after the step", [](Scenario& s) -> double& { return s.trajectory_spec.step.yaw_to; });
+  tnum("step.time", "s", any(), "step time", [](Scenario& s) -> double& { return s.trajectory_spec.step.time; });
+  r.text("trajectory.waypoints.file", {}, "CSV with header t,x,y,z,psi (s, m, rad), relative to the file that names it; its contents enter config_sha256",
+         [](const Scenario& s) { return s.trajectory_spec.waypoints.file; },
+         [](Scenario& s, const std::string& v) { s.trajectory_spec.waypoints.file = v; });
+  r.text("trajectory.waypoints.timing", {"linear", "quintic"}, "as trajectory.square.timing",
+         [](const Scenario& s) { return timing_name(s.trajectory_spec.waypoints.timing); },
+         [](Scenario& s, const std::string& v) { s.trajectory_spec.waypoints.timing = timing_from(v); });
+
+  // [initial_state]
+  r.boolean("initial_state.at_reference", "start at the reference position, velocity and yaw at t = 0",
+            [](Scenario& s) -> bool& { return s.initial_at_reference; });
+  const std::string start = "the start state is not a controller parameter";
+  fixed(r.vector3("initial_state.position", "m", any(), "start position (at_reference = false)",
+                  [](Scenario& s) { return s.initial_state.data() + kX; }), start).default_text = "reference";
+  fixed(r.vector3("initial_state.velocity", "m/s", any(), "start velocity (at_reference = false)",
+                  [](Scenario& s) { return s.initial_state.data() + kVx; }), start).default_text = "reference / 0";
+  fixed(r.vector3("initial_state.attitude", "rad", any(), "start roll, pitch, yaw (yaw: the reference's with at_reference)",
+                  [](Scenario& s) { return s.initial_state.data() + kPhi; }), start).default_text = "0, 0, reference yaw";
+  fixed(r.vector3("initial_state.rates", "rad/s", any(), "start body rates",
+                  [](Scenario& s) { return s.initial_state.data() + kP; }), start);
+
+  // [disturbances]
+  r.boolean("disturbances.enabled", "", [](Scenario& s) -> bool& { return s.disturbances_enabled; });
+  r.table_array("disturbances.terms", "array of tables, keys below (disturbances.terms[].*)", "eq. 43-47");
+
+  // [noise]
+  r.boolean("noise.enabled", "", [](Scenario& s) -> bool& { return s.noise.enabled; });
+  r.number("noise.position_std", "m", non_negative(), "Gaussian, per control sample, on x, y, z",
+           [](Scenario& s) -> double& { return s.noise.position_std_m; });
+  r.number("noise.attitude_std", "rad", non_negative(), "on phi, theta, psi",
+           [](Scenario& s) -> double& { return s.noise.attitude_std_rad; });
+  r.number("noise.velocity_std", "m/s", non_negative(), "on vx, vy, vz (own stream)",
+           [](Scenario& s) -> double& { return s.noise.velocity_std_mps; });
+
+  // [weight_change]
+  r.boolean("weight_change.enabled", "", [](Scenario& s) -> bool& { return s.weight_change.enabled; });
+  r.number("weight_change.time", "s", any(), "the true mass becomes factor x nominal from this time on",
+           [](Scenario& s) -> double& { return s.weight_change.time_s; });
+  r.number("weight_change.factor", "", positive(), "true mass / nominal mass after the change",
+           [](Scenario& s) -> double& { return s.weight_change.factor; });
+
+  // [limits]
+  r.number("limits.thrust_min", "N", non_negative(), "T >= thrust_min", [](Scenario& s) -> double& { return s.limits.thrust_min_N; });
+  r.number("limits.thrust_max", "N", positive(), "T <= thrust_max (> thrust_min)", [](Scenario& s) -> double& { return s.limits.thrust_max_N; });
+  r.vector3("limits.torque_max", "N m", positive(), "|tau| per axis", [](Scenario& s) { return s.limits.torque_max_Nm.data(); });
+  r.number("limits.tilt_max", "rad", open_closed(0.0, kHalfPi), "on phi_ref, theta_ref",
+           [](Scenario& s) -> double& { return s.limits.tilt_max_rad; });
+
+  // [divergence]
+  r.number("divergence.max_tilt", "rad", open(0.0, kHalfPi), "|phi| or |theta| beyond it ends the run (eq. 3 is singular at pi/2)",
+           [](Scenario& s) -> double& { return s.divergence.max_tilt_rad; });
+  r.number("divergence.max_position_error", "m", positive(), "|p_ref - p| beyond it ends the run",
+           [](Scenario& s) -> double& { return s.divergence.max_position_error_m; });
+  r.number("divergence.max_yaw_error", "rad", positive(), "|psi_ref - psi| beyond it ends the run",
+           [](Scenario& s) -> double& { return s.divergence.max_yaw_error_rad; });
+
+  // [position_controller]: eq. 22-24
+  double PositionGains::*ks[6] = {&PositionGains::k1, &PositionGains::k2, &PositionGains::k3,
+                                  &PositionGains::k4, &PositionGains::k5, &PositionGains::k6};
+  const char* kdoc[6] = {"x channel (eq. 23)", "x channel (eq. 23)", "y channel (eq. 24)",
+                         "y channel (eq. 24)", "z channel (eq. 22)", "z channel (eq. 22)"};
+  for (int i = 0; i < 6; ++i) {
+    auto m = ks[i];
+    tune(r.number("position_controller.k" + std::to_string(i + 1), "1/s", positive(), std::string("backstepping gain, ") + kdoc[i],
+                  [m](Scenario& s) -> double& { return s.position_gains.*m; }), 0.2, 20.0, true);
+  }
+
+  // [attitude.pid.<axis>]: eq. 38
+  for (int a = 0; a < 3; ++a) {
+    const std::string p = std::string("attitude.pid.") + kAxes[a] + ".";
+    tune(r.number(p + "kp", "N m/rad", non_negative(), "eq. 38 gain (also FEL's feedback part)",
+                  [a](Scenario& s) -> double& { return s.controller.pid[a].kp; }), 0.005, 0.4, true);
+    tune(r.number(p + "ki", "N m/(rad s)", non_negative(), "eq. 38 gain",
+                  [a](Scenario& s) -> double& { return s.controller.pid[a].ki; }), 1e-4, 0.03, true);
+    tune(r.number(p + "kd", "N m s/rad", non_negative(), "eq. 38 gain",
+                  [a](Scenario& s) -> double& { return s.controller.pid[a].kd; }), 5e-4, 0.2, true);
+  }
+  // [attitude.fuzzy_pid.<axis>]: Zhao, Tomizuka, Isaka (1993)
+  for (int a = 0; a < 3; ++a) {
+    const std::string p = std::string("attitude.fuzzy_pid.") + kAxes[a] + ".";
+    tune(r.number(p + "kp_min", "N m/rad", positive(), "Kp at Kp' = 0",
+                  [a](Scenario& s) -> double& { return s.controller.fuzzy.axes[a].kp_min; }), 0.002, 0.2, true);
+    tune(r.number(p + "kp_max", "N m/rad", positive(), "Kp at Kp' = 1 (> kp_min)",
+                  [a](Scenario& s) -> double& { return s.controller.fuzzy.axes[a].kp_max; }), 0.004, 0.4, true);
+    tune(r.number(p + "kd_min", "N m s/rad", positive(), "Kd at Kd' = 0",
+                  [a](Scenario& s) -> double& { return s.controller.fuzzy.axes[a].kd_min; }), 5e-4, 0.03, true);
+    tune(r.number(p + "kd_max", "N m s/rad", positive(), "Kd at Kd' = 1 (> kd_min)",
+                  [a](Scenario& s) -> double& { return s.controller.fuzzy.axes[a].kd_max; }), 1e-3, 0.06, true);
+    tune(r.number(p + "e_max", "rad", positive(), "the error universe [-e_max, e_max]",
+                  [a](Scenario& s) -> double& { return s.controller.fuzzy.axes[a].e_max; }), 0.05, 2.0, true);
+    tune(r.number(p + "de_max", "rad per control step", positive(), "the de(k) = e(k) - e(k-1) universe",
+                  [a](Scenario& s) -> double& { return s.controller.fuzzy.axes[a].de_max; }), 0.01, 0.5, true);
+  }
+  // [attitude.fel]: eq. 29-39
+  r.integer<int>("attitude.fel.hidden", "", 1, 100000, "hidden units per axis (paper: 100)",
+                 [](Scenario& s) -> int& { return s.controller.fel.hidden; });
+  tune(r.vector3("attitude.fel.learning_rate", "", closed(0.0, 1.0), "eta per axis (paper: between 0 and 1; 0 freezes the network)",
+                 [](Scenario& s) { return s.controller.fel.learning_rate.data(); }), 1e-4, 1.0, true);
+  tune(r.number("attitude.fel.output_scale", "N m", positive(), "u_nn = output_scale x net2 (not in the paper)",
+                [](Scenario& s) -> double& { return s.controller.fel.output_scale; }), 1e-4, 0.1, true);
+  r.number("attitude.fel.init_range", "", non_negative(), "W1, b1 drawn uniform in +-range (paper: 1)",
+           [](Scenario& s) -> double& { return s.controller.fel.init_range; });
+  tune(r.number("attitude.fel.init_output_range", "", non_negative(), "W2, b2 drawn uniform in +-range (paper: 1)",
+                [](Scenario& s) -> double& { return s.controller.fel.init_output_range; }), 1e-3, 1.0, true);
+  r.number_or_inf("attitude.fel.learning_signal_bound", "N m", positive(), "clip of u_pid in the learning signal only; \"inf\" = off",
+                  [](Scenario& s) -> double& { return s.controller.fel.learning_signal_bound; });
+  r.boolean("attitude.fel.fast_tanh", "fast tanh in the loop (error bound in sim/fel.h)",
+            [](Scenario& s) -> bool& { return s.controller.fel.fast_tanh; });
+  return std::move(r.keys);
+}
+
+// disturbances.terms[] entries: the loader reads them into DisturbanceTerm with unit conversion,
+// so these declarations carry no accessors (documentation and allowed values only).
+std::vector<KeySpec> build_term_keys() {
+  auto k = [](std::string name, KeyType type, std::string unit, KeyRange range, std::vector<std::string> choices, std::string doc,
+              std::string def) {
+    KeySpec s;
+    s.name = "disturbances.terms[]." + name;
+    s.type = type;
+    s.unit = std::move(unit);
+    s.range = range;
+    s.choices = std::move(choices);
+    s.doc = std::move(doc);
+    s.default_text = std::move(def);
+    return s;
+  };
+  return {
+      k("channel", KeyType::kString, "", {}, {"z", "phi", "theta", "psi"}, "required", "-"),
+      k("shape", KeyType::kString, "", {}, {"constant", "sin_cos", "sine"},
+        "constant; sin_cos = amplitude sin(omega1 t) cos(omega2 t); sine = amplitude sin(omega1 t + phase)", "constant"),
+      k("amplitude", KeyType::kNumber, "unit", any(), {}, "in `unit`", "0"),
+      k("unit", KeyType::kString, "", {}, {"m/s^2", "g", "N m", "rad/s^2"}, "m/s^2 or g for z; N m or rad/s^2 for the angles", "m/s^2 / N m"),
+      k("omega1", KeyType::kNumber, "rad/s", any(), {}, "", "0"),
+      k("omega2", KeyType::kNumber, "rad/s", any(), {}, "", "0"),
+      k("phase", KeyType::kNumber, "rad", any(), {}, "", "0"),
+      k("t_start", KeyType::kNumberOrInf, "s", any(), {}, "open window (t_start, t_end); \"-inf\"/\"inf\" allowed", "-inf"),
+      k("t_end", KeyType::kNumberOrInf, "s", any(), {}, "", "inf"),
+      k("source", KeyType::kString, "", {}, {}, "free text: where the term comes from", ""),
+  };
+}
+
+}  // namespace
+
+std::string_view to_string(KeyType t) {
+  switch (t) {
+    case KeyType::kNumber: return "number";
+    case KeyType::kNumberOrInf: return "number or \"inf\"";
+    case KeyType::kVector3: return "array of 3 numbers";
+    case KeyType::kInteger: return "integer";
+    case KeyType::kBoolean: return "boolean";
+    case KeyType::kString: return "string";
+    case KeyType::kTableArray: return "array of tables";
+  }
+  return "?";
+}
+
+bool KeyRange::contains(double v) const {
+  if (std::isnan(v)) return false;
+  if (std::isinf(v)) return false;
+  const bool lo_ok = lo_closed ? v >= lo : v > lo;
+  const bool hi_ok = hi_closed ? v <= hi : v < hi;
+  return lo_ok && hi_ok;
+}
+
+std::string KeyRange::text() const {
+  const bool has_lo = std::isfinite(lo), has_hi = std::isfinite(hi);
+  if (!has_lo && !has_hi) return "";
+  if (has_lo && !has_hi) return (lo_closed ? ">= " : "> ") + num(lo);
+  if (!has_lo) return (hi_closed ? "<= " : "< ") + num(hi);
+  const std::string hi_text = std::abs(hi - kHalfPi) < 1e-15 ? "pi/2" : num(hi);
+  return std::string("in ") + (lo_closed ? "[" : "(") + num(lo) + ", " + hi_text + (hi_closed ? "]" : ")");
+}
+
+std::string KeySpec::allowed() const {
+  const std::string u = unit.empty() ? "" : " (" + unit + ")";
+  const std::string r = range.text().empty() ? "" : " " + range.text();
+  switch (type) {
+    case KeyType::kNumber: return "a finite number" + r + u;
+    case KeyType::kNumberOrInf: return "a finite number" + r + u + ", or \"inf\"";
+    case KeyType::kVector3: return "an array of 3 finite numbers" + r + u;
+    case KeyType::kInteger: return "an integer in [" + std::to_string(int_lo) + ", " + std::to_string(int_hi) + "]";
+    case KeyType::kBoolean: return "true or false";
+    case KeyType::kString: {
+      if (choices.empty()) return "a string";
+      std::string list;
+      for (const auto& c : choices) list += (list.empty() ? "\"" : ", \"") + c + "\"";
+      return "one of " + list;
+    }
+    case KeyType::kTableArray: return "an array of tables";
+  }
+  return "?";
+}
+
+const std::vector<KeySpec>& experiment_keys() {
+  static const std::vector<KeySpec> keys = build_keys();  // immutable after construction
+  return keys;
+}
+
+const std::vector<KeySpec>& disturbance_term_keys() {
+  static const std::vector<KeySpec> keys = build_term_keys();
+  return keys;
+}
+
+const KeySpec* find_key(std::string_view name) {
+  for (const auto& k : experiment_keys())
+    if (k.name == name) return &k;
+  return nullptr;
+}
+
+std::string KeyRef::name() const {
+  if (!spec) return "";
+  return spec->type == KeyType::kVector3 ? spec->name + "[" + std::to_string(index) + "]" : spec->name;
+}
+
+KeyRef parse_key_ref(std::string_view text) {
+  std::string_view name = text;
+  int index = -1;
+  if (const auto lb = text.find('['); lb != std::string_view::npos) {
+    name = text.substr(0, lb);
+    const std::string_view rest = text.substr(lb + 1);
+    int i = -1;
+    const auto [p, ec] = std::from_chars(rest.data(), rest.data() + rest.size(), i);
+    if (ec != std::errc() || p == rest.data() || std::string_view(p, rest.data() + rest.size() - p) != "]")
+      throw std::invalid_argument(std::string(text) + ": expected key or key[i] with i in 0, 1, 2");
+    index = i;
+  }
+  const KeySpec* k = find_key(name);
+  if (!k) throw std::invalid_argument(std::string(name) + ": unknown key (`quadtune keys` lists them)");
+  if (!k->numeric())
+    throw std::invalid_argument(std::string(name) + ": not a numeric key (it is " + std::string(to_string(k->type)) + ")");
+  if (k->type == KeyType::kVector3) {
+    if (index < 0 || index > 2)
+      throw std::invalid_argument(std::string(text) + ": " + k->name + " is an array of 3: name an element, " + k->name + "[0], [1] or [2]");
+  } else if (index >= 0) {
+    throw std::invalid_argument(std::string(text) + ": " + k->name + " is not an array");
+  }
+  return {k, index < 0 ? 0 : index};
+}
+
+double get_number(const Scenario& s, const KeyRef& k) {
+  if (k.spec->type == KeyType::kInteger) return static_cast<double>(k.spec->get_int(s));
+  return k.spec->numbers(const_cast<Scenario&>(s))[k.index];
+}
+
+void set_number(Scenario& s, const KeyRef& k, double v) {
+  if (k.spec->type == KeyType::kInteger) {
+    const double c = std::clamp(std::round(v), static_cast<double>(k.spec->int_lo), static_cast<double>(k.spec->int_hi));
+    k.spec->set_int(s, static_cast<std::int64_t>(c));
+    return;
+  }
+  k.spec->numbers(s)[k.index] = v;
+}
+
+std::string format_value(const Scenario& s, const KeySpec& k) {
+  Scenario& m = const_cast<Scenario&>(s);
+  switch (k.type) {
+    case KeyType::kNumber: return num(*k.numbers(m));
+    case KeyType::kNumberOrInf: {
+      const double v = *k.numbers(m);
+      return std::isinf(v) ? "\"inf\"" : num(v);
+    }
+    case KeyType::kVector3: {
+      const double* v = k.numbers(m);
+      return "[" + num(v[0]) + ", " + num(v[1]) + ", " + num(v[2]) + "]";
+    }
+    case KeyType::kInteger: return std::to_string(k.get_int(s));
+    case KeyType::kBoolean: return *k.flag(m) ? "true" : "false";
+    case KeyType::kString: {
+      std::string out = "\"";
+      for (char c : k.get_text(s)) {
+        if (c == '"' || c == '\\') out += '\\';
+        out += c;
+      }
+      return out + "\"";
+    }
+    case KeyType::kTableArray: return "";
+  }
+  return "";
+}
+
+bool keys_are_valid(const Scenario& s, std::string* error) {
+  Scenario& m = const_cast<Scenario&>(s);
+  for (const auto& k : experiment_keys()) {
+    if (k.type == KeyType::kNumber || k.type == KeyType::kVector3 || k.type == KeyType::kNumberOrInf) {
+      const double* v = k.numbers(m);
+      for (int i = 0; i < k.size(); ++i) {
+        if (k.type == KeyType::kNumberOrInf && v[i] == kInf) continue;
+        if (!k.range.contains(v[i])) {
+          if (error)
+            *error = (k.size() > 1 ? k.name + "[" + std::to_string(i) + "]" : k.name) + ": expected " + k.allowed() +
+                     ", found " + num(v[i]);
+          return false;
+        }
+      }
+    } else if (k.type == KeyType::kInteger) {
+      const std::int64_t v = k.get_int(s);
+      if (v < k.int_lo || v > k.int_hi) {
+        if (error) *error = k.name + ": expected " + k.allowed() + ", found " + std::to_string(v);
+        return false;
+      }
+    }
+  }
+  return true;
+}
+
+}  // namespace quadtune
