@@ -51,7 +51,6 @@ struct Rule {
 Rule positive(const std::string& unit) { return {[](double v) { return v > 0.0; }, "a finite number > 0 " + unit}; }
 Rule non_negative(const std::string& unit) { return {[](double v) { return v >= 0.0; }, "a finite number >= 0 " + unit}; }
 Rule any(const std::string& unit) { return {[](double) { return true; }, "a finite number " + unit}; }
-Rule open_unit(const std::string& what) { return {[](double v) { return v >= 0.0 && v <= 1.0; }, "a number in [0, 1] " + what}; }
 
 // One TOML table being read: remembers which keys were read so the rest can be reported as unknown.
 class Section {

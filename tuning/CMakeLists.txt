@@ -4,6 +4,7 @@ add_library(quadtune_tuning
   objective.cpp   # cost of a flight and of a candidate; the divergence penalty
   search.cpp      # NLopt / Ceres searches over a normalised box
   tune.cpp        # parameter spaces, scenario sets, scoring, the tuning run
+  versions.cpp    # library versions for manifests
   identify.cpp    # plant identification by multiple shooting (Ceres, automatic differentiation)
 )
 add_library(quadtune::tuning ALIAS quadtune_tuning)

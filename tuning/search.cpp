@@ -155,8 +155,8 @@ class Engine {
 
   // One objective call at u (precondition: may_evaluate()). Exceptions of the objective or the
   // observer propagate; the call is counted either way.
-  const Evaluation& evaluate(const double* u) {
-    for (std::size_t j = 0; j < n(); ++j) x_[j] = to_x(j, u[j]);
+  const Evaluation& evaluate(const double* u, const std::vector<double>* exact_x = nullptr) {
+    for (std::size_t j = 0; j < n(); ++j) x_[j] = exact_x ? (*exact_x)[j] : to_x(j, u[j]);
     const long index = evaluations_++;
     last_ = f_(std::span<const double>(x_));
     const double c = last_.cost;
@@ -546,7 +546,7 @@ SearchSummary run_search(const std::vector<SearchParameter>& params, const Objec
   Engine e(params, f, options, observe);
   const std::vector<double> u0 = e.best_u();  // the start point, before anything is evaluated
   const bool polish = !is_local(options.algorithm) && !no_polish(options.local_algorithm);
-  const long first_budget =
+  long first_budget =
       polish ? std::max<long>(1, static_cast<long>(std::floor(options.global_fraction * options.budget)))
              : options.budget;
 
@@ -556,7 +556,28 @@ SearchSummary run_search(const std::vector<SearchParameter>& params, const Objec
     out.stage_reports.push_back(stage_line(s));
     out.stages.push_back(std::move(s));
   };
-  add(run_stage(e, options.algorithm, u0, first_budget));
+  if (options.evaluate_start) {
+    // The start itself, at its exact physical value: the best is then never worse than it.
+    e.begin_stage("start", 1);
+    StageSummary s;
+    s.algorithm = "start";
+    if (e.may_evaluate()) {
+      std::vector<double> x0;
+      for (const auto& p : params) x0.push_back(p.start);
+      e.evaluate(u0.data(), &x0);
+      s.evaluations = 1;
+      s.stop_reason = "done";
+    } else {
+      s.stop_reason = halt_reason(e.halt());
+    }
+    add(std::move(s));
+    e.rethrow_if_failed();
+    first_budget -= 1;
+  }
+  if (first_budget > 0 && !e.final_halt())
+    add(run_stage(e, options.algorithm, u0, first_budget));
+  else
+    add(skipped(options.algorithm, e.final_halt() ? std::string("not run: ") + halt_reason(e.halt()) : "not run: no budget left"));
   if (polish) {
     const long left = options.budget - e.evaluations();
     if (e.final_halt())

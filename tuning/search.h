@@ -86,6 +86,9 @@ struct SearchOptions {
   // MLSL also stops a local run at xtol_rel / ftol_rel and at its own remaining budget.
   long mlsl_local_maxeval = 0;
   long budget = 200;               // total objective calls over all stages (>= 1), a hard cap
+  // Evaluate the start point first (stage "start", one call of the first stage's share), so the
+  // best is never worse than the start whatever the algorithm samples.
+  bool evaluate_start = false;
   // Share of the budget the first stage gets when a polish follows, in (0, 1]: the first stage
   // gets max(1, floor(global_fraction budget)) calls, the polish the rest (unused calls included).
   double global_fraction = 0.75;

@@ -1,0 +1,58 @@
+// What every command shares: exit codes, the stop signals, the progress line, error reporting.
+// Each command is a thin file (cli/<command>.cpp) that declares its options on a CLI11
+// subcommand and calls a library; policy lives in the libraries.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <string>
+
+namespace CLI {
+class App;
+}
+
+namespace quadtune::cli {
+
+// Exit codes of every command (README):
+inline constexpr int kExitOk = 0;
+inline constexpr int kExitIoError = 1;      // an I/O error (message says which file)
+inline constexpr int kExitBadInput = 2;     // invalid input: file, line or key, found, expected
+inline constexpr int kExitDiverged = 3;     // simulate: the flight diverged (files written)
+inline constexpr int kExitInterrupted = 130;  // SIGINT (128 + 2)
+inline constexpr int kExitTerminated = 143;   // SIGTERM (128 + 15)
+
+// SIGINT and SIGTERM set a flag instead of killing the process; long work polls it and stops
+// cleanly. A second signal kills at once (the default action is restored by the first).
+void install_stop_handlers();
+const std::atomic<bool>& stop_flag();
+bool stop_requested();
+int stop_exit_code();  // 130 or 143, by the signal received
+
+// Thrown by a sink or loop that saw the stop flag.
+struct Interrupted {};
+
+// A one-line progress display on stderr: only when stderr is a terminal and not --quiet;
+// redrawn at most 10 times a second.
+class Progress {
+ public:
+  Progress(bool enabled, std::string what);
+  ~Progress();
+  // done of total units (total 0: unknown); `detail` is appended.
+  void update(long done, long total, const std::string& detail = "");
+  void finish();
+
+ private:
+  bool enabled_;
+  std::string what_;
+  std::chrono::steady_clock::time_point start_, last_;
+  bool drawn_ = false;
+};
+
+// "quadtune <command>: <message>" on stderr.
+void error(const std::string& command, const std::string& message);
+
+// The command line as one shell-quoted string (for manifests).
+std::string command_line(int argc, char** argv);
+
+}  // namespace quadtune::cli

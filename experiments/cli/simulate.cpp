@@ -1,0 +1,218 @@
+// `quadtune simulate` and `quadtune validate`: one flight to files; experiment files checked.
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <optional>
+
+#include <CLI/CLI.hpp>
+
+#include "experiments/cli/commands.h"
+#include "experiments/cli/common.h"
+#include "experiments/config.h"
+#include "experiments/output.h"
+#include "experiments/output_folder.h"
+#include "experiments/provenance.h"
+
+namespace quadtune::cli {
+namespace fs = std::filesystem;
+namespace {
+
+struct SimulateArgs {
+  std::string experiment;
+  std::optional<std::string> controller;
+  std::optional<std::int64_t> seed;
+  bool no_noise = false, no_disturbances = false, quiet = false;
+  std::vector<std::string> set, params;
+  std::string out;
+  std::optional<std::string> init_weights;
+};
+
+// The flags that are shorthands for keys, as overrides (applied after --params and --set).
+std::vector<std::string> overrides_of(const SimulateArgs& a) {
+  std::vector<std::string> o = a.set;
+  if (a.controller) o.push_back("experiment.controller=\"" + *a.controller + "\"");
+  if (a.seed) o.push_back("experiment.seed=" + std::to_string(*a.seed));
+  if (a.no_noise) o.push_back("noise.enabled=false");
+  if (a.no_disturbances) o.push_back("disturbances.enabled=false");
+  return o;
+}
+
+void load_init_weights(Experiment& ex, const std::string& wf) {
+  if (ex.scenario.controller.kind != ControllerKind::kFel)
+    throw ConfigError("--init-weights: only the fel controller has weights (controller is " +
+                      std::string(to_string(ex.scenario.controller.kind)) + ")");
+  if (!fs::is_regular_file(wf)) throw ConfigError(wf + ": --init-weights needs a regular file (a fel_weights.json)");
+  const std::string text = read_text_file(wf, "the weights file");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    throw ConfigError(wf + ": not valid JSON: " + e.what());
+  }
+  auto w = fel_weights_from_json(j.is_object() && j.contains("weights") ? j.at("weights") : j, wf);
+  for (int a = 0; a < 3; ++a)
+    if (w[a].hidden != ex.scenario.controller.fel.hidden)
+      throw ConfigError(wf + ": hidden = " + std::to_string(w[a].hidden) + " but attitude.fel.hidden = " +
+                        std::to_string(ex.scenario.controller.fel.hidden));
+  ex.scenario.controller.fel_initial_weights = std::move(w);
+  // The weights are part of the configuration: record where they came from and what they were.
+  ex.resolved["attitude"]["fel"]["initial_weights"] = {{"file", wf}, {"sha256", sha256_hex(text)}};
+  ex.config_sha256 = config_hash(ex.resolved);
+}
+
+void print_table(const RunResult& r, std::FILE* out) {
+  std::fprintf(out, "%-6s", "");
+  for (auto m : kMetricNames) std::fprintf(out, " %12.*s", static_cast<int>(m.size()), m.data());
+  std::fprintf(out, "\n");
+  for (int c = 0; c < kNumChannels; ++c) {
+    std::fprintf(out, "%-6.*s", static_cast<int>(kChannelNames[c].size()), kChannelNames[c].data());
+    for (int m = 0; m < 7; ++m) {
+      const double v = r.metrics.channel[c][m];
+      if (std::isnan(v)) std::fprintf(out, " %12s", "-");
+      else std::fprintf(out, " %12.5g", v);
+    }
+    std::fprintf(out, "\n");
+  }
+}
+
+// The CSV sink, stopping the flight when SIGINT or SIGTERM arrives.
+class StoppableSink final : public StepSink {
+ public:
+  explicit StoppableSink(const fs::path& p) : csv_(p) {}
+  void begin(std::span<const std::string> extra) override { csv_.begin(extra); }
+  void record(const StepRecord& row, std::span<const double> extra) override {
+    if (stop_requested()) throw Interrupted{};
+    csv_.record(row, extra);
+  }
+  void commit() { csv_.commit(); }
+
+ private:
+  TimeseriesCsvSink csv_;
+};
+
+int run_simulate(const SimulateArgs& args, const std::string& command_line) {
+  Experiment ex;
+  try {
+    std::vector<fs::path> params(args.params.begin(), args.params.end());
+    ex = load_experiment(args.experiment, overrides_of(args), params);
+    if (args.init_weights) load_init_weights(ex, *args.init_weights);
+  } catch (const ConfigError& e) {
+    error("simulate", e.what());
+    return kExitBadInput;
+  }
+  const Scenario& sc = ex.scenario;
+  const std::string ctrl(to_string(sc.controller.kind));
+  const fs::path out = args.out.empty() ? fs::path("results") / "simulate" / (ex.name + "-" + ctrl + "-seed" + std::to_string(sc.seed))
+                                        : fs::path(args.out);
+  try {
+    OutputFolder folder(out);
+    StoppableSink ts(folder.path("timeseries.csv"));
+    const auto t0 = std::chrono::steady_clock::now();
+    RunResult r;
+    try {
+      r = simulate(sc, &ts);
+    } catch (const Interrupted&) {
+      error("simulate", "interrupted; nothing written (" + out.string() + " keeps its previous result)");
+      return stop_exit_code();
+    }
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    ts.commit();
+    folder.add("timeseries.csv");
+    folder.write("metrics.csv", metrics_csv(r));
+
+    nlohmann::json m = provenance(command_line);
+    m.update(experiment_provenance(ex));
+    m["params_files"] = args.params;
+    m["status"] = std::string(to_string(r.status));
+    m["reason"] = r.reason;
+    m["t_end"] = r.t_end;
+    m["rows"] = r.rows;
+    m["wall_seconds"] = wall;
+    m["saturation_steps"] = {{"thrust", r.saturation.thrust},
+                             {"tau_phi", r.saturation.torque[0]},
+                             {"tau_theta", r.saturation.torque[1]},
+                             {"tau_psi", r.saturation.torque[2]},
+                             {"tilt", r.saturation.tilt}};
+    if (sc.controller.kind == ControllerKind::kFel) {
+      const auto& f = sc.controller.fel;
+      m["fel"] = {{"hidden", f.hidden},
+                  {"learning_rate", {f.learning_rate[0], f.learning_rate[1], f.learning_rate[2]}},
+                  {"output_scale", f.output_scale},
+                  {"initialisation", sc.controller.fel_initial_weights
+                                         ? nlohmann::json{{"from_file", *args.init_weights}}
+                                         : nlohmann::json{{"uniform_range", f.init_range},
+                                                          {"output_uniform_range", f.init_output_range},
+                                                          {"stream", std::string(kStreamFelInit)}, {"seed", sc.seed}}}};
+      nlohmann::json w = {{"description", "FEL network weights at the end of the run (eq. 30): "
+                                          "w1 is H x 3 row-major; load with --init-weights"},
+                          {"weights", fel_weights_to_json(*r.fel_final_weights)}};
+      folder.write("fel_weights.json", w.dump(1) + "\n");
+    }
+    folder.commit(std::move(m));
+
+    if (!args.quiet) {
+      std::printf("%s  controller=%s  seed=%llu  status=%s%s%s  (%.3f s wall)\n", ex.name.c_str(), ctrl.c_str(),
+                  static_cast<unsigned long long>(sc.seed), std::string(to_string(r.status)).c_str(),
+                  r.reason.empty() ? "" : ": ", r.reason.c_str(), wall);
+      print_table(r, stdout);
+      std::printf("wrote %s\n", out.string().c_str());
+    }
+    return r.status == RunStatus::kOk ? kExitOk : kExitDiverged;
+  } catch (const OutputFolderError& e) {
+    error("simulate", e.what());
+    return kExitBadInput;
+  } catch (const std::exception& e) {
+    error("simulate", e.what());
+    return kExitIoError;
+  }
+}
+
+}  // namespace
+
+Runner add_simulate(CLI::App& app, const std::string& command_line) {
+  auto a = std::make_shared<SimulateArgs>();
+  auto* s = app.add_subcommand("simulate", "Fly one experiment once; write timeseries.csv, metrics.csv, manifest.json");
+  s->add_option("experiment", a->experiment, "Experiment file (TOML), e.g. experiments/conical.toml")->required();
+  s->add_option("--controller", a->controller, "Attitude controller (overrides experiment.controller)")
+      ->check(CLI::IsMember({"pid", "fuzzy_pid", "fel"}));
+  s->add_option("--seed", a->seed, "Run seed >= 0: measurement noise and FEL initialisation streams (overrides experiment.seed)")
+      ->check(CLI::Range(std::int64_t{0}, std::numeric_limits<std::int64_t>::max()));
+  s->add_flag("--no-noise", a->no_noise, "Disable measurement noise (noise.enabled = false)");
+  s->add_flag("--no-disturbances", a->no_disturbances, "Disable disturbances (disturbances.enabled = false)");
+  s->add_option("--params", a->params, "Override file in experiment-key space (e.g. a best.toml), laid over the experiment (repeatable; the later wins)");
+  s->add_option("--set", a->set, "Override a key of the experiment file, e.g. --set plant.mass=0.44 (repeatable, after --params)");
+  s->add_option("--out", a->out, "Output directory (default results/simulate/<name>-<controller>-seed<N>)");
+  s->add_option("--init-weights", a->init_weights, "FEL only: start from the weights in this file (a fel_weights.json)");
+  s->add_flag("--quiet", a->quiet, "Do not print the metrics table");
+  return [a, command_line] { return run_simulate(*a, command_line); };
+}
+
+Runner add_validate(CLI::App& app) {
+  struct Args {
+    std::vector<std::string> experiments, set, params;
+  };
+  auto a = std::make_shared<Args>();
+  auto* v = app.add_subcommand("validate", "Check experiment files without running them");
+  v->add_option("experiments", a->experiments, "Experiment files (TOML)")->required();
+  v->add_option("--params", a->params, "Override file, as for simulate (repeatable)");
+  v->add_option("--set", a->set, "Override a key, as for simulate (repeatable)");
+  return [a] {
+    int rc = kExitOk;
+    std::vector<fs::path> params(a->params.begin(), a->params.end());
+    for (const auto& f : a->experiments) {
+      try {
+        const Experiment ex = load_experiment(f, a->set, params);
+        std::printf("%s: ok (%s, %ld steps of %g s, controller %s, config_sha256 %s)\n", f.c_str(), ex.name.c_str(),
+                    ex.scenario.steps(), ex.scenario.control_period_s,
+                    std::string(to_string(ex.scenario.controller.kind)).c_str(), ex.config_sha256.c_str());
+      } catch (const ConfigError& e) {
+        error("validate", e.what());
+        rc = kExitBadInput;
+      }
+    }
+    return rc;
+  };
+}
+
+}  // namespace quadtune::cli

@@ -1,0 +1,49 @@
+#include "experiments/key_docs.h"
+
+#include <sstream>
+
+#include "sim/keys.h"
+#include "tuning/tune.h"
+
+namespace quadtune {
+namespace {
+std::string cell(const std::string& s) {
+  std::string o;
+  for (char c : s) o += c == '|' ? std::string("\\|") : std::string(1, c);
+  return o;
+}
+std::string g(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
+}
+std::string row(const KeySpec& k, const Scenario& defaults) {
+  std::string def = k.default_text.empty() ? format_value(defaults, k) : k.default_text;
+  std::string range = "-";
+  if (k.tune) range = g(k.tune->lo) + " .. " + g(k.tune->hi) + (k.tune->log ? " log" : "");
+  else if (!k.not_tunable.empty()) range = "not tunable";
+  else if (k.numeric()) range = "give LO:HI";
+  return "| `" + k.name + "` | " + cell(k.unit.empty() ? "-" : k.unit) + " | " + cell(def) + " | " + cell(k.allowed()) + " | " +
+         range + " | " + cell(k.doc) + " |\n";
+}
+}  // namespace
+
+std::string keys_markdown() {
+  const Scenario defaults{};
+  std::string out = "| key | unit | default | allowed | search range | meaning |\n|---|---|---|---|---|---|\n";
+  for (const auto& k : experiment_keys()) out += row(k, defaults);
+  for (const auto& k : disturbance_term_keys()) out += row(k, defaults);
+  return out;
+}
+
+std::string spaces_markdown() {
+  std::string out = "| space | keys | what |\n|---|---|---|\n";
+  for (const auto& s : named_spaces()) {
+    std::string keys;
+    for (const auto& k : s.keys) keys += (keys.empty() ? "`" : ", `") + k + "`";
+    out += "| `" + s.name + "` | " + keys + " | " + cell(s.doc) + " |\n";
+  }
+  return out;
+}
+
+}  // namespace quadtune

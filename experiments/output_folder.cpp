@@ -1,0 +1,160 @@
+#include "experiments/output_folder.h"
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <iomanip>
+#include <sstream>
+
+#include <fcntl.h>
+#include <openssl/evp.h>
+#include <sys/file.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+namespace quadtune {
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string sys_error(const std::string& what) { return what + ": " + std::strerror(errno); }
+
+void fsync_path(const fs::path& p, int flags) {
+  const int fd = ::open(p.c_str(), flags | O_CLOEXEC);
+  if (fd < 0) return;
+  ::fsync(fd);
+  ::close(fd);
+}
+
+// A folder quadtune may replace: empty, or holding a manifest a quadtune command wrote.
+bool replaceable(const fs::path& dir) {
+  if (fs::is_empty(dir)) return true;
+  std::ifstream in(dir / "manifest.json");
+  if (!in) return false;
+  try {
+    const auto j = nlohmann::json::parse(in);
+    return j.is_object() && j.contains("tool") && j["tool"].value("name", "") == "quadtune";
+  } catch (const nlohmann::json::exception&) {
+    return false;
+  }
+}
+
+}  // namespace
+
+std::string file_sha256(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  if (!in) throw std::runtime_error(p.string() + ": cannot read to hash it");
+  EVP_MD_CTX* ctx = EVP_MD_CTX_new();
+  EVP_DigestInit_ex(ctx, EVP_sha256(), nullptr);
+  char buf[1 << 16];
+  while (in) {
+    in.read(buf, sizeof buf);
+    EVP_DigestUpdate(ctx, buf, static_cast<std::size_t>(in.gcount()));
+  }
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned int len = 0;
+  EVP_DigestFinal_ex(ctx, md, &len);
+  EVP_MD_CTX_free(ctx);
+  std::ostringstream o;
+  for (unsigned int i = 0; i < len; ++i) o << std::hex << std::setw(2) << std::setfill('0') << static_cast<int>(md[i]);
+  return o.str();
+}
+
+OutputFolder::OutputFolder(fs::path dir) : dir_(std::move(dir)) {
+  if (dir_.filename().empty()) dir_ = dir_.parent_path();  // "out/" -> "out"
+  const fs::path parent = dir_.has_parent_path() ? dir_.parent_path() : fs::path(".");
+  const std::string name = dir_.filename().string();
+  if (name.empty() || name == "." || name == "..")
+    throw OutputFolderError(dir_.string() + ": --out must name a folder (not \".\" or \"..\")");
+  std::error_code ec;
+  fs::create_directories(parent, ec);
+  if (ec) throw std::runtime_error(parent.string() + ": cannot create: " + ec.message());
+  if (fs::exists(fs::symlink_status(dir_)) && !fs::is_directory(fs::symlink_status(dir_)))
+    throw OutputFolderError(dir_.string() + ": exists and is not a folder (a file or a link); choose another --out");
+  if (fs::is_directory(fs::symlink_status(dir_)) && !replaceable(dir_))
+    throw OutputFolderError(dir_.string() + ": exists, is not empty and holds no quadtune manifest.json; refusing to replace it (choose another --out)");
+
+  const fs::path lock = parent / ("." + name + ".lock");
+  lock_fd_ = ::open(lock.c_str(), O_RDWR | O_CREAT | O_NOFOLLOW | O_CLOEXEC, 0644);
+  if (lock_fd_ < 0) throw std::runtime_error(sys_error(lock.string() + ": cannot open the lock file"));
+  if (::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
+    ::close(lock_fd_);
+    lock_fd_ = -1;
+    throw OutputFolderError(dir_.string() + ": another quadtune command is writing this folder (" + lock.string() +
+                            " is locked); wait for it or choose another --out");
+  }
+  // We hold the lock: staging folders of this output left by killed runs are ours to remove.
+  const std::string prefix = "." + name + ".staging-";
+  for (const auto& e : fs::directory_iterator(parent, ec))
+    if (e.path().filename().string().rfind(prefix, 0) == 0) fs::remove_all(e.path(), ec);
+
+  std::string templ = (parent / (prefix + "XXXXXX")).string();
+  if (!::mkdtemp(templ.data())) throw std::runtime_error(sys_error(parent.string() + ": cannot create a staging folder"));
+  staging_ = templ;
+}
+
+OutputFolder::~OutputFolder() {
+  if (!committed_ && !staging_.empty()) {
+    std::error_code ec;
+    fs::remove_all(staging_, ec);
+  }
+  if (lock_fd_ >= 0) ::close(lock_fd_);  // releases the flock
+}
+
+void OutputFolder::write(const std::string& name, const std::string& content) {
+  const fs::path p = path(name);
+  const int fd = ::open(p.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
+  if (fd < 0) throw std::runtime_error(sys_error(p.string() + ": cannot create"));
+  std::size_t done = 0;
+  while (done < content.size()) {
+    const ssize_t n = ::write(fd, content.data() + done, content.size() - done);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      const std::string msg = sys_error(p.string() + ": write failed");
+      ::close(fd);
+      throw std::runtime_error(msg);
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  if (::fsync(fd) != 0 || ::close(fd) != 0) throw std::runtime_error(sys_error(p.string() + ": flush failed"));
+  add(name);
+}
+
+void OutputFolder::add(const std::string& name) {
+  for (const auto& f : files_)
+    if (f == name) return;
+  files_.push_back(name);
+}
+
+void OutputFolder::commit(nlohmann::json manifest) {
+  nlohmann::json outputs = nlohmann::json::array(), sums = nlohmann::json::object();
+  for (const auto& f : files_) {
+    outputs.push_back(f);
+    sums[f] = file_sha256(path(f));
+  }
+  outputs.push_back("manifest.json");
+  manifest["outputs"] = outputs;
+  manifest["sha256"] = sums;
+  write("manifest.json", manifest.dump(2) + "\n");
+  // mkdtemp made it private (0700); the result is an ordinary folder (0755 less the umask).
+  const mode_t mask = ::umask(0);
+  ::umask(mask);
+  ::chmod(staging_.c_str(), 0755 & ~mask);
+  fsync_path(staging_, O_RDONLY | O_DIRECTORY);
+  if (fs::exists(fs::symlink_status(dir_))) {
+    // Atomic swap: the final name holds the old result or the new one at every instant.
+    if (::renameat2(AT_FDCWD, staging_.c_str(), AT_FDCWD, dir_.c_str(), RENAME_EXCHANGE) != 0)
+      throw std::runtime_error(sys_error(dir_.string() + ": cannot swap the new result into place"));
+    committed_ = true;
+    std::error_code ec;
+    fs::remove_all(staging_, ec);  // now holds the previous result
+  } else {
+    if (::rename(staging_.c_str(), dir_.c_str()) != 0)
+      throw std::runtime_error(sys_error(dir_.string() + ": cannot move the new result into place"));
+    committed_ = true;
+  }
+  fsync_path(dir_.has_parent_path() ? dir_.parent_path() : fs::path("."), O_RDONLY | O_DIRECTORY);
+}
+
+}  // namespace quadtune

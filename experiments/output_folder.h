@@ -1,0 +1,57 @@
+// A command's output folder, crash-consistent (docs/outputs.md, "Output folders"):
+//   - a lock `.<name>.lock` beside the folder (flock, released by the kernel when the process
+//     dies) refuses a second writer;
+//   - every file is written into a fresh private sibling `.<name>.staging-XXXXXX` (mkdtemp);
+//   - commit() writes manifest.json (with the SHA-256 of every file it vouches for) last, then
+//     swaps the staging folder for the final one in one rename (renameat2 RENAME_EXCHANGE), so
+//     the folder shows the previous complete result or the new one, never a mixture;
+//   - a run killed before commit() leaves only a staging folder, which the next run removes.
+// An existing folder is replaced only when it is empty or holds a quadtune manifest: a folder of
+// the user's own is never swapped away.
+#pragma once
+
+#include <filesystem>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+namespace quadtune {
+
+// The folder cannot be used (locked by another writer, not a quadtune folder): exit code 2.
+class OutputFolderError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+class OutputFolder {
+ public:
+  // Throws OutputFolderError (user error) or std::runtime_error (I/O).
+  explicit OutputFolder(std::filesystem::path dir);
+  ~OutputFolder();
+  OutputFolder(const OutputFolder&) = delete;
+  OutputFolder& operator=(const OutputFolder&) = delete;
+
+  const std::filesystem::path& dir() const { return dir_; }
+  // Where a file of the result is written before commit().
+  std::filesystem::path path(const std::string& name) const { return staging_ / name; }
+  // Writes a complete file into the staging folder (created exclusively, never through a link).
+  void write(const std::string& name, const std::string& content);
+  // Records a file written by other means (path(name)); commit() hashes it.
+  void add(const std::string& name);
+  // Adds "outputs" (names, manifest.json included) and "sha256" ({name: hash}) to `manifest`,
+  // writes manifest.json, then swaps the staging folder into place.
+  void commit(nlohmann::json manifest);
+
+ private:
+  std::filesystem::path dir_, staging_;
+  std::vector<std::string> files_;
+  int lock_fd_ = -1;
+  bool committed_ = false;
+};
+
+// SHA-256 of a file's contents (hex).
+std::string file_sha256(const std::filesystem::path& p);
+
+}  // namespace quadtune

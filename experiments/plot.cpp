@@ -1,0 +1,56 @@
+#include "experiments/plot.h"
+
+#include <array>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+namespace quadtune {
+
+std::string png_terminal(const std::string& output, int width, int height) {
+  return "set terminal pngcairo size " + std::to_string(width) + "," + std::to_string(height) +
+         " font 'Sans,10'\nset output '" + output + "'\n";
+}
+
+std::string run_gnuplot(const std::filesystem::path& dir, const std::string& script) {
+  const std::filesystem::path sfile = dir / ".plot.gp", efile = dir / ".plot.err";
+  {
+    std::ofstream s(sfile);
+    s << script;
+    if (!s) return "cannot write " + sfile.string();
+  }
+  const pid_t pid = ::fork();
+  if (pid < 0) return std::string("fork failed: ") + std::strerror(errno);
+  if (pid == 0) {
+    if (::chdir(dir.c_str()) != 0) ::_exit(126);
+    const int err = ::open(".plot.err", O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    const int null = ::open("/dev/null", O_RDWR);
+    if (null >= 0) {
+      ::dup2(null, STDIN_FILENO);
+      ::dup2(null, STDOUT_FILENO);
+    }
+    if (err >= 0) ::dup2(err, STDERR_FILENO);
+    ::execlp("gnuplot", "gnuplot", ".plot.gp", static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  std::string msg;
+  std::ifstream e(efile);
+  std::string line;
+  while (std::getline(e, line) && msg.size() < 400) msg += line + " ";
+  std::error_code ec;
+  std::filesystem::remove(sfile, ec);
+  std::filesystem::remove(efile, ec);
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 127) return "gnuplot not found (install gnuplot-nox: scripts/install-deps.sh)";
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) return "gnuplot failed: " + msg;
+  return "";
+}
+
+}  // namespace quadtune

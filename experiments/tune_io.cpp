@@ -1,0 +1,230 @@
+#include "experiments/tune_io.h"
+
+#include <cmath>
+#include <map>
+#include <sstream>
+
+#include "experiments/output.h"
+#include "experiments/plot.h"
+
+namespace quadtune {
+namespace {
+
+std::string g(double v, int precision = 6) {
+  std::ostringstream o;
+  o.precision(precision);
+  o << v;
+  return o.str();
+}
+
+std::string full(double v) {
+  std::string s;
+  append_number(s, v);
+  return s;
+}
+
+nlohmann::json set_json(const SetScore& s) {
+  return {{"cost", s.cost}, {"n_scenarios", s.costs.size()}, {"n_diverged", s.n_diverged}, {"n_invalid", s.n_invalid}};
+}
+
+std::string seeds_text(std::int64_t first, long count) {
+  return std::to_string(first) + ".." + std::to_string(first + count - 1);
+}
+
+}  // namespace
+
+TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings, const std::vector<std::string>& overrides,
+                          const std::vector<std::filesystem::path>& params_files, int threads) {
+  TuneSetup s;
+  s.settings = settings;
+  s.controller = ex.scenario.controller.kind;
+  s.experiments.push_back(ex);
+  std::vector<std::string> over = overrides;
+  over.push_back("experiment.controller=\"" + std::string(to_string(s.controller)) + "\"");
+  for (const auto& f : settings.experiments) s.experiments.push_back(load_experiment(f, over, params_files));
+  std::string err;
+  if (!settings.IsValid(&err)) throw ConfigError("tune: " + err);
+  try {
+    s.problem.params = resolve_parameters(settings, s.controller, ex.scenario);
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(std::string("tune: ") + e.what());
+  }
+  std::vector<Scenario> bases;
+  for (const auto& e : s.experiments) bases.push_back(e.scenario);
+  s.problem.training = scenario_set(bases, settings.train_seed_first, settings.train_seed_count, settings.mass_factors);
+  s.problem.validation = scenario_set(bases, settings.validation_seed_first, settings.validation_seed_count, settings.mass_factors);
+  s.problem.objective = settings.objective;
+  s.problem.threads = threads;
+  SearchOptions& o = s.problem.search;
+  o.algorithm = settings.algorithm;
+  o.local_algorithm = settings.local_algorithm;
+  o.budget = settings.budget;
+  o.max_time_s = settings.max_time_s;
+  o.seed = settings.seed;
+  o.evaluate_start = true;  // the start's own cost is evaluation 1: the best is never worse
+  std::vector<SearchParameter> sp;
+  for (const auto& p : s.problem.params) sp.push_back({p.key.name(), p.lo, p.hi, p.start, p.log});
+  if (!o.IsValid(sp, &err)) throw ConfigError("tune: " + err);
+  return s;
+}
+
+std::string history_header(const std::vector<TuneParameter>& params) {
+  std::string h = "evaluation,stage";
+  for (const auto& p : params) h += "," + p.key.name();
+  return h + ",cost,best_cost,n_diverged\n";
+}
+
+void append_history_row(std::string& out, const EvaluationRecord& r) {
+  out += std::to_string(r.index + 1);
+  out += ',';
+  out += r.stage;
+  for (double x : r.x) {
+    out += ',';
+    append_number(out, x);
+  }
+  out += ',';
+  append_number(out, r.eval.cost);
+  out += ',';
+  append_number(out, r.best_cost);
+  out += ',' + std::to_string(r.eval.n_diverged) + '\n';
+}
+
+namespace {
+// The command without the options that cannot change the result (--threads, --quiet, --out), so
+// that best.toml is byte-identical for any thread count and output folder.
+std::string result_command(const std::string& command) {
+  std::istringstream in(command);
+  std::string w, out;
+  bool skip_next = false;
+  while (in >> w) {
+    if (skip_next) { skip_next = false; continue; }
+    if (w == "--threads" || w == "--out") { skip_next = true; continue; }
+    if (w.rfind("--threads=", 0) == 0 || w.rfind("--out=", 0) == 0 || w == "--quiet") continue;
+    out += (out.empty() ? "" : " ") + w;
+  }
+  return out;
+}
+}  // namespace
+
+std::string best_toml(const TuneSetup& s, const TuneResult& r, const std::string& command) {
+  Scenario best = s.experiments.front().scenario;
+  apply(s.problem.params, r.best, best);
+  std::string t;
+  t += "# quadtune tune: the best parameters found, as an override file (quadtune simulate|verify --params best.toml).\n";
+  t += "# command: " + result_command(command) + "\n";
+  t += "# controller: " + std::string(to_string(s.controller)) + "; objective: " + s.problem.objective.describe() + "\n";
+  t += "# training cost (" + std::to_string(r.train_best.costs.size()) + " scenarios, seeds " +
+       seeds_text(s.settings.train_seed_first, s.settings.train_seed_count) + "): start " + full(r.train_start.cost) + ", best " +
+       full(r.train_best.cost) + "\n";
+  t += "# validation cost (" + std::to_string(r.validation_best.costs.size()) + " scenarios, seeds " +
+       seeds_text(s.settings.validation_seed_first, s.settings.validation_seed_count) + "): start " + full(r.validation_start.cost) +
+       ", best " + full(r.validation_best.cost) + "\n";
+  t += "# evaluations: " + std::to_string(r.search.evaluations) + ", stop: " + r.search.stop_reason + "\n";
+  std::vector<const KeySpec*> written;
+  for (const auto& p : s.problem.params) {
+    if (std::find(written.begin(), written.end(), p.key.spec) != written.end()) continue;
+    written.push_back(p.key.spec);
+    t += p.key.spec->name + " = " + format_value(best, *p.key.spec) + "\n";
+  }
+  return t;
+}
+
+std::string convergence_plot_script(const std::vector<TuneParameter>& params) {
+  const std::size_t cost_col = 3 + params.size();
+  std::string s = png_terminal("convergence.png");
+  s += "set datafile separator ','\nset key top right\nset grid\nset logscale y\n";
+  s += "set xlabel 'evaluation'\nset ylabel 'cost (objective, log scale)'\nset title 'quadtune tune: cost and best so far'\n";
+  s += "plot 'history.csv' using 1:" + std::to_string(cost_col) + " skip 1 with points pt 7 ps 0.5 lc rgb '#9e9e9e' title 'cost', \\\n";
+  s += "     'history.csv' using 1:" + std::to_string(cost_col + 1) + " skip 1 with lines lw 2 lc rgb '#1f77b4' title 'best so far'\n";
+  return s;
+}
+
+std::string tune_report(const TuneSetup& s, const TuneResult& r, const std::string& command, bool interrupted,
+                        const std::string& plot_error) {
+  std::ostringstream o;
+  o << "# quadtune tune: " << s.experiments.front().name << ", controller " << to_string(s.controller) << "\n\n";
+  if (interrupted) o << "**Interrupted** (SIGINT/SIGTERM) after " << r.search.evaluations << " evaluations: the best so far is reported.\n\n";
+  o << "Command: `" << command << "`\n\n";
+  o << "Objective: " << s.problem.objective.describe() << ". A diverged flight costs B (2 - t_end/T), above any completed flight (tuning/objective.h).\n\n";
+  o << "Training: " << r.train_best.costs.size() << " scenarios (" << s.experiments.size() << " experiment file(s) x seeds "
+    << seeds_text(s.settings.train_seed_first, s.settings.train_seed_count) << " x mass factors [";
+  for (std::size_t i = 0; i < s.settings.mass_factors.size(); ++i) o << (i ? ", " : "") << s.settings.mass_factors[i];
+  o << "]). Validation: " << r.validation_best.costs.size() << " scenarios (seeds "
+    << seeds_text(s.settings.validation_seed_first, s.settings.validation_seed_count) << ", disjoint).\n\n";
+  o << "## Cost\n\n| set | start | best | change | diverged (start / best) |\n|---|---|---|---|---|\n";
+  auto line = [&](const char* name, const SetScore& a, const SetScore& b) {
+    o << "| " << name << " | " << g(a.cost) << " | " << g(b.cost) << " | " << g(100.0 * (b.cost - a.cost) / a.cost, 3) << " % | "
+      << a.n_diverged + a.n_invalid << " / " << b.n_diverged + b.n_invalid << " |\n";
+  };
+  line("training", r.train_start, r.train_best);
+  line("validation", r.validation_start, r.validation_best);
+  o << "\n## Parameters\n\n| key | lo | hi | scale | start | best |\n|---|---|---|---|---|---|\n";
+  for (std::size_t i = 0; i < s.problem.params.size(); ++i) {
+    const auto& p = s.problem.params[i];
+    o << "| `" << p.key.name() << "` | " << g(p.lo) << " | " << g(p.hi) << " | " << (p.log ? "log" : "linear") << " | " << g(r.start[i])
+      << " | " << g(r.best[i], 8) << " |\n";
+  }
+  o << "\n## Validation metrics (means over the completed validation flights)\n\n| channel | metric | start | best |\n|---|---|---|---|\n";
+  for (int c = 0; c < kNumChannels; ++c)
+    for (int m = 0; m < 7; ++m) {
+      if (m == 6 && c < kChZ) continue;
+      if (m != 0 && m != 6) continue;  // RMSE and IAC per channel; every metric is in runs of verify
+      o << "| " << kChannelNames[c] << " | " << kMetricNames[m] << " | " << g(r.validation_start.mean_metrics[c][m]) << " | "
+        << g(r.validation_best.mean_metrics[c][m]) << " |\n";
+    }
+  o << "\n## Search\n\n";
+  o << "Algorithm " << s.settings.algorithm << ", polish " << s.settings.local_algorithm << ", budget " << s.settings.budget
+    << ", seed " << s.settings.seed << ". Evaluations: " << r.search.evaluations << " in " << g(r.wall_seconds, 4) << " s ("
+    << g(r.search.evaluations / std::max(r.search.wall_time_s, 1e-9), 4) << " evaluations/s, "
+    << g(r.search.evaluations * static_cast<double>(r.train_best.costs.size()) / std::max(r.search.wall_time_s, 1e-9), 4)
+    << " flights/s). Stop: " << r.search.stop_reason << ".\n\n";
+  for (const auto& line : r.search.stage_reports) o << "- " << line << "\n";
+  o << "\n![convergence](convergence.png)\n";
+  if (!plot_error.empty()) o << "\n(convergence.png not drawn: " << plot_error << ")\n";
+  return o.str();
+}
+
+nlohmann::json tune_manifest(const TuneSetup& s, const TuneResult& r, bool interrupted) {
+  nlohmann::json m;
+  nlohmann::json params = nlohmann::json::array();
+  for (std::size_t i = 0; i < s.problem.params.size(); ++i) {
+    const auto& p = s.problem.params[i];
+    params.push_back({{"key", p.key.name()}, {"lo", p.lo}, {"hi", p.hi}, {"log", p.log}, {"start", r.start[i]}, {"best", r.best[i]}});
+  }
+  nlohmann::json terms = nlohmann::json::array();
+  for (const auto& t : s.problem.objective.terms)
+    terms.push_back({{"channel", kChannelNames[t.channel]}, {"metric", kMetricNames[t.metric]}, {"weight", t.weight}});
+  nlohmann::json files = nlohmann::json::array();
+  for (const auto& e : s.experiments) files.push_back({{"file", e.path.string()}, {"config_sha256", e.config_sha256}});
+  m["tune"] = {
+      {"spaces", s.settings.spaces},
+      {"parameters", params},
+      {"objective", {{"terms", terms}, {"aggregate", std::string(to_string(s.problem.objective.aggregation))},
+                     {"std_weight", s.problem.objective.std_weight}, {"cvar_level", s.problem.objective.cvar_level},
+                     {"divergence_penalty", "B (2 - t_end / T), B = sum of w_i x the metric's bound (tuning/objective.h)"}}},
+      {"training", {{"seed_first", s.settings.train_seed_first}, {"seed_count", s.settings.train_seed_count},
+                    {"mass_factors", s.settings.mass_factors}, {"experiments", files}}},
+      {"validation", {{"seed_first", s.settings.validation_seed_first}, {"seed_count", s.settings.validation_seed_count}}},
+      {"algorithm", s.settings.algorithm},
+      {"local_algorithm", s.settings.local_algorithm},
+      {"budget", s.settings.budget},
+      {"max_time", s.settings.max_time_s},
+      {"search_seed", s.settings.seed},
+      {"evaluations", r.search.evaluations},
+      {"stop_reason", r.search.stop_reason},
+      {"stages", r.search.stage_reports},
+      {"interrupted", interrupted},
+      {"time_limit_reached", r.search.time_limit_reached},
+      {"train_start", set_json(r.train_start)},
+      {"train_best", set_json(r.train_best)},
+      {"validation_start", set_json(r.validation_start)},
+      {"validation_best", set_json(r.validation_best)},
+      {"threads", s.problem.threads},
+  };
+  m["wall_seconds"] = r.wall_seconds;
+  m["evaluations_per_second"] = r.search.evaluations / std::max(r.search.wall_time_s, 1e-9);
+  m["status"] = interrupted ? "interrupted" : "ok";
+  return m;
+}
+
+}  // namespace quadtune

@@ -1,0 +1,47 @@
+// `quadtune tune` above the tuning library: the problem built from experiment files and settings,
+// and the files of docs/outputs.md ("tune"): history.csv, best.toml, report.md, convergence.png and
+// the manifest's tuning part.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "experiments/config.h"
+#include "tuning/tune.h"
+
+namespace quadtune {
+
+struct TuneSetup {
+  TuneSettings settings;
+  ControllerKind controller = ControllerKind::kPid;
+  std::vector<Experiment> experiments;  // the experiment, then the [tune] experiments (other trajectories)
+  TuneProblem problem;
+};
+
+// Loads the further experiment files of `settings.experiments` with the same `params_files` and
+// `overrides`, resolves the parameters and builds the training and validation sets. Throws
+// ConfigError naming the key, flag or file.
+TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings, const std::vector<std::string>& overrides,
+                          const std::vector<std::filesystem::path>& params_files, int threads);
+
+// history.csv: evaluation,stage,<parameter keys>,cost,best_cost,n_diverged (no wall times).
+std::string history_header(const std::vector<TuneParameter>& params);
+void append_history_row(std::string& out, const EvaluationRecord& r);
+
+// best.toml: the best parameters as an override file (every tuned key, a vector key whole), headed
+// by comments with the command and the costs. Deterministic: no dates, no wall times.
+std::string best_toml(const TuneSetup& s, const TuneResult& r, const std::string& command);
+
+std::string tune_report(const TuneSetup& s, const TuneResult& r, const std::string& command, bool interrupted,
+                        const std::string& plot_error);
+
+// gnuplot script drawing convergence.png from history.csv.
+std::string convergence_plot_script(const std::vector<TuneParameter>& params);
+
+// The manifest's tuning part: space, objective, scenario sets, algorithm, stopping reason, costs.
+nlohmann::json tune_manifest(const TuneSetup& s, const TuneResult& r, bool interrupted);
+
+}  // namespace quadtune
