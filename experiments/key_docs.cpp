@@ -17,8 +17,10 @@ std::string g(double v) {
   o << v;
   return o.str();
 }
-std::string row(const KeySpec& k, const Scenario& defaults) {
-  std::string def = k.default_text.empty() ? format_value(defaults, k) : k.default_text;
+std::string row(const KeySpec& k, const Scenario* defaults) {
+  // disturbances.terms[] keys have no accessor: their defaults are written out.
+  std::string def = k.default_text.empty() && defaults ? format_value(*defaults, k) : k.default_text;
+  if (def.empty()) def = "-";
   std::string range = "-";
   if (k.tune) range = g(k.tune->lo) + " .. " + g(k.tune->hi) + (k.tune->log ? " log" : "");
   else if (!k.not_tunable.empty()) range = "not tunable";
@@ -31,8 +33,8 @@ std::string row(const KeySpec& k, const Scenario& defaults) {
 std::string keys_markdown() {
   const Scenario defaults{};
   std::string out = "| key | unit | default | allowed | search range | meaning |\n|---|---|---|---|---|---|\n";
-  for (const auto& k : experiment_keys()) out += row(k, defaults);
-  for (const auto& k : disturbance_term_keys()) out += row(k, defaults);
+  for (const auto& k : experiment_keys()) out += row(k, &defaults);
+  for (const auto& k : disturbance_term_keys()) out += row(k, nullptr);
   return out;
 }
 

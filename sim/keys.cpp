@@ -12,12 +12,13 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kHalfPi = 1.5707963267948966;
 
+// The shortest text that reads back as exactly v.
 std::string num(double v) {
   if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
-  std::ostringstream o;
-  o.precision(17);
-  o << v;
-  return o.str();
+  if (std::isnan(v)) return "nan";
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
 }
 
 KeyRange any() { return {}; }
@@ -251,7 +252,7 @@ std::vector<KeySpec> build_keys() {
   for (int i = 0; i < 6; ++i) {
     auto m = ks[i];
     tune(r.number("position_controller.k" + std::to_string(i + 1), "1/s", positive(), std::string("backstepping gain, ") + kdoc[i],
-                  [m](Scenario& s) -> double& { return s.position_gains.*m; }), 0.2, 20.0, true);
+                  [m](Scenario& s) -> double& { return s.position_gains.*m; }), 0.1, 50.0, true);
   }
 
   // [attitude.pid.<axis>]: eq. 38

@@ -35,3 +35,16 @@ target_compile_definitions(test_closed_loop PRIVATE QUADTUNE_SOURCE_DIR="${PROJE
 quadtune_test(test_search quadtune::tuning)
 quadtune_test(test_statistics quadtune::verification)
 quadtune_test(test_identify quadtune::tuning quadtune::experiments)
+
+# The key registry and tuning (sim/keys, tuning/, experiments/tune_io, the tune command).
+quadtune_test(test_keys quadtune::experiments)
+target_compile_definitions(test_keys PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+quadtune_test(test_tune quadtune::experiments)
+target_compile_definitions(test_tune PRIVATE QUADTUNE_BIN="$<TARGET_FILE:quadtune>" QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(test_tune quadtune)
+quadtune_test(test_verify quadtune::experiments)
+target_compile_definitions(test_verify PRIVATE QUADTUNE_BIN="$<TARGET_FILE:quadtune>" QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(test_verify quadtune)
+if(MPI_CXX_FOUND)
+  target_compile_definitions(test_verify PRIVATE QUADTUNE_HAVE_MPI)  # the binary runs under mpirun
+endif()
