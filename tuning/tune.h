@@ -106,4 +106,7 @@ struct TuneResult {
 // Runs the search; `observe` sees every evaluation in order (history.csv).
 TuneResult run_tuning(const TuneProblem& p, const EvaluationObserver& observe = {});
 
+// "NLopt x.y.z, Ceres a.b.c" (for manifests).
+std::string tuning_library_versions();
+
 }  // namespace quadtune

@@ -19,5 +19,6 @@ Runner add_keys(CLI::App& app);
 Runner add_tune(CLI::App& app, const std::string& command_line);
 Runner add_verify(CLI::App& app, const std::string& command_line);
 Runner add_identify(CLI::App& app, const std::string& command_line);
+Runner add_reproduce(CLI::App& app, const std::string& command_line);
 
 }  // namespace quadtune::cli

@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
       {"simulate", cli::add_simulate(app, line)}, {"validate", cli::add_validate(app)},
       {"keys", cli::add_keys(app)},               {"tune", cli::add_tune(app, line)},
       {"verify", cli::add_verify(app, line)},     {"identify", cli::add_identify(app, line)},
+      {"reproduce", cli::add_reproduce(app, line)},
   };
   try {
     app.parse(argc, argv);
