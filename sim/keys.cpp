@@ -12,14 +12,18 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kHalfPi = 1.5707963267948966;
 
-// The shortest text that reads back as exactly v.
-std::string num(double v) {
+}  // namespace
+
+std::string number_text(double v) {
   if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
   if (std::isnan(v)) return "nan";
   char buf[32];
   const auto r = std::to_chars(buf, buf + sizeof buf, v);
   return std::string(buf, r.ptr);
 }
+
+namespace {
+std::string num(double v) { return number_text(v); }
 
 KeyRange any() { return {}; }
 KeyRange positive() { return {0.0, kInf, false, false}; }

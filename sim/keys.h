@@ -88,6 +88,10 @@ struct KeyRef {
 // (unknown key, not numeric, index out of range, a vector key without an index).
 KeyRef parse_key_ref(std::string_view text);
 
+// The shortest text that reads back as exactly v ("inf", "-inf", "nan" when not finite): how
+// every message and override file shows a number.
+std::string number_text(double v);
+
 // Reads and writes a numeric value. An integer key is written rounded to the nearest integer.
 double get_number(const Scenario& s, const KeyRef& k);
 void set_number(Scenario& s, const KeyRef& k, double v);

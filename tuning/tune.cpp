@@ -10,12 +10,7 @@
 namespace quadtune {
 namespace {
 
-std::string num(double v) {
-  std::ostringstream o;
-  o.precision(17);
-  o << v;
-  return o.str();
-}
+std::string num(double v) { return number_text(v); }
 
 std::vector<NamedSpace> build_spaces() {
   std::vector<std::string> position, pid, fuzzy, fel;

@@ -6,16 +6,12 @@
 
 #include <omp.h>
 
+#include "sim/keys.h"
 #include "sim/rng.h"
 
 namespace quadtune {
 namespace {
-std::string num(double v) {
-  std::ostringstream o;
-  o.precision(17);
-  o << v;
-  return o.str();
-}
+std::string num(double v) { return number_text(v); }
 bool fail(std::string* error, const std::string& m) {
   if (error) *error = m;
   return false;
