@@ -1,5 +1,6 @@
 #include "experiments/output_folder.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -125,6 +126,12 @@ void OutputFolder::add(const std::string& name) {
   for (const auto& f : files_)
     if (f == name) return;
   files_.push_back(name);
+}
+
+void OutputFolder::remove(const std::string& name) {
+  std::error_code ec;
+  fs::remove(path(name), ec);
+  files_.erase(std::remove(files_.begin(), files_.end(), name), files_.end());
 }
 
 void OutputFolder::commit(nlohmann::json manifest) {

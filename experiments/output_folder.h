@@ -40,6 +40,8 @@ class OutputFolder {
   void write(const std::string& name, const std::string& content);
   // Records a file written by other means (path(name)); commit() hashes it.
   void add(const std::string& name);
+  // Deletes a scratch file (e.g. a figure's data) and forgets it: it is not part of the result.
+  void remove(const std::string& name);
   // Adds "outputs" (names, manifest.json included) and "sha256" ({name: hash}) to `manifest`,
   // writes manifest.json, then swaps the staging folder into place.
   void commit(nlohmann::json manifest);
