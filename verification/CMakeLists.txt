@@ -2,6 +2,7 @@
 add_library(quadtune_verification
   campaign.cpp    # run draws (common random numbers) and the parallel flights
   statistics.cpp  # t and BCa intervals, Clopper-Pearson, paired comparisons (Boost.Math)
+  summary.cpp     # runs -> summary.csv / comparison.csv rows, sequential-stopping test
 )
 add_library(quadtune::verification ALIAS quadtune_verification)
 target_include_directories(quadtune_verification PUBLIC "${PROJECT_SOURCE_DIR}")

@@ -1,6 +1,287 @@
+// `quadtune verify`: Monte Carlo campaign with confidence intervals and paired comparisons
+// (experiments/verify_io.h); files of shared/spec/outputs.md ("verify"). Under mpirun the ranks
+// share every batch and rank 0 writes (experiments/mpi_comm.h).
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <future>
+#include <memory>
+#include <optional>
+
 #include <CLI/CLI.hpp>
+
 #include "experiments/cli/commands.h"
 #include "experiments/cli/common.h"
+#include "experiments/config.h"
+#include "experiments/output_folder.h"
+#include "experiments/provenance.h"
+#include "experiments/verify_io.h"
+#ifdef QUADTUNE_HAVE_MPI
+#include "experiments/mpi_comm.h"
+#endif
+
 namespace quadtune::cli {
-Runner add_verify(CLI::App&, const std::string&) { return [] { return kExitBadInput; }; }
+namespace fs = std::filesystem;
+namespace {
+
+struct VerifyArgs {
+  std::string experiment;
+  std::vector<std::string> controllers, params, params_for, set;
+  std::optional<long> runs, batch, max_runs;
+  std::optional<std::int64_t> seed;
+  std::optional<std::string> ci;
+  std::optional<double> confidence, until_halfwidth;
+  std::vector<long> save_timeseries;
+  int threads = 0;
+  std::string out;
+  bool resume = false, quiet = false;
+};
+
+VerifyRequest request_of(const VerifyArgs& a) {
+  VerifyRequest r;
+  r.experiment = a.experiment;
+  if (!a.controllers.empty()) r.controllers = a.controllers;
+  r.runs = a.runs;
+  r.batch = a.batch;
+  r.max_runs = a.max_runs;
+  r.seed = a.seed;
+  r.ci = a.ci;
+  r.confidence = a.confidence;
+  r.until_halfwidth = a.until_halfwidth;
+  r.save_timeseries = a.save_timeseries;
+  r.set = a.set;
+  r.params.assign(a.params.begin(), a.params.end());
+  r.params_for = a.params_for;
+  r.out = a.out;
+  return r;
 }
+
+std::unique_ptr<CampaignComm> make_comm() {
+#ifdef QUADTUNE_HAVE_MPI
+  if (launched_by_mpi()) return make_mpi_comm();
+#endif
+  return std::make_unique<CampaignComm>();
+}
+
+constexpr int kAlreadyComplete = -1;
+
+// Rank 0, under the output folder's lock: what --resume continues from (or a fresh checkpoint).
+int prepare(const VerifySetup& s, bool resume, bool quiet, std::unique_ptr<OutputFolder>& folder, std::optional<Checkpoint>& ckpt,
+            std::vector<RunRecord>& initial) {
+  if (!resume) {
+    folder = std::make_unique<OutputFolder>(s.out);
+    if (!quiet && fs::exists(Checkpoint::dir_for(s.out)))
+      std::fprintf(stderr, "quadtune verify: starting afresh; discarding the checkpoint %s of an interrupted campaign (--resume continues one)\n",
+                   Checkpoint::dir_for(s.out).string().c_str());
+    ckpt = Checkpoint::create(s.out, s.fingerprint, s.fingerprint_sha256);
+    return kExitOk;
+  }
+  // The folder --resume points at must be a verify result (or absent): checked before the lock
+  // is taken, so that a wrong --out leaves no trace.
+  nlohmann::json manifest;
+  if (std::ifstream in(s.out / "manifest.json"); in) {
+    try {
+      manifest = nlohmann::json::parse(in);
+    } catch (const nlohmann::json::exception&) {
+    }
+    if (!manifest.is_object() || !manifest.contains("verify"))
+      throw ConfigError("--resume: " + s.out.string() + " holds the result of another command (" +
+                        (manifest.is_object() ? manifest.value("command", std::string("unknown")) : std::string("no readable manifest")) +
+                        "), not of quadtune verify; allowed: the --out of an interrupted verify campaign");
+  }
+  folder = std::make_unique<OutputFolder>(s.out);
+  ckpt = Checkpoint::open(s.out, s.fingerprint, s.fingerprint_sha256, s.settings.controllers.size(), &initial);
+  if (ckpt) {
+    if (!quiet) std::fprintf(stderr, "quadtune verify: resuming after run %zu\n", initial.size() / s.settings.controllers.size());
+    return kExitOk;
+  }
+  if (manifest.is_object() && manifest.contains("verify")) {
+    const auto& v = manifest["verify"];
+    if (v.value("fingerprint_sha256", std::string()) == s.fingerprint_sha256) {
+      if (!quiet) std::printf("%s: already complete (%s); nothing to resume\n", folder->dir().string().c_str(), v.value("stop_reason", std::string()).c_str());
+      return kAlreadyComplete;
+    }
+    throw ConfigError("--resume: " + folder->dir().string() + " holds a verify campaign with different settings: " +
+                      fingerprint_difference(v.value("fingerprint", nlohmann::json::object()), s.fingerprint) +
+                      "; run without --resume to replace it");
+  }
+  if (!quiet) std::fprintf(stderr, "quadtune verify: --resume: no checkpoint for %s; starting at run 0\n", folder->dir().string().c_str());
+  ckpt = Checkpoint::create(s.out, s.fingerprint, s.fingerprint_sha256);
+  return kExitOk;
+}
+
+int write_results(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& folder, int threads, int ranks, const std::string& command_line) {
+  using clock = std::chrono::steady_clock;
+  auto since = [](clock::time_point t) { return std::chrono::duration<double>(clock::now() - t).count(); };
+  auto t = clock::now();
+  const auto summary = summarize(s.settings, o.records, o.runs, threads);
+  const auto comparisons = compare_controllers(s.settings, o.records, o.runs, threads);
+  const double t_stats = since(t);
+  t = clock::now();
+  // gnuplot draws in its own process while this one writes the CSV files and the time series.
+  auto figures = std::async(std::launch::async, [&] { return draw_verify_figures(folder.path(""), s, o.records, o.runs, comparisons); });
+  write_runs_csv(folder.path("runs.csv"), s, o.records, o.runs);
+  folder.add("runs.csv");
+  folder.write("summary.csv", summary_csv(s, summary));
+  folder.write("comparison.csv", comparison_csv(s, comparisons));
+  const double t_files = since(t);
+  t = clock::now();
+  write_timeseries(folder, s, o.records, threads);
+  const double t_series = since(t);
+  t = clock::now();
+  const FiguresResult drawn = figures.get();
+  const double t_figures = since(t);
+  for (const auto& f : drawn.files) folder.add(f);
+  const std::string& plot_error = drawn.error;
+  folder.write("report.md", verify_report(s, o, summary, comparisons, command_line, plot_error));
+  nlohmann::json m = provenance(command_line);
+  m.update(verify_manifest(s, o, summary));
+  m["wall_seconds"] = o.wall_seconds;
+  m["seconds"] = {{"batches", o.wall_seconds}, {"checkpoints", o.checkpoint_seconds}, {"statistics", t_stats},
+                  {"csv_files", t_files}, {"timeseries", t_series}, {"waiting_for_figures", t_figures}};
+  m["threads"] = threads;
+  m["mpi_ranks"] = ranks;
+  folder.commit(std::move(m));
+  return plot_error.empty() ? kExitOk : -2;
+}
+
+int run_verify(const VerifyArgs& a, const std::string& command_line) {
+  std::unique_ptr<CampaignComm> comm;
+  try {
+    comm = make_comm();
+  } catch (const std::exception& e) {
+    error("verify", e.what());
+    return kExitIoError;
+  }
+  const bool root = comm->rank() == 0;
+  auto fail = [&](const std::string& msg) {
+    if (root) error("verify", msg);
+  };
+
+  VerifySetup s;
+  int code = kExitOk;
+  std::string setup_error;
+  try {
+    s = make_verify_setup(request_of(a));
+  } catch (const ConfigError& e) {
+    setup_error = e.what();
+    code = kExitBadInput;
+  }
+  // Every rank read the files itself: all go on only if all could (a file missing on one machine
+  // must not leave the others waiting). Rank 0 reports its own error; another rank reports its
+  // error when rank 0 had none.
+  const std::string codes = comm->gather(std::string(reinterpret_cast<const char*>(&code), sizeof code));
+  int worst = code;
+  for (std::size_t i = 0; i + sizeof(int) <= codes.size(); i += sizeof(int)) {
+    int c;
+    std::memcpy(&c, codes.data() + i, sizeof c);
+    if (c != kExitOk) worst = c;
+  }
+  const int root_code = broadcast_int(*comm, code);
+  worst = broadcast_int(*comm, worst);
+  if (code != kExitOk && (root || root_code == kExitOk))
+    error("verify", (root ? "" : "rank " + std::to_string(comm->rank()) + ": ") + setup_error);
+  if (worst != kExitOk) return worst;
+
+  std::unique_ptr<OutputFolder> folder;
+  std::optional<Checkpoint> ckpt;
+  std::vector<RunRecord> initial;
+  if (root) {
+    try {
+      code = prepare(s, a.resume, a.quiet, folder, ckpt, initial);
+    } catch (const ConfigError& e) {
+      fail(e.what());
+      code = kExitBadInput;
+    } catch (const OutputFolderError& e) {
+      fail(e.what());
+      code = kExitBadInput;
+    } catch (const std::exception& e) {
+      fail(e.what());
+      code = kExitIoError;
+    }
+  }
+  code = broadcast_int(*comm, code);
+  if (code == kAlreadyComplete) return kExitOk;
+  if (code != kExitOk) return code;
+
+  Progress progress(root && !a.quiet, "verify " + s.experiments.front().name + ", runs");
+  CampaignHooks hooks;
+  hooks.threads = a.threads;
+  hooks.stop = &stop_flag();
+  hooks.progress = [&](long done, long total) { progress.update(done, total); };
+  CampaignOutcome o;
+  try {
+    o = run_campaign(s, std::move(initial), ckpt ? &*ckpt : nullptr, *comm, hooks);
+  } catch (const std::exception& e) {
+    fail(e.what());
+    code = kExitIoError;
+  }
+  progress.finish();
+
+  if (root && code == kExitOk) {
+    if (o.interrupted) {
+      std::string resume_cmd = command_line;
+      if (!a.resume) resume_cmd += " --resume";
+      error("verify", "interrupted after " + std::to_string(o.runs) + " of " + std::to_string(s.max_runs()) + " runs; " +
+                          s.out.string() + (fs::exists(s.out) ? " keeps its previous result" : " was not written") + ". The finished runs are checkpointed in " + ckpt->dir().string() +
+                          "; continue with:\n  " + resume_cmd);
+      code = stop_exit_code();
+    } else {
+      try {
+        const int w = write_results(s, o, *folder, a.threads, comm->size(), command_line);
+        ckpt->remove();
+        if (!a.quiet) {
+          std::printf("%s: %ld runs x %zu controllers in %.2f s (%.1f flights/s); %s\n", s.experiments.front().name.c_str(), o.runs,
+                      s.settings.controllers.size(), o.wall_seconds,
+                      static_cast<double>((o.runs - o.resumed_runs) * static_cast<long>(s.settings.controllers.size())) / std::max(o.wall_seconds, 1e-9),
+                      o.stop_reason.c_str());
+          if (w != kExitOk) std::printf("note: some figures were not drawn (see report.md)\n");
+          std::printf("wrote %s\n", s.out.string().c_str());
+        }
+      } catch (const OutputFolderError& e) {
+        fail(e.what());
+        code = kExitBadInput;
+      } catch (const std::exception& e) {
+        fail(e.what());
+        code = kExitIoError;
+      }
+    }
+  }
+  return broadcast_int(*comm, code);
+}
+
+}  // namespace
+
+Runner add_verify(CLI::App& app, const std::string& command_line) {
+  auto a = std::make_shared<VerifyArgs>();
+  auto* v = app.add_subcommand("verify", "Monte Carlo campaign: every controller on the same drawn runs; intervals, failure rates, paired comparisons");
+  v->add_option("experiment", a->experiment, "Experiment file (TOML); its [verify] section sets the defaults below")->required();
+  v->add_option("--controllers", a->controllers, "Comma-separated controllers, in comparison order (earlier = baseline): pid,fuzzy_pid,fel")
+      ->allow_extra_args(false);
+  v->add_option("--runs", a->runs, "Runs per controller (default 100; with --until-halfwidth: the first runs)");
+  v->add_option("--seed", a->seed, "Campaign seed: run i flies seed derive_seed(seed, i) (default 1)")
+      ->check(CLI::Range(std::int64_t{0}, std::numeric_limits<std::int64_t>::max()));
+  v->add_option("--threads", a->threads, "Threads (per MPI rank; default: all cores); results do not depend on it")->check(CLI::Range(0, 1024));
+  v->add_option("--ci", a->ci, "Interval on each mean: t, bca or both (default both)")->check(CLI::IsMember({"t", "bca", "both"}));
+  v->add_option("--confidence", a->confidence, "Confidence level of every interval, in (0, 1) (default 0.95)");
+  v->add_option("--until-halfwidth", a->until_halfwidth,
+                "Add batches until every interval's half-width < X |mean| (failure rate excluded); needs --max-runs");
+  v->add_option("--max-runs", a->max_runs, "Upper bound on the runs with --until-halfwidth");
+  v->add_option("--batch", a->batch, "Runs per batch: checkpoint and stopping granularity (default 50)");
+  v->add_option("--save-timeseries", a->save_timeseries, "Runs whose time series to write, e.g. 0,5 -> runs/<run>-<controller>/timeseries.csv")
+      ->delimiter(',')
+      ->allow_extra_args(false);
+  v->add_option("--params", a->params, "Override file laid over the experiment for every controller (repeatable)")
+      ->allow_extra_args(false);
+  v->add_option("--params-for", a->params_for, "CONTROLLER=FILE: an override file for one controller, e.g. fel=best.toml (repeatable)")
+      ->allow_extra_args(false);
+  v->add_option("--set", a->set, "Override a key for every controller, as for simulate (repeatable)")
+      ->allow_extra_args(false);
+  v->add_flag("--resume", a->resume, "Continue an interrupted campaign with the same command (its checkpoint beside --out)");
+  v->add_option("--out", a->out, "Output directory (default results/verify/<name>-seed<N>)");
+  v->add_flag("--quiet", a->quiet, "No progress line and no summary");
+  return [a, command_line] { return run_verify(*a, command_line); };
+}
+
+}  // namespace quadtune::cli

@@ -1,0 +1,185 @@
+// `quadtune verify` above the verification library: the campaign built from the experiment file
+// and the flags, the batch loop (checkpoint, resume, sequential stopping, MPI ranks), and the files
+// of shared/spec/outputs.md ("verify"): runs.csv, summary.csv, comparison.csv, report.md,
+// metrics.png, improvements.png, runs/<run>-<controller>/timeseries.csv and the manifest's part.
+//
+// The loop, in order, for every batch (runs [first, last), `batch` runs, in run order):
+//   1. rank 0 decides: fly the next batch, or stop (runs reached; with --until-halfwidth every
+//      half-width below X |mean| or max_runs reached; a stop signal);
+//   2. every rank flies its share of the batch (rank r: runs [first + r L / K, first + (r+1) L / K)
+//      of the L runs, K ranks), every controller, with fly_runs (OpenMP);
+//   3. the records are gathered to rank 0 bit-exactly (serialize_records) and appended, with
+//      fsync, to the checkpoint (on a helper thread while the next batch flies; the loop waits for
+//      every write before it returns, also when interrupted).
+// Every decision is a function of the records so far, so the run count, the records and so every
+// byte of runs.csv, summary.csv and comparison.csv are the same for any --threads, any number of
+// ranks, and a campaign interrupted and resumed.
+//
+// Checkpoint (the resume state): the folder `<parent>/.<name>.resume/` beside --out (outside the
+// staging folder, so a kill leaves it), under the output folder's lock:
+//   fingerprint.json  the command's fingerprint (what changes results, see fingerprint_of) and its
+//                     SHA-256, written once (atomically) when the campaign starts;
+//   records.bin       "quadtune-verify-checkpoint 1\n" <fingerprint sha256> "\n", then one block
+//                     per batch: u64 magic "QTBATCH1", i64 first, i64 last, i64 n_records,
+//                     n_records x kRecordBytes (serialize_records), u64 FNV-1a of the payload;
+//                     all little-endian. A block is appended and fsync'd after its batch; one cut
+//                     short by a kill fails its length or checksum and is dropped (and the file
+//                     truncated) on --resume.
+// After a successful commit the folder is removed.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <optional>
+#include <span>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "experiments/config.h"
+#include "experiments/output_folder.h"
+#include "verification/campaign.h"
+#include "verification/summary.h"
+
+namespace quadtune {
+
+// What the command line asked for; each flag that is set overrides the [verify] section.
+struct VerifyRequest {
+  std::filesystem::path experiment;
+  std::optional<std::vector<std::string>> controllers;  // --controllers a,b,c
+  std::optional<long> runs, batch, max_runs;
+  std::optional<std::int64_t> seed;
+  std::optional<std::string> ci;                         // t | bca | both
+  std::optional<double> confidence, until_halfwidth;
+  std::vector<long> save_timeseries;                     // run indices
+  std::vector<std::string> set;                          // --set k=v (every controller)
+  std::vector<std::filesystem::path> params;             // --params FILE (every controller)
+  std::vector<std::string> params_for;                   // --params-for CONTROLLER=FILE
+  std::filesystem::path out;                             // empty: results/verify/<name>-seed<N>
+};
+
+struct VerifySetup {
+  CampaignSettings settings;
+  std::vector<Experiment> experiments;  // one per controller, in settings.controllers order
+  std::vector<Scenario> bases;          // experiments[j].scenario
+  std::vector<std::filesystem::path> params_for;  // per controller; empty: none
+  std::vector<long> save_timeseries;    // sorted, unique, each in [0, settings.runs)
+  std::filesystem::path out;
+  nlohmann::json fingerprint;           // fingerprint_of(*this)
+  std::string fingerprint_sha256;
+  long max_runs() const { return settings.until_halfwidth > 0.0 ? settings.max_runs : settings.runs; }
+};
+
+// Loads the experiment once per controller (--set plus experiment.controller, --params plus that
+// controller's --params-for file), applies the flags over the [verify] section and validates
+// everything before anything runs. Throws ConfigError naming the flag, the value and what is
+// allowed (exit 2).
+VerifySetup make_verify_setup(const VerifyRequest& request);
+
+// Everything that changes the results: the tool (version, git commit), each controller's resolved
+// configuration hash (experiment file, --params, --params-for, --set), and the campaign settings
+// (controllers, runs, seed, mass and weight-change-time draws, noise, disturbances, confidence,
+// ci, bootstrap_resamples, batch, until_halfwidth, max_runs). Not --threads, --quiet, --out,
+// --save-timeseries (time series are re-flown from the records' draws at the end).
+nlohmann::json fingerprint_of(const VerifySetup& s);
+
+// RunRecords <-> bytes, bit-exact (memcpy of every field, little-endian), for the checkpoint and
+// the MPI gather.
+inline constexpr std::size_t kRecordBytes = 8 * 4 + 4 * 2 + 8 + 8 + 8 * kNumChannels * 7;
+std::string serialize_records(std::span<const RunRecord> records);
+std::vector<RunRecord> deserialize_records(const std::string& bytes);
+
+// The checkpoint of a campaign (see the file comment). Used on rank 0 only, under the output
+// folder's lock.
+class Checkpoint {
+ public:
+  static std::filesystem::path dir_for(const std::filesystem::path& out);
+  // Starts afresh: removes an earlier state, writes fingerprint.json and the header of records.bin.
+  static Checkpoint create(const std::filesystem::path& out, const nlohmann::json& fingerprint, const std::string& sha256);
+  // Opens an existing state and reads its complete batches into `records` (in run order); an
+  // incomplete trailing block is dropped. nullopt when there is none. Throws ConfigError when its
+  // fingerprint differs from `fingerprint`, naming the parts that differ.
+  static std::optional<Checkpoint> open(const std::filesystem::path& out, const nlohmann::json& fingerprint, const std::string& sha256,
+                                        std::size_t n_controllers, std::vector<RunRecord>* records);
+  // Appends the batch [first, last) (write, fsync).
+  void append(std::span<const RunRecord> records, long first, long last);
+  void remove();
+  const std::filesystem::path& dir() const { return dir_; }
+
+ private:
+  std::filesystem::path dir_;
+};
+
+// Which parts of two fingerprints differ ("campaign.runs: 12 then, 8 now; ..."), for messages.
+std::string fingerprint_difference(const nlohmann::json& then, const nlohmann::json& now);
+
+// The ranks of a campaign. The default is one process; experiments/mpi_comm.h has MPI's.
+class CampaignComm {
+ public:
+  virtual ~CampaignComm() = default;
+  virtual int rank() const { return 0; }
+  virtual int size() const { return 1; }
+  // Rank 0's `bytes` on every rank.
+  virtual void broadcast(std::string& /*bytes*/) {}
+  // Every rank's `mine`, concatenated in rank order, on rank 0; "" on the others.
+  virtual std::string gather(const std::string& mine) { return mine; }
+};
+int broadcast_int(CampaignComm& comm, int value);  // rank 0's value on every rank
+
+struct CampaignHooks {
+  int threads = 0;                              // per rank; 0: all cores
+  const std::atomic<bool>* stop = nullptr;      // polled between batches (rank 0)
+  std::function<void(long done, long total)> progress;  // after each batch (rank 0)
+};
+
+struct CampaignOutcome {
+  long runs = 0;           // complete runs (every controller)
+  long resumed_runs = 0;   // of which read from the checkpoint
+  bool interrupted = false;
+  std::string stop_reason;
+  std::optional<HalfwidthCheck> last_check;  // --until-halfwidth: the last test
+  std::vector<RunRecord> records;            // rank 0: records[run * n_controllers + j]
+  double wall_seconds = 0.0;                 // the batch loop (flights, gathers, checkpoints)
+  double checkpoint_seconds = 0.0;           // of which waiting for checkpoint writes (rank 0; they overlap the flights)
+};
+
+// The batch loop. `initial` holds the records read from a checkpoint (rank 0; a whole number of
+// runs); `checkpoint` is appended after each batch (rank 0; null on the others). All ranks call it.
+CampaignOutcome run_campaign(const VerifySetup& s, std::vector<RunRecord> initial, Checkpoint* checkpoint, CampaignComm& comm,
+                             const CampaignHooks& hooks);
+
+// runs.csv: run,controller,seed,mass_factor,status,channel,metric,value (outputs.md), then the
+// extension columns weight_change_time,t_end; streamed to `path` (atomic).
+void write_runs_csv(const std::filesystem::path& path, const VerifySetup& s, std::span<const RunRecord> records, long runs);
+// summary.csv: controller,channel,metric,n,mean,std,ci_low,ci_high,ci_method,confidence.
+std::string summary_csv(const VerifySetup& s, std::span<const SummaryRow> rows);
+// comparison.csv: baseline,candidate,channel,metric,n_pairs,improvement_pct,ci_low,ci_high,p_value.
+std::string comparison_csv(const VerifySetup& s, std::span<const ComparisonRow> rows);
+
+// Re-flies run `run` of controller j through simulate() with a TimeseriesCsvSink into
+// folder.path("runs/<run>-<controller>/timeseries.csv") (its scenario is exactly the campaign's:
+// the metrics must come out bit-equal to the record, else std::runtime_error).
+void write_timeseries(OutputFolder& folder, const VerifySetup& s, std::span<const RunRecord> records, int threads);
+
+// Draws metrics.png and improvements.png (one gnuplot process) in `dir`, the staging folder; its
+// data files are written there and removed again. Touches nothing else, so it may run beside the
+// other writers. `files`: the figures drawn (for OutputFolder::add); `error`: "" or what went
+// wrong (a figure is never fatal).
+struct FiguresResult {
+  std::string error;
+  std::vector<std::string> files;
+};
+FiguresResult draw_verify_figures(const std::filesystem::path& dir, const VerifySetup& s, std::span<const RunRecord> records, long runs,
+                                  std::span<const ComparisonRow> comparisons);
+
+std::string verify_report(const VerifySetup& s, const CampaignOutcome& o, std::span<const SummaryRow> summary,
+                          std::span<const ComparisonRow> comparisons, const std::string& command, const std::string& plot_error);
+
+// The manifest's verify part: settings, fingerprint, runs, stopping, failures, bootstrap seeding.
+nlohmann::json verify_manifest(const VerifySetup& s, const CampaignOutcome& o, std::span<const SummaryRow> summary);
+
+}  // namespace quadtune
