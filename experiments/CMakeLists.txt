@@ -13,9 +13,12 @@ add_library(quadtune_experiments
   key_docs.cpp        # the README's key tables from the registry
   output.cpp          # numbers, CSV sinks, metrics.csv
   output_folder.cpp   # staged, locked, swapped output folders
+  paper_figures.cpp   # the paper's Figures 2-17 from quadtune's data
   plot.cpp            # gnuplot figures
   provenance.cpp      # the manifest's common part
+  reproduce.cpp       # reproduce: the paper study (tune, verify, tables, conditions, figures)
   tune_io.cpp         # tune: setup from files, history.csv, best.toml, report.md
+  verify_io.cpp       # verify: campaign setup, batches, checkpoint, runs/summary/comparison.csv, report.md
 )
 add_library(quadtune::experiments ALIAS quadtune_experiments)
 add_dependencies(quadtune_experiments quadtune_version)
@@ -24,9 +27,14 @@ target_link_libraries(quadtune_experiments
   PUBLIC quadtune::sim quadtune::tuning quadtune::verification nlohmann_json::nlohmann_json
   PRIVATE tomlplusplus::tomlplusplus FastCppCsvParser::FastCppCsvParser OpenSSL::Crypto Boost::headers)
 
-add_library(quadtune_cli cli/common.cpp cli/simulate.cpp cli/keys.cpp cli/tune.cpp cli/verify.cpp cli/identify.cpp)
+add_library(quadtune_cli cli/common.cpp cli/simulate.cpp cli/keys.cpp cli/tune.cpp cli/verify.cpp cli/identify.cpp cli/reproduce.cpp)
 add_library(quadtune::cli ALIAS quadtune_cli)
 target_link_libraries(quadtune_cli PUBLIC quadtune::experiments CLI11::CLI11)
+if(MPI_CXX_FOUND)  # verify under mpirun: the ranks share every batch (experiments/mpi_comm.h)
+  target_sources(quadtune_cli PRIVATE mpi_comm.cpp)
+  target_link_libraries(quadtune_cli PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(quadtune_cli PRIVATE QUADTUNE_HAVE_MPI)
+endif()
 
 add_executable(quadtune cli/main.cpp)
 target_link_libraries(quadtune PRIVATE quadtune::cli)

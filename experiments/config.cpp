@@ -1,8 +1,10 @@
 #include "experiments/config.h"
 
+#include <algorithm>
+#include <cerrno>
 #include <charconv>
 #include <cmath>
-#include <fstream>
+#include <cstring>
 #include <functional>
 #include <iomanip>
 #include <set>
@@ -10,40 +12,160 @@
 #include <regex>
 #include <sstream>
 
-#include <libfccp/csv.h>
+#include <fcntl.h>
 #include <openssl/evp.h>
+#include <sys/stat.h>
 #include <toml++/toml.h>
+#include <unistd.h>
 
 #include "sim/keys.h"
 
 namespace quadtune {
 namespace {
 
+namespace fs = std::filesystem;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-std::string fmt(double v) {
-  std::ostringstream o;
-  o << std::setprecision(17) << v;
-  return o.str();
+// Limits on what is read (README, "Limits"). An experiment file and everything it extends, an
+// override file and a weights file: 64 MiB each. A waypoint CSV: 256 MiB (10^6 rows are ~30 MB).
+constexpr std::uintmax_t kMaxTextFileBytes = std::uintmax_t{64} << 20;
+constexpr std::uintmax_t kMaxCsvFileBytes = std::uintmax_t{256} << 20;
+// An experiment file may extend a chain of at most this many further files.
+constexpr int kMaxExtends = 8;
+// The loader samples the reference at this many points of [0, (N + 2) h] (plus the ends).
+constexpr long kReferenceSamples = 4096;
+
+// The shortest text that reads back as v ("nan", "inf", "-inf" for non-finite values).
+std::string fmt(double v) { return number_text(v); }
+
+// A text as a message shows it: quoted, at most 60 characters, control characters escaped.
+std::string shown(std::string_view s) {
+  std::string out = "\"";
+  for (std::size_t i = 0; i < s.size() && i < 60; ++i) {
+    const unsigned char c = static_cast<unsigned char>(s[i]);
+    if (c < 0x20 || c == 0x7f) {
+      char b[8];
+      std::snprintf(b, sizeof b, "\\x%02x", c);
+      out += b;
+    } else {
+      out += static_cast<char>(c);
+    }
+  }
+  return out + (s.size() > 60 ? "...\"" : "\"");
 }
 
+// "file:line" of a node; an override of --set is named by itself ("--set key=value").
 std::string where(const toml::node* n, const std::string& file) {
-  if (n && n->source().path && n->source().begin.line > 0)
-    return *n->source().path + ":" + std::to_string(n->source().begin.line);
+  if (n && n->source().path) {
+    const std::string& p = *n->source().path;
+    if (p.rfind("--set", 0) == 0) return p;
+    if (n->source().begin.line > 0) return p + ":" + std::to_string(n->source().begin.line);
+  }
   return file;
 }
+bool from_set(const std::string& origin) { return origin.rfind("--set", 0) == 0; }
 
 std::string describe(const toml::node& n) {
-  if (auto s = n.as_string()) return "string \"" + s->get() + "\"";
+  if (auto s = n.as_string()) return "string " + shown(s->get());
   if (auto i = n.as_integer()) return "integer " + std::to_string(i->get());
-  if (auto f = n.as_floating_point()) return "float " + fmt(f->get());
+  if (auto f = n.as_floating_point()) {
+    std::string t = fmt(f->get());
+    if (t.find_first_not_of("-0123456789") == std::string::npos) t += ".0";  // a float, visibly: 3.0, not 3
+    return "float " + t;
+  }
   if (auto b = n.as_boolean()) return std::string("boolean ") + (b->get() ? "true" : "false");
-  if (n.is_array()) return "an array";
+  if (auto a = n.as_array()) return "an array of " + std::to_string(a->size());
   if (n.is_table()) return "a table";
   return "a date/time";
 }
 
-// A range rule: `ok(v)` and the text shown when it fails ("> 0 (kg)").
+std::string mib(std::uintmax_t bytes) { return std::to_string(bytes >> 20) + " MiB"; }
+
+// What a path that is not a regular file is.
+std::string file_kind(mode_t m) {
+  if (S_ISDIR(m)) return "a directory";
+  if (S_ISFIFO(m)) return "a FIFO";
+  if (S_ISCHR(m)) return "a character device";
+  if (S_ISBLK(m)) return "a block device";
+  if (S_ISSOCK(m)) return "a socket";
+  return "a special file";
+}
+
+// Why an input file could not be read: "found <found>, expected <expected>".
+struct FileProblem {
+  std::string found, expected;
+};
+
+// Reads a whole input file. The path must name a regular file (after symbolic links) of at most
+// `max_bytes`: it is examined with stat() before it is opened, opened with O_NONBLOCK (a FIFO or a
+// device swapped in after the stat cannot block the open), and checked again with fstat() on the
+// descriptor (same file, still regular) before a byte is read. A directory never reads as empty.
+std::string read_input(const fs::path& p, const std::string& what, std::uintmax_t max_bytes, FileProblem* problem) {
+  const std::string expected = what + " (a regular file of at most " + mib(max_bytes) + ")";
+  auto fail = [&](std::string found) {
+    *problem = {std::move(found), expected};
+    return std::string();
+  };
+  auto sys = [](int e) { return std::string(std::strerror(e)); };
+  if (p.empty()) return fail("an empty path");
+  struct stat st {};
+  if (::stat(p.c_str(), &st) != 0) {
+    const int e = errno;
+    if (e == ENOENT) return fail("no such file");
+    if (e == ENOTDIR) return fail("no such file (a part of the path is not a directory)");
+    return fail("a path that cannot be examined (" + sys(e) + ")");
+  }
+  if (!S_ISREG(st.st_mode)) return fail(file_kind(st.st_mode));
+  if (static_cast<std::uintmax_t>(st.st_size) > max_bytes) return fail("a file of " + std::to_string(st.st_size) + " bytes");
+  const int fd = ::open(p.c_str(), O_RDONLY | O_NONBLOCK | O_NOCTTY | O_CLOEXEC);
+  if (fd < 0) return fail("a file that cannot be opened (" + sys(errno) + ")");
+  struct stat st2 {};
+  if (::fstat(fd, &st2) != 0 || !S_ISREG(st2.st_mode) || st2.st_dev != st.st_dev || st2.st_ino != st.st_ino) {
+    ::close(fd);
+    return fail(S_ISREG(st2.st_mode) ? std::string("a file replaced while it was opened") : file_kind(st2.st_mode));
+  }
+  std::string out;
+  out.reserve(static_cast<std::size_t>(st2.st_size));
+  char buf[1 << 16];
+  for (;;) {
+    const ssize_t n = ::read(fd, buf, sizeof buf);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      const int e = errno;
+      ::close(fd);
+      return fail("a file that cannot be read (" + sys(e) + ")");
+    }
+    if (n == 0) break;
+    out.append(buf, static_cast<std::size_t>(n));
+    if (out.size() > max_bytes) {
+      ::close(fd);
+      return fail("a file growing beyond " + mib(max_bytes) + " while it was read");
+    }
+  }
+  ::close(fd);
+  problem->found.clear();
+  return out;
+}
+
+// read_input for a path the user gave directly: "<path>: found X, expected Y".
+std::string read_input_or_throw(const fs::path& p, const std::string& what, std::uintmax_t max_bytes) {
+  FileProblem pr;
+  std::string text = read_input(p, what, max_bytes, &pr);
+  if (!pr.found.empty()) throw ConfigError(p.string() + ": found " + pr.found + ", expected " + pr.expected);
+  return text;
+}
+
+// read_input for a path named by a key: "<where>: <key>: found "<value>" (<path>: X), expected Y".
+std::string read_input_for_key(const fs::path& p, const std::string& what, std::uintmax_t max_bytes, const std::string& at,
+                               const std::string& key, const std::string& value) {
+  FileProblem pr;
+  std::string text = read_input(p, what, max_bytes, &pr);
+  if (!pr.found.empty())
+    throw ConfigError(at + ": " + key + ": found " + shown(value) + " (" + p.string() + ": " + pr.found + "), expected " + pr.expected);
+  return text;
+}
+
+// A range rule: `ok(v)` and the text shown when it fails ("a finite number > 0 (kg)").
 struct Rule {
   std::function<bool(double)> ok;
   std::string allowed;
@@ -53,14 +175,16 @@ Rule non_negative(const std::string& unit) { return {[](double v) { return v >= 
 Rule any(const std::string& unit) { return {[](double) { return true; }, "a finite number " + unit}; }
 
 // One TOML table being read: remembers which keys were read so the rest can be reported as unknown.
+// Every message has the form "file:line: key: found X, expected Y".
 class Section {
  public:
   Section(const toml::table* t, std::string prefix, std::string file) : t_(t), prefix_(std::move(prefix)), file_(std::move(file)) {}
 
   bool has(const std::string& key) const { return t_ && t_->contains(key); }
 
-  [[noreturn]] void fail(const toml::node* n, const std::string& key, const std::string& msg) const {
-    throw ConfigError(where(n ? n : t_, file_) + ": " + full(key) + ": " + msg);
+  // "where: prefix.key: found <found>, expected <expected>"; `n` the node shown (the table if null).
+  [[noreturn]] void fail(const toml::node* n, const std::string& key, const std::string& found, const std::string& expected) const {
+    throw ConfigError(where(n ? n : t_, file_) + ": " + full(key) + ": found " + found + ", expected " + expected);
   }
 
   double number(const std::string& key, double def, const Rule& rule) {
@@ -74,16 +198,18 @@ class Section {
     const toml::node* n = get(key);
     if (!n) return def;
     if (auto s = n->as_string(); s && s->get() == "inf") return kInf;
+    if (auto s = n->as_string(); s && s->get() == "-inf") return -kInf;
+    if (auto f = n->as_floating_point(); f && std::isinf(f->get())) return f->get();
     return check_number(*n, key, rule);
   }
 
   long integer(const std::string& key, long def, long lo, long hi) {
     const toml::node* n = get(key);
     if (!n) return def;
+    const std::string allowed = "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
     auto i = n->as_integer();
-    if (!i) fail(n, key, "expected an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], found " + describe(*n));
-    if (i->get() < lo || i->get() > hi)
-      fail(n, key, "expected an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], found " + std::to_string(i->get()));
+    if (!i) fail(n, key, describe(*n), allowed);
+    if (i->get() < lo || i->get() > hi) fail(n, key, std::to_string(i->get()), allowed);
     return static_cast<long>(i->get());
   }
 
@@ -91,7 +217,7 @@ class Section {
     const toml::node* n = get(key);
     if (!n) return def;
     auto b = n->as_boolean();
-    if (!b) fail(n, key, "expected true or false, found " + describe(*n));
+    if (!b) fail(n, key, describe(*n), "true or false");
     return b->get();
   }
 
@@ -101,9 +227,9 @@ class Section {
     auto s = n->as_string();
     std::string list;
     for (const auto& a : allowed) list += (list.empty() ? "\"" : ", \"") + a + "\"";
-    if (!s) fail(n, key, "expected a string" + (allowed.empty() ? std::string() : " (one of " + list + ")") + ", found " + describe(*n));
-    if (!allowed.empty() && std::find(allowed.begin(), allowed.end(), s->get()) == allowed.end())
-      fail(n, key, "found \"" + s->get() + "\", allowed: " + list);
+    const std::string expected = allowed.empty() ? std::string("a string") : "one of " + list;
+    if (!s) fail(n, key, describe(*n), expected);
+    if (!allowed.empty() && std::find(allowed.begin(), allowed.end(), s->get()) == allowed.end()) fail(n, key, shown(s->get()), expected);
     return s->get();
   }
 
@@ -111,7 +237,7 @@ class Section {
     const toml::node* n = get(key);
     if (!n) return def;
     auto a = n->as_array();
-    if (!a || a->size() != 3) fail(n, key, "expected an array of 3 numbers, found " + (a ? "an array of " + std::to_string(a->size()) : describe(*n)));
+    if (!a || a->size() != 3) fail(n, key, describe(*n), "an array of 3 numbers");
     std::array<double, 3> v;
     for (int i = 0; i < 3; ++i) v[i] = check_number(*a->get(i), key + "[" + std::to_string(i) + "]", rule);
     return v;
@@ -121,7 +247,7 @@ class Section {
     const toml::node* n = get(key);
     if (!n) return def;
     auto a = n->as_array();
-    if (!a || a->empty()) fail(n, key, "found " + (a ? std::string("an empty array") : describe(*n)) + ", expected a non-empty array of " + rule.allowed);
+    if (!a || a->empty()) fail(n, key, describe(*n), "a non-empty array of " + rule.allowed);
     std::vector<double> v;
     for (std::size_t i = 0; i < a->size(); ++i) v.push_back(check_number(*a->get(i), key + "[" + std::to_string(i) + "]", rule));
     return v;
@@ -133,11 +259,11 @@ class Section {
     if (!n) return def;
     if (auto s = n->as_string()) return {s->get()};
     auto a = n->as_array();
-    if (!a) fail(n, key, "found " + describe(*n) + ", expected a string or an array of strings");
+    if (!a) fail(n, key, describe(*n), "a string or an array of strings");
     std::vector<std::string> v;
     for (std::size_t i = 0; i < a->size(); ++i) {
       auto s = a->get(i)->as_string();
-      if (!s) fail(a->get(i), key + "[" + std::to_string(i) + "]", "found " + describe(*a->get(i)) + ", expected a string");
+      if (!s) fail(a->get(i), key + "[" + std::to_string(i) + "]", describe(*a->get(i)), "a string");
       v.push_back(s->get());
     }
     return v;
@@ -153,13 +279,13 @@ class Section {
 
   Section sub(const std::string& key) {
     const toml::node* n = get(key);
-    if (n && !n->is_table()) fail(n, key, "expected a table, found " + describe(*n));
+    if (n && !n->is_table()) fail(n, key, describe(*n), "a table");
     return Section(n ? n->as_table() : nullptr, full(key), file_);
   }
 
   const toml::array* array(const std::string& key) {
     const toml::node* n = get(key);
-    if (n && !n->is_array()) fail(n, key, "expected an array of tables, found " + describe(*n));
+    if (n && !n->is_array()) fail(n, key, describe(*n), "an array of tables");
     return n ? n->as_array() : nullptr;
   }
 
@@ -171,18 +297,13 @@ class Section {
       if (!used_.count(key)) {
         std::string list;
         for (const auto& u : used_) list += (list.empty() ? "" : ", ") + u;
-        fail(&v, key, "unknown key; allowed here: " + list);
+        fail(&v, key, "an unknown key", "one of " + list);
       }
     }
   }
 
   std::string full(const std::string& key) const { return prefix_.empty() ? key : prefix_ + "." + key; }
   const std::string& file() const { return file_; }
-  // The file a key was written in ("--set" for an override; "" if absent or unknown).
-  std::string origin(const std::string& key) const {
-    const toml::node* n = t_ ? t_->get(key) : nullptr;
-    return n && n->source().path ? *n->source().path : std::string();
-  }
 
  private:
   const toml::node* get(const std::string& key) {
@@ -193,8 +314,8 @@ class Section {
     double v;
     if (auto i = n.as_integer()) v = static_cast<double>(i->get());
     else if (auto f = n.as_floating_point()) v = f->get();
-    else fail(&n, key, "expected " + rule.allowed + ", found " + describe(n));
-    if (!std::isfinite(v) || !rule.ok(v)) fail(&n, key, "expected " + rule.allowed + ", found " + fmt(v));
+    else fail(&n, key, describe(n), rule.allowed);
+    if (!std::isfinite(v) || !rule.ok(v)) fail(&n, key, fmt(v), rule.allowed);
     return v;
   }
 
@@ -208,71 +329,93 @@ class Section {
 // because toml++ keeps a node's source position (file and line, for error messages) only on move.
 void merge(toml::table& a, toml::table&& b) {
   for (auto&& [k, v] : b) {
-    toml::node* existing = a.get(k);
+    const toml::key& key = k;  // a structured binding cannot be captured by clang 14's lambdas
+    toml::node* existing = a.get(key);
     if (existing && existing->is_table() && v.is_table()) {
       merge(*existing->as_table(), std::move(*v.as_table()));
     } else {
-      v.visit([&](auto&& val) { a.insert_or_assign(k, std::move(val)); });
+      v.visit([&](auto&& val) { a.insert_or_assign(key, std::move(val)); });
     }
   }
 }
 
+// One --set: "key=value", the value parsed as TOML, else taken as a string. Its nodes carry the
+// source "--set key=value", which every message about them shows.
 toml::table parse_override(const std::string& o) {
   const auto eq = o.find('=');
-  if (eq == std::string::npos || eq == 0) throw ConfigError("--set " + o + ": expected key=value, e.g. --set plant.mass=0.44");
+  const std::string src = "--set " + o;
+  if (eq == std::string::npos || eq == 0) throw ConfigError(src + ": found no key=value, expected key=value, e.g. --set plant.mass=0.44");
+  if (o.find_first_of("\r\n") != std::string::npos) throw ConfigError(src + ": found a line break, expected one key=value per --set");
   const std::string key = o.substr(0, eq), value = o.substr(eq + 1);
-  if (o.find_first_of("\r\n") != std::string::npos) throw ConfigError("--set " + o + ": a key=value may not contain a line break");
+  std::string reason;
   try {
-    return toml::parse(key + " = " + value, std::string_view("--set"));
-  } catch (const toml::parse_error&) {
+    return toml::parse(key + " = " + value, std::string_view(src));
+  } catch (const toml::parse_error& e) {
+    reason = std::string(e.description());
   }
+  // A numeric key's value that is not a TOML value (a number out of range, "1.5x") is an error
+  // here: read as a string it would be reported as a string the user never meant.
+  if (const KeySpec* k = find_key(key); k && k->numeric())
+    throw ConfigError(src + ": " + key + ": found " + shown(value) + " (not a TOML value: " + reason + "), expected " + k->allowed());
   // Not a TOML value: take it as a string (e.g. --set experiment.controller=fel).
   std::ostringstream quoted;
   quoted << key << " = " << toml::value<std::string>(value);
   try {
-    return toml::parse(quoted.str(), std::string_view("--set"));
+    return toml::parse(quoted.str(), std::string_view(src));
   } catch (const toml::parse_error& e) {
-    throw ConfigError("--set " + o + ": " + std::string(e.description()));
+    throw ConfigError(src + ": found " + shown(key) + " (" + std::string(e.description()) + "), expected a dotted key such as plant.mass");
   }
 }
 
 // disturbances.terms (disturbance_term_keys() documents them); disturbances.enabled is a registry key.
-std::vector<DisturbanceTerm> load_disturbances(Section& d, const PlantParams& plant) {
+// `t_max` (s): the last time the simulator samples them; a term whose argument overflows before
+// it (omega1 = 1e308) or whose amplitude overflows in SI units is an error naming the key.
+std::vector<DisturbanceTerm> load_disturbances(Section& d, const PlantParams& plant, double t_max) {
   const toml::array* terms = d.array("terms");
   if (!terms) return paper_disturbances(plant);
   std::vector<DisturbanceTerm> out;
   for (std::size_t i = 0; i < terms->size(); ++i) {
     const toml::node* n = terms->get(i);
-    const std::string prefix = d.full("terms") + "[" + std::to_string(i) + "]";
-    if (!n->is_table()) d.fail(n, "terms", "entry " + std::to_string(i) + " is not a table");
-    Section s(n->as_table(), prefix, d.file());
+    const std::string name = "terms[" + std::to_string(i) + "]";
+    if (!n->is_table()) d.fail(n, name, describe(*n), "a table");
+    Section s(n->as_table(), d.full(name), d.file());
     DisturbanceTerm t;
     const std::string ch = s.text("channel", "", {"z", "phi", "theta", "psi"});
-    if (ch.empty()) s.fail(n, "channel", "required (\"z\", \"phi\", \"theta\" or \"psi\")");
+    if (ch.empty()) s.fail(n, "channel", "no value", "one of \"z\", \"phi\", \"theta\", \"psi\" (required)");
     t.channel = ch == "z" ? DisturbanceChannel::kZ : ch == "phi" ? DisturbanceChannel::kPhi
               : ch == "theta" ? DisturbanceChannel::kTheta : DisturbanceChannel::kPsi;
     const std::string shape = s.text("shape", "constant", {"constant", "sin_cos", "sine"});
     t.shape = shape == "constant" ? DisturbanceShape::kConstant : shape == "sin_cos" ? DisturbanceShape::kSinCos : DisturbanceShape::kSine;
     const bool is_z = t.channel == DisturbanceChannel::kZ;
     const std::string unit = is_z ? s.text("unit", "m/s^2", {"m/s^2", "g"}) : s.text("unit", "N m", {"N m", "rad/s^2"});
-    double amp = s.number("amplitude", 0.0, any("(in `unit`)"));
+    const double raw = s.number("amplitude", 0.0, any("(in `unit`)"));
+    double amp = raw;
     if (unit == "g") amp *= plant.g;
     if (unit == "rad/s^2") {
       const double I = t.channel == DisturbanceChannel::kPhi ? plant.Ix : t.channel == DisturbanceChannel::kTheta ? plant.Iy : plant.Iz;
       amp *= I;  // an angular acceleration becomes the torque that produces it
     }
+    if (!std::isfinite(amp))
+      s.fail(s.node("amplitude"), "amplitude", fmt(raw) + " " + unit,
+             "an amplitude that stays finite in SI units (" + unit + " x " + (unit == "g" ? "plant.g" : "the axis inertia") + " = inf)");
     t.amplitude = amp;
     for (const char* k : {"omega1", "omega2", "phase"}) {
       const bool used = (t.shape == DisturbanceShape::kSinCos && std::string(k) != "phase") ||
                         (t.shape == DisturbanceShape::kSine && std::string(k) != "omega2");
-      if (s.has(k) && !used) s.fail(n->as_table()->get(k), k, "has no meaning for shape \"" + shape + "\"");
+      if (s.has(k) && !used)
+        s.fail(s.node(k), k, describe(*s.node(k)), "no " + std::string(k) + " for shape \"" + shape + "\" (it has no meaning there)");
     }
     t.omega1 = s.number("omega1", 0.0, any("(rad/s)"));
     t.omega2 = s.number("omega2", 0.0, any("(rad/s)"));
     t.phase = s.number("phase", 0.0, any("(rad)"));
-    t.t_start = s.number_or_inf("t_start", -kInf, any("(s), or omit for no start"));
+    for (const auto& [k, w] : {std::pair<const char*, double>{"omega1", t.omega1}, {"omega2", t.omega2}})
+      if (!std::isfinite(std::abs(w) * t_max + std::abs(t.phase)))
+        s.fail(s.node(k), k, fmt(w), "|" + std::string(k) + "| x t + |phase| finite up to the end of the flight (t = " + fmt(t_max) + " s)");
+    t.t_start = s.number_or_inf("t_start", -kInf, any("(s), \"-inf\", or omit for no start"));
     t.t_end = s.number_or_inf("t_end", kInf, any("(s), or \"inf\""));
-    if (!(t.t_start < t.t_end)) s.fail(n, "t_end", "must be > t_start (" + fmt(t.t_start) + "), found " + fmt(t.t_end));
+    if (t.t_start == kInf) s.fail(s.node("t_start"), "t_start", "inf", "a finite number (s) or \"-inf\"");
+    if (t.t_end == -kInf) s.fail(s.node("t_end"), "t_end", "-inf", "a finite number (s) or \"inf\"");
+    if (!(t.t_start < t.t_end)) s.fail(s.node("t_end"), "t_end", fmt(t.t_end), "> t_start (" + fmt(t.t_start) + ")");
     s.text("source", "");  // free text: where the term comes from
     s.finish();
     out.push_back(t);
@@ -282,50 +425,183 @@ std::vector<DisturbanceTerm> load_disturbances(Section& d, const PlantParams& pl
 
 constexpr const char* kAxisNames[3] = {"phi", "theta", "psi"};
 
-}  // namespace
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
+  return s;
+}
 
-std::vector<Waypoint> read_waypoints_csv(const std::filesystem::path& file) {
-  std::vector<Waypoint> out;
-  try {
-    io::CSVReader<5, io::trim_chars<' ', '\t'>, io::no_quote_escape<','>, io::throw_on_overflow, io::no_comment> in(file.string());
-    in.read_header(io::ignore_extra_column, "t", "x", "y", "z", "psi");
-    Waypoint w;
-    double x, y, z;
-    while (in.read_row(w.t, x, y, z, w.psi)) {
-      w.pos = {x, y, z};
-      if (!std::isfinite(w.t) || !w.pos.allFinite() || !std::isfinite(w.psi))
-        throw ConfigError(file.string() + ":" + std::to_string(in.get_file_line()) + ": non-finite value");
-      if (!out.empty() && !(w.t > out.back().t))
-        throw ConfigError(file.string() + ":" + std::to_string(in.get_file_line()) + ": t = " + fmt(w.t) +
-                          " does not increase (previous t = " + fmt(out.back().t) + ")");
-      out.push_back(w);
-    }
-  } catch (const io::error::base& e) {
-    throw ConfigError(std::string("waypoint file: ") + e.what() + " (expected a header t,x,y,z,psi and numeric rows)");
+// A CSV cell as a finite decimal number: an optional sign, digits, an optional fraction and
+// exponent. Empty cells, hexadecimal, "nan", "inf" and anything after the number are refused.
+// Returns "" and sets v, or what was wrong ("expected ...").
+std::string parse_cell(std::string_view cell, double& v) {
+  if (cell.empty()) return "a finite decimal number";
+  std::string_view digits = cell;
+  const bool plus = digits.front() == '+';
+  if (plus) digits.remove_prefix(1);
+  auto starts_number = [](char c) { return std::isdigit(static_cast<unsigned char>(c)) || c == '.'; };
+  if (digits.empty() || !(starts_number(digits.front()) || (!plus && digits.front() == '-' && digits.size() > 1 && starts_number(digits[1]))))
+    return "a finite decimal number";
+  const auto r = std::from_chars(digits.data(), digits.data() + digits.size(), v, std::chars_format::general);
+  if (r.ec == std::errc::result_out_of_range) return "a finite decimal number within the double range";
+  if (r.ec != std::errc() || r.ptr != digits.data() + digits.size()) return "a finite decimal number";
+  if (!std::isfinite(v)) return "a finite decimal number";
+  return "";
+}
+
+// Splits a line at commas (no quoting: waypoint files hold numbers only), trimming each cell.
+void split_cells(std::string_view line, std::vector<std::string_view>& cells) {
+  cells.clear();
+  for (std::size_t at = 0;;) {
+    const std::size_t comma = line.find(',', at);
+    cells.push_back(trim(line.substr(at, comma == std::string_view::npos ? std::string_view::npos : comma - at)));
+    if (comma == std::string_view::npos) break;
+    at = comma + 1;
   }
-  if (out.size() < 2) throw ConfigError(file.string() + ": needs at least 2 waypoints, found " + std::to_string(out.size()));
+}
+
+// Waypoints and the line of the file each came from.
+struct WaypointRows {
+  std::vector<Waypoint> points;
+  std::vector<long> lines;
+};
+
+// The waypoint CSV format (config.h): a header naming t, x, y, z, psi (any order, other columns
+// ignored), then one row per waypoint with as many cells as the header. Accepted: a UTF-8 BOM,
+// LF or CRLF, spaces or tabs around cells, empty lines at the end.
+WaypointRows parse_waypoints(std::string_view text, const std::string& f) {
+  if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);
+  std::vector<std::string_view> lines;
+  while (!text.empty()) {
+    const std::size_t nl = text.find('\n');
+    std::string_view line = text.substr(0, nl);
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    lines.push_back(line);
+    if (nl == std::string_view::npos) break;
+    text.remove_prefix(nl + 1);
+  }
+  while (!lines.empty() && trim(lines.back()).empty()) lines.pop_back();
+  if (lines.empty()) throw ConfigError(f + ":1: found an empty file, expected a header t,x,y,z,psi");
+  static constexpr const char* kCols[5] = {"t", "x", "y", "z", "psi"};
+  std::vector<std::string_view> cells;
+  split_cells(lines[0], cells);
+  const std::size_t n_cells = cells.size();
+  std::size_t at[5];
+  for (int c = 0; c < 5; ++c) {
+    at[c] = n_cells;
+    for (std::size_t i = 0; i < n_cells; ++i) {
+      if (cells[i] != kCols[c]) continue;
+      if (at[c] != n_cells)
+        throw ConfigError(f + ":1: " + kCols[c] + ": found the column twice (header cells " + std::to_string(at[c] + 1) + " and " +
+                          std::to_string(i + 1) + "), expected it once");
+      at[c] = i;
+    }
+    if (at[c] == n_cells)
+      throw ConfigError(f + ":1: " + kCols[c] + ": found no such column in the header " + shown(lines[0]) +
+                        ", expected a header naming t, x, y, z, psi (s, m, m, m, rad)");
+  }
+  WaypointRows out;
+  for (std::size_t li = 1; li < lines.size(); ++li) {
+    const std::string at_line = f + ":" + std::to_string(li + 1) + ": ";
+    if (trim(lines[li]).empty()) throw ConfigError(at_line + "found an empty line, expected " + std::to_string(n_cells) + " cells as in the header");
+    split_cells(lines[li], cells);
+    if (cells.size() != n_cells)
+      throw ConfigError(at_line + "found " + std::to_string(cells.size()) + " cells, expected " + std::to_string(n_cells) + " as in the header");
+    double v[5];
+    for (int c = 0; c < 5; ++c) {
+      const std::string expected = parse_cell(cells[at[c]], v[c]);
+      if (!expected.empty())
+        throw ConfigError(at_line + kCols[c] + ": found " + (cells[at[c]].empty() ? std::string("an empty cell") : shown(cells[at[c]])) +
+                          ", expected " + expected);
+    }
+    Waypoint w{v[0], {v[1], v[2], v[3]}, v[4]};
+    if (!out.points.empty()) {
+      const Waypoint& p = out.points.back();
+      if (!(w.t > p.t))
+        throw ConfigError(at_line + "t: found t = " + fmt(w.t) + " after t = " + fmt(p.t) + ", expected times that increase strictly");
+      // What the trajectory derives from two consecutive waypoints must be finite too.
+      if (!std::isfinite(w.t - p.t)) throw ConfigError(at_line + "t: found " + fmt(w.t) + " after " + fmt(p.t) + ", expected a finite leg duration");
+      for (int c = 0; c < 4; ++c) {
+        const double a = c < 3 ? p.pos[c] : p.psi, b = c < 3 ? w.pos[c] : w.psi;
+        if (!std::isfinite(b - a))
+          throw ConfigError(at_line + kCols[c + 1] + ": found " + fmt(b) + " after " + fmt(a) + ", expected a finite difference to the previous waypoint");
+      }
+    }
+    out.points.push_back(w);
+    out.lines.push_back(static_cast<long>(li + 1));
+  }
+  if (out.points.size() < 2)
+    throw ConfigError(f + ":" + std::to_string(lines.size()) + ": found " + std::to_string(out.points.size()) +
+                      " waypoints, expected at least 2");
   return out;
 }
 
+}  // namespace
+
+std::vector<Waypoint> read_waypoints_csv(const std::filesystem::path& file) {
+  const std::string text = read_input_or_throw(file, "a waypoint CSV", kMaxCsvFileBytes);
+  return parse_waypoints(text, file.string()).points;
+}
+
 namespace {
+
+// The sources of a configuration in the order they are laid over each other (the deepest base of
+// an extends chain first, --set last): a key written in a later layer is the one the user meant.
+using Layers = std::vector<std::string>;
+
 // Parses one experiment file; a top-level `extends = "other.toml"` (relative to this file) loads
 // that file first and lays this one over it (tables merge key by key, other values replace).
-toml::table parse_experiment_file(const std::filesystem::path& path, int depth) {
+// `chain`: the files above this one (the first is the file the user named), for the depth limit and
+// cycles; `text` is the file's contents, already read; `layers` gets the files in overlay order.
+toml::table parse_experiment_text(const std::string& text, const fs::path& path, std::vector<fs::path>& chain, Layers& layers);
+
+std::string chain_text(const std::vector<fs::path>& chain) {
+  std::string s;
+  for (const auto& p : chain) s += (s.empty() ? "" : " -> ") + p.string();
+  return s;
+}
+
+toml::table parse_experiment_file(const fs::path& path, const std::string& what, Layers& layers) {
+  std::vector<fs::path> chain;
+  const std::string text = read_input_or_throw(path, what, kMaxTextFileBytes);
+  return parse_experiment_text(text, path, chain, layers);
+}
+
+toml::table parse_experiment_text(const std::string& text, const fs::path& path, std::vector<fs::path>& chain, Layers& layers) {
   const std::string file = path.string();
-  if (depth > 8) throw ConfigError(file + ": extends: more than 8 levels (a cycle?)");
-  const std::string text = read_text_file(path, "the experiment file");
+  chain.push_back(path);
   toml::table t;
   try {
     t = toml::parse(text, file);
   } catch (const toml::parse_error& e) {
-    throw ConfigError(file + ":" + std::to_string(e.source().begin.line) + ": " + std::string(e.description()));
+    throw ConfigError(file + ":" + std::to_string(e.source().begin.line) + ": found invalid TOML (" + std::string(e.description()) +
+                      "), expected a TOML file (https://toml.io)");
   }
   const toml::node* ext = t.get("extends");
-  if (!ext) return t;
-  if (!ext->is_string()) throw ConfigError(where(ext, file) + ": extends: expected a file name (string), found " + describe(*ext));
-  std::filesystem::path base = ext->as_string()->get();
+  if (!ext) {
+    layers.push_back(file);
+    return t;
+  }
+  const std::string at = where(ext, file);
+  if (!ext->is_string()) throw ConfigError(at + ": extends: found " + describe(*ext) + ", expected a file name (a string)");
+  const std::string name = ext->as_string()->get();
+  fs::path base = name;
   if (base.is_relative()) base = path.parent_path() / base;
-  toml::table merged = parse_experiment_file(base, depth + 1);
+  // A cycle: the same file (after links and "..") already on the chain.
+  std::error_code ec;
+  const fs::path canon = fs::weakly_canonical(base, ec);
+  for (const auto& p : chain) {
+    std::error_code ec2;
+    if (!ec && fs::weakly_canonical(p, ec2) == canon && !ec2)
+      throw ConfigError(at + ": extends: found " + shown(name) + ", a cycle (" + chain_text(chain) + " -> " + base.string() +
+                        "), expected a chain of files without repeats");
+  }
+  if (static_cast<int>(chain.size()) > kMaxExtends)
+    throw ConfigError(at + ": extends: found a chain of " + std::to_string(chain.size() + 1) + " files (" + chain_text(chain) + " -> " +
+                      base.string() + "), expected an experiment file and at most " + std::to_string(kMaxExtends) + " files it extends");
+  const std::string base_text = read_input_for_key(base, "an experiment file", kMaxTextFileBytes, at, "extends", name);
+  toml::table merged = parse_experiment_text(base_text, base, chain, layers);
+  layers.push_back(file);
   t.erase("extends");
   // A name belongs to its file: one that extends another is named by its own file stem unless
   // it sets experiment.name, so that its results never land in the base experiment's folder.
@@ -340,56 +616,49 @@ namespace {
 
 // One key's TOML value into the scenario, checked against its declaration (sim/keys.h).
 void read_key(const toml::node& n, const KeySpec& k, Scenario& sc, const std::string& file) {
-  auto fail = [&](const std::string& found) -> void {
-    throw ConfigError(where(&n, file) + ": " + k.name + ": found " + found + ", expected " + k.allowed());
+  auto fail = [&](const std::string& name, const std::string& found) -> void {
+    throw ConfigError(where(&n, file) + ": " + name + ": found " + found + ", expected " + k.allowed());
   };
-  auto number = [&](const toml::node& v, bool inf_ok) {
+  auto number = [&](const toml::node& v, const std::string& name, bool inf_ok) {
     double x;
-    if (inf_ok)
+    if (inf_ok) {
       if (auto s = v.as_string(); s && s->get() == "inf") return kInf;
+      if (auto f = v.as_floating_point(); f && f->get() == kInf) return kInf;
+    }
     if (auto i = v.as_integer()) x = static_cast<double>(i->get());
     else if (auto f = v.as_floating_point()) x = f->get();
-    else { fail(describe(v)); return 0.0; }
-    if (!k.range.contains(x)) fail(fmt(x));
+    else { fail(name, describe(v)); return 0.0; }
+    if (!k.range.contains(x)) fail(name, fmt(x));
     return x;
   };
   switch (k.type) {
-    case KeyType::kNumber: *k.numbers(sc) = number(n, false); return;
-    case KeyType::kNumberOrInf: *k.numbers(sc) = number(n, true); return;
+    case KeyType::kNumber: *k.numbers(sc) = number(n, k.name, false); return;
+    case KeyType::kNumberOrInf: *k.numbers(sc) = number(n, k.name, true); return;
     case KeyType::kVector3: {
       auto a = n.as_array();
-      if (!a || a->size() != 3) fail(a ? "an array of " + std::to_string(a->size()) : describe(n));
+      if (!a || a->size() != 3) fail(k.name, describe(n));
       double* out = k.numbers(sc);
-      for (int i = 0; i < 3; ++i) {
-        const toml::node& e = *a->get(i);
-        double x;
-        if (auto iv = e.as_integer()) x = static_cast<double>(iv->get());
-        else if (auto f = e.as_floating_point()) x = f->get();
-        else throw ConfigError(where(&n, file) + ": " + k.name + "[" + std::to_string(i) + "]: found " + describe(e) + ", expected " + k.allowed());
-        if (!k.range.contains(x))
-          throw ConfigError(where(&n, file) + ": " + k.name + "[" + std::to_string(i) + "]: found " + fmt(x) + ", expected " + k.allowed());
-        out[i] = x;
-      }
+      for (int i = 0; i < 3; ++i) out[i] = number(*a->get(i), k.name + "[" + std::to_string(i) + "]", false);
       return;
     }
     case KeyType::kInteger: {
+      // A TOML integer only: a float (even 1e300 or 3.0) is refused, never converted.
       auto i = n.as_integer();
-      if (!i) fail(describe(n));
-      if (i->get() < k.int_lo || i->get() > k.int_hi) fail(std::to_string(i->get()));
+      if (!i) fail(k.name, describe(n));
+      if (i->get() < k.int_lo || i->get() > k.int_hi) fail(k.name, std::to_string(i->get()));
       k.set_int(sc, i->get());
       return;
     }
     case KeyType::kBoolean: {
       auto b = n.as_boolean();
-      if (!b) fail(describe(n));
+      if (!b) fail(k.name, describe(n));
       *k.flag(sc) = b->get();
       return;
     }
     case KeyType::kString: {
       auto s = n.as_string();
-      if (!s) fail(describe(n));
-      if (!k.choices.empty() && std::find(k.choices.begin(), k.choices.end(), s->get()) == k.choices.end())
-        fail("\"" + s->get() + "\"");
+      if (!s) fail(k.name, describe(n));
+      if (!k.choices.empty() && std::find(k.choices.begin(), k.choices.end(), s->get()) == k.choices.end()) fail(k.name, shown(s->get()));
       k.set_text(sc, s->get());
       return;
     }
@@ -429,7 +698,7 @@ void check_known_keys(const toml::table& t, const std::string& path, const std::
       check_known_keys(*node.as_table(), full, file);
       continue;
     }
-    throw ConfigError(where(&node, file) + ": " + full + ": unknown key; allowed here: " + allowed_under(path));
+    throw ConfigError(where(&node, file) + ": " + full + ": found an unknown key, expected one of " + allowed_under(path));
   }
 }
 
@@ -438,8 +707,144 @@ void check_name(const toml::node* n, const std::string& name, const std::string&
   const bool ok = !name.empty() && name.size() <= 100 && name.find("..") == std::string::npos && name.front() != '.' &&
                   name.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_.") == std::string::npos;
   if (!ok)
-    throw ConfigError(where(n, file) + ": experiment.name: found \"" + name +
-                      "\", expected 1-100 letters, digits, '-', '_' or '.', not starting with '.' and without \"..\" (it names a folder)");
+    throw ConfigError(where(n, file) + ": experiment.name: found " + shown(name) +
+                      ", expected 1-100 letters, digits, '-', '_' or '.', not starting with '.' and without \"..\" (it names a folder)");
+}
+
+// "where: key: found <value>, expected <expected>" for a registry key, at the line it was written
+// (the experiment file when it was not written).
+[[noreturn]] void fail_key(const toml::table& root, const std::string& key, const std::string& found, const std::string& expected,
+                           const std::string& file) {
+  throw ConfigError(where(root.at_path(key).node(), file) + ": " + key + ": found " + found + ", expected " + expected);
+}
+// Of two keys in a relation, the one to blame: the one written in the later layer (the child over
+// its base, --params over the file, --set last); `a` when neither or both come from one layer.
+std::string blame(const toml::table& root, const Layers& layers, const std::string& a, const std::string& b) {
+  auto rank = [&](const std::string& key) -> long {
+    const toml::node* n = root.at_path(key).node();
+    if (!n) return -2;
+    if (!n->source().path) return -1;
+    const auto it = std::find(layers.begin(), layers.end(), *n->source().path);
+    return it == layers.end() ? -1 : it - layers.begin();
+  };
+  return rank(b) > rank(a) ? b : a;
+}
+
+// What relates keys to each other, checked here so that the message can name the line of the key
+// the user wrote (Scenario::IsValid checks the same and stays the backstop).
+void check_relations(const Scenario& sc, const toml::table& root, const Layers& layers, const std::string& file) {
+  const double n = sc.duration_s / sc.control_period_s;
+  if (!(n >= 0.5 && n <= Scenario::kMaxSteps)) {
+    const std::string k = blame(root, layers, "experiment.duration", "experiment.control_period");
+    fail_key(root, k, fmt(k == "experiment.duration" ? sc.duration_s : sc.control_period_s) + " s",
+             "experiment.duration / experiment.control_period between 1 and " + fmt(Scenario::kMaxSteps) + " control steps (" +
+                 fmt(sc.duration_s) + " s / " + fmt(sc.control_period_s) + " s = " + fmt(n) + ")",
+             file);
+  }
+  if (!(sc.limits.thrust_max_N > sc.limits.thrust_min_N)) {
+    const std::string k = blame(root, layers, "limits.thrust_max", "limits.thrust_min");
+    if (k == "limits.thrust_max")
+      fail_key(root, k, fmt(sc.limits.thrust_max_N), "> limits.thrust_min (" + fmt(sc.limits.thrust_min_N) + " N)", file);
+    fail_key(root, k, fmt(sc.limits.thrust_min_N), "< limits.thrust_max (" + fmt(sc.limits.thrust_max_N) + " N)", file);
+  }
+  for (int a = 0; a < 3; ++a) {
+    const auto& o = sc.controller.fuzzy.axes[a];
+    const std::string p = std::string("attitude.fuzzy_pid.") + kAxisNames[a] + ".";
+    for (const auto& [lo, hi, name] : {std::tuple{o.kp_min, o.kp_max, "kp"}, std::tuple{o.kd_min, o.kd_max, "kd"}}) {
+      if (hi > lo) continue;
+      const std::string kmax = p + name + "_max", kmin = p + name + "_min";
+      const std::string k = blame(root, layers, kmax, kmin);
+      if (k == kmax) fail_key(root, k, fmt(hi), "> " + kmin + " (" + fmt(lo) + ")", file);
+      fail_key(root, k, fmt(lo), "< " + kmax + " (" + fmt(hi) + ")", file);
+    }
+  }
+}
+
+// The type's name as the keys spell it ("square").
+std::string type_name(const Scenario& sc) { return find_key("trajectory.type")->get_text(sc); }
+
+// The numeric key of trajectory.<type> with the largest magnitude: the one to blame when the
+// reference overflows.
+const KeySpec* largest_trajectory_key(const Scenario& sc) {
+  const std::string pre = "trajectory." + type_name(sc) + ".";
+  const KeySpec* best = nullptr;
+  double best_v = -1.0;
+  for (const auto& k : experiment_keys()) {
+    if (k.name.rfind(pre, 0) != 0 || !k.numeric()) continue;
+    for (int i = 0; i < k.size(); ++i) {
+      const double v = std::abs(get_number(sc, {&k, i}));
+      if (v > best_v) best_v = v, best = &k;
+    }
+  }
+  return best;
+}
+
+// A leg of a waypoint trajectory whose velocity or acceleration overflows: which, or "".
+std::string leg_overflow(const std::vector<Waypoint>& w, LegTiming timing, std::size_t& leg) {
+  for (std::size_t i = 0; i + 1 < w.size(); ++i) {
+    const double T = w[i + 1].t - w[i].t;
+    const double d = std::max((w[i + 1].pos - w[i].pos).cwiseAbs().maxCoeff(), std::abs(w[i + 1].psi - w[i].psi));
+    leg = i;
+    // Peak |ds/dt| and |d2s/dt2| of the leg's timing law (quintic: 30/16 and 10/sqrt(3)).
+    const double v = timing == LegTiming::kQuintic ? 1.875 * d / T : d / T;
+    if (!std::isfinite(v)) return "a velocity of " + fmt(v);
+    if (timing == LegTiming::kQuintic && !std::isfinite(5.7735026918962584 * d / (T * T))) return "an infinite acceleration";
+  }
+  return "";
+}
+
+// The reference the simulator flies must be finite wherever it is sampled: t in [0, (N + 2) h]
+// (the FEL looks two steps ahead). Finite parameters can still overflow what is derived from them
+// (a square's vertex times with leg_time = 1e308, the conical acceleration with omega = 1e200):
+// such a file is refused here, naming the key and its value.
+void build_trajectory(Scenario& sc, const toml::table& root, const std::string& file, const WaypointRows* csv,
+                      const std::string& csv_name) {
+  const double t_max = static_cast<double>(sc.steps() + 2) * sc.control_period_s;
+  const std::string reason = "a reference that stays finite over the flight";
+  if (sc.trajectory_spec.type == TrajectoryType::kSquare) {
+    const SquareParams& q = sc.trajectory_spec.square;
+    if (!std::isfinite(4.0 * q.laps * q.leg_time))
+      fail_key(root, "trajectory.square.leg_time", fmt(q.leg_time),
+               "4 x laps x leg_time finite (laps = " + std::to_string(q.laps) + ": the last vertex would be at t = inf)", file);
+    if (!std::isfinite(q.x0 + q.side) || !std::isfinite(q.y0 + q.side))
+      fail_key(root, "trajectory.square.side", fmt(q.side),
+               "x0 + side and y0 + side finite (x0 = " + fmt(q.x0) + ", y0 = " + fmt(q.y0) + ")", file);
+  }
+  try {
+    sc.trajectory = make_trajectory(sc.trajectory_spec);
+  } catch (const std::invalid_argument& e) {
+    const KeySpec* k = largest_trajectory_key(sc);
+    if (!k) throw ConfigError(file + ": trajectory.type: found " + shown(type_name(sc)) + ", expected a trajectory: " + e.what());
+    fail_key(root, k->name, format_value(sc, *k), reason + " (" + e.what() + ")", file);
+  }
+  if (const auto* w = dynamic_cast<const WaypointTrajectory*>(sc.trajectory.get())) {
+    std::size_t leg = 0;
+    const std::string what = leg_overflow(w->waypoints(), sc.trajectory_spec.type == TrajectoryType::kSquare
+                                                              ? sc.trajectory_spec.square.timing : sc.trajectory_spec.waypoints.timing, leg);
+    if (!what.empty()) {
+      if (csv)
+        throw ConfigError(csv_name + ":" + std::to_string(csv->lines[leg + 1]) + ": t: found t = " + fmt(csv->points[leg + 1].t) +
+                          " after t = " + fmt(csv->points[leg].t) + ", expected a leg whose velocity and acceleration are finite (" +
+                          what + ")");
+      fail_key(root, "trajectory.square.leg_time", fmt(sc.trajectory_spec.square.leg_time),
+               "a leg time for which side / leg_time stays finite (side = " + fmt(sc.trajectory_spec.square.side) + ": " + what + ")", file);
+    }
+  }
+  for (long j = 0; j <= kReferenceSamples + 2; ++j) {
+    // The first three control instants, then an even grid up to t_max.
+    const double t = j < 3 ? static_cast<double>(j) * sc.control_period_s : t_max * static_cast<double>(j - 2) / kReferenceSamples;
+    const ReferencePoint r = sc.trajectory->at(t);
+    std::string bad;
+    if (!r.pos.allFinite()) bad = "position";
+    else if (!r.vel.allFinite()) bad = "velocity";
+    else if (!r.acc.allFinite()) bad = "acceleration";
+    else if (!std::isfinite(r.psi)) bad = "yaw";
+    if (bad.empty()) continue;
+    const KeySpec* k = largest_trajectory_key(sc);
+    const std::string at = " (at t = " + fmt(t) + " s its " + bad + " is not finite)";
+    if (!k) throw ConfigError(csv_name + ": found waypoints whose reference is not finite" + at + ", expected " + reason);
+    fail_key(root, k->name, format_value(sc, *k), reason + at, file);
+  }
 }
 
 }  // namespace
@@ -452,6 +857,15 @@ int index_of(std::span<const std::string_view> names, const std::string& v) {
   for (std::size_t i = 0; i < names.size(); ++i)
     if (names[i] == v) return static_cast<int>(i);
   return -1;
+}
+
+// A message of a settings' IsValid ("budget: found 0, expected ...") at the line of the key it
+// starts with, when that key was written in `section`.
+std::string at_key(const toml::node* section, const std::string& prefix, const std::string& err, const std::string& file) {
+  const std::string key = err.substr(0, err.find_first_of(":[ "));
+  const toml::table* t = section ? section->as_table() : nullptr;
+  const toml::node* n = t ? t->get(key) : nullptr;
+  return where(n ? n : section, file) + ": " + prefix + "." + err;
 }
 
 // [tune]: the parameters, objective, scenario sets and search of `quadtune tune` (README).
@@ -484,14 +898,15 @@ TuneSettings read_tune_section(const toml::node* node, const std::filesystem::pa
     t.objective.terms.clear();
     for (std::size_t i = 0; i < terms->size(); ++i) {
       const toml::node* n = terms->get(i);
-      if (!n->is_table()) s.fail(n, "terms", "entry " + std::to_string(i) + " is not a table");
-      Section e(n->as_table(), "tune.terms[" + std::to_string(i) + "]", file);
+      const std::string name = "terms[" + std::to_string(i) + "]";
+      if (!n->is_table()) s.fail(n, name, describe(*n), "a table");
+      Section e(n->as_table(), "tune." + name, file);
       std::vector<std::string> ch(kChannelNames.begin(), kChannelNames.end()), me(kMetricNames.begin(), kMetricNames.end());
       MetricTerm term;
       term.channel = index_of(kChannelNames, e.text("channel", "", ch));
       term.metric = index_of(kMetricNames, e.text("metric", "", me));
-      if (term.channel < 0) e.fail(n, "channel", "required: one of x, y, z, phi, theta, psi");
-      if (term.metric < 0) e.fail(n, "metric", std::string("required: one of ") + kMetricList);
+      if (term.channel < 0) e.fail(n, "channel", "no value", "one of x, y, z, phi, theta, psi (required)");
+      if (term.metric < 0) e.fail(n, "metric", "no value", std::string("one of ") + kMetricList + " (required)");
       term.weight = e.number("weight", 1.0, non_negative(""));
       e.finish();
       t.objective.terms.push_back(term);
@@ -500,12 +915,13 @@ TuneSettings read_tune_section(const toml::node* node, const std::filesystem::pa
   if (const toml::array* params = s.array("param")) {
     for (std::size_t i = 0; i < params->size(); ++i) {
       const toml::node* n = params->get(i);
-      if (!n->is_table()) s.fail(n, "param", "entry " + std::to_string(i) + " is not a table");
-      Section e(n->as_table(), "tune.param[" + std::to_string(i) + "]", file);
+      const std::string name = "param[" + std::to_string(i) + "]";
+      if (!n->is_table()) s.fail(n, name, describe(*n), "a table");
+      Section e(n->as_table(), "tune." + name, file);
       ParamSetting p;
       p.origin = where(n, file);
       p.key = e.text("key", "");
-      if (p.key.empty()) e.fail(n, "key", "required: an experiment key, e.g. \"attitude.pid.phi.kp\"");
+      if (p.key.empty()) e.fail(n, "key", "no value", "an experiment key, e.g. \"attitude.pid.phi.kp\" (required)");
       if (e.has("lo")) p.lo = e.number("lo", 0.0, any(""));
       if (e.has("hi")) p.hi = e.number("hi", 0.0, any(""));
       if (e.has("start")) p.start = e.number("start", 0.0, any(""));
@@ -516,7 +932,7 @@ TuneSettings read_tune_section(const toml::node* node, const std::filesystem::pa
   }
   s.finish();
   std::string err;
-  if (!t.IsValid(&err)) throw ConfigError(where(node, file) + ": tune." + err);
+  if (!t.IsValid(&err)) throw ConfigError(at_key(node, "tune", err, file));
   return t;
 }
 
@@ -531,7 +947,7 @@ CampaignSettings read_verify_section(const toml::node* node, const std::filesyst
     c.controllers.clear();
     for (const auto& name : s.texts("controllers", {})) {
       const auto k = controller_kind_from_string(name);
-      if (!k) s.fail(s.node("controllers"), "controllers", "found \"" + name + "\", expected pid, fuzzy_pid or fel");
+      if (!k) s.fail(s.node("controllers"), "controllers", shown(name), "pid, fuzzy_pid or fel");
       c.controllers.push_back(*k);
     }
   }
@@ -547,7 +963,8 @@ CampaignSettings read_verify_section(const toml::node* node, const std::filesyst
   c.mass.std = s.number("mass_std", c.mass.std, non_negative(""));
   if (s.has("weight_change_time")) {
     const auto w = s.numbers("weight_change_time", {}, any("(s)"));
-    if (w.size() != 2) s.fail(s.node("weight_change_time"), "weight_change_time", "expected [lo, hi] (s): a uniform draw");
+    if (w.size() != 2)
+      s.fail(s.node("weight_change_time"), "weight_change_time", "an array of " + std::to_string(w.size()), "[lo, hi] (s): a uniform draw");
     c.weight_change_time = {true, w[0], w[1]};
   }
   c.noise = s.boolean("noise", c.noise);
@@ -559,7 +976,7 @@ CampaignSettings read_verify_section(const toml::node* node, const std::filesyst
   c.bootstrap_resamples = static_cast<int>(s.integer("bootstrap_resamples", c.bootstrap_resamples, 100, 1000000));
   s.finish();
   std::string err;
-  if (!c.IsValid(&err)) throw ConfigError(where(node, file) + ": verify." + err);
+  if (!c.IsValid(&err)) throw ConfigError(at_key(node, "verify", err, file));
   return c;
 }
 
@@ -568,15 +985,21 @@ CampaignSettings read_verify_section(const toml::node* node, const std::filesyst
 Experiment load_experiment(const std::filesystem::path& path, const std::vector<std::string>& overrides,
                            const std::vector<std::filesystem::path>& params_files) {
   const std::string file = path.string();
-  toml::table root = parse_experiment_file(path, 0);
+  Layers layers;
+  toml::table root = parse_experiment_file(path, "an experiment file", layers);
   // Override files, then --set, laid over the experiment like `extends` (the later wins).
   for (const auto& pf : params_files) {
-    toml::table over = parse_experiment_file(pf, 0);
+    toml::table over = parse_experiment_file(pf, "an override file (--params)", layers);
     for (const char* t : kNonScenarioTables)
-      if (over.contains(t)) throw ConfigError(where(over.get(t), pf.string()) + ": " + t + ": an override file (--params) holds experiment keys only");
+      if (over.contains(t))
+        throw ConfigError(where(over.get(t), pf.string()) + ": " + t + ": found a [" + t +
+                          "] table, expected experiment keys only (an override file, --params)");
     merge(root, std::move(over));
   }
-  for (const auto& o : overrides) merge(root, parse_override(o));
+  for (const auto& o : overrides) {
+    merge(root, parse_override(o));
+    layers.push_back("--set " + o);
+  }
   check_known_keys(root, "", file);
 
   Experiment ex;
@@ -586,38 +1009,45 @@ Experiment load_experiment(const std::filesystem::path& path, const std::vector<
   for (const auto& k : experiment_keys())
     if (const toml::node* n = root.at_path(k.name).node()) read_key(*n, k, sc, file);
   check_name(root.at_path("experiment.name").node(), sc.name, file);
+  check_relations(sc, root, layers, file);
 
-  // The trajectory: a waypoint file is relative to the file that names it, and is read here.
+  // The trajectory: a waypoint file is relative to the file that names it, and is read here,
+  // once: the points flown and the hash recorded come from the same bytes.
   nlohmann::json waypoints_json;
+  WaypointRows rows;
+  std::string csv_name;
   if (sc.trajectory_spec.type == TrajectoryType::kWaypoints) {
     const toml::node* fn = root.at_path("trajectory.waypoints.file").node();
-    if (!fn) throw ConfigError(file + ": trajectory.waypoints.file: required when trajectory.type = \"waypoints\"");
+    if (!fn)
+      throw ConfigError(file + ": trajectory.waypoints.file: found no value, expected a CSV file name when trajectory.type = \"waypoints\"");
     const std::string origin = fn->source().path ? *fn->source().path : std::string();
-    std::filesystem::path csv = sc.trajectory_spec.waypoints.file;
-    if (csv.is_relative()) csv = (origin.empty() || origin == "--set" ? path : std::filesystem::path(origin)).parent_path() / csv;
-    sc.trajectory_spec.waypoints.points = read_waypoints_csv(csv);
-    waypoints_json = {{"count", sc.trajectory_spec.waypoints.points.size()},
-                      {"sha256", sha256_hex(read_text_file(csv, "the waypoint file"))}};
+    fs::path csv = sc.trajectory_spec.waypoints.file;
+    if (csv.is_relative()) csv = (origin.empty() || from_set(origin) ? path : fs::path(origin)).parent_path() / csv;
+    csv_name = csv.string();
+    const std::string text = read_input_for_key(csv, "a waypoint CSV", kMaxCsvFileBytes, where(fn, file), "trajectory.waypoints.file",
+                                                sc.trajectory_spec.waypoints.file);
+    rows = parse_waypoints(text, csv_name);
+    sc.trajectory_spec.waypoints.points = rows.points;
+    waypoints_json = {{"count", rows.points.size()}, {"sha256", sha256_hex(text)}};
   }
-  try {
-    sc.trajectory = make_trajectory(sc.trajectory_spec);
-  } catch (const std::invalid_argument& e) {
-    throw ConfigError(file + ": trajectory: " + e.what());
-  }
+  build_trajectory(sc, root, file, waypoints_json.is_null() ? nullptr : &rows, csv_name);
 
   // The start: on the reference unless at_reference = false.
-  const bool has_pos = root.at_path("initial_state.position").node(), has_vel = root.at_path("initial_state.velocity").node();
+  const toml::node* pos = root.at_path("initial_state.position").node();
+  const toml::node* vel = root.at_path("initial_state.velocity").node();
   const ReferencePoint r0 = sc.trajectory->at(0.0);
-  if (sc.initial_at_reference && (has_pos || has_vel))
-    throw ConfigError(where(root.at_path(has_pos ? "initial_state.position" : "initial_state.velocity").node(), file) +
-                      ": initial_state.at_reference: position/velocity given while at_reference = true; set at_reference = false to use them");
-  if (!has_pos) sc.initial_state.segment<3>(kX) = r0.pos;
-  if (!has_vel && sc.initial_at_reference) sc.initial_state.segment<3>(kVx) = r0.vel;
+  if (sc.initial_at_reference && (pos || vel)) {
+    const std::string k = pos ? "initial_state.position" : "initial_state.velocity";
+    throw ConfigError(where(pos ? pos : vel, file) + ": " + k + ": found a start " + (pos ? "position" : "velocity") +
+                      " with initial_state.at_reference = true, expected at_reference = false to use it");
+  }
+  if (!pos) sc.initial_state.segment<3>(kX) = r0.pos;
+  if (!vel && sc.initial_at_reference) sc.initial_state.segment<3>(kVx) = r0.vel;
   if (!root.at_path("initial_state.attitude").node()) sc.initial_state[kPsi] = r0.psi;
 
   // Disturbances: the paper's eq. (43)-(47) unless terms are given.
   Section d(root["disturbances"].as_table(), "disturbances", file);
-  sc.disturbances = load_disturbances(d, sc.plant);
+  sc.disturbances = load_disturbances(d, sc.plant, static_cast<double>(sc.steps()) * sc.control_period_s);
 
   std::string err;
   if (!sc.IsValid(&err)) throw ConfigError(file + ": " + err);
@@ -679,37 +1109,80 @@ nlohmann::json fel_weights_to_json(const std::array<FelWeights, 3>& w) {
   return j;
 }
 
+namespace {
+// A JSON value as a message shows it.
+std::string describe_json(const nlohmann::json& v) {
+  switch (v.type()) {
+    case nlohmann::json::value_t::null: return "null";
+    case nlohmann::json::value_t::object: return "an object";
+    case nlohmann::json::value_t::array: return "an array of " + std::to_string(v.size());
+    case nlohmann::json::value_t::string: return "string " + shown(v.get_ref<const std::string&>());
+    case nlohmann::json::value_t::boolean: return std::string("boolean ") + (v.get<bool>() ? "true" : "false");
+    case nlohmann::json::value_t::number_integer: return "integer " + std::to_string(v.get<std::int64_t>());
+    case nlohmann::json::value_t::number_unsigned: return "integer " + std::to_string(v.get<std::uint64_t>());
+    case nlohmann::json::value_t::number_float: return "float " + fmt(v.get<double>());
+    default: return "a binary value";
+  }
+}
+}  // namespace
+
 std::array<FelWeights, 3> fel_weights_from_json(const nlohmann::json& j, const std::string& source) {
+  static const std::string layout =
+      "{\"phi\": {\"hidden\": H, \"w1\": [3 H numbers], \"b1\": [H], \"w2\": [H], \"b2\": a number}, \"theta\": ..., \"psi\": ...}";
+  auto fail = [&](const std::string& key, const std::string& found, const std::string& expected) {
+    throw ConfigError(source + ": " + key + (key.empty() ? "" : ": ") + "found " + found + ", expected " + expected);
+  };
+  if (!j.is_object()) fail("", describe_json(j), layout);
   std::array<FelWeights, 3> w;
   for (int a = 0; a < 3; ++a) {
     const std::string ax = kAxisNames[a];
-    try {
-      const auto& n = j.at(ax);
-      const auto hidden = n.at("hidden").get<std::int64_t>();
-      if (hidden < 1 || hidden > 100000)
-        throw ConfigError(source + ": " + ax + ".hidden must be in [1, 100000], got " + std::to_string(hidden));
-      w[a].hidden = static_cast<int>(hidden);
-      w[a].w1 = n.at("w1").get<std::vector<double>>();
-      w[a].b1 = n.at("b1").get<std::vector<double>>();
-      w[a].w2 = n.at("w2").get<std::vector<double>>();
-      w[a].b2 = n.at("b2").get<double>();
-    } catch (const nlohmann::json::exception& e) {
-      throw ConfigError(source + ": " + ax + ": " + e.what() + " (expected {\"phi\": {\"hidden\", \"w1\", \"b1\", \"w2\", \"b2\"}, \"theta\": ..., \"psi\": ...})");
+    const auto it = j.find(ax);
+    if (it == j.end()) fail(ax, "no such key", layout);
+    const nlohmann::json& n = *it;
+    if (!n.is_object()) fail(ax, describe_json(n), "an object with the keys hidden, w1, b1, w2, b2");
+    auto member = [&](const char* key) -> const nlohmann::json& {
+      const auto m = n.find(key);
+      if (m == n.end()) fail(ax, "no key \"" + std::string(key) + "\"", "the keys hidden, w1, b1, w2, b2");
+      return *m;
+    };
+    // A JSON integer only: a float (1e300, 10.0) is refused, never converted.
+    const nlohmann::json& hj = member("hidden");
+    const std::string range = "an integer in [1, 100000]";
+    if (hj.is_number_unsigned()) {
+      if (hj.get<std::uint64_t>() > 100000) fail(ax + ".hidden", std::to_string(hj.get<std::uint64_t>()), range);
+    } else if (hj.is_number_integer()) {
+      if (hj.get<std::int64_t>() < 1 || hj.get<std::int64_t>() > 100000) fail(ax + ".hidden", std::to_string(hj.get<std::int64_t>()), range);
+    } else {
+      fail(ax + ".hidden", describe_json(hj), range);
     }
-    const auto H = static_cast<std::size_t>(w[a].hidden);
-    if (w[a].hidden < 1 || w[a].w1.size() != 3 * H || w[a].b1.size() != H || w[a].w2.size() != H)
-      throw ConfigError(source + ": " + ax + ": sizes do not match hidden = " + std::to_string(w[a].hidden) +
-                        " (w1 needs 3*hidden, b1 and w2 hidden values)");
+    const long H = hj.get<long>();
+    if (H < 1) fail(ax + ".hidden", std::to_string(H), range);
+    w[a].hidden = static_cast<int>(H);
+    auto numbers = [&](const char* key, long count, const std::string& count_text) {
+      const nlohmann::json& v = member(key);
+      const std::string name = ax + "." + key;
+      if (!v.is_array() || static_cast<long>(v.size()) != count)
+        fail(name, describe_json(v), "an array of " + count_text + " = " + std::to_string(count) + " numbers");
+      std::vector<double> out(static_cast<std::size_t>(count));
+      for (long i = 0; i < count; ++i) {
+        const nlohmann::json& e = v[static_cast<std::size_t>(i)];
+        if (!e.is_number() || !std::isfinite(e.get<double>())) fail(name + "[" + std::to_string(i) + "]", describe_json(e), "a finite number");
+        out[static_cast<std::size_t>(i)] = e.get<double>();
+      }
+      return out;
+    };
+    w[a].w1 = numbers("w1", 3 * H, "3 x hidden");
+    w[a].b1 = numbers("b1", H, "hidden");
+    w[a].w2 = numbers("w2", H, "hidden");
+    const nlohmann::json& b2 = member("b2");
+    if (!b2.is_number() || !std::isfinite(b2.get<double>())) fail(ax + ".b2", describe_json(b2), "a finite number");
+    w[a].b2 = b2.get<double>();
   }
   return w;
 }
 
 std::string read_text_file(const std::filesystem::path& p, const std::string& what) {
-  std::ifstream in(p, std::ios::binary);
-  if (!in) throw ConfigError(p.string() + ": cannot open " + what);
-  std::stringstream buf;
-  buf << in.rdbuf();
-  return buf.str();
+  return read_input_or_throw(p, what, kMaxTextFileBytes);
 }
 
 std::string sha256_hex(const std::string& data) {

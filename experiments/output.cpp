@@ -1,10 +1,13 @@
 #include "experiments/output.h"
 
+#include <cerrno>
 #include <charconv>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
-#include <system_error>
 
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 namespace quadtune {
@@ -17,33 +20,61 @@ void append_number(std::string& out, double v) {
   out.append(buf, r.ptr);
 }
 
+namespace {
+// "<what>: <the system's reason>", with the errno of the call that failed (never "Success": a
+// short write without errno says so).
+std::runtime_error io_error(const std::string& what, int err) {
+  return std::runtime_error(what + ": " + (err != 0 ? std::strerror(err) : "short write (no system error reported)"));
+}
+}  // namespace
+
 AtomicFile::AtomicFile(const std::filesystem::path& final_path) : final_(final_path) {
-  tmp_ = final_.parent_path() / ("." + final_.filename().string() + ".tmp." + std::to_string(::getpid()));
-  f_ = std::fopen(tmp_.c_str(), "wb");
-  if (!f_) throw std::runtime_error(tmp_.string() + ": cannot create: " + std::generic_category().message(errno));
+  std::string templ = (final_.parent_path() / ("." + final_.filename().string() + ".tmp-XXXXXX")).string();
+  const int fd = ::mkostemp(templ.data(), O_CLOEXEC);
+  if (fd < 0) throw io_error(final_.string() + ": cannot create a temporary file beside it", errno);
+  tmp_ = templ;
+  // mkostemp creates the file 0600; the result is an ordinary file (0666 less the umask).
+  const mode_t mask = ::umask(0);
+  ::umask(mask);
+  ::fchmod(fd, 0666 & ~mask);
+  f_ = ::fdopen(fd, "wb");
+  if (!f_) {
+    const int e = errno;
+    ::close(fd);
+    ::unlink(tmp_.c_str());
+    throw io_error(tmp_.string() + ": cannot open", e);
+  }
 }
 
 AtomicFile::~AtomicFile() {
   if (f_) {
     std::fclose(f_);
-    std::error_code ec;
-    std::filesystem::remove(tmp_, ec);
+    ::unlink(tmp_.c_str());
   }
 }
 
 void AtomicFile::write(const std::string& s) {
-  if (std::fwrite(s.data(), 1, s.size(), f_) != s.size()) throw std::runtime_error(tmp_.string() + ": write failed");
+  if (!f_) throw std::runtime_error(final_.string() + ": write after commit");
+  errno = 0;
+  if (std::fwrite(s.data(), 1, s.size(), f_) != s.size()) throw io_error(tmp_.string() + ": write failed", errno);
 }
 
 void AtomicFile::commit() {
-  if (std::fflush(f_) != 0 || ::fsync(::fileno(f_)) != 0) throw std::runtime_error(tmp_.string() + ": flush failed");
-  std::fclose(f_);
+  if (!f_) throw std::runtime_error(final_.string() + ": committed twice");
+  errno = 0;
+  if (std::fflush(f_) != 0) throw io_error(tmp_.string() + ": write failed", errno);
+  if (::fsync(::fileno(f_)) != 0) throw io_error(tmp_.string() + ": fsync failed", errno);
+  std::FILE* f = f_;
   f_ = nullptr;
-  std::error_code ec;
-  std::filesystem::rename(tmp_, final_, ec);
-  if (ec) {
-    std::filesystem::remove(tmp_, ec);
-    throw std::runtime_error(final_.string() + ": cannot rename into place: " + ec.message());
+  if (std::fclose(f) != 0) {
+    const int e = errno;
+    ::unlink(tmp_.c_str());
+    throw io_error(tmp_.string() + ": close failed", e);
+  }
+  if (::rename(tmp_.c_str(), final_.c_str()) != 0) {
+    const int e = errno;
+    ::unlink(tmp_.c_str());
+    throw io_error(final_.string() + ": cannot rename " + tmp_.filename().string() + " into place", e);
   }
 }
 
@@ -53,7 +84,12 @@ void write_text_atomic(const std::filesystem::path& path, const std::string& con
   f.commit();
 }
 
+TimeseriesCsvSink::TimeseriesCsvSink(const std::filesystem::path& path, long every) : file_(path), every_(every) {
+  if (every < 1) throw std::invalid_argument("TimeseriesCsvSink: every must be >= 1, got " + std::to_string(every));
+}
+
 void TimeseriesCsvSink::begin(std::span<const std::string> extra) {
+  seen_ = written_ = 0;
   buf_ =
       "t,x,y,z,vx,vy,vz,phi,theta,psi,p,q,r,"
       "x_ref,y_ref,z_ref,vx_ref,vy_ref,vz_ref,ax_ref,ay_ref,az_ref,psi_ref,phi_ref,theta_ref,"
@@ -65,6 +101,8 @@ void TimeseriesCsvSink::begin(std::span<const std::string> extra) {
 }
 
 void TimeseriesCsvSink::record(const StepRecord& r, std::span<const double> extra) {
+  if (seen_++ % every_ != 0) return;
+  ++written_;
   auto put = [this](double v) {
     append_number(buf_, v);
     buf_ += ',';

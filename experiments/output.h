@@ -17,7 +17,10 @@ namespace quadtune {
 void append_number(std::string& out, double v);
 
 // A file written under a temporary name in the same directory and renamed into place by commit().
-// Destroyed without commit(), it removes the temporary: nothing half-written survives.
+// Destroyed without commit(), it removes the temporary: nothing half-written survives. The
+// temporary is created exclusively with an unpredictable name (mkostemp: O_CREAT | O_EXCL, so a
+// planted file or link of that name is never opened or followed); errors name the file and the
+// system's reason.
 class AtomicFile {
  public:
   explicit AtomicFile(const std::filesystem::path& final_path);
@@ -36,16 +39,21 @@ void write_text_atomic(const std::filesystem::path& path, const std::string& con
 
 // The timeseries.csv columns of outputs.md, then quadtune's extensions: the commands before
 // saturation (T_cmd, tau_*_cmd, phi_ref_cmd, theta_ref_cmd) and the controller's extra columns.
+// `every` = N writes rows k with k % N == 0 only (`simulate --timeseries every N`; 1: every row).
+// Memory stays flat in the number of steps: the text is written out in blocks of about 1 MiB.
 class TimeseriesCsvSink final : public StepSink {
  public:
-  explicit TimeseriesCsvSink(const std::filesystem::path& path) : file_(path) {}
+  explicit TimeseriesCsvSink(const std::filesystem::path& path, long every = 1);
   void begin(std::span<const std::string> extra_columns) override;
   void record(const StepRecord& row, std::span<const double> extra) override;
   void commit();
+  long rows_written() const { return written_; }
 
  private:
   AtomicFile file_;
   std::string buf_;
+  long every_ = 1;
+  long seen_ = 0, written_ = 0;
 };
 
 // metrics.csv: channel,metric,value. A diverged run's values are written as nan (its partial

@@ -1,8 +1,15 @@
 #include "experiments/paper_figures.h"
 
+#include <array>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+
+#include "experiments/output.h"
 #include "experiments/plot.h"
 
 namespace quadtune {
+namespace fs = std::filesystem;
 
 std::string controller_colour(const std::string& c) {
   if (c == "pid") return "#1f77b4";
@@ -13,28 +20,103 @@ std::string controller_colour(const std::string& c) {
 
 namespace {
 
-const char* kHeader = "set datafile separator ','\nset grid\nset key outside right top\n";
+// The timeseries.csv columns the figures use, in the order of the data file gnuplot reads (its
+// column i + 1), followed by the cumulative IAC h sum_{j<=k} |u_j| of T, tau_phi, tau_theta,
+// tau_psi (columns 18-21). gnuplot looking up named columns in a 60-column CSV on every row is
+// what made the figures slow; this file has only the columns drawn.
+constexpr std::array<const char*, 17> kColumns = {"t",   "x",     "y",   "z",       "x_ref",     "y_ref",   "z_ref",   "phi",      "theta",
+                                                  "psi", "phi_ref", "theta_ref", "psi_ref", "T", "tau_phi", "tau_theta", "tau_psi"};
+constexpr int kFirstControl = 13;  // index of T in kColumns
+constexpr int kCumulative = 18;    // gnuplot column of the cumulative IAC of T
 
-// One panel per column: `plot` lines for every controller of `expr` (a gnuplot using-expression
-// on named columns, e.g. "(column('x_ref')-column('x'))").
-std::string lines(const std::vector<FigureSeries>& s, const std::string& x, const std::string& y, const std::string& suffix = "",
-                  bool with_ref = false, const std::string& ref = "") {
+std::string col(const std::string& name) {
+  for (std::size_t i = 0; i < kColumns.size(); ++i)
+    if (name == kColumns[i]) return std::to_string(i + 1);
+  return "0";
+}
+
+// Reads `csv` (timeseries.csv of docs/outputs.md) and writes `dat`: the columns above, space
+// separated. Returns "" or what is wrong.
+std::string extract(const fs::path& csv, const fs::path& dat, double h) {
+  std::ifstream in(csv);
+  if (!in) return csv.string() + ": cannot read";
+  std::string line;
+  if (!std::getline(in, line)) return csv.string() + ": empty";
+  std::vector<std::string> header;
+  {
+    std::string cur;
+    for (char c : line) {
+      if (c == ',') {
+        header.push_back(cur);
+        cur.clear();
+      } else if (c != '\r') {
+        cur += c;
+      }
+    }
+    header.push_back(cur);
+  }
+  std::array<std::size_t, kColumns.size()> idx{};
+  for (std::size_t i = 0; i < kColumns.size(); ++i) {
+    std::size_t j = 0;
+    while (j < header.size() && header[j] != kColumns[i]) ++j;
+    if (j == header.size()) return csv.string() + ": no column " + kColumns[i];
+    idx[i] = j;
+  }
+  std::string out;
+  std::array<double, 4> acc{};
+  std::vector<std::string_view> f;
+  while (std::getline(in, line)) {
+    f.clear();
+    std::size_t start = 0;
+    for (std::size_t k = 0; k <= line.size(); ++k)
+      if (k == line.size() || line[k] == ',') {
+        f.emplace_back(line.data() + start, k - start);
+        start = k + 1;
+      }
+    if (f.size() < header.size()) return csv.string() + ": a short row";
+    for (std::size_t i = 0; i < kColumns.size(); ++i) {
+      out.append(f[idx[i]]);
+      out += ' ';
+    }
+    for (int u = 0; u < 4; ++u) {
+      const std::string v(f[idx[static_cast<std::size_t>(kFirstControl + u)]]);
+      acc[static_cast<std::size_t>(u)] += std::abs(std::strtod(v.c_str(), nullptr)) * h;
+      append_number(out, acc[static_cast<std::size_t>(u)]);
+      out += u < 3 ? ' ' : '\n';
+    }
+  }
+  std::ofstream o(dat);
+  o << out;
+  return o ? "" : dat.string() + ": cannot write";
+}
+
+// noenhanced: controller names such as fuzzy_pid are printed as written.
+const char* kHeader = "set grid\nset key outside right top\nset termoption noenhanced\nset datafile missing 'nan'\n";
+
+struct Series {
+  std::string controller, dat;
+};
+
+// One panel: a line per controller of column `y` (a gnuplot expression over the data columns)
+// against t, optionally the first controller's reference `ref` first.
+std::string lines(const std::vector<Series>& s, const std::string& y, const std::string& ref = "") {
   std::string p = "plot ";
   bool first = true;
-  if (with_ref) {
-    p += "'" + s.front().timeseries + "' using " + x + ":" + ref + " with lines lw 2 dt 2 lc rgb '#000000' title 'reference'";
+  if (!ref.empty()) {
+    p += "'" + s.front().dat + "' using 1:" + ref + " with lines lw 2 dt 2 lc rgb '#000000' title 'reference'";
     first = false;
   }
-  for (const auto& f : s) {
-    p += (first ? "" : ", \\\n     ") + std::string("'") + f.timeseries + "' using " + x + ":" + y + " with lines lw 1 lc rgb '" +
-         controller_colour(f.controller) + "' title '" + f.controller + suffix + "'";
+  // Earlier controllers drawn wider, so that a later one lying on top of them leaves them visible.
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    const std::string lw = std::to_string(1.0 + 0.75 * static_cast<double>(s.size() - 1 - i)).substr(0, 4);
+    p += (first ? "" : ", \\\n     ") + std::string("'") + s[i].dat + "' using 1:" + y + " with lines lw " + lw + " lc rgb '" +
+         controller_colour(s[i].controller) + "' title '" + s[i].controller + "'";
     first = false;
   }
   return p + "\n";
 }
 
-std::string col(const std::string& name) { return "(column('" + name + "'))"; }
-std::string err(const std::string& ref, const std::string& v) { return "(column('" + ref + "')-column('" + v + "'))"; }
+std::string diff(const std::string& ref, const std::string& v) { return "($" + col(ref) + "-$" + col(v) + ")"; }
 
 }  // namespace
 
@@ -42,83 +124,96 @@ std::vector<std::string> draw_trajectory_figures(const std::filesystem::path& di
                                                  const std::string& title, const std::vector<FigureSeries>& series,
                                                  const std::string& summary, double h, std::vector<std::string>& errors) {
   std::vector<std::string> written;
+  if (series.empty()) {
+    errors.push_back(prefix + ": no flights to draw");
+    return written;
+  }
+  std::vector<Series> s;
+  for (const auto& f : series) {
+    const std::string dat = "." + prefix + "_" + f.controller + ".dat";
+    const std::string e = extract(dir / f.timeseries, dir / dat, h);
+    if (!e.empty()) {
+      errors.push_back(prefix + ": " + e);
+      for (const auto& x : s) fs::remove(dir / x.dat);
+      return written;
+    }
+    s.push_back({f.controller, dat});
+  }
   auto draw = [&](const std::string& name, const std::string& body, int w = 1000, int hgt = 700) {
     const std::string file = prefix + "_" + name + ".png";
     const std::string e = run_gnuplot(dir, png_terminal(file, w, hgt) + kHeader + body);
     if (e.empty()) written.push_back(file);
     else errors.push_back(file + ": " + e);
   };
-  const std::string t = col("t");
   // Fig. 2 / 10: the path in 3D with the reference.
   {
     std::string b = "set title '" + title + ": path (paper Fig. 2, 10)'\nset xlabel 'x (m)'\nset ylabel 'y (m)'\nset zlabel 'z (m)' rotate\nset view 60,30\n";
-    b += "splot '" + series.front().timeseries + "' using " + col("x_ref") + ":" + col("y_ref") + ":" + col("z_ref") +
+    b += "splot '" + s.front().dat + "' using " + col("x_ref") + ":" + col("y_ref") + ":" + col("z_ref") +
          " with lines lw 2 dt 2 lc rgb '#000000' title 'reference'";
-    for (const auto& s : series)
-      b += ", \\\n      '" + s.timeseries + "' using " + col("x") + ":" + col("y") + ":" + col("z") + " with lines lc rgb '" +
-           controller_colour(s.controller) + "' title '" + s.controller + "'";
+    for (const auto& f : s)
+      b += ", \\\n      '" + f.dat + "' using " + col("x") + ":" + col("y") + ":" + col("z") + " with lines lc rgb '" +
+           controller_colour(f.controller) + "' title '" + f.controller + "'";
     draw("path3d", b + "\n");
   }
-  // Fig. 3 / 11 and 4 / 12: positions and their errors.
-  auto three = [&](const std::string& name, const std::string& fig, const std::string& ylab, bool errors_only,
+  // Fig. 3 / 11 and 4 / 12: positions and their errors; Fig. 5 / 13 and 6 / 14: the Euler angles
+  // with their references (each controller has its own phi_ref, theta_ref from its position loop:
+  // the reference drawn is the first controller's; the errors are each controller's own).
+  auto three = [&](const std::string& name, const std::string& fig, const std::string& unit, bool errors_only,
                    const std::vector<std::array<std::string, 2>>& chans) {
     std::string b = "set multiplot layout 3,1 title '" + title + ": " + fig + "'\nset xlabel 't (s)'\n";
     for (const auto& [v, r] : chans) {
-      b += "set ylabel '" + (errors_only ? "e_{" + v + "}" : v) + " " + ylab + "'\n";
-      b += errors_only ? lines(series, t, err(r, v)) : lines(series, t, col(v), "", true, col(r));
+      b += "set ylabel '" + (errors_only ? r + " - " + v : v) + " " + unit + "'\n";
+      b += errors_only ? lines(s, diff(r, v)) : lines(s, col(v), col(r));
     }
     draw(name, b + "unset multiplot\n", 1000, 900);
   };
   three("positions", "positions (paper Fig. 3, 11)", "(m)", false, {{"x", "x_ref"}, {"y", "y_ref"}, {"z", "z_ref"}});
   three("position_errors", "position errors, reference - true (paper Fig. 4, 12)", "(m)", true,
         {{"x", "x_ref"}, {"y", "y_ref"}, {"z", "z_ref"}});
-  // Fig. 5 / 13 and 6 / 14: the Euler angles with their references (each controller has its own
-  // phi_ref, theta_ref from its position loop: the reference drawn is the first controller's).
   three("angles", "Euler angles (paper Fig. 5, 13)", "(rad)", false, {{"phi", "phi_ref"}, {"theta", "theta_ref"}, {"psi", "psi_ref"}});
   three("attitude_errors", "attitude errors, reference - true (paper Fig. 6, 14)", "(rad)", true,
         {{"phi", "phi_ref"}, {"theta", "theta_ref"}, {"psi", "psi_ref"}});
   // Fig. 7 / 15: control signals.
+  const std::vector<std::array<std::string, 2>> controls = {{"T", "(N)"}, {"tau_phi", "(N m)"}, {"tau_theta", "(N m)"}, {"tau_psi", "(N m)"}};
   {
     std::string b = "set multiplot layout 4,1 title '" + title + ": control signals, applied (paper Fig. 7, 15)'\nset xlabel 't (s)'\n";
-    for (const auto& [c, u] : std::vector<std::array<std::string, 2>>{{"T", "(N)"}, {"tau_phi", "(N m)"}, {"tau_theta", "(N m)"}, {"tau_psi", "(N m)"}}) {
-      b += "set ylabel '" + c + " " + u + "'\n" + lines(series, t, col(c));
-    }
+    for (const auto& [c, u] : controls) b += "set ylabel '" + c + " " + u + "'\n" + lines(s, col(c));
     draw("controls", b + "unset multiplot\n", 1000, 1100);
   }
-  // Fig. 8 / 16: the metrics of the attitude channels with their intervals (from summary.csv,
-  // the t interval rows), one bar group per metric.
+  // Fig. 8 / 16: the metrics of the attitude channels with their intervals (from summary.csv, the
+  // t-interval rows; columns controller,channel,metric,n,mean,std,ci_low,ci_high,ci_method), one
+  // bar group per metric in kMetricNames order.
   {
-    std::string b = "set multiplot layout 3,1 title '" + title + ": attitude metrics, mean and 95 % interval over the campaign (paper Fig. 8, 16)'\n";
+    std::string b = "set multiplot layout 3,1 title '" + title + ": attitude metrics over the campaign, mean and 95 % t interval (paper Fig. 8, 16)'\n";
     b += "set style data histograms\nset style histogram errorbars gap 2 lw 1\nset style fill solid 0.8 border -1\nset logscale y\n";
-    b += "set ylabel 'value (log)'\n";
+    b += "set xtics (\"RMSE\\n(rad)\" 0, \"MAE\\n(rad)\" 1, \"IAE\\n(rad s)\" 2, \"ISE\\n(rad^2 s)\" 3, \"ITAE\\n(rad s^2)\" 4, "
+         "\"ITSE\\n(rad^2 s^2)\" 5, \"IAC\\n(N m s)\" 6)\n";
+    b += "set ylabel 'value (log scale)'\nset datafile separator ','\nset bmargin 4\n";
     for (const char* ch : {"phi", "theta", "psi"}) {
       b += "set title '" + std::string(ch) + "'\nplot ";
       bool first = true;
-      for (const auto& s : series) {
-        b += (first ? "" : ", \\\n     ") + std::string("'< awk -F, \"\\$1==\\\"") + s.controller + "\\\" && \\$2==\\\"" + ch +
-             "\\\" && \\$9==\\\"t\\\"\" " + summary + "' using 5:7:8:xtic(3) title '" + s.controller + "' lc rgb '" +
-             controller_colour(s.controller) + "'";
+      for (const auto& f : s) {
+        b += (first ? "" : ", \\\n     ") + std::string("'< awk -F, \"\\$1==\\\"") + f.controller + "\\\" && \\$2==\\\"" + ch +
+             "\\\" && \\$9==\\\"t\\\"\" " + summary + "' using 5:7:8 title '" + f.controller + "' lc rgb '" +
+             controller_colour(f.controller) + "'";
         first = false;
       }
       b += "\n";
     }
-    draw("metrics", b + "unset multiplot\n", 1000, 1100);
+    draw("metrics", b + "unset multiplot\n", 1000, 1200);
   }
   // Fig. 9 / 17: the cumulative integral of |u| (IAC so far).
   {
     std::string b = "set multiplot layout 4,1 title '" + title + ": cumulative IAC, h sum |u| (paper Fig. 9, 17)'\nset xlabel 't (s)'\n";
-    const std::string hh = std::to_string(h);
-    for (const auto& [c, u] : std::vector<std::array<std::string, 2>>{{"T", "(N s)"}, {"tau_phi", "(N m s)"}, {"tau_theta", "(N m s)"}, {"tau_psi", "(N m s)"}}) {
-      b += "set ylabel 'IAC " + c + " " + u + "'\nplot ";
-      bool first = true;
-      for (const auto& s : series) {
-        b += (first ? "" : ", \\\n     ") + std::string("acc=0, '") + s.timeseries + "' using " + t + ":(acc=acc+abs(column('" + c + "'))*" + hh +
-             ", acc) with lines lc rgb '" + controller_colour(s.controller) + "' title '" + s.controller + "'";
-        first = false;
-      }
-      b += "\n";
+    for (std::size_t i = 0; i < controls.size(); ++i) {
+      const std::string unit = controls[i][1].substr(0, controls[i][1].size() - 1) + " s)";
+      b += "set ylabel 'IAC " + controls[i][0] + " " + unit + "'\n" + lines(s, std::to_string(kCumulative + static_cast<int>(i)));
     }
     draw("cumulative_iac", b + "unset multiplot\n", 1000, 1100);
+  }
+  for (const auto& f : s) {
+    std::error_code ec;
+    fs::remove(dir / f.dat, ec);
   }
   return written;
 }

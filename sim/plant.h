@@ -7,9 +7,10 @@
 //
 // The equations are written once, below, as templates on the scalar type T: the simulator runs
 // them with T = double (plant_derivative, rk4_step, integrate_period), tuning/identify.cpp with
-// T = ceres::Jet so that automatic differentiation sees exactly the code the simulator runs. Any
-// T with +, -, *, / (also mixed with double), comparison with double and ADL-visible abs, sin, cos
-// works; the values of a Jet's scalar part are then the same bits as the double path.
+// T = ceres::Jet so that automatic differentiation sees exactly the equations the simulator runs.
+// Any T with +, -, *, / (also mixed with double) and ADL-visible sin, cos works. A Jet's scalar
+// part agrees with the double path to a few ulp, not bit for bit: it takes libm's sin and cos
+// where double takes the fdlibm kernels below, and ceres::Jet divides through the reciprocal.
 #pragma once
 
 #include <array>
@@ -103,43 +104,46 @@ struct PeriodCoefficientsT {
 // libm by tests/test_plant_derivative.cpp); otherwise with libm. Measured: RK4 control period
 // (4 substeps) 614 -> 500 ns, 60 s conical PID flight 4.8 -> 4.5 ms. Plain IEEE operations
 // only (no FMA contraction), so every path gives the same bits on every run and thread.
-// For a Jet the same polynomials are differentiated: its scalar part is the double result bit for
-// bit, its derivative the kernel's (within 1e-15 of cos and -sin).
+// Any other T (a Jet) takes the type's own sin and cos (found by ADL): differentiating the kernel
+// polynomials instead made the identification's Jacobians 1.5x as slow, for the same derivative.
 template <class T>
 inline void euler_sincos(const T& phi, const T& theta, const T& psi, T* sn, T* cs) {
-  using std::abs, std::sin, std::cos;
-  constexpr double kPio4 = 0.78539816339744830962;
-  if (!(abs(phi) <= kPio4 && abs(theta) <= kPio4 && abs(psi) <= kPio4)) {
+  using std::sin, std::cos;
+  if constexpr (!std::is_same_v<T, double>) {
     sn[0] = sin(phi), cs[0] = cos(phi);
     sn[1] = sin(theta), cs[1] = cos(theta);
     sn[2] = sin(psi), cs[2] = cos(psi);
-    return;
-  }
-  constexpr double S1 = -1.66666666666666324348e-01, S2 = 8.33333333332248946124e-03,
-                   S3 = -1.98412698298579493134e-04, S4 = 2.75573137070700676789e-06,
-                   S5 = -2.50507602534068634195e-08, S6 = 1.58969099521155010221e-10;
-  constexpr double C1 = 4.16666666666666019037e-02, C2 = -1.38888888888741095749e-03,
-                   C3 = 2.48015872894767294178e-05, C4 = -2.75573143513906633035e-07,
-                   C5 = 2.08757232129817482790e-09, C6 = -1.13596475577881948265e-11;
-  // For double a fourth, zero lane lets the compiler evaluate the lanes as two vector pairs; a Jet
-  // skips it.
-  constexpr int kLanes = std::is_same_v<T, double> ? 4 : 3;
-  const T a[4] = {phi, theta, psi, T(0.0)};
-  for (int i = 0; i < kLanes; ++i) {
-    const T x = a[i];
-    const T z = x * x;
-    const T v = z * x;
-    // The polynomials in z are evaluated in Estrin's form: the RK4 stages are sequential, so the
-    // latency of this chain (not the operation count) sets the speed of the plant.
-    const T z2 = z * z, z4 = z2 * z2;
-    // __kernel_sin(x, 0, 0): x + v (S1 + z S2 + ... + z^5 S6)
-    const T ps = (S1 + z * S2) + z2 * (S3 + z * S4) + z4 * (S5 + z * S6);
-    sn[i] = x + v * ps;
-    // __kernel_cos(x, 0) for |x| <= pi/4: with hz = z/2 and w = 1 - hz, w + ((1 - w - hz) + z r)
-    const T r = z * ((C1 + z * C2) + z2 * (C3 + z * C4) + z4 * (C5 + z * C6));
-    const T hz = 0.5 * z;
-    const T w = 1.0 - hz;
-    cs[i] = w + (((1.0 - w) - hz) + z * r);
+  } else {
+    constexpr double kPio4 = 0.78539816339744830962;
+    if (!(std::abs(phi) <= kPio4 && std::abs(theta) <= kPio4 && std::abs(psi) <= kPio4)) {
+      sn[0] = std::sin(phi), cs[0] = std::cos(phi);
+      sn[1] = std::sin(theta), cs[1] = std::cos(theta);
+      sn[2] = std::sin(psi), cs[2] = std::cos(psi);
+      return;
+    }
+    constexpr double S1 = -1.66666666666666324348e-01, S2 = 8.33333333332248946124e-03,
+                     S3 = -1.98412698298579493134e-04, S4 = 2.75573137070700676789e-06,
+                     S5 = -2.50507602534068634195e-08, S6 = 1.58969099521155010221e-10;
+    constexpr double C1 = 4.16666666666666019037e-02, C2 = -1.38888888888741095749e-03,
+                     C3 = 2.48015872894767294178e-05, C4 = -2.75573143513906633035e-07,
+                     C5 = 2.08757232129817482790e-09, C6 = -1.13596475577881948265e-11;
+    const double a[4] = {phi, theta, psi, 0.0};
+    for (int i = 0; i < 4; ++i) {
+      const double x = a[i];
+      const double z = x * x;
+      const double v = z * x;
+      // The polynomials in z are evaluated in Estrin's form: the RK4 stages are sequential, so the
+      // latency of this chain (not the operation count) sets the speed of the plant.
+      const double z2 = z * z, z4 = z2 * z2;
+      // __kernel_sin(x, 0, 0): x + v (S1 + z S2 + ... + z^5 S6)
+      const double ps = (S1 + z * S2) + z2 * (S3 + z * S4) + z4 * (S5 + z * S6);
+      sn[i] = x + v * ps;
+      // __kernel_cos(x, 0) for |x| <= pi/4: with hz = z/2 and w = 1 - hz, w + ((1 - w - hz) + z r)
+      const double r = z * ((C1 + z * C2) + z2 * (C3 + z * C4) + z4 * (C5 + z * C6));
+      const double hz = 0.5 * z;
+      const double w = 1.0 - hz;
+      cs[i] = w + (((1.0 - w) - hz) + z * r);
+    }
   }
 }
 

@@ -134,13 +134,58 @@ Measurement measure(const StateVector& s, const NoiseOptions& n, Rng& noise, Rng
   return m;
 }
 
+// |cos(theta)| below this is the singularity of eq. (3) (tan(theta) and 1/cos(theta)): within
+// 1e-6 rad of +-pi/2. Only a start state or divergence.max_tilt within 1e-6 of pi/2 reaches it.
+constexpr double kSingularCos = 1e-6;
+
+// The components of a state that are not finite ("theta, q").
+std::string non_finite_components(const StateVector& s) {
+  static constexpr const char* names[12] = {"x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r"};
+  std::string out;
+  for (int i = 0; i < 12; ++i)
+    if (!std::isfinite(s[i])) out += (out.empty() ? "" : ", ") + std::string(names[i]);
+  return out;
+}
+
+// Why a state cannot be flown at all: not finite, or at the singularity of eq. (3); "" otherwise.
+std::string unflyable(const StateVector& s, const std::string& at) {
+  if (!s.allFinite()) return "non-finite state (" + non_finite_components(s) + ")" + at;
+  const double c = std::cos(s[kTheta]);
+  if (std::abs(c) < kSingularCos)
+    return "singular attitude: theta " + num(s[kTheta]) + " rad, cos(theta) " + num(c) + " (eq. 3 divides by cos(theta))" + at;
+  return "";
+}
+
+// Step 2's faults: eq. (22) or eq. (27)-(28) gave a non-finite value (an overflowing gain, a
+// non-finite measurement); "" otherwise.
+std::string position_fault(const PositionCommand& pc, double phi_meas, double theta_meas, const std::string& at) {
+  if (!std::isfinite(pc.thrust_N))
+    return "non-finite thrust T = " + num(pc.thrust_N) + " from eq. (22) (cos(phi) cos(theta) = " +
+           num(std::cos(phi_meas) * std::cos(theta_meas)) + ")" + at;
+  if (!std::isfinite(pc.phi_ref) || !std::isfinite(pc.theta_ref))
+    return "non-finite attitude reference phi_ref = " + num(pc.phi_ref) + ", theta_ref = " + num(pc.theta_ref) +
+           " from eq. (27)-(28) (U_x = " + num(pc.Ux) + ", U_y = " + num(pc.Uy) + ")" + at;
+  return "";
+}
+
+// Step 3's fault: a non-finite command (before saturation, which would hide an infinite one).
+std::string command_fault(const ControlInput& cmd, const std::string& at) {
+  static constexpr const char* names[3] = {"tau_phi", "tau_theta", "tau_psi"};
+  for (int a = 0; a < 3; ++a)
+    if (!std::isfinite(cmd.torque_Nm[a])) return "non-finite command " + std::string(names[a]) + " = " + num(cmd.torque_Nm[a]) + at;
+  return "";
+}
+
+bool finite(const ReferencePoint& r) { return r.pos.allFinite() && r.vel.allFinite() && r.acc.allFinite() && std::isfinite(r.psi); }
+
 // Step 6: why the state at t1 ends the run, or "" when it does not.
 std::string divergence_reason(const StateVector& s, const ReferencePoint& ref, const DivergenceBounds& d, double t1) {
   const std::string at = " at t=" + num(t1) + " s";
-  if (!s.allFinite()) return "non-finite state" + at;
+  if (!s.allFinite()) return "non-finite state (" + non_finite_components(s) + ")" + at;
   const double tilt = std::max(std::abs(s[kPhi]), std::abs(s[kTheta]));
   if (tilt > d.max_tilt_rad)
     return "tilt " + num(tilt) + " rad beyond divergence.max_tilt " + num(d.max_tilt_rad) + " rad" + at;
+  if (std::string u = unflyable(s, at); !u.empty()) return u;
   const double perr = (ref.pos - s.head<3>()).norm();
   if (perr > d.max_position_error_m)
     return "position error " + num(perr) + " m beyond divergence.max_position_error " + num(d.max_position_error_m) + " m" + at;
@@ -181,9 +226,18 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
   const std::vector<DisturbanceTerm> none;
   const std::vector<DisturbanceTerm>& dist = sc.disturbances_enabled ? sc.disturbances : none;
 
-  for (long k = 0; k < n_steps; ++k) {
+  // Numerical faults end the run as diverged, with the reason and the time, like any divergence: a
+  // start that cannot be flown, a non-finite reference, eq. (22)/(27)-(28) or the command overflowing.
+  std::string fault = unflyable(state, " at t=0 s (the initial state)");
+  const long n_fly = fault.empty() ? n_steps : 0;
+  for (long k = 0; k < n_fly; ++k) {
     const double t = static_cast<double>(k) * h;
     const RefSample& now = ring[0];
+    if (!finite(now.ref)) {
+      fault = "non-finite reference at t=" + num(t) + " s";
+      res.t_end = t;
+      break;
+    }
 
     // 1. measurement.
     const Measurement meas = measure(state, sc.noise, noise, vnoise);
@@ -252,9 +306,11 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
 
     // 5. integrate over [t_k, t_k + h), unless the command itself is already lost.
     std::string reason;
-    if (!(std::isfinite(u.thrust_N) && std::isfinite(u.torque_Nm[0]) && std::isfinite(u.torque_Nm[1]) &&
-          std::isfinite(u.torque_Nm[2]))) {
-      reason = "non-finite command at t=" + num(t) + " s";
+    if (!(std::isfinite(pc.thrust_N) && std::isfinite(pc.phi_ref) && std::isfinite(pc.theta_ref) && std::isfinite(cmd.torque_Nm[0]) &&
+          std::isfinite(cmd.torque_Nm[1]) && std::isfinite(cmd.torque_Nm[2]))) {
+      const std::string at = " at t=" + num(t) + " s";
+      reason = position_fault(pc, meas.pose[3], meas.pose[4], at);
+      if (reason.empty()) reason = command_fault(cmd, at);
       res.t_end = t;
     } else {
       integrate_period(plant, u, forcing, h, sc.integration_substeps, state);
@@ -270,6 +326,10 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
       res.reason = std::move(reason);
       break;
     }
+  }
+  if (!fault.empty()) {
+    res.status = RunStatus::kDiverged;
+    res.reason = std::move(fault);
   }
   res.metrics = acc.finish(h);
   // Policy: a diverged run has no metrics (its partial sums would reward flying less).

@@ -48,3 +48,24 @@ add_dependencies(test_verify quadtune)
 if(MPI_CXX_FOUND)
   target_compile_definitions(test_verify PRIVATE QUADTUNE_HAVE_MPI)  # the binary runs under mpirun
 endif()
+quadtune_test(test_identify_cli quadtune::experiments)
+target_compile_definitions(test_identify_cli PRIVATE QUADTUNE_BIN="$<TARGET_FILE:quadtune>" QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(test_identify_cli quadtune)
+
+# Hostile input and faults (issue 10): input paths, strict numbers, message form, hashes, limits,
+# numerical faults, kill-safety of simulate and tune; the fuzz corpora replayed (tests/fuzz/).
+quadtune_test(test_hardening quadtune::cli)
+target_compile_definitions(test_hardening PRIVATE QUADTUNE_BIN="$<TARGET_FILE:quadtune>" QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(test_hardening quadtune)
+quadtune_test(test_fuzz_replay quadtune::experiments)
+target_sources(test_fuzz_replay PRIVATE fuzz/fuzz_common.cpp fuzz/fuzz_experiment.cpp fuzz/fuzz_waypoints.cpp fuzz/fuzz_weights.cpp
+                                        fuzz/fuzz_flight_log.cpp)
+target_compile_definitions(test_fuzz_replay PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# The paper study (experiments/reproduce): tests/test_reproduce.cpp is not registered at this stop:
+# `reproduce` is unfinished (issue 9 open).
+
+option(QUADTUNE_FUZZ "Build the libFuzzer targets of tests/fuzz/ (clang, with QUADTUNE_SANITIZE; scripts/fuzz.sh)" OFF)
+if(QUADTUNE_FUZZ)
+  add_subdirectory(fuzz)
+endif()

@@ -383,7 +383,7 @@ TEST_F(Cli, FelSmokeRunWritesWeightsThatWarmStartAnotherRun) {
 TEST_F(Cli, EveryShippedExperimentSmokeRuns) {
   int n = 0;
   for (const auto& e : fs::directory_iterator(kExperiments)) {
-    if (e.path().extension() != ".toml") continue;
+    if (e.path().extension() != ".toml" || e.path().filename() == "paper.toml") continue;  // paper.toml: the reproduce study's configuration (tests/test_reproduce.cpp)
     ++n;
     SCOPED_TRACE(e.path().string());
     const fs::path out = dir_ / e.path().stem();

@@ -154,7 +154,7 @@ TEST(ShippedExperiments, SpiralLoads) {
 TEST(ShippedExperiments, EveryShippedFileLoads) {
   int n = 0;
   for (const auto& e : fs::directory_iterator(kExperiments)) {
-    if (e.path().extension() != ".toml") continue;
+    if (e.path().extension() != ".toml" || e.path().filename() == "paper.toml") continue;  // paper.toml: the reproduce study's configuration (tests/test_reproduce.cpp)
     ++n;
     EXPECT_NO_THROW(load_experiment(e.path())) << e.path();
   }

@@ -1,1 +1,709 @@
-// placeholder; being written
+#include "tuning/identify.h"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <stdexcept>
+
+#include <ceres/ceres.h>
+#include <ceres/covariance.h>
+#include <ceres/manifold.h>
+#include <Eigen/Dense>
+
+namespace quadtune {
+
+namespace {
+
+constexpr int kNumParams = 8;  // mass, Ix, Iy, Iz, d_z, d_phi, d_theta, d_psi
+constexpr int kObserved[6] = {kX, kY, kZ, kPhi, kTheta, kPsi};  // measured mode
+
+bool fail(std::string* error, const std::string& msg) {
+  if (error) *error = msg;
+  return false;
+}
+std::string num(double v) {  // the shortest text that reads back as v
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
+}
+bool positive(double v) { return std::isfinite(v) && v > 0.0; }
+
+std::array<double, kNumParams> to_array(const ModelParameters& m) {
+  return {m.plant.mass, m.plant.Ix, m.plant.Iy, m.plant.Iz, m.d_z, m.d_torque_Nm[0], m.d_torque_Nm[1], m.d_torque_Nm[2]};
+}
+ModelParameters from_array(const std::array<double, kNumParams>& a, const PlantParams& base) {
+  ModelParameters m;
+  m.plant = base;
+  m.plant.mass = a[0], m.plant.Ix = a[1], m.plant.Iy = a[2], m.plant.Iz = a[3];
+  m.d_z = a[4];
+  m.d_torque_Nm = {a[5], a[6], a[7]};
+  return m;
+}
+
+int parameter_index(std::string_view name) {
+  for (int i = 0; i < kNumParams; ++i)
+    if (kIdentifyParameterNames[i] == name) return i;
+  return -1;
+}
+
+std::string allowed_names() {
+  std::string s;
+  for (auto n : kIdentifyParameterNames) s += (s.empty() ? "" : ", ") + std::string(n);
+  return s;
+}
+
+// What every segment's residual reads: the log, held read-only and shared by all threads.
+struct LogData {
+  double h = 0.0;
+  int substeps = 1;
+  double g = 9.81;
+  const std::vector<StateVector>* state = nullptr;
+  const std::vector<ControlInput>* input = nullptr;
+  std::array<double, kNumParams> scale{};  // physical value = scale * theta
+  std::array<double, 12> inv_residual_scale{};
+};
+
+// The model with scalar T from the scaled parameters theta (physical = scale * theta).
+template <class T>
+PlantParamsT<T> model_params(const LogData& d, const T* theta) {
+  return {theta[0] * d.scale[0], theta[1] * d.scale[1], theta[2] * d.scale[2], theta[3] * d.scale[3], T(d.g)};
+}
+template <class T>
+PlantForcingT<T> model_forcing(const LogData& d, const T* theta) {
+  return {theta[0] * d.scale[0], theta[4] * d.scale[4], {theta[5] * d.scale[5], theta[6] * d.scale[6], theta[7] * d.scale[7]}};
+}
+
+// A prediction that left the finite numbers (a trial step to an absurd inertia) is reported to
+// Ceres as a failed evaluation: it shrinks the step, without the warning a NaN residual prints.
+// NaN and Inf propagate, so the final state tells.
+template <class T>
+bool all_finite(const StateVectorT<T>& s) {
+  using std::isfinite;
+  for (int i = 0; i < 12; ++i)
+    if (!isfinite(s[i])) return false;
+  return true;
+}
+
+// columns = true: the segment starts from the logged state at row k0 and is compared on all 12
+// components at rows k0+1 .. k0+L.
+struct TrueSegment {
+  const LogData* d;
+  int k0, L;
+  template <class T>
+  bool operator()(const T* theta, T* residual) const {
+    const PlantParamsT<T> p = model_params(*d, theta);
+    const PlantForcingT<T> f = model_forcing(*d, theta);
+    const auto& x = *d->state;
+    StateVectorT<T> s;
+    for (int i = 0; i < 12; ++i) s[i] = T(x[k0][i]);
+    for (int j = 1; j <= L; ++j) {
+      const PeriodCoefficientsT<T> c(p, (*d->input)[k0 + j - 1], f);
+      integrate_period_t(c, d->h, d->substeps, s);
+      const StateVector& obs = x[k0 + j];
+      for (int i = 0; i < 12; ++i) residual[(j - 1) * 12 + i] = (s[i] - obs[i]) * d->inv_residual_scale[i];
+    }
+    return all_finite(s);
+  }
+};
+
+// columns = measured: the segment starts from its free initial state x0 at row k0 and is compared
+// on the 6 observed components at rows k0 .. k0+L-1; with `to_next`, out[6 L ..] is then the
+// state predicted at row k0+L (where the next segment starts).
+struct MeasuredSegment {
+  const LogData* d;
+  int k0, L;
+  bool to_next;
+  template <class T>
+  bool operator()(const T* theta, const T* x0, T* out) const {
+    const PlantParamsT<T> p = model_params(*d, theta);
+    const PlantForcingT<T> f = model_forcing(*d, theta);
+    const auto& x = *d->state;
+    StateVectorT<T> s;
+    for (int i = 0; i < 12; ++i) s[i] = x0[i];
+    for (int j = 0; j < L; ++j) {
+      if (j > 0) {
+        const PeriodCoefficientsT<T> c(p, (*d->input)[k0 + j - 1], f);
+        integrate_period_t(c, d->h, d->substeps, s);
+      }
+      const StateVector& obs = x[k0 + j];
+      for (int o = 0; o < 6; ++o) {
+        const int i = kObserved[o];
+        out[j * 6 + o] = (s[i] - obs[i]) * d->inv_residual_scale[i];
+      }
+    }
+    if (to_next) {
+      const PeriodCoefficientsT<T> c(p, (*d->input)[k0 + L - 1], f);
+      integrate_period_t(c, d->h, d->substeps, s);
+      for (int i = 0; i < 12; ++i) out[6 * L + i] = s[i];
+    }
+    return all_finite(s);
+  }
+};
+
+// A starting state for a measured segment: a least-squares quadratic in time through the
+// segment's positions and angles gives the values and first derivatives at its first row; the
+// Euler-angle rates become body rates by inverting eq. (3).
+std::array<double, 12> initial_state_guess(const LogData& d, int k0, int L) {
+  Eigen::MatrixXd A(L, 3);
+  for (int j = 0; j < L; ++j) {
+    const double tj = j * d.h;
+    A(j, 0) = 1.0, A(j, 1) = tj, A(j, 2) = tj * tj;
+  }
+  const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(A);
+  double value[12] = {}, rate[12] = {};
+  for (int i : kObserved) {
+    Eigen::VectorXd b(L);
+    for (int j = 0; j < L; ++j) b[j] = (*d.state)[k0 + j][i];
+    const Eigen::Vector3d c = qr.solve(b);
+    value[i] = c[0], rate[i] = c[1];
+  }
+  std::array<double, 12> s{};
+  for (int i = 0; i < 3; ++i) s[kX + i] = value[kX + i], s[kVx + i] = rate[kX + i];
+  const double phi = value[kPhi], th = value[kTheta];
+  s[kPhi] = phi, s[kTheta] = th, s[kPsi] = value[kPsi];
+  const double dphi = rate[kPhi], dth = rate[kTheta], dpsi = rate[kPsi];
+  s[kP] = dphi - std::sin(th) * dpsi;
+  s[kQ] = std::cos(phi) * dth + std::sin(phi) * std::cos(th) * dpsi;
+  s[kR] = -std::sin(phi) * dth + std::cos(phi) * std::cos(th) * dpsi;
+  return s;
+}
+
+using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+// Residuals and Jacobians of every segment, computed for all segments at once before Ceres asks
+// for them (ceres::EvaluationCallback), in parallel, each segment into its own slots.
+//   block layout of segment s: theta (8), and in measured mode x0_s (12) and, when it has a
+//   junction, x0_{s+1} (12); rows: observations, then the 12 defects of the junction.
+class SegmentEvaluator final : public ceres::EvaluationCallback {
+ public:
+  struct Segment {
+    int k0 = 0, L = 0;
+    bool linked = false;  // measured: has a junction to segment s+1
+    std::unique_ptr<ceres::CostFunction> model;  // autodiff of TrueSegment / MeasuredSegment
+    int rows = 0;                                // residuals Ceres sees
+    // Cache at the last point: residuals, d/dtheta (rows x 8), d/dx0 (rows x 12).
+    std::vector<double> r;
+    RowMajor jt, jx;
+    bool ok = false, has_jac = false;
+  };
+
+  SegmentEvaluator(const LogData& d, bool measured, int threads) : d_(d), measured_(measured), threads_(threads) {}
+
+  void add_segment(int k0, int L, bool linked) {
+    Segment sg;
+    sg.k0 = k0, sg.L = L, sg.linked = linked;
+    if (measured_) {
+      const int n_out = 6 * L + (linked ? 12 : 0);
+      sg.model = std::make_unique<ceres::AutoDiffCostFunction<MeasuredSegment, ceres::DYNAMIC, kNumParams, 12>>(
+          new MeasuredSegment{&d_, k0, L, linked}, n_out);
+      sg.rows = n_out;
+    } else {
+      sg.model = std::make_unique<ceres::AutoDiffCostFunction<TrueSegment, ceres::DYNAMIC, kNumParams>>(new TrueSegment{&d_, k0, L}, 12 * L);
+      sg.rows = 12 * L;
+    }
+    sg.r.assign(sg.rows, 0.0);
+    sg.jt.setZero(sg.rows, kNumParams);
+    if (measured_) sg.jx.setZero(sg.rows, 12);
+    segments_.push_back(std::move(sg));
+  }
+
+  // Where the parameters live (Ceres updates them in place before each evaluation).
+  void bind(double* theta, std::vector<std::array<double, 12>>* x0) { theta_ = theta, x0_ = x0; }
+  // 1 / continuity_scale, or 0 to leave the segments independent (the defect rows vanish).
+  void set_defect_weight(double w) { defect_weight_ = w; }
+  double defect_weight() const { return defect_weight_; }
+
+  void PrepareForEvaluation(bool evaluate_jacobians, bool new_evaluation_point) override {
+    if (!new_evaluation_point && (have_jacobians_ || !evaluate_jacobians)) return;
+    evaluate_all(evaluate_jacobians);
+  }
+
+  void evaluate_all(bool jacobians) {
+    const int n = static_cast<int>(segments_.size());
+#pragma omp parallel for schedule(static) num_threads(threads_)
+    for (int s = 0; s < n; ++s) evaluate(s, jacobians);
+    have_jacobians_ = jacobians;
+  }
+
+  const Segment& segment(int s) const { return segments_[s]; }
+  int size() const { return static_cast<int>(segments_.size()); }
+
+ private:
+  void evaluate(int s, bool jacobians) {
+    Segment& sg = segments_[s];
+    const int n_out = sg.model->num_residuals();
+    const double* params[2] = {theta_, measured_ ? (*x0_)[s].data() : nullptr};
+    double* jac[2] = {sg.jt.data(), measured_ ? sg.jx.data() : nullptr};
+    sg.ok = sg.model->Evaluate(params, sg.r.data(), jacobians ? jac : nullptr);
+    sg.has_jac = jacobians && sg.ok;
+    if (!sg.ok || !sg.linked) return;
+    // The junction: (predicted state at the next start - x0_{s+1}) * w.
+    const double w = defect_weight_;
+    const auto& next = (*x0_)[s + 1];
+    for (int i = 0; i < 12; ++i) {
+      const int row = n_out - 12 + i;
+      sg.r[row] = (sg.r[row] - next[i]) * w;
+      if (jacobians) sg.jt.row(row) *= w, sg.jx.row(row) *= w;
+    }
+  }
+
+  const LogData& d_;
+  bool measured_;
+  int threads_;
+  double* theta_ = nullptr;
+  std::vector<std::array<double, 12>>* x0_ = nullptr;
+  double defect_weight_ = 0.0;
+  bool have_jacobians_ = false;
+  std::vector<Segment> segments_;
+};
+
+// What Ceres sees of segment s: the evaluator's cached values.
+class CachedSegmentCost final : public ceres::CostFunction {
+ public:
+  CachedSegmentCost(SegmentEvaluator* ev, int s, bool measured) : ev_(ev), s_(s) {
+    const auto& sg = ev->segment(s);
+    set_num_residuals(sg.rows);
+    mutable_parameter_block_sizes()->push_back(kNumParams);
+    if (measured) mutable_parameter_block_sizes()->push_back(12);
+    if (sg.linked) mutable_parameter_block_sizes()->push_back(12);
+  }
+  bool Evaluate(double const* const* /*parameters: the evaluator's*/, double* residuals, double** jacobians) const override {
+    const auto& sg = ev_->segment(s_);
+    if (jacobians && !sg.has_jac) ev_->evaluate_all(true);  // not announced: evaluate now
+    if (!sg.ok) return false;
+    std::copy(sg.r.begin(), sg.r.end(), residuals);
+    if (!jacobians) return true;
+    if (jacobians[0]) std::copy(sg.jt.data(), sg.jt.data() + sg.jt.size(), jacobians[0]);
+    if (sg.jx.size() && jacobians[1]) std::copy(sg.jx.data(), sg.jx.data() + sg.jx.size(), jacobians[1]);
+    if (sg.linked && jacobians[2]) {
+      Eigen::Map<RowMajor> jn(jacobians[2], sg.rows, 12);
+      jn.setZero();
+      for (int i = 0; i < 12; ++i) jn(sg.rows - 12 + i, i) = -ev_->defect_weight();
+    }
+    return true;
+  }
+
+ private:
+  SegmentEvaluator* ev_;
+  int s_;
+};
+
+// r = R (y - y0): the linearised, initial-state-free problem whose covariance ceres::Covariance
+// computes (its J'J is the Schur complement of the fit's J'J).
+class LinearCost final : public ceres::CostFunction {
+ public:
+  explicit LinearCost(Eigen::MatrixXd R) : R_(std::move(R)) {
+    set_num_residuals(static_cast<int>(R_.rows()));
+    mutable_parameter_block_sizes()->push_back(static_cast<int>(R_.cols()));
+  }
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
+    const Eigen::Map<const Eigen::VectorXd> y(parameters[0], R_.cols());
+    Eigen::Map<Eigen::VectorXd>(residuals, R_.rows()) = R_ * y;
+    if (jacobians && jacobians[0])
+      Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(jacobians[0], R_.rows(), R_.cols()) = R_;
+    return true;
+  }
+
+ private:
+  Eigen::MatrixXd R_;
+};
+
+}  // namespace
+
+bool FlightLog::IsValid(LogColumns columns, std::string* error) const {
+  if (!positive(control_period_s)) return fail(error, "control_period must be finite and > 0 (s), got " + num(control_period_s));
+  if (integration_substeps < 1 || integration_substeps > 100000)
+    return fail(error, "integration_substeps must be in [1, 100000], got " + std::to_string(integration_substeps));
+  if (state.size() != t.size() || input.size() != t.size())
+    return fail(error, "log has " + std::to_string(t.size()) + " times, " + std::to_string(state.size()) + " states and " +
+                           std::to_string(input.size()) + " inputs; expected equal counts");
+  const double h = control_period_s;
+  for (std::size_t k = 0; k < t.size(); ++k) {
+    const std::string row = "row " + std::to_string(k);
+    if (!std::isfinite(t[k])) return fail(error, row + ": t must be finite, got " + num(t[k]));
+    if (k > 0) {
+      const double dt = t[k] - t[k - 1];
+      const double tol = 1e-9 * h + 4.0 * std::numeric_limits<double>::epsilon() * std::abs(t[k]);
+      if (!(std::abs(dt - h) <= tol))
+        return fail(error, row + ": t must step by the control period " + num(h) + " s, got " + num(t[k - 1]) + " -> " + num(t[k]));
+    }
+    const ControlInput& u = input[k];
+    if (!std::isfinite(u.thrust_N) || !std::isfinite(u.torque_Nm[0]) || !std::isfinite(u.torque_Nm[1]) || !std::isfinite(u.torque_Nm[2]))
+      return fail(error, row + ": inputs T, tau_phi, tau_theta, tau_psi must be finite");
+    for (int i = 0; i < 12; ++i) {
+      const bool observed = columns == LogColumns::kTrue || i == kX || i == kY || i == kZ || i == kPhi || i == kTheta || i == kPsi;
+      if (observed && !std::isfinite(state[k][i]))
+        return fail(error, row + ": state component " + std::to_string(i) + " must be finite, got " + num(state[k][i]));
+    }
+  }
+  return true;
+}
+
+bool IdentifyOptions::IsValid(std::string* error) const {
+  if (fit.empty()) return fail(error, "fit must name at least one parameter; allowed: " + allowed_names());
+  for (std::size_t i = 0; i < fit.size(); ++i) {
+    if (parameter_index(fit[i]) < 0) return fail(error, "fit: unknown parameter \"" + fit[i] + "\"; allowed: " + allowed_names());
+    for (std::size_t j = 0; j < i; ++j)
+      if (fit[j] == fit[i]) return fail(error, "fit: parameter \"" + fit[i] + "\" named twice");
+  }
+  const int min_steps = columns == LogColumns::kMeasured ? 3 : 1;
+  if (segment_steps < min_steps || segment_steps > 1000000)
+    return fail(error, "segment_steps must be in [" + std::to_string(min_steps) + ", 1000000] with columns = " +
+                           std::string(to_string(columns)) + ", got " + std::to_string(segment_steps));
+  if (threads < 1 || threads > 1024) return fail(error, "threads must be in [1, 1024], got " + std::to_string(threads));
+  if (!positive(true_state_scale)) return fail(error, "true_state_scale must be finite and > 0, got " + num(true_state_scale));
+  if (!positive(position_noise_std_m))
+    return fail(error, "position_noise_std must be finite and > 0 (m), got " + num(position_noise_std_m));
+  if (!positive(attitude_noise_std_rad))
+    return fail(error, "attitude_noise_std must be finite and > 0 (rad), got " + num(attitude_noise_std_rad));
+  if (!(continuity_scale >= 0.0) || !std::isfinite(continuity_scale))
+    return fail(error, "continuity_scale must be finite and >= 0 (0: independent segments), got " + num(continuity_scale));
+  if (!(min_reciprocal_condition_number > 0.0 && min_reciprocal_condition_number < 1.0))
+    return fail(error, "min_reciprocal_condition_number must be in (0, 1), got " + num(min_reciprocal_condition_number));
+  if (max_num_iterations < 1) return fail(error, "max_num_iterations must be >= 1, got " + std::to_string(max_num_iterations));
+  if (!(function_tolerance >= 0.0) || !std::isfinite(function_tolerance))
+    return fail(error, "function_tolerance must be finite and >= 0, got " + num(function_tolerance));
+  if (!(gradient_tolerance >= 0.0) || !std::isfinite(gradient_tolerance))
+    return fail(error, "gradient_tolerance must be finite and >= 0, got " + num(gradient_tolerance));
+  if (!(parameter_tolerance >= 0.0) || !std::isfinite(parameter_tolerance))
+    return fail(error, "parameter_tolerance must be finite and >= 0, got " + num(parameter_tolerance));
+  return true;
+}
+
+IdentifyResult identify(const FlightLog& log, const ModelParameters& start, const IdentifyOptions& options) {
+  std::string err;
+  if (!options.IsValid(&err)) throw std::invalid_argument("identify: " + err);
+  if (!log.IsValid(options.columns, &err)) throw std::invalid_argument("identify: flight log: " + err);
+  const bool measured = options.columns == LogColumns::kMeasured;
+  const long rows = static_cast<long>(log.rows());
+  const int S = options.segment_steps;
+  if (rows < S + 1)
+    throw std::invalid_argument("identify: flight log has " + std::to_string(rows) + " rows, fewer than one segment (segment_steps " +
+                                std::to_string(S) + " needs at least " + std::to_string(S + 1) + ")");
+  const std::array<double, kNumParams> start_values = to_array(start);
+  for (int i = 0; i < 4; ++i)
+    if (!positive(start_values[i]))
+      throw std::invalid_argument("identify: starting " + std::string(kIdentifyParameterNames[i]) + " must be finite and > 0, got " +
+                                  num(start_values[i]));
+  for (int i = 4; i < kNumParams; ++i)
+    if (!std::isfinite(start_values[i]))
+      throw std::invalid_argument("identify: starting " + std::string(kIdentifyParameterNames[i]) + " must be finite, got " +
+                                  num(start_values[i]));
+  if (!positive(start.plant.g)) throw std::invalid_argument("identify: plant.g must be finite and > 0, got " + num(start.plant.g));
+
+  // Scaled parameters theta = value / scale: mass and inertias relative to their start, the
+  // disturbances in units of 1 m/s^2 and 1e-3 N m (the size of the paper's eq. 43-47 terms).
+  LogData d;
+  d.h = log.control_period_s;
+  d.substeps = log.integration_substeps;
+  d.g = start.plant.g;
+  d.state = &log.state;
+  d.input = &log.input;
+  d.scale = {start_values[0], start_values[1], start_values[2], start_values[3], 1.0, 1e-3, 1e-3, 1e-3};
+  for (int i = 0; i < 12; ++i) d.inv_residual_scale[i] = 1.0 / options.true_state_scale;
+  if (measured) {
+    for (int i = 0; i < 3; ++i) d.inv_residual_scale[kX + i] = 1.0 / options.position_noise_std_m;
+    for (int i = 0; i < 3; ++i) d.inv_residual_scale[kPhi + i] = 1.0 / options.attitude_noise_std_rad;
+  }
+
+  std::vector<int> fit_index;
+  for (const auto& n : options.fit) fit_index.push_back(parameter_index(n));
+  const int n_fit = static_cast<int>(fit_index.size());
+
+  // Segments.
+  struct Span { int k0, L; };
+  std::vector<Span> spans;
+  if (!measured) {
+    const long n_int = rows - 1;
+    const long n_seg = std::max<long>(1, n_int / S);
+    for (long s = 0; s < n_seg; ++s) {
+      const long k0 = s * S;
+      spans.push_back({static_cast<int>(k0), static_cast<int>(s + 1 == n_seg ? n_int - k0 : S)});
+    }
+  } else {
+    const long n_seg = std::max<long>(1, rows / S);
+    for (long s = 0; s < n_seg; ++s) {
+      const long k0 = s * S;
+      spans.push_back({static_cast<int>(k0), static_cast<int>(s + 1 == n_seg ? rows - k0 : S)});
+    }
+  }
+  const int n_seg = static_cast<int>(spans.size());
+  const bool linked = measured && options.continuity_scale > 0.0 && n_seg > 1;
+
+  // The problem: theta (8, unfitted entries held by a SubsetManifold) and, measured, x0 per segment.
+  double theta[kNumParams];
+  for (int i = 0; i < kNumParams; ++i) theta[i] = start_values[i] / d.scale[i];
+  std::vector<std::array<double, 12>> x0(measured ? n_seg : 0);
+  SegmentEvaluator ev(d, measured, options.threads);
+  ev.bind(theta, &x0);
+  ceres::Problem::Options po;
+  po.evaluation_callback = &ev;
+  ceres::Problem problem(po);
+  long m_obs = 0;
+  for (int s = 0; s < n_seg; ++s) {
+    const Span& sp = spans[s];
+    const bool to_next = linked && s + 1 < n_seg;
+    ev.add_segment(sp.k0, sp.L, to_next);
+    m_obs += (measured ? 6 : 12) * sp.L;
+    if (measured) x0[s] = initial_state_guess(d, sp.k0, sp.L);
+  }
+  for (int s = 0; s < n_seg; ++s) {
+    auto* c = new CachedSegmentCost(&ev, s, measured);
+    if (!measured) problem.AddResidualBlock(c, nullptr, theta);
+    else if (ev.segment(s).linked) problem.AddResidualBlock(c, nullptr, theta, x0[s].data(), x0[s + 1].data());
+    else problem.AddResidualBlock(c, nullptr, theta, x0[s].data());
+  }
+  std::vector<int> constant;
+  for (int i = 0; i < kNumParams; ++i)
+    if (std::find(fit_index.begin(), fit_index.end(), i) == fit_index.end()) constant.push_back(i);
+  if (!constant.empty()) problem.SetManifold(theta, new ceres::SubsetManifold(kNumParams, constant));
+  // Mass and inertias stay positive: at least 1e-6 of their start.
+  for (int i : fit_index)
+    if (i < 4) problem.SetParameterLowerBound(theta, i, 1e-6);
+
+  ceres::Solver::Options so;
+  so.minimizer_type = ceres::TRUST_REGION;
+  so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+  so.max_num_iterations = options.max_num_iterations;
+  so.function_tolerance = options.function_tolerance;
+  so.gradient_tolerance = options.gradient_tolerance;
+  so.parameter_tolerance = options.parameter_tolerance;
+  so.num_threads = 1;  // the evaluator runs the threads (see the header: determinism)
+  so.logging_type = ceres::SILENT;
+  so.minimizer_progress_to_stdout = false;
+  // With bounds Ceres would run a projected line search after each step, evaluating the Jacobian
+  // at every candidate (it calls the search "not terribly effective", issue 187); Plus() already
+  // projects the step onto the bounds.
+  so.max_num_line_search_step_size_iterations = 0;
+  so.dense_linear_algebra_library_type = ceres::EIGEN;  // no multithreaded BLAS: same bits everywhere
+  if (measured) {
+    // Banded in the initial states, bordered by theta: sparse Cholesky (Eigen's, no BLAS).
+    so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+    so.sparse_linear_algebra_library_type = ceres::EIGEN_SPARSE;
+  } else {
+    so.linear_solver_type = ceres::DENSE_QR;
+  }
+
+  IdentifyResult res;
+  std::vector<std::pair<std::string, ceres::Solver::Summary>> stages;
+  if (linked) {
+    // Two stages: junctions scaled like the measurement noise (the initial states, fitted to
+    // their own segments, are then not far from consistent), loose tolerances, a start for
+    // the second; then at continuity_scale, warm-started (a large trust region: close to
+    // Gauss-Newton). On the tests' conical flights this takes about half the iterations of
+    // starting with independent segments and tightening a hundredfold per stage, for the same
+    // minimum.
+    const double noise = std::max(options.position_noise_std_m, options.attitude_noise_std_rad);
+    ceres::Solver::Options first = so;
+    first.function_tolerance = std::max(so.function_tolerance, 1e-6);
+    first.parameter_tolerance = std::max(so.parameter_tolerance, 1e-6);
+    ceres::Solver::Options second = so;
+    second.initial_trust_region_radius = 1e8;
+    if (noise > options.continuity_scale) {
+      ev.set_defect_weight(1.0 / noise);
+      stages.emplace_back("continuity " + num(noise), ceres::Solver::Summary{});
+      ceres::Solve(first, &problem, &stages.back().second);
+    } else {
+      second = so;
+    }
+    ev.set_defect_weight(1.0 / options.continuity_scale);
+    stages.emplace_back("continuity " + num(options.continuity_scale), ceres::Solver::Summary{});
+    ceres::Solve(second, &problem, &stages.back().second);
+  } else {
+    stages.emplace_back(measured ? "independent segments" : "true states", ceres::Solver::Summary{});
+    ceres::Solve(so, &problem, &stages.back().second);
+  }
+  for (const auto& [name, sm] : stages) {
+    res.brief_report += (res.brief_report.empty() ? "" : "\n") + name + ": " + sm.BriefReport();
+    res.full_report += (res.full_report.empty() ? "" : "\n") + ("Stage: " + name + "\n") + sm.FullReport();
+    res.iterations += std::max(0, static_cast<int>(sm.iterations.size()) - 1);  // iteration 0 is the start
+    res.solver_seconds += sm.total_time_in_seconds;
+  }
+  const ceres::Solver::Summary& summary = stages.back().second;
+  res.termination = ceres::TerminationTypeToString(summary.termination_type);
+  res.converged = summary.termination_type == ceres::CONVERGENCE;
+  res.final_cost = summary.final_cost;
+  res.num_segments = n_seg;
+  res.num_residuals = m_obs + (linked ? 12L * (n_seg - 1) : 0L);
+  res.num_free_parameters = n_fit + (measured ? 12L * n_seg : 0L);
+
+  std::array<double, kNumParams> est{};
+  for (int i = 0; i < kNumParams; ++i) est[i] = (std::find(fit_index.begin(), fit_index.end(), i) == fit_index.end())
+                                                    ? start_values[i] : theta[i] * d.scale[i];
+  res.estimate = from_array(est, start.plant);
+
+  // Residuals and Jacobians at the estimate (the evaluator, threaded, each segment its own slots).
+  ev.evaluate_all(true);
+  std::array<double, 12> sum_sq{};
+  std::array<long, 12> count{};
+  double ssr = 0.0;
+  for (int s = 0; s < n_seg; ++s) {
+    const auto& sg = ev.segment(s);
+    if (!sg.ok) throw std::runtime_error("identify: residual evaluation failed at the estimate (segment " + std::to_string(s) + ")");
+    const int n_obs = (measured ? 6 : 12) * sg.L;
+    for (int k = 0; k < sg.rows; ++k) {
+      ssr += sg.r[k] * sg.r[k];
+      if (k >= n_obs) continue;
+      const int i = measured ? kObserved[k % 6] : k % 12;
+      const double e = sg.r[k] / d.inv_residual_scale[i];
+      sum_sq[i] += e * e;
+      ++count[i];
+    }
+  }
+  for (int i = 0; i < 12; ++i)
+    res.residual_rms[i] = count[i] > 0 ? std::sqrt(sum_sq[i] / static_cast<double>(count[i])) : std::numeric_limits<double>::quiet_NaN();
+  const long dof = res.num_residuals - res.num_free_parameters;
+  res.residual_variance = dof > 0 ? ssr / static_cast<double>(dof) : std::numeric_limits<double>::quiet_NaN();
+
+  // R (n_fit x n_fit) with R'R = the Schur complement of the initial states in J'J, by QR over
+  // the segments in order. Measured: the carried rows C act on [x0_s | theta]; segment s appends
+  // its rows on [x0_s | x0_{s+1} | theta]; a QR eliminates x0_s, and what it leaves on
+  // [x0_{s+1} | theta] is carried on. True: no initial states, the rows on theta are folded in.
+  const auto fitted = [&](const RowMajor& jt, int row) {
+    Eigen::RowVectorXd v(n_fit);
+    for (int j = 0; j < n_fit; ++j) v[j] = jt(row, fit_index[j]);
+    return v;
+  };
+  const auto qr_r = [](Eigen::MatrixXd M) {  // upper-triangular R of M (at least cols rows)
+    if (M.rows() < M.cols()) {
+      const long r0 = M.rows();
+      M.conservativeResize(M.cols(), Eigen::NoChange);
+      M.bottomRows(M.cols() - r0).setZero();
+    }
+    const Eigen::HouseholderQR<Eigen::MatrixXd> qr(M);
+    Eigen::MatrixXd R = qr.matrixQR().topRows(M.cols()).triangularView<Eigen::Upper>();
+    return R;
+  };
+  Eigen::MatrixXd R;
+  if (!measured) {
+    Eigen::MatrixXd carry(0, n_fit);
+    for (int s = 0; s < n_seg; ++s) {
+      const auto& sg = ev.segment(s);
+      Eigen::MatrixXd M(carry.rows() + sg.rows, n_fit);
+      M.topRows(carry.rows()) = carry;
+      for (int k = 0; k < sg.rows; ++k) M.row(carry.rows() + k) = fitted(sg.jt, k);
+      carry = qr_r(std::move(M));
+    }
+    R = carry;
+  } else {
+    Eigen::MatrixXd carry(0, 12 + n_fit);  // on [x0_s | theta]
+    const double w = ev.defect_weight();
+    for (int s = 0; s < n_seg; ++s) {
+      const auto& sg = ev.segment(s);
+      const int nx = sg.linked ? 24 : 12;
+      Eigen::MatrixXd M = Eigen::MatrixXd::Zero(carry.rows() + sg.rows, nx + n_fit);
+      M.block(0, 0, carry.rows(), 12) = carry.leftCols(12);
+      M.block(0, nx, carry.rows(), n_fit) = carry.rightCols(n_fit);
+      for (int k = 0; k < sg.rows; ++k) {
+        const long row = carry.rows() + k;
+        M.block(row, 0, 1, 12) = sg.jx.row(k);
+        M.block(row, nx, 1, n_fit) = fitted(sg.jt, k);
+      }
+      if (sg.linked)
+        for (int i = 0; i < 12; ++i) M(carry.rows() + sg.rows - 12 + i, 12 + i) = -w;
+      const Eigen::MatrixXd Rm = qr_r(std::move(M));
+      carry = Rm.block(12, 12, Rm.rows() - 12, Rm.cols() - 12);  // x0_s eliminated
+    }
+    R = carry;  // the last segment has no junction: carry acts on theta only
+  }
+
+  // Identifiability: null directions of R (theta units) from its SVD; a parameter whose unit
+  // vector lies at least half (in norm) in the null space is not identifiable. Then, while the
+  // rest is still rank-deficient, the parameter loading most on the weakest direction is dropped.
+  const double sv_ratio = std::sqrt(options.min_reciprocal_condition_number);
+  std::vector<char> identifiable(n_fit, 1);
+  {
+    const Eigen::JacobiSVD<Eigen::MatrixXd> svd(R, Eigen::ComputeFullV);
+    const Eigen::VectorXd sv = svd.singularValues();
+    const double smax = sv.size() ? sv[0] : 0.0;
+    for (int j = 0; j < n_fit; ++j) {
+      double load = 0.0;
+      for (int k = 0; k < n_fit; ++k)
+        if (!(sv[k] > sv_ratio * smax)) load += svd.matrixV()(j, k) * svd.matrixV()(j, k);
+      if (load >= 0.25) identifiable[j] = 0;
+    }
+  }
+  for (;;) {
+    std::vector<int> idx;
+    for (int j = 0; j < n_fit; ++j)
+      if (identifiable[j]) idx.push_back(j);
+    if (idx.empty()) break;
+    Eigen::MatrixXd Rs(n_fit, idx.size());
+    for (std::size_t j = 0; j < idx.size(); ++j) Rs.col(j) = R.col(idx[j]);
+    const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Rs, Eigen::ComputeFullV);
+    const Eigen::VectorXd sv = svd.singularValues();
+    const long last = sv.size() - 1;
+    if (sv[last] > sv_ratio * sv[0]) break;
+    int worst = 0;
+    for (std::size_t j = 1; j < idx.size(); ++j)
+      if (std::abs(svd.matrixV()(j, last)) > std::abs(svd.matrixV()(worst, last))) worst = static_cast<int>(j);
+    identifiable[idx[worst]] = 0;
+  }
+  std::vector<int> idx;
+  std::string unidentified;
+  for (int j = 0; j < n_fit; ++j) {
+    if (identifiable[j]) idx.push_back(j);
+    else unidentified += (unidentified.empty() ? "" : ", ") + options.fit[j];
+  }
+
+  // Covariance of the identifiable ones (theta units) by ceres::Covariance on r = R_idx (y - y0).
+  const int q = static_cast<int>(idx.size());
+  Eigen::MatrixXd cov_theta = Eigen::MatrixXd::Constant(n_fit, n_fit, std::numeric_limits<double>::quiet_NaN());
+  if (q > 0) {
+    Eigen::MatrixXd Rq(n_fit, q);
+    for (int j = 0; j < q; ++j) Rq.col(j) = R.col(idx[j]);
+    std::vector<double> y(q, 0.0);
+    ceres::Problem cp;
+    cp.AddResidualBlock(new LinearCost(Rq), nullptr, y.data());
+    ceres::Covariance::Options co;
+    co.algorithm_type = ceres::DENSE_SVD;
+    co.min_reciprocal_condition_number = options.min_reciprocal_condition_number;
+    co.null_space_rank = 0;
+    co.num_threads = 1;
+    ceres::Covariance cov(co);
+    const std::vector<const double*> blocks = {y.data()};
+    if (cov.Compute(blocks, &cp)) {
+      std::vector<double> c(static_cast<std::size_t>(q) * q);
+      cov.GetCovarianceMatrix(blocks, c.data());
+      for (int a = 0; a < q; ++a)
+        for (int b = 0; b < q; ++b)  // symmetric to the bit (the SVD's product is only to rounding)
+          cov_theta(idx[a], idx[b]) = 0.5 * (c[static_cast<std::size_t>(a) * q + b] + c[static_cast<std::size_t>(b) * q + a]);
+      res.covariance_ok = true;
+    } else {
+      res.covariance_message = "ceres::Covariance failed (Jacobian rank-deficient at min_reciprocal_condition_number " +
+                               num(options.min_reciprocal_condition_number) + ")";
+    }
+  } else {
+    res.covariance_message = "no fitted parameter is identifiable";
+  }
+  if (!unidentified.empty())
+    res.covariance_message += (res.covariance_message.empty() ? "" : "; ") + std::string("not identifiable from this log: ") + unidentified;
+  const double var_scale = options.scale_covariance ? res.residual_variance : 1.0;
+
+  res.correlation = Eigen::MatrixXd::Constant(n_fit, n_fit, std::numeric_limits<double>::quiet_NaN());
+  for (int a = 0; a < n_fit; ++a) {
+    const int ia = fit_index[a];
+    ParameterEstimate pe;
+    pe.name = options.fit[a];
+    pe.start = start_values[ia];
+    pe.estimate = est[ia];
+    pe.identifiable = identifiable[a] != 0;
+    if (!pe.identifiable) {
+      pe.std_error = std::numeric_limits<double>::infinity();
+    } else if (!res.covariance_ok) {
+      pe.std_error = std::numeric_limits<double>::quiet_NaN();
+    } else {
+      pe.std_error = d.scale[ia] * std::sqrt(var_scale * cov_theta(a, a));
+      for (int b = 0; b < n_fit; ++b)
+        if (identifiable[b]) res.correlation(a, b) = cov_theta(a, b) / std::sqrt(cov_theta(a, a) * cov_theta(b, b));
+    }
+    pe.ci_low = pe.estimate - 1.96 * pe.std_error;
+    pe.ci_high = pe.estimate + 1.96 * pe.std_error;
+    res.parameters.push_back(pe);
+  }
+  return res;
+}
+
+}  // namespace quadtune

@@ -1,8 +1,11 @@
 #include "experiments/cli/common.h"
 
+#include <charconv>
 #include <csignal>
 #include <cstdio>
+#include <string_view>
 
+#include <CLI/CLI.hpp>
 #include <unistd.h>
 
 namespace quadtune::cli {
@@ -16,6 +19,32 @@ extern "C" void on_stop_signal(int sig) {
   std::signal(sig, SIG_DFL);  // a second signal ends the process at once
 }
 }  // namespace
+
+std::string check_decimal_integer(const std::string& text, std::int64_t lo, std::int64_t hi, std::int64_t* value) {
+  const std::string expected = "expected a decimal integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+  std::string shown = "\"";
+  for (char c : text.substr(0, 40)) shown += (static_cast<unsigned char>(c) < 0x20) ? '?' : c;
+  shown += text.size() > 40 ? "...\"" : "\"";
+  std::string_view d = text;
+  const bool negative = !d.empty() && d.front() == '-';
+  if (negative) d.remove_prefix(1);
+  bool ok = !d.empty() && d.find_first_not_of("0123456789") == std::string_view::npos;
+  if (ok && d.size() > 1 && d.front() == '0') ok = false;  // "010": not octal, not decimal either
+  if (ok && negative && (d == "0" || lo >= 0)) ok = false;
+  if (!ok) return "found " + shown + ", " + expected;
+  std::int64_t v = 0;
+  const auto r = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (r.ec == std::errc::result_out_of_range) return "found " + text + " (beyond the 64-bit integer range), " + expected;
+  if (r.ec != std::errc() || r.ptr != text.data() + text.size()) return "found " + shown + ", " + expected;
+  if (v < lo || v > hi) return "found " + text + ", " + expected;
+  if (value) *value = v;
+  return "";
+}
+
+CLI::Validator DecimalInteger(std::int64_t lo, std::int64_t hi) {
+  return CLI::Validator([lo, hi](std::string& s) { return check_decimal_integer(s, lo, hi); },
+                        "INT in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]", "DecimalInteger");
+}
 
 void install_stop_handlers() {
   std::signal(SIGINT, on_stop_signal);

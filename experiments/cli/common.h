@@ -5,11 +5,13 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstdint>
 #include <cstdio>
 #include <string>
 
 namespace CLI {
 class App;
+class Validator;
 }
 
 namespace quadtune::cli {
@@ -21,6 +23,16 @@ inline constexpr int kExitBadInput = 2;     // invalid input: file, line or key,
 inline constexpr int kExitDiverged = 3;     // simulate: the flight diverged (files written)
 inline constexpr int kExitInterrupted = 130;  // SIGINT (128 + 2)
 inline constexpr int kExitTerminated = 143;   // SIGTERM (128 + 15)
+
+// The check of every integer flag (simulate --seed, --timeseries every N; tune --seed, --budget,
+// --threads; ...): plain decimal digits, a '-' only where lo < 0, nothing else -- no '+', no
+// spaces, no leading zeros ("010" is not octal here), no "0x" -- and a value in [lo, hi] (a value
+// beyond the 64-bit range is refused, never clamped). Use: add_option(...)->check(DecimalInteger(0, 100)).
+// CLI11 shows a failure as "--seed: found "010", expected a decimal integer in [0, ...]".
+CLI::Validator DecimalInteger(std::int64_t lo, std::int64_t hi);
+// The same test on a string ("" when `text` is valid, else "found ..., expected ..."), for flags
+// whose value is parsed by hand.
+std::string check_decimal_integer(const std::string& text, std::int64_t lo, std::int64_t hi, std::int64_t* value = nullptr);
 
 // SIGINT and SIGTERM set a flag instead of killing the process; long work polls it and stops
 // cleanly. A second signal kills at once (the default action is restored by the first).

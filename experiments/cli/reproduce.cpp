@@ -1,6 +1,87 @@
+// `quadtune reproduce`: the paper's study end to end (experiments/reproduce.h); files of
+// docs/outputs.md ("reproduce"). Configuration: experiments/paper.toml.
+#include <cstdio>
+#include <memory>
+
 #include <CLI/CLI.hpp>
+
 #include "experiments/cli/commands.h"
 #include "experiments/cli/common.h"
+#include "experiments/output_folder.h"
+#include "experiments/reproduce.h"
+
 namespace quadtune::cli {
-Runner add_reproduce(CLI::App&, const std::string&) { return [] { return kExitBadInput; }; }
+namespace fs = std::filesystem;
+namespace {
+
+struct ReproduceArgs {
+  std::string config = "experiments/paper.toml";
+  std::string out;
+  bool quick = false, quiet = false;
+  int threads = 0;
+};
+
+int run_reproduce_command(const ReproduceArgs& a, const std::string& command_line) {
+  ReproduceOptions o;
+  try {
+    o.config = load_study_config(a.config, a.quick);
+  } catch (const ConfigError& e) {
+    error("reproduce", e.what());
+    return kExitBadInput;
+  }
+  o.out = !a.out.empty() ? fs::path(a.out) : fs::path("results") / (a.quick ? "paper-quick" : "paper");
+  o.threads = a.threads;
+  o.command_line = command_line;
+  o.stop = &stop_flag();
+  Progress progress(!a.quiet, std::string("reproduce") + (a.quick ? " --quick" : "") + " (per mille)");
+  // Per mille of the estimated work (flights weighted by their cost), so that the ETA covers the
+  // whole study, not the current step.
+  o.progress = [&](long done, long total, const std::string& what) {
+    progress.update(total > 0 ? static_cast<long>(1000.0 * static_cast<double>(done) / static_cast<double>(total)) : 0, 1000, what);
+  };
+  ReproduceOutcome r;
+  try {
+    r = run_reproduce(o);
+  } catch (const ConfigError& e) {
+    progress.finish();
+    error("reproduce", e.what());
+    return kExitBadInput;
+  } catch (const OutputFolderError& e) {
+    progress.finish();
+    error("reproduce", e.what());
+    return kExitBadInput;
+  } catch (const std::exception& e) {
+    progress.finish();
+    error("reproduce", e.what());
+    return kExitIoError;
+  }
+  progress.finish();
+  if (r.interrupted) {
+    error("reproduce", "interrupted; " + o.out.string() + " keeps its previous result (nothing was written)");
+    return stop_exit_code();
+  }
+  if (!a.quiet) {
+    std::printf("%s", r.table1_md.c_str());
+    std::printf("\nwrote %s in %.1f s: README.md, table1.md, table2.md, conditions.md (and their .csv), figures/\n", o.out.string().c_str(),
+                r.wall_seconds);
+    for (const auto& e : r.figure_errors) std::printf("note: figure not drawn: %s\n", e.c_str());
+  }
+  return kExitOk;
 }
+
+}  // namespace
+
+Runner add_reproduce(CLI::App& app, const std::string& command_line) {
+  auto a = std::make_shared<ReproduceArgs>();
+  auto* r = app.add_subcommand("reproduce",
+                               "The paper's study end to end: tune every controller alike, verify on held-out seeds, Tables 1-2 with "
+                               "intervals, the conditions under which FEL wins, Figures 2-17 (configuration: experiments/paper.toml)");
+  r->add_flag("--quick", a->quick, "Small budgets and run counts (the [quick] values of the configuration), the same steps; default --out results/paper-quick");
+  r->add_option("--out", a->out, "Output folder (default results/paper, or results/paper-quick with --quick)");
+  r->add_option("--config", a->config, "Study configuration (default experiments/paper.toml)");
+  r->add_option("--threads", a->threads, "Threads (default: all cores); results do not depend on it")->check(CLI::Range(0, 1024));
+  r->add_flag("--quiet", a->quiet, "No progress line and no summary");
+  return [a, command_line] { return run_reproduce_command(*a, command_line); };
+}
+
+}  // namespace quadtune::cli

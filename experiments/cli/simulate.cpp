@@ -26,7 +26,14 @@ struct SimulateArgs {
   std::vector<std::string> set, params;
   std::string out;
   std::optional<std::string> init_weights;
+  std::vector<std::string> timeseries;  // --timeseries every N | none
 };
+
+// --timeseries: every N (rows k with k % N == 0; default every 1) or none (no timeseries.csv).
+struct TimeseriesChoice {
+  long every = 1;  // 0: none
+};
+constexpr std::int64_t kMaxEvery = 1000000000;
 
 // The flags that are shorthands for keys, as overrides (applied after --params and --set).
 std::vector<std::string> overrides_of(const SimulateArgs& a) {
@@ -38,22 +45,39 @@ std::vector<std::string> overrides_of(const SimulateArgs& a) {
   return o;
 }
 
+TimeseriesChoice parse_timeseries(const std::vector<std::string>& v) {
+  std::string found;
+  for (const auto& t : v) found += (found.empty() ? "" : " ") + t;
+  const std::string expected = ", expected \"every N\" (N a decimal integer in [1, " + std::to_string(kMaxEvery) + "]) or \"none\"";
+  if (v.empty()) return {};
+  if (v.size() == 1 && v[0] == "none") return {0};
+  if (v.size() != 2 || v[0] != "every") throw ConfigError("--timeseries: found \"" + found + "\"" + expected);
+  std::int64_t n = 0;
+  const std::string err = check_decimal_integer(v[1], 1, kMaxEvery, &n);
+  if (!err.empty()) throw ConfigError("--timeseries every: " + err);
+  return {static_cast<long>(n)};
+}
+
 void load_init_weights(Experiment& ex, const std::string& wf) {
   if (ex.scenario.controller.kind != ControllerKind::kFel)
-    throw ConfigError("--init-weights: only the fel controller has weights (controller is " +
-                      std::string(to_string(ex.scenario.controller.kind)) + ")");
-  if (!fs::is_regular_file(wf)) throw ConfigError(wf + ": --init-weights needs a regular file (a fel_weights.json)");
-  const std::string text = read_text_file(wf, "the weights file");
+    throw ConfigError("--init-weights " + wf + ": found controller " + std::string(to_string(ex.scenario.controller.kind)) +
+                      ", expected the fel controller (only it has weights)");
+  std::string text;
+  try {
+    text = read_text_file(wf, "a weights file (fel_weights.json)");  // a regular file within the size limit
+  } catch (const ConfigError& e) {
+    throw ConfigError(std::string("--init-weights ") + e.what());
+  }
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(text);
   } catch (const nlohmann::json::exception& e) {
-    throw ConfigError(wf + ": not valid JSON: " + e.what());
+    throw ConfigError(wf + ": found invalid JSON (" + std::string(e.what()) + "), expected a fel_weights.json");
   }
   auto w = fel_weights_from_json(j.is_object() && j.contains("weights") ? j.at("weights") : j, wf);
   for (int a = 0; a < 3; ++a)
     if (w[a].hidden != ex.scenario.controller.fel.hidden)
-      throw ConfigError(wf + ": hidden = " + std::to_string(w[a].hidden) + " but attitude.fel.hidden = " +
+      throw ConfigError(wf + ": " + std::string(a == 0 ? "phi" : a == 1 ? "theta" : "psi") + ".hidden: found " + std::to_string(w[a].hidden) + ", expected attitude.fel.hidden = " +
                         std::to_string(ex.scenario.controller.fel.hidden));
   ex.scenario.controller.fel_initial_weights = std::move(w);
   // The weights are part of the configuration: record where they came from and what they were.
@@ -76,24 +100,34 @@ void print_table(const RunResult& r, std::FILE* out) {
   }
 }
 
-// The CSV sink, stopping the flight when SIGINT or SIGTERM arrives.
+// The CSV sink (none with --timeseries none), stopping the flight when SIGINT or SIGTERM arrives.
 class StoppableSink final : public StepSink {
  public:
-  explicit StoppableSink(const fs::path& p) : csv_(p) {}
-  void begin(std::span<const std::string> extra) override { csv_.begin(extra); }
+  StoppableSink(const fs::path& p, long every) {
+    if (every > 0) csv_.emplace(p, every);
+  }
+  void begin(std::span<const std::string> extra) override {
+    if (csv_) csv_->begin(extra);
+  }
   void record(const StepRecord& row, std::span<const double> extra) override {
     if (stop_requested()) throw Interrupted{};
-    csv_.record(row, extra);
+    if (csv_) csv_->record(row, extra);
   }
-  void commit() { csv_.commit(); }
+  bool writes() const { return csv_.has_value(); }
+  long rows_written() const { return csv_ ? csv_->rows_written() : 0; }
+  void commit() {
+    if (csv_) csv_->commit();
+  }
 
  private:
-  TimeseriesCsvSink csv_;
+  std::optional<TimeseriesCsvSink> csv_;
 };
 
 int run_simulate(const SimulateArgs& args, const std::string& command_line) {
   Experiment ex;
+  TimeseriesChoice series;
   try {
+    series = parse_timeseries(args.timeseries);
     std::vector<fs::path> params(args.params.begin(), args.params.end());
     ex = load_experiment(args.experiment, overrides_of(args), params);
     if (args.init_weights) load_init_weights(ex, *args.init_weights);
@@ -107,7 +141,7 @@ int run_simulate(const SimulateArgs& args, const std::string& command_line) {
                                         : fs::path(args.out);
   try {
     OutputFolder folder(out);
-    StoppableSink ts(folder.path("timeseries.csv"));
+    StoppableSink ts(folder.path("timeseries.csv"), series.every);
     const auto t0 = std::chrono::steady_clock::now();
     RunResult r;
     try {
@@ -118,7 +152,7 @@ int run_simulate(const SimulateArgs& args, const std::string& command_line) {
     }
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     ts.commit();
-    folder.add("timeseries.csv");
+    if (ts.writes()) folder.add("timeseries.csv");
     folder.write("metrics.csv", metrics_csv(r));
 
     nlohmann::json m = provenance(command_line);
@@ -129,6 +163,7 @@ int run_simulate(const SimulateArgs& args, const std::string& command_line) {
     m["t_end"] = r.t_end;
     m["rows"] = r.rows;
     m["wall_seconds"] = wall;
+    m["timeseries"] = ts.writes() ? nlohmann::json{{"every", series.every}, {"rows", ts.rows_written()}} : nlohmann::json("none");
     m["saturation_steps"] = {{"thrust", r.saturation.thrust},
                              {"tau_phi", r.saturation.torque[0]},
                              {"tau_theta", r.saturation.torque[1]},
@@ -173,19 +208,37 @@ int run_simulate(const SimulateArgs& args, const std::string& command_line) {
 Runner add_simulate(CLI::App& app, const std::string& command_line) {
   auto a = std::make_shared<SimulateArgs>();
   auto* s = app.add_subcommand("simulate", "Fly one experiment once; write timeseries.csv, metrics.csv, manifest.json");
-  s->add_option("experiment", a->experiment, "Experiment file (TOML), e.g. experiments/conical.toml")->required();
+  // Not ->required(): `--timeseries none exp.toml` hands the file to --timeseries (it takes 1 or 2
+  // values), and the runner gives it back.
+  s->add_option("experiment", a->experiment, "Experiment file (TOML), e.g. experiments/conical.toml (required)");
   s->add_option("--controller", a->controller, "Attitude controller (overrides experiment.controller)")
       ->check(CLI::IsMember({"pid", "fuzzy_pid", "fel"}));
   s->add_option("--seed", a->seed, "Run seed >= 0: measurement noise and FEL initialisation streams (overrides experiment.seed)")
-      ->check(CLI::Range(std::int64_t{0}, std::numeric_limits<std::int64_t>::max()));
+      ->check(DecimalInteger(0, std::numeric_limits<std::int64_t>::max()));
   s->add_flag("--no-noise", a->no_noise, "Disable measurement noise (noise.enabled = false)");
   s->add_flag("--no-disturbances", a->no_disturbances, "Disable disturbances (disturbances.enabled = false)");
   s->add_option("--params", a->params, "Override file in experiment-key space (e.g. a best.toml), laid over the experiment (repeatable; the later wins)");
   s->add_option("--set", a->set, "Override a key of the experiment file, e.g. --set plant.mass=0.44 (repeatable, after --params)");
   s->add_option("--out", a->out, "Output directory (default results/simulate/<name>-<controller>-seed<N>)");
   s->add_option("--init-weights", a->init_weights, "FEL only: start from the weights in this file (a fel_weights.json)");
+  s->add_option("--timeseries", a->timeseries,
+                "timeseries.csv: \"every N\" writes rows k with k % N == 0 (default every 1: all rows); \"none\" writes no "
+                "timeseries.csv (the manifest says so). Place it after the experiment file")
+      ->expected(1, 2)
+      ->allow_extra_args(false)
+      ->type_name("every N|none");
   s->add_flag("--quiet", a->quiet, "Do not print the metrics table");
-  return [a, command_line] { return run_simulate(*a, command_line); };
+  return [a, command_line] {
+    if (a->experiment.empty() && a->timeseries.size() == 2 && a->timeseries[0] == "none") {
+      a->experiment = a->timeseries[1];
+      a->timeseries.pop_back();
+    }
+    if (a->experiment.empty()) {
+      error("simulate", "found no experiment file, expected one (quadtune simulate EXPERIMENT.toml ...)");
+      return kExitBadInput;
+    }
+    return run_simulate(*a, command_line);
+  };
 }
 
 Runner add_validate(CLI::App& app) {

@@ -154,12 +154,13 @@ Runner add_tune(CLI::App& app, const std::string& command_line) {
   t->add_option("--param", a->params_flags, "Tune a key in [LO, HI], e.g. --param attitude.pid.phi.kp=0.001:0.5:log (repeatable; replaces [tune] params)");
   t->add_option("--algorithm", a->algorithm, "Global stage: GN_DIRECT_L (default), GN_CRS2_LM, GN_ISRES, GN_ESCH, G_MLSL_LDS, or a local one alone: LN_BOBYQA, LN_SBPLX, LN_NELDERMEAD, LN_COBYLA, ceres");
   t->add_option("--local-algorithm", a->local_algorithm, "Polish from the global best: LN_BOBYQA (default), LN_SBPLX, LN_NELDERMEAD, LN_COBYLA, ceres, none");
-  t->add_option("--budget", a->budget, "Objective evaluations over all stages (default 200; each flies every training scenario)");
+  t->add_option("--budget", a->budget, "Objective evaluations over all stages (default 200; each flies every training scenario)")
+      ->check(DecimalInteger(1, 100000000));
   t->add_option("--max-time", a->max_time, "Wall-clock limit in seconds (0: none; a run it stops is not reproducible)")->check(CLI::NonNegativeNumber);
   t->add_option("--seed", a->seed, "Search seed (nlopt::srand before every stage), default 1")
-      ->check(CLI::Range(std::int64_t{0}, std::numeric_limits<std::int64_t>::max()));
+      ->check(DecimalInteger(0, std::numeric_limits<std::int64_t>::max()));
   t->add_option("--threads", a->threads, "Threads for the scenarios of one candidate (default: all cores); results do not depend on it")
-      ->check(CLI::Range(0, 1024));
+      ->check(DecimalInteger(0, 1024));
   t->add_option("--params", a->params, "Override file laid over the experiment (repeatable; e.g. identified.toml)");
   t->add_option("--set", a->set, "Override a key, as for simulate (repeatable)");
   t->add_option("--out", a->out, "Output directory (default results/tune/<name>-<controller>-seed<N>)");

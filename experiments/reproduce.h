@@ -1,0 +1,151 @@
+// `quadtune reproduce` (issue 9; docs/outputs.md, "reproduce"): the paper's study end to end, as
+// one command, into one crash-consistent output folder.
+//
+//   1. tune the backstepping gains k1..k6 once (PID attitude loop, the position experiment), then
+//      per trajectory and attitude controller (pid, fuzzy_pid, fel) tune that controller's space
+//      with the same algorithm, budget and training scenarios (noise, disturbances, the weight
+//      change, a mass-factor spread); FEL's feedback gains are that trajectory's tuned PID gains;
+//      every stage starts from the values in the experiment files;
+//   2. verify every controller on held-out seeds with common random numbers (verify's campaign:
+//      run i flies seed derive_seed(S, i); no run seed equals a training or validation seed);
+//   3. Tables 1 and 2: FEL against PID and against fuzzy PID, each cell the average over the
+//      trajectories of the paired improvement 100 (1 - mean(candidate) / mean(baseline)) with a
+//      percentile interval from a joint paired bootstrap (averaged_improvement below);
+//   4. conditions: FEL's paired improvement over the same PID against the noise std, a scaled
+//      baseline PID, FEL's learning rate and, re-tuning both, the noise std again;
+//   5. the paper's figures per trajectory from the first held-out flight of every controller;
+//   6. README.md, manifest.json.
+// The configuration (experiment files, budgets, seeds, run counts, condition levels, quick-mode
+// values, the paper's Tables 1-2) is experiments/paper.toml, every value with its source.
+//
+// Determinism: every table and CSV is a function of the configuration only (not of --threads, of
+// the clock or of the output folder): the searches and campaigns are (tuning/tune.h,
+// verification/campaign.h), and every bootstrap draws from a stream named by its table.
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <limits>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "experiments/config.h"
+#include "verification/campaign.h"
+
+namespace quadtune {
+
+// The paper's Tables 1-2: [channel roll, pitch, yaw][metric RMSE .. IAC], percent, positive =
+// FEL better.
+struct PaperTable {
+  std::array<std::array<double, 7>, 3> pct{};
+  std::string source;
+};
+
+struct StudySettings {
+  std::vector<std::filesystem::path> experiments;  // one per trajectory (absolute or relative to the cwd)
+  std::filesystem::path position_experiment;       // where k1..k6 are tuned
+  double confidence = 0.95;
+  int bootstrap_resamples = 2000;
+  std::uint64_t bootstrap_seed = 1;
+  long figure_run = 0;           // the held-out run whose flights the figures show
+  bool keep_timeseries = false;  // keep the figures' timeseries.csv files in the result
+};
+
+struct StudyTuneSettings {
+  std::string algorithm = "GN_DIRECT_L";
+  std::string local_algorithm = "LN_BOBYQA";
+  long budget = 200;           // evaluations per attitude stage
+  long position_budget = 150;  // evaluations of the k1..k6 stage
+  std::uint64_t seed = 1;
+  std::int64_t train_seed_first = 101;
+  long train_seed_count = 8;
+  std::int64_t validation_seed_first = 201;
+  long validation_seed_count = 16;
+  std::vector<double> mass_factors{0.9, 1.0, 1.1};
+};
+
+struct StudyVerifySettings {
+  long runs = 100;
+  std::uint64_t seed = 1;
+  MassDistribution mass{};
+  long batch = 25;  // runs between stop-flag checks and progress updates (results do not depend on it)
+};
+
+struct StudyConditionSettings {
+  long runs = 100;
+  std::vector<double> noise_levels{0.0, 0.01, 0.03, 0.1};
+  std::vector<double> gain_scales{1.0, 0.9, 0.8, 0.7, 0.6, 0.5};
+  double gain_stop_failure_rate = 0.5;
+  std::vector<double> learning_rate_multipliers{0.1, 0.316, 1.0, 3.16, 10.0};
+  std::vector<double> retune_noise_levels{0.0, 0.01, 0.03, 0.1};
+  long retune_budget = 200;
+  bool runs_csv = false;  // write runs.csv for every condition campaign (large)
+};
+
+struct StudyConfig {
+  std::filesystem::path file;  // paper.toml
+  std::string sha256;          // of its bytes
+  bool quick = false;          // the [quick] values are in effect
+  StudySettings study;
+  StudyTuneSettings tune;
+  StudyVerifySettings verify;
+  StudyConditionSettings conditions;
+  int sign_cells_min = 18;  // error cells (of 18) whose interval must have the paper's sign
+  int size_cells_min = 9;   // error cells (of 18) whose interval must hold the paper's value
+  PaperTable table1, table2;
+};
+
+// Reads and validates paper.toml; with `quick` its [quick] tables replace the values they name.
+// Unknown keys and bad values throw ConfigError "file:line: key: found X, expected Y".
+StudyConfig load_study_config(const std::filesystem::path& file, bool quick);
+
+// One stratum (a trajectory) of paired runs: values[pair * n_cells + cell].
+struct PairedStratum {
+  std::vector<double> baseline, candidate;
+};
+
+struct AveragedCell {
+  long n_pairs = 0;  // over all strata
+  double improvement_pct = std::numeric_limits<double>::quiet_NaN();
+  double ci_low = std::numeric_limits<double>::quiet_NaN(), ci_high = std::numeric_limits<double>::quiet_NaN();
+};
+
+// The paper's "average percentage change over the trajectories" with a joint paired bootstrap:
+//   I_t = 100 (1 - sum_i c_ti / sum_i b_ti)       stratum t's paired improvement (as comparison.csv)
+//   I   = (1 / T) sum_t I_t
+//   replicate: in every stratum draw n_t pair indices uniformly with replacement (the same draws
+//   for every cell, so the cells of one replicate stay jointly resampled), recompute I;
+//   interval: the (1 -+ confidence)/2 type-7 quantiles of the `resamples` replicates (percentile).
+// Indices come from Rng::for_stream(seed, "bootstrap") (Lemire's exact method), strata in order,
+// so the result is the same bits everywhere. A stratum with no pair makes the cell NaN; one with
+// fewer than 2 pairs (or a replicate with a zero baseline sum) makes the interval NaN.
+std::vector<AveragedCell> averaged_improvement(std::span<const PairedStratum> strata, std::size_t n_cells, double confidence,
+                                               int resamples, std::uint64_t seed);
+
+struct ReproduceOptions {
+  StudyConfig config;
+  std::filesystem::path out;     // the study's output folder
+  int threads = 0;               // 0: all cores
+  std::string command_line;      // for the manifest and the README
+  const std::atomic<bool>* stop = nullptr;  // polled between evaluations and batches
+  // Progress in work units (estimated single-thread flight milliseconds): done, total, what.
+  std::function<void(long done, long total, const std::string& what)> progress;
+};
+
+struct ReproduceOutcome {
+  bool interrupted = false;  // nothing was committed: the folder keeps its previous result
+  double wall_seconds = 0.0;
+  std::vector<std::string> figure_errors;
+  std::string table1_md, table2_md;  // as written
+};
+
+// Runs the whole study into options.out (one OutputFolder). Throws ConfigError (bad experiment
+// files or settings), OutputFolderError (the folder is locked or not quadtune's), or
+// std::runtime_error (I/O). Interrupted (options.stop): returns with interrupted = true.
+ReproduceOutcome run_reproduce(const ReproduceOptions& options);
+
+}  // namespace quadtune

@@ -1,0 +1,45 @@
+// Fuzz target: the flight-log reader of `identify` (experiments/flight_log.h; tests/fuzz/fuzz_targets.h).
+#include <cmath>
+
+#include "experiments/config.h"
+#include "experiments/flight_log.h"
+#include "tests/fuzz/fuzz_targets.h"
+
+namespace quadtune::fuzz {
+
+int quadtune_fuzz_flight_log(const std::uint8_t* data, std::size_t size) {
+  if (size == 0) return 0;
+  // The first byte chooses the options; the rest is the file.
+  FlightLogReadOptions opt;
+  opt.columns = (data[0] & 1) ? LogColumns::kMeasured : LogColumns::kTrue;
+  opt.control_period_s = (data[0] & 2) ? 0.01 : 0.5;
+  opt.min_rows = 2 + (data[0] >> 4);
+  const std::filesystem::path file = scratch_dir() / "timeseries.csv";
+  write_file(file, std::string_view(reinterpret_cast<const char*>(data) + 1, size - 1));
+  FlightLog log;
+  try {
+    log = read_flight_log_csv(file, opt);
+  } catch (const ConfigError&) {
+    return 0;
+  }
+  if (static_cast<long>(log.t.size()) < opt.min_rows) throw FuzzFailure("fewer rows than min_rows accepted");
+  if (log.state.size() != log.t.size() || log.input.size() != log.t.size()) throw FuzzFailure("columns of different lengths");
+  for (std::size_t k = 0; k < log.t.size(); ++k) {
+    if (!std::isfinite(log.t[k])) throw FuzzFailure("a non-finite t accepted");
+    if (k > 0 && !(log.t[k] > log.t[k - 1])) throw FuzzFailure("t does not increase");
+    const ControlInput& u = log.input[k];
+    if (!std::isfinite(u.thrust_N) || !std::isfinite(u.torque_Nm[0]) || !std::isfinite(u.torque_Nm[1]) || !std::isfinite(u.torque_Nm[2]))
+      throw FuzzFailure("a non-finite input accepted");
+    for (int i : {kX, kY, kZ, kPhi, kTheta, kPsi})
+      if (!std::isfinite(log.state[k][i])) throw FuzzFailure("a non-finite position or angle accepted");
+  }
+  return 0;
+}
+
+}  // namespace quadtune::fuzz
+
+#ifdef QUADTUNE_LIBFUZZER
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  return quadtune::fuzz::quadtune_fuzz_flight_log(data, size);
+}
+#endif
