@@ -2,11 +2,14 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <iomanip>
 #include <sstream>
+#include <system_error>
+#include <thread>
 
 #include <fcntl.h>
 #include <openssl/evp.h>
@@ -87,8 +90,14 @@ OutputFolder::OutputFolder(fs::path dir) : dir_(std::move(dir)) {
   }
   // We hold the lock: staging folders of this output left by killed runs are ours to remove.
   const std::string prefix = "." + name + ".staging-";
-  for (const auto& e : fs::directory_iterator(parent, ec))
-    if (e.path().filename().string().rfind(prefix, 0) == 0) fs::remove_all(e.path(), ec);
+  // A child of a killed run (gnuplot) may still be finishing a file there: retry briefly.
+  for (const auto& e : fs::directory_iterator(parent, ec)) {
+    if (e.path().filename().string().rfind(prefix, 0) != 0) continue;
+    for (int attempt = 0; attempt < 50 && fs::exists(fs::symlink_status(e.path())); ++attempt) {
+      if (attempt > 0) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      fs::remove_all(e.path(), ec);
+    }
+  }
 
   std::string templ = (parent / (prefix + "XXXXXX")).string();
   if (!::mkdtemp(templ.data())) throw std::runtime_error(sys_error(parent.string() + ": cannot create a staging folder"));

@@ -6,7 +6,10 @@
 #include <cstring>
 #include <fstream>
 
+#include <csignal>
+
 #include <fcntl.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -24,9 +27,13 @@ std::string run_gnuplot(const std::filesystem::path& dir, const std::string& scr
     s << script;
     if (!s) return "cannot write " + sfile.string();
   }
+  const pid_t parent = ::getpid();
   const pid_t pid = ::fork();
   if (pid < 0) return std::string("fork failed: ") + std::strerror(errno);
   if (pid == 0) {
+    // gnuplot dies with us: a killed command must not leave it writing into its staging folder
+    // (which the next run of the command removes).
+    if (::prctl(PR_SET_PDEATHSIG, SIGKILL) != 0 || ::getppid() != parent) ::_exit(125);
     if (::chdir(dir.c_str()) != 0) ::_exit(126);
     const int err = ::open(".plot.err", O_WRONLY | O_CREAT | O_TRUNC, 0644);
     const int null = ::open("/dev/null", O_RDWR);

@@ -42,11 +42,12 @@ std::string num(double v) {
   return s;
 }
 
-// "+12.3", "-4.0", "nan"
+// "+12.3", "-4.0", "nan"; below 0.05 in size three decimals, so that a small change does not
+// print as zero ("-0.003").
 std::string pct(double v, int decimals = 1) {
   if (!std::isfinite(v)) return "nan";
   char b[48];
-  std::snprintf(b, sizeof b, "%+.*f", decimals, v);
+  std::snprintf(b, sizeof b, "%+.*f", std::abs(v) < 0.05 ? 3 : decimals, v);
   return b;
 }
 std::string interval(double lo, double hi) { return "[" + pct(lo) + ", " + pct(hi) + "]"; }
@@ -250,6 +251,7 @@ StudyConditionSettings read_conditions(Reader r, StudyConditionSettings d) {
   d.runs = r.integer("runs", d.runs, 2, kMaxCount);
   d.noise_levels = r.numbers("noise_levels", d.noise_levels, kNonNegative, "numbers >= 0 (std: rad on the angles, m on the position)");
   d.gain_scales = r.numbers("gain_scales", d.gain_scales, kPositive, "numbers > 0 (x the tuned PID gains)");
+  d.shipped_gain_scales = r.numbers("shipped_gain_scales", d.shipped_gain_scales, kPositive, "numbers > 0 (x the experiment files' PID gains)");
   d.gain_stop_failure_rate =
       r.number("gain_stop_failure_rate", d.gain_stop_failure_rate, [](double v) { return v > 0.0 && v <= 1.0; }, "a number in (0, 1]");
   d.learning_rate_multipliers =
@@ -573,7 +575,7 @@ class Study {
   void draw_condition_figure(const std::string& factor, const std::string& xlabel, const std::vector<const ConditionLevel*>& levels);
   std::string readme() const;
   nlohmann::json manifest() const;
-  Overrides scaled_pid(std::size_t t, double s) const;
+  static Overrides scaled_pid(const Scenario& from, double s);
   Overrides scaled_learning_rate(std::size_t t, double m, bool* clipped) const;
   Overrides noise(double level) const {
     return {{"noise.attitude_std", num(level)}, {"noise.position_std", num(level)}};
@@ -586,7 +588,10 @@ class Study {
   long done_ = 0, total_ = 0;
   std::string label_;
   int stage_no_ = 0, stages_ = 0;  // the step shown by the progress line, of how many
-  std::string step(const std::string& what) { return "step " + std::to_string(++stage_no_) + "/" + std::to_string(std::max(stages_, stage_no_)) + ": " + what; }
+  std::string step(const std::string& what) {
+    ++stage_no_;
+    return "step " + std::to_string(stage_no_) + "/" + std::to_string(std::max(stages_, stage_no_)) + ": " + what;
+  }
 
   std::vector<Experiment> shipped_;  // one per trajectory, as shipped (pid)
   std::vector<std::string> traj_;    // their names
@@ -596,7 +601,7 @@ class Study {
   std::vector<CampaignResult> main_;           // per trajectory: pid, fuzzy_pid, fel
   std::vector<AveragedCell> table1_, table2_;
   std::vector<ConditionLevel> levels_;
-  std::vector<double> gain_scales_skipped_;
+  std::map<std::string, std::vector<double>> skipped_;  // gain sweeps: the levels not flown
   std::map<std::string, std::vector<RunRecord>> flights_;  // (configuration hash | campaign draws) -> runs 0..n-1
   nlohmann::json stage_log_ = nlohmann::json::array(), campaign_log_ = nlohmann::json::array();
   nlohmann::json seconds_ = nlohmann::json::object();
@@ -931,12 +936,13 @@ void Study::draw_figures() {
   done_ += static_cast<long>(main_.size()) * 3 * 30;
 }
 
-Overrides Study::scaled_pid(std::size_t t, double s) const {
+// Every PID gain of `from` x s, as overrides.
+Overrides Study::scaled_pid(const Scenario& from, double s) {
   Overrides o;
   for (const char* axis : {"phi", "theta", "psi"})
     for (const char* g : {"kp", "ki", "kd"}) {
       const std::string key = std::string("attitude.pid.") + axis + "." + g;
-      o.emplace_back(key, num(s * get_number(pid_[t].best, parse_key_ref(key))));
+      o.emplace_back(key, num(s * get_number(from, parse_key_ref(key))));
     }
   return o;
 }
@@ -1059,7 +1065,7 @@ struct FactorInfo {
   const char* xlabel;
   const char* what;
 };
-constexpr std::array<FactorInfo, 4> kFactors = {{
+constexpr std::array<FactorInfo, 5> kFactors = {{
     {"noise_std", "attitude and position noise std (rad, m); both as tuned at 0.1",
      "(a) measurement noise: attitude and position std set to the level (the paper: 0.1), both controllers as tuned at 0.1"},
     {"pid_gain_scale", "PID gains (x the tuned gains); FEL built on the same scaled PID",
@@ -1068,6 +1074,9 @@ constexpr std::array<FactorInfo, 4> kFactors = {{
      "(c) FEL's learning rate: the tuned eta of every axis x the level (clipped at the paper's bound 1)"},
     {"retuned_noise_std", "attitude and position noise std (rad, m); both re-tuned at each level",
      "(d) measurement noise with both controllers re-tuned at each level (PID, then FEL on it)"},
+    {"shipped_pid_gain_scale", "PID gains (x the hand-set gains of the experiment files); all else as shipped",
+     "(e) a hand-set baseline: the experiment files as shipped (their gains and FEL settings come from the seeded random search of "
+     "scripts/search_defaults.py, not from this study), every PID gain x the level, for the PID and for FEL's feedback part"},
 }};
 
 void Study::draw_condition_figure(const std::string& factor, const std::string& xlabel, const std::vector<const ConditionLevel*>& levels) {
@@ -1158,9 +1167,9 @@ void Study::conditions_outputs() {
       md << " | " << v.sign << " | " << v.opposite << " | " << v.size << " | " << L->pid_failures << " / " << L->fel_failures << " (" << L->runs
          << ") |\n";
     }
-    if (std::string(f.name) == "pid_gain_scale" && !gain_scales_skipped_.empty()) {
+    if (skipped_.count(f.name)) {
       md << "\nNot flown (the PID's failure rate reached " << num(c_.conditions.gain_stop_failure_rate) << " at the previous level):";
-      for (double s : gain_scales_skipped_) md << " " << num(s);
+      for (double s : skipped_.at(f.name)) md << " " << num(s);
       md << ".\n";
     }
     md << "\n";
@@ -1206,7 +1215,7 @@ ReproduceOutcome Study::run() {
   total_ = tune_units(c_.tune.position_budget, ControllerKind::kPid);
   for (auto k : all) total_ += T * tune_units(c_.tune.budget, k);
   total_ += T * campaign_units(c_.verify.runs, all) + T * 3 * 60;
-  const long levels = static_cast<long>(c_.conditions.noise_levels.size() + c_.conditions.gain_scales.size() +
+  const long levels = static_cast<long>(c_.conditions.noise_levels.size() + c_.conditions.gain_scales.size() + c_.conditions.shipped_gain_scales.size() +
                                         c_.conditions.learning_rate_multipliers.size() + c_.conditions.retune_noise_levels.size());
   total_ += levels * T * campaign_units(c_.conditions.runs, pf);
   const Scenario& s0 = shipped_.front().scenario;
@@ -1290,23 +1299,32 @@ ReproduceOutcome Study::run() {
     }
     levels_.push_back(condition_level("noise_std", l, p, f, ""));
   }
-  for (std::size_t li = 0; li < c_.conditions.gain_scales.size(); ++li) {  // (b)
-    const double sc = c_.conditions.gain_scales[li];
-    std::vector<Overrides> p = pid_base, f = fel_base;
-    for (std::size_t i = 0; i < traj_.size(); ++i) {
-      p[i] = merged(p[i], scaled_pid(i, sc));
-      f[i] = merged(f[i], scaled_pid(i, sc));
-    }
-    levels_.push_back(condition_level("pid_gain_scale", sc, p, f, ""));
-    const ConditionLevel& L = levels_.back();
-    if (static_cast<double>(L.pid_failures) >= c_.conditions.gain_stop_failure_rate * static_cast<double>(L.runs)) {
-      for (std::size_t k = li + 1; k < c_.conditions.gain_scales.size(); ++k) {
-        gain_scales_skipped_.push_back(c_.conditions.gain_scales[k]);
-        total_ -= T * campaign_units(c_.conditions.runs, pf);
-        stages_ -= static_cast<int>(T);
+  // A gain sweep: every PID gain of `from` x the level, for the PID and for FEL's feedback part;
+  // it stops after the first level at which the PID diverges in gain_stop_failure_rate of the runs.
+  auto sweep = [&](const std::string& factor, const std::vector<double>& scales, const std::vector<const Scenario*>& from,
+                   const std::vector<Overrides>& pbase, const std::vector<Overrides>& fbase) {
+    for (std::size_t li = 0; li < scales.size(); ++li) {
+      std::vector<Overrides> p = pbase, f = fbase;
+      for (std::size_t i = 0; i < traj_.size(); ++i) {
+        p[i] = merged(p[i], scaled_pid(*from[i], scales[li]));
+        f[i] = merged(f[i], scaled_pid(*from[i], scales[li]));
       }
-      break;
+      levels_.push_back(condition_level(factor, scales[li], p, f, ""));
+      const ConditionLevel& L = levels_.back();
+      if (static_cast<double>(L.pid_failures) >= c_.conditions.gain_stop_failure_rate * static_cast<double>(L.runs)) {
+        for (std::size_t k = li + 1; k < scales.size(); ++k) {
+          skipped_[factor].push_back(scales[k]);
+          total_ -= T * campaign_units(c_.conditions.runs, pf);
+          stages_ -= static_cast<int>(T);
+        }
+        break;
+      }
     }
+  };
+  {  // (b) this study's tuned PID, weakened
+    std::vector<const Scenario*> from;
+    for (const auto& st : pid_) from.push_back(&st.best);
+    sweep("pid_gain_scale", c_.conditions.gain_scales, from, pid_base, fel_base);
   }
   for (double m : c_.conditions.learning_rate_multipliers) {  // (c)
     std::vector<Overrides> f = fel_base;
@@ -1333,6 +1351,12 @@ ReproduceOutcome Study::run() {
       f[i] = merged(merged(base, sp.tuned), sf.tuned);
     }
     levels_.push_back(condition_level("retuned_noise_std", l, p, f, ""));
+  }
+  {  // (e) the experiment files as shipped (hand-set gains, not tuned here), weakened
+    std::vector<const Scenario*> from;
+    for (const auto& e : shipped_) from.push_back(&e.scenario);
+    sweep("shipped_pid_gain_scale", c_.conditions.shipped_gain_scales, from, std::vector<Overrides>(traj_.size()),
+          std::vector<Overrides>(traj_.size()));
   }
   label_ = step("conditions: tables and figures");
   report("");
@@ -1385,7 +1409,8 @@ nlohmann::json Study::manifest() const {
        {{"runs", c_.conditions.runs},
         {"noise_levels", c_.conditions.noise_levels},
         {"gain_scales", c_.conditions.gain_scales},
-        {"gain_scales_not_flown", gain_scales_skipped_},
+        {"shipped_gain_scales", c_.conditions.shipped_gain_scales},
+        {"not_flown", skipped_},
         {"gain_stop_failure_rate", c_.conditions.gain_stop_failure_rate},
         {"learning_rate_multipliers", c_.conditions.learning_rate_multipliers},
         {"retune_noise_levels", c_.conditions.retune_noise_levels}}},
@@ -1429,7 +1454,7 @@ std::string Study::readme() const {
   // What was run.
   o << "## What was run\n\n";
   o << "1. **Tuning**, every stage from the values in the experiment files, with the same search: " << c_.tune.algorithm << " then "
-    << c_.tune.local_algorithm << " (search seed " << c_.tune.seed << "), minimising the mean over the training scenarios of "
+    << c_.tune.local_algorithm << " (search seed " << c_.tune.seed << "), minimising the "
     << position_.objective << " (a diverged flight costs more than any completed one: tuning/objective.h). Training: seeds "
     << c_.tune.train_seed_first << ".." << c_.tune.train_seed_first + c_.tune.train_seed_count - 1 << " x true-mass factors [";
   for (std::size_t i = 0; i < c_.tune.mass_factors.size(); ++i) o << (i ? ", " : "") << num(c_.tune.mass_factors[i]);
@@ -1464,8 +1489,9 @@ std::string Study::readme() const {
     << "(positive = FEL better, the paper's sign), with a " << num(100 * c_.study.confidence) << " % **percentile** interval from a joint "
     << "paired bootstrap (" << c_.study.bootstrap_resamples << " replicates; runs resampled within each trajectory, the same draws for "
     << "all 21 cells). Per trajectory (BCa intervals, as comparison.csv): `table1_by_trajectory.*`, `table2_by_trajectory.*`.\n";
-  o << "4. **Conditions** (`conditions.md`, `conditions.csv`, `conditions_*.png`): FEL against the same PID as the noise, the PID's "
-       "gains, FEL's learning rate, and the noise with both re-tuned, change; "
+  o << "4. **Conditions** (`conditions.md`, `conditions.csv`, `conditions_*.png`): FEL against the same PID as (a) the noise, (b) the "
+       "tuned PID's gains scaled down, (c) FEL's learning rate, (d) the noise with both re-tuned, (e) the experiment files' hand-set "
+       "gains scaled down, change; "
     << c_.conditions.runs << " held-out runs (the same seeds) per controller, trajectory and level; in (d) the PID and then FEL on it are "
        "re-tuned at each noise level with "
     << c_.conditions.retune_budget << " evaluations each on the same training flights (at the paper's 0.1 the main tuning is used).\n";
@@ -1559,7 +1585,7 @@ std::string Study::readme() const {
       if (v.sign >= c_.sign_cells_min && v.size >= c_.size_cells_min) both.push_back(tag);
       else if (v.sign >= c_.sign_cells_min) sign_only.push_back(tag);
     }
-    if (std::string(f.name) == "pid_gain_scale" && !gain_scales_skipped_.empty())
+    if (skipped_.count(f.name))
       o << "; below " << num(ls.back()->level) << " not flown (the PID diverged in at least " << num(100 * c_.conditions.gain_stop_failure_rate)
         << " % of the runs)";
     o << ".\n";

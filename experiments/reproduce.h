@@ -12,7 +12,8 @@
 //      trajectories of the paired improvement 100 (1 - mean(candidate) / mean(baseline)) with a
 //      percentile interval from a joint paired bootstrap (averaged_improvement below);
 //   4. conditions: FEL's paired improvement over the same PID against the noise std, a scaled
-//      baseline PID, FEL's learning rate and, re-tuning both, the noise std again;
+//      baseline PID, FEL's learning rate, the noise std with both re-tuned, and the experiment
+//      files' hand-set gains scaled;
 //   5. the paper's figures per trajectory from the first held-out flight of every controller;
 //   6. README.md, manifest.json.
 // The configuration (experiment files, budgets, seeds, run counts, condition levels, quick-mode
@@ -78,8 +79,9 @@ struct StudyVerifySettings {
 struct StudyConditionSettings {
   long runs = 100;
   std::vector<double> noise_levels{0.0, 0.01, 0.03, 0.1};
-  std::vector<double> gain_scales{1.0, 0.9, 0.8, 0.7, 0.6, 0.5};
-  double gain_stop_failure_rate = 0.5;
+  std::vector<double> gain_scales{1.0, 0.9, 0.8, 0.7, 0.6, 0.5};          // x this study's tuned PID gains
+  std::vector<double> shipped_gain_scales{1.0, 0.9, 0.8, 0.7, 0.6, 0.5};  // x the experiment files' hand-set gains
+  double gain_stop_failure_rate = 0.5;  // a gain sweep stops after the level where the PID fails this often
   std::vector<double> learning_rate_multipliers{0.1, 0.316, 1.0, 3.16, 10.0};
   std::vector<double> retune_noise_levels{0.0, 0.01, 0.03, 0.1};
   long retune_budget = 200;

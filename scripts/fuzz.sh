@@ -32,9 +32,11 @@ for t in "${targets[@]}"; do
   work="$dir/fuzz/corpus/$t" art="$dir/fuzz/artifacts/$t" log="$dir/fuzz/$t.log"
   mkdir -p "$work" "$art"
   before=$(find "$art" -type f | wc -l)
+  case "$t" in experiment) dict=experiment ;; weights) dict=weights ;; *) dict=csv ;; esac
   echo "fuzzing $t for ${seconds} s ..."
   # -timeout: an input running longer than 20 s is a hang (a finding); -rss_limit_mb: memory.
   "$dir/tests/fuzz/fuzz_$t" -max_total_time="$seconds" -timeout=20 -rss_limit_mb=4096 -print_final_stats=1 \
+    -dict="tests/fuzz/$dict.dict" \
     -artifact_prefix="$art/" "$work" "tests/fuzz/corpus/$t" > "$log" 2>&1 || true
   runs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
   last=$(grep -E '^#[0-9]+.*cov: ' "$log" | tail -1 || true)

@@ -62,8 +62,15 @@ target_sources(test_fuzz_replay PRIVATE fuzz/fuzz_common.cpp fuzz/fuzz_experimen
                                         fuzz/fuzz_flight_log.cpp)
 target_compile_definitions(test_fuzz_replay PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
-# The paper study (experiments/reproduce): tests/test_reproduce.cpp is not registered at this stop:
-# `reproduce` is unfinished (issue 9 open).
+# The paper study (experiments/reproduce): the averaged tables' bootstrap, paper.toml, reproduce --quick end to end.
+quadtune_test(test_reproduce quadtune::experiments)
+target_compile_definitions(test_reproduce PRIVATE QUADTUNE_BIN="$<TARGET_FILE:quadtune>" QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(test_reproduce quadtune)
+find_package(ZLIB)  # optional: the test decodes the figures to check that they show data
+if(ZLIB_FOUND)
+  target_link_libraries(test_reproduce PRIVATE ZLIB::ZLIB)
+  target_compile_definitions(test_reproduce PRIVATE QUADTUNE_HAVE_ZLIB)
+endif()
 
 option(QUADTUNE_FUZZ "Build the libFuzzer targets of tests/fuzz/ (clang, with QUADTUNE_SANITIZE; scripts/fuzz.sh)" OFF)
 if(QUADTUNE_FUZZ)

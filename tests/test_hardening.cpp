@@ -416,9 +416,9 @@ TEST_F(NumberInput, FiniteValuesWhoseDerivedQuantitiesOverflowAreErrorsNamingKey
 // ---------------------------------------------------------------------------------------------
 // 3. Messages: one form everywhere.
 
-// Known failing at this stop (issue 10 still open): two derived-rule messages (thrust_max vs thrust_min,
-// fuzzy kp_max vs kp_min) come from Scenario::IsValid without the file:line prefix. Disabled, not weakened.
-TEST_F(TempDir, DISABLED_EveryLoaderMessageHasTheFormFileLineKeyFoundExpected) {
+// Every message of the loader -- single keys and the cross-key rules (thrust_max vs thrust_min,
+// fuzzy kp_max vs kp_min) alike -- starts "file:line: key: found ..., expected ...".
+TEST_F(TempDir, EveryLoaderMessageHasTheFormFileLineKeyFoundExpected) {
   const std::string base = "extends = \"" + kConical.string() + "\"\n";
   const std::vector<std::string> files = {
       "[plant]\nmass = -1\n",
@@ -816,9 +816,9 @@ TEST(NumericalFaults, NonFiniteCommandFromAnExtremeCandidate) {
   EXPECT_EQ(rp.rows, 1);  // the row of the fault is logged: the command is visible
 }
 
-// Known failing at this stop (issue 10 still open): a non-finite reference or start state is not yet
-// turned into a diverged run everywhere. Disabled, not weakened.
-TEST(NumericalFaults, DISABLED_NonFiniteReferenceAndStartState) {
+// A reference that turns non-finite in flight is a diverged run naming the time; a non-finite start
+// state is an invalid scenario (an exception before any step).
+TEST(NumericalFaults, NonFiniteReferenceAndStartState) {
   struct Breaks final : Trajectory {
     ReferencePoint at(double t) const override {
       ReferencePoint r;

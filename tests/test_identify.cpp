@@ -301,7 +301,7 @@ IdentifyOptions measured_options() {
 }
 
 TEST(Identify, NoisyMeasuredLogEstimatesWithinThreeStandardErrors) {
-  Scenario sc = conical_scenario(20.0);
+  Scenario sc = conical_scenario(12.0);
   sc.noise.enabled = true;
   sc.seed = 3;
   const LogSink log = fly(sc);
@@ -321,7 +321,7 @@ TEST(Identify, NoisyMeasuredLogEstimatesWithinThreeStandardErrors) {
   for (int i : {kX, kY, kZ, kPhi, kTheta, kPsi}) EXPECT_NEAR(r.residual_rms[i], 0.1, 0.01) << i;
   for (int i : {kVx, kVy, kVz, kP, kQ, kR}) EXPECT_TRUE(std::isnan(r.residual_rms[i])) << i;
   EXPECT_EQ(r.num_free_parameters, 4 + 12 * r.num_segments);
-  EXPECT_EQ(r.num_residuals, 6 * 2000 + 12 * (r.num_segments - 1));  // observations + junction defects
+  EXPECT_EQ(r.num_residuals, 6 * 1200 + 12 * (r.num_segments - 1));  // observations + junction defects
   for (int a = 0; a < 4; ++a) {
     EXPECT_DOUBLE_EQ(r.correlation(a, a), 1.0);
     for (int b = 0; b < 4; ++b) {
@@ -335,7 +335,7 @@ TEST(Identify, NoisyMeasuredLogEstimatesWithinThreeStandardErrors) {
 // segment's 12 free initial states soak up noise that, through the controller, also drove the
 // inputs, and the inertias come out biased by many standard errors.
 TEST(Identify, IndependentSegmentsAreBiasedInClosedLoop) {
-  Scenario sc = conical_scenario(20.0);
+  Scenario sc = conical_scenario(12.0);
   sc.noise.enabled = true;
   sc.seed = 3;
   const LogSink log = fly(sc);
@@ -345,16 +345,19 @@ TEST(Identify, IndependentSegmentsAreBiasedInClosedLoop) {
   EXPECT_NE(r.brief_report.find("independent segments"), std::string::npos);
   double worst = 0.0;
   for (const auto& p : r.parameters) worst = std::max(worst, std::abs(p.estimate - truth_of(p.name, sc.plant, {})) / p.std_error);
+  std::printf("  independent segments: largest |estimate - truth| / se = %.1f\n", worst);
   EXPECT_GT(worst, 5.0);
 }
 
 // Over 20 noise seeds the standardised errors (estimate - truth) / se of each parameter have a
-// spread near 1: the standard errors are honest.
+// spread near 1: the standard errors are honest. 6 s logs keep it quick (also under the
+// sanitizers); measured on these seeds: sd 0.84-1.17 at 6 s, 0.92-1.03 at 12 s, 0.80-0.97 at
+// 20 s; at 4 s the linearisation starts to show (Ix: 1.8).
 TEST(Identify, StandardErrorsAreHonestOverTwentySeeds) {
   const std::vector<std::string> names = {"plant.mass", "plant.Ix", "plant.Iy", "plant.Iz"};
   std::vector<std::vector<double>> z(names.size());
   for (std::uint64_t seed = 1; seed <= 20; ++seed) {
-    Scenario sc = conical_scenario(8.0);
+    Scenario sc = conical_scenario(6.0);
     sc.noise.enabled = true;
     sc.seed = seed;
     const LogSink log = fly(sc);
@@ -400,7 +403,7 @@ void expect_same_result(const IdentifyResult& a, const IdentifyResult& b) {
 }
 
 TEST(Identify, SameBitsForOneAndTwoThreads) {
-  Scenario sc = conical_scenario(8.0);
+  Scenario sc = conical_scenario(5.0);
   sc.noise.enabled = true;
   const LogSink log = fly(sc);
   IdentifyOptions o = measured_options();
@@ -497,6 +500,9 @@ TEST(Identify, DISABLED_SpeedOfASixtySecondLog) {
                   threads, wall, r.solver_seconds, r.iterations, r.termination.c_str());
       for (const auto& p : r.parameters)
         std::printf("    %-10s %.6g +- %.3g (truth %.6g)\n", p.name.c_str(), p.estimate, p.std_error, truth_of(p.name, sc.plant, {}));
+      for (std::size_t at = r.full_report.find("Jacobian & residual"); at != std::string::npos;
+           at = r.full_report.find("Jacobian & residual", at + 1))
+        std::printf("    %s\n", r.full_report.substr(at, r.full_report.find('\n', at) - at).c_str());
     }
   }
 }

@@ -225,35 +225,16 @@ bool all_finite(const std::vector<std::string>& row, std::size_t first, std::siz
   return true;
 }
 
-class QuickStudy : public ::testing::Test {
- protected:
-  static void SetUpTestSuite() {
-    dir_ = new fs::path(temp_dir("quick"));
-    const std::string common = "reproduce --quick --quiet --config " + kPaperToml.string() + " --out ";
-    const auto t0 = std::chrono::steady_clock::now();
-    r1_ = new CmdResult(run(common + (*dir_ / "t1").string() + " --threads 1"));
-    seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    r2_ = new CmdResult(run(common + (*dir_ / "t2").string() + " --threads 2"));
-  }
-  static void TearDownTestSuite() {
-    fs::remove_all(*dir_);
-    delete dir_;
-    delete r1_;
-    delete r2_;
-  }
-  static fs::path* dir_;
-  static CmdResult *r1_, *r2_;
-  static double seconds_;
+// One quick study per thread count, shared by the checks below: ctest runs every TEST in its own
+// process, so the checks are one TEST (a study takes tens of seconds).
+struct QuickRuns {
+  fs::path dir;
+  CmdResult r1, r2;
+  double seconds = 0.0;
 };
-fs::path* QuickStudy::dir_ = nullptr;
-CmdResult* QuickStudy::r1_ = nullptr;
-CmdResult* QuickStudy::r2_ = nullptr;
-double QuickStudy::seconds_ = 0.0;
 
-TEST_F(QuickStudy, RunsAndWritesEveryFileOfTheContract) {
-  ASSERT_EQ(r1_->rc, 0) << r1_->err;
-  ASSERT_EQ(r2_->rc, 0) << r2_->err;
-  const fs::path o = *dir_ / "t1";
+void check_files(const QuickRuns& q) {
+  const fs::path o = q.dir / "t1";
   for (const char* f : {"README.md", "manifest.json", "table1.csv", "table1.md", "table2.csv", "table2.md", "table1_by_trajectory.csv",
                         "table1_by_trajectory.md", "table2_by_trajectory.csv", "table2_by_trajectory.md", "conditions.csv",
                         "conditions_by_trajectory.csv", "conditions.md", "tuning/position/history.csv", "tuning/position/best.toml"})
@@ -286,7 +267,7 @@ TEST_F(QuickStudy, RunsAndWritesEveryFileOfTheContract) {
   std::set<std::int64_t> training;
   for (const auto& s : m["reproduce"]["seeds"]["training"]) training.insert(s.get<std::int64_t>());
   for (const auto& s : m["reproduce"]["seeds"]["run_seeds"]) EXPECT_FALSE(training.count(s.get<std::int64_t>()));
-  std::cout << "reproduce --quick --threads 1: " << seconds_ << " s\n";
+  std::cout << "reproduce --quick --threads 1: " << q.seconds << " s\n";
 }
 
 #ifdef QUADTUNE_HAVE_ZLIB
@@ -356,14 +337,13 @@ long coloured_columns(const fs::path& p) {
 }
 #endif
 
-TEST_F(QuickStudy, EveryFigureShowsData) {
-  ASSERT_EQ(r1_->rc, 0) << r1_->err;
-  const fs::path o = *dir_ / "t1";
+void check_figures(const QuickRuns& q) {
+  const fs::path o = q.dir / "t1";
   std::vector<fs::path> figs;
   for (const char* t : {"conical", "square", "spiral"})
     for (const char* f : {"path3d", "positions", "position_errors", "angles", "attitude_errors", "controls", "metrics", "cumulative_iac"})
       figs.push_back(o / "figures" / (std::string(t) + "_" + f + ".png"));
-  for (const char* f : {"noise_std", "pid_gain_scale", "fel_learning_rate_scale", "retuned_noise_std"})
+  for (const char* f : {"noise_std", "pid_gain_scale", "fel_learning_rate_scale", "retuned_noise_std", "shipped_pid_gain_scale"})
     figs.push_back(o / ("conditions_" + std::string(f) + ".png"));
   figs.push_back(o / "tuning" / "conical" / "fel" / "convergence.png");
   for (const auto& f : figs) {
@@ -378,9 +358,8 @@ TEST_F(QuickStudy, EveryFigureShowsData) {
   }
 }
 
-TEST_F(QuickStudy, TablesHaveTheirRowsWithFiniteNumbersAndThePapersValues) {
-  ASSERT_EQ(r1_->rc, 0) << r1_->err;
-  const fs::path o = *dir_ / "t1";
+void check_tables(const QuickRuns& q) {
+  const fs::path o = q.dir / "t1";
   const StudyConfig c = load_study_config(kPaperToml, true);
   for (const auto& [file, paper] : {std::pair{"table1.csv", c.table1}, std::pair{"table2.csv", c.table2}}) {
     const auto rows = read_csv(o / file);
@@ -413,7 +392,10 @@ TEST_F(QuickStudy, TablesHaveTheirRowsWithFiniteNumbersAndThePapersValues) {
   std::size_t levels = 0;
   for (const auto& l : {c.conditions.noise_levels, c.conditions.learning_rate_multipliers, c.conditions.retune_noise_levels}) levels += l.size();
   const auto m = nlohmann::json::parse(slurp(o / "manifest.json"));
-  levels += c.conditions.gain_scales.size() - m["reproduce"]["conditions"]["gain_scales_not_flown"].size();
+  const auto& not_flown = m["reproduce"]["conditions"]["not_flown"];
+  levels += c.conditions.gain_scales.size() - (not_flown.contains("pid_gain_scale") ? not_flown["pid_gain_scale"].size() : 0);
+  levels += c.conditions.shipped_gain_scales.size() -
+            (not_flown.contains("shipped_pid_gain_scale") ? not_flown["shipped_pid_gain_scale"].size() : 0);
   EXPECT_EQ(cond.size(), 1 + 21 * levels);
   for (std::size_t i = 1; i < cond.size(); ++i) {
     factors.insert(cond[i][0]);
@@ -421,17 +403,15 @@ TEST_F(QuickStudy, TablesHaveTheirRowsWithFiniteNumbersAndThePapersValues) {
       EXPECT_TRUE(all_finite(cond[i], 5, 7)) << "conditions.csv row " << i;
     }
   }
-  EXPECT_EQ(factors, (std::set<std::string>{"noise_std", "pid_gain_scale", "fel_learning_rate_scale", "retuned_noise_std"}));
+  EXPECT_EQ(factors, (std::set<std::string>{"noise_std", "pid_gain_scale", "fel_learning_rate_scale", "retuned_noise_std", "shipped_pid_gain_scale"}));
   // The README shows Table 1 and the conditions' findings.
   const std::string readme = slurp(o / "README.md");
   for (const char* s : {"Table 1", "Table 2", "When does FEL win", "reproduced in sign and size", "Values the paper leaves open", "Quick mode"})
     EXPECT_NE(readme.find(s), std::string::npos) << s;
 }
 
-TEST_F(QuickStudy, TablesAndCsvsAreByteIdenticalForOneAndTwoThreads) {
-  ASSERT_EQ(r1_->rc, 0) << r1_->err;
-  ASSERT_EQ(r2_->rc, 0) << r2_->err;
-  const fs::path a = *dir_ / "t1", b = *dir_ / "t2";
+void check_threads_do_not_matter(const QuickRuns& q) {
+  const fs::path a = q.dir / "t1", b = q.dir / "t2";
   long compared = 0;
   for (const auto& e : fs::recursive_directory_iterator(a)) {
     const std::string rel = fs::relative(e.path(), a).string();
@@ -447,8 +427,7 @@ TEST_F(QuickStudy, TablesAndCsvsAreByteIdenticalForOneAndTwoThreads) {
   EXPECT_GT(compared, 50);
 }
 
-TEST_F(QuickStudy, BadInputIsExitTwoAndSigintLeavesThePreviousResult) {
-  ASSERT_EQ(r1_->rc, 0) << r1_->err;
+void check_bad_input_and_sigint(const QuickRuns& q) {
   const fs::path d = temp_dir("bad");
   std::ofstream(d / "paper.toml") << slurp(kPaperToml) << "\n[verify2]\n";
   const CmdResult bad = run("reproduce --quick --config " + (d / "paper.toml").string() + " --out " + (d / "out").string());
@@ -456,7 +435,7 @@ TEST_F(QuickStudy, BadInputIsExitTwoAndSigintLeavesThePreviousResult) {
   EXPECT_NE(bad.err.find("verify2: found an unknown key"), std::string::npos) << bad.err;
   EXPECT_FALSE(fs::exists(d / "out"));
   // SIGINT in the middle of a run into t1: exit 130, t1 still holds the complete first result.
-  const fs::path o = *dir_ / "t1";
+  const fs::path o = q.dir / "t1";
   const std::string before = slurp(o / "manifest.json");
   const pid_t pid = ::fork();
   if (pid == 0) {
@@ -472,8 +451,41 @@ TEST_F(QuickStudy, BadInputIsExitTwoAndSigintLeavesThePreviousResult) {
   ASSERT_TRUE(WIFEXITED(st));
   EXPECT_EQ(WEXITSTATUS(st), 130);
   EXPECT_EQ(slurp(o / "manifest.json"), before);
-  for (const auto& e : fs::directory_iterator(*dir_)) EXPECT_EQ(e.path().filename().string().find(".t1.staging"), std::string::npos) << e.path();
+  for (const auto& e : fs::directory_iterator(q.dir)) EXPECT_EQ(e.path().filename().string().find(".t1.staging"), std::string::npos) << e.path();
   fs::remove_all(d);
+}
+
+TEST(QuickStudy, WritesEveryFileFiguresWithDataTablesWithTheirRowsTheSameBytesForAnyThreadsAndStopsCleanly) {
+  QuickRuns q;
+  q.dir = temp_dir("quick");
+  const std::string common = "reproduce --quick --quiet --config " + kPaperToml.string() + " --out ";
+  const auto t0 = std::chrono::steady_clock::now();
+  q.r1 = run(common + (q.dir / "t1").string() + " --threads 1");
+  q.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  q.r2 = run(common + (q.dir / "t2").string() + " --threads 2");
+  ASSERT_EQ(q.r1.rc, 0) << q.r1.err;
+  ASSERT_EQ(q.r2.rc, 0) << q.r2.err;
+  {
+    SCOPED_TRACE("files and manifest");
+    check_files(q);
+  }
+  {
+    SCOPED_TRACE("figures");
+    check_figures(q);
+  }
+  {
+    SCOPED_TRACE("tables");
+    check_tables(q);
+  }
+  {
+    SCOPED_TRACE("--threads 1 and 2");
+    check_threads_do_not_matter(q);
+  }
+  {
+    SCOPED_TRACE("bad input, SIGINT");
+    check_bad_input_and_sigint(q);
+  }
+  fs::remove_all(q.dir);
 }
 
 }  // namespace

@@ -479,9 +479,13 @@ IdentifyResult identify(const FlightLog& log, const ModelParameters& start, cons
   so.max_num_line_search_step_size_iterations = 0;
   so.dense_linear_algebra_library_type = ceres::EIGEN;  // no multithreaded BLAS: same bits everywhere
   if (measured) {
-    // Banded in the initial states, bordered by theta: sparse Cholesky (Eigen's, no BLAS).
+    // Banded in the initial states, bordered by theta: sparse Cholesky. SuiteSparse's CHOLMOD
+    // where Ceres has it: Eigen's sparse Cholesky inside the (static, uninstrumented) Ceres
+    // library frees memory that the AddressSanitizer build's Eigen allocated with its own
+    // aligned malloc (one inline Eigen function, two definitions), which aborts that build.
     so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-    so.sparse_linear_algebra_library_type = ceres::EIGEN_SPARSE;
+    so.sparse_linear_algebra_library_type = ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE)
+                                                ? ceres::SUITE_SPARSE : ceres::EIGEN_SPARSE;
   } else {
     so.linear_solver_type = ceres::DENSE_QR;
   }
@@ -604,9 +608,14 @@ IdentifyResult identify(const FlightLog& log, const ModelParameters& start, cons
       if (sg.linked)
         for (int i = 0; i < 12; ++i) M(carry.rows() + sg.rows - 12 + i, 12 + i) = -w;
       const Eigen::MatrixXd Rm = qr_r(std::move(M));
-      carry = Rm.block(12, 12, Rm.rows() - 12, Rm.cols() - 12);  // x0_s eliminated
+      // x0_s eliminated: what is left acts on [x0_{s+1} | theta], or on theta alone when the
+      // segment has no junction (then the x0_{s+1} part of the carry is zero).
+      const long left = Rm.rows() - 12;
+      carry = Eigen::MatrixXd::Zero(left, 12 + n_fit);
+      if (sg.linked) carry = Rm.block(12, 12, left, 12 + n_fit);
+      else carry.rightCols(n_fit) = Rm.block(12, 12, left, n_fit);
     }
-    R = carry;  // the last segment has no junction: carry acts on theta only
+    R = carry.rightCols(n_fit);  // the last segment has no junction
   }
 
   // Identifiability: null directions of R (theta units) from its SVD; a parameter whose unit
