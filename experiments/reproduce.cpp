@@ -1075,8 +1075,8 @@ constexpr std::array<FactorInfo, 5> kFactors = {{
     {"retuned_noise_std", "attitude and position noise std (rad, m); both re-tuned at each level",
      "(d) measurement noise with both controllers re-tuned at each level (PID, then FEL on it)"},
     {"shipped_pid_gain_scale", "PID gains (x the hand-set gains of the experiment files); all else as shipped",
-     "(e) a hand-set baseline: the experiment files as shipped (their gains and FEL settings come from the seeded random search of "
-     "scripts/search_defaults.py, not from this study), every PID gain x the level, for the PID and for FEL's feedback part"},
+     "(e) a hand-set baseline: the experiment files as shipped (their gains and FEL settings come from earlier quadtune tune "
+     "runs, the commands beside the values, not from this study), every PID gain x the level, for the PID and for FEL's feedback part"},
 }};
 
 void Study::draw_condition_figure(const std::string& factor, const std::string& xlabel, const std::vector<const ConditionLevel*>& levels) {

@@ -3,8 +3,8 @@
 // key, no value whose derived quantities overflow); every message has the form
 // "file:line: key: found X, expected Y"; config_sha256 hashes contents, not path spellings; the
 // stated limits hold; numerical faults end a flight as `diverged` with a reason and a time; and a
-// `simulate` or `tune` killed at any moment leaves the previous complete result or a new complete
-// one, never a folder that looks complete but is not.
+// `simulate`, `tune`, `verify` or `reproduce` killed at any moment leaves the previous complete
+// result or a new complete one, never a folder that looks complete but is not.
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/stat.h>
@@ -15,6 +15,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <future>
 #include <regex>
 #include <set>
@@ -263,7 +264,7 @@ CliResult run_cli(const std::vector<std::string>& args, const fs::path& dir) {
   return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, slurp(dir / ".stderr")};
 }
 
-TEST_F(TempDir, EveryIntegerFlagOfSimulateAndTuneRefusesWhatIsNotDecimal) {
+TEST_F(TempDir, EveryIntegerFlagOfEveryCommandRefusesWhatIsNotDecimal) {
   const std::string c = kConical.string(), out = (dir_ / "o").string();
   struct Case {
     std::vector<std::string> args;
@@ -283,6 +284,14 @@ TEST_F(TempDir, EveryIntegerFlagOfSimulateAndTuneRefusesWhatIsNotDecimal) {
       {{"tune", c, "--controller", "pid", "--budget", "1e3"}, "--budget"},
       {{"tune", c, "--controller", "pid", "--threads", "+2"}, "--threads"},
       {{"tune", c, "--controller", "pid", "--threads", "99999999999999999999"}, "--threads"},
+      {{"verify", c, "--runs", "010"}, "--runs"},
+      {{"verify", c, "--seed", "18446744073709551616"}, "--seed"},
+      {{"verify", c, "--batch", "0x4"}, "--batch"},
+      {{"verify", c, "--max-runs", "1e3"}, "--max-runs"},
+      {{"verify", c, "--threads", "-1"}, "--threads"},
+      {{"identify", "log.csv", "--experiment", c, "--segment-steps", "050"}, "--segment-steps"},
+      {{"identify", "log.csv", "--experiment", c, "--threads", "+1"}, "--threads"},
+      {{"reproduce", "--quick", "--threads", "0x2"}, "--threads"},
   };
   for (auto cs : cases) {
     cs.args.insert(cs.args.end(), {"--out", out, "--quiet"});
@@ -293,6 +302,22 @@ TEST_F(TempDir, EveryIntegerFlagOfSimulateAndTuneRefusesWhatIsNotDecimal) {
     EXPECT_FALSE(contains(r.err, "not in range")) << r.err;
   }
   EXPECT_FALSE(fs::exists(out));
+}
+
+// A repeatable option takes one value per occurrence: it never swallows the positional argument
+// after it (`--set k=v EXPERIMENT.toml` reads EXPERIMENT.toml as the experiment).
+TEST_F(TempDir, RepeatableOptionsBeforeThePositionalDoNotSwallowIt) {
+  const std::string c = kConical.string();
+  const std::vector<std::vector<std::string>> cases = {
+      {"simulate", "--set", "experiment.duration=1", c, "--quiet", "--out", (dir_ / "s").string()},
+      {"validate", "--set", "experiment.duration=1", c},
+      {"tune", "--set", "experiment.duration=1", "--space", "pid", c, "--controller", "pid", "--budget", "1", "--quiet", "--out", (dir_ / "t").string()},
+      {"verify", "--set", "experiment.duration=1", "--controllers", "pid", c, "--runs", "2", "--ci", "t", "--quiet", "--out", (dir_ / "v").string()},
+  };
+  for (const auto& a : cases) {
+    const CliResult r = run_cli(a, dir_);
+    EXPECT_EQ(r.rc, 0) << a[0] << ": " << r.err;
+  }
 }
 
 using NumberInput = TempDir;
@@ -877,7 +902,8 @@ std::string incomplete(const fs::path& dir) {
   if (!m.contains("outputs") || !m.contains("sha256")) return "manifest without outputs/sha256";
   std::set<std::string> listed, present;
   for (const auto& o : m["outputs"]) listed.insert(o.get<std::string>());
-  for (const auto& e : fs::directory_iterator(dir)) present.insert(e.path().filename().string());
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    if (!e.is_directory()) present.insert(fs::relative(e.path(), dir).generic_string());
   if (listed != present) {
     std::string d = "files present differ from the manifest's outputs:";
     for (const auto& p : present) d += " " + p;
@@ -922,59 +948,115 @@ int wait_exit(pid_t pid) {
   return -1;
 }
 
-// Runs `args` + "--seed N" to completion once (timing it), then 24 times killed with SIGKILL at
-// moments spread over that time; after each kill the folder must be complete -- the previous
-// result or the new one. Then a run to completion removes every staging leftover.
-void kill_at_many_moments(const std::vector<std::string>& args, const fs::path& out) {
-  auto with_seed = [&](int seed) {
-    std::vector<std::string> a = args;
+// A command to kill: its arguments for run `id` (they must name --out), and the id of the run
+// whose result a complete folder holds (read from its manifest's command line).
+struct KillCase {
+  std::function<std::vector<std::string>(int id)> args;
+  std::function<int(const fs::path& out)> id_of;
+  int moments = 24;
+};
+
+// "--seed N" tells the runs apart.
+KillCase seeded(std::vector<std::string> base, const fs::path& out) {
+  KillCase k;
+  k.args = [base, out](int seed) {
+    std::vector<std::string> a = base;
     a.insert(a.end(), {"--seed", std::to_string(seed), "--out", out.string()});
     return a;
   };
-  auto seed_of = [&]() {
-    const json m = json::parse(slurp(out / "manifest.json"));
-    const std::string cmd = m["command"];
+  k.id_of = [](const fs::path& o) {
+    const std::string cmd = json::parse(slurp(o / "manifest.json"))["command"];
     return std::stoi(cmd.substr(cmd.find("--seed ") + 7));
   };
+  return k;
+}
+
+// Runs run 1 to completion once (timing it), then `moments` times a new run killed with SIGKILL at
+// moments spread over that time; after each kill the folder must be complete -- the previous
+// result or the new one. Then a run to completion removes every staging leftover.
+void kill_at_many_moments(const KillCase& k, const fs::path& out) {
   const auto t0 = std::chrono::steady_clock::now();
-  ASSERT_EQ(wait_exit(spawn(with_seed(1))), 0);
+  ASSERT_EQ(wait_exit(spawn(k.args(1))), 0);
   const double T = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ASSERT_EQ(incomplete(out), "");
   int previous = 0, fresh = 0, killed = 0;
-  constexpr int kMoments = 24;
-  for (int i = 0; i < kMoments; ++i) {
-    const int before = seed_of();
-    const pid_t pid = spawn(with_seed(100 + i));
-    std::this_thread::sleep_for(std::chrono::duration<double>(T * 1.3 * i / kMoments));
+  for (int i = 0; i < k.moments; ++i) {
+    const int before = k.id_of(out);
+    const pid_t pid = spawn(k.args(100 + i));
+    const double at = T * 1.3 * i / k.moments;
+    std::this_thread::sleep_for(std::chrono::duration<double>(at));
     ::kill(pid, SIGKILL);
     const int rc = wait_exit(pid);
     killed += rc == 128 + SIGKILL;
     const std::string what = incomplete(out);
-    ASSERT_EQ(what, "") << "killed after " << T * 1.3 * i / kMoments << " s of " << T << " s";
-    const int now = seed_of();
+    ASSERT_EQ(what, "") << "killed after " << at << " s of " << T << " s";
+    const int now = k.id_of(out);
     if (now == before) ++previous;
     else if (now == 100 + i) ++fresh;
-    else ADD_FAILURE() << "the folder holds the result of seed " << now << ", neither the previous (" << before << ") nor the new one";
+    else ADD_FAILURE() << "the folder holds the result of run " << now << ", neither the previous (" << before << ") nor the new one";
   }
-  std::printf("%s: %.3f s a run; %d kills (%d while running): %d left the previous result, %d a new one\n", args[0].c_str(), T,
-              kMoments, killed, previous, fresh);
-  EXPECT_GE(killed, 16);  // most kills hit a running process
+  const std::vector<std::string> a = k.args(1);
+  std::printf("%s: %.3f s a run; %d kills (%d while running): %d left the previous result, %d a new one\n", a[0].c_str(), T,
+              k.moments, killed, previous, fresh);
+  EXPECT_GE(killed, k.moments * 2 / 3);  // most kills hit a running process
   EXPECT_GE(previous, 1);
   // The next run succeeds and leaves no staging folder behind.
-  ASSERT_EQ(wait_exit(spawn(with_seed(7))), 0);
-  EXPECT_EQ(seed_of(), 7);
+  ASSERT_EQ(wait_exit(spawn(k.args(7))), 0);
+  EXPECT_EQ(k.id_of(out), 7);
   EXPECT_EQ(incomplete(out), "");
   EXPECT_TRUE(staging_leftovers(out).empty());
 }
 
 TEST_F(TempDir, SimulateKilledAtAnyMomentLeavesACompleteResult) {
-  kill_at_many_moments({"simulate", kConical.string(), "--set", "experiment.duration=30", "--quiet"}, dir_ / "sim");
+  const fs::path out = dir_ / "sim";
+  kill_at_many_moments(seeded({"simulate", kConical.string(), "--set", "experiment.duration=30", "--quiet"}, out), out);
 }
 
 TEST_F(TempDir, TuneKilledAtAnyMomentLeavesACompleteResult) {
-  kill_at_many_moments({"tune", kConical.string(), "--controller", "pid", "--budget", "8", "--threads", "2", "--set",
-                        "experiment.duration=2", "--quiet"},
-                       dir_ / "tune");
+  const fs::path out = dir_ / "tune";
+  kill_at_many_moments(seeded({"tune", kConical.string(), "--controller", "pid", "--budget", "8", "--threads", "2", "--set",
+                               "experiment.duration=2", "--quiet"},
+                              out),
+                       out);
+}
+
+// verify: besides the folder, a killed campaign leaves its checkpoint beside it (resumable state,
+// tests/test_verify.cpp: KilledCampaignResumesByteIdentical); a run with another seed discards it.
+TEST_F(TempDir, VerifyKilledAtAnyMomentLeavesACompleteResult) {
+  const fs::path out = dir_ / "verify";
+  KillCase k = seeded({"verify", kConical.string(), "--runs", "12", "--batch", "2", "--threads", "2", "--ci", "t", "--set",
+                       "experiment.duration=2", "--quiet"},
+                      out);
+  k.moments = 20;
+  kill_at_many_moments(k, out);
+  EXPECT_FALSE(fs::exists(dir_ / ".verify.resume")) << "a completed campaign removes its checkpoint";
+}
+
+// reproduce: the whole study is one output folder. A tiny study (one 2 s trajectory, the [quick]
+// budgets); the runs differ by the name of their configuration file.
+TEST_F(TempDir, ReproduceKilledAtAnyMomentLeavesACompleteResult) {
+  write("short.toml", "extends = \"" + kConical.string() + "\"\n[experiment]\nduration = 2.0\n");
+  std::string study = slurp(fs::path(QUADTUNE_SOURCE_DIR) / "experiments" / "paper.toml");
+  const auto swap = [&](const std::string& from, const std::string& to) {
+    const auto at = study.find(from);
+    ASSERT_NE(at, std::string::npos) << from;
+    study.replace(at, from.size(), to);
+  };
+  swap("experiments = [\"conical.toml\", \"square.toml\", \"spiral.toml\"]", "experiments = [\"short.toml\"]");
+  swap("position_experiment = \"conical.toml\"", "position_experiment = \"short.toml\"");
+  const fs::path out = dir_ / "study";
+  KillCase k;
+  k.args = [&](int id) {
+    const std::string cfg = "study_" + std::to_string(id) + ".toml";
+    if (!fs::exists(dir_ / cfg)) write(cfg, study);
+    return std::vector<std::string>{"reproduce", "--quick", "--config", (dir_ / cfg).string(), "--threads", "2", "--quiet", "--out", out.string()};
+  };
+  k.id_of = [](const fs::path& o) {
+    const std::string cmd = json::parse(slurp(o / "manifest.json"))["command"];
+    return std::stoi(cmd.substr(cmd.find("study_") + 6));
+  };
+  k.moments = 20;
+  kill_at_many_moments(k, out);
 }
 
 TEST_F(TempDir, SigintAndSigtermStopSimulateWith130And143KeepingThePreviousResult) {

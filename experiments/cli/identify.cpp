@@ -208,13 +208,14 @@ Runner add_identify(CLI::App& app, const std::string& command_line) {
   c->add_option("log", a->log, "Flight log: a timeseries.csv (columns of docs/outputs.md)")->required();
   c->add_option("--experiment", a->experiment, "Experiment file: control period, integration, starting values")->required();
   c->add_option("--fit", a->fit, "Parameters to fit (comma separated): plant.mass, plant.Ix, plant.Iy, plant.Iz, d_z, d_phi, d_theta, d_psi (default the four plant ones)")
-      ->delimiter(',');
-  c->add_option("--segment-steps", a->segment_steps, "Control periods per shooting segment (default 50)")->check(CLI::Range(1, 10000000));
+      ->delimiter(',')
+      ->allow_extra_args(false);
+  c->add_option("--segment-steps", a->segment_steps, "Control periods per shooting segment (default 50)")->check(DecimalInteger(1, 10000000));
   c->add_option("--columns", a->columns, "true: fit to the true state; measured: to the noisy x_meas..psi_meas only")
       ->check(CLI::IsMember({"true", "measured"}));
-  c->add_option("--threads", a->threads, "Threads for the residuals (default 1); the estimate does not depend on it")->check(CLI::Range(1, 1024));
-  c->add_option("--params", a->params, "Override file laid over the experiment (repeatable)");
-  c->add_option("--set", a->set, "Override a key of the experiment (repeatable)");
+  c->add_option("--threads", a->threads, "Threads for the residuals (default 1); the estimate does not depend on it")->check(DecimalInteger(1, 1024));
+  c->add_option("--params", a->params, "Override file laid over the experiment (repeatable)")->allow_extra_args(false);
+  c->add_option("--set", a->set, "Override a key of the experiment (repeatable)")->allow_extra_args(false);
   c->add_option("--out", a->out, "Output directory (default results/identify/<log stem>)");
   c->add_flag("--quiet", a->quiet, "Print nothing on success");
   return [a, command_line] { return run_identify(*a, command_line); };

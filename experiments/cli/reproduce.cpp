@@ -79,7 +79,7 @@ Runner add_reproduce(CLI::App& app, const std::string& command_line) {
   r->add_flag("--quick", a->quick, "Small budgets and run counts (the [quick] values of the configuration), the same steps; default --out results/paper-quick");
   r->add_option("--out", a->out, "Output folder (default results/paper, or results/paper-quick with --quick)");
   r->add_option("--config", a->config, "Study configuration (default experiments/paper.toml)");
-  r->add_option("--threads", a->threads, "Threads (default: all cores); results do not depend on it")->check(CLI::Range(0, 1024));
+  r->add_option("--threads", a->threads, "Threads (default: all cores); results do not depend on it")->check(DecimalInteger(0, 1024));
   r->add_flag("--quiet", a->quiet, "No progress line and no summary");
   return [a, command_line] { return run_reproduce_command(*a, command_line); };
 }

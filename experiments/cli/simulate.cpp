@@ -217,8 +217,10 @@ Runner add_simulate(CLI::App& app, const std::string& command_line) {
       ->check(DecimalInteger(0, std::numeric_limits<std::int64_t>::max()));
   s->add_flag("--no-noise", a->no_noise, "Disable measurement noise (noise.enabled = false)");
   s->add_flag("--no-disturbances", a->no_disturbances, "Disable disturbances (disturbances.enabled = false)");
-  s->add_option("--params", a->params, "Override file in experiment-key space (e.g. a best.toml), laid over the experiment (repeatable; the later wins)");
-  s->add_option("--set", a->set, "Override a key of the experiment file, e.g. --set plant.mass=0.44 (repeatable, after --params)");
+  s->add_option("--params", a->params, "Override file in experiment-key space (e.g. a best.toml), laid over the experiment (repeatable; the later wins)")
+      ->allow_extra_args(false);
+  s->add_option("--set", a->set, "Override a key of the experiment file, e.g. --set plant.mass=0.44 (repeatable, after --params)")
+      ->allow_extra_args(false);
   s->add_option("--out", a->out, "Output directory (default results/simulate/<name>-<controller>-seed<N>)");
   s->add_option("--init-weights", a->init_weights, "FEL only: start from the weights in this file (a fel_weights.json)");
   s->add_option("--timeseries", a->timeseries,
@@ -248,8 +250,10 @@ Runner add_validate(CLI::App& app) {
   auto a = std::make_shared<Args>();
   auto* v = app.add_subcommand("validate", "Check experiment files without running them");
   v->add_option("experiments", a->experiments, "Experiment files (TOML)")->required();
-  v->add_option("--params", a->params, "Override file, as for simulate (repeatable)");
-  v->add_option("--set", a->set, "Override a key, as for simulate (repeatable)");
+  v->add_option("--params", a->params, "Override file, as for simulate (repeatable)")
+      ->allow_extra_args(false);
+  v->add_option("--set", a->set, "Override a key, as for simulate (repeatable)")
+      ->allow_extra_args(false);
   return [a] {
     int rc = kExitOk;
     std::vector<fs::path> params(a->params.begin(), a->params.end());

@@ -150,8 +150,10 @@ Runner add_tune(CLI::App& app, const std::string& command_line) {
   auto* t = app.add_subcommand("tune", "Tune controller parameters (NLopt / Ceres) on training scenarios, check them on held-out ones");
   t->add_option("experiment", a->experiment, "Experiment file (TOML); its [tune] section sets the defaults below")->required();
   t->add_option("--controller", a->controller, "Attitude controller to tune")->required()->check(CLI::IsMember({"pid", "fuzzy_pid", "fel"}));
-  t->add_option("--space", a->spaces, "Named parameter space (repeatable): position, pid, fuzzy_pid, fel, fel+pid (default: the controller's; `quadtune keys --spaces`)");
-  t->add_option("--param", a->params_flags, "Tune a key in [LO, HI], e.g. --param attitude.pid.phi.kp=0.001:0.5:log (repeatable; replaces [tune] params)");
+  t->add_option("--space", a->spaces, "Named parameter space (repeatable): position, pid, fuzzy_pid, fel, fel+pid (default: the controller's; `quadtune keys --spaces`)")
+      ->allow_extra_args(false);
+  t->add_option("--param", a->params_flags, "Tune a key in [LO, HI], e.g. --param attitude.pid.phi.kp=0.001:0.5:log (repeatable; replaces [tune] params)")
+      ->allow_extra_args(false);
   t->add_option("--algorithm", a->algorithm, "Global stage: GN_DIRECT_L (default), GN_CRS2_LM, GN_ISRES, GN_ESCH, G_MLSL_LDS, or a local one alone: LN_BOBYQA, LN_SBPLX, LN_NELDERMEAD, LN_COBYLA, ceres");
   t->add_option("--local-algorithm", a->local_algorithm, "Polish from the global best: LN_BOBYQA (default), LN_SBPLX, LN_NELDERMEAD, LN_COBYLA, ceres, none");
   t->add_option("--budget", a->budget, "Objective evaluations over all stages (default 200; each flies every training scenario)")
@@ -161,8 +163,10 @@ Runner add_tune(CLI::App& app, const std::string& command_line) {
       ->check(DecimalInteger(0, std::numeric_limits<std::int64_t>::max()));
   t->add_option("--threads", a->threads, "Threads for the scenarios of one candidate (default: all cores); results do not depend on it")
       ->check(DecimalInteger(0, 1024));
-  t->add_option("--params", a->params, "Override file laid over the experiment (repeatable; e.g. identified.toml)");
-  t->add_option("--set", a->set, "Override a key, as for simulate (repeatable)");
+  t->add_option("--params", a->params, "Override file laid over the experiment (repeatable; e.g. identified.toml)")
+      ->allow_extra_args(false);
+  t->add_option("--set", a->set, "Override a key, as for simulate (repeatable)")
+      ->allow_extra_args(false);
   t->add_option("--out", a->out, "Output directory (default results/tune/<name>-<controller>-seed<N>)");
   t->add_flag("--quiet", a->quiet, "No progress line and no summary");
   return [a, command_line] { return run_tune(*a, command_line); };
