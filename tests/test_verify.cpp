@@ -337,7 +337,11 @@ TEST_F(Verify, ByteIdenticalForOneAndTwoMpiRanks) {
 #else
   if (!on_path("mpirun")) GTEST_SKIP() << "mpirun is not on PATH";
   ASSERT_EQ(verify("r1", {"--threads", "1"}).rc, 0);
-  const Result r = verify("r2", {"--threads", "1"}, "mpirun --oversubscribe --allow-run-as-root -np 2 ");
+  // Under the sanitizers, LeakSanitizer reports Open MPI's own allocations (libmpi and its
+  // dlopen'ed plugins, never freed at MPI_Finalize): leak checking is off for the ranks only; every
+  // other test checks quadtune's code for leaks, the one-rank run above included.
+  const Result r = verify("r2", {"--threads", "1"},
+                          "ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 mpirun -x ASAN_OPTIONS --oversubscribe --allow-run-as-root -np 2 ");
   ASSERT_EQ(r.rc, 0) << r.err << r.out;
   expect_same_files("r1", "r2");
   // One process and two ranks: rank 1 wrote nothing of its own.
