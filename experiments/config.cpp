@@ -1185,6 +1185,10 @@ std::string read_text_file(const std::filesystem::path& p, const std::string& wh
   return read_input_or_throw(p, what, kMaxTextFileBytes);
 }
 
+std::string read_csv_file(const std::filesystem::path& p, const std::string& what) {
+  return read_input_or_throw(p, what, kMaxCsvFileBytes);
+}
+
 std::string sha256_hex(const std::string& data) {
   unsigned char md[EVP_MAX_MD_SIZE];
   unsigned int len = 0;

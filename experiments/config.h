@@ -61,7 +61,10 @@ std::array<FelWeights, 3> fel_weights_from_json(const nlohmann::json& j, const s
 
 std::string sha256_hex(const std::string& data);
 
-// The whole file as bytes; throws ConfigError "<path>: cannot open <what>".
+// The whole file as bytes: a regular file (a link to one is followed) of at most 64 MiB; throws
+// ConfigError "<path>: found <what it is>, expected <what>" otherwise, or when it cannot be read.
 std::string read_text_file(const std::filesystem::path& path, const std::string& what);
+// The same for a CSV input (waypoints, a flight log): a regular file of at most 256 MiB.
+std::string read_csv_file(const std::filesystem::path& path, const std::string& what);
 
 }  // namespace quadtune

@@ -45,23 +45,6 @@ void split(std::string_view line, std::vector<std::string_view>& cells) {
   }
 }
 
-std::string read_file(const std::filesystem::path& file) {
-  std::error_code ec;
-  const auto st = std::filesystem::status(file, ec);
-  const std::string f = file.string();
-  if (ec || st.type() == std::filesystem::file_type::not_found)
-    throw ConfigError(f + ": found no such file, expected a timeseries.csv flight log");
-  if (st.type() == std::filesystem::file_type::directory) throw ConfigError(f + ": found a directory, expected a regular file");
-  if (st.type() != std::filesystem::file_type::regular)
-    throw ConfigError(f + ": found a special file (fifo, socket or device), expected a regular file");
-  std::ifstream in(file, std::ios::binary);
-  if (!in) throw ConfigError(f + ": cannot open the flight log");
-  std::stringstream buf;
-  buf << in.rdbuf();
-  if (in.bad()) throw ConfigError(f + ": cannot read the flight log");
-  return buf.str();
-}
-
 }  // namespace
 
 bool FlightLogReadOptions::IsValid(std::string* error) const {
@@ -81,7 +64,7 @@ FlightLog read_flight_log_csv(const std::filesystem::path& file, const FlightLog
   std::string err;
   if (!options.IsValid(&err)) throw std::invalid_argument("read_flight_log_csv: " + err);
   const std::string f = file.string();
-  const std::string text = read_file(file);
+  const std::string text = read_csv_file(file, "a timeseries.csv flight log");  // a regular file within the CSV size limit
   std::string_view rest(text);
   if (rest.substr(0, 3) == "\xEF\xBB\xBF") rest.remove_prefix(3);  // UTF-8 byte-order mark
 

@@ -1,13 +1,16 @@
 #!/usr/bin/env bash
-# The main job: installs what is missing, builds (Release) and flies the paper's conical
-# experiment with each attitude controller (pid, fuzzy_pid, fel), writing results/simulate/*.
+# The main job: installs what is missing, builds (Release) and runs the paper's study in quick mode
+# (`quadtune reproduce --quick`: every step with tiny budgets, under a minute on 2 cores), then says
+# where the tables are and names the full study's command.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 bash scripts/build.sh build
-status=0
-for c in pid fuzzy_pid fel; do
-  ./build/experiments/quadtune simulate experiments/conical.toml --controller "$c" || status=$?
-  echo
-done
-exit $status
+./build/experiments/quadtune reproduce --quick
+cat <<'MSG'
+
+Tables (quick mode: a pipeline check, not the study): results/paper-quick/table1.md, table2.md,
+conditions.md; figures in results/paper-quick/figures/; what was run: results/paper-quick/README.md.
+The full study (committed in results/paper/, about a quarter of an hour on 2 cores):
+  ./build/experiments/quadtune reproduce
+MSG

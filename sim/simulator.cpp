@@ -179,19 +179,22 @@ std::string command_fault(const ControlInput& cmd, const std::string& at) {
 bool finite(const ReferencePoint& r) { return r.pos.allFinite() && r.vel.allFinite() && r.acc.allFinite() && std::isfinite(r.psi); }
 
 // Step 6: why the state at t1 ends the run, or "" when it does not.
+// Called every control step: the checks are plain comparisons, and a message (with its number
+// formatting) is built only for a run that ends here.
 std::string divergence_reason(const StateVector& s, const ReferencePoint& ref, const DivergenceBounds& d, double t1) {
-  const std::string at = " at t=" + num(t1) + " s";
-  if (!s.allFinite()) return "non-finite state (" + non_finite_components(s) + ")" + at;
+  const auto at = [t1] { return " at t=" + num(t1) + " s"; };
+  if (!s.allFinite()) return "non-finite state (" + non_finite_components(s) + ")" + at();
   const double tilt = std::max(std::abs(s[kPhi]), std::abs(s[kTheta]));
   if (tilt > d.max_tilt_rad)
-    return "tilt " + num(tilt) + " rad beyond divergence.max_tilt " + num(d.max_tilt_rad) + " rad" + at;
-  if (std::string u = unflyable(s, at); !u.empty()) return u;
+    return "tilt " + num(tilt) + " rad beyond divergence.max_tilt " + num(d.max_tilt_rad) + " rad" + at();
+  // |cos(theta)| >= cos(1.5) = 0.07 for |theta| <= 1.5: the cosine only where it can be singular.
+  if (std::abs(s[kTheta]) > 1.5 && std::abs(std::cos(s[kTheta])) < kSingularCos) return unflyable(s, at());
   const double perr = (ref.pos - s.head<3>()).norm();
   if (perr > d.max_position_error_m)
-    return "position error " + num(perr) + " m beyond divergence.max_position_error " + num(d.max_position_error_m) + " m" + at;
+    return "position error " + num(perr) + " m beyond divergence.max_position_error " + num(d.max_position_error_m) + " m" + at();
   const double yerr = std::abs(ref.psi - s[kPsi]);
   if (yerr > d.max_yaw_error_rad)
-    return "yaw error " + num(yerr) + " rad beyond divergence.max_yaw_error " + num(d.max_yaw_error_rad) + " rad" + at;
+    return "yaw error " + num(yerr) + " rad beyond divergence.max_yaw_error " + num(d.max_yaw_error_rad) + " rad" + at();
   return "";
 }
 

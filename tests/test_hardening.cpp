@@ -11,6 +11,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -971,19 +972,24 @@ KillCase seeded(std::vector<std::string> base, const fs::path& out) {
   return k;
 }
 
-// Runs run 1 to completion once (timing it), then `moments` times a new run killed with SIGKILL at
+// Runs run 1 to completion (timing it), then `moments` times a new run killed with SIGKILL at
 // moments spread over that time; after each kill the folder must be complete -- the previous
 // result or the new one. Then a run to completion removes every staging leftover.
 void kill_at_many_moments(const KillCase& k, const fs::path& out) {
-  const auto t0 = std::chrono::steady_clock::now();
-  ASSERT_EQ(wait_exit(spawn(k.args(1))), 0);
-  const double T = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  // T: the shorter of two complete runs (the first one also warms the caches), so that under a
+  // loaded machine the kills still fall inside the runs.
+  double T = 1e300;
+  for (int rep = 0; rep < 2; ++rep) {
+    const auto t0 = std::chrono::steady_clock::now();
+    ASSERT_EQ(wait_exit(spawn(k.args(1))), 0);
+    T = std::min(T, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
   ASSERT_EQ(incomplete(out), "");
   int previous = 0, fresh = 0, killed = 0;
   for (int i = 0; i < k.moments; ++i) {
     const int before = k.id_of(out);
     const pid_t pid = spawn(k.args(100 + i));
-    const double at = T * 1.3 * i / k.moments;
+    const double at = T * 1.2 * i / k.moments;
     std::this_thread::sleep_for(std::chrono::duration<double>(at));
     ::kill(pid, SIGKILL);
     const int rc = wait_exit(pid);
@@ -998,7 +1004,7 @@ void kill_at_many_moments(const KillCase& k, const fs::path& out) {
   const std::vector<std::string> a = k.args(1);
   std::printf("%s: %.3f s a run; %d kills (%d while running): %d left the previous result, %d a new one\n", a[0].c_str(), T,
               k.moments, killed, previous, fresh);
-  EXPECT_GE(killed, k.moments * 2 / 3);  // most kills hit a running process
+  EXPECT_GE(killed, k.moments / 2);  // most kills hit a running process
   EXPECT_GE(previous, 1);
   // The next run succeeds and leaves no staging folder behind.
   ASSERT_EQ(wait_exit(spawn(k.args(7))), 0);

@@ -663,10 +663,11 @@ TEST(FlightLogCsv, RejectsEveryBadLogNamingFileLineAndColumn) {
     check(good, {":3: t: found 0.01 after 0", "expected a step of the control period 0.02 s"}, h2);
   }
   // Not a regular file: a directory, a fifo, nothing.
-  EXPECT_NE(config_error(dir.path(), o).find(dir.path().string() + ": found a directory, expected a regular file"), std::string::npos);
+  EXPECT_NE(config_error(dir.path(), o).find(dir.path().string() + ": found a directory, expected a timeseries.csv flight log (a regular file of at most 256 MiB)"),
+            std::string::npos);
   const fs::path fifo = dir.path() / "fifo.csv";
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
-  EXPECT_NE(config_error(fifo, o).find("expected a regular file"), std::string::npos);
+  EXPECT_NE(config_error(fifo, o).find("found a FIFO, expected a timeseries.csv flight log"), std::string::npos);
   EXPECT_NE(config_error(dir.path() / "missing.csv", o).find("found no such file"), std::string::npos);
   // Options are checked.
   FlightLogReadOptions bad = o;
