@@ -11,6 +11,6 @@ cat <<'MSG'
 
 Tables (quick mode: a pipeline check, not the study): results/paper-quick/table1.md, table2.md,
 conditions.md; figures in results/paper-quick/figures/; what was run: results/paper-quick/README.md.
-The full study (committed in results/paper/, about a quarter of an hour on 2 cores):
+The full study (committed in results/paper/; 5-10 minutes on 2 cores):
   ./build/experiments/quadtune reproduce
 MSG
