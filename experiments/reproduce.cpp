@@ -18,6 +18,7 @@
 #include "experiments/paper_figures.h"
 #include "experiments/plot.h"
 #include "experiments/provenance.h"
+#include "experiments/toml_section.h"
 #include "experiments/tune_io.h"
 #include "experiments/verify_io.h"
 #include "sim/keys.h"
@@ -63,133 +64,9 @@ std::string ctrl(ControllerKind k) { return std::string(to_string(k)); }
 // ---------------------------------------------------------------------------------------------
 // paper.toml
 
-std::string describe(const toml::node& n) {
-  if (auto s = n.as_string()) return "string \"" + s->get() + "\"";
-  if (auto i = n.as_integer()) return "integer " + std::to_string(i->get());
-  if (auto f = n.as_floating_point()) return "float " + num(f->get());
-  if (auto b = n.as_boolean()) return std::string("boolean ") + (b->get() ? "true" : "false");
-  if (auto a = n.as_array()) return "an array of " + std::to_string(a->size());
-  if (n.is_table()) return "a table";
-  return "a date/time";
-}
-
-// One table of paper.toml; remembers the keys read so that the rest can be reported as unknown.
-// Messages: "file:line: key: found X, expected Y" (as the experiment loader's).
-class Reader {
- public:
-  Reader(const toml::table* t, std::string prefix, std::string file) : t_(t), prefix_(std::move(prefix)), file_(std::move(file)) {}
-
-  [[noreturn]] void fail(const toml::node* n, const std::string& key, const std::string& found, const std::string& expected) const {
-    const toml::node* at = n ? n : t_;
-    std::string where = file_;
-    if (at && at->source().begin.line > 0) where += ":" + std::to_string(at->source().begin.line);
-    throw ConfigError(where + ": " + full(key) + ": found " + found + ", expected " + expected);
-  }
-
-  double number(const std::string& key, double def, const std::function<bool(double)>& ok, const std::string& expected) {
-    const toml::node* n = get(key);
-    return n ? check(*n, key, ok, expected) : def;
-  }
-
-  long integer(const std::string& key, long def, long lo, long hi) {
-    const toml::node* n = get(key);
-    if (!n) return def;
-    const std::string expected = "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
-    auto i = n->as_integer();
-    if (!i) fail(n, key, describe(*n), expected);
-    if (i->get() < lo || i->get() > hi) fail(n, key, std::to_string(i->get()), expected);
-    return static_cast<long>(i->get());
-  }
-
-  bool boolean(const std::string& key, bool def) {
-    const toml::node* n = get(key);
-    if (!n) return def;
-    auto b = n->as_boolean();
-    if (!b) fail(n, key, describe(*n), "true or false");
-    return b->get();
-  }
-
-  std::string text(const std::string& key, const std::string& def, const std::vector<std::string>& allowed = {}) {
-    const toml::node* n = get(key);
-    if (!n) return def;
-    std::string list;
-    for (const auto& a : allowed) list += (list.empty() ? "\"" : ", \"") + a + "\"";
-    const std::string expected = allowed.empty() ? std::string("a string") : "one of " + list;
-    auto s = n->as_string();
-    if (!s) fail(n, key, describe(*n), expected);
-    if (!allowed.empty() && std::find(allowed.begin(), allowed.end(), s->get()) == allowed.end())
-      fail(n, key, "\"" + s->get() + "\"", expected);
-    return s->get();
-  }
-
-  // A non-empty array of numbers (exactly `size` of them when size > 0).
-  std::vector<double> numbers(const std::string& key, const std::vector<double>& def, const std::function<bool(double)>& ok,
-                              const std::string& expected, std::size_t size = 0) {
-    const toml::node* n = get(key);
-    if (!n) return def;
-    const std::string what = (size ? "an array of " + std::to_string(size) : std::string("a non-empty array of")) + " " + expected;
-    auto a = n->as_array();
-    if (!a || a->empty() || (size && a->size() != size)) fail(n, key, describe(*n), what);
-    std::vector<double> v;
-    for (std::size_t i = 0; i < a->size(); ++i) v.push_back(check(*a->get(i), key + "[" + std::to_string(i) + "]", ok, expected));
-    return v;
-  }
-
-  std::vector<std::string> texts(const std::string& key, const std::vector<std::string>& def) {
-    const toml::node* n = get(key);
-    if (!n) return def;
-    auto a = n->as_array();
-    if (!a || a->empty()) fail(n, key, describe(*n), "a non-empty array of strings");
-    std::vector<std::string> v;
-    for (std::size_t i = 0; i < a->size(); ++i) {
-      auto s = a->get(i)->as_string();
-      if (!s) fail(a->get(i), key + "[" + std::to_string(i) + "]", describe(*a->get(i)), "a string");
-      v.push_back(s->get());
-    }
-    return v;
-  }
-
-  Reader sub(const std::string& key) {
-    const toml::node* n = get(key);
-    if (n && !n->is_table()) fail(n, key, describe(*n), "a table");
-    return Reader(n ? n->as_table() : nullptr, full(key), file_);
-  }
-
-  bool present() const { return t_ != nullptr; }
-  bool has(const std::string& key) const { return t_ && t_->contains(key); }
-
-  void finish() const {
-    if (!t_) return;
-    for (const auto& [k, v] : *t_) {
-      const std::string key(k.str());
-      if (!used_.count(key)) {
-        std::string list;
-        for (const auto& u : used_) list += (list.empty() ? "" : ", ") + u;
-        fail(&v, key, "an unknown key", "one of " + list);
-      }
-    }
-  }
-
-  std::string full(const std::string& key) const { return prefix_.empty() ? key : prefix_ + "." + key; }
-
- private:
-  const toml::node* get(const std::string& key) {
-    used_.insert(key);
-    return t_ ? t_->get(key) : nullptr;
-  }
-  double check(const toml::node& n, const std::string& key, const std::function<bool(double)>& ok, const std::string& expected) const {
-    double v;
-    if (auto i = n.as_integer()) v = static_cast<double>(i->get());
-    else if (auto f = n.as_floating_point()) v = f->get();
-    else fail(&n, key, describe(n), expected);
-    if (!std::isfinite(v) || !ok(v)) fail(&n, key, num(v), expected);
-    return v;
-  }
-
-  const toml::table* t_;
-  std::string prefix_, file_;
-  std::set<std::string> used_;
-};
+// paper.toml is read like an experiment file (experiments/toml_section.h): unknown keys and bad
+// values are "file:line: key: found X, expected Y".
+using toml_section::Section;
 
 const auto kPositive = [](double v) { return v > 0.0; };
 const auto kNonNegative = [](double v) { return v >= 0.0; };
@@ -197,7 +74,7 @@ const auto kAny = [](double) { return true; };
 constexpr long kMaxCount = 1000000;
 constexpr long kMaxSeed = 4000000000000000000L;
 
-StudySettings read_study(Reader r, StudySettings d, const fs::path& dir, bool allow_files) {
+StudySettings read_study(Section r, StudySettings d, const fs::path& dir, bool allow_files) {
   if (allow_files) {
     std::vector<std::string> files;
     for (const auto& p : d.experiments) files.push_back(p.string());
@@ -206,7 +83,7 @@ StudySettings read_study(Reader r, StudySettings d, const fs::path& dir, bool al
     for (const auto& f : files) d.experiments.push_back(dir / f);
     d.position_experiment = dir / r.text("position_experiment", d.position_experiment.string());
   }
-  d.confidence = r.number("confidence", d.confidence, [](double v) { return v > 0.0 && v < 1.0; }, "a number in (0, 1)");
+  d.confidence = r.number("confidence", d.confidence, {[](double v) { return v > 0.0 && v < 1.0; }, "a number in (0, 1)"});
   d.bootstrap_resamples = static_cast<int>(r.integer("bootstrap_resamples", d.bootstrap_resamples, 100, 1000000));
   d.bootstrap_seed = static_cast<std::uint64_t>(r.integer("bootstrap_seed", static_cast<long>(d.bootstrap_seed), 0, kMaxSeed));
   d.figure_run = r.integer("figure_run", d.figure_run, 0, kMaxCount);
@@ -215,7 +92,7 @@ StudySettings read_study(Reader r, StudySettings d, const fs::path& dir, bool al
   return d;
 }
 
-StudyTuneSettings read_tune(Reader r, StudyTuneSettings d) {
+StudyTuneSettings read_tune(Section r, StudyTuneSettings d) {
   std::vector<std::string> algorithms = known_algorithms();
   d.algorithm = r.text("algorithm", d.algorithm, algorithms);
   algorithms.push_back("none");
@@ -227,19 +104,19 @@ StudyTuneSettings read_tune(Reader r, StudyTuneSettings d) {
   d.train_seed_count = r.integer("train_seed_count", d.train_seed_count, 1, kMaxCount);
   d.validation_seed_first = r.integer("validation_seed_first", d.validation_seed_first, 0, kMaxSeed);
   d.validation_seed_count = r.integer("validation_seed_count", d.validation_seed_count, 1, kMaxCount);
-  d.mass_factors = r.numbers("mass_factors", d.mass_factors, kPositive, "numbers > 0 (true mass / nominal)");
+  d.mass_factors = r.numbers("mass_factors", d.mass_factors, {kPositive, "numbers > 0 (true mass / nominal)"});
   r.finish();
   return d;
 }
 
-StudyVerifySettings read_verify(Reader r, StudyVerifySettings d) {
+StudyVerifySettings read_verify(Section r, StudyVerifySettings d) {
   d.runs = r.integer("runs", d.runs, 2, kMaxCount);
   d.seed = static_cast<std::uint64_t>(r.integer("seed", static_cast<long>(d.seed), 0, kMaxSeed));
   const std::string kind = r.text("mass", d.mass.kind == MassDistribution::Kind::kUniform ? "uniform" : "list", {"list", "uniform"});
   d.mass.kind = kind == "uniform" ? MassDistribution::Kind::kUniform : MassDistribution::Kind::kList;
-  d.mass.list = r.numbers("mass_factors", d.mass.list, kPositive, "numbers > 0 (true mass / nominal)");
-  d.mass.lo = r.number("mass_lo", d.mass.lo, kPositive, "a number > 0");
-  d.mass.hi = r.number("mass_hi", d.mass.hi, kPositive, "a number > 0");
+  d.mass.list = r.numbers("mass_factors", d.mass.list, {kPositive, "numbers > 0 (true mass / nominal)"});
+  d.mass.lo = r.number("mass_lo", d.mass.lo, {kPositive, "a number > 0"});
+  d.mass.hi = r.number("mass_hi", d.mass.hi, {kPositive, "a number > 0"});
   if (d.mass.kind == MassDistribution::Kind::kUniform && !(d.mass.lo < d.mass.hi))
     r.fail(nullptr, "mass_hi", num(d.mass.hi), "a number > mass_lo (" + num(d.mass.lo) + ")");
   d.batch = r.integer("batch", d.batch, 1, kMaxCount);
@@ -247,28 +124,28 @@ StudyVerifySettings read_verify(Reader r, StudyVerifySettings d) {
   return d;
 }
 
-StudyConditionSettings read_conditions(Reader r, StudyConditionSettings d) {
+StudyConditionSettings read_conditions(Section r, StudyConditionSettings d) {
   d.runs = r.integer("runs", d.runs, 2, kMaxCount);
-  d.noise_levels = r.numbers("noise_levels", d.noise_levels, kNonNegative, "numbers >= 0 (std: rad on the angles, m on the position)");
-  d.gain_scales = r.numbers("gain_scales", d.gain_scales, kPositive, "numbers > 0 (x the tuned PID gains)");
-  d.shipped_gain_scales = r.numbers("shipped_gain_scales", d.shipped_gain_scales, kPositive, "numbers > 0 (x the experiment files' PID gains)");
+  d.noise_levels = r.numbers("noise_levels", d.noise_levels, {kNonNegative, "numbers >= 0 (std: rad on the angles, m on the position)"});
+  d.gain_scales = r.numbers("gain_scales", d.gain_scales, {kPositive, "numbers > 0 (x the tuned PID gains)"});
+  d.shipped_gain_scales = r.numbers("shipped_gain_scales", d.shipped_gain_scales, {kPositive, "numbers > 0 (x the experiment files' PID gains)"});
   d.gain_stop_failure_rate =
-      r.number("gain_stop_failure_rate", d.gain_stop_failure_rate, [](double v) { return v > 0.0 && v <= 1.0; }, "a number in (0, 1]");
+      r.number("gain_stop_failure_rate", d.gain_stop_failure_rate, {[](double v) { return v > 0.0 && v <= 1.0; }, "a number in (0, 1]"});
   d.learning_rate_multipliers =
-      r.numbers("learning_rate_multipliers", d.learning_rate_multipliers, kPositive, "numbers > 0 (x the tuned learning rates)");
-  d.retune_noise_levels = r.numbers("retune_noise_levels", d.retune_noise_levels, kNonNegative, "numbers >= 0 (std)");
+      r.numbers("learning_rate_multipliers", d.learning_rate_multipliers, {kPositive, "numbers > 0 (x the tuned learning rates)"});
+  d.retune_noise_levels = r.numbers("retune_noise_levels", d.retune_noise_levels, {kNonNegative, "numbers >= 0 (std)"});
   d.retune_budget = r.integer("retune_budget", d.retune_budget, 1, kMaxCount);
   d.runs_csv = r.boolean("runs_csv", d.runs_csv);
   r.finish();
   return d;
 }
 
-PaperTable read_paper_table(Reader r) {
+PaperTable read_paper_table(Section r) {
   if (!r.present()) r.fail(nullptr, "", "nothing", "a table with roll, pitch, yaw (7 numbers each) and source");
   PaperTable p;
   for (std::size_t c = 0; c < 3; ++c) {
     if (!r.has(kTableChannels[c])) r.fail(nullptr, kTableChannels[c], "nothing", "an array of 7 numbers (RMSE MAE IAE ISE ITAE ITSE IAC, %)");
-    const auto v = r.numbers(kTableChannels[c], {}, kAny, "numbers (%)", 7);
+    const auto v = r.numbers(kTableChannels[c], {}, {kAny, "numbers (%)"}, 7);
     for (std::size_t m = 0; m < 7; ++m) p.pct[c][m] = v[m];
   }
   p.source = r.text("source", "");
@@ -292,7 +169,7 @@ StudyConfig load_study_config(const fs::path& file, bool quick) {
   c.sha256 = sha256_hex(text);
   c.quick = quick;
   const fs::path dir = file.parent_path();
-  Reader root(&root_table, "", file.string());
+  Section root(&root_table, "", file.string());
   StudySettings base_study;
   base_study.experiments = {"conical.toml", "square.toml", "spiral.toml"};
   base_study.position_experiment = "conical.toml";
@@ -301,19 +178,19 @@ StudyConfig load_study_config(const fs::path& file, bool quick) {
   c.verify = read_verify(root.sub("verify"), c.verify);
   c.conditions = read_conditions(root.sub("conditions"), c.conditions);
   {
-    Reader v = root.sub("verdict");
+    Section v = root.sub("verdict");
     c.sign_cells_min = static_cast<int>(v.integer("sign_cells_min", c.sign_cells_min, 0, 18));
     c.size_cells_min = static_cast<int>(v.integer("size_cells_min", c.size_cells_min, 0, 18));
     v.finish();
   }
   {
-    Reader p = root.sub("paper");
+    Section p = root.sub("paper");
     c.table1 = read_paper_table(p.sub("table1"));
     c.table2 = read_paper_table(p.sub("table2"));
     p.finish();
   }
   // [quick]: the same keys (experiment files excepted), read and checked whether or not --quick.
-  Reader q = root.sub("quick");
+  Section q = root.sub("quick");
   const StudySettings qs = read_study(q.sub("study"), c.study, dir, false);
   const StudyTuneSettings qt = read_tune(q.sub("tune"), c.tune);
   const StudyVerifySettings qv = read_verify(q.sub("verify"), c.verify);

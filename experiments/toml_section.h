@@ -1,0 +1,228 @@
+// Reading TOML tables with messages of one form, "file:line: key: found X, expected Y": the
+// experiment loader (config.cpp) and the study configuration (reproduce.cpp) both read through
+// Section. Header-only; include it only where toml++ is linked.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <limits>
+#include <set>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <Eigen/Core>
+#include <toml++/toml.h>
+
+#include "experiments/config.h"
+#include "sim/keys.h"
+
+namespace quadtune::toml_section {
+
+// A text as a message shows it: quoted, at most 60 characters, control characters escaped.
+inline std::string shown(std::string_view s) {
+  std::string out = "\"";
+  for (std::size_t i = 0; i < s.size() && i < 60; ++i) {
+    const unsigned char c = static_cast<unsigned char>(s[i]);
+    if (c < 0x20 || c == 0x7f) {
+      char b[8];
+      std::snprintf(b, sizeof b, "\\x%02x", c);
+      out += b;
+    } else {
+      out += static_cast<char>(c);
+    }
+  }
+  return out + (s.size() > 60 ? "...\"" : "\"");
+}
+
+// "file:line" of a node; an override of --set is named by itself ("--set key=value").
+inline std::string where(const toml::node* n, const std::string& file) {
+  if (n && n->source().path) {
+    const std::string& p = *n->source().path;
+    if (p.rfind("--set", 0) == 0) return p;
+    if (n->source().begin.line > 0) return p + ":" + std::to_string(n->source().begin.line);
+  }
+  return file;
+}
+
+inline std::string describe(const toml::node& n) {
+  if (auto s = n.as_string()) return "string " + shown(s->get());
+  if (auto i = n.as_integer()) return "integer " + std::to_string(i->get());
+  if (auto f = n.as_floating_point()) {
+    std::string t = number_text(f->get());
+    if (t.find_first_not_of("-0123456789") == std::string::npos) t += ".0";  // a float, visibly: 3.0, not 3
+    return "float " + t;
+  }
+  if (auto b = n.as_boolean()) return std::string("boolean ") + (b->get() ? "true" : "false");
+  if (auto a = n.as_array()) return "an array of " + std::to_string(a->size());
+  if (n.is_table()) return "a table";
+  return "a date/time";
+}
+
+// A range rule: `ok(v)` and the text shown when it fails ("a finite number > 0 (kg)").
+struct Rule {
+  std::function<bool(double)> ok;
+  std::string allowed;
+};
+inline Rule positive(const std::string& unit) { return {[](double v) { return v > 0.0; }, "a finite number > 0 " + unit}; }
+inline Rule non_negative(const std::string& unit) { return {[](double v) { return v >= 0.0; }, "a finite number >= 0 " + unit}; }
+inline Rule any(const std::string& unit) { return {[](double) { return true; }, "a finite number " + unit}; }
+
+// One TOML table being read: remembers which keys were read so the rest can be reported as unknown.
+// Every message has the form "file:line: key: found X, expected Y".
+class Section {
+ public:
+  Section(const toml::table* t, std::string prefix, std::string file) : t_(t), prefix_(std::move(prefix)), file_(std::move(file)) {}
+
+  bool present() const { return t_ != nullptr; }  // the table exists in the file
+  bool has(const std::string& key) const { return t_ && t_->contains(key); }
+
+  // "where: prefix.key: found <found>, expected <expected>"; `n` the node shown (the table if null).
+  [[noreturn]] void fail(const toml::node* n, const std::string& key, const std::string& found, const std::string& expected) const {
+    throw ConfigError(where(n ? n : t_, file_) + ": " + full(key) + ": found " + found + ", expected " + expected);
+  }
+
+  double number(const std::string& key, double def, const Rule& rule) {
+    const toml::node* n = get(key);
+    if (!n) return def;
+    return check_number(*n, key, rule);
+  }
+
+  // An optional number that may also be the string "inf" (no bound).
+  double number_or_inf(const std::string& key, double def, const Rule& rule) {
+    const toml::node* n = get(key);
+    if (!n) return def;
+    if (auto s = n->as_string(); s && s->get() == "inf") return std::numeric_limits<double>::infinity();
+    if (auto s = n->as_string(); s && s->get() == "-inf") return -std::numeric_limits<double>::infinity();
+    if (auto f = n->as_floating_point(); f && std::isinf(f->get())) return f->get();
+    return check_number(*n, key, rule);
+  }
+
+  long integer(const std::string& key, long def, long lo, long hi) {
+    const toml::node* n = get(key);
+    if (!n) return def;
+    const std::string allowed = "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+    auto i = n->as_integer();
+    if (!i) fail(n, key, describe(*n), allowed);
+    if (i->get() < lo || i->get() > hi) fail(n, key, std::to_string(i->get()), allowed);
+    return static_cast<long>(i->get());
+  }
+
+  bool boolean(const std::string& key, bool def) {
+    const toml::node* n = get(key);
+    if (!n) return def;
+    auto b = n->as_boolean();
+    if (!b) fail(n, key, describe(*n), "true or false");
+    return b->get();
+  }
+
+  std::string text(const std::string& key, const std::string& def, const std::vector<std::string>& allowed = {}) {
+    const toml::node* n = get(key);
+    if (!n) return def;
+    auto s = n->as_string();
+    std::string list;
+    for (const auto& a : allowed) list += (list.empty() ? "\"" : ", \"") + a + "\"";
+    const std::string expected = allowed.empty() ? std::string("a string") : "one of " + list;
+    if (!s) fail(n, key, describe(*n), expected);
+    if (!allowed.empty() && std::find(allowed.begin(), allowed.end(), s->get()) == allowed.end()) fail(n, key, shown(s->get()), expected);
+    return s->get();
+  }
+
+  std::array<double, 3> triple(const std::string& key, const std::array<double, 3>& def, const Rule& rule) {
+    const toml::node* n = get(key);
+    if (!n) return def;
+    auto a = n->as_array();
+    if (!a || a->size() != 3) fail(n, key, describe(*n), "an array of 3 numbers");
+    std::array<double, 3> v;
+    for (int i = 0; i < 3; ++i) v[i] = check_number(*a->get(i), key + "[" + std::to_string(i) + "]", rule);
+    return v;
+  }
+
+  // A non-empty array of numbers (exactly `size` of them when size > 0).
+  std::vector<double> numbers(const std::string& key, const std::vector<double>& def, const Rule& rule, std::size_t size = 0) {
+    const toml::node* n = get(key);
+    if (!n) return def;
+    auto a = n->as_array();
+    if (!a || a->empty() || (size && a->size() != size))
+      fail(n, key, describe(*n), (size ? "an array of " + std::to_string(size) + " " : std::string("a non-empty array of ")) + rule.allowed);
+    std::vector<double> v;
+    for (std::size_t i = 0; i < a->size(); ++i) v.push_back(check_number(*a->get(i), key + "[" + std::to_string(i) + "]", rule));
+    return v;
+  }
+
+  // A string or an array of strings.
+  std::vector<std::string> texts(const std::string& key, const std::vector<std::string>& def) {
+    const toml::node* n = get(key);
+    if (!n) return def;
+    if (auto s = n->as_string()) return {s->get()};
+    auto a = n->as_array();
+    if (!a) fail(n, key, describe(*n), "a string or an array of strings");
+    std::vector<std::string> v;
+    for (std::size_t i = 0; i < a->size(); ++i) {
+      auto s = a->get(i)->as_string();
+      if (!s) fail(a->get(i), key + "[" + std::to_string(i) + "]", describe(*a->get(i)), "a string");
+      v.push_back(s->get());
+    }
+    return v;
+  }
+
+  const toml::node* node(const std::string& key) const { return t_ ? t_->get(key) : nullptr; }
+  std::string where_is(const std::string& key) const { return where(node(key) ? node(key) : t_, file_); }
+
+  Eigen::Vector3d vec3(const std::string& key, const Eigen::Vector3d& def, const std::string& unit) {
+    const auto v = triple(key, {def.x(), def.y(), def.z()}, any(unit));
+    return {v[0], v[1], v[2]};
+  }
+
+  Section sub(const std::string& key) {
+    const toml::node* n = get(key);
+    if (n && !n->is_table()) fail(n, key, describe(*n), "a table");
+    return Section(n ? n->as_table() : nullptr, full(key), file_);
+  }
+
+  const toml::array* array(const std::string& key) {
+    const toml::node* n = get(key);
+    if (n && !n->is_array()) fail(n, key, describe(*n), "an array of tables");
+    return n ? n->as_array() : nullptr;
+  }
+
+  // Every key of the table must have been read.
+  void finish() const {
+    if (!t_) return;
+    for (const auto& [k, v] : *t_) {
+      const std::string key(k.str());
+      if (!used_.count(key)) {
+        std::string list;
+        for (const auto& u : used_) list += (list.empty() ? "" : ", ") + u;
+        fail(&v, key, "an unknown key", "one of " + list);
+      }
+    }
+  }
+
+  std::string full(const std::string& key) const { return prefix_.empty() ? key : prefix_ + "." + key; }
+  const std::string& file() const { return file_; }
+
+ private:
+  const toml::node* get(const std::string& key) {
+    used_.insert(key);
+    return t_ ? t_->get(key) : nullptr;
+  }
+  double check_number(const toml::node& n, const std::string& key, const Rule& rule) const {
+    double v;
+    if (auto i = n.as_integer()) v = static_cast<double>(i->get());
+    else if (auto f = n.as_floating_point()) v = f->get();
+    else fail(&n, key, describe(n), rule.allowed);
+    if (!std::isfinite(v) || !rule.ok(v)) fail(&n, key, number_text(v), rule.allowed);
+    return v;
+  }
+
+  const toml::table* t_;
+  std::string prefix_;
+  std::string file_;
+  std::set<std::string> used_;
+};
+
+}  // namespace quadtune::toml_section
