@@ -19,6 +19,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/support.h"
+
 #ifndef QUADTUNE_BIN
 #error "QUADTUNE_BIN must be the path of the quadtune executable"
 #endif
@@ -29,6 +31,7 @@
 namespace {
 
 namespace fs = std::filesystem;
+using namespace quadtune::test_support;
 using nlohmann::json;
 
 const fs::path kExperiments = fs::path(QUADTUNE_SOURCE_DIR) / "experiments";
@@ -43,40 +46,10 @@ const std::vector<std::string> kTimeseriesColumns = {
     "u_pid_theta", "u_pid_psi", "u_nn_phi", "u_nn_theta", "u_nn_psi", "mass",   "d_z",       "d_phi",     "d_theta",
     "d_psi"};
 
-std::string quote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += (c == '\'') ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
-
 struct Result {
   int rc = -1;
   std::string out, err;
 };
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream b;
-  b << in.rdbuf();
-  return b.str();
-}
-
-std::vector<std::string> split(const std::string& line, char sep = ',') {
-  std::vector<std::string> f;
-  std::string cur;
-  std::istringstream in(line);
-  while (std::getline(in, cur, sep)) f.push_back(cur);
-  if (!line.empty() && line.back() == sep) f.push_back("");
-  return f;
-}
-
-std::vector<std::string> lines(const std::string& s) {
-  std::vector<std::string> l;
-  std::istringstream in(s);
-  std::string x;
-  while (std::getline(in, x)) l.push_back(x);
-  return l;
-}
 
 class Cli : public ::testing::Test {
  protected:

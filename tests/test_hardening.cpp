@@ -34,6 +34,8 @@
 #include "experiments/output_folder.h"
 #include "sim/simulator.h"
 
+#include "tests/support.h"
+
 #ifndef QUADTUNE_BIN
 #error "QUADTUNE_BIN must be the path of the quadtune executable"
 #endif
@@ -45,17 +47,11 @@ namespace quadtune {
 namespace {
 
 namespace fs = std::filesystem;
+using namespace quadtune::test_support;
 using nlohmann::json;
 const fs::path kConical = fs::path(QUADTUNE_SOURCE_DIR) / "experiments" / "conical.toml";
 
 bool contains(const std::string& s, const std::string& sub) { return s.find(sub) != std::string::npos; }
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream b;
-  b << in.rdbuf();
-  return b.str();
-}
 
 // The message of the ConfigError that f() throws ("" and a test failure if none).
 template <class F>

@@ -12,17 +12,13 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/support.h"
+
 namespace {
 
 namespace fs = std::filesystem;
+using namespace quadtune::test_support;
 const std::string kConical = std::string(QUADTUNE_SOURCE_DIR) + "/experiments/conical.toml";
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream b;
-  b << in.rdbuf();
-  return b.str();
-}
 
 struct CmdResult {
   int rc = -1;
@@ -56,8 +52,12 @@ TEST_F(IdentifyCli, FitsADifferentDroneAndWritesAnOverrideFile) {
   for (const char* f : {"identified.toml", "report.md", "residuals.png", "manifest.json"}) EXPECT_TRUE(fs::exists(out / f)) << f;
   const auto m = nlohmann::json::parse(slurp(out / "manifest.json"));
   for (const auto& e : m["identify"]["estimates"]) {
-    if (e["name"] == "plant.mass") EXPECT_NEAR(e["estimate"].get<double>(), 0.5, 1e-6);
-    if (e["name"] == "plant.Ix") EXPECT_NEAR(e["estimate"].get<double>(), 2.5e-3, 1e-8);
+    if (e["name"] == "plant.mass") {
+      EXPECT_NEAR(e["estimate"].get<double>(), 0.5, 1e-6);
+    }
+    if (e["name"] == "plant.Ix") {
+      EXPECT_NEAR(e["estimate"].get<double>(), 2.5e-3, 1e-8);
+    }
   }
   // identified.toml is an override file: validate and simulate read it.
   EXPECT_EQ(run("validate " + kConical + " --params " + (out / "identified.toml").string(), dir_).rc, 0);

@@ -13,19 +13,15 @@
 #include "experiments/key_docs.h"
 #include "sim/keys.h"
 
+#include "tests/support.h"
+
 namespace quadtune {
 namespace {
 
 namespace fs = std::filesystem;
+using namespace quadtune::test_support;
 const fs::path kSource = QUADTUNE_SOURCE_DIR;
 const fs::path kConical = kSource / "experiments" / "conical.toml";
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream b;
-  b << in.rdbuf();
-  return b.str();
-}
 
 TEST(KeyRegistry, NamesAreUniqueDottedAndFound) {
   std::set<std::string> seen;

@@ -28,19 +28,15 @@
 #include "experiments/reproduce.h"
 #include "sim/rng.h"
 
+#include "tests/support.h"
+
 namespace quadtune {
 namespace {
 
 namespace fs = std::filesystem;
+using namespace quadtune::test_support;
 const fs::path kSource = QUADTUNE_SOURCE_DIR;
 const fs::path kPaperToml = kSource / "experiments" / "paper.toml";
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream b;
-  b << in.rdbuf();
-  return b.str();
-}
 
 std::vector<std::vector<std::string>> read_csv(const fs::path& p) {
   std::vector<std::vector<std::string>> rows;
@@ -63,19 +59,9 @@ std::vector<std::vector<std::string>> read_csv(const fs::path& p) {
   return rows;
 }
 
-struct CmdResult {
-  int rc = -1;
-  std::string out, err;
-};
+using CmdResult = CommandResult;
 CmdResult run(const std::string& args) {
-  const fs::path o = fs::temp_directory_path() / ("qt_repro_out_" + std::to_string(::getpid()));
-  const std::string cmd = std::string(QUADTUNE_BIN) + " " + args + " > " + o.string() + ".1 2> " + o.string() + ".2";
-  const int st = std::system(cmd.c_str());
-  CmdResult r;
-  r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  r.out = slurp(o.string() + ".1");
-  r.err = slurp(o.string() + ".2");
-  return r;
+  return run_shell(std::string(QUADTUNE_BIN) + " " + args, fs::temp_directory_path() / ("qt_repro_out_" + std::to_string(::getpid())));
 }
 
 fs::path temp_dir(const std::string& name) {

@@ -17,33 +17,19 @@
 #include "experiments/config.h"
 #include "tuning/tune.h"
 
+#include "tests/support.h"
+
 namespace quadtune {
 namespace {
 
 namespace fs = std::filesystem;
+using namespace quadtune::test_support;
 const fs::path kSource = QUADTUNE_SOURCE_DIR;
 const std::string kConical = (kSource / "experiments" / "conical.toml").string();
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream b;
-  b << in.rdbuf();
-  return b.str();
-}
-
-struct CmdResult {
-  int rc = -1;
-  std::string out, err;
-};
+using CmdResult = CommandResult;
 CmdResult run(const std::string& args) {
-  const fs::path o = fs::temp_directory_path() / ("qt_tune_out_" + std::to_string(::getpid()));
-  const std::string cmd = std::string(QUADTUNE_BIN) + " " + args + " > " + o.string() + ".1 2> " + o.string() + ".2";
-  const int st = std::system(cmd.c_str());
-  CmdResult r;
-  r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  r.out = slurp(o.string() + ".1");
-  r.err = slurp(o.string() + ".2");
-  return r;
+  return run_shell(std::string(QUADTUNE_BIN) + " " + args, fs::temp_directory_path() / ("qt_tune_out_" + std::to_string(::getpid())));
 }
 
 class TempDir : public ::testing::Test {

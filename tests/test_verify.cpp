@@ -29,6 +29,8 @@
 #include "verification/statistics.h"
 #include "verification/summary.h"
 
+#include "tests/support.h"
+
 #ifndef QUADTUNE_BIN
 #error "QUADTUNE_BIN must be the path of the quadtune executable"
 #endif
@@ -39,40 +41,11 @@
 namespace {
 
 namespace fs = std::filesystem;
+using namespace quadtune::test_support;
 using quadtune::bootstrap_seed;
 namespace stats = quadtune::stats;
 
 const std::string kConical = (fs::path(QUADTUNE_SOURCE_DIR) / "experiments" / "conical.toml").string();
-
-std::string quote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += (c == '\'') ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream b;
-  b << in.rdbuf();
-  return b.str();
-}
-
-std::vector<std::string> split(const std::string& line, char sep = ',') {
-  std::vector<std::string> f;
-  std::string cur;
-  std::istringstream in(line);
-  while (std::getline(in, cur, sep)) f.push_back(cur);
-  if (!line.empty() && line.back() == sep) f.push_back("");
-  return f;
-}
-
-std::vector<std::string> lines(const std::string& s) {
-  std::vector<std::string> l;
-  std::istringstream in(s);
-  std::string x;
-  while (std::getline(in, x)) l.push_back(x);
-  return l;
-}
 
 double num(const std::string& s) { return s == "nan" ? std::nan("") : std::strtod(s.c_str(), nullptr); }
 
