@@ -3,10 +3,14 @@
 #include <charconv>
 #include <csignal>
 #include <cstdio>
+#include <stdexcept>
 #include <string_view>
 
 #include <CLI/CLI.hpp>
 #include <unistd.h>
+
+#include "experiments/config.h"
+#include "experiments/output_folder.h"
 
 namespace quadtune::cli {
 namespace {
@@ -89,6 +93,28 @@ void Progress::finish() {
 
 void error(const std::string& command, const std::string& message) {
   std::fprintf(stderr, "quadtune %s: %s\n", command.c_str(), message.c_str());
+}
+
+int exit_code_of_current_exception(const std::string& command, bool report) {
+  std::string what = "unknown error";
+  int code = kExitIoError;
+  try {
+    throw;
+  } catch (const ConfigError& e) {
+    what = e.what();
+    code = kExitBadInput;
+  } catch (const OutputFolderError& e) {
+    what = e.what();
+    code = kExitBadInput;
+  } catch (const std::invalid_argument& e) {
+    what = e.what();
+    code = kExitBadInput;
+  } catch (const std::exception& e) {
+    what = e.what();
+  } catch (...) {
+  }
+  if (report) error(command, what);
+  return code;
 }
 
 std::string command_line(int argc, char** argv) {

@@ -64,6 +64,12 @@ class Progress {
 // "quadtune <command>: <message>" on stderr.
 void error(const std::string& command, const std::string& message);
 
+// Call from a catch block: reports the exception being handled as "quadtune <command>: <what>"
+// (when `report`) and returns its exit code -- kExitBadInput for invalid input (ConfigError,
+// std::invalid_argument) and for an output folder that is locked or not quadtune's
+// (OutputFolderError), kExitIoError for anything else.
+int exit_code_of_current_exception(const std::string& command, bool report = true);
+
 // The command line as one shell-quoted string (for manifests).
 std::string command_line(int argc, char** argv);
 

@@ -188,15 +188,8 @@ int run_identify(const IdentifyArgs& a, const std::string& command) {
       std::printf("%s, %d iterations, %.2f s; wrote %s\n", r.termination.c_str(), r.iterations, r.solver_seconds, out.string().c_str());
     }
     return kExitOk;
-  } catch (const OutputFolderError& e) {
-    error("identify", e.what());
-    return kExitBadInput;
-  } catch (const std::invalid_argument& e) {
-    error("identify", e.what());
-    return kExitBadInput;
-  } catch (const std::exception& e) {
-    error("identify", e.what());
-    return kExitIoError;
+  } catch (...) {
+    return exit_code_of_current_exception("identify");
   }
 }
 

@@ -42,18 +42,9 @@ int run_reproduce_command(const ReproduceArgs& a, const std::string& command_lin
   ReproduceOutcome r;
   try {
     r = run_reproduce(o);
-  } catch (const ConfigError& e) {
+  } catch (...) {
     progress.finish();
-    error("reproduce", e.what());
-    return kExitBadInput;
-  } catch (const OutputFolderError& e) {
-    progress.finish();
-    error("reproduce", e.what());
-    return kExitBadInput;
-  } catch (const std::exception& e) {
-    progress.finish();
-    error("reproduce", e.what());
-    return kExitIoError;
+    return exit_code_of_current_exception("reproduce");
   }
   progress.finish();
   if (r.interrupted) {

@@ -194,12 +194,8 @@ int run_simulate(const SimulateArgs& args, const std::string& command_line) {
       std::printf("wrote %s\n", out.string().c_str());
     }
     return r.status == RunStatus::kOk ? kExitOk : kExitDiverged;
-  } catch (const OutputFolderError& e) {
-    error("simulate", e.what());
-    return kExitBadInput;
-  } catch (const std::exception& e) {
-    error("simulate", e.what());
-    return kExitIoError;
+  } catch (...) {
+    return exit_code_of_current_exception("simulate");
   }
 }
 

@@ -131,15 +131,8 @@ int run_tune(const TuneArgs& a, const std::string& command_line) {
       return stop_exit_code();
     }
     return kExitOk;
-  } catch (const OutputFolderError& e) {
-    error("tune", e.what());
-    return kExitBadInput;
-  } catch (const std::invalid_argument& e) {
-    error("tune", e.what());
-    return kExitBadInput;
-  } catch (const std::exception& e) {
-    error("tune", e.what());
-    return kExitIoError;
+  } catch (...) {
+    return exit_code_of_current_exception("tune");
   }
 }
 

@@ -155,9 +155,6 @@ int run_verify(const VerifyArgs& a, const std::string& command_line) {
     return kExitIoError;
   }
   const bool root = comm->rank() == 0;
-  auto fail = [&](const std::string& msg) {
-    if (root) error("verify", msg);
-  };
 
   VerifySetup s;
   int code = kExitOk;
@@ -190,15 +187,8 @@ int run_verify(const VerifyArgs& a, const std::string& command_line) {
   if (root) {
     try {
       code = prepare(s, a.resume, a.quiet, folder, ckpt, initial);
-    } catch (const ConfigError& e) {
-      fail(e.what());
-      code = kExitBadInput;
-    } catch (const OutputFolderError& e) {
-      fail(e.what());
-      code = kExitBadInput;
-    } catch (const std::exception& e) {
-      fail(e.what());
-      code = kExitIoError;
+    } catch (...) {
+      code = exit_code_of_current_exception("verify");
     }
   }
   code = broadcast_int(*comm, code);
@@ -213,9 +203,8 @@ int run_verify(const VerifyArgs& a, const std::string& command_line) {
   CampaignOutcome o;
   try {
     o = run_campaign(s, std::move(initial), ckpt ? &*ckpt : nullptr, *comm, hooks);
-  } catch (const std::exception& e) {
-    fail(e.what());
-    code = kExitIoError;
+  } catch (...) {
+    code = exit_code_of_current_exception("verify", root);  // rank 0 reports
   }
   progress.finish();
 
@@ -239,12 +228,8 @@ int run_verify(const VerifyArgs& a, const std::string& command_line) {
           if (w != kExitOk) std::printf("note: some figures were not drawn (see report.md)\n");
           std::printf("wrote %s\n", s.out.string().c_str());
         }
-      } catch (const OutputFolderError& e) {
-        fail(e.what());
-        code = kExitBadInput;
-      } catch (const std::exception& e) {
-        fail(e.what());
-        code = kExitIoError;
+      } catch (...) {
+        code = exit_code_of_current_exception("verify");
       }
     }
   }
