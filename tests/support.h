@@ -1,4 +1,5 @@
-// Small helpers shared by the test files: whole files as bytes, shell quoting, CSV splitting.
+// Small helpers shared by the test files: whole files as bytes, shell quoting, CSV splitting,
+// running a command with its output captured, a fresh folder per test.
 #pragma once
 
 #include <cstdlib>
@@ -8,7 +9,9 @@
 #include <string>
 #include <vector>
 
+#include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 namespace quadtune::test_support {
 
@@ -46,19 +49,55 @@ inline std::vector<std::string> lines(const std::string& s) {
   return l;
 }
 
-// A shell command's exit code and its stdout and stderr (through `scratch`.1 and `scratch`.2).
+// A shell command's exit code and its stdout and stderr (through the files `out` and `err`).
 struct CommandResult {
   int rc = -1;
   std::string out, err;
 };
-inline CommandResult run_shell(const std::string& command, const std::filesystem::path& scratch) {
-  const std::string o = scratch.string() + ".1", e = scratch.string() + ".2";
-  const int st = std::system((command + " > " + quote(o) + " 2> " + quote(e)).c_str());
+inline CommandResult run_shell(const std::string& command, const std::filesystem::path& out, const std::filesystem::path& err) {
+  const int st = std::system((command + " > " + quote(out.string()) + " 2> " + quote(err.string())).c_str());
   CommandResult r;
   r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  r.out = slurp(o);
-  r.err = slurp(e);
+  r.out = slurp(out);
+  r.err = slurp(err);
   return r;
 }
+// The same through `scratch`.1 and `scratch`.2.
+inline CommandResult run_shell(const std::string& command, const std::filesystem::path& scratch) {
+  return run_shell(command, scratch.string() + ".1", scratch.string() + ".2");
+}
+
+// `program args...` run in `dir` (every word quoted; `prefix`, e.g. an environment or an mpirun,
+// goes unquoted before the program); stdout and stderr captured in dir/.stdout and dir/.stderr.
+inline CommandResult run_in(const std::filesystem::path& dir, const std::string& program, const std::vector<std::string>& args,
+                            const std::string& prefix = "") {
+  std::string cmd = "cd " + quote(dir.string()) + " && " + prefix + quote(program);
+  for (const auto& a : args) cmd += " " + quote(a);
+  return run_shell(cmd, dir / ".stdout", dir / ".stderr");
+}
+
+// A fresh, empty folder per test (dir_, named by process, suite and test), removed afterwards.
+class TempDirTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = std::filesystem::temp_directory_path() /
+           ("quadtune_test_" + std::to_string(::getpid()) + "_" + info->test_suite_name() + "_" + info->name());
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+  }
+  void TearDown() override {
+    std::error_code ec;
+    std::filesystem::remove_all(dir_, ec);
+  }
+  // Writes `content` to dir_/name (creating its folders); returns the path.
+  std::filesystem::path write(const std::string& name, const std::string& content) const {
+    const std::filesystem::path p = dir_ / name;
+    std::filesystem::create_directories(p.parent_path());
+    std::ofstream(p, std::ios::binary) << content;
+    return p;
+  }
+  std::filesystem::path dir_;
+};
 
 }  // namespace quadtune::test_support

@@ -46,41 +46,12 @@ const std::vector<std::string> kTimeseriesColumns = {
     "u_pid_theta", "u_pid_psi", "u_nn_phi", "u_nn_theta", "u_nn_psi", "mass",   "d_z",       "d_phi",     "d_theta",
     "d_psi"};
 
-struct Result {
-  int rc = -1;
-  std::string out, err;
-};
+using Result = CommandResult;
 
-class Cli : public ::testing::Test {
+class Cli : public TempDirTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() / ("quadtune_test_cli_" + std::to_string(::getpid()) + "_" + info->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
   // Runs the binary with `args` in the temp directory; captures exit code, stdout, stderr.
-  Result run(const std::vector<std::string>& args) const {
-    std::string cmd = "cd " + quote(dir_.string()) + " && " + quote(QUADTUNE_BIN);
-    for (const auto& a : args) cmd += " " + quote(a);
-    cmd += " > " + quote((dir_ / ".stdout").string()) + " 2> " + quote((dir_ / ".stderr").string());
-    const int st = std::system(cmd.c_str());
-    Result r;
-    r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-    r.out = slurp(dir_ / ".stdout");
-    r.err = slurp(dir_ / ".stderr");
-    return r;
-  }
-  fs::path write(const std::string& name, const std::string& content) const {
-    const fs::path p = dir_ / name;
-    std::ofstream(p, std::ios::binary) << content;
-    return p;
-  }
-  fs::path dir_;
+  Result run(const std::vector<std::string>& args) const { return run_in(dir_, QUADTUNE_BIN, args); }
 };
 
 // metrics.csv as (channel, metric) -> value text.

@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "experiments/config.h"
+#include "tests/support.h"
 
 #ifndef QUADTUNE_SOURCE_DIR
 #error "QUADTUNE_SOURCE_DIR must point at the source tree"
@@ -21,29 +22,11 @@ namespace quadtune {
 namespace {
 
 namespace fs = std::filesystem;
+using test_support::TempDirTest;
 const fs::path kExperiments = fs::path(QUADTUNE_SOURCE_DIR) / "experiments";
 
 // A fresh directory per test, removed afterwards.
-class TempDir : public ::testing::Test {
- protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("quadtune_test_config_" + std::to_string(::getpid()) + "_" + info->test_suite_name() + "_" + info->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-  fs::path write(const std::string& name, const std::string& content) const {
-    const fs::path p = dir_ / name;
-    std::ofstream(p, std::ios::binary) << content;
-    return p;
-  }
-  fs::path dir_;
-};
+using TempDir = TempDirTest;
 
 // The message of the ConfigError that f() throws ("" and a test failure if none).
 template <class F>

@@ -74,31 +74,13 @@ bool has_message_form(const std::string& msg) {
   return std::regex_match(msg, form);
 }
 
-class TempDir : public ::testing::Test {
+class TempDir : public TempDirTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("quadtune_test_hardening_" + std::to_string(::getpid()) + "_" + info->test_suite_name() + "_" + info->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-  fs::path write(const std::string& name, const std::string& content) const {
-    const fs::path p = dir_ / name;
-    fs::create_directories(p.parent_path());
-    std::ofstream(p, std::ios::binary) << content;
-    return p;
-  }
   fs::path fifo(const std::string& name) const {
     const fs::path p = dir_ / name;
     EXPECT_EQ(::mkfifo(p.c_str(), 0600), 0);
     return p;
   }
-  fs::path dir_;
 };
 
 // Runs f on a thread; fails (instead of hanging the suite) if it does not return within `limit`.
@@ -245,21 +227,8 @@ TEST(Numbers, IntegerFlagsAreDecimalOnly) {
   EXPECT_NE(check_decimal_integer("0", 1, 10), "");
 }
 
-struct CliResult {
-  int rc = -1;
-  std::string err;
-};
-CliResult run_cli(const std::vector<std::string>& args, const fs::path& dir) {
-  std::string cmd = "cd '" + dir.string() + "' && '" + std::string(QUADTUNE_BIN) + "'";
-  for (const auto& a : args) {
-    std::string q = "'";
-    for (char c : a) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-    cmd += " " + q + "'";
-  }
-  cmd += " > /dev/null 2> '" + (dir / ".stderr").string() + "'";
-  const int st = std::system(cmd.c_str());
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, slurp(dir / ".stderr")};
-}
+using CliResult = CommandResult;
+CliResult run_cli(const std::vector<std::string>& args, const fs::path& dir) { return run_in(dir, QUADTUNE_BIN, args); }
 
 TEST_F(TempDir, EveryIntegerFlagOfEveryCommandRefusesWhatIsNotDecimal) {
   const std::string c = kConical.string(), out = (dir_ / "o").string();

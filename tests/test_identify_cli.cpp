@@ -20,26 +20,12 @@ namespace fs = std::filesystem;
 using namespace quadtune::test_support;
 const std::string kConical = std::string(QUADTUNE_SOURCE_DIR) + "/experiments/conical.toml";
 
-struct CmdResult {
-  int rc = -1;
-  std::string err;
-};
+using CmdResult = CommandResult;
 CmdResult run(const std::string& args, const fs::path& dir) {
-  const std::string cmd = std::string(QUADTUNE_BIN) + " " + args + " > /dev/null 2> " + (dir / "err.txt").string();
-  const int st = std::system(cmd.c_str());
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, slurp(dir / "err.txt")};
+  return run_shell(std::string(QUADTUNE_BIN) + " " + args, dir / ".stdout", dir / ".stderr");
 }
 
-class IdentifyCli : public ::testing::Test {
- protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("qt_identify_cli_" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  fs::path dir_;
-};
+using IdentifyCli = TempDirTest;
 
 TEST_F(IdentifyCli, FitsADifferentDroneAndWritesAnOverrideFile) {
   const std::string drone = " --set plant.mass=0.5 --set plant.Ix=2.5e-3 --set weight_change.enabled=false --set disturbances.enabled=false"

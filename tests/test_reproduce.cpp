@@ -42,20 +42,7 @@ std::vector<std::vector<std::string>> read_csv(const fs::path& p) {
   std::vector<std::vector<std::string>> rows;
   std::istringstream in(slurp(p));
   std::string line;
-  while (std::getline(in, line)) {
-    std::vector<std::string> f;
-    std::string cur;
-    for (char c : line) {
-      if (c == ',') {
-        f.push_back(cur);
-        cur.clear();
-      } else {
-        cur += c;
-      }
-    }
-    f.push_back(cur);
-    rows.push_back(f);
-  }
+  while (std::getline(in, line)) rows.push_back(line.empty() ? std::vector<std::string>{""} : split(line));
   return rows;
 }
 

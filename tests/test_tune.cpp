@@ -32,17 +32,7 @@ CmdResult run(const std::string& args) {
   return run_shell(std::string(QUADTUNE_BIN) + " " + args, fs::temp_directory_path() / ("qt_tune_out_" + std::to_string(::getpid())));
 }
 
-class TempDir : public ::testing::Test {
- protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("qt_tune_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  fs::path dir_;
-};
+using TempDir = TempDirTest;
 
 // A hover scenario built in memory (no files).
 Scenario hover(double duration) {

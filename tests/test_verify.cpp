@@ -63,18 +63,12 @@ bool on_path(const std::string& prog) {
   return false;
 }
 
-struct Result {
-  int rc = -1;
-  std::string out, err;
-};
+using Result = CommandResult;
 
-class Verify : public ::testing::Test {
+class Verify : public TempDirTest {
  protected:
   void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() / ("quadtune_test_verify_" + std::to_string(::getpid()) + "_" + info->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    TempDirTest::SetUp();
     // conical.toml with 5-s flights, drawn mass factors and weight-change times, batches of 4.
     std::ofstream(dir_ / "exp.toml") << "extends = \"" << kConical << "\"\n"
                                      << "[experiment]\nname = \"vtest\"\nduration = 5.0\n"
@@ -83,22 +77,10 @@ class Verify : public ::testing::Test {
                                      << "mass = \"uniform\"\nmass_lo = 0.85\nmass_hi = 1.15\nweight_change_time = [1.0, 4.0]\n"
                                      << "bootstrap_resamples = 400\n";
   }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
   std::string exp() const { return (dir_ / "exp.toml").string(); }
 
   Result run(const std::vector<std::string>& args, const std::string& prefix = "") const {
-    std::string cmd = "cd " + quote(dir_.string()) + " && " + prefix + quote(QUADTUNE_BIN);
-    for (const auto& a : args) cmd += " " + quote(a);
-    cmd += " > " + quote((dir_ / ".stdout").string()) + " 2> " + quote((dir_ / ".stderr").string());
-    const int st = std::system(cmd.c_str());
-    Result r;
-    r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-    r.out = slurp(dir_ / ".stdout");
-    r.err = slurp(dir_ / ".stderr");
-    return r;
+    return run_in(dir_, QUADTUNE_BIN, args, prefix);
   }
   // verify on exp.toml into `out` with extra flags.
   Result verify(const std::string& out, std::vector<std::string> extra = {}, const std::string& prefix = "") const {
@@ -145,7 +127,6 @@ class Verify : public ::testing::Test {
       EXPECT_TRUE(fa == fb) << f << " differs between " << a << " and " << b;
     }
   }
-  fs::path dir_;
 };
 
 // runs.csv parsed: (controller, channel, metric) -> values of the ok runs in run order, plus
