@@ -3,7 +3,7 @@
 // wall second.
 #include <benchmark/benchmark.h>
 
-#include "experiments/config.h"
+#include "experiments/io/config.h"
 #include "sim/simulator.h"
 
 namespace {

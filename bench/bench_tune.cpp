@@ -3,7 +3,7 @@
 // second and flights per second; parallel efficiency = (rate on 2 threads) / (2 x rate on 1).
 #include <benchmark/benchmark.h>
 
-#include "experiments/config.h"
+#include "experiments/io/config.h"
 #include "tuning/tune.h"
 
 namespace {

@@ -5,7 +5,7 @@
 // the statistics and the files (README: `time quadtune verify ...`).
 #include <benchmark/benchmark.h>
 
-#include "experiments/config.h"
+#include "experiments/io/config.h"
 #include "verification/campaign.h"
 
 namespace {

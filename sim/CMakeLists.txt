@@ -9,6 +9,7 @@ add_library(quadtune_sim
   pid.cpp
   plant.cpp
   simulator.cpp
+  flight_log.cpp
   keys.cpp
   trajectory.cpp
 )

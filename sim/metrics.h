@@ -1,4 +1,4 @@
-// Tracking metrics of shared/spec/outputs.md, accumulated step by step in O(1) memory.
+// Tracking metrics of docs/outputs.md, accumulated step by step in O(1) memory.
 //   RMSE = sqrt(mean(e^2)), MAE = mean(|e|), IAE = h sum |e|, ISE = h sum e^2,
 //   ITAE = h sum t_k |e|, ITSE = h sum t_k e^2, IAC = h sum |u|
 // with e = reference - true state and u = T for z, tau_phi/tau_theta/tau_psi for the angles (no

@@ -1,6 +1,6 @@
 // Discrete PID, paper eq. (38), and the fixed-gain PID attitude controller.
 //   u_k = kp e_k + ki h sum_{j<=k} e_j + kd (e_k - e_{k-1}) / h,  derivative 0 at k = 0,
-// with e_k = alpha_ref(k) - alpha_meas(k) (shared/spec/outputs.md). No anti-windup and no
+// with e_k = alpha_ref(k) - alpha_meas(k) (docs/outputs.md). No anti-windup and no
 // derivative filter: the paper has neither.
 #pragma once
 

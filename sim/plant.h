@@ -3,7 +3,7 @@
 //              in the world frame F_W, Euler angles, body rates in F_B)
 //   input  u = [T tau_phi tau_theta tau_psi]          (N, N m), held constant over a control period
 // Disturbances enter as an acceleration d_z added to dv_z/dt and as torques added to the applied
-// torques (shared/spec/outputs.md).
+// torques (docs/outputs.md).
 //
 // The equations are written once, below, as templates on the scalar type T: the simulator runs
 // them with T = double (plant_derivative, rk4_step, integrate_period), tuning/identify.cpp with

@@ -113,7 +113,7 @@ struct Scenario {
   bool IsValid(std::string* error) const;
 };
 
-// Everything row k of a time series holds (shared/spec/outputs.md); the simulator fills one per step.
+// Everything row k of a time series holds (docs/outputs.md); the simulator fills one per step.
 struct StepRecord {
   double t = 0.0;
   StateVector state = StateVector::Zero();  // true state at t_k

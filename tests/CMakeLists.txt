@@ -36,8 +36,8 @@ quadtune_test(test_search quadtune::tuning)
 quadtune_test(test_statistics quadtune::verification)
 quadtune_test(test_identify quadtune::tuning quadtune::experiments)
 
-# The key registry and tuning (sim/keys, tuning/, experiments/tune_io, the tune command).
-quadtune_test(test_keys quadtune::experiments)
+# The key registry and tuning (sim/keys, tuning/, experiments/workflows/tune_run, the tune command).
+quadtune_test(test_keys quadtune::cli)
 target_compile_definitions(test_keys PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 quadtune_test(test_tune quadtune::experiments)
 target_compile_definitions(test_tune PRIVATE QUADTUNE_BIN="$<TARGET_FILE:quadtune>" QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -62,7 +62,7 @@ target_sources(test_fuzz_replay PRIVATE fuzz/fuzz_common.cpp fuzz/fuzz_experimen
                                         fuzz/fuzz_flight_log.cpp)
 target_compile_definitions(test_fuzz_replay PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
-# The paper study (experiments/reproduce): the averaged tables' bootstrap, paper.toml, reproduce --quick end to end.
+# The paper study (experiments/study): the averaged tables' bootstrap, paper.toml, reproduce --quick end to end.
 quadtune_test(test_reproduce quadtune::experiments)
 target_compile_definitions(test_reproduce PRIVATE QUADTUNE_BIN="$<TARGET_FILE:quadtune>" QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(test_reproduce quadtune)
@@ -71,6 +71,9 @@ if(ZLIB_FOUND)
   target_link_libraries(test_reproduce PRIVATE ZLIB::ZLIB)
   target_compile_definitions(test_reproduce PRIVATE QUADTUNE_HAVE_ZLIB)
 endif()
+
+# The layering rule of experiments/README.md: no folder includes one above it.
+add_test(NAME layers COMMAND "${CMAKE_COMMAND}" -DSRC=${PROJECT_SOURCE_DIR} -P "${PROJECT_SOURCE_DIR}/cmake/check_layers.cmake")
 
 option(QUADTUNE_FUZZ "Build the libFuzzer targets of tests/fuzz/ (clang, with QUADTUNE_SANITIZE; scripts/fuzz.sh)" OFF)
 if(QUADTUNE_FUZZ)

@@ -1,4 +1,4 @@
-// The quadtune binary end to end: `simulate` writes the files of shared/spec/outputs.md with
+// The quadtune binary end to end: `simulate` writes the files of docs/outputs.md with
 // their columns and keys, deterministically; bad input exits 2 with a message naming the file and
 // key and leaves no output directory; `validate`, `--version`, unknown options; the fuzzy-PID and
 // FEL controllers and the FEL warm start; a smoke run of every shipped experiment file.
@@ -37,7 +37,7 @@ using nlohmann::json;
 const fs::path kExperiments = fs::path(QUADTUNE_SOURCE_DIR) / "experiments";
 const std::string kConical = (kExperiments / "conical.toml").string();
 
-// Every timeseries.csv column of shared/spec/outputs.md.
+// Every timeseries.csv column of docs/outputs.md.
 const std::vector<std::string> kTimeseriesColumns = {
     "t",        "x",        "y",          "z",        "vx",        "vy",        "vz",        "phi",       "theta",
     "psi",      "p",        "q",          "r",        "x_ref",     "y_ref",     "z_ref",     "vx_ref",    "vy_ref",

@@ -6,7 +6,8 @@
 
 #include <gtest/gtest.h>
 
-#include "experiments/config.h"
+#include "experiments/workflows/settings.h"
+#include "experiments/io/config.h"
 #include "sim/simulator.h"
 
 namespace quadtune {
@@ -15,7 +16,7 @@ namespace {
 std::vector<Scenario> seeds_1_to_20(const std::string& controller) {
   std::vector<Scenario> v;
   for (int seed = 1; seed <= 20; ++seed)
-    v.push_back(load_experiment(QUADTUNE_SOURCE_DIR "/experiments/conical.toml",
+    v.push_back(load_checked_experiment(QUADTUNE_SOURCE_DIR "/experiments/conical.toml",
                                 {"experiment.controller=\"" + controller + "\"", "experiment.seed=" + std::to_string(seed)})
                     .scenario);
   return v;

@@ -1,4 +1,4 @@
-// Experiment files (experiments/config.h): the shipped files load with the paper's values; bad
+// Experiment files (experiments/io/config.h): the shipped files load with the paper's values; bad
 // files, bad --set overrides and bad waypoint CSVs give a ConfigError whose message names the
 // file (and line), the key and the value found (STYLE.md rule 10).
 #include <filesystem>
@@ -11,7 +11,8 @@
 
 #include <gtest/gtest.h>
 
-#include "experiments/config.h"
+#include "experiments/workflows/settings.h"
+#include "experiments/io/config.h"
 #include "tests/support.h"
 
 #ifndef QUADTUNE_SOURCE_DIR
@@ -55,7 +56,7 @@ bool names_line(const std::string& msg, int n) {
 // Shipped files
 
 TEST(ShippedExperiments, ConicalLoadsWithThePapersValues) {
-  const Experiment ex = load_experiment(kExperiments / "conical.toml");
+  const Experiment ex = load_checked_experiment(kExperiments / "conical.toml");
   const Scenario& s = ex.scenario;
   EXPECT_EQ(ex.name, "conical");
   EXPECT_EQ(s.controller.kind, ControllerKind::kPid);
@@ -104,13 +105,13 @@ TEST(ShippedExperiments, ConicalLoadsWithThePapersValues) {
   EXPECT_EQ(ex.resolved["trajectory"]["type"], "conical");
   EXPECT_EQ(ex.resolved["plant"]["mass"], 0.429);
   // Loading twice gives the same hash.
-  EXPECT_EQ(load_experiment(kExperiments / "conical.toml").config_sha256, ex.config_sha256);
+  EXPECT_EQ(load_checked_experiment(kExperiments / "conical.toml").config_sha256, ex.config_sha256);
 }
 
 TEST(ShippedExperiments, SquareLoads) {
   const fs::path p = kExperiments / "square.toml";
   if (!fs::exists(p)) GTEST_SKIP() << p << " does not exist yet";
-  const Experiment ex = load_experiment(p);
+  const Experiment ex = load_checked_experiment(p);
   EXPECT_EQ(ex.resolved["trajectory"]["type"], "square");
   const auto* w = dynamic_cast<const WaypointTrajectory*>(ex.scenario.trajectory.get());
   ASSERT_NE(w, nullptr);
@@ -128,7 +129,7 @@ TEST(ShippedExperiments, SquareLoads) {
 TEST(ShippedExperiments, SpiralLoads) {
   const fs::path p = kExperiments / "spiral.toml";
   if (!fs::exists(p)) GTEST_SKIP() << p << " does not exist yet";
-  const Experiment ex = load_experiment(p);
+  const Experiment ex = load_checked_experiment(p);
   EXPECT_EQ(ex.resolved["trajectory"]["type"], "spiral");
   EXPECT_NE(dynamic_cast<const SpiralTrajectory*>(ex.scenario.trajectory.get()), nullptr);
   EXPECT_GT(ex.scenario.steps(), 0);
@@ -139,7 +140,7 @@ TEST(ShippedExperiments, EveryShippedFileLoads) {
   for (const auto& e : fs::directory_iterator(kExperiments)) {
     if (e.path().extension() != ".toml" || e.path().filename() == "paper.toml") continue;  // paper.toml: the reproduce study's configuration (tests/test_reproduce.cpp)
     ++n;
-    EXPECT_NO_THROW(load_experiment(e.path())) << e.path();
+    EXPECT_NO_THROW(load_checked_experiment(e.path())) << e.path();
   }
   EXPECT_GE(n, 1);
 }
@@ -159,7 +160,7 @@ class BadExperiment : public TempDir, public ::testing::WithParamInterface<BadFi
 TEST_P(BadExperiment, ConfigErrorNamesFileKeyAndValue) {
   const BadFile& c = GetParam();
   const fs::path p = write(std::string(c.name) + ".toml", c.toml);
-  const std::string msg = config_error([&] { load_experiment(p); });
+  const std::string msg = config_error([&] { load_checked_experiment(p); });
   EXPECT_TRUE(contains(msg, p.string())) << msg;
   for (const auto& s : c.must_contain) EXPECT_TRUE(contains(msg, s)) << "missing \"" << s << "\" in: " << msg;
   if (c.line > 0) {
@@ -192,7 +193,7 @@ INSTANTIATE_TEST_SUITE_P(Files, BadExperiment, ::testing::ValuesIn(kBadFiles),
                          [](const auto& info) { return std::string(info.param.name); });
 
 TEST(BadExperimentPath, MissingFileNamesTheFile) {
-  const std::string msg = config_error([] { load_experiment("/nonexistent/dir/nothing.toml"); });
+  const std::string msg = config_error([] { load_checked_experiment("/nonexistent/dir/nothing.toml"); });
   EXPECT_TRUE(contains(msg, "/nonexistent/dir/nothing.toml")) << msg;
 }
 
@@ -204,7 +205,7 @@ using Extends = TempDir;
 TEST_F(Extends, ChildOverlaysItsBase) {
   write("base.toml", "[experiment]\nduration = 7.0\nseed = 3\n[plant]\nmass = 0.40\nIx = 2e-3\n");
   const fs::path child = write("child.toml", "extends = \"base.toml\"\n[experiment]\nseed = 9\n[plant]\nmass = 0.44\n");
-  const Experiment ex = load_experiment(child);
+  const Experiment ex = load_checked_experiment(child);
   EXPECT_EQ(ex.scenario.duration_s, 7.0);   // from the base
   EXPECT_EQ(ex.scenario.seed, 9u);          // replaced by the child
   EXPECT_EQ(ex.scenario.plant.mass, 0.44);  // replaced by the child
@@ -215,19 +216,19 @@ TEST_F(Extends, ChildOverlaysItsBase) {
 TEST_F(Extends, ErrorsNameTheFileThatHoldsTheBadKey) {
   write("base.toml", "[plant]\nmass = 0.40\nmasss = 2\n");
   const fs::path child = write("child.toml", "extends = \"base.toml\"\n[plant]\nIx = 2e-3\n");
-  std::string msg = config_error([&] { load_experiment(child); });
+  std::string msg = config_error([&] { load_checked_experiment(child); });
   EXPECT_TRUE(contains(msg, (dir_ / "base.toml").string())) << msg;
   EXPECT_TRUE(contains(msg, "plant.masss")) << msg;
   EXPECT_TRUE(names_line(msg, 3)) << msg;
   const fs::path orphan = write("orphan.toml", "extends = \"missing.toml\"\n");
-  msg = config_error([&] { load_experiment(orphan); });
+  msg = config_error([&] { load_checked_experiment(orphan); });
   EXPECT_TRUE(contains(msg, "missing.toml")) << msg;
   const fs::path a = write("a.toml", "extends = \"b.toml\"\n");
   write("b.toml", "extends = \"a.toml\"\n");
-  msg = config_error([&] { load_experiment(a); });  // a cycle ends with an error, not a stack overflow
+  msg = config_error([&] { load_checked_experiment(a); });  // a cycle ends with an error, not a stack overflow
   EXPECT_TRUE(contains(msg, "extends")) << msg;
   const fs::path num = write("num.toml", "extends = 5\n");
-  msg = config_error([&] { load_experiment(num); });
+  msg = config_error([&] { load_checked_experiment(num); });
   EXPECT_TRUE(contains(msg, "extends")) << msg;
   EXPECT_TRUE(contains(msg, "5")) << msg;
 }
@@ -237,8 +238,8 @@ TEST_F(Extends, ErrorsNameTheFileThatHoldsTheBadKey) {
 
 TEST(Overrides, SetChangesValues) {
   const fs::path conical = kExperiments / "conical.toml";
-  const Experiment base = load_experiment(conical);
-  const Experiment ex = load_experiment(conical, {"plant.mass=0.5", "experiment.controller=fel", "experiment.duration=2"});
+  const Experiment base = load_checked_experiment(conical);
+  const Experiment ex = load_checked_experiment(conical, {"plant.mass=0.5", "experiment.controller=fel", "experiment.duration=2"});
   EXPECT_EQ(ex.scenario.plant.mass, 0.5);
   EXPECT_EQ(ex.scenario.controller.kind, ControllerKind::kFel);  // a bare string
   EXPECT_EQ(ex.scenario.duration_s, 2.0);
@@ -247,36 +248,36 @@ TEST(Overrides, SetChangesValues) {
   EXPECT_EQ(ex.resolved["plant"]["mass"], 0.5);
   EXPECT_NE(ex.config_sha256, base.config_sha256);
   // Quoted strings, booleans, integers; later overrides win.
-  const Experiment q = load_experiment(conical, {"experiment.controller=\"fuzzy_pid\"", "noise.enabled=false",
+  const Experiment q = load_checked_experiment(conical, {"experiment.controller=\"fuzzy_pid\"", "noise.enabled=false",
                                                  "experiment.seed=42", "plant.mass=0.4", "plant.mass=0.41"});
   EXPECT_EQ(q.scenario.controller.kind, ControllerKind::kFuzzyPid);
   EXPECT_FALSE(q.scenario.noise.enabled);
   EXPECT_EQ(q.scenario.seed, 42u);
   EXPECT_EQ(q.scenario.plant.mass, 0.41);
   // A table not in the file.
-  const Experiment t = load_experiment(conical, {"trajectory.type=hover", "trajectory.hover.position=[1.0, 2.0, 3.0]"});
+  const Experiment t = load_checked_experiment(conical, {"trajectory.type=hover", "trajectory.hover.position=[1.0, 2.0, 3.0]"});
   const ReferencePoint r = t.scenario.trajectory->at(5.0);
   EXPECT_EQ(r.pos, Eigen::Vector3d(1.0, 2.0, 3.0));
 }
 
 TEST(Overrides, BadSetSyntaxIsAConfigError) {
   const fs::path conical = kExperiments / "conical.toml";
-  std::string msg = config_error([&] { load_experiment(conical, {"plant.mass"}); });
+  std::string msg = config_error([&] { load_checked_experiment(conical, {"plant.mass"}); });
   EXPECT_TRUE(contains(msg, "--set")) << msg;
   EXPECT_TRUE(contains(msg, "plant.mass")) << msg;
   EXPECT_TRUE(contains(msg, "key=value")) << msg;
-  msg = config_error([&] { load_experiment(conical, {"=0.5"}); });
+  msg = config_error([&] { load_checked_experiment(conical, {"=0.5"}); });
   EXPECT_TRUE(contains(msg, "--set")) << msg;
   // A value of the wrong type, an unknown key and a bad value are reported like in a file.
-  msg = config_error([&] { load_experiment(conical, {"plant.mass=heavy"}); });
+  msg = config_error([&] { load_checked_experiment(conical, {"plant.mass=heavy"}); });
   EXPECT_TRUE(contains(msg, "plant.mass")) << msg;
   EXPECT_TRUE(contains(msg, "heavy")) << msg;
-  msg = config_error([&] { load_experiment(conical, {"plant.masss=1"}); });
+  msg = config_error([&] { load_checked_experiment(conical, {"plant.masss=1"}); });
   EXPECT_TRUE(contains(msg, "plant.masss")) << msg;
-  msg = config_error([&] { load_experiment(conical, {"experiment.controller=lqr"}); });
+  msg = config_error([&] { load_checked_experiment(conical, {"experiment.controller=lqr"}); });
   EXPECT_TRUE(contains(msg, "experiment.controller")) << msg;
   EXPECT_TRUE(contains(msg, "lqr")) << msg;
-  msg = config_error([&] { load_experiment(conical, {"plant.mass=-1"}); });
+  msg = config_error([&] { load_checked_experiment(conical, {"plant.mass=-1"}); });
   EXPECT_TRUE(contains(msg, "plant.mass")) << msg;
   EXPECT_TRUE(contains(msg, "-1")) << msg;
 }
@@ -356,7 +357,7 @@ TEST_F(WaypointCsv, ExperimentReadsTheFileRelativeToItself) {
                               "[experiment]\nduration = 4.0\n"
                               "[trajectory]\ntype = \"waypoints\"\n"
                               "[trajectory.waypoints]\nfile = \"path.csv\"\ntiming = \"linear\"\n");
-  const Experiment ex = load_experiment(toml);
+  const Experiment ex = load_checked_experiment(toml);
   const ReferencePoint r = ex.scenario.trajectory->at(3.0);
   EXPECT_NEAR(r.pos.x(), 2.0, 1e-12);
   EXPECT_NEAR(r.pos.y(), 1.0, 1e-12);
@@ -366,7 +367,7 @@ TEST_F(WaypointCsv, ExperimentReadsTheFileRelativeToItself) {
   EXPECT_EQ(ex.scenario.initial_state.head<3>(), Eigen::Vector3d(0, 0, 1));
   // A bad CSV behind an experiment is reported with the CSV's path and line.
   write("path.csv", "t,x,y,z,psi\n0,0,0,1,0\n2,2,0,1,0\n1,2,2,1,0.5\n");
-  const std::string msg = config_error([&] { load_experiment(toml); });
+  const std::string msg = config_error([&] { load_checked_experiment(toml); });
   EXPECT_TRUE(contains(msg, (dir_ / "path.csv").string())) << msg;
   EXPECT_TRUE(names_line(msg, 4)) << msg;
 }
@@ -382,7 +383,7 @@ namespace {
 TEST_F(TempDir, ErrorInAFileThatExtendsAnotherNamesItsOwnLine) {
   const std::string base = (kExperiments / "conical.toml").string();
   const fs::path f = write("child.toml", "extends = \"" + base + "\"\n[plant]\nmass = -1\n");
-  const std::string msg = config_error([&] { load_experiment(f); });
+  const std::string msg = config_error([&] { load_checked_experiment(f); });
   EXPECT_TRUE(contains(msg, "child.toml")) << msg;
   EXPECT_TRUE(names_line(msg, 3)) << msg;
   EXPECT_TRUE(contains(msg, "plant.mass")) << msg;
@@ -390,22 +391,22 @@ TEST_F(TempDir, ErrorInAFileThatExtendsAnotherNamesItsOwnLine) {
 
 TEST_F(TempDir, DisturbanceTermErrorsNameTheFile) {
   const fs::path f = write("d.toml", "[disturbances]\n[[disturbances.terms]]\nchannel = \"z\"\nbogus = 1\n");
-  const std::string msg = config_error([&] { load_experiment(f); });
+  const std::string msg = config_error([&] { load_checked_experiment(f); });
   EXPECT_TRUE(contains(msg, "d.toml:4")) << msg;
   EXPECT_TRUE(contains(msg, "disturbances.terms[0].bogus")) << msg;
 }
 
 TEST_F(TempDir, ParametersAConstantDisturbanceWouldIgnoreAreErrors) {
   const fs::path f = write("d.toml", "[disturbances]\n[[disturbances.terms]]\nchannel = \"z\"\namplitude = 1\nomega1 = 2\n");
-  const std::string msg = config_error([&] { load_experiment(f); });
+  const std::string msg = config_error([&] { load_checked_experiment(f); });
   EXPECT_TRUE(contains(msg, "omega1")) << msg;
   EXPECT_TRUE(contains(msg, "constant")) << msg;
 }
 
 TEST_F(TempDir, AnExtendingFileIsNamedByItsOwnStem) {
   const std::string base = (kExperiments / "conical.toml").string();
-  EXPECT_EQ(load_experiment(write("child.toml", "extends = \"" + base + "\"\n")).name, "child");
-  EXPECT_EQ(load_experiment(write("named.toml", "extends = \"" + base + "\"\n[experiment]\nname = \"mine\"\n")).name, "mine");
+  EXPECT_EQ(load_checked_experiment(write("child.toml", "extends = \"" + base + "\"\n")).name, "child");
+  EXPECT_EQ(load_checked_experiment(write("named.toml", "extends = \"" + base + "\"\n[experiment]\nname = \"mine\"\n")).name, "mine");
 }
 
 TEST_F(TempDir, WaypointFileIsRelativeToTheFileThatNamesIt) {
@@ -413,30 +414,30 @@ TEST_F(TempDir, WaypointFileIsRelativeToTheFileThatNamesIt) {
   write("sub/wp.csv", "t,x,y,z,psi\n0,0,0,2,0\n5,1,0,2,0\n");
   write("sub/base.toml", "extends = \"" + (kExperiments / "conical.toml").string() +
                              "\"\n[trajectory]\ntype = \"waypoints\"\n[trajectory.waypoints]\nfile = \"wp.csv\"\n");
-  const Experiment ex = load_experiment(write("top.toml", "extends = \"sub/base.toml\"\n"));
+  const Experiment ex = load_checked_experiment(write("top.toml", "extends = \"sub/base.toml\"\n"));
   EXPECT_EQ(ex.resolved["trajectory"]["waypoints"]["count"], 2);
   // The CSV's contents are part of the configuration hash.
   const std::string h1 = ex.config_sha256;
   write("sub/wp.csv", "t,x,y,z,psi\n0,0,0,2,0\n5,2,0,2,0\n");
-  EXPECT_NE(load_experiment(dir_ / "top.toml").config_sha256, h1);
+  EXPECT_NE(load_checked_experiment(dir_ / "top.toml").config_sha256, h1);
 }
 
 TEST(Regressions, StepCountOverflowIsAnErrorNamingBothKeys) {
   const auto conical = kExperiments / "conical.toml";
-  const std::string msg = config_error([&] { load_experiment(conical, {"experiment.control_period=1e-300"}); });
+  const std::string msg = config_error([&] { load_checked_experiment(conical, {"experiment.control_period=1e-300"}); });
   EXPECT_TRUE(contains(msg, "duration")) << msg;
   EXPECT_TRUE(contains(msg, "control_period")) << msg;
 }
 
 TEST(Regressions, EveryControllersOptionsAreCheckedWhicheverIsSelected) {
   const auto conical = kExperiments / "conical.toml";
-  const std::string msg = config_error([&] { load_experiment(conical, {"attitude.fuzzy_pid.phi.kp_max=0.0001"}); });
+  const std::string msg = config_error([&] { load_checked_experiment(conical, {"attitude.fuzzy_pid.phi.kp_max=0.0001"}); });
   EXPECT_TRUE(contains(msg, "kp_max")) << msg;
 }
 
 TEST(Regressions, SetWithALineBreakIsRejected) {
   const auto conical = kExperiments / "conical.toml";
-  const std::string msg = config_error([&] { load_experiment(conical, {"plant.mass=0.5\nplant.Ix=9"}); });
+  const std::string msg = config_error([&] { load_checked_experiment(conical, {"plant.mass=0.5\nplant.Ix=9"}); });
   EXPECT_TRUE(contains(msg, "line break")) << msg;
 }
 
@@ -446,8 +447,8 @@ TEST(Regressions, ZeroPositionNoiseDoesNotShiftTheAttitudeNoise) {
     std::vector<double> phi_noise;
     void record(const StepRecord& r, std::span<const double>) override { phi_noise.push_back(r.meas[3] - r.state[kPhi]); }
   } a, b;
-  Scenario s1 = load_experiment(conical, {"experiment.duration=1"}).scenario;
-  Scenario s2 = load_experiment(conical, {"experiment.duration=1", "noise.position_std=0"}).scenario;
+  Scenario s1 = load_checked_experiment(conical, {"experiment.duration=1"}).scenario;
+  Scenario s2 = load_checked_experiment(conical, {"experiment.duration=1", "noise.position_std=0"}).scenario;
   simulate(s1, &a);
   simulate(s2, &b);
   ASSERT_EQ(a.phi_noise.size(), b.phi_noise.size());

@@ -9,7 +9,8 @@
 
 #include <gtest/gtest.h>
 
-#include "experiments/config.h"
+#include "experiments/workflows/settings.h"
+#include "experiments/io/config.h"
 #include "sim/simulator.h"
 
 #ifndef QUADTUNE_SOURCE_DIR
@@ -52,7 +53,7 @@ double max_error(const std::vector<Eigen::Vector3d>& a, const std::vector<Eigen:
 }
 
 TEST(Convergence, ShippedSubstepsAreWithin1e6MetresOf16xFiner) {
-  const Scenario s = load_experiment(kConical).scenario;
+  const Scenario s = load_checked_experiment(kConical).scenario;
   ASSERT_EQ(s.duration_s, 60.0);
   ASSERT_TRUE(s.noise.enabled);
   ASSERT_TRUE(s.disturbances_enabled);
@@ -64,7 +65,7 @@ TEST(Convergence, ShippedSubstepsAreWithin1e6MetresOf16xFiner) {
 }
 
 TEST(Convergence, Rk4OrderShowsBetweenOneAndTwoSubsteps) {
-  const Scenario s = load_experiment(kConical).scenario;
+  const Scenario s = load_checked_experiment(kConical).scenario;
   const auto fine = fly(s, 64);
   const double e1 = max_error(fly(s, 1), fine), e2 = max_error(fly(s, 2), fine);
   RecordProperty("error_substeps_1", sci(e1));

@@ -28,10 +28,11 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "experiments/workflows/settings.h"
 #include "experiments/cli/common.h"
-#include "experiments/config.h"
-#include "experiments/output.h"
-#include "experiments/output_folder.h"
+#include "experiments/io/config.h"
+#include "experiments/io/output.h"
+#include "experiments/io/output_folder.h"
 #include "sim/simulator.h"
 
 #include "tests/support.h"
@@ -114,7 +115,7 @@ TEST_F(InputPaths, AnExperimentPathThatIsNotARegularFileIsNamedForWhatItIs) {
                                         {"/dev/zero", "a character device"},
                                         {dir_ / "absent.toml", "no such file"},
                                         {dir_ / "absent" / "x.toml", "no such file"}}) {
-    const std::string msg = within(std::chrono::seconds(10), [&] { return config_error([&] { load_experiment(c.path); }); });
+    const std::string msg = within(std::chrono::seconds(10), [&] { return config_error([&] { load_checked_experiment(c.path); }); });
     EXPECT_TRUE(contains(msg, c.path.string())) << msg;
     EXPECT_TRUE(contains(msg, "found " + c.what)) << msg;
     EXPECT_TRUE(contains(msg, "expected an experiment file (a regular file of at most 64 MiB)")) << msg;
@@ -123,12 +124,12 @@ TEST_F(InputPaths, AnExperimentPathThatIsNotARegularFileIsNamedForWhatItIs) {
 
 TEST_F(InputPaths, ALinkToARegularFileIsFollowedALinkToADirectoryIsNot) {
   fs::create_symlink(kConical, dir_ / "link.toml");
-  EXPECT_EQ(load_experiment(dir_ / "link.toml").scenario.steps(), load_experiment(kConical).scenario.steps());
+  EXPECT_EQ(load_checked_experiment(dir_ / "link.toml").scenario.steps(), load_checked_experiment(kConical).scenario.steps());
   fs::create_directories(dir_ / "adir");
   fs::create_directory_symlink(dir_ / "adir", dir_ / "dirlink.toml");
-  EXPECT_TRUE(contains(config_error([&] { load_experiment(dir_ / "dirlink.toml"); }), "found a directory"));
+  EXPECT_TRUE(contains(config_error([&] { load_checked_experiment(dir_ / "dirlink.toml"); }), "found a directory"));
   fs::create_symlink(dir_ / "nowhere.toml", dir_ / "dangling.toml");
-  EXPECT_TRUE(contains(config_error([&] { load_experiment(dir_ / "dangling.toml"); }), "found no such file"));
+  EXPECT_TRUE(contains(config_error([&] { load_checked_experiment(dir_ / "dangling.toml"); }), "found no such file"));
 }
 
 TEST_F(InputPaths, ExtendsParamsWaypointsAndWeightsPathsAreCheckedTheSameWay) {
@@ -136,20 +137,20 @@ TEST_F(InputPaths, ExtendsParamsWaypointsAndWeightsPathsAreCheckedTheSameWay) {
   const fs::path ff = fifo("b.fifo");
   for (const std::string target : {"adir", "b.fifo", "absent.toml"}) {
     const fs::path child = write("child.toml", "# a comment\nextends = \"" + target + "\"\n");
-    const std::string msg = within(std::chrono::seconds(10), [&] { return config_error([&] { load_experiment(child); }); });
+    const std::string msg = within(std::chrono::seconds(10), [&] { return config_error([&] { load_checked_experiment(child); }); });
     // The message points at the extends line and names the value and what it is.
     EXPECT_TRUE(contains(msg, child.string() + ":2: extends: found \"" + target + "\"")) << msg;
     EXPECT_TRUE(has_message_form(msg)) << msg;
   }
   // --params
-  std::string msg = within(std::chrono::seconds(10), [&] { return config_error([&] { load_experiment(kConical, {}, {ff}); }); });
+  std::string msg = within(std::chrono::seconds(10), [&] { return config_error([&] { load_checked_experiment(kConical, {}, {ff}); }); });
   EXPECT_TRUE(contains(msg, ff.string() + ": found a FIFO")) << msg;
-  msg = config_error([&] { load_experiment(kConical, {}, {dir_ / "adir"}); });
+  msg = config_error([&] { load_checked_experiment(kConical, {}, {dir_ / "adir"}); });
   EXPECT_TRUE(contains(msg, "found a directory, expected an override file (--params)")) << msg;
   // trajectory.waypoints.file: the key, its line, the value and what the path is.
   for (const std::string target : {"adir", "b.fifo", "absent.csv"}) {
     const fs::path exp = write("wp.toml", "[trajectory]\ntype = \"waypoints\"\n[trajectory.waypoints]\nfile = \"" + target + "\"\n");
-    msg = within(std::chrono::seconds(10), [&] { return config_error([&] { load_experiment(exp); }); });
+    msg = within(std::chrono::seconds(10), [&] { return config_error([&] { load_checked_experiment(exp); }); });
     EXPECT_TRUE(contains(msg, exp.string() + ":4: trajectory.waypoints.file: found \"" + target + "\"")) << msg;
     EXPECT_TRUE(contains(msg, "expected a waypoint CSV (a regular file of at most 256 MiB)")) << msg;
   }
@@ -165,7 +166,7 @@ TEST_F(InputPaths, FilesBeyondTheSizeLimitAreRefusedBeforeTheyAreRead) {
   const fs::path big = dir_ / "big.toml";
   { std::ofstream(big) << ""; }
   fs::resize_file(big, (std::uintmax_t{64} << 20) + 1);
-  std::string msg = config_error([&] { load_experiment(big); });
+  std::string msg = config_error([&] { load_checked_experiment(big); });
   EXPECT_TRUE(contains(msg, "found a file of 67108865 bytes, expected an experiment file (a regular file of at most 64 MiB)")) << msg;
   const fs::path csv = dir_ / "big.csv";
   { std::ofstream(csv) << ""; }
@@ -320,19 +321,19 @@ TEST_F(NumberInput, AnEmptyOrNonDecimalCsvCellIsAnErrorNamingLineAndColumn) {
 
 TEST_F(NumberInput, AFloatForAnIntegerKeyIsRefusedNamingKeyAndValue) {
   for (const std::string v : {"1e300", "3.0", "-1e300", "nan", "inf"}) {
-    const std::string msg = config_error([&] { load_experiment(kConical, {"attitude.fel.hidden=" + v}); });
+    const std::string msg = config_error([&] { load_checked_experiment(kConical, {"attitude.fel.hidden=" + v}); });
     EXPECT_TRUE(contains(msg, "attitude.fel.hidden: found float")) << msg;
     EXPECT_TRUE(contains(msg, "expected an integer in [1, 100000]")) << msg;
   }
   // A TOML integer beyond 64 bits and a leading zero: errors naming the key, not "a string".
-  std::string msg = config_error([&] { load_experiment(kConical, {"experiment.seed=9223372036854775808"}); });
+  std::string msg = config_error([&] { load_checked_experiment(kConical, {"experiment.seed=9223372036854775808"}); });
   EXPECT_TRUE(contains(msg, "experiment.seed: found \"9223372036854775808\"")) << msg;
   EXPECT_TRUE(contains(msg, "expected an integer in [0, 9223372036854775807]")) << msg;
-  msg = config_error([&] { load_experiment(kConical, {"experiment.seed=010"}); });
+  msg = config_error([&] { load_checked_experiment(kConical, {"experiment.seed=010"}); });
   EXPECT_TRUE(contains(msg, "experiment.seed: found \"010\"")) << msg;
   // In a file, the same.
   const fs::path f = write("s.toml", "[experiment]\nseed = 9223372036854775808\n");
-  msg = config_error([&] { load_experiment(f); });
+  msg = config_error([&] { load_checked_experiment(f); });
   EXPECT_TRUE(contains(msg, f.string() + ":2")) << msg;
   // The weights file: a float hidden (UB in a cast before) and other shapes.
   auto weights = [](const std::string& text) {
@@ -375,22 +376,22 @@ TEST_F(NumberInput, FiniteValuesWhoseDerivedQuantitiesOverflowAreErrorsNamingKey
       {{"disturbances.terms=[{channel=\"phi\", amplitude=1e308, unit=\"rad/s^2\"}]", "plant.Ix=1e10"}, "disturbances.terms[0].amplitude", "1e+308"},
   };
   for (const auto& c : cases) {
-    const std::string msg = config_error([&] { load_experiment(kConical, c.set); });
+    const std::string msg = config_error([&] { load_checked_experiment(kConical, c.set); });
     EXPECT_TRUE(contains(msg, c.key + ": found " + c.value)) << c.set.back() << "\n" << msg;
     EXPECT_TRUE(has_message_form(msg)) << msg;
   }
   // Waypoints whose difference overflows: the CSV's line.
   const fs::path csv = write("w.csv", "t,x,y,z,psi\n0,-1e308,0,1,0\n1,1e308,0,1,0\n");
   const fs::path exp = write("w.toml", "[trajectory]\ntype = \"waypoints\"\n[trajectory.waypoints]\nfile = \"w.csv\"\n");
-  std::string msg = config_error([&] { load_experiment(exp); });
+  std::string msg = config_error([&] { load_checked_experiment(exp); });
   EXPECT_TRUE(contains(msg, csv.string() + ":3: x: found 1e+308 after -1e+308, expected a finite difference")) << msg;
   write("w.csv", "t,x,y,z,psi\n0,0,0,1,0\n1e-320,1,0,1,0\n");
-  msg = config_error([&] { load_experiment(exp); });
+  msg = config_error([&] { load_checked_experiment(exp); });
   EXPECT_TRUE(contains(msg, csv.string() + ":3: t: found t = 1e-320 after t = 0")) << msg;
   // Large but harmless values load and fly (a step that never comes, a weight change after the flight).
   for (const auto& set : std::vector<std::vector<std::string>>{
            {"trajectory.type=step", "trajectory.step.time=1e308"}, {"weight_change.time=1e308"}, {"weight_change.time=-1e308"}}) {
-    Scenario s = load_experiment(kConical, set).scenario;
+    Scenario s = load_checked_experiment(kConical, set).scenario;
     s.duration_s = 0.5;
     const RunResult r = simulate(s);
     EXPECT_EQ(r.status, RunStatus::kOk) << set.back() << ": " << r.reason;
@@ -448,21 +449,21 @@ TEST_F(TempDir, EveryLoaderMessageHasTheFormFileLineKeyFoundExpected) {
   };
   for (const auto& body : files) {
     const fs::path f = write("bad.toml", body.rfind("extends", 0) == 0 ? body : base + body);
-    const std::string msg = config_error([&] { load_experiment(f); });
+    const std::string msg = config_error([&] { load_checked_experiment(f); });
     EXPECT_TRUE(has_message_form(msg)) << body << "-> " << msg;
     EXPECT_EQ(msg.rfind(f.string() + ":", 0), 0u) << body << "-> " << msg;  // the file and its line first
   }
   // --set and --params
   for (const std::string set : {"plant.mass=-1", "plant.mass=heavy", "plant.masss=1", "experiment.seed=1e400", "plant"}) {
-    const std::string msg = config_error([&] { load_experiment(kConical, {set}); });
+    const std::string msg = config_error([&] { load_checked_experiment(kConical, {set}); });
     EXPECT_TRUE(contains(msg, "--set " + set)) << msg;
     EXPECT_TRUE(contains(msg, ": found ") && contains(msg, ", expected ")) << msg;
   }
   const fs::path over = write("over.toml", "[tune]\nbudget = 3\n");
-  const std::string msg = config_error([&] { load_experiment(kConical, {}, {over}); });
+  const std::string msg = config_error([&] { load_checked_experiment(kConical, {}, {over}); });
   EXPECT_TRUE(has_message_form(msg)) << msg;
   // The prefix attitude. is kept, and the key the user wrote is the one blamed.
-  const std::string fz = config_error([&] { load_experiment(kConical, {"attitude.fuzzy_pid.theta.kd_min=9"}); });
+  const std::string fz = config_error([&] { load_checked_experiment(kConical, {"attitude.fuzzy_pid.theta.kd_min=9"}); });
   EXPECT_TRUE(contains(fz, "attitude.fuzzy_pid.theta.kd_min: found 9, expected < attitude.fuzzy_pid.theta.kd_max")) << fz;
 }
 
@@ -529,19 +530,19 @@ TEST_F(TempDir, ConfigHashDoesNotDependOnHowTheWaypointPathIsSpelled) {
   std::set<std::string> hashes;
   for (const std::string& spelling :
        std::vector<std::string>{"../w.csv", "./../w.csv", "../sub/../w.csv", (dir_ / "w.csv").string(), (dir_ / "." / "w.csv").string()}) {
-    const Experiment ex = load_experiment(exp, {"trajectory.waypoints.file=\"" + spelling + "\""});
+    const Experiment ex = load_checked_experiment(exp, {"trajectory.waypoints.file=\"" + spelling + "\""});
     EXPECT_EQ(ex.resolved["trajectory"]["waypoints"]["file"], spelling);  // recorded as written
     hashes.insert(ex.config_sha256);
   }
-  hashes.insert(load_experiment(exp).config_sha256);
+  hashes.insert(load_checked_experiment(exp).config_sha256);
   EXPECT_EQ(hashes.size(), 1u);
   // The same file reached from another directory (a copy elsewhere): the same hash again.
   write("other/w.csv", slurp(dir_ / "w.csv"));
   const fs::path exp2 = write("other/e.toml", slurp(exp));
-  EXPECT_EQ(load_experiment(exp2, {"trajectory.waypoints.file=\"w.csv\""}).config_sha256, *hashes.begin());
+  EXPECT_EQ(load_checked_experiment(exp2, {"trajectory.waypoints.file=\"w.csv\""}).config_sha256, *hashes.begin());
   // Other contents: another hash.
   write("w.csv", "t,x,y,z,psi\n0,0,0,2,0\n5,1,0,2,0\n10,1,2,2,0\n");
-  EXPECT_NE(load_experiment(exp).config_sha256, *hashes.begin());
+  EXPECT_NE(load_checked_experiment(exp).config_sha256, *hashes.begin());
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -556,7 +557,7 @@ TEST_F(TempDir, ATenMegabyteExperimentFileLoads) {
   text += "[plant]\nmass = 0.5\n";
   const fs::path f = write("big.toml", text);
   const auto t0 = std::chrono::steady_clock::now();
-  const Experiment ex = load_experiment(f);
+  const Experiment ex = load_checked_experiment(f);
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_EQ(ex.scenario.plant.mass, 0.5);
   EXPECT_EQ(ex.description.size(), std::size_t{2} << 20);
@@ -569,23 +570,23 @@ TEST_F(TempDir, AnExtendsChainAsDeepAsAllowedWorksOneDeeperIsRefusedNamingTheCha
   write("f8.toml", "extends = \"" + kConical.string() + "\"\n[plant]\nmass = 0.5\n");
   for (int i = 7; i >= 0; --i) write("f" + std::to_string(i) + ".toml", "extends = \"f" + std::to_string(i + 1) + ".toml\"\n");
   // f8 itself extends conical.toml: f0 .. f8 + conical = 10 files, one too many. Without it: ok.
-  std::string msg = config_error([&] { load_experiment(dir_ / "f0.toml"); });
+  std::string msg = config_error([&] { load_checked_experiment(dir_ / "f0.toml"); });
   EXPECT_TRUE(contains(msg, "found a chain of 10 files")) << msg;
   for (int i = 0; i <= 8; ++i) EXPECT_TRUE(contains(msg, "f" + std::to_string(i) + ".toml")) << msg;
   EXPECT_TRUE(contains(msg, "conical.toml")) << msg;
   EXPECT_TRUE(contains(msg, "at most 8 files it extends")) << msg;
   EXPECT_TRUE(contains(msg, (dir_ / "f8.toml").string() + ":1: extends")) << msg;  // the line that goes too deep
   write("f8.toml", "[plant]\nmass = 0.5\n");
-  EXPECT_EQ(load_experiment(dir_ / "f0.toml").scenario.plant.mass, 0.5);  // 9 files: ok
-  EXPECT_EQ(load_experiment(dir_ / "f1.toml").name, "f1");
+  EXPECT_EQ(load_checked_experiment(dir_ / "f0.toml").scenario.plant.mass, 0.5);  // 9 files: ok
+  EXPECT_EQ(load_checked_experiment(dir_ / "f1.toml").name, "f1");
   // A cycle is named as one.
   write("a.toml", "extends = \"b.toml\"\n");
   write("b.toml", "extends = \"./a.toml\"\n");
-  msg = config_error([&] { load_experiment(dir_ / "a.toml"); });
+  msg = config_error([&] { load_checked_experiment(dir_ / "a.toml"); });
   EXPECT_TRUE(contains(msg, "a cycle")) << msg;
   EXPECT_TRUE(contains(msg, "a.toml -> ")) << msg;
   write("self.toml", "extends = \"self.toml\"\n");
-  EXPECT_TRUE(contains(config_error([&] { load_experiment(dir_ / "self.toml"); }), "a cycle"));
+  EXPECT_TRUE(contains(config_error([&] { load_checked_experiment(dir_ / "self.toml"); }), "a cycle"));
 }
 
 TEST_F(TempDir, AMillionRowWaypointCsvLoadsInReasonableTime) {
@@ -608,22 +609,22 @@ TEST_F(TempDir, AMillionRowWaypointCsvLoadsInReasonableTime) {
   write("big.toml", "extends = \"" + kConical.string() +
                         "\"\n[experiment]\nduration = 100.0\n[trajectory]\ntype = \"waypoints\"\n[trajectory.waypoints]\nfile = \"big.csv\"\n");
   const auto t1 = std::chrono::steady_clock::now();
-  const Experiment ex = load_experiment(dir_ / "big.toml");
+  const Experiment ex = load_checked_experiment(dir_ / "big.toml");
   EXPECT_EQ(ex.resolved["trajectory"]["waypoints"]["count"], 1000000);
   std::printf("  as an experiment's trajectory: %.3f s\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count());
 }
 
 TEST(Limits, AHundredMillionStepFlightIsAcceptedOneStepMoreIsNot) {
-  const Experiment ex = load_experiment(kConical, {"experiment.duration=1e6"});
+  const Experiment ex = load_checked_experiment(kConical, {"experiment.duration=1e6"});
   EXPECT_EQ(ex.scenario.steps(), 100'000'000L);
   std::string err;
   EXPECT_TRUE(ex.scenario.IsValid(&err)) << err;
-  const std::string msg = config_error([&] { load_experiment(kConical, {"experiment.duration=1000000.01"}); });
+  const std::string msg = config_error([&] { load_checked_experiment(kConical, {"experiment.duration=1000000.01"}); });
   EXPECT_TRUE(contains(msg, "experiment.duration: found 1000000.01 s")) << msg;
 }
 
 TEST_F(TempDir, TimeseriesEveryNWritesTheRowsKModNAndNoneWritesNoFile) {
-  Scenario s = load_experiment(kConical, {"experiment.duration=1"}).scenario;
+  Scenario s = load_checked_experiment(kConical, {"experiment.duration=1"}).scenario;
   {
     TimeseriesCsvSink sink(dir_ / "ts.csv", 7);
     const RunResult r = simulate(s, &sink);
@@ -671,7 +672,7 @@ TEST_F(TempDir, TimeseriesEveryNWritesTheRowsKModNAndNoneWritesNoFile) {
 // 8. Numerical faults are data: a diverged run with a reason and a time, never an exception.
 
 Scenario quiet_conical(double duration) {
-  Scenario s = load_experiment(kConical, {"experiment.duration=" + std::to_string(duration)}).scenario;
+  Scenario s = load_checked_experiment(kConical, {"experiment.duration=" + std::to_string(duration)}).scenario;
   s.noise.enabled = false;
   s.disturbances_enabled = false;
   return s;
@@ -782,7 +783,7 @@ TEST(NumericalFaults, NonFiniteCommandFromAnExtremeCandidate) {
       for (const char* g : {"kp_min", "kd_min"}) set.push_back(std::string("attitude.fuzzy_pid.") + ax + "." + g + "=1e300");
       for (const char* g : {"kp_max", "kd_max"}) set.push_back(std::string("attitude.fuzzy_pid.") + ax + "." + g + "=1.7e308");
     }
-    Scenario s = load_experiment(kConical, set).scenario;
+    Scenario s = load_checked_experiment(kConical, set).scenario;
     const RunResult r = simulate(s);
     std::printf("  %s with gains 1e300: %s\n", controller.c_str(), r.reason.c_str());
     EXPECT_EQ(r.status, RunStatus::kDiverged) << controller;
@@ -790,7 +791,7 @@ TEST(NumericalFaults, NonFiniteCommandFromAnExtremeCandidate) {
     EXPECT_TRUE(contains(r.reason, " at t=")) << controller << ": " << r.reason;
   }
   // FEL with an unbounded learning signal and a huge learning rate: the network's output overflows.
-  Scenario f = load_experiment(kConical, {"experiment.duration=5", "experiment.controller=fel", "attitude.fel.output_scale=1e300",
+  Scenario f = load_checked_experiment(kConical, {"experiment.duration=5", "experiment.controller=fel", "attitude.fel.output_scale=1e300",
                                           "attitude.fel.learning_rate=[1, 1, 1]"})
                    .scenario;
   const RunResult rf = simulate(f);

@@ -21,9 +21,9 @@
 #include <ceres/jet.h>
 #include <gtest/gtest.h>
 
-#include "experiments/config.h"
-#include "experiments/flight_log.h"
-#include "experiments/output.h"
+#include "experiments/io/config.h"
+#include "experiments/io/flight_log.h"
+#include "experiments/io/output.h"
 #include "sim/rng.h"
 #include "sim/simulator.h"
 #include "tuning/identify.h"

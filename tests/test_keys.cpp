@@ -9,8 +9,9 @@
 
 #include <gtest/gtest.h>
 
-#include "experiments/config.h"
-#include "experiments/key_docs.h"
+#include "experiments/workflows/settings.h"
+#include "experiments/io/config.h"
+#include "experiments/cli/key_docs.h"
 #include "sim/keys.h"
 
 #include "tests/support.h"
@@ -42,12 +43,12 @@ TEST(KeyRegistry, NamesAreUniqueDottedAndFound) {
 // The resolved configuration holds every key, and writing each key's value back with --set (as
 // best.toml does) reproduces the same configuration: format_value and the loader agree.
 TEST(KeyRegistry, EveryKeyRoundTripsThroughSet) {
-  const Experiment ex = load_experiment(kConical);
+  const Experiment ex = load_checked_experiment(kConical);
   for (const auto& k : experiment_keys()) {
     if (k.type == KeyType::kTableArray || k.name.rfind("initial_state.", 0) == 0 || k.name == "trajectory.waypoints.file") continue;
     const std::string v = format_value(ex.scenario, k);
     SCOPED_TRACE(k.name + " = " + v);
-    const Experiment again = load_experiment(kConical, {k.name + "=" + v});
+    const Experiment again = load_checked_experiment(kConical, {k.name + "=" + v});
     EXPECT_EQ(again.config_sha256, ex.config_sha256);
     // The resolved JSON has the key at its dotted path.
     nlohmann::json::json_pointer ptr("/" + std::regex_replace(k.name, std::regex("\\."), "/"));
@@ -58,7 +59,7 @@ TEST(KeyRegistry, EveryKeyRoundTripsThroughSet) {
 // Scenario::IsValid checks each key against its declared range and names it; a value just
 // outside the range is refused by the loader with the same key.
 TEST(KeyRegistry, RangesAreEnforcedWithTheKeysName) {
-  const Experiment ex = load_experiment(kConical);
+  const Experiment ex = load_checked_experiment(kConical);
   for (const auto& k : experiment_keys()) {
     if (k.type != KeyType::kNumber || !std::isfinite(k.range.lo)) continue;
     if (k.name.rfind("trajectory.", 0) == 0 && k.name.rfind("trajectory.conical", 0) != 0 && k.name.rfind("trajectory.spiral", 0) != 0)
@@ -73,7 +74,7 @@ TEST(KeyRegistry, RangesAreEnforcedWithTheKeysName) {
     v.precision(17);
     v << bad;
     try {
-      load_experiment(kConical, {k.name + "=" + v.str()});
+      load_checked_experiment(kConical, {k.name + "=" + v.str()});
       ADD_FAILURE() << k.name << " = " << bad << " loaded";
     } catch (const ConfigError& e) {
       EXPECT_NE(std::string(e.what()).find(k.name), std::string::npos) << e.what();

@@ -1,4 +1,4 @@
-// Tracking metrics of shared/spec/outputs.md against a hand-computed 4-row series.
+// Tracking metrics of docs/outputs.md against a hand-computed 4-row series.
 #include <cmath>
 
 #include <gtest/gtest.h>

@@ -1,4 +1,4 @@
-// The paper study (experiments/reproduce.h): the averaged tables' joint paired bootstrap against
+// The paper study (experiments/study/reproduce.h): the averaged tables' joint paired bootstrap against
 // hand-computed values and its coverage, paper.toml's validation, and `reproduce --quick` end to
 // end: every file of docs/outputs.md ("reproduce") exists, every figure shows data, the tables
 // have their rows with finite numbers, the bytes do not depend on --threads, bad input is exit 2,
@@ -24,8 +24,8 @@
 #include <zlib.h>
 #endif
 
-#include "experiments/output_folder.h"
-#include "experiments/reproduce.h"
+#include "experiments/io/output_folder.h"
+#include "experiments/study/reproduce.h"
 #include "sim/rng.h"
 
 #include "tests/support.h"

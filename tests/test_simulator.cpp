@@ -1,7 +1,7 @@
 // The closed loop (sim/simulator.h) on the shipped conical experiment: determinism, the
 // measurement-noise stream, the weight change, saturation as logged, divergence as a status,
 // batch runs across thread counts, scenario validation, and the logging contract of
-// shared/spec/outputs.md (row k = state at t_k before the command, e = reference - true state).
+// docs/outputs.md (row k = state at t_k before the command, e = reference - true state).
 #include <algorithm>
 #include <bit>
 #include <cmath>
@@ -12,7 +12,8 @@
 
 #include <gtest/gtest.h>
 
-#include "experiments/config.h"
+#include "experiments/workflows/settings.h"
+#include "experiments/io/config.h"
 #include "sim/simulator.h"
 
 #ifndef QUADTUNE_SOURCE_DIR
@@ -44,7 +45,7 @@ class StoreSink final : public StepSink {
 
 // The shipped conical scenario, shortened to `duration` seconds.
 Scenario conical(double duration) {
-  Scenario s = load_experiment(kConical).scenario;
+  Scenario s = load_checked_experiment(kConical).scenario;
   s.duration_s = duration;
   return s;
 }
@@ -333,7 +334,7 @@ TEST(Simulator, InvalidScenarioThrowsInvalidArgumentNamingTheField) {
 }
 
 TEST(Simulator, FullConicalFlightLogsStepsRowsAsTheContractSays) {
-  const Scenario s = load_experiment(kConical).scenario;  // as shipped: 60 s at h = 0.01 s
+  const Scenario s = load_checked_experiment(kConical).scenario;  // as shipped: 60 s at h = 0.01 s
   ASSERT_EQ(s.steps(), 6000);
   StoreSink sink;
   const RunResult r = simulate(s, &sink);

@@ -14,7 +14,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "experiments/config.h"
+#include "experiments/workflows/settings.h"
+#include "experiments/io/config.h"
 #include "tuning/tune.h"
 
 #include "tests/support.h"
@@ -103,7 +104,7 @@ TEST(Objective, FlightCostIsTheWeightedSumOfTheChosenMetrics) {
 }
 
 TEST(Parameters, SpacesAndExplicitKeysResolveWithTheirBoundsAndRefuseWhatCannotBeTuned) {
-  const Scenario base = load_experiment(kConical).scenario;
+  const Scenario base = load_checked_experiment(kConical).scenario;
   TuneSettings t;
   t.spaces = {"position"};
   auto p = resolve_parameters(t, ControllerKind::kPid, base);

@@ -1,4 +1,4 @@
-// `quadtune verify` end to end (experiments/verify_io.h, shared/spec/outputs.md "verify"):
+// `quadtune verify` end to end (experiments/workflows/verify_run.h, docs/outputs.md "verify"):
 // summary.csv and comparison.csv recompute from runs.csv with stats::; the files are byte-identical
 // for 1 and 2 threads, for 1 and 2 MPI ranks, and for a campaign killed with SIGKILL and resumed;
 // a changed configuration refuses to resume; every bad input exits 2 naming the flag and writes

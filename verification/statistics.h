@@ -1,4 +1,4 @@
-// Statistics of the Monte Carlo verification layer (shared/spec/outputs.md: summary.csv,
+// Statistics of the Monte Carlo verification layer (docs/outputs.md: summary.csv,
 // comparison.csv): confidence intervals on a mean, a binomial interval on a failure rate, and the
 // paired comparison of two controllers over runs that share seed and mass factor.
 //

@@ -1,4 +1,4 @@
-// The reductions of a campaign (shared/spec/outputs.md, "verify"): RunRecords -> the rows of
+// The reductions of a campaign (docs/outputs.md, "verify"): RunRecords -> the rows of
 // summary.csv and comparison.csv, and the sequential-stopping test. Pure functions of the records:
 // no I/O, no clock. Cells are reduced in parallel (OpenMP) into indexed slots, so the rows are the
 // same bits for any thread count.

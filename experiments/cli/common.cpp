@@ -9,8 +9,8 @@
 #include <CLI/CLI.hpp>
 #include <unistd.h>
 
-#include "experiments/config.h"
-#include "experiments/output_folder.h"
+#include "experiments/io/config.h"
+#include "experiments/io/output_folder.h"
 
 namespace quadtune::cli {
 namespace {

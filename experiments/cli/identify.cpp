@@ -7,15 +7,17 @@
 
 #include <CLI/CLI.hpp>
 
+#include "experiments/workflows/settings.h"
 #include "experiments/cli/commands.h"
 #include "experiments/cli/common.h"
-#include "experiments/config.h"
-#include "experiments/flight_log.h"
-#include "experiments/output.h"
-#include "experiments/output_folder.h"
-#include "experiments/plot.h"
-#include "experiments/provenance.h"
+#include "experiments/io/config.h"
+#include "experiments/io/flight_log.h"
+#include "experiments/io/output.h"
+#include "experiments/io/output_folder.h"
+#include "experiments/io/plot.h"
+#include "experiments/io/provenance.h"
 #include "sim/keys.h"
+#include "tuning/identify.h"
 
 namespace quadtune::cli {
 namespace fs = std::filesystem;
@@ -122,7 +124,7 @@ int run_identify(const IdentifyArgs& a, const std::string& command) {
   IdentifyOptions opt;
   ModelParameters start;
   try {
-    ex = load_experiment(a.experiment, a.set, std::vector<fs::path>(a.params.begin(), a.params.end()));
+    ex = load_checked_experiment(a.experiment, a.set, std::vector<fs::path>(a.params.begin(), a.params.end()));
     const auto cols = log_columns_from_string(a.columns);
     if (!cols) throw ConfigError("--columns: found \"" + a.columns + "\", expected true or measured");
     if (!a.fit.empty()) opt.fit = a.fit;
@@ -170,7 +172,7 @@ int run_identify(const IdentifyArgs& a, const std::string& command) {
     }
     if (plot_error.empty()) folder.add("residuals.png");
     folder.write("report.md", report(r, a, command, plot_error));
-    nlohmann::json m = provenance(command);
+    nlohmann::json m = command_provenance(command);
     m.update(experiment_provenance(ex));
     nlohmann::json est = nlohmann::json::array();
     for (const auto& p : r.parameters)

@@ -6,7 +6,7 @@
 
 #include "experiments/cli/commands.h"
 #include "experiments/cli/common.h"
-#include "experiments/key_docs.h"
+#include "experiments/cli/key_docs.h"
 
 namespace quadtune::cli {
 

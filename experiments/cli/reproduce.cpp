@@ -1,4 +1,4 @@
-// `quadtune reproduce`: the paper's study end to end (experiments/reproduce.h); files of
+// `quadtune reproduce`: the paper's study end to end (experiments/study/reproduce.h); files of
 // docs/outputs.md ("reproduce"). Configuration: experiments/paper.toml.
 #include <cstdio>
 #include <memory>
@@ -7,8 +7,8 @@
 
 #include "experiments/cli/commands.h"
 #include "experiments/cli/common.h"
-#include "experiments/output_folder.h"
-#include "experiments/reproduce.h"
+#include "experiments/io/output_folder.h"
+#include "experiments/study/reproduce.h"
 
 namespace quadtune::cli {
 namespace fs = std::filesystem;

@@ -7,12 +7,13 @@
 
 #include <CLI/CLI.hpp>
 
+#include "experiments/workflows/settings.h"
 #include "experiments/cli/commands.h"
 #include "experiments/cli/common.h"
-#include "experiments/config.h"
-#include "experiments/output.h"
-#include "experiments/output_folder.h"
-#include "experiments/provenance.h"
+#include "experiments/io/config.h"
+#include "experiments/io/output.h"
+#include "experiments/io/output_folder.h"
+#include "experiments/io/provenance.h"
 
 namespace quadtune::cli {
 namespace fs = std::filesystem;
@@ -129,7 +130,7 @@ int run_simulate(const SimulateArgs& args, const std::string& command_line) {
   try {
     series = parse_timeseries(args.timeseries);
     std::vector<fs::path> params(args.params.begin(), args.params.end());
-    ex = load_experiment(args.experiment, overrides_of(args), params);
+    ex = load_checked_experiment(args.experiment, overrides_of(args), params);
     if (args.init_weights) load_init_weights(ex, *args.init_weights);
   } catch (const ConfigError& e) {
     error("simulate", e.what());
@@ -155,7 +156,7 @@ int run_simulate(const SimulateArgs& args, const std::string& command_line) {
     if (ts.writes()) folder.add("timeseries.csv");
     folder.write("metrics.csv", metrics_csv(r));
 
-    nlohmann::json m = provenance(command_line);
+    nlohmann::json m = command_provenance(command_line);
     m.update(experiment_provenance(ex));
     m["params_files"] = args.params;
     m["status"] = std::string(to_string(r.status));
@@ -255,7 +256,7 @@ Runner add_validate(CLI::App& app) {
     std::vector<fs::path> params(a->params.begin(), a->params.end());
     for (const auto& f : a->experiments) {
       try {
-        const Experiment ex = load_experiment(f, a->set, params);
+        const Experiment ex = load_checked_experiment(f, a->set, params);
         std::printf("%s: ok (%s, %ld steps of %g s, controller %s, config_sha256 %s)\n", f.c_str(), ex.name.c_str(),
                     ex.scenario.steps(), ex.scenario.control_period_s,
                     std::string(to_string(ex.scenario.controller.kind)).c_str(), ex.config_sha256.c_str());

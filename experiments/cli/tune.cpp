@@ -10,11 +10,12 @@
 
 #include "experiments/cli/commands.h"
 #include "experiments/cli/common.h"
-#include "experiments/config.h"
-#include "experiments/output_folder.h"
-#include "experiments/plot.h"
-#include "experiments/provenance.h"
-#include "experiments/tune_io.h"
+#include "experiments/io/config.h"
+#include "experiments/io/output_folder.h"
+#include "experiments/io/plot.h"
+#include "experiments/io/provenance.h"
+#include "experiments/workflows/settings.h"
+#include "experiments/workflows/tune_run.h"
 
 namespace quadtune::cli {
 namespace fs = std::filesystem;
@@ -71,8 +72,8 @@ int run_tune(const TuneArgs& a, const std::string& command_line) {
   overrides.push_back("experiment.controller=\"" + a.controller + "\"");
   const std::vector<fs::path> params(a.params.begin(), a.params.end());
   try {
-    ex = load_experiment(a.experiment, overrides, params);
-    TuneSettings t = ex.tune;
+    ex = load_checked_experiment(a.experiment, overrides, params);
+    TuneSettings t = read_tune_settings(ex);
     if (!a.spaces.empty()) t.spaces = a.spaces;
     if (!a.params_flags.empty()) {
       if (a.spaces.empty()) t.spaces.clear();  // --param alone: exactly these parameters
@@ -112,7 +113,7 @@ int run_tune(const TuneArgs& a, const std::string& command_line) {
     const std::string plot_error = run_gnuplot(folder.path(""), convergence_plot_script(setup.problem.params));
     if (plot_error.empty()) folder.add("convergence.png");
     folder.write("report.md", tune_report(setup, r, command_line, interrupted, plot_error));
-    nlohmann::json m = provenance(command_line);
+    nlohmann::json m = command_provenance(command_line);
     m.update(experiment_provenance(ex));
     m["params_files"] = a.params;
     m.update(tune_manifest(setup, r, interrupted));

@@ -1,6 +1,6 @@
 // `quadtune verify`: Monte Carlo campaign with confidence intervals and paired comparisons
-// (experiments/verify_io.h); files of shared/spec/outputs.md ("verify"). Under mpirun the ranks
-// share every batch and rank 0 writes (experiments/mpi_comm.h).
+// (experiments/workflows/verify_run.h); files of docs/outputs.md ("verify"). Under mpirun the ranks
+// share every batch and rank 0 writes (experiments/cli/mpi_comm.h).
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -11,14 +11,15 @@
 
 #include <CLI/CLI.hpp>
 
+#include "experiments/workflows/settings.h"
 #include "experiments/cli/commands.h"
 #include "experiments/cli/common.h"
-#include "experiments/config.h"
-#include "experiments/output_folder.h"
-#include "experiments/provenance.h"
-#include "experiments/verify_io.h"
+#include "experiments/io/config.h"
+#include "experiments/io/output_folder.h"
+#include "experiments/io/provenance.h"
+#include "experiments/workflows/verify_run.h"
 #ifdef QUADTUNE_HAVE_MPI
-#include "experiments/mpi_comm.h"
+#include "experiments/cli/mpi_comm.h"
 #endif
 
 namespace quadtune::cli {
@@ -135,7 +136,7 @@ int write_results(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& 
   for (const auto& f : drawn.files) folder.add(f);
   const std::string& plot_error = drawn.error;
   folder.write("report.md", verify_report(s, o, summary, comparisons, command_line, plot_error));
-  nlohmann::json m = provenance(command_line);
+  nlohmann::json m = command_provenance(command_line);
   m.update(verify_manifest(s, o, summary));
   m["wall_seconds"] = o.wall_seconds;
   m["seconds"] = {{"batches", o.wall_seconds}, {"checkpoints", o.checkpoint_seconds}, {"statistics", t_stats},

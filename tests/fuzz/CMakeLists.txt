@@ -10,7 +10,7 @@ if(NOT QUADTUNE_SANITIZE)
 endif()
 
 # Coverage feedback from the code under test: the simulator core and the experiment readers.
-foreach(lib quadtune_sim quadtune_experiments)
+foreach(lib quadtune_sim quadtune_io quadtune_workflows)
   target_compile_options(${lib} PRIVATE -fsanitize=fuzzer-no-link)
 endforeach()
 

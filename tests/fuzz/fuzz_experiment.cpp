@@ -3,7 +3,8 @@
 #include <string>
 #include <vector>
 
-#include "experiments/config.h"
+#include "experiments/workflows/settings.h"
+#include "experiments/io/config.h"
 #include "sim/simulator.h"
 #include "tests/fuzz/fuzz_targets.h"
 
@@ -53,7 +54,7 @@ int quadtune_fuzz_experiment(const std::uint8_t* data, std::size_t size) {
   }
   Experiment ex;
   try {
-    ex = load_experiment(dir / "main.toml", sets, params);
+    ex = load_checked_experiment(dir / "main.toml", sets, params);
   } catch (const ConfigError&) {
     return 0;  // refused with a message: the expected outcome of most inputs
   }
@@ -61,7 +62,7 @@ int quadtune_fuzz_experiment(const std::uint8_t* data, std::size_t size) {
   std::string err;
   check(ex.scenario.IsValid(&err), "a loaded scenario is invalid: " + err);
   check(ex.config_sha256.size() == 64, "config_sha256 is not 64 hex digits");
-  check(load_experiment(dir / "main.toml", sets, params).config_sha256 == ex.config_sha256, "loading twice gives another hash");
+  check(load_checked_experiment(dir / "main.toml", sets, params).config_sha256 == ex.config_sha256, "loading twice gives another hash");
   check(ex.scenario.steps() >= 1 && ex.scenario.steps() <= static_cast<long>(Scenario::kMaxSteps), "steps out of bounds");
   const auto r0 = ex.scenario.trajectory->at(0.0);
   check(r0.pos.allFinite() && r0.vel.allFinite() && r0.acc.allFinite() && std::isfinite(r0.psi), "the reference at t = 0 is not finite");

@@ -1,8 +1,8 @@
 // Fuzz target: the flight-log reader of `identify` (experiments/flight_log.h; tests/fuzz/fuzz_targets.h).
 #include <cmath>
 
-#include "experiments/config.h"
-#include "experiments/flight_log.h"
+#include "experiments/io/config.h"
+#include "experiments/io/flight_log.h"
 #include "tests/fuzz/fuzz_targets.h"
 
 namespace quadtune::fuzz {

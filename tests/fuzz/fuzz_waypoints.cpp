@@ -1,7 +1,7 @@
 // Fuzz target: the waypoint CSV reader (tests/fuzz/fuzz_targets.h).
 #include <cmath>
 
-#include "experiments/config.h"
+#include "experiments/io/config.h"
 #include "sim/trajectory.h"
 #include "tests/fuzz/fuzz_targets.h"
 

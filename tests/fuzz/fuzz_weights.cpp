@@ -3,7 +3,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "experiments/config.h"
+#include "experiments/io/config.h"
 #include "sim/fel.h"
 #include "sim/rng.h"
 #include "tests/fuzz/fuzz_targets.h"

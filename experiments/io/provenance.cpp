@@ -1,15 +1,14 @@
-#include "experiments/provenance.h"
+#include "experiments/io/provenance.h"
 
 #include <boost/version.hpp>
 #include <Eigen/Core>
 #include <toml++/toml.h>
 
 #include "experiments/version.h"
-#include "tuning/tune.h"
 
 namespace quadtune {
 
-nlohmann::json provenance(const std::string& command_line) {
+nlohmann::json provenance(const std::string& command_line, const nlohmann::json& more_libraries) {
   nlohmann::json m;
   m["tool"] = {{"name", "quadtune"}, {"version", kVersion}, {"git_commit", kGitCommit}};
   m["build"] = {{"compiler", std::string(__VERSION__)},
@@ -19,8 +18,8 @@ nlohmann::json provenance(const std::string& command_line) {
                   {"nlohmann_json", std::to_string(NLOHMANN_JSON_VERSION_MAJOR) + "." + std::to_string(NLOHMANN_JSON_VERSION_MINOR) + "." +
                                         std::to_string(NLOHMANN_JSON_VERSION_PATCH)},
                   {"tomlplusplus", std::to_string(TOML_LIB_MAJOR) + "." + std::to_string(TOML_LIB_MINOR) + "." + std::to_string(TOML_LIB_PATCH)},
-                  {"boost", BOOST_LIB_VERSION},
-                  {"tuning", tuning_library_versions()}}}};
+                  {"boost", BOOST_LIB_VERSION}}}};
+  for (const auto& [name, version] : more_libraries.items()) m["build"]["libraries"][name] = version;
   m["command"] = command_line;
   return m;
 }

@@ -1,4 +1,4 @@
-#include "experiments/reproduce.h"
+#include "experiments/study/reproduce.h"
 
 #include <algorithm>
 #include <chrono>
@@ -13,14 +13,15 @@
 #include <omp.h>
 #include <toml++/toml.h>
 
-#include "experiments/output.h"
-#include "experiments/output_folder.h"
-#include "experiments/paper_figures.h"
-#include "experiments/plot.h"
-#include "experiments/provenance.h"
-#include "experiments/toml_section.h"
-#include "experiments/tune_io.h"
-#include "experiments/verify_io.h"
+#include "experiments/workflows/settings.h"
+#include "experiments/io/output.h"
+#include "experiments/io/output_folder.h"
+#include "experiments/study/paper_figures.h"
+#include "experiments/io/plot.h"
+#include "experiments/io/provenance.h"
+#include "experiments/io/toml_section.h"
+#include "experiments/workflows/tune_run.h"
+#include "experiments/workflows/verify_run.h"
 #include "sim/keys.h"
 #include "sim/rng.h"
 #include "tuning/search.h"
@@ -494,8 +495,8 @@ TunedStage Study::tune_stage(const std::string& name, const std::string& dir, co
   Overrides ov = base;
   put(ov, "experiment.controller", "\"" + ctrl(k) + "\"");
   const std::vector<std::string> list = flatten(ov);
-  const Experiment ex = load_experiment(experiment, list);
-  TuneSettings t = ex.tune;  // the objective of the experiment's [tune] section
+  const Experiment ex = load_checked_experiment(experiment, list);
+  TuneSettings t = read_tune_settings(ex);  // the objective of the experiment's [tune] section
   t.spaces = {space};
   t.params.clear();
   t.experiments.clear();
@@ -581,11 +582,11 @@ CampaignResult Study::campaign(const std::string& name, const std::string& dir, 
   for (std::size_t j = 0; j < kinds.size(); ++j) {
     Overrides ov = overrides[j];
     put(ov, "experiment.controller", "\"" + ctrl(kinds[j]) + "\"");
-    s.experiments.push_back(load_experiment(c_.study.experiments[traj], flatten(ov)));
+    s.experiments.push_back(load_checked_experiment(c_.study.experiments[traj], flatten(ov)));
     s.bases.push_back(s.experiments.back().scenario);
   }
   CampaignSettings& cs = s.settings;
-  cs = s.experiments.front().verify;
+  cs = read_verify_settings(s.experiments.front());
   cs.controllers = kinds;
   cs.runs = runs;
   cs.seed = c_.verify.seed;
@@ -1064,13 +1065,13 @@ ReproduceOutcome Study::run() {
   };
   // Load and check everything first: a bad file fails before any flight.
   for (const auto& f : c_.study.experiments) {
-    shipped_.push_back(load_experiment(f));
+    shipped_.push_back(load_checked_experiment(f));
     traj_.push_back(shipped_.back().name);
   }
   for (std::size_t i = 0; i < traj_.size(); ++i)
     for (std::size_t j = 0; j < i; ++j)
       if (traj_[i] == traj_[j]) throw ConfigError(c_.file.string() + ": study.experiments: two files are named \"" + traj_[i] + "\"");
-  const Experiment position_ex = load_experiment(c_.study.position_experiment);
+  const Experiment position_ex = load_checked_experiment(c_.study.position_experiment);
   {
     // No campaign run seed may be a training or validation seed (held-out means disjoint).
     const long runs = std::max(c_.verify.runs, c_.conditions.runs);
@@ -1251,7 +1252,7 @@ ReproduceOutcome Study::run() {
 }
 
 nlohmann::json Study::manifest() const {
-  nlohmann::json m = provenance(o_.command_line);
+  nlohmann::json m = command_provenance(o_.command_line);
   std::vector<std::int64_t> train, val;
   for (long i = 0; i < c_.tune.train_seed_count; ++i) train.push_back(c_.tune.train_seed_first + i);
   for (long i = 0; i < c_.tune.validation_seed_count; ++i) val.push_back(c_.tune.validation_seed_first + i);
@@ -1291,7 +1292,7 @@ nlohmann::json Study::manifest() const {
         {"gain_stop_failure_rate", c_.conditions.gain_stop_failure_rate},
         {"learning_rate_multipliers", c_.conditions.learning_rate_multipliers},
         {"retune_noise_levels", c_.conditions.retune_noise_levels}}},
-      {"table_interval", "percentile, joint paired bootstrap stratified by trajectory (experiments/reproduce.h)"},
+      {"table_interval", "percentile, joint paired bootstrap stratified by trajectory (experiments/study/reproduce.h)"},
       {"confidence", c_.study.confidence},
       {"bootstrap_resamples", c_.study.bootstrap_resamples},
       {"stages", stage_log_},

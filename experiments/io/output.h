@@ -1,4 +1,4 @@
-// Writing results exactly as shared/spec/outputs.md specifies: full precision (shortest
+// Writing results exactly as docs/outputs.md specifies: full precision (shortest
 // round-trip representation, equivalent to %.17g), `nan` for undefined values, atomic writes
 // (a file appears complete under its final name or not at all).
 #pragma once

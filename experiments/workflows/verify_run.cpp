@@ -1,4 +1,4 @@
-#include "experiments/verify_io.h"
+#include "experiments/workflows/verify_run.h"
 
 #include <algorithm>
 #include <bit>
@@ -18,8 +18,9 @@
 #include <omp.h>
 #include <unistd.h>
 
-#include "experiments/output.h"
-#include "experiments/plot.h"
+#include "experiments/workflows/settings.h"
+#include "experiments/io/output.h"
+#include "experiments/io/plot.h"
 #include "experiments/version.h"
 #include "sim/rng.h"
 
@@ -84,9 +85,9 @@ constexpr const char* kControllerList = "pid, fuzzy_pid, fel";
 VerifySetup make_verify_setup(const VerifyRequest& r) {
   VerifySetup s;
   // The [verify] section and the experiment name come from the file as --set and --params leave it.
-  const Experiment first = load_experiment(r.experiment, r.set, r.params);
+  const Experiment first = load_checked_experiment(r.experiment, r.set, r.params);
   CampaignSettings& c = s.settings;
-  c = first.verify;
+  c = read_verify_settings(first);
 
   if (r.controllers) {
     c.controllers.clear();
@@ -172,7 +173,7 @@ VerifySetup make_verify_setup(const VerifyRequest& r) {
     over.push_back("experiment.controller=\"" + names[j] + "\"");
     std::vector<fs::path> params = r.params;
     if (!s.params_for[j].empty()) params.push_back(s.params_for[j]);
-    s.experiments.push_back(load_experiment(r.experiment, over, params));
+    s.experiments.push_back(load_checked_experiment(r.experiment, over, params));
     s.bases.push_back(s.experiments.back().scenario);
     // Every run's scenario is valid when run 0's is: the draws only set the seed, a mass factor
     // > 0 and a weight-change time, which IsValid accepts at any finite value.

@@ -1,4 +1,4 @@
-#include "experiments/plot.h"
+#include "experiments/io/plot.h"
 
 #include <array>
 #include <cerrno>

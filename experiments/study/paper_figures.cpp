@@ -1,12 +1,12 @@
-#include "experiments/paper_figures.h"
+#include "experiments/study/paper_figures.h"
 
 #include <array>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
 
-#include "experiments/output.h"
-#include "experiments/plot.h"
+#include "experiments/io/output.h"
+#include "experiments/io/plot.h"
 
 namespace quadtune {
 namespace fs = std::filesystem;

@@ -1,4 +1,4 @@
-#include "experiments/key_docs.h"
+#include "experiments/cli/key_docs.h"
 
 #include <sstream>
 

@@ -34,7 +34,7 @@
 #include <string>
 #include <vector>
 
-#include "experiments/config.h"
+#include "experiments/io/config.h"
 #include "verification/campaign.h"
 
 namespace quadtune {

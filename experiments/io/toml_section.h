@@ -17,7 +17,7 @@
 #include <Eigen/Core>
 #include <toml++/toml.h>
 
-#include "experiments/config.h"
+#include "experiments/io/config.h"
 #include "sim/keys.h"
 
 namespace quadtune::toml_section {
@@ -226,3 +226,13 @@ class Section {
 };
 
 }  // namespace quadtune::toml_section
+
+namespace quadtune {
+
+// The merged document an experiment was loaded from (experiments/io/config.h).
+class ExperimentDocument {
+ public:
+  toml::table root;
+};
+
+}  // namespace quadtune

@@ -1,6 +1,6 @@
 // MPI for `quadtune verify` (built when CMake finds MPI: QUADTUNE_HAVE_MPI). `mpirun -np K
 // quadtune verify ...` runs K ranks: each flies its share of every batch, rank 0 gathers the
-// records and writes the files (experiments/verify_io.h, "The loop").
+// records and writes the files (experiments/workflows/verify_run.h, "The loop").
 //
 // MPI is initialised only when an MPI launcher started the process (its environment names the
 // job size: OMPI_COMM_WORLD_SIZE for Open MPI, PMI_SIZE for MPICH/Hydra, PMIX_RANK for PMIx), so a
@@ -9,7 +9,7 @@
 
 #include <memory>
 
-#include "experiments/verify_io.h"
+#include "experiments/workflows/verify_run.h"
 
 namespace quadtune {
 

@@ -1,4 +1,4 @@
-#include "experiments/output.h"
+#include "experiments/io/output.h"
 
 #include <cerrno>
 #include <charconv>

@@ -1,4 +1,4 @@
-#include "experiments/flight_log.h"
+#include "experiments/io/flight_log.h"
 
 #include <charconv>
 #include <cmath>
@@ -9,7 +9,7 @@
 #include <string_view>
 #include <vector>
 
-#include "experiments/config.h"
+#include "experiments/io/config.h"
 
 namespace quadtune {
 

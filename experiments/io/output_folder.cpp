@@ -1,4 +1,4 @@
-#include "experiments/output_folder.h"
+#include "experiments/io/output_folder.h"
 
 #include <algorithm>
 #include <cerrno>

@@ -1,4 +1,4 @@
-#include "experiments/mpi_comm.h"
+#include "experiments/cli/mpi_comm.h"
 
 #include <climits>
 #include <cstdint>

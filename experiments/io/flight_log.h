@@ -1,4 +1,4 @@
-// Flight logs from files: a `timeseries.csv` written by `quadtune simulate` (shared/spec/outputs.md)
+// Flight logs from files: a `timeseries.csv` written by `quadtune simulate` (docs/outputs.md)
 // into the FlightLog that tuning/identify.h fits a plant to.
 //
 // Columns read, by header name (any order; every other column is ignored):
@@ -18,7 +18,7 @@
 #include <filesystem>
 #include <string>
 
-#include "tuning/identify.h"
+#include "sim/flight_log.h"
 
 namespace quadtune {
 
@@ -31,7 +31,7 @@ struct FlightLogReadOptions {
   bool IsValid(std::string* error) const;
 };
 
-// Reads `file`. Throws ConfigError (experiments/config.h) naming the file, the line, the column,
+// Reads `file`. Throws ConfigError (experiments/io/config.h) naming the file, the line, the column,
 // what was found and what was expected; std::invalid_argument for invalid options.
 FlightLog read_flight_log_csv(const std::filesystem::path& file, const FlightLogReadOptions& options);
 

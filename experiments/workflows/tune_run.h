@@ -9,7 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "experiments/config.h"
+#include "experiments/io/config.h"
 #include "tuning/tune.h"
 
 namespace quadtune {

@@ -7,12 +7,13 @@
 
 #include <nlohmann/json.hpp>
 
-#include "experiments/config.h"
+#include "experiments/io/config.h"
 
 namespace quadtune {
 
-// {"tool": {...}, "build": {...}, "command": ...}
-nlohmann::json provenance(const std::string& command_line);
+// {"tool": {...}, "build": {...}, "command": ...}; `more_libraries` ({"name": version, ...}) join
+// build.libraries: the layers above add theirs (experiments/workflows/settings.h).
+nlohmann::json provenance(const std::string& command_line, const nlohmann::json& more_libraries = nlohmann::json::object());
 
 // The experiment's part of a manifest: experiment, config_sha256, seed, controller,
 // control_period, duration, integration_substeps, plant, position_gains, attitude_gains, noise,

@@ -3,7 +3,9 @@
 // file, the line, the key, the value found and what is allowed.
 #pragma once
 
+#include <array>
 #include <filesystem>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -11,8 +13,6 @@
 #include <nlohmann/json.hpp>
 
 #include "sim/simulator.h"
-#include "tuning/tune.h"
-#include "verification/campaign.h"
 
 namespace quadtune {
 
@@ -22,6 +22,11 @@ class ConfigError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// The experiment's merged TOML document (the file, what it extends, --params, --set), kept for the
+// layers above that own the other top-level tables ([tune], [verify]: experiments/workflows/
+// settings.h reads them). Defined in experiments/io/toml_section.h.
+class ExperimentDocument;
+
 struct Experiment {
   std::filesystem::path path;  // the experiment file
   std::string name;            // [experiment] name (= scenario.name)
@@ -29,11 +34,11 @@ struct Experiment {
   Scenario scenario;           // fully resolved and validated
   nlohmann::json resolved;     // the complete resolved configuration (manifest "config")
   std::string config_sha256;   // config_hash(resolved): identical configurations hash identically
-  TuneSettings tune;           // the [tune] section (defaults where absent)
-  CampaignSettings verify;     // the [verify] section (defaults where absent)
+  std::shared_ptr<const ExperimentDocument> document;  // for the readers of kNonScenarioTables
 };
 
-// Top-level tables of an experiment file that are not scenario keys: each has its own reader.
+// Top-level tables of an experiment file that are not scenario keys: each is read by the layer that
+// owns it (experiments/workflows/settings.h), from Experiment::document.
 inline constexpr std::array<const char*, 2> kNonScenarioTables = {"tune", "verify"};
 
 // Loads `path` (and the file its top-level `extends = "base.toml"` names, which it overlays), lays

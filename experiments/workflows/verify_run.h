@@ -1,6 +1,6 @@
 // `quadtune verify` above the verification library: the campaign built from the experiment file
 // and the flags, the batch loop (checkpoint, resume, sequential stopping, MPI ranks), and the files
-// of shared/spec/outputs.md ("verify"): runs.csv, summary.csv, comparison.csv, report.md,
+// of docs/outputs.md ("verify"): runs.csv, summary.csv, comparison.csv, report.md,
 // metrics.png, improvements.png, runs/<run>-<controller>/timeseries.csv and the manifest's part.
 //
 // The loop, in order, for every batch (runs [first, last), `batch` runs, in run order):
@@ -40,8 +40,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "experiments/config.h"
-#include "experiments/output_folder.h"
+#include "experiments/io/config.h"
+#include "experiments/io/output_folder.h"
 #include "verification/campaign.h"
 #include "verification/summary.h"
 
@@ -117,7 +117,7 @@ class Checkpoint {
 // Which parts of two fingerprints differ ("campaign.runs: 12 then, 8 now; ..."), for messages.
 std::string fingerprint_difference(const nlohmann::json& then, const nlohmann::json& now);
 
-// The ranks of a campaign. The default is one process; experiments/mpi_comm.h has MPI's.
+// The ranks of a campaign. The default is one process; experiments/cli/mpi_comm.h has MPI's.
 class CampaignComm {
  public:
   virtual ~CampaignComm() = default;

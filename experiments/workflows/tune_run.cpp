@@ -1,11 +1,12 @@
-#include "experiments/tune_io.h"
+#include "experiments/workflows/settings.h"
+#include "experiments/workflows/tune_run.h"
 
 #include <cmath>
 #include <map>
 #include <sstream>
 
-#include "experiments/output.h"
-#include "experiments/plot.h"
+#include "experiments/io/output.h"
+#include "experiments/io/plot.h"
 
 namespace quadtune {
 namespace {
@@ -41,7 +42,7 @@ TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings, co
   s.experiments.push_back(ex);
   std::vector<std::string> over = overrides;
   over.push_back("experiment.controller=\"" + std::string(to_string(s.controller)) + "\"");
-  for (const auto& f : settings.experiments) s.experiments.push_back(load_experiment(f, over, params_files));
+  for (const auto& f : settings.experiments) s.experiments.push_back(load_checked_experiment(f, over, params_files));
   std::string err;
   if (!settings.IsValid(&err)) throw ConfigError("tune: " + err);
   try {

@@ -1,0 +1,14 @@
+# quadtune_cli + quadtune: the commands, one thin file each, and the binary. Depends on every layer.
+add_library(quadtune_cli common.cpp simulate.cpp keys.cpp key_docs.cpp tune.cpp verify.cpp identify.cpp reproduce.cpp)
+add_library(quadtune::cli ALIAS quadtune_cli)
+target_link_libraries(quadtune_cli PUBLIC quadtune::study CLI11::CLI11)
+if(MPI_CXX_FOUND)  # verify under mpirun: the ranks share every batch (experiments/cli/mpi_comm.h)
+  target_sources(quadtune_cli PRIVATE mpi_comm.cpp)
+  target_link_libraries(quadtune_cli PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(quadtune_cli PRIVATE QUADTUNE_HAVE_MPI)
+endif()
+
+add_executable(quadtune main.cpp)
+target_link_libraries(quadtune PRIVATE quadtune::cli)
+# Where the README's commands run it: build/experiments/quadtune.
+set_target_properties(quadtune PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/experiments")

@@ -1,0 +1,27 @@
+# quadtune_io: formats. Depends on sim/ only.
+set(QUADTUNE_VERSION_HEADER "${CMAKE_CURRENT_BINARY_DIR}/include/experiments/version.h")
+add_custom_target(quadtune_version
+  COMMAND "${CMAKE_COMMAND}" -DSRC="${PROJECT_SOURCE_DIR}" -DOUT="${QUADTUNE_VERSION_HEADER}"
+          -DVERSION="${PROJECT_VERSION}" -P "${PROJECT_SOURCE_DIR}/cmake/version.cmake"
+  BYPRODUCTS "${QUADTUNE_VERSION_HEADER}"
+  COMMENT "Recording the git commit in version.h")
+find_package(OpenSSL REQUIRED)
+add_library(quadtune_io
+  config.cpp          # experiment files, --params, --set -> Scenario (the key registry)
+  flight_log.cpp      # timeseries.csv -> FlightLog (identify)
+  output.cpp          # numbers, CSV sinks, metrics.csv
+  output_folder.cpp   # staged, locked, swapped output folders
+  plot.cpp            # gnuplot figures
+  provenance.cpp      # the manifest's common part
+)
+add_library(quadtune::io ALIAS quadtune_io)
+add_dependencies(quadtune_io quadtune_version)
+target_include_directories(quadtune_io PUBLIC "${PROJECT_SOURCE_DIR}" "${CMAKE_CURRENT_BINARY_DIR}/include")
+# toml++ is public: the layers above read their own tables of the experiment's document (toml_section.h).
+target_link_libraries(quadtune_io
+  PUBLIC quadtune::sim nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus
+  PRIVATE FastCppCsvParser::FastCppCsvParser OpenSSL::Crypto Boost::headers)
+# libfccp's csv.h copies the file name for its error messages with a bounded strncpy.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  set_source_files_properties(config.cpp flight_log.cpp PROPERTIES COMPILE_OPTIONS "-Wno-stringop-truncation")
+endif()

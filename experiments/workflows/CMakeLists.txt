@@ -1,0 +1,10 @@
+# quadtune_workflows: the tune run and the verify run. Depends on io/, tuning/, verification/.
+add_library(quadtune_workflows
+  settings.cpp        # [tune], [verify] -> TuneSettings, CampaignSettings; the manifest's start
+  tune_run.cpp        # tune: setup from files, history.csv, best.toml, report.md
+  verify_run.cpp      # verify: campaign setup, batches, checkpoint, runs/summary/comparison.csv, report.md
+)
+add_library(quadtune::workflows ALIAS quadtune_workflows)
+target_link_libraries(quadtune_workflows
+  PUBLIC quadtune::io quadtune::tuning quadtune::verification
+  PRIVATE Boost::headers)

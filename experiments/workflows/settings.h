@@ -1,0 +1,26 @@
+// The [tune] and [verify] sections of an experiment file, read into the settings of the libraries
+// that own them (tuning/tune.h, verification/campaign.h) with messages of the loader's form,
+// "file:line: tune.key: found X, expected Y" (ConfigError). A missing section gives the defaults.
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include "experiments/io/config.h"
+#include "tuning/tune.h"
+#include "verification/campaign.h"
+
+namespace quadtune {
+
+TuneSettings read_tune_settings(const Experiment& ex);
+CampaignSettings read_verify_settings(const Experiment& ex);
+
+// provenance (experiments/io/provenance.h) with the tuning libraries' versions (NLopt, Ceres):
+// what every command's manifest starts with.
+nlohmann::json command_provenance(const std::string& command_line);
+
+// load_experiment (experiments/io/config.h), then both sections read and checked: what every
+// command loads, so that a bad [tune] or [verify] is reported whichever command reads the file.
+Experiment load_checked_experiment(const std::filesystem::path& path, const std::vector<std::string>& overrides = {},
+                                   const std::vector<std::filesystem::path>& params_files = {});
+
+}  // namespace quadtune
