@@ -1,79 +1,105 @@
 include(GoogleTest)
-# One executable per unit, mirroring the sources.
+# tests/ mirrors the sources: one folder per source folder, one GoogleTest executable per folder
+# (test_<folder>), one test file per unit inside it. One executable per folder rather than one per
+# file: each executable costs a link against every library it uses, and a few executables link in
+# a fraction of the time of two dozen; ctest still runs every test case as its own process.
+#
+# quadtune_test(<executable> SOURCES <files>... LIBS <libraries>... [BIN])
+#   BIN: the tests run the quadtune binary (QUADTUNE_BIN), which is then built first.
+# Every executable gets QUADTUNE_SOURCE_DIR (the shipped experiment files, the README).
+# Discovery (--gtest_list_tests) runs when ctest starts (PRE_TEST), not after every link.
 function(quadtune_test name)
-  add_executable(${name} ${name}.cpp)
-  target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest_main)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  cmake_parse_arguments(T "BIN" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  if(T_BIN)
+    target_compile_definitions(${name} PRIVATE QUADTUNE_BIN="$<TARGET_FILE:quadtune>")
+    add_dependencies(${name} quadtune)
+  endif()
+  if(QUADTUNE_TEST_PCH)
+    target_precompile_headers(${name} REUSE_FROM quadtune_test_pch)
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endfunction()
 
-quadtune_test(test_fuzzy_pid quadtune::sim)
-quadtune_test(test_fel quadtune::sim)
-
-# Core units (sim/).
-quadtune_test(test_plant quadtune::sim)
-quadtune_test(test_trajectory quadtune::sim)
-quadtune_test(test_backstepping quadtune::sim)
-quadtune_test(test_pid quadtune::sim)
-quadtune_test(test_metrics quadtune::sim)
-quadtune_test(test_disturbance quadtune::sim)
-quadtune_test(test_simulator quadtune::sim quadtune::experiments)
-target_compile_definitions(test_simulator PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-quadtune_test(test_convergence quadtune::sim quadtune::experiments)
-target_compile_definitions(test_convergence PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-
-# Experiment files and the command line (experiments/).
-quadtune_test(test_config quadtune::experiments)
-target_compile_definitions(test_config PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-quadtune_test(test_cli quadtune::experiments)
-target_compile_definitions(test_cli PRIVATE QUADTUNE_BIN="$<TARGET_FILE:quadtune>" QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_dependencies(test_cli quadtune)
-quadtune_test(test_plant_derivative quadtune::sim)
-quadtune_test(test_closed_loop quadtune::experiments)
-target_compile_definitions(test_closed_loop PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-
-# Tuning and verification (tuning/, verification/).
-quadtune_test(test_search quadtune::tuning)
-quadtune_test(test_statistics quadtune::verification)
-quadtune_test(test_identify quadtune::tuning quadtune::experiments)
-
-# The key registry and tuning (sim/keys, tuning/, experiments/workflows/tune_run, the tune command).
-quadtune_test(test_keys quadtune::cli)
-target_compile_definitions(test_keys PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-quadtune_test(test_tune quadtune::experiments)
-target_compile_definitions(test_tune PRIVATE QUADTUNE_BIN="$<TARGET_FILE:quadtune>" QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_dependencies(test_tune quadtune)
-quadtune_test(test_verify quadtune::experiments)
-target_compile_definitions(test_verify PRIVATE QUADTUNE_BIN="$<TARGET_FILE:quadtune>" QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_dependencies(test_verify quadtune)
-if(MPI_CXX_FOUND)
-  target_compile_definitions(test_verify PRIVATE QUADTUNE_HAVE_MPI)  # the binary runs under mpirun
+# One precompiled header for every test file: the standard library, GoogleTest, nlohmann_json and
+# Eigen, parsed once per build instead of once per test file (tests/pch.h).
+option(QUADTUNE_TEST_PCH "Precompile the headers every test file includes (tests/pch.h)" ON)
+if(QUADTUNE_TEST_PCH)
+  add_library(quadtune_test_pch OBJECT pch.cpp)
+  target_link_libraries(quadtune_test_pch PRIVATE GTest::gtest Eigen3::Eigen nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
+  target_compile_definitions(quadtune_test_pch PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_precompile_headers(quadtune_test_pch PRIVATE pch.h)
 endif()
-quadtune_test(test_identify_cli quadtune::experiments)
-target_compile_definitions(test_identify_cli PRIVATE QUADTUNE_BIN="$<TARGET_FILE:quadtune>" QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_dependencies(test_identify_cli quadtune)
 
-# Hostile input and faults (issue 10): input paths, strict numbers, message form, hashes, limits,
-# numerical faults, kill-safety of simulate and tune; the fuzz corpora replayed (tests/fuzz/).
-quadtune_test(test_hardening quadtune::cli)
-target_compile_definitions(test_hardening PRIVATE QUADTUNE_BIN="$<TARGET_FILE:quadtune>" QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_dependencies(test_hardening quadtune)
-quadtune_test(test_fuzz_replay quadtune::experiments)
-target_sources(test_fuzz_replay PRIVATE fuzz/fuzz_common.cpp fuzz/fuzz_experiment.cpp fuzz/fuzz_waypoints.cpp fuzz/fuzz_weights.cpp
-                                        fuzz/fuzz_flight_log.cpp)
-target_compile_definitions(test_fuzz_replay PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# sim/: plant, trajectories, controllers, metrics, disturbances, the simulator on the shipped
+# experiments, the key registry (with the key docs of experiments/cli/ it feeds).
+quadtune_test(test_sim
+  SOURCES sim/test_plant.cpp sim/test_plant_derivative.cpp sim/test_trajectory.cpp sim/test_backstepping.cpp
+          sim/test_pid.cpp sim/test_fuzzy_pid.cpp sim/test_fel.cpp sim/test_metrics.cpp sim/test_disturbance.cpp
+          sim/test_simulator.cpp sim/test_convergence.cpp sim/test_closed_loop.cpp sim/test_keys.cpp
+  LIBS quadtune::cli)
 
-# The paper study (experiments/study): the averaged tables' bootstrap, paper.toml, reproduce --quick end to end.
-quadtune_test(test_reproduce quadtune::experiments)
-target_compile_definitions(test_reproduce PRIVATE QUADTUNE_BIN="$<TARGET_FILE:quadtune>" QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_dependencies(test_reproduce quadtune)
+# tuning/: the searches, the objective, the tuning run and the tune command, plant identification.
+quadtune_test(test_tuning
+  SOURCES tuning/test_search.cpp tuning/test_objective.cpp tuning/test_tune.cpp tuning/test_identify.cpp
+  LIBS quadtune::experiments BIN)
+
+# verification/: statistics against published tables, the campaign's draws.
+quadtune_test(test_verification
+  SOURCES verification/test_statistics.cpp verification/test_campaign.cpp
+  LIBS quadtune::experiments)
+
+# experiments/io/: experiment files, provenance, plots.
+quadtune_test(test_io
+  SOURCES io/test_config.cpp io/test_provenance.cpp io/test_plot.cpp
+  LIBS quadtune::experiments)
+
+# experiments/workflows/: the tune run's files, the verify run (its files and the verify command
+# end to end, MPI included).
+quadtune_test(test_workflows
+  SOURCES workflows/test_tune_run.cpp workflows/test_verify_run.cpp
+  LIBS quadtune::experiments BIN)
+if(MPI_CXX_FOUND)
+  target_compile_definitions(test_workflows PRIVATE QUADTUNE_HAVE_MPI)  # the binary runs under mpirun
+endif()
+
+# experiments/study/: the averaged tables' bootstrap, paper.toml, reproduce --quick end to end,
+# the figures' data.
+quadtune_test(test_study
+  SOURCES study/test_reproduce.cpp study/test_paper_figures.cpp
+  LIBS quadtune::experiments BIN)
 find_package(ZLIB)  # optional: the test decodes the figures to check that they show data
 if(ZLIB_FOUND)
-  target_link_libraries(test_reproduce PRIVATE ZLIB::ZLIB)
-  target_compile_definitions(test_reproduce PRIVATE QUADTUNE_HAVE_ZLIB)
+  target_link_libraries(test_study PRIVATE ZLIB::ZLIB)
+  target_compile_definitions(test_study PRIVATE QUADTUNE_HAVE_ZLIB)
 endif()
+
+# experiments/cli/: the binary end to end (simulate, validate, --version; identify).
+quadtune_test(test_cli
+  SOURCES cli/test_simulate.cpp cli/test_identify.cpp
+  LIBS quadtune::cli BIN)
+
+# Hostile input and faults (issue 10), one file per kind (tests/hardening/README in tests/README.md).
+quadtune_test(test_hardening
+  SOURCES hardening/test_input_paths.cpp hardening/test_numbers.cpp hardening/test_messages.cpp
+          hardening/test_hashes.cpp hardening/test_limits.cpp hardening/test_numerical_faults.cpp
+          hardening/test_kill_safety.cpp
+  LIBS quadtune::cli BIN)
+
+# The fuzz corpora replayed through the fuzz targets (tests/fuzz/), in every build.
+quadtune_test(test_fuzz_replay
+  SOURCES fuzz/test_fuzz_replay.cpp fuzz/fuzz_common.cpp fuzz/fuzz_experiment.cpp fuzz/fuzz_waypoints.cpp
+          fuzz/fuzz_weights.cpp fuzz/fuzz_flight_log.cpp
+  LIBS quadtune::experiments)
 
 # The layering rule of experiments/README.md: no folder includes one above it.
 add_test(NAME layers COMMAND "${CMAKE_COMMAND}" -DSRC=${PROJECT_SOURCE_DIR} -P "${PROJECT_SOURCE_DIR}/cmake/check_layers.cmake")
+
+# Scheduling: the longest tests start first so that ctest -j2 overlaps them with the short ones
+# (read after the discovered tests are defined: tests/test_costs.cmake).
+set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${CMAKE_CURRENT_SOURCE_DIR}/test_costs.cmake")
 
 option(QUADTUNE_FUZZ "Build the libFuzzer targets of tests/fuzz/ (clang, with QUADTUNE_SANITIZE; scripts/fuzz.sh)" OFF)
 if(QUADTUNE_FUZZ)

@@ -13,7 +13,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <cstdint>
 #include <cstring>
+#include <limits>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -26,6 +28,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "experiments/workflows/verify_run.h"
 #include "verification/statistics.h"
 #include "verification/summary.h"
 
@@ -481,3 +484,114 @@ TEST_F(Verify, SequentialStoppingMeetsItsCriterion) {
 }
 
 }  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// The verify run's pieces without a campaign (experiments/workflows/verify_run.h): the records'
+// bytes (checkpoint, MPI gather), the fingerprint difference a refused resume prints, the
+// summary.csv and comparison.csv rows.
+
+namespace quadtune {
+namespace {
+
+RunRecord record(long run, int controller, RunStatus status, double base) {
+  RunRecord r;
+  r.draw = {run, 0x7FFFFFFFFFFFFFFFULL - static_cast<std::uint64_t>(run), 1.0 + base, 45.0 - base};
+  r.controller = controller;
+  r.status = status;
+  r.t_end = 60.0 - base;
+  r.metrics.rows = 6000 + run;
+  for (int c = 0; c < kNumChannels; ++c) {
+    ChannelMetrics& m = r.metrics.channel[c];
+    m.rmse = base + c;
+    m.mae = -0.0;
+    m.iae = 1.0 / 3.0;
+    m.ise = 5e-324;  // the smallest subnormal
+    m.itae = std::numeric_limits<double>::infinity();
+    m.itse = std::nan("");
+    m.iac = 1e300;
+  }
+  return r;
+}
+
+bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+
+TEST(VerifyRunRecords, BytesRoundTripBitExactAtAFixedSizePerRecord) {
+  const std::vector<RunRecord> in = {record(0, 0, RunStatus::kOk, 0.25), record(0, 1, RunStatus::kDiverged, 0.5),
+                                     record(917, 2, RunStatus::kOk, 1e-17)};
+  const std::string bytes = serialize_records(in);
+  // 4 eight-byte draw fields, controller and status as 4 bytes each, t_end, rows, 6 x 7 metrics.
+  EXPECT_EQ(kRecordBytes, 8u * 4 + 4 * 2 + 8 + 8 + 8 * 6 * 7);
+  ASSERT_EQ(bytes.size(), 3 * kRecordBytes);
+  const std::vector<RunRecord> out = deserialize_records(bytes);
+  ASSERT_EQ(out.size(), in.size());
+  for (std::size_t i = 0; i < in.size(); ++i) {
+    EXPECT_EQ(out[i].draw.run, in[i].draw.run);
+    EXPECT_EQ(out[i].draw.seed, in[i].draw.seed);
+    EXPECT_TRUE(same_bits(out[i].draw.mass_factor, in[i].draw.mass_factor));
+    EXPECT_TRUE(same_bits(out[i].draw.weight_change_time, in[i].draw.weight_change_time));
+    EXPECT_EQ(out[i].controller, in[i].controller);
+    EXPECT_EQ(out[i].status, in[i].status);
+    EXPECT_TRUE(same_bits(out[i].t_end, in[i].t_end));
+    EXPECT_EQ(out[i].metrics.rows, in[i].metrics.rows);
+    for (int c = 0; c < kNumChannels; ++c)
+      for (int m = 0; m < 7; ++m)
+        EXPECT_TRUE(same_bits(out[i].metrics.channel[c][m], in[i].metrics.channel[c][m])) << i << " " << c << " " << m;
+  }
+  // The first field is the run, little-endian.
+  EXPECT_EQ(static_cast<unsigned char>(serialize_records(std::vector<RunRecord>{record(258, 0, RunStatus::kOk, 0)})[1]), 1u);
+  // A cut record is refused, not read short.
+  EXPECT_THROW(deserialize_records(bytes.substr(0, bytes.size() - 1)), std::runtime_error);
+  EXPECT_TRUE(deserialize_records("").empty());
+}
+
+TEST(VerifyRunFingerprint, TheDifferenceNamesEachChangedPartThenAndNow) {
+  const nlohmann::json then = {{"campaign", {{"runs", 12}, {"seed", 1}}}, {"experiment", {{"pid", "abc"}}}};
+  nlohmann::json now = then;
+  EXPECT_EQ(fingerprint_difference(then, now), "");
+  now["campaign"]["runs"] = 8;
+  EXPECT_EQ(fingerprint_difference(then, now), "campaign.runs: 12 then, 8 now");
+  now["experiment"]["pid"] = "def";
+  now["campaign"]["batch"] = 5;
+  EXPECT_EQ(fingerprint_difference(then, now),
+            "campaign.batch: (absent) then, 5 now; campaign.runs: 12 then, 8 now; experiment.pid: \"abc\" then, \"def\" now "
+            "(the resolved configuration of pid: the experiment file, --params, --params-for or --set changed)");
+  nlohmann::json many = then;
+  for (int i = 0; i < 8; ++i) many["campaign"]["k" + std::to_string(i)] = i;
+  const std::string d = fingerprint_difference(then, many);
+  EXPECT_EQ(std::count(d.begin(), d.end(), ';'), 6) << d;  // six named, then "and 2 more"
+  EXPECT_EQ(d.substr(d.size() - 10), "and 2 more") << d;
+}
+
+TEST(VerifyRunCsv, SummaryAndComparisonRowsHaveTheColumnsOfTheContract) {
+  VerifySetup s;
+  s.settings.controllers = {ControllerKind::kPid, ControllerKind::kFel};
+  s.settings.confidence = 0.9;
+  SummaryRow a;
+  a.controller = 1;
+  a.channel = kChPhi;
+  a.metric = 3;  // ISE
+  a.method = "bca";
+  a.n = 20;
+  a.mean = 0.5;
+  a.std = 0.25;
+  a.ci_low = 0.375;
+  a.ci_high = 0.625;
+  SummaryRow f;
+  f.controller = 0;
+  f.metric = kFailureRateMetric;
+  f.method = "clopper_pearson";
+  f.n = 20;
+  f.mean = 0.0;
+  f.std = 0.0;
+  f.ci_low = 0.0;
+  f.ci_high = 0.1391;
+  const std::vector<SummaryRow> rows = {a, f};
+  EXPECT_EQ(summary_csv(s, rows),
+            "controller,channel,metric,n,mean,std,ci_low,ci_high,ci_method,confidence\n"
+            "fel,phi,ISE,20,0.5,0.25,0.375,0.625,bca,0.9\n"
+            "pid,all,failure_rate,20,0,0,0,0.1391,clopper_pearson,0.9\n");
+  EXPECT_EQ(comparison_csv(s, {}), "baseline,candidate,channel,metric,n_pairs,improvement_pct,ci_low,ci_high,p_value\n");
+}
+
+}  // namespace
+}  // namespace quadtune
