@@ -6,6 +6,7 @@ set -euo pipefail
 
 packages=(
   cmake g++ make git
+  ninja-build            # the build tool scripts/build.sh uses (make works too, slower)
   libeigen3-dev          # Eigen3::Eigen
   libtomlplusplus-dev    # tomlplusplus::tomlplusplus (experiment files)
   libcli11-dev           # CLI11::CLI11 (command line)

@@ -8,6 +8,14 @@ include(GoogleTest)
 #   BIN: the tests run the quadtune binary (QUADTUNE_BIN), which is then built first.
 # Every executable gets QUADTUNE_SOURCE_DIR (the shipped experiment files, the README).
 # Discovery (--gtest_list_tests) runs when ctest starts (PRE_TEST), not after every link.
+# The test files themselves are compiled at -O1 in Release: the libraries they test keep their
+# Release flags (-O3, the same bytes as the shipped binary), while the test code -- mostly
+# GoogleTest macros and set-up -- compiles about twice as fast at -O1 and runs no slower than
+# needed (its heavy work is inside the libraries).
+function(quadtune_test_flags target)
+  target_compile_options(${target} PRIVATE $<$<CONFIG:Release>:-O1> -Winvalid-pch)
+endfunction()
+
 function(quadtune_test name)
   cmake_parse_arguments(T "BIN" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
@@ -17,6 +25,7 @@ function(quadtune_test name)
     target_compile_definitions(${name} PRIVATE QUADTUNE_BIN="$<TARGET_FILE:quadtune>")
     add_dependencies(${name} quadtune)
   endif()
+  quadtune_test_flags(${name})
   if(QUADTUNE_TEST_PCH)
     target_precompile_headers(${name} REUSE_FROM quadtune_test_pch)
   endif()
@@ -30,6 +39,7 @@ if(QUADTUNE_TEST_PCH)
   add_library(quadtune_test_pch OBJECT pch.cpp)
   target_link_libraries(quadtune_test_pch PRIVATE GTest::gtest Eigen3::Eigen nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
   target_compile_definitions(quadtune_test_pch PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  quadtune_test_flags(quadtune_test_pch)
   target_precompile_headers(quadtune_test_pch PRIVATE pch.h)
 endif()
 
