@@ -26,7 +26,7 @@ function(quadtune_test name)
     add_dependencies(${name} quadtune)
   endif()
   quadtune_test_flags(${name})
-  if(QUADTUNE_TEST_PCH)
+  if(QUADTUNE_PCH)
     target_precompile_headers(${name} REUSE_FROM quadtune_test_pch)
   endif()
   gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
@@ -34,8 +34,7 @@ endfunction()
 
 # One precompiled header for every test file: the standard library, GoogleTest, nlohmann_json and
 # Eigen, parsed once per build instead of once per test file (tests/pch.h).
-option(QUADTUNE_TEST_PCH "Precompile the headers every test file includes (tests/pch.h)" ON)
-if(QUADTUNE_TEST_PCH)
+if(QUADTUNE_PCH)
   add_library(quadtune_test_pch OBJECT pch.cpp)
   target_link_libraries(quadtune_test_pch PRIVATE GTest::gtest Eigen3::Eigen nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
   target_compile_definitions(quadtune_test_pch PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

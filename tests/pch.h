@@ -1,5 +1,5 @@
 // The headers most test files include and none of them changes: precompiled once per build for
-// every test executable (tests/CMakeLists.txt, QUADTUNE_TEST_PCH). Only third-party and standard
+// every test executable (tests/CMakeLists.txt, QUADTUNE_PCH). Only third-party and standard
 // headers: a change to a quadtune header must not rebuild it.
 #pragma once
 
