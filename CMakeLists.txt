@@ -10,7 +10,7 @@ endif()
 
 option(QUADTUNE_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(QUADTUNE_BUILD_BENCHMARKS "Build the Google Benchmark targets" ON)
-option(QUADTUNE_PCH "Precompile the third-party headers of experiments/ and the tests (build time only)" ON)
+option(QUADTUNE_PCH "Precompile the headers of the test files (tests/pch.h; build time only)" ON)
 option(QUADTUNE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 
 # No -ffast-math anywhere: results must be bit-reproducible and IEEE-conforming.

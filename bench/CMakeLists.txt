@@ -3,7 +3,3 @@ add_executable(quadtune_bench bench_fel.cpp bench_sim.cpp bench_tune.cpp bench_v
 target_link_libraries(quadtune_bench PRIVATE quadtune::sim quadtune::experiments benchmark::benchmark_main)
 target_compile_definitions(quadtune_bench PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_options(quadtune_bench PRIVATE $<$<CONFIG:Release>:-O3>)
-if(QUADTUNE_PCH)
-  target_precompile_headers(quadtune_bench REUSE_FROM quadtune_io)  # experiments/io/CMakeLists.txt
-  target_compile_options(quadtune_bench PRIVATE -Winvalid-pch)
-endif()

@@ -12,7 +12,3 @@ add_executable(quadtune main.cpp)
 target_link_libraries(quadtune PRIVATE quadtune::cli)
 # Where the README's commands run it: build/experiments/quadtune.
 set_target_properties(quadtune PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/experiments")
-if(QUADTUNE_PCH)
-  target_precompile_headers(quadtune_cli REUSE_FROM quadtune_io)  # experiments/io/CMakeLists.txt
-  target_compile_options(quadtune_cli PRIVATE -Winvalid-pch)
-endif()

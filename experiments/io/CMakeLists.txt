@@ -21,15 +21,6 @@ target_include_directories(quadtune_io PUBLIC "${PROJECT_SOURCE_DIR}" "${CMAKE_C
 target_link_libraries(quadtune_io
   PUBLIC quadtune::sim nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus
   PRIVATE FastCppCsvParser::FastCppCsvParser OpenSSL::Crypto Boost::headers)
-# The third-party headers every layer above includes, parsed once per build instead of once per
-# source file: precompiled here and reused by quadtune_workflows, quadtune_study, quadtune_cli and the
-# benchmarks (QUADTUNE_PCH in the top CMakeLists.txt).
-if(QUADTUNE_PCH)
-  target_precompile_headers(quadtune_io PRIVATE
-    <algorithm> <array> <cmath> <filesystem> <functional> <map> <memory> <optional> <set> <sstream> <string>
-    <string_view> <vector> <Eigen/Core> <nlohmann/json.hpp> <toml++/toml.h>)
-  target_compile_options(quadtune_io PRIVATE -Winvalid-pch)  # a header that cannot be used says so
-endif()
 # libfccp's csv.h copies the file name for its error messages with a bounded strncpy.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   set_source_files_properties(config.cpp flight_log.cpp PROPERTIES COMPILE_OPTIONS "-Wno-stringop-truncation")

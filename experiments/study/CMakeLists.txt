@@ -5,7 +5,3 @@ add_library(quadtune_study
 )
 add_library(quadtune::study ALIAS quadtune_study)
 target_link_libraries(quadtune_study PUBLIC quadtune::workflows PRIVATE Boost::headers)
-if(QUADTUNE_PCH)
-  target_precompile_headers(quadtune_study REUSE_FROM quadtune_io)  # experiments/io/CMakeLists.txt
-  target_compile_options(quadtune_study PRIVATE -Winvalid-pch)
-endif()

@@ -8,7 +8,3 @@ add_library(quadtune::workflows ALIAS quadtune_workflows)
 target_link_libraries(quadtune_workflows
   PUBLIC quadtune::io quadtune::tuning quadtune::verification
   PRIVATE Boost::headers)
-if(QUADTUNE_PCH)
-  target_precompile_headers(quadtune_workflows REUSE_FROM quadtune_io)  # experiments/io/CMakeLists.txt
-  target_compile_options(quadtune_workflows PRIVATE -Winvalid-pch)
-endif()
