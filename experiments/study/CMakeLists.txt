@@ -1,7 +1,14 @@
 # quadtune_study: the paper study (quadtune reproduce). Depends on workflows/ and below.
 add_library(quadtune_study
-  paper_figures.cpp   # the paper's Figures 2-17 from quadtune's data
-  reproduce.cpp       # reproduce: the paper study (tune, verify, tables, conditions, figures)
+  paper_figures.cpp     # the paper's Figures 2-17 from quadtune's data
+  reproduce.cpp         # reproduce: Study::run, the study's steps in order; run_reproduce
+  study_config.cpp      # paper.toml: load_study_config
+  study_tables.cpp      # averaged_improvement (joint paired bootstrap), Tables 1-2, per trajectory
+  study_stages.cpp      # the tuning stages and the verification campaigns
+  study_conditions.cpp  # the conditions (a)-(e): campaigns, conditions.csv/.md, figures
+  study_figures.cpp     # the figures' flights and the paper's figures per trajectory
+  study_readme.cpp      # README.md
+  study_manifest.cpp    # manifest.json's reproduce part
 )
 add_library(quadtune::study ALIAS quadtune_study)
 target_link_libraries(quadtune_study PUBLIC quadtune::workflows PRIVATE Boost::headers)

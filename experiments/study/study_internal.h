@@ -1,0 +1,307 @@
+// The paper study's private parts, shared by the files of experiments/study/ (no other folder
+// includes it): the Study class, whose steps those files define, the records it keeps, and the
+// study's text formatters (num, pct, interval, g4, ctrl).
+//
+//   reproduce.cpp         Study::run (the steps in order), the input checks and the plan; run_reproduce
+//   study_config.cpp      paper.toml: load_study_config
+//   study_tables.cpp      averaged_improvement (the joint paired bootstrap), Tables 1-2 and per trajectory
+//   study_stages.cpp      the tuning stages and the verification campaigns (flights reused between them)
+//   study_conditions.cpp  the conditions (a)-(e): their campaigns, conditions.csv/.md, their figures
+//   study_figures.cpp     the figures' flights and the paper's figures per trajectory
+//   study_readme.cpp      README.md
+//   study_manifest.cpp    manifest.json's reproduce part
+#pragma once
+
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <system_error>
+#include <utility>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "experiments/io/output.h"
+#include "experiments/io/output_folder.h"
+#include "experiments/study/reproduce.h"
+#include "experiments/workflows/settings.h"
+#include "experiments/workflows/tune_run.h"
+#include "experiments/workflows/verify_run.h"
+#include "sim/keys.h"
+#include "verification/summary.h"
+
+namespace quadtune::study_detail {
+namespace fs = std::filesystem;
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr std::array<const char*, 3> kTableChannels = {"roll", "pitch", "yaw"};  // phi, theta, psi
+constexpr std::array<int, 3> kAttitudeChannels = {kChPhi, kChTheta, kChPsi};
+constexpr std::size_t kCells = 21;  // 3 attitude channels x 7 metrics, cell = channel * 7 + metric
+constexpr int kErrorMetrics = 6;    // RMSE .. ITSE; IAC (index 6) is the control effort
+
+inline std::string num(double v) {
+  std::string s;
+  append_number(s, v);
+  return s;
+}
+
+// "+12.3", "-4.0", "nan"; below 0.05 in size three decimals, so that a small change does not
+// print as zero ("-0.003").
+inline std::string pct(double v, int decimals = 1) {
+  if (!std::isfinite(v)) return "nan";
+  char b[48];
+  std::snprintf(b, sizeof b, "%+.*f", std::abs(v) < 0.05 ? 3 : decimals, v);
+  return b;
+}
+inline std::string interval(double lo, double hi) { return "[" + pct(lo) + ", " + pct(hi) + "]"; }
+inline std::string g4(double v) {
+  if (!std::isfinite(v)) return "nan";
+  char b[48];
+  std::snprintf(b, sizeof b, "%.4g", v);
+  return b;
+}
+
+inline std::string ctrl(ControllerKind k) { return std::string(to_string(k)); }
+
+struct Stop {};  // the stop flag was seen: unwind without committing
+
+// Overrides in the loader's "--set" form, kept as (key, TOML value) so that a later one replaces.
+using Overrides = std::vector<std::pair<std::string, std::string>>;
+
+inline void put(Overrides& o, const std::string& key, const std::string& value) {
+  for (auto& [k, v] : o)
+    if (k == key) {
+      v = value;
+      return;
+    }
+  o.emplace_back(key, value);
+}
+inline Overrides merged(Overrides a, const Overrides& b) {
+  for (const auto& [k, v] : b) put(a, k, v);
+  return a;
+}
+inline std::vector<std::string> flatten(const Overrides& o) {
+  std::vector<std::string> v;
+  for (const auto& [k, val] : o) v.push_back(k + "=" + val);
+  return v;
+}
+
+// Relative cost of one flight (ms single-threaded, measured: README "Tests, sanitizers,
+// benchmarks"); only for the progress display's ETA.
+inline long flight_units(ControllerKind k) {
+  switch (k) {
+    case ControllerKind::kPid: return 4;
+    case ControllerKind::kFuzzyPid: return 6;
+    case ControllerKind::kFel: return 10;
+  }
+  return 10;
+}
+
+struct TunedStage {
+  std::string name, dir;
+  Overrides tuned;  // the tuned keys (a vector key whole) as overrides
+  Scenario best;    // the stage's scenario with the best parameters
+  TuneResult result;
+  std::string objective;
+};
+
+struct CampaignResult {
+  std::string name, dir, trajectory;
+  VerifySetup setup;
+  long runs = 0;
+  std::vector<RunRecord> records;  // records[run * n_controllers + j]
+  std::vector<SummaryRow> summary;
+  std::vector<ComparisonRow> comparisons;
+  int index_of(ControllerKind k) const {
+    for (std::size_t j = 0; j < setup.settings.controllers.size(); ++j)
+      if (setup.settings.controllers[j] == k) return static_cast<int>(j);
+    return -1;
+  }
+  long failures(ControllerKind k) const {
+    const int j = index_of(k);
+    const long nc = static_cast<long>(setup.settings.controllers.size());
+    long f = 0;
+    for (long r = 0; r < runs; ++r) f += records[static_cast<std::size_t>(r * nc + j)].status != RunStatus::kOk;
+    return f;
+  }
+};
+
+struct ConditionLevel {
+  std::string factor;
+  double level = 0.0;
+  std::vector<AveragedCell> cells;  // FEL vs PID, averaged over the trajectories
+  long runs = 0, pid_failures = 0, fel_failures = 0;  // pooled over the trajectories
+  std::string note;                 // e.g. "learning rate clipped at 1"
+  std::string by_trajectory_csv;    // rows of conditions_by_trajectory.csv
+};
+
+struct Verdict {
+  int sign = 0, opposite = 0, size = 0;  // of the 18 error cells
+  int iac_sign = 0, iac_size = 0;        // of the 3 IAC cells
+};
+
+// The error cells (of 18) and IAC cells (of 3) whose interval agrees with the paper's table.
+Verdict verdict_of(const std::vector<AveragedCell>& cells, const PaperTable& p);
+
+// The conditions (conditions.md, the README): name, figure axis, what the level changes.
+struct FactorInfo {
+  const char* name;
+  const char* xlabel;
+  const char* what;
+};
+inline constexpr std::array<FactorInfo, 5> kFactors = {{
+    {"noise_std", "attitude and position noise std (rad, m); both as tuned at 0.1",
+     "(a) measurement noise: attitude and position std set to the level (the paper: 0.1), both controllers as tuned at 0.1"},
+    {"pid_gain_scale", "PID gains (x the tuned gains); FEL built on the same scaled PID",
+     "(b) a weaker baseline: every PID gain x the level, FEL's feedback part the same scaled PID, FEL's own parameters as tuned"},
+    {"fel_learning_rate_scale", "FEL learning rate (x the tuned rates, clipped at 1)",
+     "(c) FEL's learning rate: the tuned eta of every axis x the level (clipped at the paper's bound 1)"},
+    {"retuned_noise_std", "attitude and position noise std (rad, m); both re-tuned at each level",
+     "(d) measurement noise with both controllers re-tuned at each level (PID, then FEL on it)"},
+    {"shipped_pid_gain_scale", "PID gains (x the hand-set gains of the experiment files); all else as shipped",
+     "(e) a hand-set baseline: the experiment files as shipped (their gains and FEL settings come from earlier quadtune tune "
+     "runs, the commands beside the values, not from this study), every PID gain x the level, for the PID and for FEL's feedback part"},
+}};
+
+// The study's controllers: all three (the main campaigns), PID and FEL (the conditions).
+inline const std::vector<ControllerKind> kAllKinds = {ControllerKind::kPid, ControllerKind::kFuzzyPid, ControllerKind::kFel};
+inline const std::vector<ControllerKind> kPidFel = {ControllerKind::kPid, ControllerKind::kFel};
+
+// The experiment's own noise is `level` (the main study's tuning is then the re-tuning at it).
+inline bool is_base_noise(double level, const Scenario& s) {
+  return level == s.noise.attitude_std_rad && level == s.noise.position_std_m;
+}
+// The study's state and steps; one instance per run_reproduce. Stop unwinds it without committing.
+class Study {
+ public:
+  Study(const ReproduceOptions& o, OutputFolder& folder) : o_(o), c_(o.config), folder_(folder) {}
+
+  ReproduceOutcome run();
+
+ private:
+  // Progress ------------------------------------------------------------------------------
+  void report(const std::string& detail) {
+    if (o_.progress) o_.progress(done_, std::max(total_, done_), label_ + (detail.empty() ? "" : ", " + detail));
+  }
+  void check_stop() {
+    if (o_.stop && o_.stop->load()) throw Stop{};
+  }
+  long n_train() const { return c_.tune.train_seed_count * static_cast<long>(c_.tune.mass_factors.size()); }
+  long n_validation() const { return c_.tune.validation_seed_count * static_cast<long>(c_.tune.mass_factors.size()); }
+  long tune_units(long budget, ControllerKind k) const { return (budget * n_train() + 2 * n_validation()) * flight_units(k); }
+  long campaign_units(long runs, const std::vector<ControllerKind>& ks) const {
+    long u = 0;
+    for (auto k : ks) u += runs * flight_units(k);
+    return u;
+  }
+  void mkdir(const std::string& dir) {
+    std::error_code ec;
+    fs::create_directories(folder_.path(dir), ec);
+    if (ec) throw std::runtime_error(folder_.path(dir).string() + ": cannot create: " + ec.message());
+  }
+  double since_start() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count(); }
+  // seconds_[what]: the wall time since t.
+  void stamp(const std::string& what, std::chrono::steady_clock::time_point t) {
+    seconds_[what] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+  }
+
+  // The run, in order (reproduce.cpp) -------------------------------------------------------
+  Experiment load_inputs();
+  void check_held_out() const;
+  void plan();
+  void tune_all(const std::string& position_name);                  // study_stages.cpp
+  void verify_all();                                                // study_stages.cpp
+  void tables(ReproduceOutcome& out);                               // study_tables.cpp
+  void run_conditions();                                            // study_conditions.cpp
+
+  // Steps -----------------------------------------------------------------------------------
+  TunedStage tune_stage(const std::string& name, const std::string& dir, const fs::path& experiment, ControllerKind k,
+                        const std::string& space, long budget, const Overrides& base);
+  CampaignResult campaign(const std::string& name, const std::string& dir, std::size_t traj, const std::vector<ControllerKind>& kinds,
+                          const std::vector<Overrides>& overrides, long runs, bool runs_csv);
+  void campaign_setup(CampaignResult& cr, std::size_t traj, const std::vector<ControllerKind>& kinds,
+                      const std::vector<Overrides>& overrides);
+  std::vector<std::string> fly_or_reuse(const CampaignResult& cr);
+  void fly_missing(const CampaignResult& cr, const std::vector<std::string>& keys, const std::vector<ControllerKind>& missing,
+                   const std::vector<Scenario>& missing_bases);
+  void campaign_outputs(CampaignResult& cr, const std::vector<std::string>& keys, bool runs_csv);
+  void log_campaign(const CampaignResult& cr, std::size_t traj, const std::vector<Overrides>& overrides, bool runs_csv,
+                    std::chrono::steady_clock::time_point t_start);
+  void write_params_files(std::size_t i);
+  std::vector<AveragedCell> averaged(const std::vector<const CampaignResult*>& cs, ControllerKind b, ControllerKind c,
+                                     const std::string& tag) const;
+  void figure_flights(const CampaignResult& cr);
+  void draw_figures();
+  ConditionLevel condition_level(const std::string& factor, double level, const std::vector<Overrides>& pid,
+                                 const std::vector<Overrides>& fel, const std::string& note);
+  void noise_conditions();
+  void gain_sweep(const std::string& factor, const std::vector<double>& scales, const std::vector<const Scenario*>& from,
+                  const std::vector<Overrides>& pbase, const std::vector<Overrides>& fbase);
+  void learning_rate_conditions();
+  void retuned_noise_conditions();
+  std::string table_csv(const std::vector<AveragedCell>& cells, const PaperTable& p) const;
+  std::string table_md(const std::string& title, const std::vector<AveragedCell>& cells, const PaperTable& p,
+                       const std::string& versus) const;
+  std::string by_trajectory(const std::vector<CampaignResult>& cs, ControllerKind b, ControllerKind c, const PaperTable& p,
+                            bool markdown) const;
+  void conditions_outputs();
+  void draw_condition_figure(const std::string& factor, const std::string& xlabel, const std::vector<const ConditionLevel*>& levels);
+  nlohmann::json manifest() const;
+  static Overrides scaled_pid(const Scenario& from, double s);
+  Overrides scaled_learning_rate(std::size_t t, double m, bool* clipped) const;
+  Overrides noise(double level) const {
+    return {{"noise.attitude_std", num(level)}, {"noise.position_std", num(level)}};
+  }
+
+  // README.md (study_readme.cpp), section by section ----------------------------------------
+  std::string readme() const;
+  void readme_head(std::ostringstream& o) const;
+  void readme_tuning(std::ostringstream& o) const;
+  void readme_verification(std::ostringstream& o) const;
+  void readme_findings(std::ostringstream& o) const;
+  void readme_sentence(std::ostringstream& o, const std::vector<AveragedCell>& t, const PaperTable& p, const Verdict& v,
+                       const std::string& base) const;
+  void readme_conditions(std::ostringstream& o) const;
+  void readme_best_condition(std::ostringstream& o) const;
+  void readme_disagreement(std::ostringstream& o) const;
+  void readme_open_values(std::ostringstream& o) const;
+  void readme_files(std::ostringstream& o) const;
+  std::string trajectory_list() const;
+
+  const ReproduceOptions& o_;
+  const StudyConfig& c_;
+  OutputFolder& folder_;
+  std::chrono::steady_clock::time_point t0_ = std::chrono::steady_clock::now();
+  long done_ = 0, total_ = 0;
+  std::string label_;
+  int stage_no_ = 0, stages_ = 0;  // the step shown by the progress line, of how many
+  std::string step(const std::string& what) {
+    ++stage_no_;
+    return "step " + std::to_string(stage_no_) + "/" + std::to_string(std::max(stages_, stage_no_)) + ": " + what;
+  }
+
+  std::vector<Experiment> shipped_;  // one per trajectory, as shipped (pid)
+  std::vector<std::string> traj_;    // their names
+  TunedStage position_;
+  Overrides pos_;                    // the tuned k1..k6
+  std::vector<TunedStage> pid_, fuzzy_, fel_;  // per trajectory
+  std::vector<std::vector<Overrides>> main_over_;  // per trajectory: pid, fuzzy_pid, fel's complete overrides
+  std::vector<Overrides> pid_base_, fel_base_;     // per trajectory: main_over_[i][0], main_over_[i][2]
+  std::vector<CampaignResult> main_;           // per trajectory: pid, fuzzy_pid, fel
+  std::vector<AveragedCell> table1_, table2_;
+  std::vector<ConditionLevel> levels_;
+  std::map<std::string, std::vector<double>> skipped_;  // gain sweeps: the levels not flown
+  std::map<std::string, std::vector<RunRecord>> flights_;  // (configuration hash | campaign draws) -> runs 0..n-1
+  nlohmann::json stage_log_ = nlohmann::json::array(), campaign_log_ = nlohmann::json::array();
+  nlohmann::json seconds_ = nlohmann::json::object();
+  std::vector<std::string> figure_errors_;
+  long flown_ = 0, reused_ = 0;  // campaign flights flown / taken from earlier campaigns
+};
+
+}  // namespace quadtune::study_detail

@@ -1,0 +1,291 @@
+// The study's tuning stages and verification campaigns. A campaign takes the flights an earlier
+// campaign already flew (same resolved configuration, same draws) instead of flying them again.
+#include <algorithm>
+
+#include "experiments/io/output.h"
+#include "experiments/io/plot.h"
+#include "experiments/study/study_internal.h"
+#include "experiments/workflows/settings.h"
+
+namespace quadtune::study_detail {
+namespace {
+
+std::string draws_key(const CampaignSettings& s) {
+  std::string k = "seed=" + std::to_string(s.seed) + ";mass=";
+  if (s.mass.kind == MassDistribution::Kind::kList) {
+    k += "list";
+    for (double v : s.mass.list) k += "," + num(v);
+  } else {
+    k += (s.mass.kind == MassDistribution::Kind::kUniform ? "uniform," : "normal,") + num(s.mass.lo) + "," + num(s.mass.hi) + "," +
+         num(s.mass.mean) + "," + num(s.mass.std);
+  }
+  k += ";wct=" + std::string(s.weight_change_time.uniform ? "uniform," + num(s.weight_change_time.lo) + "," + num(s.weight_change_time.hi) : "fixed");
+  k += ";noise=" + std::to_string(s.noise) + "," + num(s.noise_scale) + ";dist=" + std::to_string(s.disturbances);
+  return k;
+}
+
+}  // namespace
+
+TunedStage Study::tune_stage(const std::string& name, const std::string& dir, const fs::path& experiment, ControllerKind k,
+                             const std::string& space, long budget, const Overrides& base) {
+  check_stop();
+  const auto t_start = std::chrono::steady_clock::now();
+  label_ = step("tune " + name);
+  Overrides ov = base;
+  put(ov, "experiment.controller", "\"" + ctrl(k) + "\"");
+  const std::vector<std::string> list = flatten(ov);
+  const Experiment ex = load_checked_experiment(experiment, list);
+  TuneSettings t = read_tune_settings(ex);  // the objective of the experiment's [tune] section
+  t.spaces = {space};
+  t.params.clear();
+  t.experiments.clear();
+  t.algorithm = c_.tune.algorithm;
+  t.local_algorithm = c_.tune.local_algorithm;
+  t.budget = budget;
+  t.max_time_s = 0.0;  // a wall-clock stop would make the study depend on the machine
+  t.seed = c_.tune.seed;
+  t.train_seed_first = c_.tune.train_seed_first;
+  t.train_seed_count = c_.tune.train_seed_count;
+  t.validation_seed_first = c_.tune.validation_seed_first;
+  t.validation_seed_count = c_.tune.validation_seed_count;
+  t.mass_factors = c_.tune.mass_factors;
+  TuneSetup setup = make_tune_setup(ex, t, list, {}, o_.threads);
+  setup.problem.search.stop = o_.stop;
+  const long per_eval = n_train() * flight_units(k), planned = tune_units(budget, k), base_done = done_;
+  std::string history = history_header(setup.problem.params);
+  TunedStage s;
+  s.name = name;
+  s.dir = dir;
+  s.result = run_tuning(setup.problem, [&](const EvaluationRecord& rec) {
+    append_history_row(history, rec);
+    done_ = base_done + std::min(planned, (rec.index + 1) * per_eval);
+    report("evaluation " + std::to_string(rec.index + 1) + "/" + std::to_string(budget) + ", best " + g4(rec.best_cost));
+  });
+  if (s.result.search.interrupted) throw Stop{};
+  check_stop();
+  done_ = base_done + planned;
+  s.objective = setup.problem.objective.describe();
+  const std::string command = "quadtune reproduce" + std::string(c_.quick ? " --quick" : "") + " (stage " + name + ")";
+  mkdir(dir);
+  folder_.write(dir + "/history.csv", history);
+  folder_.write(dir + "/best.toml", best_toml(setup, s.result, command));
+  const std::string plot_error = run_gnuplot(folder_.path(dir), convergence_plot_script(setup.problem.params));
+  if (plot_error.empty()) folder_.add(dir + "/convergence.png");
+  else figure_errors_.push_back(dir + "/convergence.png: " + plot_error);
+  folder_.write(dir + "/report.md", tune_report(setup, s.result, command, false, plot_error));
+  s.best = ex.scenario;
+  apply(setup.problem.params, s.result.best, s.best);
+  std::vector<const KeySpec*> written;
+  for (const auto& p : setup.problem.params) {
+    if (std::find(written.begin(), written.end(), p.key.spec) != written.end()) continue;
+    written.push_back(p.key.spec);
+    put(s.tuned, p.key.spec->name, format_value(s.best, *p.key.spec));
+  }
+  nlohmann::json m = tune_manifest(setup, s.result, false);
+  m["name"] = name;
+  m["folder"] = dir;
+  m["experiment"] = experiment.string();
+  m["controller"] = ctrl(k);
+  m["config_sha256"] = ex.config_sha256;
+  m["overrides"] = list;
+  m["wall_seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  stage_log_.push_back(std::move(m));
+  return s;
+}
+
+// Step 1: k1..k6 once, then per trajectory the PID, the fuzzy PID and FEL (on that PID).
+void Study::tune_all(const std::string& position_name) {
+  position_ = tune_stage("position (" + position_name + ", pid)", "tuning/position", c_.study.position_experiment, ControllerKind::kPid,
+                         "position", c_.tune.position_budget, {});
+  pos_ = position_.tuned;
+  for (std::size_t i = 0; i < traj_.size(); ++i) {
+    const fs::path& f = c_.study.experiments[i];
+    const std::string d = "tuning/" + traj_[i] + "/";
+    pid_.push_back(tune_stage(traj_[i] + " pid", d + "pid", f, ControllerKind::kPid, "pid", c_.tune.budget, pos_));
+    fuzzy_.push_back(tune_stage(traj_[i] + " fuzzy_pid", d + "fuzzy_pid", f, ControllerKind::kFuzzyPid, "fuzzy_pid", c_.tune.budget, pos_));
+    fel_.push_back(tune_stage(traj_[i] + " fel", d + "fel", f, ControllerKind::kFel, "fel", c_.tune.budget, merged(pos_, pid_[i].tuned)));
+  }
+}
+
+// Step 2: the main campaign of every trajectory (all three controllers) and the override files.
+void Study::verify_all() {
+  main_over_.resize(traj_.size());
+  for (std::size_t i = 0; i < traj_.size(); ++i) {
+    main_over_[i] = {merged(pos_, pid_[i].tuned), merged(pos_, fuzzy_[i].tuned), merged(merged(pos_, pid_[i].tuned), fel_[i].tuned)};
+    main_.push_back(campaign("main " + traj_[i], "verify/" + traj_[i], i, kAllKinds, main_over_[i], c_.verify.runs, true));
+    write_params_files(i);
+  }
+}
+
+// tuning/<trajectory>/<controller>/params.toml: every key the study set, for simulate --params.
+void Study::write_params_files(std::size_t i) {
+  const std::vector<ControllerKind>& all = kAllKinds;
+  for (std::size_t j = 0; j < all.size(); ++j) {
+    std::string p = "# quadtune reproduce: every key the study tuned for " + ctrl(all[j]) + " on " + traj_[i] +
+                    " (position gains, the controller's space" + (all[j] == ControllerKind::kFel ? ", FEL's feedback PID" : "") +
+                    "), as one override file.\n# Replay held-out run i (from the repository root): quadtune simulate experiments/" +
+                    c_.study.experiments[i].filename().string() + " --controller " + ctrl(all[j]) + " --params <this file> --seed <seed>"
+                    " --set plant.true_mass_factor=<mass_factor>, with run i's seed and mass_factor from verify/" + traj_[i] +
+                    "/runs.csv of this study.\n";
+    for (const auto& [k, v] : main_over_[i][j]) p += k + " = " + v + "\n";
+    folder_.write("tuning/" + traj_[i] + "/" + ctrl(all[j]) + "/params.toml", p);
+  }
+}
+
+CampaignResult Study::campaign(const std::string& name, const std::string& dir, std::size_t traj, const std::vector<ControllerKind>& kinds,
+                               const std::vector<Overrides>& overrides, long runs, bool runs_csv) {
+  check_stop();
+  const auto t_start = std::chrono::steady_clock::now();
+  label_ = step("verify " + name);
+  CampaignResult cr;
+  cr.name = name;
+  cr.dir = dir;
+  cr.trajectory = traj_[traj];
+  cr.runs = runs;
+  campaign_setup(cr, traj, kinds, overrides);
+  const std::vector<std::string> keys = fly_or_reuse(cr);
+  campaign_outputs(cr, keys, runs_csv);
+  log_campaign(cr, traj, overrides, runs_csv, t_start);
+  return cr;
+}
+
+// The campaign's experiments (one per controller, its overrides and experiment.controller) and
+// settings: the study's runs, seed, mass draws, confidence and bootstrap; both interval kinds.
+void Study::campaign_setup(CampaignResult& cr, std::size_t traj, const std::vector<ControllerKind>& kinds,
+                           const std::vector<Overrides>& overrides) {
+  const long runs = cr.runs;
+  VerifySetup& s = cr.setup;
+  for (std::size_t j = 0; j < kinds.size(); ++j) {
+    Overrides ov = overrides[j];
+    put(ov, "experiment.controller", "\"" + ctrl(kinds[j]) + "\"");
+    s.experiments.push_back(load_checked_experiment(c_.study.experiments[traj], flatten(ov)));
+    s.bases.push_back(s.experiments.back().scenario);
+  }
+  CampaignSettings& cs = s.settings;
+  cs = read_verify_settings(s.experiments.front());
+  cs.controllers = kinds;
+  cs.runs = runs;
+  cs.seed = c_.verify.seed;
+  cs.mass = c_.verify.mass;
+  cs.confidence = c_.study.confidence;
+  cs.bootstrap_resamples = c_.study.bootstrap_resamples;
+  cs.ci = CiMethod::kBoth;
+  cs.batch = c_.verify.batch;
+  cs.until_halfwidth = 0.0;
+  cs.max_runs = 0;
+  std::string err;
+  if (!cs.IsValid(&err)) throw ConfigError(cr.name + ": verify: " + err);
+  s.params_for.assign(kinds.size(), {});
+  s.out = o_.out / cr.dir;
+}
+
+// Flights already flown by an earlier campaign (same resolved configuration, same draws) are
+// taken from it: a flight is a function of its scenario alone. The rest are flown. Returns the
+// flights_ key of every controller.
+std::vector<std::string> Study::fly_or_reuse(const CampaignResult& cr) {
+  const VerifySetup& s = cr.setup;
+  const CampaignSettings& cs = s.settings;
+  const std::vector<ControllerKind>& kinds = cs.controllers;
+  const long runs = cr.runs;
+  const std::string dk = draws_key(cs);
+  std::vector<std::string> keys;
+  std::vector<ControllerKind> missing;
+  std::vector<Scenario> missing_bases;
+  for (std::size_t j = 0; j < kinds.size(); ++j) {
+    keys.push_back(s.experiments[j].config_sha256 + "|" + dk);
+    const auto it = flights_.find(keys.back());
+    if (it != flights_.end() && static_cast<long>(it->second.size()) >= runs) {
+      done_ += runs * flight_units(kinds[j]);
+      reused_ += runs;
+    } else {
+      missing.push_back(kinds[j]);
+      missing_bases.push_back(s.bases[j]);
+    }
+  }
+  if (!missing.empty()) fly_missing(cr, keys, missing, missing_bases);
+  return keys;
+}
+
+// The missing controllers' runs, in batches (stop flag and progress between them), into flights_.
+void Study::fly_missing(const CampaignResult& cr, const std::vector<std::string>& keys, const std::vector<ControllerKind>& missing,
+                        const std::vector<Scenario>& missing_bases) {
+  const CampaignSettings& cs = cr.setup.settings;
+  const std::vector<ControllerKind>& kinds = cs.controllers;
+  const long runs = cr.runs;
+  CampaignSettings sub = cs;
+  sub.controllers = missing;
+  std::vector<RunRecord> got;
+  got.reserve(static_cast<std::size_t>(runs) * missing.size());
+  for (long first = 0; first < runs; first += cs.batch) {
+    check_stop();
+    const long last = std::min(runs, first + cs.batch);
+    std::vector<RunRecord> part;
+    try {
+      part = fly_runs(sub, missing_bases, first, last, o_.threads);
+    } catch (const std::invalid_argument& e) {
+      throw ConfigError(cr.name + ": " + e.what());
+    }
+    got.insert(got.end(), part.begin(), part.end());
+    done_ += campaign_units(last - first, missing);
+    report("runs " + std::to_string(last) + "/" + std::to_string(runs));
+  }
+  flown_ += runs * static_cast<long>(missing.size());
+  for (std::size_t m = 0; m < missing.size(); ++m) {
+    std::vector<RunRecord> mine;
+    for (long r = 0; r < runs; ++r) mine.push_back(got[static_cast<std::size_t>(r) * missing.size() + m]);
+    const std::size_t j = static_cast<std::size_t>(std::find(kinds.begin(), kinds.end(), missing[m]) - kinds.begin());
+    flights_[keys[j]] = std::move(mine);
+  }
+}
+
+// The campaign's records (from flights_), summary and comparisons, and its files.
+void Study::campaign_outputs(CampaignResult& cr, const std::vector<std::string>& keys, bool runs_csv) {
+  const VerifySetup& s = cr.setup;
+  const CampaignSettings& cs = s.settings;
+  const long runs = cr.runs;
+  const std::string& dir = cr.dir;
+  const long nc = static_cast<long>(cs.controllers.size());
+  cr.records.resize(static_cast<std::size_t>(runs * nc));
+  for (long r = 0; r < runs; ++r)
+    for (long j = 0; j < nc; ++j) {
+      RunRecord rec = flights_.at(keys[static_cast<std::size_t>(j)])[static_cast<std::size_t>(r)];
+      rec.controller = static_cast<int>(j);
+      cr.records[static_cast<std::size_t>(r * nc + j)] = rec;
+    }
+  cr.summary = summarize(cs, cr.records, runs, o_.threads);
+  cr.comparisons = compare_controllers(cs, cr.records, runs, o_.threads);
+  mkdir(dir);
+  if (runs_csv) {
+    write_runs_csv(folder_.path(dir + "/runs.csv"), s, cr.records, runs);
+    folder_.add(dir + "/runs.csv");
+  }
+  folder_.write(dir + "/summary.csv", summary_csv(s, cr.summary));
+  folder_.write(dir + "/comparison.csv", comparison_csv(s, cr.comparisons));
+}
+
+// The campaign's entry in the manifest's "campaigns".
+void Study::log_campaign(const CampaignResult& cr, std::size_t traj, const std::vector<Overrides>& overrides, bool runs_csv,
+                         std::chrono::steady_clock::time_point t_start) {
+  const VerifySetup& s = cr.setup;
+  const CampaignSettings& cs = s.settings;
+  const std::vector<ControllerKind>& kinds = cs.controllers;
+  nlohmann::json m;
+  m["name"] = cr.name;
+  m["folder"] = cr.dir;
+  m["experiment"] = c_.study.experiments[traj].string();
+  m["runs"] = cr.runs;
+  m["campaign_seed"] = cs.seed;
+  m["mass"] = cs.mass.describe();
+  nlohmann::json ctrls = nlohmann::json::array();
+  for (std::size_t j = 0; j < kinds.size(); ++j)
+    ctrls.push_back({{"controller", ctrl(kinds[j])},
+                     {"config_sha256", s.experiments[j].config_sha256},
+                     {"overrides", flatten(overrides[j])},
+                     {"failures", cr.failures(kinds[j])}});
+  m["controllers"] = ctrls;
+  m["runs_csv"] = runs_csv;
+  m["wall_seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  campaign_log_.push_back(std::move(m));
+}
+
+}  // namespace quadtune::study_detail
