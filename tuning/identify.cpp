@@ -343,11 +343,14 @@ bool IdentifyOptions::IsValid(std::string* error) const {
   return true;
 }
 
-IdentifyResult identify(const FlightLog& log, const ModelParameters& start, const IdentifyOptions& options) {
+namespace {
+
+// The log and the starting values, checked; returns the start as an array (mass, Ix, Iy, Iz,
+// d_z, d_phi, d_theta, d_psi).
+std::array<double, kNumParams> checked_start(const FlightLog& log, const ModelParameters& start, const IdentifyOptions& options) {
   std::string err;
   if (!options.IsValid(&err)) throw std::invalid_argument("identify: " + err);
   if (!log.IsValid(options.columns, &err)) throw std::invalid_argument("identify: flight log: " + err);
-  const bool measured = options.columns == LogColumns::kMeasured;
   const long rows = static_cast<long>(log.rows());
   const int S = options.segment_steps;
   if (rows < S + 1)
@@ -363,9 +366,13 @@ IdentifyResult identify(const FlightLog& log, const ModelParameters& start, cons
       throw std::invalid_argument("identify: starting " + std::string(kIdentifyParameterNames[i]) + " must be finite, got " +
                                   num(start_values[i]));
   if (!positive(start.plant.g)) throw std::invalid_argument("identify: plant.g must be finite and > 0, got " + num(start.plant.g));
+  return start_values;
+}
 
-  // Scaled parameters theta = value / scale: mass and inertias relative to their start, the
-  // disturbances in units of 1 m/s^2 and 1e-3 N m (the size of the paper's eq. 43-47 terms).
+// Scaled parameters theta = value / scale: mass and inertias relative to their start, the
+// disturbances in units of 1 m/s^2 and 1e-3 N m (the size of the paper's eq. 43-47 terms).
+LogData log_data(const FlightLog& log, const ModelParameters& start, const std::array<double, kNumParams>& start_values,
+                 const IdentifyOptions& options, bool measured) {
   LogData d;
   d.h = log.control_period_s;
   d.substeps = log.integration_substeps;
@@ -378,13 +385,12 @@ IdentifyResult identify(const FlightLog& log, const ModelParameters& start, cons
     for (int i = 0; i < 3; ++i) d.inv_residual_scale[kX + i] = 1.0 / options.position_noise_std_m;
     for (int i = 0; i < 3; ++i) d.inv_residual_scale[kPhi + i] = 1.0 / options.attitude_noise_std_rad;
   }
+  return d;
+}
 
-  std::vector<int> fit_index;
-  for (const auto& n : options.fit) fit_index.push_back(parameter_index(n));
-  const int n_fit = static_cast<int>(fit_index.size());
-
-  // Segments.
-  struct Span { int k0, L; };
+// Segments: S control periods each, the last taking the remainder.
+struct Span { int k0, L; };
+std::vector<Span> segment_spans(long rows, int S, bool measured) {
   std::vector<Span> spans;
   if (!measured) {
     const long n_int = rows - 1;
@@ -400,18 +406,14 @@ IdentifyResult identify(const FlightLog& log, const ModelParameters& start, cons
       spans.push_back({static_cast<int>(k0), static_cast<int>(s + 1 == n_seg ? rows - k0 : S)});
     }
   }
-  const int n_seg = static_cast<int>(spans.size());
-  const bool linked = measured && options.continuity_scale > 0.0 && n_seg > 1;
+  return spans;
+}
 
-  // The problem: theta (8, unfitted entries held by a SubsetManifold) and, measured, x0 per segment.
-  double theta[kNumParams];
-  for (int i = 0; i < kNumParams; ++i) theta[i] = start_values[i] / d.scale[i];
-  std::vector<std::array<double, 12>> x0(measured ? n_seg : 0);
-  SegmentEvaluator ev(d, measured, options.threads);
-  ev.bind(theta, &x0);
-  ceres::Problem::Options po;
-  po.evaluation_callback = &ev;
-  ceres::Problem problem(po);
+// The problem: theta (8, unfitted entries held by a SubsetManifold) and, measured, x0 per
+// segment. Returns the number of observation residuals.
+long build_problem(ceres::Problem& problem, SegmentEvaluator& ev, const LogData& d, const std::vector<Span>& spans, bool measured,
+                   bool linked, const std::vector<int>& fit_index, double* theta, std::vector<std::array<double, 12>>& x0) {
+  const int n_seg = static_cast<int>(spans.size());
   long m_obs = 0;
   for (int s = 0; s < n_seg; ++s) {
     const Span& sp = spans[s];
@@ -433,7 +435,10 @@ IdentifyResult identify(const FlightLog& log, const ModelParameters& start, cons
   // Mass and inertias stay positive: at least 1e-6 of their start.
   for (int i : fit_index)
     if (i < 4) problem.SetParameterLowerBound(theta, i, 1e-6);
+  return m_obs;
+}
 
+ceres::Solver::Options solver_options(const IdentifyOptions& options, bool measured) {
   ceres::Solver::Options so;
   so.minimizer_type = ceres::TRUST_REGION;
   so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
@@ -460,8 +465,12 @@ IdentifyResult identify(const FlightLog& log, const ModelParameters& start, cons
   } else {
     so.linear_solver_type = ceres::DENSE_QR;
   }
+  return so;
+}
 
-  IdentifyResult res;
+// Solves, in one stage or (measured, linked) two, and reports each stage into res.
+void solve_stages(ceres::Problem& problem, SegmentEvaluator& ev, const ceres::Solver::Options& so, const IdentifyOptions& options,
+                  bool measured, bool linked, IdentifyResult& res) {
   std::vector<std::pair<std::string, ceres::Solver::Summary>> stages;
   if (linked) {
     // Two stages: junctions scaled like the measurement noise (the initial states, fitted to
@@ -500,21 +509,16 @@ IdentifyResult identify(const FlightLog& log, const ModelParameters& start, cons
   res.termination = ceres::TerminationTypeToString(summary.termination_type);
   res.converged = summary.termination_type == ceres::CONVERGENCE;
   res.final_cost = summary.final_cost;
-  res.num_segments = n_seg;
-  res.num_residuals = m_obs + (linked ? 12L * (n_seg - 1) : 0L);
-  res.num_free_parameters = n_fit + (measured ? 12L * n_seg : 0L);
+}
 
-  std::array<double, kNumParams> est{};
-  for (int i = 0; i < kNumParams; ++i) est[i] = (std::find(fit_index.begin(), fit_index.end(), i) == fit_index.end())
-                                                    ? start_values[i] : theta[i] * d.scale[i];
-  res.estimate = from_array(est, start.plant);
-
-  // Residuals and Jacobians at the estimate (the evaluator, threaded, each segment its own slots).
+// Residuals and Jacobians at the estimate (the evaluator, threaded, each segment its own slots):
+// the RMS per state component and the residual variance SSR / (m - p).
+void residual_statistics(SegmentEvaluator& ev, const LogData& d, bool measured, IdentifyResult& res) {
   ev.evaluate_all(true);
   std::array<double, 12> sum_sq{};
   std::array<long, 12> count{};
   double ssr = 0.0;
-  for (int s = 0; s < n_seg; ++s) {
+  for (int s = 0; s < ev.size(); ++s) {
     const auto& sg = ev.segment(s);
     if (!sg.ok) throw std::runtime_error("identify: residual evaluation failed at the estimate (segment " + std::to_string(s) + ")");
     const int n_obs = (measured ? 6 : 12) * sg.L;
@@ -531,68 +535,77 @@ IdentifyResult identify(const FlightLog& log, const ModelParameters& start, cons
     res.residual_rms[i] = count[i] > 0 ? std::sqrt(sum_sq[i] / static_cast<double>(count[i])) : std::numeric_limits<double>::quiet_NaN();
   const long dof = res.num_residuals - res.num_free_parameters;
   res.residual_variance = dof > 0 ? ssr / static_cast<double>(dof) : std::numeric_limits<double>::quiet_NaN();
+}
 
-  // R (n_fit x n_fit) with R'R = the Schur complement of the initial states in J'J, by QR over
-  // the segments in order. Measured: the carried rows C act on [x0_s | theta]; segment s appends
-  // its rows on [x0_s | x0_{s+1} | theta]; a QR eliminates x0_s, and what it leaves on
-  // [x0_{s+1} | theta] is carried on. True: no initial states, the rows on theta are folded in.
-  const auto fitted = [&](const RowMajor& jt, int row) {
-    Eigen::RowVectorXd v(n_fit);
-    for (int j = 0; j < n_fit; ++j) v[j] = jt(row, fit_index[j]);
-    return v;
-  };
-  const auto qr_r = [](Eigen::MatrixXd M) {  // upper-triangular R of M (at least cols rows)
-    if (M.rows() < M.cols()) {
-      const long r0 = M.rows();
-      M.conservativeResize(M.cols(), Eigen::NoChange);
-      M.bottomRows(M.cols() - r0).setZero();
-    }
-    const Eigen::HouseholderQR<Eigen::MatrixXd> qr(M);
-    Eigen::MatrixXd R = qr.matrixQR().topRows(M.cols()).triangularView<Eigen::Upper>();
-    return R;
-  };
-  Eigen::MatrixXd R;
-  if (!measured) {
-    Eigen::MatrixXd carry(0, n_fit);
-    for (int s = 0; s < n_seg; ++s) {
-      const auto& sg = ev.segment(s);
-      Eigen::MatrixXd M(carry.rows() + sg.rows, n_fit);
-      M.topRows(carry.rows()) = carry;
-      for (int k = 0; k < sg.rows; ++k) M.row(carry.rows() + k) = fitted(sg.jt, k);
-      carry = qr_r(std::move(M));
-    }
-    R = carry;
-  } else {
-    Eigen::MatrixXd carry(0, 12 + n_fit);  // on [x0_s | theta]
-    const double w = ev.defect_weight();
-    for (int s = 0; s < n_seg; ++s) {
-      const auto& sg = ev.segment(s);
-      const int nx = sg.linked ? 24 : 12;
-      Eigen::MatrixXd M = Eigen::MatrixXd::Zero(carry.rows() + sg.rows, nx + n_fit);
-      M.block(0, 0, carry.rows(), 12) = carry.leftCols(12);
-      M.block(0, nx, carry.rows(), n_fit) = carry.rightCols(n_fit);
-      for (int k = 0; k < sg.rows; ++k) {
-        const long row = carry.rows() + k;
-        M.block(row, 0, 1, 12) = sg.jx.row(k);
-        M.block(row, nx, 1, n_fit) = fitted(sg.jt, k);
-      }
-      if (sg.linked)
-        for (int i = 0; i < 12; ++i) M(carry.rows() + sg.rows - 12 + i, 12 + i) = -w;
-      const Eigen::MatrixXd Rm = qr_r(std::move(M));
-      // x0_s eliminated: what is left acts on [x0_{s+1} | theta], or on theta alone when the
-      // segment has no junction (then the x0_{s+1} part of the carry is zero).
-      const long left = Rm.rows() - 12;
-      carry = Eigen::MatrixXd::Zero(left, 12 + n_fit);
-      if (sg.linked) carry = Rm.block(12, 12, left, 12 + n_fit);
-      else carry.rightCols(n_fit) = Rm.block(12, 12, left, n_fit);
-    }
-    R = carry.rightCols(n_fit);  // the last segment has no junction
+// Row `row` of a theta Jacobian, its fitted columns only.
+Eigen::RowVectorXd fitted(const RowMajor& jt, int row, const std::vector<int>& fit_index) {
+  const int n_fit = static_cast<int>(fit_index.size());
+  Eigen::RowVectorXd v(n_fit);
+  for (int j = 0; j < n_fit; ++j) v[j] = jt(row, fit_index[j]);
+  return v;
+}
+
+Eigen::MatrixXd qr_r(Eigen::MatrixXd M) {  // upper-triangular R of M (at least cols rows)
+  if (M.rows() < M.cols()) {
+    const long r0 = M.rows();
+    M.conservativeResize(M.cols(), Eigen::NoChange);
+    M.bottomRows(M.cols() - r0).setZero();
   }
+  const Eigen::HouseholderQR<Eigen::MatrixXd> qr(M);
+  Eigen::MatrixXd R = qr.matrixQR().topRows(M.cols()).triangularView<Eigen::Upper>();
+  return R;
+}
 
-  // Identifiability: null directions of R (theta units) from its SVD; a parameter whose unit
-  // vector lies at least half (in norm) in the null space is not identifiable. Then, while the
-  // rest is still rank-deficient, the parameter loading most on the weakest direction is dropped.
-  const double sv_ratio = std::sqrt(options.min_reciprocal_condition_number);
+// True states: no initial states, the rows on theta are folded in segment by segment.
+Eigen::MatrixXd true_state_r(const SegmentEvaluator& ev, const std::vector<int>& fit_index) {
+  const int n_fit = static_cast<int>(fit_index.size());
+  Eigen::MatrixXd carry(0, n_fit);
+  for (int s = 0; s < ev.size(); ++s) {
+    const auto& sg = ev.segment(s);
+    Eigen::MatrixXd M(carry.rows() + sg.rows, n_fit);
+    M.topRows(carry.rows()) = carry;
+    for (int k = 0; k < sg.rows; ++k) M.row(carry.rows() + k) = fitted(sg.jt, k, fit_index);
+    carry = qr_r(std::move(M));
+  }
+  return carry;
+}
+
+// Measured: the carried rows C act on [x0_s | theta]; segment s appends its rows on
+// [x0_s | x0_{s+1} | theta]; a QR eliminates x0_s, and what it leaves on [x0_{s+1} | theta] is
+// carried on.
+Eigen::MatrixXd measured_r(const SegmentEvaluator& ev, const std::vector<int>& fit_index) {
+  const int n_fit = static_cast<int>(fit_index.size());
+  Eigen::MatrixXd carry(0, 12 + n_fit);  // on [x0_s | theta]
+  const double w = ev.defect_weight();
+  for (int s = 0; s < ev.size(); ++s) {
+    const auto& sg = ev.segment(s);
+    const int nx = sg.linked ? 24 : 12;
+    Eigen::MatrixXd M = Eigen::MatrixXd::Zero(carry.rows() + sg.rows, nx + n_fit);
+    M.block(0, 0, carry.rows(), 12) = carry.leftCols(12);
+    M.block(0, nx, carry.rows(), n_fit) = carry.rightCols(n_fit);
+    for (int k = 0; k < sg.rows; ++k) {
+      const long row = carry.rows() + k;
+      M.block(row, 0, 1, 12) = sg.jx.row(k);
+      M.block(row, nx, 1, n_fit) = fitted(sg.jt, k, fit_index);
+    }
+    if (sg.linked)
+      for (int i = 0; i < 12; ++i) M(carry.rows() + sg.rows - 12 + i, 12 + i) = -w;
+    const Eigen::MatrixXd Rm = qr_r(std::move(M));
+    // x0_s eliminated: what is left acts on [x0_{s+1} | theta], or on theta alone when the
+    // segment has no junction (then the x0_{s+1} part of the carry is zero).
+    const long left = Rm.rows() - 12;
+    carry = Eigen::MatrixXd::Zero(left, 12 + n_fit);
+    if (sg.linked) carry = Rm.block(12, 12, left, 12 + n_fit);
+    else carry.rightCols(n_fit) = Rm.block(12, 12, left, n_fit);
+  }
+  return carry.rightCols(n_fit);  // the last segment has no junction
+}
+
+// Identifiability: null directions of R (theta units) from its SVD; a parameter whose unit
+// vector lies at least half (in norm) in the null space is not identifiable. Then, while the
+// rest is still rank-deficient, the parameter loading most on the weakest direction is dropped.
+std::vector<char> identifiable_parameters(const Eigen::MatrixXd& R, int n_fit, double min_reciprocal_condition_number) {
+  const double sv_ratio = std::sqrt(min_reciprocal_condition_number);
   std::vector<char> identifiable(n_fit, 1);
   {
     const Eigen::JacobiSVD<Eigen::MatrixXd> svd(R, Eigen::ComputeFullV);
@@ -621,14 +634,13 @@ IdentifyResult identify(const FlightLog& log, const ModelParameters& start, cons
       if (std::abs(svd.matrixV()(j, last)) > std::abs(svd.matrixV()(worst, last))) worst = static_cast<int>(j);
     identifiable[idx[worst]] = 0;
   }
-  std::vector<int> idx;
-  std::string unidentified;
-  for (int j = 0; j < n_fit; ++j) {
-    if (identifiable[j]) idx.push_back(j);
-    else unidentified += (unidentified.empty() ? "" : ", ") + options.fit[j];
-  }
+  return identifiable;
+}
 
-  // Covariance of the identifiable ones (theta units) by ceres::Covariance on r = R_idx (y - y0).
+// Covariance of the identifiable ones `idx` (theta units) by ceres::Covariance on
+// r = R_idx (y - y0); NaN elsewhere. Sets res.covariance_ok, or res.covariance_message.
+Eigen::MatrixXd covariance_theta(const Eigen::MatrixXd& R, const std::vector<int>& idx, int n_fit, const IdentifyOptions& options,
+                                 IdentifyResult& res) {
   const int q = static_cast<int>(idx.size());
   Eigen::MatrixXd cov_theta = Eigen::MatrixXd::Constant(n_fit, n_fit, std::numeric_limits<double>::quiet_NaN());
   if (q > 0) {
@@ -658,10 +670,16 @@ IdentifyResult identify(const FlightLog& log, const ModelParameters& start, cons
   } else {
     res.covariance_message = "no fitted parameter is identifiable";
   }
-  if (!unidentified.empty())
-    res.covariance_message += (res.covariance_message.empty() ? "" : "; ") + std::string("not identifiable from this log: ") + unidentified;
-  const double var_scale = options.scale_covariance ? res.residual_variance : 1.0;
+  return cov_theta;
+}
 
+// Each fitted parameter's estimate, standard error (sigma^2-scaled when scale_covariance),
+// 95 % interval, and the correlations among the identifiable ones.
+void parameter_estimates(const std::vector<int>& fit_index, const std::vector<char>& identifiable, const Eigen::MatrixXd& cov_theta,
+                         const std::array<double, kNumParams>& start_values, const std::array<double, kNumParams>& est, const LogData& d,
+                         const IdentifyOptions& options, IdentifyResult& res) {
+  const int n_fit = static_cast<int>(fit_index.size());
+  const double var_scale = options.scale_covariance ? res.residual_variance : 1.0;
   res.correlation = Eigen::MatrixXd::Constant(n_fit, n_fit, std::numeric_limits<double>::quiet_NaN());
   for (int a = 0; a < n_fit; ++a) {
     const int ia = fit_index[a];
@@ -683,6 +701,59 @@ IdentifyResult identify(const FlightLog& log, const ModelParameters& start, cons
     pe.ci_high = pe.estimate + 1.96 * pe.std_error;
     res.parameters.push_back(pe);
   }
+}
+
+}  // namespace
+
+// The phases: check, scale, segment, build the problem, solve, residual statistics, R (the
+// Schur complement of the initial states), identifiability, covariance, estimates.
+IdentifyResult identify(const FlightLog& log, const ModelParameters& start, const IdentifyOptions& options) {
+  const std::array<double, kNumParams> start_values = checked_start(log, start, options);
+  const bool measured = options.columns == LogColumns::kMeasured;
+  const LogData d = log_data(log, start, start_values, options, measured);
+  std::vector<int> fit_index;
+  for (const auto& n : options.fit) fit_index.push_back(parameter_index(n));
+  const int n_fit = static_cast<int>(fit_index.size());
+  const std::vector<Span> spans = segment_spans(static_cast<long>(log.rows()), options.segment_steps, measured);
+  const int n_seg = static_cast<int>(spans.size());
+  const bool linked = measured && options.continuity_scale > 0.0 && n_seg > 1;
+
+  double theta[kNumParams];
+  for (int i = 0; i < kNumParams; ++i) theta[i] = start_values[i] / d.scale[i];
+  std::vector<std::array<double, 12>> x0(measured ? n_seg : 0);
+  SegmentEvaluator ev(d, measured, options.threads);
+  ev.bind(theta, &x0);
+  ceres::Problem::Options po;
+  po.evaluation_callback = &ev;
+  ceres::Problem problem(po);
+  const long m_obs = build_problem(problem, ev, d, spans, measured, linked, fit_index, theta, x0);
+
+  IdentifyResult res;
+  solve_stages(problem, ev, solver_options(options, measured), options, measured, linked, res);
+  res.num_segments = n_seg;
+  res.num_residuals = m_obs + (linked ? 12L * (n_seg - 1) : 0L);
+  res.num_free_parameters = n_fit + (measured ? 12L * n_seg : 0L);
+
+  std::array<double, kNumParams> est{};
+  for (int i = 0; i < kNumParams; ++i) est[i] = (std::find(fit_index.begin(), fit_index.end(), i) == fit_index.end())
+                                                    ? start_values[i] : theta[i] * d.scale[i];
+  res.estimate = from_array(est, start.plant);
+  residual_statistics(ev, d, measured, res);
+
+  // R (n_fit x n_fit) with R'R = the Schur complement of the initial states in J'J, by QR over
+  // the segments in order.
+  const Eigen::MatrixXd R = measured ? measured_r(ev, fit_index) : true_state_r(ev, fit_index);
+  const std::vector<char> identifiable = identifiable_parameters(R, n_fit, options.min_reciprocal_condition_number);
+  std::vector<int> idx;
+  std::string unidentified;
+  for (int j = 0; j < n_fit; ++j) {
+    if (identifiable[j]) idx.push_back(j);
+    else unidentified += (unidentified.empty() ? "" : ", ") + options.fit[j];
+  }
+  const Eigen::MatrixXd cov_theta = covariance_theta(R, idx, n_fit, options, res);
+  if (!unidentified.empty())
+    res.covariance_message += (res.covariance_message.empty() ? "" : "; ") + std::string("not identifiable from this log: ") + unidentified;
+  parameter_estimates(fit_index, identifiable, cov_theta, start_values, est, d, options, res);
   return res;
 }
 
