@@ -2,7 +2,9 @@
 add_library(quadtune_workflows
   settings.cpp        # [tune], [verify] -> TuneSettings, CampaignSettings; the manifest's start
   tune_run.cpp        # tune: setup from files, history.csv, best.toml, report.md
-  verify_run.cpp      # verify: campaign setup, batches, checkpoint, runs/summary/comparison.csv, report.md
+  verify_run.cpp      # verify: campaign setup from the experiment file and the flags, the fingerprint
+  verify_campaign.cpp # verify: run records as bytes, the checkpoint, the batch loop (ranks, sequential stopping)
+  verify_outputs.cpp  # verify: runs/summary/comparison.csv, time series, figures, report.md, the manifest's part
 )
 add_library(quadtune::workflows ALIAS quadtune_workflows)
 target_link_libraries(quadtune_workflows

@@ -1,0 +1,395 @@
+// `quadtune verify`'s batch loop (experiments/workflows/verify_run.h): run records as bytes, the
+// checkpoint (resume), and the loop itself (batches, ranks, sequential stopping).
+#include "experiments/workflows/verify_run.h"
+
+#include <algorithm>
+#include <bit>
+#include <chrono>
+#include <cstring>
+#include <exception>
+#include <fstream>
+#include <future>
+#include <sstream>
+#include <type_traits>
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include "experiments/io/output.h"
+#include "experiments/workflows/verify_internal.h"
+#include "sim/rng.h"
+
+namespace quadtune {
+namespace fs = std::filesystem;
+using verify_detail::g;
+
+// ---------------------------------------------------------------------------------------------
+// Records as bytes
+
+namespace {
+template <class T>
+void put(std::string& out, T v) {
+  static_assert(std::is_trivially_copyable_v<T>);
+  char b[sizeof(T)];
+  std::memcpy(b, &v, sizeof(T));
+  out.append(b, sizeof(T));
+}
+template <class T>
+T take(const char*& p) {
+  T v;
+  std::memcpy(&v, p, sizeof(T));
+  p += sizeof(T);
+  return v;
+}
+static_assert(std::endian::native == std::endian::little, "the checkpoint format is little-endian");
+}  // namespace
+
+std::string serialize_records(std::span<const RunRecord> records) {
+  std::string out;
+  out.reserve(records.size() * kRecordBytes);
+  for (const auto& r : records) {
+    put<std::int64_t>(out, r.draw.run);
+    put<std::uint64_t>(out, r.draw.seed);
+    put<double>(out, r.draw.mass_factor);
+    put<double>(out, r.draw.weight_change_time);
+    put<std::int32_t>(out, r.controller);
+    put<std::int32_t>(out, r.status == RunStatus::kOk ? 0 : 1);
+    put<double>(out, r.t_end);
+    put<std::int64_t>(out, r.metrics.rows);
+    for (const auto& ch : r.metrics.channel)
+      for (double v : {ch.rmse, ch.mae, ch.iae, ch.ise, ch.itae, ch.itse, ch.iac}) put<double>(out, v);
+  }
+  return out;
+}
+
+std::vector<RunRecord> deserialize_records(const std::string& bytes) {
+  if (bytes.size() % kRecordBytes != 0)
+    throw std::runtime_error("run records: " + std::to_string(bytes.size()) + " bytes is not a whole number of records");
+  std::vector<RunRecord> out(bytes.size() / kRecordBytes);
+  const char* p = bytes.data();
+  for (auto& r : out) {
+    r.draw.run = take<std::int64_t>(p);
+    r.draw.seed = take<std::uint64_t>(p);
+    r.draw.mass_factor = take<double>(p);
+    r.draw.weight_change_time = take<double>(p);
+    r.controller = take<std::int32_t>(p);
+    r.status = take<std::int32_t>(p) == 0 ? RunStatus::kOk : RunStatus::kDiverged;
+    r.t_end = take<double>(p);
+    r.metrics.rows = take<std::int64_t>(p);
+    for (auto& ch : r.metrics.channel)
+      for (double* v : {&ch.rmse, &ch.mae, &ch.iae, &ch.ise, &ch.itae, &ch.itse, &ch.iac}) *v = take<double>(p);
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Checkpoint
+
+namespace {
+constexpr std::uint64_t kBlockMagic = 0x3148435441425451ULL;  // "QTBATCH1" little-endian
+const std::string kCheckpointMagic = "quadtune-verify-checkpoint 1\n";
+
+std::string sys_error(const std::string& what) { return what + ": " + std::strerror(errno); }
+
+void fsync_dir(const fs::path& d) {
+  const int fd = ::open(d.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd >= 0) {
+    ::fsync(fd);
+    ::close(fd);
+  }
+}
+
+void write_all(int fd, const std::string& data, const fs::path& p) {
+  std::size_t done = 0;
+  while (done < data.size()) {
+    const ssize_t n = ::write(fd, data.data() + done, data.size() - done);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      throw std::runtime_error(sys_error(p.string() + ": write failed"));
+    }
+    done += static_cast<std::size_t>(n);
+  }
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream b;
+  b << in.rdbuf();
+  return b.str();
+}
+}  // namespace
+
+fs::path Checkpoint::dir_for(const fs::path& out) {
+  fs::path d = out;
+  if (d.filename().empty()) d = d.parent_path();
+  const fs::path parent = d.has_parent_path() ? d.parent_path() : fs::path(".");
+  return parent / ("." + d.filename().string() + ".resume");
+}
+
+Checkpoint Checkpoint::create(const fs::path& out, const nlohmann::json& fingerprint, const std::string& sha256) {
+  Checkpoint c;
+  c.dir_ = dir_for(out);
+  std::error_code ec;
+  fs::remove_all(c.dir_, ec);
+  fs::create_directories(c.dir_, ec);
+  if (ec) throw std::runtime_error(c.dir_.string() + ": cannot create the checkpoint folder: " + ec.message());
+  write_text_atomic(c.dir_ / "fingerprint.json", nlohmann::json{{"fingerprint", fingerprint}, {"sha256", sha256}}.dump(2) + "\n");
+  const fs::path rec = c.dir_ / "records.bin";
+  const int fd = ::open(rec.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw std::runtime_error(sys_error(rec.string() + ": cannot create"));
+  write_all(fd, kCheckpointMagic + sha256 + "\n", rec);
+  const bool ok = ::fsync(fd) == 0;
+  ::close(fd);
+  if (!ok) throw std::runtime_error(sys_error(rec.string() + ": flush failed"));
+  fsync_dir(c.dir_);
+  fsync_dir(c.dir_.parent_path());
+  return c;
+}
+
+std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::json& fingerprint, const std::string& sha256,
+                                           std::size_t n_controllers, std::vector<RunRecord>* records) {
+  Checkpoint c;
+  c.dir_ = dir_for(out);
+  const fs::path fp = c.dir_ / "fingerprint.json", rec = c.dir_ / "records.bin";
+  if (!fs::is_regular_file(fp) || !fs::is_regular_file(rec)) return std::nullopt;
+  nlohmann::json saved;
+  try {
+    saved = nlohmann::json::parse(slurp(fp));
+  } catch (const nlohmann::json::exception& e) {
+    throw ConfigError("--resume: " + fp.string() + ": not a verify checkpoint (" + e.what() + "); run without --resume to start afresh");
+  }
+  if (!saved.is_object() || !saved.contains("sha256") || !saved.contains("fingerprint"))
+    throw ConfigError("--resume: " + fp.string() + ": not a verify checkpoint; run without --resume to start afresh");
+  if (saved["sha256"] != sha256)
+    throw ConfigError("--resume: the checkpoint " + c.dir_.string() + " was made by a different campaign: " +
+                      fingerprint_difference(saved["fingerprint"], fingerprint) +
+                      ". Run with the original command and --resume, or without --resume to start afresh");
+  const std::string bytes = slurp(rec);
+  const std::string header = kCheckpointMagic + sha256 + "\n";
+  if (bytes.compare(0, header.size(), header) != 0)
+    throw ConfigError("--resume: " + rec.string() + ": its header does not match fingerprint.json; run without --resume to start afresh");
+  std::size_t pos = header.size();
+  records->clear();
+  long next = 0;
+  for (;;) {
+    constexpr std::size_t kHead = 8 * 4;
+    if (bytes.size() - pos < kHead) break;
+    const char* p = bytes.data() + pos;
+    const auto magic = take<std::uint64_t>(p);
+    const auto first = take<std::int64_t>(p), last = take<std::int64_t>(p), n = take<std::int64_t>(p);
+    if (magic != kBlockMagic || first != next || last <= first || n != (last - first) * static_cast<std::int64_t>(n_controllers)) break;
+    const std::size_t payload = static_cast<std::size_t>(n) * kRecordBytes;
+    if (bytes.size() - pos - kHead < payload + 8) break;
+    const std::string data = bytes.substr(pos + kHead, payload);
+    const char* q = bytes.data() + pos + kHead + payload;
+    if (take<std::uint64_t>(q) != fnv1a64(data)) break;
+    auto batch = deserialize_records(data);
+    records->insert(records->end(), batch.begin(), batch.end());
+    next = last;
+    pos += kHead + payload + 8;
+  }
+  // Drop a block cut short by a kill, so that the next append follows the last complete one.
+  if (pos != bytes.size()) {
+    if (::truncate(rec.c_str(), static_cast<off_t>(pos)) != 0) throw std::runtime_error(sys_error(rec.string() + ": cannot truncate"));
+  }
+  return c;
+}
+
+void Checkpoint::append(std::span<const RunRecord> records, long first, long last) {
+  const std::string data = serialize_records(records);
+  std::string block;
+  put<std::uint64_t>(block, kBlockMagic);
+  put<std::int64_t>(block, first);
+  put<std::int64_t>(block, last);
+  put<std::int64_t>(block, static_cast<std::int64_t>(records.size()));
+  block += data;
+  put<std::uint64_t>(block, fnv1a64(data));
+  const fs::path rec = dir_ / "records.bin";
+  const int fd = ::open(rec.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
+  if (fd < 0) throw std::runtime_error(sys_error(rec.string() + ": cannot open the checkpoint"));
+  try {
+    write_all(fd, block, rec);
+  } catch (...) {
+    ::close(fd);
+    throw;
+  }
+  // fdatasync: the data and the file size reach the disk (the metadata needed to read it back).
+  const bool ok = ::fdatasync(fd) == 0;
+  ::close(fd);
+  if (!ok) throw std::runtime_error(sys_error(rec.string() + ": flush failed"));
+}
+
+void Checkpoint::remove() {
+  std::error_code ec;
+  fs::remove_all(dir_, ec);
+  fsync_dir(dir_.parent_path());
+}
+
+// ---------------------------------------------------------------------------------------------
+// The batch loop
+
+int broadcast_int(CampaignComm& comm, int value) {
+  if (comm.size() == 1) return value;
+  std::string b;
+  put<std::int32_t>(b, value);
+  comm.broadcast(b);
+  const char* p = b.data();
+  return take<std::int32_t>(p);
+}
+
+namespace {
+
+// The loop's state on one rank (the records, the decision and the checkpoint writes on rank 0).
+class BatchLoop {
+ public:
+  enum : std::int64_t { kEnd = 0, kFly = 1, kAbort = 2 };
+
+  BatchLoop(const VerifySetup& s, std::vector<RunRecord> initial, Checkpoint* checkpoint, CampaignComm& comm, const CampaignHooks& hooks)
+      : s_(s), c_(s.settings), checkpoint_(checkpoint), comm_(comm), hooks_(hooks), nc_(static_cast<long>(c_.controllers.size())),
+        root_(comm.rank() == 0) {
+    if (root_) {
+      o_.records = std::move(initial);
+      o_.resumed_runs = static_cast<long>(o_.records.size()) / nc_;
+    }
+    done_ = o_.resumed_runs;
+    total_ = s.max_runs();
+  }
+
+  CampaignOutcome run() {
+    for (;;) {
+      std::int64_t cmd = kEnd, first = 0, last = 0;
+      if (root_) decide(cmd, first, last);
+      share(cmd, first, last);
+      if (cmd == kAbort) {
+        if (pending_.valid()) pending_.wait();
+        if (failure_) std::rethrow_exception(failure_);
+        throw std::runtime_error("rank 0 stopped the campaign after an error");
+      }
+      if (cmd == kEnd) break;
+      std::vector<RunRecord> batch = fly(first, last);
+      if (root_) accept(std::move(batch), first, last);
+    }
+    if (root_) wait_pending();
+    o_.runs = done_;
+    return std::move(o_);
+  }
+
+ private:
+  void wait_pending() {
+    if (!pending_.valid()) return;
+    const auto c0 = std::chrono::steady_clock::now();
+    pending_.get();  // rethrows a write error
+    o_.checkpoint_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - c0).count();
+  }
+
+  // Rank 0 decides: fly the next batch, or stop (runs reached, half-widths met, max_runs, a stop
+  // signal, an earlier error).
+  void decide(std::int64_t& cmd, std::int64_t& first, std::int64_t& last) {
+    try {
+      if (failure_) cmd = kAbort;
+      else if (hooks_.stop && hooks_.stop->load()) o_.interrupted = true;
+      else if (done_ < c_.runs) {
+        cmd = kFly, first = done_, last = std::min(done_ + c_.batch, c_.runs);
+      } else if (c_.until_halfwidth > 0.0) {
+        decide_halfwidth(cmd, first, last);
+      } else {
+        o_.stop_reason = "the " + std::to_string(c_.runs) + " runs asked for were flown";
+      }
+    } catch (...) {
+      failure_ = std::current_exception();
+      cmd = kAbort;
+    }
+  }
+
+  // --until-halfwidth after the runs asked for: another batch until every half-width is small
+  // enough or max_runs is reached.
+  void decide_halfwidth(std::int64_t& cmd, std::int64_t& first, std::int64_t& last) {
+    // With both methods, the t intervals are tested first: while one of them is too wide
+    // the criterion fails whatever the BCa intervals say, and they cost a bootstrap each.
+    CampaignSettings t_only = c_;
+    t_only.ci = CiMethod::kT;
+    o_.last_check = check_halfwidth(c_, summarize(c_.ci == CiMethod::kBoth ? t_only : c_, o_.records, done_, hooks_.threads), c_.until_halfwidth);
+    if (c_.ci == CiMethod::kBoth && o_.last_check->met) o_.last_check = check_halfwidth(c_, summarize(c_, o_.records, done_, hooks_.threads), c_.until_halfwidth);
+    if (o_.last_check->met)
+      o_.stop_reason = "every interval's half-width < " + g(c_.until_halfwidth) + " |mean| after " + std::to_string(done_) + " runs (" +
+                       std::to_string(o_.last_check->cells) + " intervals; widest relative half-width " +
+                       g(o_.last_check->worst_ratio) + ", " + o_.last_check->worst + ")";
+    else if (done_ >= c_.max_runs)
+      o_.stop_reason = "--max-runs " + std::to_string(c_.max_runs) + " reached before every half-width was < " + g(c_.until_halfwidth) +
+                       " |mean| (widest relative half-width " + g(o_.last_check->worst_ratio) + ", " + o_.last_check->worst + ")";
+    else
+      cmd = kFly, first = done_, last = std::min(done_ + c_.batch, c_.max_runs);
+  }
+
+  // Rank 0's decision on every rank.
+  void share(std::int64_t& cmd, std::int64_t& first, std::int64_t& last) {
+    if (comm_.size() > 1) {
+      std::string b;
+      put(b, cmd);
+      put(b, first);
+      put(b, last);
+      comm_.broadcast(b);
+      const char* p = b.data();
+      cmd = take<std::int64_t>(p), first = take<std::int64_t>(p), last = take<std::int64_t>(p);
+    }
+  }
+
+  // This rank's share of the batch flown (a contiguous block of runs, in rank order); on rank 0
+  // the whole batch, gathered.
+  std::vector<RunRecord> fly(std::int64_t first, std::int64_t last) {
+    const long len = last - first, k = comm_.size(), r = comm_.rank();
+    const long my_first = first + r * len / k, my_last = first + (r + 1) * len / k;
+    std::vector<RunRecord> mine = fly_runs(c_, s_.bases, my_first, my_last, hooks_.threads);
+    std::vector<RunRecord> batch;
+    if (k > 1) {
+      const std::string all = comm_.gather(serialize_records(mine));
+      if (root_) batch = deserialize_records(all);
+    } else {
+      batch = std::move(mine);
+    }
+    return batch;
+  }
+
+  // Rank 0: the batch appended to the records and (on a helper thread) to the checkpoint.
+  void accept(std::vector<RunRecord> batch, std::int64_t first, std::int64_t last) {
+    const long len = last - first;
+    try {
+      if (static_cast<long>(batch.size()) != len * nc_) throw std::runtime_error("campaign: a batch came back incomplete");
+      if (checkpoint_) {
+        // The batch is written and flushed while the next one flies; one write at a time, in
+        // batch order. A kill loses at most the batches not yet flushed: --resume flies them again.
+        wait_pending();
+        pending_ = std::async(std::launch::async, [checkpoint = checkpoint_, b = batch, first, last] { checkpoint->append(b, first, last); });
+      }
+      o_.records.insert(o_.records.end(), batch.begin(), batch.end());
+      done_ = last;
+      if (hooks_.progress) hooks_.progress(done_ - o_.resumed_runs, total_ - o_.resumed_runs);
+    } catch (...) {
+      failure_ = std::current_exception();
+    }
+  }
+
+  const VerifySetup& s_;
+  const CampaignSettings& c_;
+  Checkpoint* checkpoint_;
+  CampaignComm& comm_;
+  const CampaignHooks& hooks_;
+  const long nc_;
+  const bool root_;
+  CampaignOutcome o_;
+  long done_ = 0, total_ = 0;
+  std::exception_ptr failure_;
+  std::future<void> pending_;  // the checkpoint write of the previous batch
+};
+
+}  // namespace
+
+CampaignOutcome run_campaign(const VerifySetup& s, std::vector<RunRecord> initial, Checkpoint* checkpoint, CampaignComm& comm,
+                             const CampaignHooks& hooks) {
+  const auto t0 = std::chrono::steady_clock::now();
+  CampaignOutcome o = BatchLoop(s, std::move(initial), checkpoint, comm, hooks).run();
+  o.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return o;
+}
+
+}  // namespace quadtune
