@@ -8,6 +8,7 @@ add_custom_target(quadtune_version
 find_package(OpenSSL REQUIRED)
 add_library(quadtune_io
   config.cpp          # experiment files, --params, --set -> Scenario (the key registry)
+  csv.cpp             # the CSV reader (libfccp): waypoints, flight logs, timeseries for figures
   flight_log.cpp      # timeseries.csv -> FlightLog (identify)
   output.cpp          # numbers, CSV sinks, metrics.csv
   output_folder.cpp   # staged, locked, swapped output folders
@@ -21,7 +22,8 @@ target_include_directories(quadtune_io PUBLIC "${PROJECT_SOURCE_DIR}" "${CMAKE_C
 target_link_libraries(quadtune_io
   PUBLIC quadtune::sim nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus
   PRIVATE FastCppCsvParser::FastCppCsvParser OpenSSL::Crypto Boost::headers)
-# libfccp's csv.h copies the file name for its error messages with a bounded strncpy.
+# libfccp's csv.h copies the file name for its error messages with a bounded strncpy; csv.cpp is
+# the one file that includes it.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-  set_source_files_properties(config.cpp flight_log.cpp PROPERTIES COMPILE_OPTIONS "-Wno-stringop-truncation")
+  set_source_files_properties(csv.cpp PROPERTIES COMPILE_OPTIONS "-Wno-stringop-truncation")
 endif()

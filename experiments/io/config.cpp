@@ -18,6 +18,7 @@
 #include <toml++/toml.h>
 #include <unistd.h>
 
+#include "experiments/io/csv.h"
 #include "experiments/io/toml_section.h"
 #include "sim/keys.h"
 
@@ -232,96 +233,23 @@ std::vector<DisturbanceTerm> load_disturbances(Section& d, const PlantParams& pl
 
 constexpr const char* kAxisNames[3] = {"phi", "theta", "psi"};
 
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
-  return s;
-}
-
-// A CSV cell as a finite decimal number: an optional sign, digits, an optional fraction and
-// exponent. Empty cells, hexadecimal, "nan", "inf" and anything after the number are refused.
-// Returns "" and sets v, or what was wrong ("expected ...").
-std::string parse_cell(std::string_view cell, double& v) {
-  if (cell.empty()) return "a finite decimal number";
-  std::string_view digits = cell;
-  const bool plus = digits.front() == '+';
-  if (plus) digits.remove_prefix(1);
-  auto starts_number = [](char c) { return std::isdigit(static_cast<unsigned char>(c)) || c == '.'; };
-  if (digits.empty() || !(starts_number(digits.front()) || (!plus && digits.front() == '-' && digits.size() > 1 && starts_number(digits[1]))))
-    return "a finite decimal number";
-  const auto r = std::from_chars(digits.data(), digits.data() + digits.size(), v, std::chars_format::general);
-  if (r.ec == std::errc::result_out_of_range) return "a finite decimal number within the double range";
-  if (r.ec != std::errc() || r.ptr != digits.data() + digits.size()) return "a finite decimal number";
-  if (!std::isfinite(v)) return "a finite decimal number";
-  return "";
-}
-
-// Splits a line at commas (no quoting: waypoint files hold numbers only), trimming each cell.
-void split_cells(std::string_view line, std::vector<std::string_view>& cells) {
-  cells.clear();
-  for (std::size_t at = 0;;) {
-    const std::size_t comma = line.find(',', at);
-    cells.push_back(trim(line.substr(at, comma == std::string_view::npos ? std::string_view::npos : comma - at)));
-    if (comma == std::string_view::npos) break;
-    at = comma + 1;
-  }
-}
-
 // Waypoints and the line of the file each came from.
 struct WaypointRows {
   std::vector<Waypoint> points;
   std::vector<long> lines;
 };
 
-// The waypoint CSV format (config.h): a header naming t, x, y, z, psi (any order, other columns
-// ignored), then one row per waypoint with as many cells as the header. Accepted: a UTF-8 BOM,
-// LF or CRLF, spaces or tabs around cells, empty lines at the end.
+// The waypoint CSV format (config.h) through the CSV reader (experiments/io/csv.h): a header naming
+// t, x, y, z, psi (any order, other columns ignored), then one row per waypoint.
 WaypointRows parse_waypoints(std::string_view text, const std::string& f) {
-  if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);
-  std::vector<std::string_view> lines;
-  while (!text.empty()) {
-    const std::size_t nl = text.find('\n');
-    std::string_view line = text.substr(0, nl);
-    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
-    lines.push_back(line);
-    if (nl == std::string_view::npos) break;
-    text.remove_prefix(nl + 1);
-  }
-  while (!lines.empty() && trim(lines.back()).empty()) lines.pop_back();
-  if (lines.empty()) throw ConfigError(f + ":1: found an empty file, expected a header t,x,y,z,psi");
   static constexpr const char* kCols[5] = {"t", "x", "y", "z", "psi"};
-  std::vector<std::string_view> cells;
-  split_cells(lines[0], cells);
-  const std::size_t n_cells = cells.size();
-  std::size_t at[5];
-  for (int c = 0; c < 5; ++c) {
-    at[c] = n_cells;
-    for (std::size_t i = 0; i < n_cells; ++i) {
-      if (cells[i] != kCols[c]) continue;
-      if (at[c] != n_cells)
-        throw ConfigError(f + ":1: " + kCols[c] + ": found the column twice (header cells " + std::to_string(at[c] + 1) + " and " +
-                          std::to_string(i + 1) + "), expected it once");
-      at[c] = i;
-    }
-    if (at[c] == n_cells)
-      throw ConfigError(f + ":1: " + kCols[c] + ": found no such column in the header " + shown(lines[0]) +
-                        ", expected a header naming t, x, y, z, psi (s, m, m, m, rad)");
-  }
+  CsvReader in(text, f, {kCols, kCols + 5}, "a header naming t, x, y, z, psi (s, m, m, m, rad)");
   WaypointRows out;
-  for (std::size_t li = 1; li < lines.size(); ++li) {
-    const std::string at_line = f + ":" + std::to_string(li + 1) + ": ";
-    if (trim(lines[li]).empty()) throw ConfigError(at_line + "found an empty line, expected " + std::to_string(n_cells) + " cells as in the header");
-    split_cells(lines[li], cells);
-    if (cells.size() != n_cells)
-      throw ConfigError(at_line + "found " + std::to_string(cells.size()) + " cells, expected " + std::to_string(n_cells) + " as in the header");
+  while (in.next_row()) {
     double v[5];
-    for (int c = 0; c < 5; ++c) {
-      const std::string expected = parse_cell(cells[at[c]], v[c]);
-      if (!expected.empty())
-        throw ConfigError(at_line + kCols[c] + ": found " + (cells[at[c]].empty() ? std::string("an empty cell") : shown(cells[at[c]])) +
-                          ", expected " + expected);
-    }
+    for (std::size_t c = 0; c < 5; ++c) v[c] = in.number(c);
     Waypoint w{v[0], {v[1], v[2], v[3]}, v[4]};
+    const std::string at_line = in.at();
     if (!out.points.empty()) {
       const Waypoint& p = out.points.back();
       if (!(w.t > p.t))
@@ -335,10 +263,10 @@ WaypointRows parse_waypoints(std::string_view text, const std::string& f) {
       }
     }
     out.points.push_back(w);
-    out.lines.push_back(static_cast<long>(li + 1));
+    out.lines.push_back(in.line());
   }
   if (out.points.size() < 2)
-    throw ConfigError(f + ":" + std::to_string(lines.size()) + ": found " + std::to_string(out.points.size()) +
+    throw ConfigError(f + ":" + std::to_string(in.last_line()) + ": found " + std::to_string(out.points.size()) +
                       " waypoints, expected at least 2");
   return out;
 }

@@ -12,15 +12,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include "experiments/io/config_error.h"
 #include "sim/simulator.h"
 
 namespace quadtune {
-
-// A user error in an experiment file, a waypoint CSV or a --set override (exit code 2).
-class ConfigError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
 
 // The experiment's merged TOML document (the file, what it extends, --params, --set), kept for the
 // layers above that own the other top-level tables ([tune], [verify]: experiments/workflows/

@@ -7,10 +7,12 @@
 //   columns = measured: x_meas y_meas z_meas phi_meas theta_meas psi_meas only -- what a real
 //                       flight's sensors give; velocities and body rates are not observed and are
 //                       stored as NaN (identify() estimates them per segment).
-// Accepted: a UTF-8 byte-order mark, CRLF or LF line endings, spaces or tabs around a cell,
-// trailing empty lines. Rejected, with ConfigError "file:line: column: found X, expected Y" (line
-// 1 is the header): a missing or repeated column, a row with another number of cells than the
-// header, an empty, non-numeric or non-finite cell in a column read, t not increasing or not
+// Read through the CSV reader (experiments/io/csv.h), which states the format. Accepted: a UTF-8
+// byte-order mark, CRLF or LF line endings, spaces or tabs around a cell, trailing empty lines.
+// Rejected, with ConfigError "file:line: column: found X, expected Y" (line 1 is the header): a
+// missing or repeated column, a row with another number of cells than the header, an empty,
+// non-numeric ("expected a number") or non-finite ("expected a finite number") cell in a column
+// read, t not increasing or not
 // stepping by the control period (|t_k - t_{k-1} - h| <= 1e-9 h plus 4 ulp of t), fewer rows than
 // `min_rows`, a path that is not a regular file.
 #pragma once
