@@ -7,7 +7,11 @@ add_custom_target(quadtune_version
   COMMENT "Recording the git commit in version.h")
 find_package(OpenSSL REQUIRED)
 add_library(quadtune_io
-  config.cpp          # experiment files, --params, --set -> Scenario (the key registry)
+  config.cpp          # experiment files: the TOML overlay (extends, --params, --set) and the loader
+  registry_reader.cpp # the keys of an experiment file -> Scenario (the key registry, sim/keys.h)
+  waypoints.cpp       # waypoint CSV files
+  fel_weights.cpp     # FEL weights JSON
+  input_file.cpp      # reading input files (regular, within a size limit) and hashing them
   csv.cpp             # the CSV reader (libfccp): waypoints, flight logs, timeseries for figures
   flight_log.cpp      # timeseries.csv -> FlightLog (identify)
   output.cpp          # numbers, CSV sinks, metrics.csv

@@ -13,6 +13,9 @@
 #include <nlohmann/json.hpp>
 
 #include "experiments/io/config_error.h"
+#include "experiments/io/fel_weights.h"  // the parts of the formats an experiment file names
+#include "experiments/io/input_file.h"
+#include "experiments/io/waypoints.h"
 #include "sim/simulator.h"
 
 namespace quadtune {
@@ -50,21 +53,5 @@ nlohmann::json scenario_to_json(const Scenario& s);
 // SHA-256 of the resolved configuration, with files entering by their contents' hash only (not
 // by how their path was spelled).
 std::string config_hash(const nlohmann::json& resolved);
-
-// Reads a waypoint CSV with header `t,x,y,z,psi` (s, m, m, m, rad). Throws ConfigError naming the
-// file and the line of the first problem.
-std::vector<Waypoint> read_waypoints_csv(const std::filesystem::path& file);
-
-// FEL weights as JSON ({"phi": {"hidden":H,"w1":[...],"b1":[...],"w2":[...],"b2":x}, ...}) and back.
-nlohmann::json fel_weights_to_json(const std::array<FelWeights, 3>& w);
-std::array<FelWeights, 3> fel_weights_from_json(const nlohmann::json& j, const std::string& source);
-
-std::string sha256_hex(const std::string& data);
-
-// The whole file as bytes: a regular file (a link to one is followed) of at most 64 MiB; throws
-// ConfigError "<path>: found <what it is>, expected <what>" otherwise, or when it cannot be read.
-std::string read_text_file(const std::filesystem::path& path, const std::string& what);
-// The same for a CSV input (waypoints, a flight log): a regular file of at most 256 MiB.
-std::string read_csv_file(const std::filesystem::path& path, const std::string& what);
 
 }  // namespace quadtune
