@@ -62,7 +62,7 @@ quadtune_test(test_verification
 
 # experiments/io/: experiment files, provenance, plots.
 quadtune_test(test_io
-  SOURCES io/test_config.cpp io/test_provenance.cpp io/test_plot.cpp
+  SOURCES io/test_config.cpp io/test_csv.cpp io/test_provenance.cpp io/test_plot.cpp
   LIBS quadtune::experiments)
 
 # experiments/workflows/: the tune run's files, the verify run (its files and the verify command

@@ -7,7 +7,12 @@ add_custom_target(quadtune_version
   COMMENT "Recording the git commit in version.h")
 find_package(OpenSSL REQUIRED)
 add_library(quadtune_io
-  config.cpp          # experiment files, --params, --set -> Scenario (the key registry)
+  config.cpp          # experiment files: the TOML overlay (extends, --params, --set) and the loader
+  registry_reader.cpp # the keys of an experiment file -> Scenario (the key registry, sim/keys.h)
+  waypoints.cpp       # waypoint CSV files
+  fel_weights.cpp     # FEL weights JSON
+  input_file.cpp      # reading input files (regular, within a size limit) and hashing them
+  csv.cpp             # the CSV reader (libfccp): waypoints, flight logs, timeseries for figures
   flight_log.cpp      # timeseries.csv -> FlightLog (identify)
   output.cpp          # numbers, CSV sinks, metrics.csv
   output_folder.cpp   # staged, locked, swapped output folders
@@ -21,7 +26,8 @@ target_include_directories(quadtune_io PUBLIC "${PROJECT_SOURCE_DIR}" "${CMAKE_C
 target_link_libraries(quadtune_io
   PUBLIC quadtune::sim nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus
   PRIVATE FastCppCsvParser::FastCppCsvParser OpenSSL::Crypto Boost::headers)
-# libfccp's csv.h copies the file name for its error messages with a bounded strncpy.
+# libfccp's csv.h copies the file name for its error messages with a bounded strncpy; csv.cpp is
+# the one file that includes it.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-  set_source_files_properties(config.cpp flight_log.cpp PROPERTIES COMPILE_OPTIONS "-Wno-stringop-truncation")
+  set_source_files_properties(csv.cpp PROPERTIES COMPILE_OPTIONS "-Wno-stringop-truncation")
 endif()
