@@ -201,6 +201,7 @@ std::vector<DisturbanceTerm> load_disturbances(Section& d, const PlantParams& pl
     if (unit == "rad/s^2") {
       const double I = t.channel == DisturbanceChannel::kPhi ? plant.Ix : t.channel == DisturbanceChannel::kTheta ? plant.Iy : plant.Iz;
       amp *= I;  // an angular acceleration becomes the torque that produces it
+      t.angular_value = raw;  // disturbances.angular_unit = "torque" reads it as N m instead (acting_disturbances)
     }
     if (!std::isfinite(amp))
       s.fail(s.node("amplitude"), "amplitude", fmt(raw) + " " + unit,
@@ -429,8 +430,13 @@ void read_key(const toml::node& n, const KeySpec& k, Scenario& sc, const std::st
   auto number = [&](const toml::node& v, const std::string& name, bool inf_ok) {
     double x;
     if (inf_ok) {
-      if (auto s = v.as_string(); s && s->get() == "inf") return kInf;
-      if (auto f = v.as_floating_point(); f && f->get() == kInf) return kInf;
+      double inf = 0.0;
+      if (auto s = v.as_string(); s && (s->get() == "inf" || s->get() == "-inf")) inf = s->get() == "inf" ? kInf : -kInf;
+      if (auto f = v.as_floating_point(); f && std::isinf(f->get())) inf = f->get();
+      if (inf != 0.0) {
+        if (!k.allows_infinite(inf)) fail(name, describe(v));
+        return inf;
+      }
     }
     if (auto i = v.as_integer()) x = static_cast<double>(i->get());
     else if (auto f = v.as_floating_point()) x = f->get();
@@ -441,11 +447,12 @@ void read_key(const toml::node& n, const KeySpec& k, Scenario& sc, const std::st
   switch (k.type) {
     case KeyType::kNumber: *k.numbers(sc) = number(n, k.name, false); return;
     case KeyType::kNumberOrInf: *k.numbers(sc) = number(n, k.name, true); return;
-    case KeyType::kVector3: {
+    case KeyType::kVector3:
+    case KeyType::kVector4: {
       auto a = n.as_array();
-      if (!a || a->size() != 3) fail(k.name, describe(n));
+      if (!a || a->size() != static_cast<std::size_t>(k.size())) fail(k.name, describe(n));
       double* out = k.numbers(sc);
-      for (int i = 0; i < 3; ++i) out[i] = number(*a->get(i), k.name + "[" + std::to_string(i) + "]", false);
+      for (int i = 0; i < k.size(); ++i) out[i] = number(*a->get(i), k.name + "[" + std::to_string(i) + "]", false);
       return;
     }
     case KeyType::kInteger: {
@@ -885,8 +892,16 @@ nlohmann::json scenario_to_json(const Scenario& s) {
     json v;
     switch (k.type) {
       case KeyType::kNumber: v = *k.numbers(m); break;
-      case KeyType::kNumberOrInf: v = std::isinf(*k.numbers(m)) ? json("inf") : json(*k.numbers(m)); break;
-      case KeyType::kVector3: v = json::array({k.numbers(m)[0], k.numbers(m)[1], k.numbers(m)[2]}); break;
+      case KeyType::kNumberOrInf: {
+        const double x = *k.numbers(m);
+        v = std::isinf(x) ? json(x > 0 ? "inf" : "-inf") : json(x);
+        break;
+      }
+      case KeyType::kVector3:
+      case KeyType::kVector4:
+        v = json::array();
+        for (int i = 0; i < k.size(); ++i) v.push_back(k.numbers(m)[i]);
+        break;
       case KeyType::kInteger: v = k.get_int(s); break;
       case KeyType::kBoolean: v = *k.flag(m); break;
       case KeyType::kString: v = k.get_text(s); break;
@@ -895,7 +910,8 @@ nlohmann::json scenario_to_json(const Scenario& s) {
     j[json::json_pointer("/" + std::regex_replace(k.name, std::regex("\\."), "/"))] = v;
   }
   json terms = json::array();
-  for (const auto& d : s.disturbances) {
+  // The terms as they act (angular_unit applied), in SI.
+  for (const auto& d : acting_disturbances(s.disturbances, s.plant, s.disturbance_angular_unit)) {
     static constexpr const char* ch[] = {"z", "phi", "theta", "psi"};
     static constexpr const char* sh[] = {"constant", "sin_cos", "sine"};
     auto t_or = [](double v) { return std::isfinite(v) ? json(v) : json(v > 0 ? "inf" : "-inf"); };

@@ -97,6 +97,7 @@ void TimeseriesCsvSink::begin(std::span<const std::string> extra) {
       "u_pid_phi,u_pid_theta,u_pid_psi,u_nn_phi,u_nn_theta,u_nn_psi,mass,d_z,d_phi,d_theta,d_psi,"
       "T_cmd,tau_phi_cmd,tau_theta_cmd,tau_psi_cmd,phi_ref_cmd,theta_ref_cmd";
   for (const auto& c : extra) buf_ += "," + c;
+  buf_ += ",p_meas,q_meas,r_meas";  // added later than the controller columns: columns are only appended
   buf_ += '\n';
 }
 
@@ -128,6 +129,7 @@ void TimeseriesCsvSink::record(const StepRecord& r, std::span<const double> extr
   put(r.phi_ref_cmd);
   put(r.theta_ref_cmd);
   for (double v : extra) put(v);
+  for (double v : r.rates_meas) put(v);
   buf_.back() = '\n';
   if (buf_.size() > (1u << 20)) {
     file_.write(buf_);

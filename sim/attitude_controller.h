@@ -20,6 +20,9 @@ struct AttitudeInput {
   Axes ref_ahead1{};  // alpha_r(k+1): the reference one control step ahead (rad), eq. (29)
   Axes ref_ahead2{};  // alpha_r(k+2): two control steps ahead (rad), eq. (29)
   Axes meas{};      // measured phi, theta, psi (rad), true + noise
+  // Measured Euler rates d(phi, theta, psi)/dt (rad/s): eq. (3) at the measured angles and the
+  // gyro's body rates p, q, r (true + noise.rate_std). Read by attitude.derivative = "gyro" only.
+  Axes euler_rate_meas{};
 };
 
 struct AttitudeOutput {

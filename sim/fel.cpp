@@ -127,6 +127,19 @@ QUADTUNE_FEL_CLONES void update_units(double* __restrict w0, double* __restrict 
   }
 }
 
+// K / s^2 = 1 + sum_i o_i^2 + xx1 sum_i (v_i (1 - o_i^2))^2 (n a multiple of 4), fixed order as dot4.
+QUADTUNE_FEL_CLONES double kernel_over_s2(const double* __restrict v, const double* __restrict o, int n, double xx1) {
+  double a[4] = {0.0, 0.0, 0.0, 0.0}, b[4] = {0.0, 0.0, 0.0, 0.0};
+  for (int i = 0; i < n; i += 4) {
+    for (int j = 0; j < 4; ++j) {
+      const double oi = o[i + j], d = v[i + j] * (1.0 - oi * oi);
+      a[j] += oi * oi;
+      b[j] += d * d;
+    }
+  }
+  return 1.0 + ((a[0] + a[1]) + (a[2] + a[3])) + xx1 * ((b[0] + b[1]) + (b[2] + b[3]));
+}
+
 // After update_units, o = tanh(net_old) and net = net_old + delta. When every shift is small,
 // tanh(net_new) follows from o without another tanh:
 //  - |delta| <= 2^-20: the Taylor series tanh(a + d) = o + (1 - o^2) d (1 - o d) + R with
@@ -182,12 +195,12 @@ double FelNetwork::output(const std::array<double, 3>& x) const {
   return scale_ * (((s[0] + s[1]) + (s[2] + s[3])) + b2_);
 }
 
-void FelNetwork::gradient(const std::array<double, 3>& x, double u_fb, FelGradient& g) const {
+void FelNetwork::gradient(const std::array<double, 3>& x, double e, FelGradient& g) const {
   const std::size_t h = static_cast<std::size_t>(hidden_);
   g.w1.resize(3 * h);
   g.b1.resize(h);
   g.w2.resize(h);
-  const double gn2 = -u_fb * scale_;  // dE/dnet2 = dE/du_fb * du_fb/du_nn * du_nn/dnet2 = u_fb * (-1) * s
+  const double gn2 = -e * scale_;  // dE/dnet2 = dE/de * de/dy * dy/dnet2 = e * (-1) * s
   const double* w0 = w1c(0);
   const double* w1 = w1c(1);
   const double* w2c = w1c(2);
@@ -203,16 +216,32 @@ void FelNetwork::gradient(const std::array<double, 3>& x, double u_fb, FelGradie
   g.b2 = gn2;
 }
 
-double FelNetwork::step(const std::array<double, 3>& x, double u_fb, double eta) {
-  const double g = -scale_ * u_fb;  // dE/dnet2 at W(k)
+double FelNetwork::kernel(const std::array<double, 3>& x) const {
+  const double xx1 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + 1.0;
+  double so = 0.0, sv = 0.0;
+  for (int i = 0; i < hidden_; ++i) {
+    const double o = std::tanh(w1c(0)[i] * x[0] + w1c(1)[i] * x[1] + w1c(2)[i] * x[2] + b1()[i]);
+    const double d = w2()[i] * (1.0 - o * o);
+    so += o * o;
+    sv += d * d;
+  }
+  return scale_ * scale_ * (1.0 + so + xx1 * sv);
+}
+
+double FelNetwork::step(const std::array<double, 3>& x, double e, double eta) {
   const double xx1 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + 1.0;
   double* net = scratch_.data();
   double* o = net + stride_;
   hidden_net(w1c(0), w1c(1), w1c(2), b1(), net, stride_, x);  // forward with W(k)
   tanh_array(net, o, stride_, fast_);
+  // The normalised step (header): eta_k dE/dnet2 = (eta / (s^2 K')) (-s e) = (eta / K') (-e / s),
+  // K' = K / s^2 >= 1, so that s^2 never has to be formed (it may underflow).
+  const double k_over_s2 = kernel_over_s2(w2(), o, stride_, xx1);
+  last_kernel_ = scale_ * scale_ * k_over_s2;
+  const double g = -e / scale_, eta_k = eta / k_over_s2;
   double* delta = o + stride_;
-  update_units(w1c(0), w1c(1), w1c(2), b1(), w2(), net, o, stride_, x[0], x[1], x[2], g, eta, xx1, delta);
-  b2_ -= eta * g;
+  update_units(w1c(0), w1c(1), w1c(2), b1(), w2(), net, o, stride_, x[0], x[1], x[2], g, eta_k, xx1, delta);
+  b2_ -= eta_k * g;
   // Forward with W(k+1): from the shift of net1 where it is small (fast mode), else anew.
   if (!(fast_ && tanh_after_small_shift(delta, o, stride_))) tanh_array(net, o, stride_, fast_);
   return scale_ * (dot4(w2(), o, stride_) + b2_);
@@ -265,8 +294,11 @@ void FelNetwork::set_weights(const FelWeights& w) {
 // ---------------------------------------------------------------------------------------------
 namespace {
 
-const FelOptions& checked(const FelOptions& opt, const AttitudePidGains& gains, double h) {
+const FelOptions& checked(const FelOptions& opt, const AttitudePidGains& gains, double h, const Axes& u_max) {
   std::string err;
+  for (int a = 0; a < 3; ++a)
+    if (!(std::isfinite(u_max[a]) && u_max[a] > 0.0))
+      throw std::invalid_argument(std::string("FelAttitude: u_max[") + kAxisName[a] + "] must be finite and > 0 (N m), got " + num(u_max[a]));
   if (!opt.IsValid(&err)) throw std::invalid_argument("FelAttitude: " + err);
   if (!validate(gains, &err)) throw std::invalid_argument("FelAttitude: PID gains: " + err);
   if (!(std::isfinite(h) && h > 0.0)) throw std::invalid_argument("FelAttitude: h must be finite and > 0 (s), got " + num(h));
@@ -280,20 +312,23 @@ FelNetwork make_net(const FelOptions& o, Rng& rng) {
 }  // namespace
 
 // Braced initialisers run left to right, so the networks are drawn phi, theta, psi.
-FelAttitude::FelAttitude(const FelOptions& opt, const AttitudePidGains& pid_gains, double h, Rng& init_rng)
-    : opt_(checked(opt, pid_gains, h)),
+FelAttitude::FelAttitude(const FelOptions& opt, const AttitudePidGains& pid_gains, double h, Rng& init_rng,
+                         const Axes& u_max_Nm, const DerivativeOptions& derivative)
+    : opt_(checked(opt, pid_gains, h, u_max_Nm)),
       gains_(pid_gains),
-      pid_{Pid(h), Pid(h), Pid(h)},
+      u_max_(u_max_Nm),
+      pid_{Pid(h, derivative), Pid(h, derivative), Pid(h, derivative)},
       net_{make_net(opt_, init_rng), make_net(opt_, init_rng), make_net(opt_, init_rng)} {}
 
 AttitudeOutput FelAttitude::update(const AttitudeInput& in) {
   AttitudeOutput out;
   const double bound = opt_.learning_signal_bound;
   for (int a = 0; a < 3; ++a) {
-    const double u_pid = pid_[a].update(in.ref[a] - in.meas[a], gains_[a]);  // (38)
+    const double u_pid = pid_[a].update(in.ref[a] - in.meas[a], gains_[a], in.ref[a], in.euler_rate_meas[a]);  // (38)
     const double signal = std::clamp(u_pid, -bound, bound);
     out.u_fb[a] = u_pid;
-    out.u_nn[a] = net_[a].step({in.ref[a], in.ref_ahead1[a], in.ref_ahead2[a]}, signal, opt_.learning_rate[a]);
+    // Normalised command units (header): the network sees u_pid / u_max and outputs u_nn / u_max.
+    out.u_nn[a] = u_max_[a] * net_[a].step({in.ref[a], in.ref_ahead1[a], in.ref_ahead2[a]}, signal / u_max_[a], opt_.learning_rate[a]);
   }
   return out;
 }

@@ -3,24 +3,37 @@
 //
 // Per axis alpha in {phi, theta, psi}, one 3-H-1 network maps the reference window
 //   x(k) = [alpha_r(k), alpha_r(k+1), alpha_r(k+2)]^T                         (29)  (rad)
-// to a feedforward torque:
+// to a feedforward torque in normalised command units (fractions of the axis' torque limit
+// u_max = limits.torque_max of that axis; not in the paper, see below):
 //   net1 = W1 x + b1,  o1 = tanh(net1),  net2 = W2 o1 + b2,                   (30)
-//   u_nn = s * net2                          (s = output_scale, NOT in the paper, see FelOptions)
-// and is trained online on the PID command (the "feedback error"):
-//   E = u_pid^2 / 2,  u_pid = tau - u_nn  =>  du_pid/du_nn = -1                (31)
-//   dE/dW2 = -s u_pid o1^T,                  dE/db2 = -s u_pid                (33)
-//   dE/dW1 = -s u_pid (W2^T .* (1 - o1.^2)) x^T, dE/db1 = -s u_pid W2^T .* (1 - o1.^2)  (35)
-//   W(k+1) = W(k) - eta dE/dW(k)                                              (36), (37)
+//   y = s * net2,  u_nn = u_max * y                  (s = output_scale, NOT in the paper)
+// and is trained online on the PID command (the "feedback error"), normalised the same way:
+//   e_n = u_pid / u_max,  E = e_n^2 / 2,  de_n/dy = -1                         (31)
+//   dE/dW2 = -s e_n o1^T,                  dE/db2 = -s e_n                     (33)
+//   dE/dW1 = -s e_n (W2^T .* (1 - o1.^2)) x^T, dE/db1 = -s e_n W2^T .* (1 - o1.^2)  (35)
+//   W(k+1) = W(k) - eta_k dE/dW(k),  eta_k = eta / K(k)                       (36), (37)
+//   K(k) = |dy/dW|^2 = s^2 (1 + sum_i o1_i^2 + (|x|^2 + 1) sum_i (W2_i (1 - o1_i^2))^2)
 //   tau = u_pid + u_nn                                                        (39)
-// The factor s in (33), (35) is the chain rule through u_nn = s net2; with s = 1 they are the
-// paper's equations. E is differentiated with tau held fixed (the plant is not differentiated).
+// The factor s in (33), (35) is the chain rule through y = s net2; with s = 1 and K = 1 they are
+// the paper's equations in normalised units. E is differentiated with tau held fixed (the plant is
+// not differentiated).
+//
+// Why eta / K (normalised LMS; assumed, the paper uses eta itself): to first order the step moves
+// the network's output at the current input by eta_k K e_n = eta e_n, i.e. u_nn(x(k)) moves by
+// eta * u_pid(k) (N m), whatever s, H, the weights or u_max (first order in the weight change,
+// which is ~ eta e_n / s: a very small s makes the weights move far and the step nonlinear). So the paper's "0 < eta <= 1" bounds
+// the adaptation: eta is the fraction of the current feedback command the network absorbs per
+// control step (eta / h per second), and eta = 1 absorbs all of it. Without the division (and in
+// N m, as before) the output moved by eta K u_pid per step with K ~ 40 s^2 (H = 100, +-1 hidden
+// weights): the effective gain was ~40 eta s^2, which the tuner drove to ~1e-9 (no learning at
+// all), and eta <= 1 bounded nothing.
 //
 // Order within control step k (paper: "Before the neural controller's input is transformed into
 // a control signal during each iteration, its weights and biases are adjusted"):
 //   1. u_pid(k) from eq. (38) on e(k) = alpha_r(k) - alpha_meas(k);
-//   2. forward pass of x(k) with W(k) gives o1 (and u_nn with W(k), which is not used);
-//   3. gradient (33), (35) with the learning signal u_pid(k); update (37) to W(k+1);
-//   4. u_nn(k) = network output for x(k) with W(k+1); the command is u_pid(k) + u_nn(k).
+//   2. forward pass of x(k) with W(k) gives o1 (and y with W(k), which is not used), and K(k);
+//   3. gradient (33), (35) with the learning signal e_n(k); update (37) to W(k+1);
+//   4. u_nn(k) = u_max * network output for x(k) with W(k+1); the command is u_pid(k) + u_nn(k).
 #pragma once
 
 #include <array>
@@ -95,22 +108,21 @@ inline double fast_tanh(double x) {
 struct FelOptions {
   // Hidden units H per axis network (paper: 100).
   int hidden = 100;
-  // eta per axis (phi, theta, psi) in eq. (37). Paper: "between 0 and 1", no value given.
-  // 0 freezes the network (evaluation of warm-started weights). Placeholder default; the
-  // experiment file sets it.
+  // eta per axis (phi, theta, psi) in eq. (37). Paper: "between 0 and 1", no value given. With
+  // the normalised step it is the fraction of the current feedback command that the network
+  // absorbs per control step at the current input (first order; header). 0 freezes the network
+  // (evaluation of warm-started weights). Placeholder default; the experiment file sets it.
   Axes learning_rate = {0.1, 0.1, 0.1};
-  // s in u_nn = s * net2 (N m per unit of net2). NOT in the paper: with +-1 initialisation,
-  // 100 tanh units give net2 of RMS about 3, i.e. 3 N m at s = 1, hundreds of times what a 0.43 kg
-  // drone (I ~ 2e-3 kg m^2) can take. It multiplies the gradients (33), (35) (chain rule), so
-  // the adaptation speed scales with eta s^2: on the double-integrator test of
-  // tests/test_fel.cpp, s = 1e-3 shows no visible learning in 120 s for any eta <= 1, while
-  // s = 0.1, eta = 0.1 takes over ~90 % of the torque; s = 1 diverges for eta >= 0.3 (for
-  // eta >= 0.1 with init_output_range = 1).
+  // s in y = s * net2, u_nn = u_max * y (dimensionless: fractions of the torque limit per unit of
+  // net2; before the normalised step it was N m per unit of net2). NOT in the paper: with +-1
+  // initialisation, 100 tanh units give net2 of RMS about 3, i.e. three times the torque limit at
+  // s = 1. With the normalised step (eta / K, header) the adaptation speed does not depend on s;
+  // s sets the size of the initial output (with init_output_range) and of a unit of W2.
   double output_scale = 1e-3;
   // W1, b1 drawn uniform in [-init_range, init_range] (paper: 1).
   double init_range = 1.0;
   // W2, b2 drawn uniform in [-init_output_range, init_output_range] (paper: 1). With 1 the
-  // initial u_nn is a random torque bias (RMS 3.0 s N m over seeds, H = 100) that the PID must
+  // initial u_nn is a random torque bias (RMS 3.0 s u_max over seeds, H = 100) that the PID must
   // cancel first; 0 starts the network silent (W1 still learns once W2 has moved).
   double init_output_range = 1.0;
   // The learning signal is clamp(u_pid, -bound, bound) (N m); only the training uses it, the
@@ -158,23 +170,29 @@ class FelNetwork {
   double output_scale() const { return scale_; }
   bool uses_fast_tanh() const { return fast_; }
 
-  // u_nn = s (W2 tanh(W1 x + b1) + b2) (N m), forward only; uses fast_tanh if enabled.
+  // y = s (W2 tanh(W1 x + b1) + b2) (normalised command units), forward only; uses fast_tanh if
+  // enabled.
   double output(const std::array<double, 3>& x) const;
 
-  // dE/dW for E = u_fb^2 / 2 with u_fb = tau - u_nn(W), tau fixed: eq. (33), (35) and their bias
+  // dE/dW for E = e^2 / 2 with e = y_target - y(W), y_target fixed: eq. (33), (35) and their bias
   // counterparts, times s. Always uses std::tanh (it is the reference the tests compare with).
   // g is resized to H.
-  void gradient(const std::array<double, 3>& x, double u_fb, FelGradient& g) const;
+  void gradient(const std::array<double, 3>& x, double e, FelGradient& g) const;
 
-  // One control step in the paper's order: forward pass on x(k) with W(k), gradient with the
-  // learning signal u_fb(k), W(k+1) = W(k) - eta grad (37), and returns u_nn(k) computed with
-  // W(k+1) (N m). W1 is read once: after the rank-one update of W1, b1,
-  //   net1_new = W1_new x + b1_new = net1 - eta delta (|x|^2 + 1),  delta = dE/db1,
+  // K(x) = |dy/dW|^2 at x (the sum of the squared gradient entries for e = 1), std::tanh.
+  double kernel(const std::array<double, 3>& x) const;
+
+  // One control step in the paper's order: forward pass on x(k) with W(k), K(k), gradient with
+  // the learning signal e(k) (normalised units), W(k+1) = W(k) - (eta / K(k)) grad (37), and
+  // returns y(k) computed with W(k+1). W1 is read once: after the rank-one update of W1, b1,
+  //   net1_new = W1_new x + b1_new = net1 - eta_k delta (|x|^2 + 1),  delta = dE/db1,
   // so the second forward pass needs no product with W1. This differs from a literal second
   // pass only by rounding (tests: <= 1e-12 relative over a 6000-step run; seen ~1e-15).
   // The tanh loops run as AVX2 on x86-64 CPUs that have it (runtime dispatch, no FMA), with
   // the same IEEE operations per element as the SSE2 code, so results do not depend on it.
-  double step(const std::array<double, 3>& x, double u_fb, double eta);
+  double step(const std::array<double, 3>& x, double e, double eta);
+  // K(k) of the last step() (0 before the first): for diagnostics.
+  double last_kernel() const { return last_kernel_; }
 
   FelWeights weights() const;
   // Throws std::invalid_argument (naming the field, the expected and the found size) unless
@@ -191,11 +209,12 @@ class FelNetwork {
 
   int hidden_;
   int stride_;    // hidden_ rounded up to a multiple of 8
-  double scale_;  // s (N m)
+  double scale_;  // s (normalised command units per unit of net2)
   bool fast_;
   std::vector<double> buf_;      // [W1 col 0 | W1 col 1 | W1 col 2 | b1 | W2], each stride_ long
   std::vector<double> scratch_;  // [net1 | o1 | delta net1], each stride_ long: per-step work space
   double b2_ = 0.0;
+  double last_kernel_ = 0.0;
 };
 
 // FEL attitude controller: tau_alpha = u_pid_alpha + u_nn_alpha (39) per axis, PID (38) as the
@@ -203,12 +222,17 @@ class FelNetwork {
 class FelAttitude final : public AttitudeController {
  public:
   // Networks for phi, theta, psi are drawn in that order from init_rng (see FelNetwork).
-  // Throws std::invalid_argument if opt, the gains or h (s, > 0) are invalid.
-  FelAttitude(const FelOptions& opt, const AttitudePidGains& pid_gains, double h, Rng& init_rng);
+  // u_max_Nm: the normalisation per axis (N m, > 0; the simulator passes limits.torque_max).
+  // derivative: the PID's D term source (sim/pid.h).
+  // Throws std::invalid_argument if opt, the gains, h (s, > 0) or u_max are invalid.
+  FelAttitude(const FelOptions& opt, const AttitudePidGains& pid_gains, double h, Rng& init_rng,
+              const Axes& u_max_Nm = {1.0, 1.0, 1.0}, const DerivativeOptions& derivative = {});
 
   // Per axis a: u_pid = Pid(38) on ref - meas; signal = clamp(u_pid, +-learning_signal_bound);
-  // u_nn = net.step([ref, ref_ahead1, ref_ahead2], signal, eta_a). out.u_fb = u_pid (unclipped).
+  // u_nn = u_max_a net.step([ref, ref_ahead1, ref_ahead2], signal / u_max_a, eta_a).
+  // out.u_fb = u_pid (unclipped).
   AttitudeOutput update(const AttitudeInput& in) override;
+  const Axes& u_max() const { return u_max_; }
 
   std::array<FelWeights, 3> weights() const;
   void set_weights(const std::array<FelWeights, 3>& w);  // throws as FelNetwork::set_weights
@@ -217,6 +241,7 @@ class FelAttitude final : public AttitudeController {
  private:
   FelOptions opt_;
   AttitudePidGains gains_;
+  Axes u_max_;  // normalisation per axis (N m)
   std::array<Pid, 3> pid_;
   std::array<FelNetwork, 3> net_;
 };

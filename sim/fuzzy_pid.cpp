@@ -17,7 +17,7 @@ using AlphaTable = std::array<std::array<int, kNumFuzzySets>, kNumFuzzySets>;
 constexpr FuzzyOut S = FuzzyOut::S;
 constexpr FuzzyOut B = FuzzyOut::B;
 
-// Kp' rules (Zhao et al. 1993), rows e = NB..PB, columns de = NB..PB.
+// Kp' rules (Zhao, Tomizuka & Isaka 1993), rows e = NB..PB, columns de = NB..PB.
 constexpr Table kKpPrime = {{
     {B, B, B, B, B, B, B},  // NB
     {S, B, B, B, B, B, S},  // NM
@@ -28,15 +28,18 @@ constexpr Table kKpPrime = {{
     {B, B, B, B, B, B, B},  // PB
 }};
 
-constexpr Table complement(const Table& t) {
-  Table c{};
-  for (int i = 0; i < kNumFuzzySets; ++i)
-    for (int j = 0; j < kNumFuzzySets; ++j) c[i][j] = t[i][j] == S ? B : S;
-  return c;
-}
-
-// Kd' rules: the complement of Kp' in every cell (a large Kp goes with a small Kd).
-constexpr Table kKdPrime = complement(kKpPrime);
+// Kd' rules: Zhao, Tomizuka & Isaka 1993, Fig. 5, rows e = NB..PB, columns de = NB..PB. Not the
+// complement of Kp' (9 of the 49 cells differ: NM/PM at de = NM, PM; NS/PS at de = NS, PS; ZO at
+// de = ZO): around the set point the derivative gain is Big, at a large error it is Small.
+constexpr Table kKdPrime = {{
+    {S, S, S, S, S, S, S},  // NB
+    {B, B, S, S, S, B, B},  // NM
+    {B, B, B, S, B, B, B},  // NS
+    {B, B, B, B, B, B, B},  // ZO
+    {B, B, B, S, B, B, B},  // PS
+    {B, B, S, S, S, B, B},  // PM
+    {S, S, S, S, S, S, S},  // PB
+}};
 
 // alpha = Ti / Td rules, rows e = NB..PB, columns de = NB..PB.
 constexpr AlphaTable kAlpha = {{
@@ -53,7 +56,8 @@ constexpr AlphaTable kAlpha = {{
 constexpr bool rows_symmetric() {
   for (int i = 0; i < kNumFuzzySets; ++i)
     for (int j = 0; j < kNumFuzzySets; ++j)
-      if (kKpPrime[i][j] != kKpPrime[6 - i][j] || kAlpha[i][j] != kAlpha[6 - i][j]) return false;
+      if (kKpPrime[i][j] != kKpPrime[6 - i][j] || kKdPrime[i][j] != kKdPrime[6 - i][j] || kAlpha[i][j] != kAlpha[6 - i][j])
+        return false;
   return true;
 }
 static_assert(rows_symmetric(), "rule rows for N and P sets of the same size must be equal");
@@ -173,8 +177,8 @@ ScheduledGains schedule_gains(const FuzzyAxisOptions& o, double e, double de) {
   return g;
 }
 
-FuzzyPidAttitude::FuzzyPidAttitude(const FuzzyPidOptions& options, double h)
-    : options_(options), pid_{Pid(h), Pid(h), Pid(h)} {
+FuzzyPidAttitude::FuzzyPidAttitude(const FuzzyPidOptions& options, double h, const DerivativeOptions& derivative)
+    : options_(options), pid_{Pid(h, derivative), Pid(h, derivative), Pid(h, derivative)} {
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument(error);
   if (!std::isfinite(h) || !(h > 0.0))
@@ -187,8 +191,9 @@ AttitudeOutput FuzzyPidAttitude::update(const AttitudeInput& in) {
   AttitudeOutput out;  // u_nn stays 0
   for (int a = 0; a < 3; ++a) {
     const double e = in.ref[a] - in.meas[a];
-    gains_[a] = schedule_gains(options_.axes[a], e, pid_[a].difference(e));
-    out.u_fb[a] = pid_[a].update(e, {gains_[a].kp, gains_[a].ki, gains_[a].kd});
+    const double r = in.ref[a], w = in.euler_rate_meas[a];
+    gains_[a] = schedule_gains(options_.axes[a], e, pid_[a].difference(e, r, w));
+    out.u_fb[a] = pid_[a].update(e, {gains_[a].kp, gains_[a].ki, gains_[a].kd}, r, w);
   }
   return out;
 }

@@ -1,10 +1,11 @@
 // Fuzzy gain-scheduled PID attitude controller: the paper's fuzzy-PID baseline, its ref. [5]:
 //   Z.-Y. Zhao, M. Tomizuka, S. Isaka, "Fuzzy gain scheduling of PID controllers",
 //   IEEE Trans. Syst. Man Cybern. 23(5), 1392-1398, 1993, doi:10.1109/21.260670.
-// Rule base and output sets as written in shared/reference/domain-notes.md.
+// Rule base: Kp' and alpha as in Zhao et al. 1993; Kd' as in their Fig. 5.
 //
 // Per axis and control step k, with e(k) = alpha_ref(k) - alpha_meas(k) (rad) and
-// de(k) = e(k) - e(k-1) (rad per step, 0 at k = 0):
+// de(k) = e(k) - e(k-1) (rad per step, 0 at k = 0) -- Zhao's input; with attitude.derivative
+// "gyro" or "filtered", de(k) = h D_k, the chosen de/dt estimate times h (sim/pid.h):
 //  1. Fuzzification. e and de each have 7 triangular sets NB NM NS ZO PS PM PB (index 0..6),
 //     evenly spaced over [-x_max, x_max] (x_max = e_max or de_max): centre c_i = (i - 3) x_max / 3,
 //     each triangle reaching 0 at its neighbours' centres. NB is 1 for x <= -x_max and PB is 1 for
@@ -18,9 +19,8 @@
 //  5. Gains: Kp = (Kp_max - Kp_min) Kp' + Kp_min, Kd = (Kd_max - Kd_min) Kd' + Kd_min,
 //     Ki = Kp^2 / (alpha Kd)  (Zhao's Ti = alpha Td with Td = Kd / Kp).
 //  6. Command: the paper's eq. (38) with the scheduled gains of step k,
-//       u(k) = Kp(k) e(k) + Ki(k) h sum_{j<=k} e(j) + Kd(k) (e(k) - e(k-1)) / h,
+//       u(k) = Kp(k) e(k) + Ki(k) h sum_{j<=k} e(j) + Kd(k) de(k) / h,
 //     computed by Pid (sim/pid.h), so the integral is the position-form sum times the current Ki.
-// Since D_ij is the complement of C_ij and a rule's Small and Big values sum to 1, Kp' + Kd' = 1.
 #pragma once
 
 #include <array>
@@ -64,7 +64,7 @@ enum class FuzzyOut { S, B };  // Small, Big
 // Rule consequents, rows ie = e's set, columns ide = de's set, both 0..6 = NB..PB.
 // Throw std::out_of_range for an index outside 0..6.
 FuzzyOut kp_prime_rule(int ie, int ide);
-FuzzyOut kd_prime_rule(int ie, int ide);  // the complement of kp_prime_rule in every cell
+FuzzyOut kd_prime_rule(int ie, int ide);  // Zhao et al. 1993, Fig. 5 (not the complement of Kp')
 int alpha_rule(int ie, int ide);          // in {2, 3, 4, 5}
 
 // Membership of x in input set `set` (0..6 = NB..PB) of the universe [-x_max, x_max] (step 1).
@@ -94,7 +94,8 @@ class FuzzyPidAttitude final : public AttitudeController {
  public:
   // h: control period (s). Throws std::invalid_argument if !options.IsValid() or h is not finite
   // and > 0.
-  FuzzyPidAttitude(const FuzzyPidOptions& options, double h);
+  // derivative: where de(k) and the D term come from (sim/pid.h; default the paper's difference).
+  FuzzyPidAttitude(const FuzzyPidOptions& options, double h, const DerivativeOptions& derivative = {});
 
   // Step 6 on each axis: out.u_fb = u(k) (N m), out.u_nn = 0.
   AttitudeOutput update(const AttitudeInput& in) override;

@@ -53,8 +53,8 @@ class Registry {
     return k;
   }
   KeySpec& vector3(std::string name, std::string unit, KeyRange range, std::string doc,
-                   std::function<double*(Scenario&)> first) {
-    KeySpec k = base(std::move(name), KeyType::kVector3, std::move(unit), std::move(doc));
+                   std::function<double*(Scenario&)> first, KeyType type = KeyType::kVector3) {
+    KeySpec k = base(std::move(name), type, std::move(unit), std::move(doc));
     k.range = range;
     k.numbers = std::move(first);
     return add(std::move(k));
@@ -216,6 +216,13 @@ std::vector<KeySpec> build_keys() {
   // [disturbances]
   r.boolean("disturbances.enabled", "", [](Scenario& s) -> bool& { return s.disturbances_enabled; });
   r.table_array("disturbances.terms", "array of tables, keys below (disturbances.terms[].*)", "eq. 43-47");
+  r.text("disturbances.angular_unit", {"acceleration", "torque"},
+         "how angle terms written in rad/s^2 (eq. 45-47; the paper gives no unit) act: \"acceleration\" = the torque I x value "
+         "(assumed reading), \"torque\" = the value itself in N m (logged d_* is then the value); N m terms are unaffected",
+         [](const Scenario& s) { return std::string(s.disturbance_angular_unit == AngularDisturbanceUnit::kTorque ? "torque" : "acceleration"); },
+         [](Scenario& s, const std::string& v) {
+           s.disturbance_angular_unit = v == "torque" ? AngularDisturbanceUnit::kTorque : AngularDisturbanceUnit::kAcceleration;
+         });
 
   // [noise]
   r.boolean("noise.enabled", "", [](Scenario& s) -> bool& { return s.noise.enabled; });
@@ -225,6 +232,9 @@ std::vector<KeySpec> build_keys() {
            [](Scenario& s) -> double& { return s.noise.attitude_std_rad; });
   r.number("noise.velocity_std", "m/s", non_negative(), "on vx, vy, vz (own stream)",
            [](Scenario& s) -> double& { return s.noise.velocity_std_mps; });
+  r.number("noise.rate_std", "rad/s", non_negative(),
+           "gyro noise on the body rates p, q, r (own stream \"rate_noise\"; logged p_meas, q_meas, r_meas); paper silent, assumed 0",
+           [](Scenario& s) -> double& { return s.noise.rate_std_radps; });
 
   // [weight_change]
   r.boolean("weight_change.enabled", "", [](Scenario& s) -> bool& { return s.weight_change.enabled; });
@@ -240,6 +250,16 @@ std::vector<KeySpec> build_keys() {
   r.number("limits.tilt_max", "rad", open_closed(0.0, kHalfPi), "on phi_ref, theta_ref",
            [](Scenario& s) -> double& { return s.limits.tilt_max_rad; });
 
+  // [actuators]: not in the paper (assumed model, sim/simulator.h)
+  const std::string plant_model = "a model of the vehicle, not of the controller";
+  fixed(r.vector3("actuators.time_constant", "s", non_negative(),
+                  "first-order lag of [T, tau_phi, tau_theta, tau_psi] after saturation, discrete at the control rate: "
+                  "u_act[k] = u_act[k-1] + (1 - exp(-h / c)) (sat(u_cmd[k - delay_steps]) - u_act[k-1]); 0 = none; assumed (paper: none)",
+                  [](Scenario& s) { return s.actuators.time_constant_s.data(); }, KeyType::kVector4), plant_model);
+  fixed(r.integer<int>("actuators.delay_steps", "control periods", 0, 100000,
+                       "transport delay of the saturated command before the lag; commands before t = 0 equal the first; assumed (paper: none)",
+                       [](Scenario& s) -> int& { return s.actuators.delay_steps; }), plant_model);
+
   // [divergence]
   r.number("divergence.max_tilt", "rad", open(0.0, kHalfPi), "|phi| or |theta| beyond it ends the run (eq. 3 is singular at pi/2)",
            [](Scenario& s) -> double& { return s.divergence.max_tilt_rad; });
@@ -247,6 +267,9 @@ std::vector<KeySpec> build_keys() {
            [](Scenario& s) -> double& { return s.divergence.max_position_error_m; });
   r.number("divergence.max_yaw_error", "rad", positive(), "|psi_ref - psi| beyond it ends the run",
            [](Scenario& s) -> double& { return s.divergence.max_yaw_error_rad; });
+  fixed(r.number_or_inf("divergence.min_altitude", "m", any(),
+                  "z below it ends the run as diverged (the ground); \"-inf\" = off (default, keeps older results); shipped experiments: 0",
+                  [](Scenario& s) -> double& { return s.divergence.min_altitude_m; }), "a bound of the flight, not a controller setting");
 
   // [position_controller]: eq. 22-24
   double PositionGains::*ks[6] = {&PositionGains::k1, &PositionGains::k2, &PositionGains::k3,
@@ -258,6 +281,24 @@ std::vector<KeySpec> build_keys() {
     tune(r.number("position_controller.k" + std::to_string(i + 1), "1/s", positive(), std::string("backstepping gain, ") + kdoc[i],
                   [m](Scenario& s) -> double& { return s.position_gains.*m; }), 0.1, 50.0, true);
   }
+
+  // [attitude]: the D term's de/dt for PID, fuzzy PID and FEL's PID alike (sim/pid.h)
+  r.text("attitude.derivative", {"difference", "gyro", "filtered"},
+         "de/dt of the D term: \"difference\" (eq. 38) (e_k - e_{k-1}) / h; \"gyro\" (r_k - r_{k-1}) / h - w_k, r the tracked "
+         "reference, w the Euler rate from eq. (3) at the measured angles and the gyro's p, q, r; \"filtered\" D_k = D_{k-1} + "
+         "(1 - exp(-2 pi f_c h)) ((e_k - e_{k-1}) / h - D_{k-1}), D_{-1} = 0; all 0 at k = 0 but gyro's -w_0; the fuzzy PID's de(k) is "
+         "h D_k (e_k - e_{k-1} for difference)",
+         [](const Scenario& s) {
+           const DerivativeSource d = s.controller.derivative.source;
+           return std::string(d == DerivativeSource::kGyro ? "gyro" : d == DerivativeSource::kFiltered ? "filtered" : "difference");
+         },
+         [](Scenario& s, const std::string& v) {
+           s.controller.derivative.source = v == "gyro" ? DerivativeSource::kGyro : v == "filtered" ? DerivativeSource::kFiltered
+                                                                                                   : DerivativeSource::kDifference;
+         });
+  tune(r.number("attitude.derivative_cutoff_hz", "Hz", positive(),
+                "f_c of attitude.derivative = \"filtered\" (first-order low-pass on the difference quotient); assumed default",
+                [](Scenario& s) -> double& { return s.controller.derivative.cutoff_hz; }), 0.5, 50.0, true);
 
   // [attitude.pid.<axis>]: eq. 38
   for (int a = 0; a < 3; ++a) {
@@ -288,9 +329,13 @@ std::vector<KeySpec> build_keys() {
   // [attitude.fel]: eq. 29-39
   r.integer<int>("attitude.fel.hidden", "", 1, 100000, "hidden units per axis (paper: 100)",
                  [](Scenario& s) -> int& { return s.controller.fel.hidden; });
-  tune(r.vector3("attitude.fel.learning_rate", "", closed(0.0, 1.0), "eta per axis (paper: between 0 and 1; 0 freezes the network)",
+  tune(r.vector3("attitude.fel.learning_rate", "", closed(0.0, 1.0),
+                 "eta per axis (paper: between 0 and 1; 0 freezes the network); with the normalised step (eta / |dy/dW|^2, sim/fel.h) "
+                 "the fraction of the feedback command u_pid the network absorbs per control step at the current input",
                  [](Scenario& s) { return s.controller.fel.learning_rate.data(); }), 1e-4, 1.0, true);
-  tune(r.number("attitude.fel.output_scale", "N m", positive(), "u_nn = output_scale x net2 (not in the paper)",
+  tune(r.number("attitude.fel.output_scale", "", positive(),
+                "u_nn = limits.torque_max x output_scale x net2 per axis (not in the paper); dimensionless since the normalised "
+                "step (was N m): sets the initial output, not the adaptation speed",
                 [](Scenario& s) -> double& { return s.controller.fel.output_scale; }), 1e-4, 0.1, true);
   r.number("attitude.fel.init_range", "", non_negative(), "W1, b1 drawn uniform in +-range (paper: 1)",
            [](Scenario& s) -> double& { return s.controller.fel.init_range; });
@@ -340,6 +385,7 @@ std::string_view to_string(KeyType t) {
     case KeyType::kNumber: return "number";
     case KeyType::kNumberOrInf: return "number or \"inf\"";
     case KeyType::kVector3: return "array of 3 numbers";
+    case KeyType::kVector4: return "array of 4 numbers";
     case KeyType::kInteger: return "integer";
     case KeyType::kBoolean: return "boolean";
     case KeyType::kString: return "string";
@@ -370,8 +416,12 @@ std::string KeySpec::allowed() const {
   const std::string r = range.text().empty() ? "" : " " + range.text();
   switch (type) {
     case KeyType::kNumber: return "a finite number" + r + u;
-    case KeyType::kNumberOrInf: return "a finite number" + r + u + ", or \"inf\"";
+    case KeyType::kNumberOrInf: {
+      const bool pos = std::isinf(range.hi), neg = std::isinf(range.lo);
+      return "a finite number" + r + u + (pos && neg ? ", \"inf\" or \"-inf\"" : pos ? ", or \"inf\"" : ", or \"-inf\"");
+    }
     case KeyType::kVector3: return "an array of 3 finite numbers" + r + u;
+    case KeyType::kVector4: return "an array of 4 finite numbers" + r + u;
     case KeyType::kInteger: return "an integer in [" + std::to_string(int_lo) + ", " + std::to_string(int_hi) + "]";
     case KeyType::kBoolean: return "true or false";
     case KeyType::kString: {
@@ -403,7 +453,7 @@ const KeySpec* find_key(std::string_view name) {
 
 std::string KeyRef::name() const {
   if (!spec) return "";
-  return spec->type == KeyType::kVector3 ? spec->name + "[" + std::to_string(index) + "]" : spec->name;
+  return spec->vector() ? spec->name + "[" + std::to_string(index) + "]" : spec->name;
 }
 
 KeyRef parse_key_ref(std::string_view text) {
@@ -415,16 +465,17 @@ KeyRef parse_key_ref(std::string_view text) {
     int i = -1;
     const auto [p, ec] = std::from_chars(rest.data(), rest.data() + rest.size(), i);
     if (ec != std::errc() || p == rest.data() || std::string_view(p, rest.data() + rest.size() - p) != "]")
-      throw std::invalid_argument(std::string(text) + ": expected key or key[i] with i in 0, 1, 2");
+      throw std::invalid_argument(std::string(text) + ": expected key or key[i] with i an element index (0, 1, 2 for an array of 3)");
     index = i;
   }
   const KeySpec* k = find_key(name);
   if (!k) throw std::invalid_argument(std::string(name) + ": unknown key (`quadtune keys` lists them)");
   if (!k->numeric())
     throw std::invalid_argument(std::string(name) + ": not a numeric key (it is " + std::string(to_string(k->type)) + ")");
-  if (k->type == KeyType::kVector3) {
-    if (index < 0 || index > 2)
-      throw std::invalid_argument(std::string(text) + ": " + k->name + " is an array of 3: name an element, " + k->name + "[0], [1] or [2]");
+  if (k->vector()) {
+    if (index < 0 || index >= k->size())
+      throw std::invalid_argument(std::string(text) + ": " + k->name + " is an array of " + std::to_string(k->size()) +
+                                  ": name an element, " + k->name + (k->size() == 3 ? "[0], [1] or [2]" : "[0], [1], [2] or [3]"));
   } else if (index >= 0) {
     throw std::invalid_argument(std::string(text) + ": " + k->name + " is not an array");
   }
@@ -451,11 +502,14 @@ std::string format_value(const Scenario& s, const KeySpec& k) {
     case KeyType::kNumber: return num(*k.numbers(m));
     case KeyType::kNumberOrInf: {
       const double v = *k.numbers(m);
-      return std::isinf(v) ? "\"inf\"" : num(v);
+      return std::isinf(v) ? (v > 0 ? "\"inf\"" : "\"-inf\"") : num(v);
     }
-    case KeyType::kVector3: {
+    case KeyType::kVector3:
+    case KeyType::kVector4: {
       const double* v = k.numbers(m);
-      return "[" + num(v[0]) + ", " + num(v[1]) + ", " + num(v[2]) + "]";
+      std::string out = "[";
+      for (int i = 0; i < k.size(); ++i) out += (i ? ", " : "") + num(v[i]);
+      return out + "]";
     }
     case KeyType::kInteger: return std::to_string(k.get_int(s));
     case KeyType::kBoolean: return *k.flag(m) ? "true" : "false";
@@ -475,10 +529,10 @@ std::string format_value(const Scenario& s, const KeySpec& k) {
 bool keys_are_valid(const Scenario& s, std::string* error) {
   Scenario& m = const_cast<Scenario&>(s);
   for (const auto& k : experiment_keys()) {
-    if (k.type == KeyType::kNumber || k.type == KeyType::kVector3 || k.type == KeyType::kNumberOrInf) {
+    if (k.type == KeyType::kNumber || k.vector() || k.type == KeyType::kNumberOrInf) {
       const double* v = k.numbers(m);
       for (int i = 0; i < k.size(); ++i) {
-        if (k.type == KeyType::kNumberOrInf && v[i] == kInf) continue;
+        if (std::isinf(v[i]) && k.allows_infinite(v[i])) continue;
         if (!k.range.contains(v[i])) {
           if (error)
             *error = (k.size() > 1 ? k.name + "[" + std::to_string(i) + "]" : k.name) + ": expected " + k.allowed() +

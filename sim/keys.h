@@ -9,6 +9,7 @@
 // vector key, `attitude.fel.learning_rate[2]`.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <functional>
 #include <optional>
@@ -22,8 +23,9 @@ namespace quadtune {
 
 enum class KeyType {
   kNumber,       // a finite double
-  kNumberOrInf,  // a finite double, or the string "inf" (no bound)
+  kNumberOrInf,  // a finite double, or the string "inf" / "-inf" (no bound) on an unbounded side of the range
   kVector3,      // an array of 3 finite doubles; elements addressed as key[0..2]
+  kVector4,      // an array of 4 finite doubles; elements addressed as key[0..3]
   kInteger,      // a TOML integer (tuned as a real number rounded to the nearest integer)
   kBoolean,
   kString,       // free text, or one of `choices`
@@ -58,7 +60,7 @@ struct KeySpec {
   std::string not_tunable;  // why, for numeric keys the tuner refuses (empty = tunable)
 
   // Accessors (the one set that matches `type` is non-null).
-  std::function<double*(Scenario&)> numbers;        // kNumber, kNumberOrInf (1 value), kVector3 (3)
+  std::function<double*(Scenario&)> numbers;        // kNumber, kNumberOrInf (1 value), kVector3 (3), kVector4 (4)
   std::function<std::int64_t(const Scenario&)> get_int;
   std::function<void(Scenario&, std::int64_t)> set_int;
   std::int64_t int_lo = 0, int_hi = 0;              // kInteger bounds (closed)
@@ -66,8 +68,11 @@ struct KeySpec {
   std::function<std::string(const Scenario&)> get_text;  // kString
   std::function<void(Scenario&, const std::string&)> set_text;
 
-  int size() const { return type == KeyType::kVector3 ? 3 : 1; }
-  bool numeric() const { return type == KeyType::kNumber || type == KeyType::kNumberOrInf || type == KeyType::kVector3 || type == KeyType::kInteger; }
+  int size() const { return type == KeyType::kVector3 ? 3 : type == KeyType::kVector4 ? 4 : 1; }
+  bool vector() const { return type == KeyType::kVector3 || type == KeyType::kVector4; }
+  bool numeric() const { return type == KeyType::kNumber || type == KeyType::kNumberOrInf || vector() || type == KeyType::kInteger; }
+  // kNumberOrInf: whether v (+-inf) may stand for "no bound" (the range is open on that side).
+  bool allows_infinite(double v) const { return type == KeyType::kNumberOrInf && (v > 0 ? std::isinf(range.hi) : std::isinf(range.lo)); }
   // "a finite number > 0 (kg)", "an integer in [1, 100000]", "true or false", "one of ..."
   std::string allowed() const;
 };
@@ -81,7 +86,7 @@ const KeySpec* find_key(std::string_view name);
 // One numeric value: a key and, for a vector key, the element.
 struct KeyRef {
   const KeySpec* spec = nullptr;
-  int index = 0;  // element of a kVector3 key
+  int index = 0;  // element of a vector key
   std::string name() const;  // "attitude.fel.learning_rate[2]" or the key itself
 };
 // Parses "key" or "key[i]". Throws std::invalid_argument naming the key and what is allowed

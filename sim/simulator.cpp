@@ -102,11 +102,13 @@ namespace {
 std::unique_ptr<AttitudeController> make_controller(const Scenario& sc) {
   const double h = sc.control_period_s;
   switch (sc.controller.kind) {
-    case ControllerKind::kPid: return std::make_unique<PidAttitude>(sc.controller.pid, h);
-    case ControllerKind::kFuzzyPid: return std::make_unique<FuzzyPidAttitude>(sc.controller.fuzzy, h);
+    case ControllerKind::kPid: return std::make_unique<PidAttitude>(sc.controller.pid, h, sc.controller.derivative);
+    case ControllerKind::kFuzzyPid: return std::make_unique<FuzzyPidAttitude>(sc.controller.fuzzy, h, sc.controller.derivative);
     case ControllerKind::kFel: {
       Rng init = Rng::for_stream(sc.seed, kStreamFelInit);
-      auto f = std::make_unique<FelAttitude>(sc.controller.fel, sc.controller.pid, h, init);
+      // Normalised command units: u_max = the torque limit of each axis (sim/fel.h).
+      auto f = std::make_unique<FelAttitude>(sc.controller.fel, sc.controller.pid, h, init, sc.limits.torque_max_Nm,
+                                             sc.controller.derivative);
       if (sc.controller.fel_initial_weights) f->set_weights(*sc.controller.fel_initial_weights);
       return f;
     }
@@ -117,22 +119,64 @@ std::unique_ptr<AttitudeController> make_controller(const Scenario& sc) {
 // Step 1: what the controller sees. With noise on, the six position/attitude draws happen in a
 // fixed order every step whatever the standard deviations, so setting one of them to 0 never
 // shifts the others; velocity noise has its own stream, so drawing it or not shifts nothing else.
+// The gyro's rates have their own stream too ("rate_noise"), drawn only when rate_std > 0.
 struct Measurement {
   std::array<double, 6> pose{};  // x y z phi theta psi
   Eigen::Vector3d velocity = Eigen::Vector3d::Zero();
+  std::array<double, 3> rates{};  // p q r (rad/s), body frame
 };
-Measurement measure(const StateVector& s, const NoiseOptions& n, Rng& noise, Rng& vnoise) {
+Measurement measure(const StateVector& s, const NoiseOptions& n, Rng& noise, Rng& vnoise, Rng& rnoise) {
   Measurement m;
   for (int i = 0; i < 3; ++i) m.pose[i] = s[kX + i];
   for (int i = 0; i < 3; ++i) m.pose[3 + i] = s[kPhi + i];
   m.velocity = {s[kVx], s[kVy], s[kVz]};
+  for (int i = 0; i < 3; ++i) m.rates[i] = s[kP + i];
   if (!n.enabled) return m;
   for (int i = 0; i < 3; ++i) m.pose[i] += n.position_std_m * noise.normal();
   for (int i = 0; i < 3; ++i) m.pose[3 + i] += n.attitude_std_rad * noise.normal();
   if (n.velocity_std_mps > 0.0)
     for (int i = 0; i < 3; ++i) m.velocity[i] += n.velocity_std_mps * vnoise.normal();
+  if (n.rate_std_radps > 0.0)
+    for (int i = 0; i < 3; ++i) m.rates[i] += n.rate_std_radps * rnoise.normal();
   return m;
 }
+
+// Euler rates from body rates, eq. (3), at the measured angles phi, theta (what the vehicle knows).
+Axes euler_rates(double phi, double theta, const std::array<double, 3>& pqr) {
+  const double sphi = std::sin(phi), cphi = std::cos(phi), cth = std::cos(theta), tth = std::tan(theta);
+  return {pqr[0] + sphi * tth * pqr[1] + cphi * tth * pqr[2], cphi * pqr[1] - sphi * pqr[2], (sphi * pqr[1] + cphi * pqr[2]) / cth};
+}
+
+// The actuator delay and first-order lag (sim/simulator.h), one per run.
+class Actuators {
+ public:
+  explicit Actuators(const ActuatorDynamics& d, double h) : delay_(d.delay_steps), buf_(static_cast<std::size_t>(d.delay_steps) + 1) {
+    for (int i = 0; i < 4; ++i) a_[i] = d.time_constant_s[i] > 0.0 ? -std::expm1(-h / d.time_constant_s[i]) : 1.0;
+  }
+  // u_act[k] from the saturated command of step k.
+  ControlInput step(const ControlInput& sat) {
+    if (k_ == 0) {  // u_act[-1] and the commands before t = 0: the first saturated command
+      std::fill(buf_.begin(), buf_.end(), sat);
+      act_ = sat;
+    }
+    buf_[static_cast<std::size_t>(k_ % static_cast<long>(buf_.size()))] = sat;
+    ++k_;
+    // The command of step k - delay sits in the slot after the newest (mod delay + 1).
+    const ControlInput& target = delay_ == 0 ? sat : buf_[static_cast<std::size_t>(k_ % static_cast<long>(buf_.size()))];
+    act_.thrust_N = lag(act_.thrust_N, target.thrust_N, a_[0]);
+    for (int i = 0; i < 3; ++i) act_.torque_Nm[i] = lag(act_.torque_Nm[i], target.torque_Nm[i], a_[1 + i]);
+    return act_;
+  }
+
+ private:
+  // a = 1 is exactly the target (no lag: today's bits).
+  static double lag(double prev, double target, double a) { return a == 1.0 ? target : prev + a * (target - prev); }
+  int delay_;
+  std::array<double, 4> a_{};
+  std::vector<ControlInput> buf_;  // the last delay + 1 saturated commands, ring
+  ControlInput act_{};
+  long k_ = 0;
+};
 
 // |cos(theta)| below this is the singularity of eq. (3) (tan(theta) and 1/cos(theta)): within
 // 1e-6 rad of +-pi/2. Only a start state or divergence.max_tilt within 1e-6 of pi/2 reaches it.
@@ -195,6 +239,8 @@ std::string divergence_reason(const StateVector& s, const ReferencePoint& ref, c
   const double yerr = std::abs(ref.psi - s[kPsi]);
   if (yerr > d.max_yaw_error_rad)
     return "yaw error " + num(yerr) + " rad beyond divergence.max_yaw_error " + num(d.max_yaw_error_rad) + " rad" + at();
+  if (s[kZ] < d.min_altitude_m)
+    return "altitude z = " + num(s[kZ]) + " m below divergence.min_altitude " + num(d.min_altitude_m) + " m (the ground)" + at();
   return "";
 }
 
@@ -214,6 +260,8 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
   const std::unique_ptr<AttitudeController> ctrl = make_controller(sc);
   Rng noise = Rng::for_stream(sc.seed, kStreamMeasurementNoise);
   Rng vnoise = Rng::for_stream(sc.seed, kStreamVelocityNoise);
+  Rng rnoise = Rng::for_stream(sc.seed, kStreamRateNoise);
+  Actuators actuators(sc.actuators, h);
   const std::vector<std::string> extra_names = ctrl->extra_column_names();
   std::vector<double> extra(extra_names.size());
   if (sink) sink->begin(extra_names);
@@ -226,8 +274,8 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
   const bool lookahead = sc.controller.kind == ControllerKind::kFel;
   RefSample ring[3] = {sample(traj, 0.0, plant.g, lookahead), sample(traj, h, plant.g, lookahead),
                        sample(traj, 2.0 * h, plant.g, lookahead)};
-  const std::vector<DisturbanceTerm> none;
-  const std::vector<DisturbanceTerm>& dist = sc.disturbances_enabled ? sc.disturbances : none;
+  const std::vector<DisturbanceTerm> dist =
+      sc.disturbances_enabled ? acting_disturbances(sc.disturbances, plant, sc.disturbance_angular_unit) : std::vector<DisturbanceTerm>{};
 
   // Numerical faults end the run as diverged, with the reason and the time, like any divergence: a
   // start that cannot be flown, a non-finite reference, eq. (22)/(27)-(28) or the command overflowing.
@@ -243,7 +291,7 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
     }
 
     // 1. measurement.
-    const Measurement meas = measure(state, sc.noise, noise, vnoise);
+    const Measurement meas = measure(state, sc.noise, noise, vnoise, rnoise);
 
     // 2. position controller (eq. 22-28), tilt limit, thrust saturation below.
     const PositionCommand pc = backstepping(plant.mass, plant.g, sc.position_gains, now.ref,
@@ -263,15 +311,17 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
     ai.ref_ahead1 = {phi_ref + ring[1].phi_ff - now.phi_ff, theta_ref + ring[1].theta_ff - now.theta_ff, ring[1].ref.psi};
     ai.ref_ahead2 = {phi_ref + ring[2].phi_ff - now.phi_ff, theta_ref + ring[2].theta_ff - now.theta_ff, ring[2].ref.psi};
     ai.meas = {meas.pose[3], meas.pose[4], meas.pose[5]};
+    if (sc.controller.derivative.source == DerivativeSource::kGyro) ai.euler_rate_meas = euler_rates(meas.pose[3], meas.pose[4], meas.rates);
     const AttitudeOutput ao = ctrl->update(ai);
 
     ControlInput cmd;
     cmd.thrust_N = pc.thrust_N;
     for (int a = 0; a < 3; ++a) cmd.torque_Nm[a] = ao.u_fb[a] + ao.u_nn[a];  // eq. (39)
-    ControlInput u = cmd;
-    res.saturation.thrust += clip(u.thrust_N, limits.thrust_min_N, limits.thrust_max_N);
+    ControlInput sat = cmd;
+    res.saturation.thrust += clip(sat.thrust_N, limits.thrust_min_N, limits.thrust_max_N);
     for (int a = 0; a < 3; ++a)
-      res.saturation.torque[a] += clip(u.torque_Nm[a], -limits.torque_max_Nm[a], limits.torque_max_Nm[a]);
+      res.saturation.torque[a] += clip(sat.torque_Nm[a], -limits.torque_max_Nm[a], limits.torque_max_Nm[a]);
+    const ControlInput u = actuators.step(sat);  // u_act: what acts on the plant
 
     PlantForcing forcing;
     const bool changed = sc.weight_change.enabled && t >= sc.weight_change.time_s;
@@ -297,6 +347,7 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
       row.phi_ref_cmd = pc.phi_ref;
       row.theta_ref_cmd = pc.theta_ref;
       row.meas = meas.pose;
+      row.rates_meas = meas.rates;
       row.applied = u;
       row.commanded = cmd;
       row.attitude = ao;

@@ -9,17 +9,27 @@
 //
 // Step k (t_k = k h), in order:
 //   1. measure: position and attitude + Gaussian noise (stream "measurement_noise", six draws per
-//      step), velocity + optional noise (stream "velocity_noise");
+//      step), velocity + optional noise (stream "velocity_noise"), body rates p, q, r + optional
+//      gyro noise (stream "rate_noise"), turned into Euler rates by eq. (3) at the measured angles;
 //   2. position controller on the reference at t_k -> T, phi_ref, theta_ref; tilt limit on phi_ref,
 //      theta_ref; thrust saturation;
-//   3. attitude controller -> u_fb + u_nn; torque saturation;
+//   3. attitude controller -> u_fb + u_nn; torque saturation; actuator delay and lag (below);
 //   4. log row k (true state at t_k, before the command acts), accumulate metrics;
-//   5. integrate over [t_k, t_k + h) with the command, the true mass and the disturbances held
-//      (disturbances sampled at t_k + h/2);
+//   5. integrate over [t_k, t_k + h) with the actuated input u_act, the true mass and the
+//      disturbances held (disturbances sampled at t_k + h/2);
 //   6. divergence check on the state at t_{k+1}.
+//
+// Actuators (assumed model: the paper has none): per input i in [T, tau_phi, tau_theta, tau_psi],
+// with d = actuators.delay_steps and time constant c_i = actuators.time_constant[i],
+//   a_i = 1 - exp(-h / c_i)  (a_i = 1 for c_i = 0),
+//   u_act[k] = u_act[k-1] + a_i (sat(u_cmd[k - d]) - u_act[k-1]),
+// the exact discretisation of a first-order lag driven by a command held over the period, sampled
+// at the control rate and held over [t_k, t_k + h). u_act[-1] and the commands before t = 0 equal
+// the first saturated command (no start-up transient). With c_i = 0 and d = 0, u_act = sat(u_cmd).
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <span>
@@ -47,6 +57,7 @@ struct ControllerConfig {
   AttitudePidGains pid{};       // fixed PID gains; also the feedback part of FEL (eq. 38-39)
   FuzzyPidOptions fuzzy{};      // fuzzy gain scheduling (kind == kFuzzyPid)
   FelOptions fel{};             // network hyperparameters (kind == kFel)
+  DerivativeOptions derivative{};  // de/dt of the D term for PID, fuzzy PID and FEL's PID (sim/pid.h)
   // Warm start for FEL: weights to use instead of the random initialisation of eq. (30).
   std::optional<std::array<FelWeights, 3>> fel_initial_weights;
 };
@@ -58,12 +69,22 @@ struct ActuatorLimits {
   double tilt_max_rad = 0.35;   // |phi_ref|, |theta_ref| <= tilt_max (rad)
 };
 
+// First-order lag and transport delay between the saturated command and the plant (see the top).
+struct ActuatorDynamics {
+  // Time constants of T, tau_phi, tau_theta, tau_psi (s, >= 0); 0 = no lag.
+  std::array<double, 4> time_constant_s = {0.0, 0.0, 0.0, 0.0};
+  int delay_steps = 0;  // transport delay (control periods, >= 0)
+};
+
 struct DivergenceBounds {
   double max_tilt_rad = 1.2;           // |phi| or |theta| beyond this ends the run (rad)
   double max_position_error_m = 10.0;  // |p_ref - p| beyond this ends the run (m)
   // |psi_ref - psi| beyond this ends the run (rad). With the other two it bounds every tracking
   // error of a completed flight, so the tuner's divergence penalty can exceed any of them.
   double max_yaw_error_rad = 3.141592653589793;
+  // z below this ends the run (m; the ground). -inf = off (the default, so files that do not set
+  // it keep their results); shipped experiments set 0.
+  double min_altitude_m = -std::numeric_limits<double>::infinity();
 };
 
 struct NoiseOptions {
@@ -71,6 +92,7 @@ struct NoiseOptions {
   double position_std_m = 0.1;     // std of x, y, z measurement noise (paper: variance 0.01)
   double attitude_std_rad = 0.1;   // std of phi, theta, psi measurement noise (paper: variance 0.01)
   double velocity_std_mps = 0.0;   // std of vx, vy, vz measurement noise (paper silent)
+  double rate_std_radps = 0.0;     // std of the gyro's p, q, r noise (rad/s; paper silent; own stream)
 };
 
 struct WeightChange {
@@ -100,9 +122,13 @@ struct Scenario {
   std::shared_ptr<const Trajectory> trajectory;
   bool disturbances_enabled = true;
   std::vector<DisturbanceTerm> disturbances;
+  // How angle terms written in rad/s^2 (eq. 45-47) act: as I x value (acceleration) or as the
+  // value in N m (torque). See acting_disturbances (sim/disturbance.h).
+  AngularDisturbanceUnit disturbance_angular_unit = AngularDisturbanceUnit::kAcceleration;
   NoiseOptions noise{};
   WeightChange weight_change{};
   ActuatorLimits limits{};
+  ActuatorDynamics actuators{};
   DivergenceBounds divergence{};
   PositionGains position_gains{};
   ControllerConfig controller{};
@@ -121,7 +147,8 @@ struct StepRecord {
   double phi_ref = 0.0, theta_ref = 0.0;    // after the tilt limit (what the attitude loop tracks)
   double phi_ref_cmd = 0.0, theta_ref_cmd = 0.0;  // eq. (27)-(28) before the tilt limit
   std::array<double, 6> meas{};             // x y z phi theta psi as measured
-  ControlInput applied{};                   // after saturation
+  std::array<double, 3> rates_meas{};       // p q r as measured by the gyro (rad/s)
+  ControlInput applied{};                   // what acts on the plant: u_act (after saturation, delay, lag)
   ControlInput commanded{};                 // before saturation
   AttitudeOutput attitude{};                // u_fb, u_nn
   double mass = 0.0;                        // true mass over [t_k, t_k + h)

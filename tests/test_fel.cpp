@@ -36,10 +36,17 @@ struct NaiveNet {
     for (int i = 0; i < h; ++i) net2 += w2[i] * std::tanh(w1[i][0] * x[0] + w1[i][1] * x[1] + w1[i][2] * x[2] + b1[i]);
     return s * net2;
   }
-  double step(const X& x, double u_fb, double eta) {
+  double step(const X& x, double e, double eta) {
     std::vector<double> o(h);
     for (int i = 0; i < h; ++i) o[i] = std::tanh(w1[i][0] * x[0] + w1[i][1] * x[1] + w1[i][2] * x[2] + b1[i]);
-    const double g = -u_fb * s;  // dE/dnet2
+    const double g = -e * s;  // dE/dnet2
+    // The normalised step: eta / K, K = |dy/dW|^2 summed entry by entry.
+    double k = s * s;  // b2
+    for (int i = 0; i < h; ++i) {
+      const double d = s * w2[i] * (1.0 - o[i] * o[i]);
+      k += s * o[i] * s * o[i] + d * d * (x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + 1.0);
+    }
+    eta /= k;
     for (int i = 0; i < h; ++i) {
       const double d = g * w2[i] * (1.0 - o[i] * o[i]);  // dE/dnet1_i, eq. (35)
       for (int j = 0; j < 3; ++j) w1[i][j] -= eta * d * x[j];
@@ -144,25 +151,20 @@ TEST(FelNetwork, GradientSignAndScaleByHand) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// (b) One step() on a 3-2-1 network, worked by hand (values of tanh from a calculator, 30 digits):
-//   s = 0.5, eta = 0.1, u_fb = 0.2, x = (0.5, 0.25, -0.5)
+// (b) One step() on a 3-2-1 network, worked by hand (mpmath, 40 digits):
+//   s = 0.5, eta = 0.1, e = 0.2, x = (0.5, 0.25, -0.5), |x|^2 + 1 = 1.5625
 //   W1 = [[0, 0, 0], [0.5, 1, 0.25]], b1 = (0, 0.175), W2 = (0.8, -0.4), b2 = 0.3
-//   g = dE/dnet2 = -u_fb s = -0.1
-//   net1 = (0, 0.25 + 0.25 - 0.125 + 0.175) = (0, 0.55)
-//   o1 = (0, tanh 0.55) = (0, 0.500520211190235208419953684824)
-//   1 - o1^2 = (1, 0.749479518190082345647842175601)
-//   delta = g W2 (1 - o1^2) = (-0.08, 0.0299791807276032938259136870240)
-//   (37): W2' = W2 - eta g o1 = (0.8, -0.4 + 0.01 * 0.500520211190235) = (0.8, -0.394994797888097647915800463152)
-//         b2' = 0.3 + 0.01 = 0.31
-//         W1' row 0 = -eta delta_0 x = 0.008 x = (0.004, 0.002, -0.004),  b1'_0 = 0.008
-//         W1' row 1 = (0.5, 1, 0.25) - 0.00299791807276032938 x
-//                   = (0.498501040963619835308704315649, 0.999250520481809917654352157824,
-//                      0.251498959036380164691295684351)
-//         b1'_1 = 0.175 - 0.00299791807276032938 = 0.172002081927239670617408631298
-//   net1' = (0.008 * 0.5625 + 0.008, 0.55 - 0.00299791807276032938 * 1.5625)
-//         = (0.0125, 0.545315753011311985339700986403)
-//   o1' = (0.0124993489990208642560445287667, 0.497001239310253255385536263114)
-//   u_nn = s (W2' o1' + b2') = 0.0618432875638645775662813928997
+//   g = dE/dnet2 = -e s = -0.1
+//   net1 = (0, 0.25 + 0.25 - 0.125 + 0.175) = (0, 0.55),  o1 = (0, tanh 0.55) = (0, 0.500520211190235208419953684824)
+//   K = s^2 (1 + sum o1^2 + 1.5625 sum (W2 (1 - o1^2))^2) = 0.25 * 2.39095036885652714775941772469
+//     = 0.597737592214131786939854431171,  eta_k = eta / K = 0.167297491913769895713617096946
+//   (37) with eta_k: W2' = (0.8, -0.391626422401572322474962084270), b2' = 0.316729749191376989571361709695
+//         W1' row 0 = (0.00669189967655079582854468387786, 0.00334594983827539791427234193893, -0.00669189967655079582854468387786)
+//         b1'_0 = 0.0133837993531015916570893677557
+//         W1' row 1 = (0.497492279127321170826273554029, 0.998746139563660585413136777014, 0.252507720872678829173726445971)
+//         b1'_1 = 0.169984558254642341652547108058
+//   y = s (W2' tanh(W1' x + b1') + b2') = 0.0698746530778249680973756679687
+//   (y before the step: 0.0498959577619529583160092630352; the change 0.01998 ~ eta e = 0.02.)
 TEST(FelNetwork, OneStepMatchesHandComputation) {
   Rng rng(1);
   FelNetwork net(2, 0.5, 1.0, 1.0, rng, /*use_fast_tanh=*/false);
@@ -173,25 +175,56 @@ TEST(FelNetwork, OneStepMatchesHandComputation) {
   w.w2 = {0.8, -0.4};
   w.b2 = 0.3;
   net.set_weights(w);
+  const double y0 = net.output({0.5, 0.25, -0.5});
+  EXPECT_NEAR(net.kernel({0.5, 0.25, -0.5}), 0.597737592214131786939854431171, 1e-15);
   const double u = net.step({0.5, 0.25, -0.5}, 0.2, 0.1);
+  EXPECT_NEAR(net.last_kernel(), 0.597737592214131786939854431171, 1e-15);
   const FelWeights n = net.weights();
   const double tol = 1e-15;
   EXPECT_NEAR(n.w2[0], 0.8, tol);
-  EXPECT_NEAR(n.w2[1], -0.394994797888097647915800463152, tol);
-  EXPECT_NEAR(n.b2, 0.31, tol);
-  EXPECT_NEAR(n.w1[0], 0.004, tol);
-  EXPECT_NEAR(n.w1[1], 0.002, tol);
-  EXPECT_NEAR(n.w1[2], -0.004, tol);
-  EXPECT_NEAR(n.b1[0], 0.008, tol);
-  EXPECT_NEAR(n.w1[3], 0.498501040963619835308704315649, tol);
-  EXPECT_NEAR(n.w1[4], 0.999250520481809917654352157824, tol);
-  EXPECT_NEAR(n.w1[5], 0.251498959036380164691295684351, tol);
-  EXPECT_NEAR(n.b1[1], 0.172002081927239670617408631298, tol);
-  EXPECT_NEAR(u, 0.0618432875638645775662813928997, tol);
+  EXPECT_NEAR(n.w2[1], -0.391626422401572322474962084270, tol);
+  EXPECT_NEAR(n.b2, 0.316729749191376989571361709695, tol);
+  EXPECT_NEAR(n.w1[0], 0.00669189967655079582854468387786, tol);
+  EXPECT_NEAR(n.w1[1], 0.00334594983827539791427234193893, tol);
+  EXPECT_NEAR(n.w1[2], -0.00669189967655079582854468387786, tol);
+  EXPECT_NEAR(n.b1[0], 0.0133837993531015916570893677557, tol);
+  EXPECT_NEAR(n.w1[3], 0.497492279127321170826273554029, tol);
+  EXPECT_NEAR(n.w1[4], 0.998746139563660585413136777014, tol);
+  EXPECT_NEAR(n.w1[5], 0.252507720872678829173726445971, tol);
+  EXPECT_NEAR(n.b1[1], 0.169984558254642341652547108058, tol);
+  EXPECT_NEAR(u, 0.0698746530778249680973756679687, tol);
+  EXPECT_NEAR(y0, 0.0498959577619529583160092630352, tol);
   // The same with fast_tanh: differs only by the tanh error.
   FelNetwork fast(2, 0.5, 1.0, 1.0, rng, /*use_fast_tanh=*/true);
   fast.set_weights(w);
-  EXPECT_NEAR(fast.step({0.5, 0.25, -0.5}, 0.2, 0.1), 0.0618432875638645775662813928997, 1e-15);
+  EXPECT_NEAR(fast.step({0.5, 0.25, -0.5}, 0.2, 0.1), 0.0698746530778249680973756679687, 1e-15);
+}
+
+// The normalised step means what eta says: to first order the output at the current input moves
+// by eta e per step, whatever the output scale s, the hidden size or the weights (sim/fel.h).
+TEST(FelNetwork, NormalisedStepMovesOutputByEtaTimesSignal) {
+  // s = 1e-4 with H = 5 is 4.6 % off: the weights move by ~eta e / s = 3, beyond first order.
+  for (double s : {1e-2, 0.1, 1.0}) {
+    for (int hidden : {5, 100}) {
+      Rng rng(17);
+      FelNetwork net(hidden, s, 1.0, 1.0, rng, false);
+      const X x = {0.05, 0.051, 0.052};
+      const double e = 0.3, eta = 1e-3;
+      const double y0 = net.output(x);
+      const double y1 = net.step(x, e, eta);
+      // Second-order remainder: the step through tanh is O(eta^2); 1 % of eta e is far above it.
+      EXPECT_NEAR((y1 - y0) / (eta * e), 1.0, 1e-2) << "s=" << s << " H=" << hidden;
+      // And K is the squared norm of dy/dW (the gradient of E for e = 1, sign aside).
+      FelNetwork probe = net;
+      FelGradient g;
+      probe.gradient(x, 1.0, g);
+      double k = g.b2 * g.b2;
+      for (double v : g.w1) k += v * v;
+      for (double v : g.b1) k += v * v;
+      for (double v : g.w2) k += v * v;
+      EXPECT_NEAR(probe.kernel(x), k, 1e-12 * k);
+    }
+  }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -578,14 +611,16 @@ TEST(FelAttitude, SetWeightsRoundTripAndAtomicFailure) {
 // (g) Learning takes over from the PID. Plant per axis: I alpha'' = tau, I = 2.237568e-3 kg m^2
 // (AR.Drone Ixx), exact zero-order-hold discretisation with h = 0.01 s, no noise, reference
 // alpha_r(t) = 0.1 sin(2 pi t / 2) rad repeated for 120 s (60 periods). PID kp = 0.2, ki = 0.05,
-// kd = 0.03. FEL hyperparameters found by a sweep over output_scale in {1e-3 .. 1},
-// eta in {0.01 .. 1}, init_output_range in {1, 0.1, 0.01, 0}:
-//   output_scale = 0.1, eta = 0.1, init_output_range = 0 (W2 = b2 = 0: the network starts silent;
-//   W1, b1 are the paper's +-1). Measured (seed 7): share 0.43 -> 0.78 -> 0.90 (first, middle,
-//   last period), RMS u_pid 2.3e-3 -> 2.1e-4 N m (PID alone: 1.7e-3), RMS error 8e-3 -> 1e-3 rad.
+// kd = 0.03. FEL hyperparameters (first found by a sweep over output_scale, eta and
+// init_output_range with the earlier, unnormalised step; eta re-set for the normalised step of
+// sim/fel.h so that the adaptation is about as fast as the sweep's choice, whose eta K was ~0.04):
+//   output_scale = 0.1, eta = 0.04 (u_nn at the current input absorbs 4 % of u_pid per step),
+//   init_output_range = 0 (W2 = b2 = 0: the network starts silent; W1, b1 are the paper's +-1).
+//   u_max = 1 N m (FelAttitude's default normalisation). Measured (seed 7, axis 0): share
+//   0.54 -> 0.86 -> 0.93 (first, middle, last period), RMS u_pid 2.2e-3 -> 1.7e-4 N m (PID alone:
+//   1.7e-3), RMS error 6.2e-3 -> 8.0e-4 rad (PID alone 8.0e-3).
 // With the paper's +-1 output initialisation the network starts with a torque bias that the PID
-// has to cancel, so RMS(u_nn)/RMS(tau) starts above 1 and falls; and with output_scale = 1e-3
-// no eta <= 1 learns visibly in 120 s (the adaptation gain scales with eta s^2).
+// has to cancel, so RMS(u_nn)/RMS(tau) starts above 1 and falls.
 constexpr double kI = 2.237568e-3;  // kg m^2
 constexpr double kH = 0.01;         // s
 
@@ -655,7 +690,7 @@ TEST(FelAttitude, PidGainsOfShareTestAreStable) {
 TEST(FelAttitude, NetworkShareGrowsOnPeriodicReference) {
   FelOptions o;
   o.output_scale = 0.1;
-  o.learning_rate = {0.1, 0.1, 0.1};
+  o.learning_rate = {0.04, 0.04, 0.04};
   o.init_output_range = 0.0;
   FelOptions frozen = o;
   frozen.learning_rate = {0.0, 0.0, 0.0};  // PID only (the silent network stays at 0)

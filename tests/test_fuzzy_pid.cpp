@@ -8,6 +8,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace quadtune {
@@ -24,14 +25,14 @@ constexpr const char* kExpectedKpPrime[7] = {
     "SBBBBBS",  // PM
     "BBBBBBB",  // PB
 };
-// "the complement of Kp' (B and S swapped) in every cell", written out.
+// Kd': Zhao, Tomizuka & Isaka 1993, Fig. 5 (not the complement of Kp': 9 cells differ).
 constexpr const char* kExpectedKdPrime[7] = {
     "SSSSSSS",  // NB
-    "BSSSSSB",  // NM
-    "BBSSSBB",  // NS
-    "BBBSBBB",  // ZO
-    "BBSSSBB",  // PS
-    "BSSSSSB",  // PM
+    "BBSSSBB",  // NM
+    "BBBSBBB",  // NS
+    "BBBBBBB",  // ZO
+    "BBBSBBB",  // PS
+    "BBSSSBB",  // PM
     "SSSSSSS",  // PB
 };
 constexpr int kExpectedAlpha[7][7] = {
@@ -73,11 +74,18 @@ TEST(FuzzyPidRules, KpPrimeTableMatchesPublished) {
           << "Kp' cell e=" << kFuzzySetNames[i] << " de=" << kFuzzySetNames[j];
 }
 
-TEST(FuzzyPidRules, KdPrimeTableIsComplement) {
+TEST(FuzzyPidRules, KdPrimeTableMatchesZhaoFig5) {
   for (int i = 0; i < 7; ++i)
     for (int j = 0; j < 7; ++j)
       EXPECT_EQ(letter(kd_prime_rule(i, j)), kExpectedKdPrime[i][j])
           << "Kd' cell e=" << kFuzzySetNames[i] << " de=" << kFuzzySetNames[j];
+  // Kd' equals Kp' in exactly the 9 cells where the earlier table (the complement of Kp') was wrong.
+  int same_as_kp = 0;
+  for (int i = 0; i < 7; ++i)
+    for (int j = 0; j < 7; ++j) same_as_kp += kd_prime_rule(i, j) == kp_prime_rule(i, j);
+  EXPECT_EQ(same_as_kp, 9);
+  for (auto [i, j] : {std::pair{1, 1}, {1, 5}, {5, 1}, {5, 5}, {2, 2}, {2, 4}, {4, 2}, {4, 4}, {3, 3}})
+    EXPECT_EQ(kd_prime_rule(i, j), FuzzyOut::B) << kFuzzySetNames[i] << "/" << kFuzzySetNames[j];
 }
 
 TEST(FuzzyPidRules, AlphaTableMatchesPublished) {
@@ -160,14 +168,14 @@ TEST(FuzzyPidOutputSets, ValueInvertsMembership) {
 }
 
 TEST(FuzzyPidSchedule, ZoZoHandComputed) {
-  // e = 0, de = 0: only rule ZO/ZO fires, strength 1. Kp' = B: 1 - exp(-4); Kd' = S: exp(-4); alpha 3.
+  // e = 0, de = 0: only rule ZO/ZO fires, strength 1. Kp' = B: 1 - exp(-4); Kd' = B: 1 - exp(-4); alpha 3.
   const ScheduledGains g = schedule_gains(TestAxis(), 0.0, 0.0);
   EXPECT_NEAR(g.kp_prime, 0.98168436111126578, 1e-15);
-  EXPECT_NEAR(g.kd_prime, 0.018315638888734179, 1e-15);
+  EXPECT_NEAR(g.kd_prime, 0.98168436111126578, 1e-15);
   EXPECT_DOUBLE_EQ(g.alpha, 3.0);
   EXPECT_NEAR(g.kp, 0.29725265416668989, 1e-15);   // 0.15 + 0.15 Kp'
-  EXPECT_NEAR(g.kd, 0.020366312777774682, 1e-15);  // 0.02 + 0.02 Kd'
-  EXPECT_NEAR(g.ki, 1.4461649059612165, 1e-13);    // Kp^2 / (3 Kd)
+  EXPECT_NEAR(g.kd, 0.039633687222225315, 1e-15);  // 0.02 + 0.02 Kd'
+  EXPECT_NEAR(g.ki, 0.7431316354167248, 1e-13);    // Kp^2 / (3 Kd)
 }
 
 TEST(FuzzyPidSchedule, EveryCentrePairFiresOnlyItsRule) {
@@ -206,16 +214,18 @@ TEST(FuzzyPidSchedule, TwoRuleCaseHandComputed) {
 
 TEST(FuzzyPidSchedule, FourRuleCaseHandComputed) {
   // e = 0.0625: mu_ZO = 0.75, mu_PS = 0.25; de = -0.09375: mu_NS = 0.75, mu_ZO = 0.25. Product strengths:
-  // ZO/NS 0.5625 (Kp' S, alpha 3), ZO/ZO 0.1875 (B, 3), PS/NS 0.1875 (B, 3), PS/ZO 0.0625 (B, 2).
-  // Kp' = 0.5625 e^-2.25 + 2 * 0.1875 (1 - e^-0.75) + 0.0625 (1 - e^-0.25), Kd' = 1 - Kp',
+  // ZO/NS 0.5625 (Kp' S, Kd' B, alpha 3), ZO/ZO 0.1875 (B, B, 3), PS/NS 0.1875 (B, B, 3),
+  // PS/ZO 0.0625 (B, S, 2).
+  // Kp' = 0.5625 e^-2.25 + 2 * 0.1875 (1 - e^-0.75) + 0.0625 (1 - e^-0.25),
+  // Kd' = 0.5625 (1 - e^-2.25) + 2 * 0.1875 (1 - e^-0.75) + 0.0625 e^-0.25,
   // alpha = 0.9375 * 3 + 0.0625 * 2 = 2.9375.
   const ScheduledGains g = schedule_gains(TestAxis(), 0.0625, -0.09375);
   EXPECT_NEAR(g.kp_prime, 0.27097455759620542, 1e-15);
-  EXPECT_NEAR(g.kd_prime, 0.72902544240379463, 1e-15);
+  EXPECT_NEAR(g.kd_prime, 0.7497505278480338, 1e-15);
   EXPECT_NEAR(g.alpha, 2.9375, 1e-15);
   EXPECT_NEAR(g.kp, 0.19064618363943081, 1e-15);
-  EXPECT_NEAR(g.kd, 0.034580508848075897, 1e-15);
-  EXPECT_NEAR(g.ki, 0.3578054712200332, 1e-13);
+  EXPECT_NEAR(g.kd, 0.03499501055696068, 1e-15);
+  EXPECT_NEAR(g.ki, 0.35356741051056073, 1e-13);
 }
 
 // The scheme written out directly from the notes over all 49 rules, with the literal tables and
@@ -288,8 +298,10 @@ TEST(FuzzyPidSchedule, GainsStayInRangesAndKiFormulaHolds) {
       ASSERT_GE(g.alpha, 2.0) << e << "," << de;
       ASSERT_LE(g.alpha, 5.0) << e << "," << de;
       ASSERT_LE(std::abs(g.ki - g.kp * g.kp / (g.alpha * g.kd)), 1e-12 * g.ki) << e << "," << de;
-      // Complementary tables: each rule's S and B values sum to 1, so Kp' + Kd' = 1.
-      ASSERT_NEAR(g.kp_prime + g.kd_prime, 1.0, 1e-14) << e << "," << de;
+      ASSERT_GE(g.kp_prime, 0.0) << e << "," << de;
+      ASSERT_LE(g.kp_prime, 1.0) << e << "," << de;
+      ASSERT_GE(g.kd_prime, 0.0) << e << "," << de;
+      ASSERT_LE(g.kd_prime, 1.0) << e << "," << de;
     }
   }
 }
@@ -363,8 +375,8 @@ TEST(FuzzyPidAttitude, MatchesEq38WithScheduledGains) {
       EXPECT_NEAR(out.u_fb[1], kp * 0.75 + ki * h * 0.75, 1e-13);
     }
     if (k == 1) {
-      // theta: e = 0.5 (PM), de = -0.25 (NM): rule PM/NM, Kp' = B, Kd' = S, alpha = 3.
-      const double kp = 0.29725265416668989, kd = 0.020366312777774682, ki = 1.4461649059612165;
+      // theta: e = 0.5 (PM), de = -0.25 (NM): rule PM/NM, Kp' = B, Kd' = B (Zhao Fig. 5), alpha = 3.
+      const double kp = 0.29725265416668989, kd = 0.039633687222225315, ki = 0.7431316354167248;
       EXPECT_NEAR(out.u_fb[1], kp * 0.5 + ki * h * 1.25 + kd * (-0.25) / h, 1e-12);
     }
   }
