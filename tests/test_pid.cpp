@@ -2,6 +2,7 @@
 // controller's error convention e = ref - meas per axis.
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -42,6 +43,51 @@ TEST(Pid, GainsArePerCallAndTheStateIsShared) {
   Pid pid(0.5);
   EXPECT_NEAR(pid.update(1.0, {1.0, 1.0, 0.0}), 1.0 + 0.5 * 1.0, 1e-15);
   EXPECT_NEAR(pid.update(1.0, {0.0, 4.0, 0.0}), 4.0 * 0.5 * 2.0, 1e-15);
+}
+
+TEST(Pid, FilteredDerivativeIsTheFirstOrderLowPassOfTheDifferenceQuotient) {
+  // h = 0.1 s, f_c = ln 2 / (2 pi h) so that b = 1 - exp(-2 pi f_c h) = 0.5.
+  // e = 1, 0.5, -0.25, 0, 2 -> q = (e_k - e_{k-1}) / h = 0, -5, -7.5, 2.5, 20
+  // D_k = D_{k-1} + 0.5 (q_k - D_{k-1}), D_{-1} = 0 -> 0, -2.5, -5, -1.25, 9.375
+  // u_k = 2 e_k + 0.05 sum_k + 0.3 D_k -> 2.05, 0.325, -1.9375, -0.3125, 6.975
+  Pid pid(0.1, {DerivativeSource::kFiltered, std::log(2.0) / (2.0 * std::numbers::pi * 0.1)});
+  const PidGains g{2.0, 0.5, 0.3};
+  const double e[5] = {1.0, 0.5, -0.25, 0.0, 2.0};
+  const double D[5] = {0.0, -2.5, -5.0, -1.25, 9.375};
+  const double u[5] = {2.05, 0.325, -1.9375, -0.3125, 6.975};
+  for (int k = 0; k < 5; ++k) {
+    EXPECT_NEAR(pid.rate(e[k]), D[k], 1e-12) << "k = " << k;
+    EXPECT_NEAR(pid.difference(e[k]), 0.1 * D[k], 1e-13) << "k = " << k;  // the fuzzy PID's de(k)
+    EXPECT_NEAR(pid.update(e[k], g), u[k], 1e-12) << "k = " << k;
+  }
+}
+
+TEST(Pid, GyroDerivativeIsReferenceRateMinusMeasuredEulerRate) {
+  // h = 0.1 s; reference r = 0.2, 0.3, 0.1, 0.1, 0.5; measured Euler rate w = 0.5, -1, 2, 0, 1
+  // D_k = (r_k - r_{k-1}) / h - w_k, the reference term 0 at k = 0 -> -0.5, 2, -4, 0, 3
+  // e as above: u_k = 2 e_k + 0.05 sum_k + 0.3 D_k -> 1.9, 1.675, -1.6375, 0.0625, 5.0625
+  Pid pid(0.1, {DerivativeSource::kGyro, 5.0});
+  const PidGains g{2.0, 0.5, 0.3};
+  const double e[5] = {1.0, 0.5, -0.25, 0.0, 2.0};
+  const double r[5] = {0.2, 0.3, 0.1, 0.1, 0.5};
+  const double w[5] = {0.5, -1.0, 2.0, 0.0, 1.0};
+  const double D[5] = {-0.5, 2.0, -4.0, 0.0, 3.0};
+  const double u[5] = {1.9, 1.675, -1.6375, 0.0625, 5.0625};
+  for (int k = 0; k < 5; ++k) {
+    EXPECT_NEAR(pid.rate(e[k], r[k], w[k]), D[k], 1e-12) << "k = " << k;
+    EXPECT_NEAR(pid.update(e[k], g, r[k], w[k]), u[k], 1e-12) << "k = " << k;
+  }
+}
+
+TEST(PidAttitude, DerivativeSourceReachesEveryAxis) {
+  AttitudePidGains g;
+  for (auto& a : g) a = {0.0, 0.0, 1.0};  // D only
+  PidAttitude c(g, 0.1, {DerivativeSource::kGyro, 5.0});
+  AttitudeInput in;
+  in.ref = {0.1, 0.2, 0.3};
+  in.euler_rate_meas = {1.0, -2.0, 0.5};
+  const AttitudeOutput out = c.update(in);
+  for (int a = 0; a < 3; ++a) EXPECT_EQ(out.u_fb[a], -in.euler_rate_meas[a]);
 }
 
 TEST(PidAttitude, UsesRefMinusMeasPerAxisWithItsOwnGains) {

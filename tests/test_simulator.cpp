@@ -6,6 +6,7 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -231,6 +232,165 @@ TEST(Simulator, SaturationClipsTheAppliedCommandAndLogsTheCommandedOne) {
   EXPECT_GT(torque_clipped[0], 0);
   EXPECT_GT(tilt_clipped, 0);
   EXPECT_EQ(r.saturation.tilt, tilt_clipped);
+}
+
+// ---- Issue 13: actuators, the disturbance reading, the gyro, the ground --------------------------
+
+ControlInput saturated(const ControlInput& c, const ActuatorLimits& l) {
+  ControlInput u = c;
+  u.thrust_N = std::clamp(u.thrust_N, l.thrust_min_N, l.thrust_max_N);
+  for (int a = 0; a < 3; ++a) u.torque_Nm[a] = std::clamp(u.torque_Nm[a], -l.torque_max_Nm[a], l.torque_max_Nm[a]);
+  return u;
+}
+
+TEST(Simulator, ActuatorLagAndDelayFollowTheRecursion) {
+  Scenario s = conical(0.5);
+  s.noise.enabled = false;
+  s.actuators.time_constant_s = {0.02, 0.05, 0.05, 0.0};  // psi: no lag, pure delay
+  s.actuators.delay_steps = 2;
+  StoreSink sink;
+  ASSERT_EQ(simulate(s, &sink).status, RunStatus::kOk);
+  const auto& rows = sink.rows;
+  ASSERT_EQ(rows.size(), 50u);
+  // a = 1 - exp(-h / c): h = 0.01 s, c = 0.02 s -> 1 - e^-0.5, c = 0.05 s -> 1 - e^-0.2 (by hand).
+  const double a_T = 0.39346934028736658, a_tau = 0.18126924692201818;
+  std::vector<ControlInput> sat;
+  for (const auto& r : rows) sat.push_back(saturated(r.commanded, s.limits));
+  // k = 0, 1, 2: the delayed command is sat[0] (commands before t = 0 equal the first) and
+  // u_act[-1] = sat[0], so the plant sees sat[0] exactly.
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_EQ(rows[k].applied.thrust_N, sat[0].thrust_N) << k;
+    for (int a = 0; a < 3; ++a) EXPECT_EQ(rows[k].applied.torque_Nm[a], sat[0].torque_Nm[a]) << k;
+  }
+  // k = 3: one lag step towards sat[1]; k = 4: a second one towards sat[2].
+  const double T3 = sat[0].thrust_N + a_T * (sat[1].thrust_N - sat[0].thrust_N);
+  EXPECT_NEAR(rows[3].applied.thrust_N, T3, 1e-15 * std::abs(T3));
+  EXPECT_NEAR(rows[4].applied.thrust_N, T3 + a_T * (sat[2].thrust_N - T3), 1e-15 * std::abs(T3));
+  const double p3 = sat[0].torque_Nm[0] + a_tau * (sat[1].torque_Nm[0] - sat[0].torque_Nm[0]);
+  EXPECT_NEAR(rows[3].applied.torque_Nm[0], p3, 1e-18);
+  EXPECT_NEAR(rows[4].applied.torque_Nm[0], p3 + a_tau * (sat[2].torque_Nm[0] - p3), 1e-18);
+  // Every row: the recursion, and psi (no lag) is the command two steps back, bit for bit.
+  ControlInput act = sat[0];
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    const ControlInput& target = sat[k < 2 ? 0 : k - 2];
+    act.thrust_N += a_T * (target.thrust_N - act.thrust_N);
+    for (int a = 0; a < 2; ++a) act.torque_Nm[a] += a_tau * (target.torque_Nm[a] - act.torque_Nm[a]);
+    EXPECT_NEAR(rows[k].applied.thrust_N, act.thrust_N, 1e-14) << k;
+    for (int a = 0; a < 2; ++a) EXPECT_NEAR(rows[k].applied.torque_Nm[a], act.torque_Nm[a], 1e-17) << k;
+    EXPECT_EQ(rows[k].applied.torque_Nm[2], target.torque_Nm[2]) << k;
+  }
+  // The lag is visible: the applied roll torque differs from the saturated command.
+  EXPECT_NE(rows[20].applied.torque_Nm[0], sat[20].torque_Nm[0]);
+}
+
+TEST(Simulator, NoActuatorDynamicsAppliesTheSaturatedCommandExactly) {
+  Scenario s = conical(1.0);
+  StoreSink sink;
+  simulate(s, &sink);
+  for (const auto& r : sink.rows) {
+    const ControlInput u = saturated(r.commanded, s.limits);
+    ASSERT_EQ(r.applied.thrust_N, u.thrust_N);
+    for (int a = 0; a < 3; ++a) ASSERT_EQ(r.applied.torque_Nm[a], u.torque_Nm[a]);
+  }
+}
+
+TEST(Simulator, AngularUnitTorqueTakesEq45To47AsNewtonMetres) {
+  Scenario acc = conical(41.0), torque = conical(41.0);
+  torque.disturbance_angular_unit = AngularDisturbanceUnit::kTorque;
+  StoreSink a, b;
+  ASSERT_EQ(simulate(acc, &a).status, RunStatus::kOk);
+  // Read as a torque, eq. (47)'s 0.105 N m exceeds the yaw authority (limits.torque_max 0.101 N m):
+  // the flight is lost within a second of t = 40 s.
+  const RunResult rt = simulate(torque, &b);
+  EXPECT_EQ(rt.status, RunStatus::kDiverged);
+  ASSERT_GT(b.rows.size(), 4050u);
+  // Row 4050: t = 40.5 s, inside eq. (47)'s window (40, 43.1); eq. (45) acts throughout, sampled
+  // at t + h/2 = 40.505 s; eq. (46)'s window (20, 23.1) is closed.
+  const double t = 40.505;
+  const double d45 = 0.002 * std::sin(t) * std::cos(2.0 * t);
+  EXPECT_DOUBLE_EQ(b.rows[4050].disturbance.d_torque[0], d45);
+  EXPECT_EQ(b.rows[4050].disturbance.d_torque[1], 0.0);
+  EXPECT_EQ(b.rows[4050].disturbance.d_torque[2], 0.105);
+  EXPECT_DOUBLE_EQ(a.rows[4050].disturbance.d_torque[0], 0.002 * acc.plant.Ix * std::sin(t) * std::cos(2.0 * t));
+  EXPECT_EQ(a.rows[4050].disturbance.d_torque[2], 0.105 * acc.plant.Iz);
+  EXPECT_EQ(b.rows[2100].disturbance.d_torque[1], 0.002);  // eq. (46) at t = 21 s
+  // z is an acceleration either way.
+  EXPECT_EQ(a.rows[3050].disturbance.d_z, b.rows[3050].disturbance.d_z);
+  EXPECT_EQ(b.rows[3050].disturbance.d_z, 0.5 * acc.plant.g);
+}
+
+TEST(Simulator, GyroNoiseHasItsOwnStreamAndIsLogged) {
+  Scenario s0 = conical(2.0), s1 = conical(2.0);
+  s1.noise.rate_std_radps = 0.05;
+  StoreSink a, b;
+  simulate(s0, &a);
+  simulate(s1, &b);
+  ASSERT_EQ(a.rows.size(), b.rows.size());
+  double ss = 0.0;
+  for (std::size_t k = 0; k < a.rows.size(); ++k) {
+    // With the "difference" derivative nothing reads the gyro: every other value keeps its bits.
+    const auto fa = flatten(a.rows[k]), fb = flatten(b.rows[k]);
+    for (std::size_t i = 0; i < fa.size(); ++i) ASSERT_TRUE(same_bits(fa[i], fb[i])) << "row " << k << " field " << i;
+    for (int i = 0; i < 3; ++i) {
+      ASSERT_EQ(a.rows[k].rates_meas[i], a.rows[k].state[kP + i]);  // no gyro noise: the true rate
+      const double n = b.rows[k].rates_meas[i] - b.rows[k].state[kP + i];
+      ASSERT_NE(n, 0.0);
+      ss += n * n;
+    }
+  }
+  EXPECT_NEAR(std::sqrt(ss / (3.0 * a.rows.size())), 0.05, 0.005);  // 600 draws: std error ~3 %
+}
+
+TEST(Simulator, GyroDerivativeUsesEq3EulerRatesOfTheMeasuredBodyRates) {
+  Scenario s = conical(1.0);
+  s.noise.enabled = false;  // measured = true: the hand formula can use the logged state
+  s.controller.derivative.source = DerivativeSource::kGyro;
+  s.initial_state[kP] = 0.2;  // rates and a tilt, so that eq. (3) is not the identity
+  s.initial_state[kQ] = -0.1;
+  s.initial_state[kR] = 0.3;
+  s.initial_state[kPhi] = 0.1;
+  s.initial_state[kTheta] = -0.15;
+  StoreSink sink;
+  ASSERT_EQ(simulate(s, &sink).status, RunStatus::kOk);
+  const double h = s.control_period_s;
+  std::array<double, 3> sum{}, prev_ref{};
+  for (std::size_t k = 0; k < 60; ++k) {
+    const StepRecord& r = sink.rows[k];
+    const double phi = r.state[kPhi], th = r.state[kTheta], p = r.state[kP], q = r.state[kQ], rr = r.state[kR];
+    const double w[3] = {p + std::sin(phi) * std::tan(th) * q + std::cos(phi) * std::tan(th) * rr,
+                         std::cos(phi) * q - std::sin(phi) * rr, (std::sin(phi) * q + std::cos(phi) * rr) / std::cos(th)};
+    const double ref[3] = {r.phi_ref, r.theta_ref, r.ref.psi};
+    for (int a = 0; a < 3; ++a) {
+      const double e = ref[a] - r.state[kPhi + a];
+      sum[a] += e;
+      const double D = (k == 0 ? 0.0 : (ref[a] - prev_ref[a]) / h) - w[a];
+      const PidGains& g = s.controller.pid[a];
+      const double u = g.kp * e + g.ki * h * sum[a] + g.kd * D;
+      EXPECT_NEAR(r.attitude.u_fb[a], u, 1e-12 * (1.0 + std::abs(u))) << "k " << k << " axis " << a;
+      prev_ref[a] = ref[a];
+    }
+  }
+}
+
+TEST(Simulator, BelowMinAltitudeEndsAsDivergedNamingAltitudeAndTime) {
+  Scenario s = conical(3.0);
+  s.noise.enabled = false;
+  s.disturbances_enabled = false;
+  s.weight_change.enabled = false;
+  s.limits.thrust_max_N = 0.1;  // it falls: z = 2 + 0.8 t - (g - 0.1 / m) t^2 / 2 reaches 0 at t = 0.735 s
+  s.divergence.min_altitude_m = 0.0;
+  const RunResult r = simulate(s);
+  ASSERT_EQ(r.status, RunStatus::kDiverged);
+  EXPECT_NE(r.reason.find("below divergence.min_altitude 0 m"), std::string::npos) << r.reason;
+  EXPECT_NE(r.reason.find("altitude z = -"), std::string::npos) << r.reason;
+  EXPECT_NE(r.reason.find("(the ground) at t=0.7"), std::string::npos) << r.reason;
+  EXPECT_LT(r.final_state[kZ], 0.0);
+  EXPECT_NEAR(r.t_end, 0.74, 1e-12);
+  // Off by default (-inf): the same flight goes on below the ground.
+  s.divergence.min_altitude_m = -std::numeric_limits<double>::infinity();
+  const RunResult off = simulate(s);
+  EXPECT_GT(off.t_end, 0.74);
+  EXPECT_EQ(off.reason.find("altitude"), std::string::npos) << off.reason;
 }
 
 TEST(Simulator, UnstableConfigDivergesWithAReasonAndDoesNotThrow) {
