@@ -6,11 +6,16 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <numbers>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
+
+#include "sim/simulator.h"
 
 namespace quadtune {
 namespace {
@@ -716,6 +721,155 @@ TEST(FelAttitude, NetworkShareGrowsOnPeriodicReference) {
     RecordProperty("share_first_axis" + std::to_string(axis), std::to_string(share(first)));
     RecordProperty("share_last_axis" + std::to_string(axis), std::to_string(share(last)));
   }
+}
+
+// ---------------------------------------------------------------------------------------------
+// (h) FEL learns what a fixed PID cannot represent, in the closed loop of sim/simulator.h: a
+// noise-free periodic flight, model error in the attitude loop, repeated flights with the weights
+// carried over (ControllerConfig::fel_initial_weights, what `--init-weights` sets).
+//
+// Flight: a circle, R = 1 m, w = 1 rad/s (period 6.28 s; tilt reference amplitude R w^2 / g =
+// 0.10 rad) at z = 2 m, yaw 0.2 sin(w t), two periods per flight, starting on the reference
+// (position, velocity, yaw and the feedforward roll and pitch, so that no start-up transient
+// recurs that a function of the reference could not learn). No noise, no disturbances, no weight
+// change. Backstepping gains: those experiments/conical.toml ships.
+// Model error: actuators.time_constant = 0.05 s on the torques, delay_steps = 1, and the plant's
+// Ix, Iy, Iz twice the values the PID was designed for.
+// PID (also FEL's feedback part): pole placement on the NOMINAL plant per axis, kp = I wn^2,
+// kd = 2 zeta wn I, ki = 0.1 wn kp with wn = 4 rad/s, zeta = 1.5. The PID has to survive the model
+// error (a feedforward learner cannot stabilise a loop): with zeta = 1 the same design reaches an
+// attitude RMSE of 0.16 rad under this error (measured), with zeta = 1.5 it stays stable.
+// Measured attitude RMSE of this PID (pooled over phi, theta, psi): nominal 0.0061 rad; 2x inertia
+// 0.0127; lag + delay only 0.0063; both 0.0133 rad (phi 0.0110, theta 0.0081, psi 0.0186).
+// FEL: the paper's network (H = 100, W1, b1 uniform +-1) in normalised units with output_scale 1
+// (no scale: the literal network, sim/fel.h), W2 = b2 = 0 (it starts silent: flight 1 starts as
+// the PID), eta = 0.003 on every axis: u_nn at the current input absorbs 0.3 % of u_pid per step,
+// an adaptation rate eta / h = 0.3 /s, a decade below the slowest closed-loop pole of the nominal
+// design (wn (zeta - sqrt(zeta^2 - 1)) = 2.1 rad/s), the usual separation for an adaptive law.
+// Measured (20 flights): pooled RMSE 0.0134 -> 0.0128 -> ... -> 0.0087 (flight 10) -> 0.0072
+// (flight 20), u_nn share 0.14 -> 0.33 -> 0.45, no torque saturation. Roll starts worse than the
+// PID (0.0142 vs 0.0110: its reference comes from the position loop, which answers the network's
+// own action, so the "reference" is not exogenous as FEL assumes) and falls below it from flight
+// 12 (0.0099 at flight 20); pitch 0.0077 -> 0.0044, yaw 0.0167 -> 0.0061 (PID 0.0081, 0.0186).
+// eta = 0.01 (1 /s, only 2x below that pole) destabilises roll (0.13 rad in flight 1, 0.04 after
+// 10); eta = 0.001 learns steadily but reaches share 0.19 only after 10 flights.
+namespace learning {
+
+struct Flight {
+  bool ok = false;
+  std::array<double, 3> rmse{};  // phi, theta, psi (rad)
+  double att_rmse = 0.0;         // sqrt of the mean of the three squared RMSEs (rad)
+  double share = 0.0;            // RMS u_nn / RMS (u_pid + u_nn), the three axes pooled
+  long torque_saturated = 0;     // steps with a torque clipped, three axes summed
+};
+
+class ShareSink final : public StepSink {
+ public:
+  void record(const StepRecord& r, std::span<const double>) override {
+    for (int a = 0; a < 3; ++a) {
+      nn += r.attitude.u_nn[a] * r.attitude.u_nn[a];
+      const double tau = r.attitude.u_fb[a] + r.attitude.u_nn[a];
+      tot += tau * tau;
+    }
+  }
+  double nn = 0.0, tot = 0.0;
+};
+
+Scenario CircleWithModelError(ControllerKind kind) {
+  Scenario s;
+  s.name = "fel-learning";
+  s.duration_s = 4.0 * std::numbers::pi;  // two periods
+  s.trajectory_spec.type = TrajectoryType::kSpiral;
+  SpiralParams& c = s.trajectory_spec.spiral;
+  c.radius = 1.0;
+  c.omega = 1.0;
+  c.climb_rate = 0.0;
+  c.z0 = 2.0;
+  c.yaw_amplitude = 0.2;
+  c.yaw_omega = 1.0;
+  s.trajectory = make_trajectory(s.trajectory_spec);
+  const ReferencePoint r0 = s.trajectory->at(0.0);
+  s.initial_state.setZero();
+  for (int i = 0; i < 3; ++i) {
+    s.initial_state[kX + i] = r0.pos[i];
+    s.initial_state[kVx + i] = r0.vel[i];
+  }
+  s.initial_state[kPsi] = r0.psi;
+  feedforward_attitude(r0, s.plant.g, s.initial_state[kPhi], s.initial_state[kTheta]);
+  s.noise.enabled = false;
+  s.disturbances_enabled = false;
+  s.weight_change.enabled = false;
+  s.position_gains = {0.11638086342156205, 5.566615996249942, 0.10517587474004722,
+                      8.99869002126753,    49.99999999999999, 0.16318663142518375};
+  const double wn = 4.0, zeta = 1.5;
+  const double I_nominal[3] = {s.plant.Ix, s.plant.Iy, s.plant.Iz};
+  for (int a = 0; a < 3; ++a) {
+    const double kp = I_nominal[a] * wn * wn;
+    s.controller.pid[a] = {kp, 0.1 * wn * kp, 2.0 * zeta * wn * I_nominal[a]};
+  }
+  s.actuators.time_constant_s = {0.0, 0.05, 0.05, 0.05};
+  s.actuators.delay_steps = 1;
+  s.plant.Ix *= 2.0;
+  s.plant.Iy *= 2.0;
+  s.plant.Iz *= 2.0;
+  s.controller.kind = kind;
+  FelOptions& o = s.controller.fel;
+  o.hidden = 100;
+  o.init_range = 1.0;
+  o.init_output_range = 0.0;
+  o.output_scale = 1.0;
+  o.learning_rate = {0.003, 0.003, 0.003};
+  return s;
+}
+
+// One flight; with `weights`, starts from them (if set) and leaves the final weights there.
+Flight Fly(const Scenario& s, std::optional<std::array<FelWeights, 3>>* weights) {
+  Scenario sc = s;
+  if (weights && *weights) sc.controller.fel_initial_weights = *weights;
+  ShareSink sink;
+  const RunResult r = simulate(sc, &sink);
+  Flight f;
+  f.ok = r.status == RunStatus::kOk;
+  if (!f.ok) return f;
+  double ss = 0.0;
+  for (int a = 0; a < 3; ++a) {
+    f.rmse[a] = r.metrics.channel[kChPhi + a][0];  // metric 0: RMSE
+    ss += f.rmse[a] * f.rmse[a];
+  }
+  f.att_rmse = std::sqrt(ss / 3.0);
+  f.share = std::sqrt(sink.nn / sink.tot);
+  for (long n : r.saturation.torque) f.torque_saturated += n;
+  if (weights) *weights = r.fel_final_weights;
+  return f;
+}
+
+}  // namespace learning
+
+TEST(FelClosedLoop, LearnsOverRepeatedFlightsWithActuatorLagAndInertiaError) {
+  using namespace learning;
+  const Flight pid = Fly(CircleWithModelError(ControllerKind::kPid), nullptr);
+  ASSERT_TRUE(pid.ok);
+  const Scenario fel = CircleWithModelError(ControllerKind::kFel);
+  std::optional<std::array<FelWeights, 3>> w;
+  std::vector<Flight> f;
+  for (int i = 0; i < 20; ++i) {
+    f.push_back(Fly(fel, &w));
+    ASSERT_TRUE(f.back().ok) << "flight " << i + 1;
+    EXPECT_EQ(f.back().torque_saturated, 0) << "flight " << i + 1;
+    RecordProperty("flight" + std::to_string(i + 1) + "_att_rmse", std::to_string(f.back().att_rmse));
+    RecordProperty("flight" + std::to_string(i + 1) + "_share", std::to_string(f.back().share));
+  }
+  RecordProperty("pid_att_rmse", std::to_string(pid.att_rmse));
+  // The attitude error falls flight after flight, and u_nn's share of the command grows.
+  for (std::size_t i = 1; i < f.size(); ++i) {
+    EXPECT_LT(f[i].att_rmse, f[i - 1].att_rmse) << "flight " << i + 1;
+    EXPECT_GT(f[i].share, f[i - 1].share) << "flight " << i + 1;
+  }
+  // The network carries a substantial share of the command...
+  EXPECT_GE(f.back().share, 0.2);
+  // ...and the learned controller ends below the same PID, pooled and on every axis.
+  EXPECT_LT(f.back().att_rmse, 0.75 * pid.att_rmse);
+  for (int a = 0; a < 3; ++a) EXPECT_LT(f.back().rmse[a], pid.rmse[a]) << "axis " << a;
 }
 
 }  // namespace
