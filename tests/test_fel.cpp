@@ -733,24 +733,25 @@ TEST(FelAttitude, NetworkShareGrowsOnPeriodicReference) {
 // (position, velocity, yaw and the feedforward roll and pitch, so that no start-up transient
 // recurs that a function of the reference could not learn). No noise, no disturbances, no weight
 // change. Backstepping gains: those experiments/conical.toml ships.
-// Model error: actuators.time_constant = 0.05 s on the torques, delay_steps = 1, and the plant's
+// Model error: actuators.time_constant = 0.05 s on T and the torques, delay_steps = 1, and the plant's
 // Ix, Iy, Iz twice the values the PID was designed for.
 // PID (also FEL's feedback part): pole placement on the NOMINAL plant per axis, kp = I wn^2,
 // kd = 2 zeta wn I, ki = 0.1 wn kp with wn = 4 rad/s, zeta = 1.5. The PID has to survive the model
 // error (a feedforward learner cannot stabilise a loop): with zeta = 1 the same design reaches an
 // attitude RMSE of 0.16 rad under this error (measured), with zeta = 1.5 it stays stable.
-// Measured attitude RMSE of this PID (pooled over phi, theta, psi): nominal 0.0061 rad; 2x inertia
-// 0.0127; lag + delay only 0.0063; both 0.0133 rad (phi 0.0110, theta 0.0081, psi 0.0186).
+// Measured attitude RMSE of this PID (pooled over phi, theta, psi): nominal plant 0.0061 rad;
+// 2x inertia only 0.0127; torque lag + delay only 0.0063; the error here 0.0133 (phi 0.0109,
+// theta 0.0081, psi 0.0186): the inertia error is what costs the PID.
 // FEL: the paper's network (H = 100, W1, b1 uniform +-1) in normalised units with output_scale 1
 // (no scale: the literal network, sim/fel.h), W2 = b2 = 0 (it starts silent: flight 1 starts as
 // the PID), eta = 0.003 on every axis: u_nn at the current input absorbs 0.3 % of u_pid per step,
 // an adaptation rate eta / h = 0.3 /s, a decade below the slowest closed-loop pole of the nominal
 // design (wn (zeta - sqrt(zeta^2 - 1)) = 2.1 rad/s), the usual separation for an adaptive law.
-// Measured (20 flights): pooled RMSE 0.0134 -> 0.0128 -> ... -> 0.0087 (flight 10) -> 0.0072
-// (flight 20), u_nn share 0.14 -> 0.33 -> 0.45, no torque saturation. Roll starts worse than the
-// PID (0.0142 vs 0.0110: its reference comes from the position loop, which answers the network's
-// own action, so the "reference" is not exogenous as FEL assumes) and falls below it from flight
-// 12 (0.0099 at flight 20); pitch 0.0077 -> 0.0044, yaw 0.0167 -> 0.0061 (PID 0.0081, 0.0186).
+// Measured (20 flights): pooled RMSE 0.0134 -> 0.0127 -> ... -> 0.0087 (flight 10) -> 0.0071
+// (flight 20, 0.54x the PID), u_nn share 0.14 -> 0.33 -> 0.45, no torque saturation. Roll starts
+// worse than the PID (0.0140 vs 0.0109: its reference comes from the position loop, which answers
+// the network's own action, so the "reference" is not exogenous as FEL assumes) and ends below it
+// (0.0098); pitch 0.0077 -> 0.0044 (PID 0.0081), yaw 0.0167 -> 0.0061 (PID 0.0186).
 // eta = 0.01 (1 /s, only 2x below that pole) destabilises roll (0.13 rad in flight 1, 0.04 after
 // 10); eta = 0.001 learns steadily but reaches share 0.19 only after 10 flights.
 namespace learning {
@@ -807,7 +808,7 @@ Scenario CircleWithModelError(ControllerKind kind) {
     const double kp = I_nominal[a] * wn * wn;
     s.controller.pid[a] = {kp, 0.1 * wn * kp, 2.0 * zeta * wn * I_nominal[a]};
   }
-  s.actuators.time_constant_s = {0.0, 0.05, 0.05, 0.05};
+  s.actuators.time_constant_s = {0.05, 0.05, 0.05, 0.05};
   s.actuators.delay_steps = 1;
   s.plant.Ix *= 2.0;
   s.plant.Iy *= 2.0;
@@ -860,6 +861,11 @@ TEST(FelClosedLoop, LearnsOverRepeatedFlightsWithActuatorLagAndInertiaError) {
     RecordProperty("flight" + std::to_string(i + 1) + "_share", std::to_string(f.back().share));
   }
   RecordProperty("pid_att_rmse", std::to_string(pid.att_rmse));
+  for (int a = 0; a < 3; ++a) {
+    RecordProperty("pid_rmse_axis" + std::to_string(a), std::to_string(pid.rmse[a]));
+    RecordProperty("first_rmse_axis" + std::to_string(a), std::to_string(f.front().rmse[a]));
+    RecordProperty("last_rmse_axis" + std::to_string(a), std::to_string(f.back().rmse[a]));
+  }
   // The attitude error falls flight after flight, and u_nn's share of the command grows.
   for (std::size_t i = 1; i < f.size(); ++i) {
     EXPECT_LT(f[i].att_rmse, f[i - 1].att_rmse) << "flight " << i + 1;
