@@ -332,7 +332,7 @@ std::vector<KeySpec> build_keys() {
   tune(r.vector3("attitude.fel.learning_rate", "", closed(0.0, 1.0),
                  "eta per axis (paper: between 0 and 1; 0 freezes the network); with the normalised step (eta / |dy/dW|^2, sim/fel.h) "
                  "the fraction of the feedback command u_pid the network absorbs per control step at the current input",
-                 [](Scenario& s) { return s.controller.fel.learning_rate.data(); }), 1e-4, 1.0, true);
+                 [](Scenario& s) { return s.controller.fel.learning_rate.data(); }), 1e-6, 1.0, true);  // 1e-6: 1e-4 /s, off in a flight
   tune(r.number("attitude.fel.output_scale", "", positive(),
                 "u_nn = limits.torque_max x output_scale x net2 per axis (not in the paper); dimensionless since the normalised "
                 "step (was N m): sets the initial output, not the adaptation speed",

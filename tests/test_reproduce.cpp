@@ -11,6 +11,7 @@
 #include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -370,9 +371,18 @@ void check_tables(const QuickRuns& q) {
   levels += c.conditions.shipped_gain_scales.size() -
             (not_flown.contains("shipped_pid_gain_scale") ? not_flown["shipped_pid_gain_scale"].size() : 0);
   EXPECT_EQ(cond.size(), 1 + 21 * levels);
+  // An averaged improvement is finite when every trajectory has at least 2 pairs (a trajectory
+  // whose runs all fail, e.g. below divergence.min_altitude at a halved PID gain, makes it nan).
+  std::map<std::string, long> min_pairs;
+  for (const auto& r : read_csv(o / "conditions_by_trajectory.csv")) {
+    if (r[0] == "factor") continue;
+    const std::string key = r[0] + "," + r[1] + "," + r[3] + "," + r[4];
+    const long n = std::stol(r[5]);
+    min_pairs[key] = min_pairs.count(key) ? std::min(min_pairs[key], n) : n;
+  }
   for (std::size_t i = 1; i < cond.size(); ++i) {
     factors.insert(cond[i][0]);
-    if (std::stol(cond[i][4]) >= 6) {
+    if (min_pairs.at(cond[i][0] + "," + cond[i][1] + "," + cond[i][2] + "," + cond[i][3]) >= 2) {
       EXPECT_TRUE(all_finite(cond[i], 5, 7)) << "conditions.csv row " << i;
     }
   }
