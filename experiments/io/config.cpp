@@ -244,8 +244,16 @@ nlohmann::json scenario_to_json(const Scenario& s) {
     json v;
     switch (k.type) {
       case KeyType::kNumber: v = *k.numbers(m); break;
-      case KeyType::kNumberOrInf: v = std::isinf(*k.numbers(m)) ? json("inf") : json(*k.numbers(m)); break;
-      case KeyType::kVector3: v = json::array({k.numbers(m)[0], k.numbers(m)[1], k.numbers(m)[2]}); break;
+      case KeyType::kNumberOrInf: {
+        const double x = *k.numbers(m);
+        v = std::isinf(x) ? json(x > 0 ? "inf" : "-inf") : json(x);
+        break;
+      }
+      case KeyType::kVector3:
+      case KeyType::kVector4:
+        v = json::array();
+        for (int i = 0; i < k.size(); ++i) v.push_back(k.numbers(m)[i]);
+        break;
       case KeyType::kInteger: v = k.get_int(s); break;
       case KeyType::kBoolean: v = *k.flag(m); break;
       case KeyType::kString: v = k.get_text(s); break;
@@ -254,7 +262,8 @@ nlohmann::json scenario_to_json(const Scenario& s) {
     j[json::json_pointer("/" + std::regex_replace(k.name, std::regex("\\."), "/"))] = v;
   }
   json terms = json::array();
-  for (const auto& d : s.disturbances) {
+  // The terms as they act (angular_unit applied), in SI.
+  for (const auto& d : acting_disturbances(s.disturbances, s.plant, s.disturbance_angular_unit)) {
     static constexpr const char* ch[] = {"z", "phi", "theta", "psi"};
     static constexpr const char* sh[] = {"constant", "sin_cos", "sine"};
     auto t_or = [](double v) { return std::isfinite(v) ? json(v) : json(v > 0 ? "inf" : "-inf"); };

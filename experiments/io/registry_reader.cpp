@@ -46,6 +46,7 @@ std::vector<DisturbanceTerm> load_disturbances(Section& d, const PlantParams& pl
     if (unit == "rad/s^2") {
       const double I = t.channel == DisturbanceChannel::kPhi ? plant.Ix : t.channel == DisturbanceChannel::kTheta ? plant.Iy : plant.Iz;
       amp *= I;  // an angular acceleration becomes the torque that produces it
+      t.angular_value = raw;  // disturbances.angular_unit = "torque" reads it as N m instead (acting_disturbances)
     }
     if (!std::isfinite(amp))
       s.fail(s.node("amplitude"), "amplitude", number_text(raw) + " " + unit,
@@ -83,8 +84,13 @@ void read_key(const toml::node& n, const KeySpec& k, Scenario& sc, const std::st
   auto number = [&](const toml::node& v, const std::string& name, bool inf_ok) {
     double x;
     if (inf_ok) {
-      if (auto s = v.as_string(); s && s->get() == "inf") return kInf;
-      if (auto f = v.as_floating_point(); f && f->get() == kInf) return kInf;
+      double inf = 0.0;
+      if (auto s = v.as_string(); s && (s->get() == "inf" || s->get() == "-inf")) inf = s->get() == "inf" ? kInf : -kInf;
+      if (auto f = v.as_floating_point(); f && std::isinf(f->get())) inf = f->get();
+      if (inf != 0.0) {
+        if (!k.allows_infinite(inf)) fail(name, describe(v));
+        return inf;
+      }
     }
     if (auto i = v.as_integer()) x = static_cast<double>(i->get());
     else if (auto f = v.as_floating_point()) x = f->get();
@@ -95,11 +101,12 @@ void read_key(const toml::node& n, const KeySpec& k, Scenario& sc, const std::st
   switch (k.type) {
     case KeyType::kNumber: *k.numbers(sc) = number(n, k.name, false); return;
     case KeyType::kNumberOrInf: *k.numbers(sc) = number(n, k.name, true); return;
-    case KeyType::kVector3: {
+    case KeyType::kVector3:
+    case KeyType::kVector4: {
       auto a = n.as_array();
-      if (!a || a->size() != 3) fail(k.name, describe(n));
+      if (!a || a->size() != static_cast<std::size_t>(k.size())) fail(k.name, describe(n));
       double* out = k.numbers(sc);
-      for (int i = 0; i < 3; ++i) out[i] = number(*a->get(i), k.name + "[" + std::to_string(i) + "]", false);
+      for (int i = 0; i < k.size(); ++i) out[i] = number(*a->get(i), k.name + "[" + std::to_string(i) + "]", false);
       return;
     }
     case KeyType::kInteger: {

@@ -6,11 +6,16 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <numbers>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
+
+#include "sim/simulator.h"
 
 namespace quadtune {
 namespace {
@@ -36,10 +41,17 @@ struct NaiveNet {
     for (int i = 0; i < h; ++i) net2 += w2[i] * std::tanh(w1[i][0] * x[0] + w1[i][1] * x[1] + w1[i][2] * x[2] + b1[i]);
     return s * net2;
   }
-  double step(const X& x, double u_fb, double eta) {
+  double step(const X& x, double e, double eta) {
     std::vector<double> o(h);
     for (int i = 0; i < h; ++i) o[i] = std::tanh(w1[i][0] * x[0] + w1[i][1] * x[1] + w1[i][2] * x[2] + b1[i]);
-    const double g = -u_fb * s;  // dE/dnet2
+    const double g = -e * s;  // dE/dnet2
+    // The normalised step: eta / K, K = |dy/dW|^2 summed entry by entry.
+    double k = s * s;  // b2
+    for (int i = 0; i < h; ++i) {
+      const double d = s * w2[i] * (1.0 - o[i] * o[i]);
+      k += s * o[i] * s * o[i] + d * d * (x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + 1.0);
+    }
+    eta /= k;
     for (int i = 0; i < h; ++i) {
       const double d = g * w2[i] * (1.0 - o[i] * o[i]);  // dE/dnet1_i, eq. (35)
       for (int j = 0; j < 3; ++j) w1[i][j] -= eta * d * x[j];
@@ -144,25 +156,20 @@ TEST(FelNetwork, GradientSignAndScaleByHand) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// (b) One step() on a 3-2-1 network, worked by hand (values of tanh from a calculator, 30 digits):
-//   s = 0.5, eta = 0.1, u_fb = 0.2, x = (0.5, 0.25, -0.5)
+// (b) One step() on a 3-2-1 network, worked by hand (mpmath, 40 digits):
+//   s = 0.5, eta = 0.1, e = 0.2, x = (0.5, 0.25, -0.5), |x|^2 + 1 = 1.5625
 //   W1 = [[0, 0, 0], [0.5, 1, 0.25]], b1 = (0, 0.175), W2 = (0.8, -0.4), b2 = 0.3
-//   g = dE/dnet2 = -u_fb s = -0.1
-//   net1 = (0, 0.25 + 0.25 - 0.125 + 0.175) = (0, 0.55)
-//   o1 = (0, tanh 0.55) = (0, 0.500520211190235208419953684824)
-//   1 - o1^2 = (1, 0.749479518190082345647842175601)
-//   delta = g W2 (1 - o1^2) = (-0.08, 0.0299791807276032938259136870240)
-//   (37): W2' = W2 - eta g o1 = (0.8, -0.4 + 0.01 * 0.500520211190235) = (0.8, -0.394994797888097647915800463152)
-//         b2' = 0.3 + 0.01 = 0.31
-//         W1' row 0 = -eta delta_0 x = 0.008 x = (0.004, 0.002, -0.004),  b1'_0 = 0.008
-//         W1' row 1 = (0.5, 1, 0.25) - 0.00299791807276032938 x
-//                   = (0.498501040963619835308704315649, 0.999250520481809917654352157824,
-//                      0.251498959036380164691295684351)
-//         b1'_1 = 0.175 - 0.00299791807276032938 = 0.172002081927239670617408631298
-//   net1' = (0.008 * 0.5625 + 0.008, 0.55 - 0.00299791807276032938 * 1.5625)
-//         = (0.0125, 0.545315753011311985339700986403)
-//   o1' = (0.0124993489990208642560445287667, 0.497001239310253255385536263114)
-//   u_nn = s (W2' o1' + b2') = 0.0618432875638645775662813928997
+//   g = dE/dnet2 = -e s = -0.1
+//   net1 = (0, 0.25 + 0.25 - 0.125 + 0.175) = (0, 0.55),  o1 = (0, tanh 0.55) = (0, 0.500520211190235208419953684824)
+//   K = s^2 (1 + sum o1^2 + 1.5625 sum (W2 (1 - o1^2))^2) = 0.25 * 2.39095036885652714775941772469
+//     = 0.597737592214131786939854431171,  eta_k = eta / K = 0.167297491913769895713617096946
+//   (37) with eta_k: W2' = (0.8, -0.391626422401572322474962084270), b2' = 0.316729749191376989571361709695
+//         W1' row 0 = (0.00669189967655079582854468387786, 0.00334594983827539791427234193893, -0.00669189967655079582854468387786)
+//         b1'_0 = 0.0133837993531015916570893677557
+//         W1' row 1 = (0.497492279127321170826273554029, 0.998746139563660585413136777014, 0.252507720872678829173726445971)
+//         b1'_1 = 0.169984558254642341652547108058
+//   y = s (W2' tanh(W1' x + b1') + b2') = 0.0698746530778249680973756679687
+//   (y before the step: 0.0498959577619529583160092630352; the change 0.01998 ~ eta e = 0.02.)
 TEST(FelNetwork, OneStepMatchesHandComputation) {
   Rng rng(1);
   FelNetwork net(2, 0.5, 1.0, 1.0, rng, /*use_fast_tanh=*/false);
@@ -173,25 +180,56 @@ TEST(FelNetwork, OneStepMatchesHandComputation) {
   w.w2 = {0.8, -0.4};
   w.b2 = 0.3;
   net.set_weights(w);
+  const double y0 = net.output({0.5, 0.25, -0.5});
+  EXPECT_NEAR(net.kernel({0.5, 0.25, -0.5}), 0.597737592214131786939854431171, 1e-15);
   const double u = net.step({0.5, 0.25, -0.5}, 0.2, 0.1);
+  EXPECT_NEAR(net.last_kernel(), 0.597737592214131786939854431171, 1e-15);
   const FelWeights n = net.weights();
   const double tol = 1e-15;
   EXPECT_NEAR(n.w2[0], 0.8, tol);
-  EXPECT_NEAR(n.w2[1], -0.394994797888097647915800463152, tol);
-  EXPECT_NEAR(n.b2, 0.31, tol);
-  EXPECT_NEAR(n.w1[0], 0.004, tol);
-  EXPECT_NEAR(n.w1[1], 0.002, tol);
-  EXPECT_NEAR(n.w1[2], -0.004, tol);
-  EXPECT_NEAR(n.b1[0], 0.008, tol);
-  EXPECT_NEAR(n.w1[3], 0.498501040963619835308704315649, tol);
-  EXPECT_NEAR(n.w1[4], 0.999250520481809917654352157824, tol);
-  EXPECT_NEAR(n.w1[5], 0.251498959036380164691295684351, tol);
-  EXPECT_NEAR(n.b1[1], 0.172002081927239670617408631298, tol);
-  EXPECT_NEAR(u, 0.0618432875638645775662813928997, tol);
+  EXPECT_NEAR(n.w2[1], -0.391626422401572322474962084270, tol);
+  EXPECT_NEAR(n.b2, 0.316729749191376989571361709695, tol);
+  EXPECT_NEAR(n.w1[0], 0.00669189967655079582854468387786, tol);
+  EXPECT_NEAR(n.w1[1], 0.00334594983827539791427234193893, tol);
+  EXPECT_NEAR(n.w1[2], -0.00669189967655079582854468387786, tol);
+  EXPECT_NEAR(n.b1[0], 0.0133837993531015916570893677557, tol);
+  EXPECT_NEAR(n.w1[3], 0.497492279127321170826273554029, tol);
+  EXPECT_NEAR(n.w1[4], 0.998746139563660585413136777014, tol);
+  EXPECT_NEAR(n.w1[5], 0.252507720872678829173726445971, tol);
+  EXPECT_NEAR(n.b1[1], 0.169984558254642341652547108058, tol);
+  EXPECT_NEAR(u, 0.0698746530778249680973756679687, tol);
+  EXPECT_NEAR(y0, 0.0498959577619529583160092630352, tol);
   // The same with fast_tanh: differs only by the tanh error.
   FelNetwork fast(2, 0.5, 1.0, 1.0, rng, /*use_fast_tanh=*/true);
   fast.set_weights(w);
-  EXPECT_NEAR(fast.step({0.5, 0.25, -0.5}, 0.2, 0.1), 0.0618432875638645775662813928997, 1e-15);
+  EXPECT_NEAR(fast.step({0.5, 0.25, -0.5}, 0.2, 0.1), 0.0698746530778249680973756679687, 1e-15);
+}
+
+// The normalised step means what eta says: to first order the output at the current input moves
+// by eta e per step, whatever the output scale s, the hidden size or the weights (sim/fel.h).
+TEST(FelNetwork, NormalisedStepMovesOutputByEtaTimesSignal) {
+  // s = 1e-4 with H = 5 is 4.6 % off: the weights move by ~eta e / s = 3, beyond first order.
+  for (double s : {1e-2, 0.1, 1.0}) {
+    for (int hidden : {5, 100}) {
+      Rng rng(17);
+      FelNetwork net(hidden, s, 1.0, 1.0, rng, false);
+      const X x = {0.05, 0.051, 0.052};
+      const double e = 0.3, eta = 1e-3;
+      const double y0 = net.output(x);
+      const double y1 = net.step(x, e, eta);
+      // Second-order remainder: the step through tanh is O(eta^2); 1 % of eta e is far above it.
+      EXPECT_NEAR((y1 - y0) / (eta * e), 1.0, 1e-2) << "s=" << s << " H=" << hidden;
+      // And K is the squared norm of dy/dW (the gradient of E for e = 1, sign aside).
+      FelNetwork probe = net;
+      FelGradient g;
+      probe.gradient(x, 1.0, g);
+      double k = g.b2 * g.b2;
+      for (double v : g.w1) k += v * v;
+      for (double v : g.b1) k += v * v;
+      for (double v : g.w2) k += v * v;
+      EXPECT_NEAR(probe.kernel(x), k, 1e-12 * k);
+    }
+  }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -578,14 +616,16 @@ TEST(FelAttitude, SetWeightsRoundTripAndAtomicFailure) {
 // (g) Learning takes over from the PID. Plant per axis: I alpha'' = tau, I = 2.237568e-3 kg m^2
 // (AR.Drone Ixx), exact zero-order-hold discretisation with h = 0.01 s, no noise, reference
 // alpha_r(t) = 0.1 sin(2 pi t / 2) rad repeated for 120 s (60 periods). PID kp = 0.2, ki = 0.05,
-// kd = 0.03. FEL hyperparameters found by a sweep over output_scale in {1e-3 .. 1},
-// eta in {0.01 .. 1}, init_output_range in {1, 0.1, 0.01, 0}:
-//   output_scale = 0.1, eta = 0.1, init_output_range = 0 (W2 = b2 = 0: the network starts silent;
-//   W1, b1 are the paper's +-1). Measured (seed 7): share 0.43 -> 0.78 -> 0.90 (first, middle,
-//   last period), RMS u_pid 2.3e-3 -> 2.1e-4 N m (PID alone: 1.7e-3), RMS error 8e-3 -> 1e-3 rad.
+// kd = 0.03. FEL hyperparameters (first found by a sweep over output_scale, eta and
+// init_output_range with the earlier, unnormalised step; eta re-set for the normalised step of
+// sim/fel.h so that the adaptation is about as fast as the sweep's choice, whose eta K was ~0.04):
+//   output_scale = 0.1, eta = 0.04 (u_nn at the current input absorbs 4 % of u_pid per step),
+//   init_output_range = 0 (W2 = b2 = 0: the network starts silent; W1, b1 are the paper's +-1).
+//   u_max = 1 N m (FelAttitude's default normalisation). Measured (seed 7, axis 0): share
+//   0.54 -> 0.86 -> 0.93 (first, middle, last period), RMS u_pid 2.2e-3 -> 1.7e-4 N m (PID alone:
+//   1.7e-3), RMS error 6.2e-3 -> 8.0e-4 rad (PID alone 8.0e-3).
 // With the paper's +-1 output initialisation the network starts with a torque bias that the PID
-// has to cancel, so RMS(u_nn)/RMS(tau) starts above 1 and falls; and with output_scale = 1e-3
-// no eta <= 1 learns visibly in 120 s (the adaptation gain scales with eta s^2).
+// has to cancel, so RMS(u_nn)/RMS(tau) starts above 1 and falls.
 constexpr double kI = 2.237568e-3;  // kg m^2
 constexpr double kH = 0.01;         // s
 
@@ -655,7 +695,7 @@ TEST(FelAttitude, PidGainsOfShareTestAreStable) {
 TEST(FelAttitude, NetworkShareGrowsOnPeriodicReference) {
   FelOptions o;
   o.output_scale = 0.1;
-  o.learning_rate = {0.1, 0.1, 0.1};
+  o.learning_rate = {0.04, 0.04, 0.04};
   o.init_output_range = 0.0;
   FelOptions frozen = o;
   frozen.learning_rate = {0.0, 0.0, 0.0};  // PID only (the silent network stays at 0)
@@ -681,6 +721,161 @@ TEST(FelAttitude, NetworkShareGrowsOnPeriodicReference) {
     RecordProperty("share_first_axis" + std::to_string(axis), std::to_string(share(first)));
     RecordProperty("share_last_axis" + std::to_string(axis), std::to_string(share(last)));
   }
+}
+
+// ---------------------------------------------------------------------------------------------
+// (h) FEL learns what a fixed PID cannot represent, in the closed loop of sim/simulator.h: a
+// noise-free periodic flight, model error in the attitude loop, repeated flights with the weights
+// carried over (ControllerConfig::fel_initial_weights, what `--init-weights` sets).
+//
+// Flight: a circle, R = 1 m, w = 1 rad/s (period 6.28 s; tilt reference amplitude R w^2 / g =
+// 0.10 rad) at z = 2 m, yaw 0.2 sin(w t), two periods per flight, starting on the reference
+// (position, velocity, yaw and the feedforward roll and pitch, so that no start-up transient
+// recurs that a function of the reference could not learn). No noise, no disturbances, no weight
+// change. Backstepping gains: those experiments/conical.toml ships.
+// Model error: actuators.time_constant = 0.05 s on T and the torques, delay_steps = 1, and the plant's
+// Ix, Iy, Iz twice the values the PID was designed for.
+// PID (also FEL's feedback part): pole placement on the NOMINAL plant per axis, kp = I wn^2,
+// kd = 2 zeta wn I, ki = 0.1 wn kp with wn = 4 rad/s, zeta = 1.5. The PID has to survive the model
+// error (a feedforward learner cannot stabilise a loop): with zeta = 1 the same design reaches an
+// attitude RMSE of 0.16 rad under this error (measured), with zeta = 1.5 it stays stable.
+// Measured attitude RMSE of this PID (pooled over phi, theta, psi): nominal plant 0.0061 rad;
+// 2x inertia only 0.0127; torque lag + delay only 0.0063; the error here 0.0133 (phi 0.0109,
+// theta 0.0081, psi 0.0186): the inertia error is what costs the PID.
+// FEL: the paper's network (H = 100, W1, b1 uniform +-1) in normalised units with output_scale 1
+// (no scale: the literal network, sim/fel.h), W2 = b2 = 0 (it starts silent: flight 1 starts as
+// the PID), eta = 0.003 on every axis: u_nn at the current input absorbs 0.3 % of u_pid per step,
+// an adaptation rate eta / h = 0.3 /s, a decade below the slowest closed-loop pole of the nominal
+// design (wn (zeta - sqrt(zeta^2 - 1)) = 2.1 rad/s), the usual separation for an adaptive law.
+// Measured (20 flights): pooled RMSE 0.0134 -> 0.0127 -> ... -> 0.0087 (flight 10) -> 0.0071
+// (flight 20, 0.54x the PID), u_nn share 0.14 -> 0.33 -> 0.45, no torque saturation. Roll starts
+// worse than the PID (0.0140 vs 0.0109: its reference comes from the position loop, which answers
+// the network's own action, so the "reference" is not exogenous as FEL assumes) and ends below it
+// (0.0098); pitch 0.0077 -> 0.0044 (PID 0.0081), yaw 0.0167 -> 0.0061 (PID 0.0186).
+// eta = 0.01 (1 /s, only 2x below that pole) destabilises roll (0.13 rad in flight 1, 0.04 after
+// 10); eta = 0.001 learns steadily but reaches share 0.19 only after 10 flights.
+namespace learning {
+
+struct Flight {
+  bool ok = false;
+  std::array<double, 3> rmse{};  // phi, theta, psi (rad)
+  double att_rmse = 0.0;         // sqrt of the mean of the three squared RMSEs (rad)
+  double share = 0.0;            // RMS u_nn / RMS (u_pid + u_nn), the three axes pooled
+  long torque_saturated = 0;     // steps with a torque clipped, three axes summed
+};
+
+class ShareSink final : public StepSink {
+ public:
+  void record(const StepRecord& r, std::span<const double>) override {
+    for (int a = 0; a < 3; ++a) {
+      nn += r.attitude.u_nn[a] * r.attitude.u_nn[a];
+      const double tau = r.attitude.u_fb[a] + r.attitude.u_nn[a];
+      tot += tau * tau;
+    }
+  }
+  double nn = 0.0, tot = 0.0;
+};
+
+Scenario CircleWithModelError(ControllerKind kind) {
+  Scenario s;
+  s.name = "fel-learning";
+  s.duration_s = 4.0 * std::numbers::pi;  // two periods
+  s.trajectory_spec.type = TrajectoryType::kSpiral;
+  SpiralParams& c = s.trajectory_spec.spiral;
+  c.radius = 1.0;
+  c.omega = 1.0;
+  c.climb_rate = 0.0;
+  c.z0 = 2.0;
+  c.yaw_amplitude = 0.2;
+  c.yaw_omega = 1.0;
+  s.trajectory = make_trajectory(s.trajectory_spec);
+  const ReferencePoint r0 = s.trajectory->at(0.0);
+  s.initial_state.setZero();
+  for (int i = 0; i < 3; ++i) {
+    s.initial_state[kX + i] = r0.pos[i];
+    s.initial_state[kVx + i] = r0.vel[i];
+  }
+  s.initial_state[kPsi] = r0.psi;
+  feedforward_attitude(r0, s.plant.g, s.initial_state[kPhi], s.initial_state[kTheta]);
+  s.noise.enabled = false;
+  s.disturbances_enabled = false;
+  s.weight_change.enabled = false;
+  s.position_gains = {0.11638086342156205, 5.566615996249942, 0.10517587474004722,
+                      8.99869002126753,    49.99999999999999, 0.16318663142518375};
+  const double wn = 4.0, zeta = 1.5;
+  const double I_nominal[3] = {s.plant.Ix, s.plant.Iy, s.plant.Iz};
+  for (int a = 0; a < 3; ++a) {
+    const double kp = I_nominal[a] * wn * wn;
+    s.controller.pid[a] = {kp, 0.1 * wn * kp, 2.0 * zeta * wn * I_nominal[a]};
+  }
+  s.actuators.time_constant_s = {0.05, 0.05, 0.05, 0.05};
+  s.actuators.delay_steps = 1;
+  s.plant.Ix *= 2.0;
+  s.plant.Iy *= 2.0;
+  s.plant.Iz *= 2.0;
+  s.controller.kind = kind;
+  FelOptions& o = s.controller.fel;
+  o.hidden = 100;
+  o.init_range = 1.0;
+  o.init_output_range = 0.0;
+  o.output_scale = 1.0;
+  o.learning_rate = {0.003, 0.003, 0.003};
+  return s;
+}
+
+// One flight; with `weights`, starts from them (if set) and leaves the final weights there.
+Flight Fly(const Scenario& s, std::optional<std::array<FelWeights, 3>>* weights) {
+  Scenario sc = s;
+  if (weights && *weights) sc.controller.fel_initial_weights = *weights;
+  ShareSink sink;
+  const RunResult r = simulate(sc, &sink);
+  Flight f;
+  f.ok = r.status == RunStatus::kOk;
+  if (!f.ok) return f;
+  double ss = 0.0;
+  for (int a = 0; a < 3; ++a) {
+    f.rmse[a] = r.metrics.channel[kChPhi + a][0];  // metric 0: RMSE
+    ss += f.rmse[a] * f.rmse[a];
+  }
+  f.att_rmse = std::sqrt(ss / 3.0);
+  f.share = std::sqrt(sink.nn / sink.tot);
+  for (long n : r.saturation.torque) f.torque_saturated += n;
+  if (weights) *weights = r.fel_final_weights;
+  return f;
+}
+
+}  // namespace learning
+
+TEST(FelClosedLoop, LearnsOverRepeatedFlightsWithActuatorLagAndInertiaError) {
+  using namespace learning;
+  const Flight pid = Fly(CircleWithModelError(ControllerKind::kPid), nullptr);
+  ASSERT_TRUE(pid.ok);
+  const Scenario fel = CircleWithModelError(ControllerKind::kFel);
+  std::optional<std::array<FelWeights, 3>> w;
+  std::vector<Flight> f;
+  for (int i = 0; i < 20; ++i) {
+    f.push_back(Fly(fel, &w));
+    ASSERT_TRUE(f.back().ok) << "flight " << i + 1;
+    EXPECT_EQ(f.back().torque_saturated, 0) << "flight " << i + 1;
+    RecordProperty("flight" + std::to_string(i + 1) + "_att_rmse", std::to_string(f.back().att_rmse));
+    RecordProperty("flight" + std::to_string(i + 1) + "_share", std::to_string(f.back().share));
+  }
+  RecordProperty("pid_att_rmse", std::to_string(pid.att_rmse));
+  for (int a = 0; a < 3; ++a) {
+    RecordProperty("pid_rmse_axis" + std::to_string(a), std::to_string(pid.rmse[a]));
+    RecordProperty("first_rmse_axis" + std::to_string(a), std::to_string(f.front().rmse[a]));
+    RecordProperty("last_rmse_axis" + std::to_string(a), std::to_string(f.back().rmse[a]));
+  }
+  // The attitude error falls flight after flight, and u_nn's share of the command grows.
+  for (std::size_t i = 1; i < f.size(); ++i) {
+    EXPECT_LT(f[i].att_rmse, f[i - 1].att_rmse) << "flight " << i + 1;
+    EXPECT_GT(f[i].share, f[i - 1].share) << "flight " << i + 1;
+  }
+  // The network carries a substantial share of the command...
+  EXPECT_GE(f.back().share, 0.2);
+  // ...and the learned controller ends below the same PID, pooled and on every axis.
+  EXPECT_LT(f.back().att_rmse, 0.75 * pid.att_rmse);
+  for (int a = 0; a < 3; ++a) EXPECT_LT(f.back().rmse[a], pid.rmse[a]) << "axis " << a;
 }
 
 }  // namespace
