@@ -22,6 +22,8 @@ quadtune_test(test_convergence quadtune::sim quadtune::experiments)
 target_compile_definitions(test_convergence PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # Experiment files and the command line (experiments/).
+quadtune_test(test_toml_guard quadtune::experiments)
+target_compile_definitions(test_toml_guard PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 quadtune_test(test_config quadtune::experiments)
 target_compile_definitions(test_config PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 quadtune_test(test_cli quadtune::experiments)

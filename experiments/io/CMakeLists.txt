@@ -7,6 +7,7 @@ add_custom_target(quadtune_version
   COMMENT "Recording the git commit in version.h")
 find_package(OpenSSL REQUIRED)
 add_library(quadtune_io
+  toml_guard.cpp      # the key-depth limit checked before toml++ parses a text
   config.cpp          # experiment files, --params, --set -> Scenario (the key registry)
   flight_log.cpp      # timeseries.csv -> FlightLog (identify)
   output.cpp          # numbers, CSV sinks, metrics.csv

@@ -18,6 +18,7 @@
 #include <toml++/toml.h>
 #include <unistd.h>
 
+#include "experiments/io/toml_guard.h"
 #include "experiments/io/toml_section.h"
 #include "sim/keys.h"
 
@@ -156,7 +157,7 @@ toml::table parse_override(const std::string& o) {
   const std::string key = o.substr(0, eq), value = o.substr(eq + 1);
   std::string reason;
   try {
-    return toml::parse(key + " = " + value, std::string_view(src));
+    return parse_toml_text(key + " = " + value, src);
   } catch (const toml::parse_error& e) {
     reason = std::string(e.description());
   }
@@ -168,7 +169,7 @@ toml::table parse_override(const std::string& o) {
   std::ostringstream quoted;
   quoted << key << " = " << toml::value<std::string>(value);
   try {
-    return toml::parse(quoted.str(), std::string_view(src));
+    return parse_toml_text(quoted.str(), src);
   } catch (const toml::parse_error& e) {
     throw ConfigError(src + ": found " + shown(key) + " (" + std::string(e.description()) + "), expected a dotted key such as plant.mass");
   }
@@ -379,7 +380,7 @@ toml::table parse_experiment_text(const std::string& text, const fs::path& path,
   chain.push_back(path);
   toml::table t;
   try {
-    t = toml::parse(text, file);
+    t = parse_toml_text(text, file);
   } catch (const toml::parse_error& e) {
     throw ConfigError(file + ":" + std::to_string(e.source().begin.line) + ": found invalid TOML (" + std::string(e.description()) +
                       "), expected a TOML file (https://toml.io)");

@@ -19,6 +19,7 @@
 #include "experiments/study/paper_figures.h"
 #include "experiments/io/plot.h"
 #include "experiments/io/provenance.h"
+#include "experiments/io/toml_guard.h"
 #include "experiments/io/toml_section.h"
 #include "experiments/workflows/tune_run.h"
 #include "experiments/workflows/verify_run.h"
@@ -160,7 +161,7 @@ StudyConfig load_study_config(const fs::path& file, bool quick) {
   const std::string text = read_text_file(file, "study configuration");
   toml::table root_table;
   try {
-    root_table = toml::parse(text, file.string());
+    root_table = parse_toml_text(text, file.string());
   } catch (const toml::parse_error& e) {
     throw ConfigError(file.string() + ":" + std::to_string(e.source().begin.line) + ": " + std::string(e.description()) +
                       " (expected a TOML file)");
