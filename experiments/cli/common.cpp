@@ -24,11 +24,15 @@ extern "C" void on_stop_signal(int sig) {
 }
 }  // namespace
 
-std::string check_decimal_integer(const std::string& text, std::int64_t lo, std::int64_t hi, std::int64_t* value) {
-  const std::string expected = "expected a decimal integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+std::string shown_argument(const std::string& text) {
   std::string shown = "\"";
   for (char c : text.substr(0, 40)) shown += (static_cast<unsigned char>(c) < 0x20) ? '?' : c;
-  shown += text.size() > 40 ? "...\"" : "\"";
+  return shown + (text.size() > 40 ? "...\"" : "\"");
+}
+
+std::string check_decimal_integer(const std::string& text, std::int64_t lo, std::int64_t hi, std::int64_t* value) {
+  const std::string expected = "expected a decimal integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+  const std::string shown = shown_argument(text);
   std::string_view d = text;
   const bool negative = !d.empty() && d.front() == '-';
   if (negative) d.remove_prefix(1);
@@ -48,6 +52,11 @@ std::string check_decimal_integer(const std::string& text, std::int64_t lo, std:
 CLI::Validator DecimalInteger(std::int64_t lo, std::int64_t hi) {
   return CLI::Validator([lo, hi](std::string& s) { return check_decimal_integer(s, lo, hi); },
                         "INT in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]", "DecimalInteger");
+}
+
+CLI::Validator NonEmptyPath() {
+  return CLI::Validator([](std::string& s) { return s.empty() ? std::string("found \"\", expected a path") : std::string(); },
+                        "PATH", "NonEmptyPath");
 }
 
 void install_stop_handlers() {

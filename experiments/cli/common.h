@@ -32,6 +32,13 @@ inline constexpr int kExitTerminated = 143;   // SIGTERM (128 + 15)
 CLI::Validator DecimalInteger(std::int64_t lo, std::int64_t hi);
 // The same test on a string ("" when `text` is valid, else "found ..., expected ..."), for flags
 // whose value is parsed by hand.
+// A command-line argument as a message shows it: quoted, at most 40 characters, control
+// characters as '?'.
+std::string shown_argument(const std::string& text);
+
+// Refuses an empty value ("--out \"\"" would otherwise mean the default folder).
+CLI::Validator NonEmptyPath();
+
 std::string check_decimal_integer(const std::string& text, std::int64_t lo, std::int64_t hi, std::int64_t* value = nullptr);
 
 // SIGINT and SIGTERM set a flag instead of killing the process; long work polls it and stops

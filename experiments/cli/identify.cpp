@@ -211,7 +211,7 @@ Runner add_identify(CLI::App& app, const std::string& command_line) {
   c->add_option("--threads", a->threads, "Threads for the residuals (default 1); the estimate does not depend on it")->check(DecimalInteger(1, 1024));
   c->add_option("--params", a->params, "Override file laid over the experiment (repeatable)")->allow_extra_args(false);
   c->add_option("--set", a->set, "Override a key of the experiment (repeatable)")->allow_extra_args(false);
-  c->add_option("--out", a->out, "Output directory (default results/identify/<log stem>)");
+  c->add_option("--out", a->out, "Output directory (default results/identify/<log stem>)")->check(NonEmptyPath());
   c->add_flag("--quiet", a->quiet, "Print nothing on success");
   return [a, command_line] { return run_identify(*a, command_line); };
 }

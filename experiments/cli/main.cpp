@@ -23,6 +23,22 @@ int main(int argc, char** argv) {
       {"verify", cli::add_verify(app, line)},     {"identify", cli::add_identify(app, line)},
       {"reproduce", cli::add_reproduce(app, line)},
   };
+  // The first word names the command: one that is not a command is named in the message (CLI11
+  // would only say that a subcommand is required).
+  if (argc > 1 && argv[1][0] != '-') {
+    const std::string first = argv[1];
+    bool known = false;
+    std::string names;
+    for (const auto& [name, run] : commands) {
+      known = known || name == first;
+      names += (names.empty() ? "" : ", ") + name;
+    }
+    if (!known) {
+      std::fprintf(stderr, "quadtune: found %s, expected a command: %s (quadtune --help)\n",
+                   cli::shown_argument(first).c_str(), names.c_str());
+      return cli::kExitBadInput;
+    }
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -68,7 +68,7 @@ Runner add_reproduce(CLI::App& app, const std::string& command_line) {
                                "The paper's study end to end: tune every controller alike, verify on held-out seeds, Tables 1-2 with "
                                "intervals, the conditions under which FEL wins, Figures 2-17 (configuration: experiments/paper.toml)");
   r->add_flag("--quick", a->quick, "Small budgets and run counts (the [quick] values of the configuration), the same steps; default --out results/paper-quick");
-  r->add_option("--out", a->out, "Output folder (default results/paper, or results/paper-quick with --quick)");
+  r->add_option("--out", a->out, "Output folder (default results/paper, or results/paper-quick with --quick)")->check(NonEmptyPath());
   r->add_option("--config", a->config, "Study configuration (default experiments/paper.toml)");
   r->add_option("--threads", a->threads, "Threads (default: all cores); results do not depend on it")->check(DecimalInteger(0, 1024));
   r->add_flag("--quiet", a->quiet, "No progress line and no summary");

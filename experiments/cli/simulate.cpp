@@ -218,7 +218,7 @@ Runner add_simulate(CLI::App& app, const std::string& command_line) {
       ->allow_extra_args(false);
   s->add_option("--set", a->set, "Override a key of the experiment file, e.g. --set plant.mass=0.44 (repeatable, after --params)")
       ->allow_extra_args(false);
-  s->add_option("--out", a->out, "Output directory (default results/simulate/<name>-<controller>-seed<N>)");
+  s->add_option("--out", a->out, "Output directory (default results/simulate/<name>-<controller>-seed<N>)")->check(NonEmptyPath());
   s->add_option("--init-weights", a->init_weights, "FEL only: start from the weights in this file (a fel_weights.json)");
   s->add_option("--timeseries", a->timeseries,
                 "timeseries.csv: \"every N\" writes rows k with k % N == 0 (default every 1: all rows); \"none\" writes no "

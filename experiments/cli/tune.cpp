@@ -161,7 +161,7 @@ Runner add_tune(CLI::App& app, const std::string& command_line) {
       ->allow_extra_args(false);
   t->add_option("--set", a->set, "Override a key, as for simulate (repeatable)")
       ->allow_extra_args(false);
-  t->add_option("--out", a->out, "Output directory (default results/tune/<name>-<controller>-seed<N>)");
+  t->add_option("--out", a->out, "Output directory (default results/tune/<name>-<controller>-seed<N>)")->check(NonEmptyPath());
   t->add_flag("--quiet", a->quiet, "No progress line and no summary");
   return [a, command_line] { return run_tune(*a, command_line); };
 }

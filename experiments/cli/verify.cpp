@@ -258,6 +258,7 @@ Runner add_verify(CLI::App& app, const std::string& command_line) {
   v->add_option("--batch", a->batch, "Runs per batch: checkpoint and stopping granularity (default 50)")->check(DecimalInteger(0, std::numeric_limits<std::int64_t>::max()));
   v->add_option("--save-timeseries", a->save_timeseries, "Runs whose time series to write, e.g. 0,5 -> runs/<run>-<controller>/timeseries.csv")
       ->delimiter(',')
+      ->check(DecimalInteger(0, std::numeric_limits<std::int64_t>::max()))
       ->allow_extra_args(false);
   v->add_option("--params", a->params, "Override file laid over the experiment for every controller (repeatable)")
       ->allow_extra_args(false);
@@ -266,7 +267,7 @@ Runner add_verify(CLI::App& app, const std::string& command_line) {
   v->add_option("--set", a->set, "Override a key for every controller, as for simulate (repeatable)")
       ->allow_extra_args(false);
   v->add_flag("--resume", a->resume, "Continue an interrupted campaign with the same command (its checkpoint beside --out)");
-  v->add_option("--out", a->out, "Output directory (default results/verify/<name>-seed<N>)");
+  v->add_option("--out", a->out, "Output directory (default results/verify/<name>-seed<N>)")->check(NonEmptyPath());
   v->add_flag("--quiet", a->quiet, "No progress line and no summary");
   return [a, command_line] { return run_verify(*a, command_line); };
 }

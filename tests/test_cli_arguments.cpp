@@ -1,0 +1,70 @@
+// Command-line arguments the hostile pass found accepted or misreported (issue 19, items 7-9): a
+// word that is not a command is named; --save-timeseries is decimal-only like every integer flag;
+// an empty --out is refused instead of meaning the default folder. Each case failed before.
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "tests/support.h"
+
+#ifndef QUADTUNE_BIN
+#error "QUADTUNE_BIN must name the quadtune binary"
+#endif
+#ifndef QUADTUNE_SOURCE_DIR
+#error "QUADTUNE_SOURCE_DIR must point at the source tree"
+#endif
+
+namespace quadtune {
+namespace {
+
+namespace fs = std::filesystem;
+using test_support::run_in;
+using TempDir = test_support::TempDirTest;
+const std::string kConical = std::string(QUADTUNE_SOURCE_DIR) + "/experiments/conical.toml";
+
+// Nothing but the captured .stdout/.stderr in the test's folder: nothing was written.
+bool wrote_nothing(const fs::path& dir) {
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string n = e.path().filename().string();
+    if (n != ".stdout" && n != ".stderr") return false;
+  }
+  return true;
+}
+
+TEST_F(TempDir, AWordThatIsNotACommandIsNamed) {
+  const auto r = run_in(dir_, QUADTUNE_BIN, {"bogus", "--out", "x"});
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.err.find("found \"bogus\", expected a command: simulate, validate, keys, tune, verify, identify, reproduce"),
+            std::string::npos)
+      << r.err;
+  EXPECT_TRUE(wrote_nothing(dir_));
+}
+
+TEST_F(TempDir, SaveTimeseriesIsDecimalOnly) {
+  for (const std::string& v : {"010", "0x3", "+1", " 1", "-0", "", "99999999999999999999", "1,010", "1e1"}) {
+    const auto r = run_in(dir_, QUADTUNE_BIN, {"verify", kConical, "--runs", "2", "--save-timeseries", v, "--out", "o", "--quiet"});
+    EXPECT_EQ(r.rc, 2) << "--save-timeseries " << v << ": " << r.err;
+    EXPECT_NE(r.err.find("--save-timeseries"), std::string::npos) << v << ": " << r.err;
+    EXPECT_TRUE(wrote_nothing(dir_)) << v;
+  }
+  const auto ok = run_in(dir_, QUADTUNE_BIN, {"verify", kConical, "--runs", "2", "--save-timeseries", "0,1", "--out", "o", "--quiet"});
+  EXPECT_EQ(ok.rc, 0) << ok.err;
+  EXPECT_TRUE(fs::exists(dir_ / "o" / "runs" / "1-pid" / "timeseries.csv"));
+}
+
+TEST_F(TempDir, AnEmptyOutIsRefusedByEveryCommand) {
+  const std::vector<std::vector<std::string>> commands = {
+      {"simulate", kConical}, {"tune", kConical}, {"verify", kConical}, {"identify", "none.csv", "--experiment", kConical}, {"reproduce"}};
+  for (auto args : commands) {
+    args.insert(args.end(), {"--out", ""});
+    const auto r = run_in(dir_, QUADTUNE_BIN, args);
+    EXPECT_EQ(r.rc, 2) << args[0] << ": " << r.err;
+    EXPECT_NE(r.err.find("--out: found \"\", expected a path"), std::string::npos) << args[0] << ": " << r.err;
+    EXPECT_TRUE(wrote_nothing(dir_)) << args[0];  // no results/<command>/... default folder
+  }
+}
+
+}  // namespace
+}  // namespace quadtune
