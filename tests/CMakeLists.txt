@@ -62,7 +62,7 @@ quadtune_test(test_verification
 
 # experiments/io/: experiment files, provenance, plots.
 quadtune_test(test_io
-  SOURCES io/test_config.cpp io/test_csv.cpp io/test_provenance.cpp io/test_plot.cpp
+  SOURCES io/test_config.cpp io/test_csv.cpp io/test_toml_guard.cpp io/test_provenance.cpp io/test_plot.cpp
   LIBS quadtune::experiments)
 
 # experiments/workflows/: the tune run's files, the verify run (its files and the verify command
@@ -94,7 +94,7 @@ quadtune_test(test_cli
 quadtune_test(test_hardening
   SOURCES hardening/test_input_paths.cpp hardening/test_numbers.cpp hardening/test_messages.cpp
           hardening/test_hashes.cpp hardening/test_limits.cpp hardening/test_numerical_faults.cpp
-          hardening/test_kill_safety.cpp
+          hardening/test_kill_safety.cpp hardening/test_cli_arguments.cpp
   LIBS quadtune::cli BIN)
 
 # The fuzz corpora replayed through the fuzz targets (tests/fuzz/), in every build.

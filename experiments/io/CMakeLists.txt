@@ -7,6 +7,7 @@ add_custom_target(quadtune_version
   COMMENT "Recording the git commit in version.h")
 find_package(OpenSSL REQUIRED)
 add_library(quadtune_io
+  toml_guard.cpp      # the key-depth limit checked before toml++ parses any text
   config.cpp          # experiment files: the TOML overlay (extends, --params, --set) and the loader
   registry_reader.cpp # the keys of an experiment file -> Scenario (the key registry, sim/keys.h)
   waypoints.cpp       # waypoint CSV files

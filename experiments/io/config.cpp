@@ -7,6 +7,7 @@
 
 #include "experiments/io/registry_reader.h"
 #include "experiments/io/toml_section.h"
+#include "experiments/io/toml_guard.h"
 #include "sim/keys.h"
 
 namespace quadtune {
@@ -45,7 +46,7 @@ toml::table parse_override(const std::string& o) {
   const std::string key = o.substr(0, eq), value = o.substr(eq + 1);
   std::string reason;
   try {
-    return toml::parse(key + " = " + value, std::string_view(src));
+    return parse_toml_text(key + " = " + value, src);
   } catch (const toml::parse_error& e) {
     reason = std::string(e.description());
   }
@@ -57,7 +58,7 @@ toml::table parse_override(const std::string& o) {
   std::ostringstream quoted;
   quoted << key << " = " << toml::value<std::string>(value);
   try {
-    return toml::parse(quoted.str(), std::string_view(src));
+    return parse_toml_text(quoted.str(), src);
   } catch (const toml::parse_error& e) {
     throw ConfigError(src + ": found " + shown(key) + " (" + std::string(e.description()) + "), expected a dotted key such as plant.mass");
   }
@@ -86,7 +87,7 @@ toml::table parse_experiment_text(const std::string& text, const fs::path& path,
   chain.push_back(path);
   toml::table t;
   try {
-    t = toml::parse(text, file);
+    t = parse_toml_text(text, file);
   } catch (const toml::parse_error& e) {
     throw ConfigError(file + ":" + std::to_string(e.source().begin.line) + ": found invalid TOML (" + std::string(e.description()) +
                       "), expected a TOML file (https://toml.io)");

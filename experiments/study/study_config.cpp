@@ -2,6 +2,7 @@
 #include <toml++/toml.h>
 
 #include "experiments/io/toml_section.h"
+#include "experiments/io/toml_guard.h"
 #include "experiments/study/study_internal.h"
 #include "tuning/search.h"
 
@@ -107,7 +108,7 @@ StudyConfig load_study_config(const fs::path& file, bool quick) {
   const std::string text = read_text_file(file, "study configuration");
   toml::table root_table;
   try {
-    root_table = toml::parse(text, file.string());
+    root_table = parse_toml_text(text, file.string());
   } catch (const toml::parse_error& e) {
     throw ConfigError(file.string() + ":" + std::to_string(e.source().begin.line) + ": " + std::string(e.description()) +
                       " (expected a TOML file)");
