@@ -66,5 +66,23 @@ TEST_F(TempDir, AnEmptyOutIsRefusedByEveryCommand) {
   }
 }
 
+// A legal final component of 240-255 bytes failed with exit 1 (its lock and staging siblings
+// exceeded NAME_MAX); 256+ gave a raw filesystem error. Now: up to 255 work, beyond is exit 2.
+TEST_F(TempDir, OutNamesUpToNameMaxWorkLongerOnesAreRefused) {
+  for (std::size_t n : {222u, 223u, 240u, 255u}) {
+    const std::string name(n, 'o');
+    const auto r = run_in(dir_, QUADTUNE_BIN, {"simulate", kConical, "--out", name, "--quiet"});
+    EXPECT_EQ(r.rc, 0) << n << ": " << r.err;
+    EXPECT_TRUE(fs::exists(dir_ / name / "manifest.json")) << n;
+    const auto again = run_in(dir_, QUADTUNE_BIN, {"simulate", kConical, "--out", name, "--quiet"});  // replaces it
+    EXPECT_EQ(again.rc, 0) << n << ": " << again.err;
+  }
+  for (const auto& e : fs::directory_iterator(dir_))  // no staging folder left, every sibling legal
+    EXPECT_EQ(e.path().filename().string().find(".staging-"), std::string::npos) << e.path();
+  const auto r = run_in(dir_, QUADTUNE_BIN, {"simulate", kConical, "--out", std::string(256, 'o'), "--quiet"});
+  EXPECT_EQ(r.rc, 2) << r.err;
+  EXPECT_NE(r.err.find("has 256 bytes, expected at most 255"), std::string::npos) << r.err;
+}
+
 }  // namespace
 }  // namespace quadtune

@@ -1,5 +1,7 @@
 #include "experiments/io/output_folder.h"
 
+#include "experiments/io/config.h"
+
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
@@ -65,12 +67,23 @@ std::string file_sha256(const fs::path& p) {
   return o.str();
 }
 
+std::string sibling_name(const std::string& name, std::string_view suffix) {
+  // The longest suffix used is ".staging-XXXXXX" (15): names up to NAME_MAX keep their siblings
+  // within it by a hash of the name in place of its tail.
+  constexpr std::size_t kRoom = 255 - 1 - 16;  // NAME_MAX - "." - the longest suffix and a little
+  if (name.size() <= kRoom - 16) return "." + name + std::string(suffix);
+  return "." + name.substr(0, kRoom - 16 - 17) + "~" + sha256_hex(name).substr(0, 16) + std::string(suffix);
+}
+
 OutputFolder::OutputFolder(fs::path dir) : dir_(std::move(dir)) {
   if (dir_.filename().empty()) dir_ = dir_.parent_path();  // "out/" -> "out"
   const fs::path parent = dir_.has_parent_path() ? dir_.parent_path() : fs::path(".");
   const std::string name = dir_.filename().string();
   if (name.empty() || name == "." || name == "..")
     throw OutputFolderError(dir_.string() + ": --out must name a folder (not \".\" or \"..\")");
+  if (name.size() > 255)
+    throw OutputFolderError(dir_.string().substr(0, 60) + "...: --out's last component has " + std::to_string(name.size()) +
+                            " bytes, expected at most 255 (NAME_MAX)");
   std::error_code ec;
   fs::create_directories(parent, ec);
   if (ec) throw std::runtime_error(parent.string() + ": cannot create: " + ec.message());
@@ -79,7 +92,7 @@ OutputFolder::OutputFolder(fs::path dir) : dir_(std::move(dir)) {
   if (fs::is_directory(fs::symlink_status(dir_)) && !replaceable(dir_))
     throw OutputFolderError(dir_.string() + ": exists, is not empty and holds no quadtune manifest.json; refusing to replace it (choose another --out)");
 
-  const fs::path lock = parent / ("." + name + ".lock");
+  const fs::path lock = parent / sibling_name(name, ".lock");
   lock_fd_ = ::open(lock.c_str(), O_RDWR | O_CREAT | O_NOFOLLOW | O_CLOEXEC, 0644);
   if (lock_fd_ < 0) throw std::runtime_error(sys_error(lock.string() + ": cannot open the lock file"));
   if (::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
@@ -89,7 +102,7 @@ OutputFolder::OutputFolder(fs::path dir) : dir_(std::move(dir)) {
                             " is locked); wait for it or choose another --out");
   }
   // We hold the lock: staging folders of this output left by killed runs are ours to remove.
-  const std::string prefix = "." + name + ".staging-";
+  const std::string prefix = sibling_name(name, ".staging-");
   // A child of a killed run (gnuplot) may still be finishing a file there: retry briefly.
   for (const auto& e : fs::directory_iterator(parent, ec)) {
     if (e.path().filename().string().rfind(prefix, 0) != 0) continue;

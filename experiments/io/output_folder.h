@@ -13,11 +13,18 @@
 #include <filesystem>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
 namespace quadtune {
+
+// The name of a sibling of the folder `name` -- its lock (".lock"), staging (".staging-") and
+// resume (".resume") folders: "." + name + suffix, or, when that could exceed NAME_MAX (names of
+// more than 222 bytes), "." + the name's first 205 bytes + "~" + 16 hex digits of its SHA-256 +
+// suffix, so that every legal folder name has legal siblings.
+std::string sibling_name(const std::string& name, std::string_view suffix);
 
 // The folder cannot be used (locked by another writer, not a quadtune folder): exit code 2.
 class OutputFolderError : public std::runtime_error {

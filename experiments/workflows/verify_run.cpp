@@ -346,7 +346,7 @@ fs::path Checkpoint::dir_for(const fs::path& out) {
   fs::path d = out;
   if (d.filename().empty()) d = d.parent_path();
   const fs::path parent = d.has_parent_path() ? d.parent_path() : fs::path(".");
-  return parent / ("." + d.filename().string() + ".resume");
+  return parent / sibling_name(d.filename().string(), ".resume");
 }
 
 Checkpoint Checkpoint::create(const fs::path& out, const nlohmann::json& fingerprint, const std::string& sha256) {
