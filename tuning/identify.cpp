@@ -12,12 +12,19 @@
 #include <ceres/manifold.h>
 #include <Eigen/Dense>
 
+#include "tuning/identify_segments.h"
+
 namespace quadtune {
 
 namespace {
 
-constexpr int kNumParams = 8;  // mass, Ix, Iy, Iz, d_z, d_phi, d_theta, d_psi
-constexpr int kObserved[6] = {kX, kY, kZ, kPhi, kTheta, kPsi};  // measured mode
+using identify_detail::CachedSegmentCost;
+using identify_detail::kNumParams;
+using identify_detail::kObserved;
+using identify_detail::LogData;
+using identify_detail::RowMajor;
+using identify_detail::SegmentEvaluator;
+using identify_detail::initial_state_guess;
 
 bool fail(std::string* error, const std::string& msg) {
   if (error) *error = msg;
@@ -53,242 +60,6 @@ std::string allowed_names() {
   for (auto n : kIdentifyParameterNames) s += (s.empty() ? "" : ", ") + std::string(n);
   return s;
 }
-
-// What every segment's residual reads: the log, held read-only and shared by all threads.
-struct LogData {
-  double h = 0.0;
-  int substeps = 1;
-  double g = 9.81;
-  const std::vector<StateVector>* state = nullptr;
-  const std::vector<ControlInput>* input = nullptr;
-  std::array<double, kNumParams> scale{};  // physical value = scale * theta
-  std::array<double, 12> inv_residual_scale{};
-};
-
-// The model with scalar T from the scaled parameters theta (physical = scale * theta).
-template <class T>
-PlantParamsT<T> model_params(const LogData& d, const T* theta) {
-  return {theta[0] * d.scale[0], theta[1] * d.scale[1], theta[2] * d.scale[2], theta[3] * d.scale[3], T(d.g)};
-}
-template <class T>
-PlantForcingT<T> model_forcing(const LogData& d, const T* theta) {
-  return {theta[0] * d.scale[0], theta[4] * d.scale[4], {theta[5] * d.scale[5], theta[6] * d.scale[6], theta[7] * d.scale[7]}};
-}
-
-// A prediction that left the finite numbers (a trial step to an absurd inertia) is reported to
-// Ceres as a failed evaluation: it shrinks the step, without the warning a NaN residual prints.
-// NaN and Inf propagate, so the final state tells.
-template <class T>
-bool all_finite(const StateVectorT<T>& s) {
-  using std::isfinite;
-  for (int i = 0; i < 12; ++i)
-    if (!isfinite(s[i])) return false;
-  return true;
-}
-
-// columns = true: the segment starts from the logged state at row k0 and is compared on all 12
-// components at rows k0+1 .. k0+L.
-struct TrueSegment {
-  const LogData* d;
-  int k0, L;
-  template <class T>
-  bool operator()(const T* theta, T* residual) const {
-    const PlantParamsT<T> p = model_params(*d, theta);
-    const PlantForcingT<T> f = model_forcing(*d, theta);
-    const auto& x = *d->state;
-    StateVectorT<T> s;
-    for (int i = 0; i < 12; ++i) s[i] = T(x[k0][i]);
-    for (int j = 1; j <= L; ++j) {
-      const PeriodCoefficientsT<T> c(p, (*d->input)[k0 + j - 1], f);
-      integrate_period_t(c, d->h, d->substeps, s);
-      const StateVector& obs = x[k0 + j];
-      for (int i = 0; i < 12; ++i) residual[(j - 1) * 12 + i] = (s[i] - obs[i]) * d->inv_residual_scale[i];
-    }
-    return all_finite(s);
-  }
-};
-
-// columns = measured: the segment starts from its free initial state x0 at row k0 and is compared
-// on the 6 observed components at rows k0 .. k0+L-1; with `to_next`, out[6 L ..] is then the
-// state predicted at row k0+L (where the next segment starts).
-struct MeasuredSegment {
-  const LogData* d;
-  int k0, L;
-  bool to_next;
-  template <class T>
-  bool operator()(const T* theta, const T* x0, T* out) const {
-    const PlantParamsT<T> p = model_params(*d, theta);
-    const PlantForcingT<T> f = model_forcing(*d, theta);
-    const auto& x = *d->state;
-    StateVectorT<T> s;
-    for (int i = 0; i < 12; ++i) s[i] = x0[i];
-    for (int j = 0; j < L; ++j) {
-      if (j > 0) {
-        const PeriodCoefficientsT<T> c(p, (*d->input)[k0 + j - 1], f);
-        integrate_period_t(c, d->h, d->substeps, s);
-      }
-      const StateVector& obs = x[k0 + j];
-      for (int o = 0; o < 6; ++o) {
-        const int i = kObserved[o];
-        out[j * 6 + o] = (s[i] - obs[i]) * d->inv_residual_scale[i];
-      }
-    }
-    if (to_next) {
-      const PeriodCoefficientsT<T> c(p, (*d->input)[k0 + L - 1], f);
-      integrate_period_t(c, d->h, d->substeps, s);
-      for (int i = 0; i < 12; ++i) out[6 * L + i] = s[i];
-    }
-    return all_finite(s);
-  }
-};
-
-// A starting state for a measured segment: a least-squares quadratic in time through the
-// segment's positions and angles gives the values and first derivatives at its first row; the
-// Euler-angle rates become body rates by inverting eq. (3).
-std::array<double, 12> initial_state_guess(const LogData& d, int k0, int L) {
-  Eigen::MatrixXd A(L, 3);
-  for (int j = 0; j < L; ++j) {
-    const double tj = j * d.h;
-    A(j, 0) = 1.0, A(j, 1) = tj, A(j, 2) = tj * tj;
-  }
-  const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(A);
-  double value[12] = {}, rate[12] = {};
-  for (int i : kObserved) {
-    Eigen::VectorXd b(L);
-    for (int j = 0; j < L; ++j) b[j] = (*d.state)[k0 + j][i];
-    const Eigen::Vector3d c = qr.solve(b);
-    value[i] = c[0], rate[i] = c[1];
-  }
-  std::array<double, 12> s{};
-  for (int i = 0; i < 3; ++i) s[kX + i] = value[kX + i], s[kVx + i] = rate[kX + i];
-  const double phi = value[kPhi], th = value[kTheta];
-  s[kPhi] = phi, s[kTheta] = th, s[kPsi] = value[kPsi];
-  const double dphi = rate[kPhi], dth = rate[kTheta], dpsi = rate[kPsi];
-  s[kP] = dphi - std::sin(th) * dpsi;
-  s[kQ] = std::cos(phi) * dth + std::sin(phi) * std::cos(th) * dpsi;
-  s[kR] = -std::sin(phi) * dth + std::cos(phi) * std::cos(th) * dpsi;
-  return s;
-}
-
-using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-
-// Residuals and Jacobians of every segment, computed for all segments at once before Ceres asks
-// for them (ceres::EvaluationCallback), in parallel, each segment into its own slots.
-//   block layout of segment s: theta (8), and in measured mode x0_s (12) and, when it has a
-//   junction, x0_{s+1} (12); rows: observations, then the 12 defects of the junction.
-class SegmentEvaluator final : public ceres::EvaluationCallback {
- public:
-  struct Segment {
-    int k0 = 0, L = 0;
-    bool linked = false;  // measured: has a junction to segment s+1
-    std::unique_ptr<ceres::CostFunction> model;  // autodiff of TrueSegment / MeasuredSegment
-    int rows = 0;                                // residuals Ceres sees
-    // Cache at the last point: residuals, d/dtheta (rows x 8), d/dx0 (rows x 12).
-    std::vector<double> r;
-    RowMajor jt, jx;
-    bool ok = false, has_jac = false;
-  };
-
-  SegmentEvaluator(const LogData& d, bool measured, int threads) : d_(d), measured_(measured), threads_(threads) {}
-
-  void add_segment(int k0, int L, bool linked) {
-    Segment sg;
-    sg.k0 = k0, sg.L = L, sg.linked = linked;
-    if (measured_) {
-      const int n_out = 6 * L + (linked ? 12 : 0);
-      sg.model = std::make_unique<ceres::AutoDiffCostFunction<MeasuredSegment, ceres::DYNAMIC, kNumParams, 12>>(
-          new MeasuredSegment{&d_, k0, L, linked}, n_out);
-      sg.rows = n_out;
-    } else {
-      sg.model = std::make_unique<ceres::AutoDiffCostFunction<TrueSegment, ceres::DYNAMIC, kNumParams>>(new TrueSegment{&d_, k0, L}, 12 * L);
-      sg.rows = 12 * L;
-    }
-    sg.r.assign(sg.rows, 0.0);
-    sg.jt.setZero(sg.rows, kNumParams);
-    if (measured_) sg.jx.setZero(sg.rows, 12);
-    segments_.push_back(std::move(sg));
-  }
-
-  // Where the parameters live (Ceres updates them in place before each evaluation).
-  void bind(double* theta, std::vector<std::array<double, 12>>* x0) { theta_ = theta, x0_ = x0; }
-  // 1 / continuity_scale, or 0 to leave the segments independent (the defect rows vanish).
-  void set_defect_weight(double w) { defect_weight_ = w; }
-  double defect_weight() const { return defect_weight_; }
-
-  void PrepareForEvaluation(bool evaluate_jacobians, bool new_evaluation_point) override {
-    if (!new_evaluation_point && (have_jacobians_ || !evaluate_jacobians)) return;
-    evaluate_all(evaluate_jacobians);
-  }
-
-  void evaluate_all(bool jacobians) {
-    const int n = static_cast<int>(segments_.size());
-#pragma omp parallel for schedule(static) num_threads(threads_)
-    for (int s = 0; s < n; ++s) evaluate(s, jacobians);
-    have_jacobians_ = jacobians;
-  }
-
-  const Segment& segment(int s) const { return segments_[s]; }
-  int size() const { return static_cast<int>(segments_.size()); }
-
- private:
-  void evaluate(int s, bool jacobians) {
-    Segment& sg = segments_[s];
-    const int n_out = sg.model->num_residuals();
-    const double* params[2] = {theta_, measured_ ? (*x0_)[s].data() : nullptr};
-    double* jac[2] = {sg.jt.data(), measured_ ? sg.jx.data() : nullptr};
-    sg.ok = sg.model->Evaluate(params, sg.r.data(), jacobians ? jac : nullptr);
-    sg.has_jac = jacobians && sg.ok;
-    if (!sg.ok || !sg.linked) return;
-    // The junction: (predicted state at the next start - x0_{s+1}) * w.
-    const double w = defect_weight_;
-    const auto& next = (*x0_)[s + 1];
-    for (int i = 0; i < 12; ++i) {
-      const int row = n_out - 12 + i;
-      sg.r[row] = (sg.r[row] - next[i]) * w;
-      if (jacobians) sg.jt.row(row) *= w, sg.jx.row(row) *= w;
-    }
-  }
-
-  const LogData& d_;
-  bool measured_;
-  int threads_;
-  double* theta_ = nullptr;
-  std::vector<std::array<double, 12>>* x0_ = nullptr;
-  double defect_weight_ = 0.0;
-  bool have_jacobians_ = false;
-  std::vector<Segment> segments_;
-};
-
-// What Ceres sees of segment s: the evaluator's cached values.
-class CachedSegmentCost final : public ceres::CostFunction {
- public:
-  CachedSegmentCost(SegmentEvaluator* ev, int s, bool measured) : ev_(ev), s_(s) {
-    const auto& sg = ev->segment(s);
-    set_num_residuals(sg.rows);
-    mutable_parameter_block_sizes()->push_back(kNumParams);
-    if (measured) mutable_parameter_block_sizes()->push_back(12);
-    if (sg.linked) mutable_parameter_block_sizes()->push_back(12);
-  }
-  bool Evaluate(double const* const* /*parameters: the evaluator's*/, double* residuals, double** jacobians) const override {
-    const auto& sg = ev_->segment(s_);
-    if (jacobians && !sg.has_jac) ev_->evaluate_all(true);  // not announced: evaluate now
-    if (!sg.ok) return false;
-    std::copy(sg.r.begin(), sg.r.end(), residuals);
-    if (!jacobians) return true;
-    if (jacobians[0]) std::copy(sg.jt.data(), sg.jt.data() + sg.jt.size(), jacobians[0]);
-    if (sg.jx.size() && jacobians[1]) std::copy(sg.jx.data(), sg.jx.data() + sg.jx.size(), jacobians[1]);
-    if (sg.linked && jacobians[2]) {
-      Eigen::Map<RowMajor> jn(jacobians[2], sg.rows, 12);
-      jn.setZero();
-      for (int i = 0; i < 12; ++i) jn(sg.rows - 12 + i, i) = -ev_->defect_weight();
-    }
-    return true;
-  }
-
- private:
-  SegmentEvaluator* ev_;
-  int s_;
-};
 
 // r = R (y - y0): the linearised, initial-state-free problem whose covariance ceres::Covariance
 // computes (its J'J is the Schur complement of the fit's J'J).
