@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 #include <string_view>
 #include <utility>
@@ -296,6 +297,80 @@ WilcoxonResult wilcoxon_signed_rank(std::span<const double> d, WilcoxonMethod me
   return res;
 }
 
+namespace {
+
+// Same ratio in every pair (to 8 ulp): every resample has it.
+bool constant_ratio(std::span<const double> baseline, std::span<const double> candidate) {
+  const std::size_t n = baseline.size();
+  bool constant_ratio = true;
+  double rmin = 0.0, rmax = 0.0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (baseline[i] == 0.0) {
+      constant_ratio = false;
+      break;
+    }
+    const double r = candidate[i] / baseline[i];
+    rmin = i == 0 ? r : std::min(rmin, r);
+    rmax = i == 0 ? r : std::max(rmax, r);
+  }
+  return constant_ratio &&
+         rmax - rmin <= 8.0 * std::numeric_limits<double>::epsilon() * std::max(std::abs(rmin), std::abs(rmax));
+}
+
+// BCa's acceleration from the jackknife R_(i) = (C - c_i) / (B - b_i); nullopt when a
+// leave-one-out baseline sum is zero.
+std::optional<double> jackknife_acceleration(std::span<const double> baseline, std::span<const double> candidate, double sb,
+                                             double sc) {
+  const std::size_t n = baseline.size();
+  std::vector<double> jack(n);
+  double jmean = 0.0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double den = sb - baseline[i];
+    if (den == 0.0) return std::nullopt;
+    jack[i] = (sc - candidate[i]) / den;
+    jmean += jack[i];
+  }
+  jmean /= static_cast<double>(n);
+  double s2 = 0.0, s3 = 0.0;
+  for (const double j : jack) {
+    const double u = jmean - j;
+    s2 += u * u;
+    s3 += u * u * u;
+  }
+  return acceleration(s2, s3);
+}
+
+// The bootstrap replicates of the ratio of sums, pairs resampled; false when one has a zero
+// baseline sum.
+bool ratio_replicates(std::span<const double> baseline, std::span<const double> candidate, const BootstrapOptions& opt,
+                      std::vector<double>& reps) {
+  const std::size_t n = baseline.size();
+  // Pairs interleaved so that one index reads one cache line.
+  std::vector<double> pairs(2 * n);
+  for (std::size_t i = 0; i < n; ++i) {
+    pairs[2 * i] = baseline[i];
+    pairs[2 * i + 1] = candidate[i];
+  }
+  reps.assign(static_cast<std::size_t>(opt.resamples), 0.0);
+  Rng rng = bootstrap_rng(opt);
+  const double* pp = pairs.data();
+  const std::uint64_t n64 = n;
+  bool undefined = false;
+  for (double& r : reps) {
+    double b = 0.0, c = 0.0;
+    for (std::size_t j = 0; j < n; ++j) {
+      const std::uint64_t k = 2 * uniform_index(rng, n64);
+      b += pp[k];
+      c += pp[k + 1];
+    }
+    undefined |= b == 0.0;
+    r = c / b;
+  }
+  return !undefined;
+}
+
+}  // namespace
+
 PairedComparison compare_paired(std::span<const double> baseline, std::span<const double> candidate,
                                 double confidence, const BootstrapOptions& opt) {
   constexpr std::string_view kFn = "compare_paired";
@@ -327,66 +402,15 @@ PairedComparison compare_paired(std::span<const double> baseline, std::span<cons
   const double ratio = sc / sb;
   out.improvement_pct = 100.0 * (1.0 - ratio);
   if (n < 2) return out;
-
-  // Same ratio in every pair: every resample has it.
-  bool constant_ratio = true;
-  double rmin = 0.0, rmax = 0.0;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (baseline[i] == 0.0) {
-      constant_ratio = false;
-      break;
-    }
-    const double r = candidate[i] / baseline[i];
-    rmin = i == 0 ? r : std::min(rmin, r);
-    rmax = i == 0 ? r : std::max(rmax, r);
-  }
-  if (constant_ratio &&
-      rmax - rmin <= 8.0 * std::numeric_limits<double>::epsilon() * std::max(std::abs(rmin), std::abs(rmax))) {
+  if (constant_ratio(baseline, candidate)) {
     out.ci_low = out.ci_high = out.improvement_pct;
     return out;
   }
-
-  // Jackknife R_(i) = (C - c_i) / (B - b_i).
-  std::vector<double> jack(n);
-  double jmean = 0.0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const double den = sb - baseline[i];
-    if (den == 0.0) return out;
-    jack[i] = (sc - candidate[i]) / den;
-    jmean += jack[i];
-  }
-  jmean /= static_cast<double>(n);
-  double s2 = 0.0, s3 = 0.0;
-  for (const double j : jack) {
-    const double u = jmean - j;
-    s2 += u * u;
-    s3 += u * u * u;
-  }
-  const double a = acceleration(s2, s3);
-
-  // Pairs interleaved so that one index reads one cache line.
-  std::vector<double> pairs(2 * n);
-  for (std::size_t i = 0; i < n; ++i) {
-    pairs[2 * i] = baseline[i];
-    pairs[2 * i + 1] = candidate[i];
-  }
-  std::vector<double> reps(static_cast<std::size_t>(opt.resamples));
-  Rng rng = bootstrap_rng(opt);
-  const double* pp = pairs.data();
-  const std::uint64_t n64 = n;
-  bool undefined = false;
-  for (double& r : reps) {
-    double b = 0.0, c = 0.0;
-    for (std::size_t j = 0; j < n; ++j) {
-      const std::uint64_t k = 2 * uniform_index(rng, n64);
-      b += pp[k];
-      c += pp[k + 1];
-    }
-    undefined |= b == 0.0;
-    r = c / b;
-  }
-  if (undefined) return out;
-  const Interval ri = bca_from_replicates(reps, ratio, a, confidence);
+  const std::optional<double> a = jackknife_acceleration(baseline, candidate, sb, sc);
+  if (!a) return out;
+  std::vector<double> reps;
+  if (!ratio_replicates(baseline, candidate, opt, reps)) return out;
+  const Interval ri = bca_from_replicates(reps, ratio, *a, confidence);
   out.ci_low = 100.0 * (1.0 - ri.high);
   out.ci_high = 100.0 * (1.0 - ri.low);
   return out;
