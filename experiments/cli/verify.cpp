@@ -147,6 +147,56 @@ int write_results(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& 
   return plot_error.empty() ? kExitOk : -2;
 }
 
+// Every rank read the files itself: all go on only if all could (a file missing on one machine
+// must not leave the others waiting). Rank 0 reports its own error; another rank reports its
+// error when rank 0 had none. Returns the worst exit code of all ranks, on every rank.
+int agree_on_setup(CampaignComm& comm, int code, const std::string& setup_error) {
+  const bool root = comm.rank() == 0;
+  const std::string codes = comm.gather(std::string(reinterpret_cast<const char*>(&code), sizeof code));
+  int worst = code;
+  for (std::size_t i = 0; i + sizeof(int) <= codes.size(); i += sizeof(int)) {
+    int c;
+    std::memcpy(&c, codes.data() + i, sizeof c);
+    if (c != kExitOk) worst = c;
+  }
+  const int root_code = broadcast_int(comm, code);
+  worst = broadcast_int(comm, worst);
+  if (code != kExitOk && (root || root_code == kExitOk))
+    error("verify", (root ? "" : "rank " + std::to_string(comm.rank()) + ": ") + setup_error);
+  return worst;
+}
+
+// Rank 0 after the loop: an interrupted campaign says how to resume; a finished one writes its
+// files, removes its checkpoint and says what it did. Returns the exit code.
+int finish(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& folder, Checkpoint& ckpt, const VerifyArgs& a, int ranks,
+           const std::string& command_line) {
+  int code = kExitOk;
+  if (o.interrupted) {
+    std::string resume_cmd = command_line;
+    if (!a.resume) resume_cmd += " --resume";
+    error("verify", "interrupted after " + std::to_string(o.runs) + " of " + std::to_string(s.max_runs()) + " runs; " +
+                        s.out.string() + (fs::exists(s.out) ? " keeps its previous result" : " was not written") + ". The finished runs are checkpointed in " + ckpt.dir().string() +
+                        "; continue with:\n  " + resume_cmd);
+    code = stop_exit_code();
+  } else {
+    try {
+      const int w = write_results(s, o, folder, a.threads, ranks, command_line);
+      ckpt.remove();
+      if (!a.quiet) {
+        std::printf("%s: %ld runs x %zu controllers in %.2f s (%.1f flights/s); %s\n", s.experiments.front().name.c_str(), o.runs,
+                    s.settings.controllers.size(), o.wall_seconds,
+                    static_cast<double>((o.runs - o.resumed_runs) * static_cast<long>(s.settings.controllers.size())) / std::max(o.wall_seconds, 1e-9),
+                    o.stop_reason.c_str());
+        if (w != kExitOk) std::printf("note: some figures were not drawn (see report.md)\n");
+        std::printf("wrote %s\n", s.out.string().c_str());
+      }
+    } catch (...) {
+      code = exit_code_of_current_exception("verify");
+    }
+  }
+  return code;
+}
+
 int run_verify(const VerifyArgs& a, const std::string& command_line) {
   std::unique_ptr<CampaignComm> comm;
   try {
@@ -166,20 +216,7 @@ int run_verify(const VerifyArgs& a, const std::string& command_line) {
     setup_error = e.what();
     code = kExitBadInput;
   }
-  // Every rank read the files itself: all go on only if all could (a file missing on one machine
-  // must not leave the others waiting). Rank 0 reports its own error; another rank reports its
-  // error when rank 0 had none.
-  const std::string codes = comm->gather(std::string(reinterpret_cast<const char*>(&code), sizeof code));
-  int worst = code;
-  for (std::size_t i = 0; i + sizeof(int) <= codes.size(); i += sizeof(int)) {
-    int c;
-    std::memcpy(&c, codes.data() + i, sizeof c);
-    if (c != kExitOk) worst = c;
-  }
-  const int root_code = broadcast_int(*comm, code);
-  worst = broadcast_int(*comm, worst);
-  if (code != kExitOk && (root || root_code == kExitOk))
-    error("verify", (root ? "" : "rank " + std::to_string(comm->rank()) + ": ") + setup_error);
+  const int worst = agree_on_setup(*comm, code, setup_error);
   if (worst != kExitOk) return worst;
 
   std::unique_ptr<OutputFolder> folder;
@@ -209,31 +246,7 @@ int run_verify(const VerifyArgs& a, const std::string& command_line) {
   }
   progress.finish();
 
-  if (root && code == kExitOk) {
-    if (o.interrupted) {
-      std::string resume_cmd = command_line;
-      if (!a.resume) resume_cmd += " --resume";
-      error("verify", "interrupted after " + std::to_string(o.runs) + " of " + std::to_string(s.max_runs()) + " runs; " +
-                          s.out.string() + (fs::exists(s.out) ? " keeps its previous result" : " was not written") + ". The finished runs are checkpointed in " + ckpt->dir().string() +
-                          "; continue with:\n  " + resume_cmd);
-      code = stop_exit_code();
-    } else {
-      try {
-        const int w = write_results(s, o, *folder, a.threads, comm->size(), command_line);
-        ckpt->remove();
-        if (!a.quiet) {
-          std::printf("%s: %ld runs x %zu controllers in %.2f s (%.1f flights/s); %s\n", s.experiments.front().name.c_str(), o.runs,
-                      s.settings.controllers.size(), o.wall_seconds,
-                      static_cast<double>((o.runs - o.resumed_runs) * static_cast<long>(s.settings.controllers.size())) / std::max(o.wall_seconds, 1e-9),
-                      o.stop_reason.c_str());
-          if (w != kExitOk) std::printf("note: some figures were not drawn (see report.md)\n");
-          std::printf("wrote %s\n", s.out.string().c_str());
-        }
-      } catch (...) {
-        code = exit_code_of_current_exception("verify");
-      }
-    }
-  }
+  if (root && code == kExitOk) code = finish(s, o, *folder, *ckpt, a, comm->size(), command_line);
   return broadcast_int(*comm, code);
 }
 
