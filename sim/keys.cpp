@@ -137,7 +137,7 @@ std::vector<KeySpec> build_keys() {
   fixed(r.integer<std::uint64_t>("experiment.seed", "", 0, std::numeric_limits<std::int64_t>::max(),
                                  "run seed: measurement-noise, velocity-noise and FEL-initialisation streams",
                                  [](Scenario& s) -> std::uint64_t& { return s.seed; }), "a seed");
-  r.text("experiment.controller", {"pid", "fuzzy_pid", "fel"}, "attitude controller",
+  r.text("experiment.controller", controller_names(), "attitude controller",
          [](const Scenario& s) { return std::string(to_string(s.controller.kind)); },
          [](Scenario& s, const std::string& v) { s.controller.kind = *controller_kind_from_string(v); });
 

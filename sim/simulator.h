@@ -19,11 +19,13 @@
 //   6. divergence check on the state at t_{k+1}.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <optional>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "sim/backstepping.h"
@@ -41,6 +43,23 @@ enum class ControllerKind { kPid, kFuzzyPid, kFel };
 std::string_view to_string(ControllerKind k);
 // Parses "pid" | "fuzzy_pid" | "fel"; nullopt otherwise.
 std::optional<ControllerKind> controller_kind_from_string(std::string_view s);
+// Every controller kind, in the order docs and messages list them. With to_string, the one list
+// of controller names: readers, CLI choices, help and messages use these, never a typed copy.
+inline constexpr std::array<ControllerKind, 3> kControllerKinds = {ControllerKind::kPid, ControllerKind::kFuzzyPid,
+                                                                   ControllerKind::kFel};
+// {"pid", "fuzzy_pid", "fel"}
+inline std::vector<std::string> controller_names() {
+  std::vector<std::string> out;
+  for (ControllerKind k : kControllerKinds) out.emplace_back(to_string(k));
+  return out;
+}
+// The names joined: "pid, fuzzy_pid, fel"; with last_sep " or ": "pid, fuzzy_pid or fel".
+inline std::string controller_names_text(std::string_view sep = ", ", std::string_view last_sep = ", ") {
+  std::string out;
+  for (std::size_t i = 0; i < kControllerKinds.size(); ++i)
+    out += std::string(i == 0 ? "" : i + 1 == kControllerKinds.size() ? last_sep : sep) + std::string(to_string(kControllerKinds[i]));
+  return out;
+}
 
 struct ControllerConfig {
   ControllerKind kind = ControllerKind::kPid;

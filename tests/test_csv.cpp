@@ -87,7 +87,8 @@ TEST(CsvReader, RefusesANulByteNamingItsLine) {
 TEST(CsvReader, NumbersNameTheLineTheColumnAndTheCell) {
   auto number_error = [](const std::string& cell, const CsvNumberWords& words = {}) {
     return error_of([&] {
-      CsvReader in("a,b\n1,2\n1," + cell + "\n", "f.csv", {"a", "b"}, "a, b");
+      const std::string text = "a,b\n1,2\n1," + cell + "\n";
+      CsvReader in(text, "f.csv", {"a", "b"}, "a, b");
       while (in.next_row()) in.number(1, words);
     });
   };
@@ -137,11 +138,11 @@ TEST(CsvNumber, ClassifiesWhatIsNotAFiniteDecimal) {
 using CsvFile = TempDirTest;
 
 TEST_F(CsvFile, ReadsAFileAndRefusesWhatIsNotARegularFile) {
-  CsvReader in(write("w.csv", "a,b\n1,2\n"), "a test CSV", {"b"}, "a header naming b");
+  CsvReader in = CsvReader::open(write("w.csv", "a,b\n1,2\n"), "a test CSV", {"b"}, "a header naming b");
   ASSERT_TRUE(in.next_row());
   EXPECT_EQ(in.number(0), 2.0);
   EXPECT_EQ(in.file(), (dir_ / "w.csv").string());
-  const std::string msg = error_of([&] { CsvReader d(dir_, "a test CSV", {"b"}, "b"); });
+  const std::string msg = error_of([&] { CsvReader::open(dir_, "a test CSV", {"b"}, "b"); });
   EXPECT_EQ(msg, dir_.string() + ": found a directory, expected a test CSV (a regular file of at most 256 MiB)");
 }
 

@@ -401,7 +401,7 @@ TEST_F(Verify, BadInputExits2NamingTheFlagAndWritesNothing) {
   };
   const std::vector<Case> cases = {
       {{"--controllers", "pid,lqr"}, {"--controllers", "lqr", "pid, fuzzy_pid, fel"}},
-      {{"--runs", "0"}, {"--runs", "0", ">= 1"}},
+      {{"--runs", "0"}, {"--runs", "0", "[1, 100000000]"}},
       {{"--confidence", "1.5"}, {"--confidence", "1.5", "(0, 1)"}},
       {{"--confidence", "0"}, {"--confidence", "(0, 1)"}},
       {{"--save-timeseries", "3,10"}, {"--save-timeseries", "10", "[0, 9]"}},

@@ -12,6 +12,8 @@
 #include <ceres/manifold.h>
 #include <Eigen/Dense>
 
+#include "sim/keys.h"
+
 namespace quadtune {
 
 namespace {
@@ -23,11 +25,7 @@ bool fail(std::string* error, const std::string& msg) {
   if (error) *error = msg;
   return false;
 }
-std::string num(double v) {  // the shortest text that reads back as v
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, r.ptr);
-}
+std::string num(double v) { return number_text(v); }  // the shortest text that reads back as v
 bool positive(double v) { return std::isfinite(v) && v > 0.0; }
 
 std::array<double, kNumParams> to_array(const ModelParameters& m) {

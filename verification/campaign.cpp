@@ -61,12 +61,14 @@ bool TimeDistribution::IsValid(std::string* error) const {
 }
 
 bool CampaignSettings::IsValid(std::string* error) const {
-  if (controllers.empty()) return fail(error, "controllers: empty, expected at least one of pid, fuzzy_pid, fel");
+  if (controllers.empty()) return fail(error, "controllers: empty, expected at least one of " + controller_names_text());
   for (std::size_t i = 0; i < controllers.size(); ++i)
     for (std::size_t j = 0; j < i; ++j)
       if (controllers[i] == controllers[j]) return fail(error, "controllers: " + std::string(to_string(controllers[i])) + " given twice");
-  if (runs < 1) return fail(error, "runs: found " + std::to_string(runs) + ", expected an integer >= 1");
-  if (batch < 1) return fail(error, "batch: found " + std::to_string(batch) + ", expected an integer >= 1");
+  auto in = [](long lo, long hi) { return "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]"; };
+  if (runs < kMinRuns || runs > kMaxRuns) return fail(error, "runs: found " + std::to_string(runs) + ", expected " + in(kMinRuns, kMaxRuns));
+  if (batch < kMinBatch || batch > kMaxBatch)
+    return fail(error, "batch: found " + std::to_string(batch) + ", expected " + in(kMinBatch, kMaxBatch));
   if (!(confidence > 0.0 && confidence < 1.0)) return fail(error, "confidence: found " + num(confidence) + ", expected a number in (0, 1)");
   if (bootstrap_resamples < 100) return fail(error, "bootstrap_resamples: expected >= 100");
   if (!(std::isfinite(noise_scale) && noise_scale >= 0.0)) return fail(error, "noise_scale: expected a finite number >= 0");

@@ -39,9 +39,17 @@ struct TimeDistribution {
 
 enum class CiMethod { kT, kBca, kBoth };
 
+// The bounds of the settings that count runs, declared once: CampaignSettings::IsValid, the
+// [verify] table of an experiment file (experiments/workflows/settings.cpp), paper.toml's verify
+// tables (experiments/study) and the verify command's flags (experiments/cli/verify.cpp) read them.
+inline constexpr long kMinRuns = 1;          // runs (and max_runs) per controller
+inline constexpr long kMaxRuns = 100000000;  // 10^8: runs.csv keeps 42 rows per run and controller
+inline constexpr long kMinBatch = 1;         // runs per batch
+inline constexpr long kMaxBatch = 1000000;
+
 struct CampaignSettings {
   std::vector<ControllerKind> controllers{ControllerKind::kPid, ControllerKind::kFuzzyPid, ControllerKind::kFel};
-  long runs = 100;
+  long runs = 100;                      // in [kMinRuns, kMaxRuns]
   std::uint64_t seed = 1;               // campaign seed
   MassDistribution mass{};
   TimeDistribution weight_change_time{};
@@ -51,7 +59,7 @@ struct CampaignSettings {
   double confidence = 0.95;
   CiMethod ci = CiMethod::kBoth;
   int bootstrap_resamples = 2000;       // BCa and paired comparisons
-  long batch = 50;                      // runs per checkpoint / sequential-stopping batch
+  long batch = 50;                      // runs per checkpoint / sequential-stopping batch, in [kMinBatch, kMaxBatch]
   double until_halfwidth = 0.0;         // > 0: add batches until every half-width < X |mean| or max_runs
   long max_runs = 0;
   bool IsValid(std::string* error) const;

@@ -9,6 +9,8 @@
 #include <vector>
 
 #include <boost/math/distributions/beta.hpp>
+
+#include "sim/keys.h"
 #include <boost/math/distributions/normal.hpp>
 #include <boost/math/distributions/students_t.hpp>
 
@@ -19,11 +21,7 @@ namespace quadtune::stats {
 namespace {
 
 // Shortest round-trip text of a value, for messages.
-std::string str(double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, r.ptr);
-}
+std::string str(double v) { return number_text(v); }
 
 [[noreturn]] void fail(std::string_view fn, const std::string& what) {
   throw std::invalid_argument(std::string(fn) + ": " + what);

@@ -209,7 +209,7 @@ Runner add_simulate(CLI::App& app, const std::string& command_line) {
   // values), and the runner gives it back.
   s->add_option("experiment", a->experiment, "Experiment file (TOML), e.g. experiments/conical.toml (required)");
   s->add_option("--controller", a->controller, "Attitude controller (overrides experiment.controller)")
-      ->check(CLI::IsMember({"pid", "fuzzy_pid", "fel"}));
+      ->check(CLI::IsMember(controller_names()));
   s->add_option("--seed", a->seed, "Run seed >= 0: measurement noise and FEL initialisation streams (overrides experiment.seed)")
       ->check(DecimalInteger(0, std::numeric_limits<std::int64_t>::max()));
   s->add_flag("--no-noise", a->no_noise, "Disable measurement noise (noise.enabled = false)");

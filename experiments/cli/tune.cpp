@@ -143,7 +143,7 @@ Runner add_tune(CLI::App& app, const std::string& command_line) {
   auto a = std::make_shared<TuneArgs>();
   auto* t = app.add_subcommand("tune", "Tune controller parameters (NLopt / Ceres) on training scenarios, check them on held-out ones");
   t->add_option("experiment", a->experiment, "Experiment file (TOML); its [tune] section sets the defaults below")->required();
-  t->add_option("--controller", a->controller, "Attitude controller to tune")->required()->check(CLI::IsMember({"pid", "fuzzy_pid", "fel"}));
+  t->add_option("--controller", a->controller, "Attitude controller to tune")->required()->check(CLI::IsMember(controller_names()));
   t->add_option("--space", a->spaces, "Named parameter space (repeatable): position, pid, fuzzy_pid, fel, fel+pid (default: the controller's; `quadtune keys --spaces`)")
       ->allow_extra_args(false);
   t->add_option("--param", a->params_flags, "Tune a key in [LO, HI], e.g. --param attitude.pid.phi.kp=0.001:0.5:log (repeatable; replaces [tune] params)")

@@ -243,10 +243,10 @@ Runner add_verify(CLI::App& app, const std::string& command_line) {
   auto a = std::make_shared<VerifyArgs>();
   auto* v = app.add_subcommand("verify", "Monte Carlo campaign: every controller on the same drawn runs; intervals, failure rates, paired comparisons");
   v->add_option("experiment", a->experiment, "Experiment file (TOML); its [verify] section sets the defaults below")->required();
-  v->add_option("--controllers", a->controllers, "Comma-separated controllers, in comparison order (earlier = baseline): pid,fuzzy_pid,fel")
+  v->add_option("--controllers", a->controllers, "Comma-separated controllers, in comparison order (earlier = baseline): " + controller_names_text(","))
       ->allow_extra_args(false);
   v->add_option("--runs", a->runs, "Runs per controller (default 100; with --until-halfwidth: the first runs)")
-      ->check(DecimalInteger(0, std::numeric_limits<std::int64_t>::max()));
+      ->check(DecimalInteger(kMinRuns, kMaxRuns));
   v->add_option("--seed", a->seed, "Campaign seed: run i flies seed derive_seed(seed, i) (default 1)")
       ->check(DecimalInteger(0, std::numeric_limits<std::int64_t>::max()));
   v->add_option("--threads", a->threads, "Threads (per MPI rank; default: all cores); results do not depend on it")->check(DecimalInteger(0, 1024));
@@ -254,8 +254,8 @@ Runner add_verify(CLI::App& app, const std::string& command_line) {
   v->add_option("--confidence", a->confidence, "Confidence level of every interval, in (0, 1) (default 0.95)");
   v->add_option("--until-halfwidth", a->until_halfwidth,
                 "Add batches until every interval's half-width < X |mean| (failure rate excluded); needs --max-runs");
-  v->add_option("--max-runs", a->max_runs, "Upper bound on the runs with --until-halfwidth")->check(DecimalInteger(0, std::numeric_limits<std::int64_t>::max()));
-  v->add_option("--batch", a->batch, "Runs per batch: checkpoint and stopping granularity (default 50)")->check(DecimalInteger(0, std::numeric_limits<std::int64_t>::max()));
+  v->add_option("--max-runs", a->max_runs, "Upper bound on the runs with --until-halfwidth")->check(DecimalInteger(kMinRuns, kMaxRuns));
+  v->add_option("--batch", a->batch, "Runs per batch: checkpoint and stopping granularity (default 50)")->check(DecimalInteger(kMinBatch, kMaxBatch));
   v->add_option("--save-timeseries", a->save_timeseries, "Runs whose time series to write, e.g. 0,5 -> runs/<run>-<controller>/timeseries.csv")
       ->delimiter(',')
       ->allow_extra_args(false);

@@ -126,13 +126,17 @@ CsvReader::CsvReader(std::string_view text, std::string file, std::vector<std::s
   impl_->start(text, std::move(header_expected));
 }
 
-CsvReader::CsvReader(const std::filesystem::path& file, const std::string& what, std::vector<std::string> columns,
-                     std::string header_expected)
+CsvReader::CsvReader(std::string text, std::string file, std::vector<std::string> columns, std::string header_expected, OwnText)
     : impl_(std::make_unique<Impl>()) {
-  impl_->owned = read_csv_file(file, what);
-  impl_->file = file.string();
+  impl_->owned = std::move(text);
+  impl_->file = std::move(file);
   impl_->columns = std::move(columns);
   impl_->start(impl_->owned, std::move(header_expected));
+}
+
+CsvReader CsvReader::open(const std::filesystem::path& file, const std::string& what, std::vector<std::string> columns,
+                          std::string header_expected) {
+  return CsvReader(read_csv_file(file, what), file.string(), std::move(columns), std::move(header_expected), OwnText{});
 }
 
 CsvReader::~CsvReader() = default;

@@ -50,7 +50,7 @@ FlightLog read_flight_log_csv(const std::filesystem::path& file, const FlightLog
     names.push_back(kInputNames[a]);
     target.push_back(100 + a);
   }
-  CsvReader in(file, "a timeseries.csv flight log", names,
+  CsvReader in = CsvReader::open(file, "a timeseries.csv flight log", names,
                std::string("a header naming the timeseries.csv columns of `quadtune simulate` (t, ") +
                    (measured ? "x_meas..psi_meas" : "x..r") + ", T, tau_phi, tau_theta, tau_psi)");
 

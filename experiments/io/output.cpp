@@ -10,15 +10,11 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "sim/keys.h"
+
 namespace quadtune {
 
-void append_number(std::string& out, double v) {
-  if (std::isnan(v)) { out += "nan"; return; }
-  if (std::isinf(v)) { out += v > 0 ? "inf" : "-inf"; return; }
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  out.append(buf, r.ptr);
-}
+void append_number(std::string& out, double v) { out += number_text(v); }
 
 namespace {
 // "<what>: <the system's reason>", with the errno of the call that failed (never "Success": a

@@ -13,7 +13,8 @@
 
 namespace quadtune {
 
-// Appends the shortest text that reads back as exactly v ("nan", "inf", "-inf" for non-finite).
+// Appends number_text(v) (sim/keys.h): the shortest text that reads back as exactly v ("nan",
+// "inf", "-inf" for non-finite values).
 void append_number(std::string& out, double v);
 
 // A file written under a temporary name in the same directory and renamed into place by commit().

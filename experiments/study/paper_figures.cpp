@@ -5,16 +5,22 @@
 #include <cstdlib>
 #include <fstream>
 
+#include "experiments/io/csv.h"
 #include "experiments/io/output.h"
 #include "experiments/io/plot.h"
+#include "sim/simulator.h"
 
 namespace quadtune {
 namespace fs = std::filesystem;
 
 std::string controller_colour(const std::string& c) {
-  if (c == "pid") return "#1f77b4";
-  if (c == "fuzzy_pid") return "#ff7f0e";
-  if (c == "fel") return "#2ca02c";
+  const auto k = controller_kind_from_string(c);
+  if (!k) return "#7f7f7f";
+  switch (*k) {
+    case ControllerKind::kPid: return "#1f77b4";
+    case ControllerKind::kFuzzyPid: return "#ff7f0e";
+    case ControllerKind::kFel: return "#2ca02c";
+  }
   return "#7f7f7f";
 }
 
@@ -35,55 +41,28 @@ std::string col(const std::string& name) {
   return "0";
 }
 
-// Reads `csv` (timeseries.csv of docs/outputs.md) and writes `dat`: the columns above, space
-// separated. Returns "" or what is wrong.
+// Reads `csv` (timeseries.csv of docs/outputs.md) through the CSV reader and writes `dat`: the
+// columns above as written in the CSV, space separated. Returns "" or what is wrong.
 std::string extract(const fs::path& csv, const fs::path& dat, double h) {
-  std::ifstream in(csv);
-  if (!in) return csv.string() + ": cannot read";
-  std::string line;
-  if (!std::getline(in, line)) return csv.string() + ": empty";
-  std::vector<std::string> header;
-  {
-    std::string cur;
-    for (char c : line) {
-      if (c == ',') {
-        header.push_back(cur);
-        cur.clear();
-      } else if (c != '\r') {
-        cur += c;
-      }
-    }
-    header.push_back(cur);
-  }
-  std::array<std::size_t, kColumns.size()> idx{};
-  for (std::size_t i = 0; i < kColumns.size(); ++i) {
-    std::size_t j = 0;
-    while (j < header.size() && header[j] != kColumns[i]) ++j;
-    if (j == header.size()) return csv.string() + ": no column " + kColumns[i];
-    idx[i] = j;
-  }
   std::string out;
-  std::array<double, 4> acc{};
-  std::vector<std::string_view> f;
-  while (std::getline(in, line)) {
-    f.clear();
-    std::size_t start = 0;
-    for (std::size_t k = 0; k <= line.size(); ++k)
-      if (k == line.size() || line[k] == ',') {
-        f.emplace_back(line.data() + start, k - start);
-        start = k + 1;
+  try {
+    CsvReader in = CsvReader::open(csv, "a timeseries.csv", {kColumns.begin(), kColumns.end()}, "the timeseries.csv columns of docs/outputs.md");
+    std::array<double, 4> acc{};
+    while (in.next_row()) {
+      for (std::size_t i = 0; i < kColumns.size(); ++i) {
+        out.append(in.cell(i));
+        out += ' ';
       }
-    if (f.size() < header.size()) return csv.string() + ": a short row";
-    for (std::size_t i = 0; i < kColumns.size(); ++i) {
-      out.append(f[idx[i]]);
-      out += ' ';
+      for (int u = 0; u < 4; ++u) {
+        // strtod, not CsvReader::number: a diverged flight's cells may be nan or inf.
+        const std::string v(in.cell(static_cast<std::size_t>(kFirstControl + u)));
+        acc[static_cast<std::size_t>(u)] += std::abs(std::strtod(v.c_str(), nullptr)) * h;
+        append_number(out, acc[static_cast<std::size_t>(u)]);
+        out += u < 3 ? ' ' : '\n';
+      }
     }
-    for (int u = 0; u < 4; ++u) {
-      const std::string v(f[idx[static_cast<std::size_t>(kFirstControl + u)]]);
-      acc[static_cast<std::size_t>(u)] += std::abs(std::strtod(v.c_str(), nullptr)) * h;
-      append_number(out, acc[static_cast<std::size_t>(u)]);
-      out += u < 3 ? ' ' : '\n';
-    }
+  } catch (const ConfigError& e) {
+    return e.what();
   }
   std::ofstream o(dat);
   o << out;

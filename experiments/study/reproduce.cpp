@@ -38,11 +38,7 @@ constexpr std::array<int, 3> kAttitudeChannels = {kChPhi, kChTheta, kChPsi};
 constexpr std::size_t kCells = 21;  // 3 attitude channels x 7 metrics, cell = channel * 7 + metric
 constexpr int kErrorMetrics = 6;    // RMSE .. ITSE; IAC (index 6) is the control effort
 
-std::string num(double v) {
-  std::string s;
-  append_number(s, v);
-  return s;
-}
+std::string num(double v) { return number_text(v); }
 
 // "+12.3", "-4.0", "nan"; below 0.05 in size three decimals, so that a small change does not
 // print as zero ("-0.003").
@@ -73,6 +69,9 @@ const auto kPositive = [](double v) { return v > 0.0; };
 const auto kNonNegative = [](double v) { return v >= 0.0; };
 const auto kAny = [](double) { return true; };
 constexpr long kMaxCount = 1000000;
+// The study's verify tables: at most the campaign's bounds (verification/campaign.h); at least 2
+// runs, because every table cell is a mean with an interval.
+constexpr long kMinStudyRuns = 2;
 constexpr long kMaxSeed = 4000000000000000000L;
 
 StudySettings read_study(Section r, StudySettings d, const fs::path& dir, bool allow_files) {
@@ -111,7 +110,7 @@ StudyTuneSettings read_tune(Section r, StudyTuneSettings d) {
 }
 
 StudyVerifySettings read_verify(Section r, StudyVerifySettings d) {
-  d.runs = r.integer("runs", d.runs, 2, kMaxCount);
+  d.runs = r.integer("runs", d.runs, kMinStudyRuns, kMaxRuns);
   d.seed = static_cast<std::uint64_t>(r.integer("seed", static_cast<long>(d.seed), 0, kMaxSeed));
   const std::string kind = r.text("mass", d.mass.kind == MassDistribution::Kind::kUniform ? "uniform" : "list", {"list", "uniform"});
   d.mass.kind = kind == "uniform" ? MassDistribution::Kind::kUniform : MassDistribution::Kind::kList;
@@ -120,13 +119,13 @@ StudyVerifySettings read_verify(Section r, StudyVerifySettings d) {
   d.mass.hi = r.number("mass_hi", d.mass.hi, {kPositive, "a number > 0"});
   if (d.mass.kind == MassDistribution::Kind::kUniform && !(d.mass.lo < d.mass.hi))
     r.fail(nullptr, "mass_hi", num(d.mass.hi), "a number > mass_lo (" + num(d.mass.lo) + ")");
-  d.batch = r.integer("batch", d.batch, 1, kMaxCount);
+  d.batch = r.integer("batch", d.batch, kMinBatch, kMaxBatch);
   r.finish();
   return d;
 }
 
 StudyConditionSettings read_conditions(Section r, StudyConditionSettings d) {
-  d.runs = r.integer("runs", d.runs, 2, kMaxCount);
+  d.runs = r.integer("runs", d.runs, kMinStudyRuns, kMaxRuns);
   d.noise_levels = r.numbers("noise_levels", d.noise_levels, {kNonNegative, "numbers >= 0 (std: rad on the angles, m on the position)"});
   d.gain_scales = r.numbers("gain_scales", d.gain_scales, {kPositive, "numbers > 0 (x the tuned PID gains)"});
   d.shipped_gain_scales = r.numbers("shipped_gain_scales", d.shipped_gain_scales, {kPositive, "numbers > 0 (x the experiment files' PID gains)"});

@@ -114,13 +114,13 @@ CampaignSettings read_verify_section(const toml::node* node, const std::filesyst
     c.controllers.clear();
     for (const auto& name : s.texts("controllers", {})) {
       const auto k = controller_kind_from_string(name);
-      if (!k) s.fail(s.node("controllers"), "controllers", shown(name), "pid, fuzzy_pid or fel");
+      if (!k) s.fail(s.node("controllers"), "controllers", shown(name), controller_names_text(", ", " or "));
       c.controllers.push_back(*k);
     }
   }
-  c.runs = s.integer("runs", c.runs, 1, 100000000);
+  c.runs = s.integer("runs", c.runs, kMinRuns, kMaxRuns);
   c.seed = static_cast<std::uint64_t>(s.integer("seed", static_cast<long>(c.seed), 0, std::numeric_limits<long>::max()));
-  c.batch = s.integer("batch", c.batch, 1, 1000000);
+  c.batch = s.integer("batch", c.batch, kMinBatch, kMaxBatch);
   const std::string mass = s.text("mass", "list", {"list", "uniform", "normal"});
   c.mass.kind = mass == "list" ? MassDistribution::Kind::kList : mass == "uniform" ? MassDistribution::Kind::kUniform : MassDistribution::Kind::kNormal;
   c.mass.list = s.numbers("mass_factors", c.mass.list, positive("(true mass / nominal)"));

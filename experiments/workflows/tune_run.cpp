@@ -7,6 +7,7 @@
 
 #include "experiments/io/output.h"
 #include "experiments/io/plot.h"
+#include "sim/keys.h"
 
 namespace quadtune {
 namespace {
@@ -18,11 +19,7 @@ std::string g(double v, int precision = 6) {
   return o.str();
 }
 
-std::string full(double v) {
-  std::string s;
-  append_number(s, v);
-  return s;
-}
+std::string full(double v) { return number_text(v); }
 
 nlohmann::json set_json(const SetScore& s) {
   return {{"cost", s.cost}, {"n_scenarios", s.costs.size()}, {"n_diverged", s.n_diverged}, {"n_invalid", s.n_invalid}};

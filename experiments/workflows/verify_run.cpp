@@ -22,17 +22,14 @@
 #include "experiments/io/output.h"
 #include "experiments/io/plot.h"
 #include "experiments/version.h"
+#include "sim/keys.h"
 #include "sim/rng.h"
 
 namespace quadtune {
 namespace fs = std::filesystem;
 namespace {
 
-std::string full(double v) {
-  std::string s;
-  append_number(s, v);
-  return s;
-}
+std::string full(double v) { return number_text(v); }
 
 std::string g(double v, int precision = 4) {
   if (std::isnan(v)) return "nan";
@@ -75,8 +72,6 @@ std::vector<std::string> split_commas(const std::string& s) {
   return out;
 }
 
-constexpr const char* kControllerList = "pid, fuzzy_pid, fel";
-
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
@@ -94,18 +89,21 @@ VerifySetup make_verify_setup(const VerifyRequest& r) {
     for (const auto& list : *r.controllers)
       for (const auto& name : split_commas(list)) {
         const auto k = controller_kind_from_string(name);
-        if (!k) throw ConfigError("--controllers: found \"" + name + "\", expected a comma-separated list of " + kControllerList);
+        if (!k) throw ConfigError("--controllers: found \"" + name + "\", expected a comma-separated list of " + controller_names_text());
         if (std::find(c.controllers.begin(), c.controllers.end(), *k) != c.controllers.end())
           throw ConfigError("--controllers: \"" + name + "\" given twice; each controller flies once");
         c.controllers.push_back(*k);
       }
   }
+  auto in = [](long lo, long hi) { return "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]"; };
   if (r.runs) {
-    if (*r.runs < 1) throw ConfigError("--runs: found " + std::to_string(*r.runs) + ", expected an integer >= 1");
+    if (*r.runs < kMinRuns || *r.runs > kMaxRuns)
+      throw ConfigError("--runs: found " + std::to_string(*r.runs) + ", expected " + in(kMinRuns, kMaxRuns));
     c.runs = *r.runs;
   }
   if (r.batch) {
-    if (*r.batch < 1) throw ConfigError("--batch: found " + std::to_string(*r.batch) + ", expected an integer >= 1");
+    if (*r.batch < kMinBatch || *r.batch > kMaxBatch)
+      throw ConfigError("--batch: found " + std::to_string(*r.batch) + ", expected " + in(kMinBatch, kMaxBatch));
     c.batch = *r.batch;
   }
   if (r.seed) {
@@ -134,6 +132,8 @@ VerifySetup make_verify_setup(const VerifyRequest& r) {
   if (r.max_runs) {
     if (!r.until_halfwidth)
       throw ConfigError("--max-runs: found " + std::to_string(*r.max_runs) + " without --until-halfwidth; allowed only with --until-halfwidth X");
+    if (*r.max_runs > kMaxRuns)
+      throw ConfigError("--max-runs: found " + std::to_string(*r.max_runs) + ", expected " + in(kMinRuns, kMaxRuns));
     if (*r.max_runs < c.runs)
       throw ConfigError("--max-runs: found " + std::to_string(*r.max_runs) + ", expected an integer >= the runs (" + std::to_string(c.runs) + ")");
     c.max_runs = *r.max_runs;
