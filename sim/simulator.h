@@ -28,12 +28,14 @@
 // the first saturated command (no start-up transient). With c_i = 0 and d = 0, u_act = sat(u_cmd).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <limits>
 #include <memory>
 #include <optional>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "sim/backstepping.h"
@@ -51,6 +53,23 @@ enum class ControllerKind { kPid, kFuzzyPid, kFel };
 std::string_view to_string(ControllerKind k);
 // Parses "pid" | "fuzzy_pid" | "fel"; nullopt otherwise.
 std::optional<ControllerKind> controller_kind_from_string(std::string_view s);
+// Every controller kind, in the order docs and messages list them. With to_string, the one list
+// of controller names: readers, CLI choices, help and messages use these, never a typed copy.
+inline constexpr std::array<ControllerKind, 3> kControllerKinds = {ControllerKind::kPid, ControllerKind::kFuzzyPid,
+                                                                   ControllerKind::kFel};
+// {"pid", "fuzzy_pid", "fel"}
+inline std::vector<std::string> controller_names() {
+  std::vector<std::string> out;
+  for (ControllerKind k : kControllerKinds) out.emplace_back(to_string(k));
+  return out;
+}
+// The names joined: "pid, fuzzy_pid, fel"; with last_sep " or ": "pid, fuzzy_pid or fel".
+inline std::string controller_names_text(std::string_view sep = ", ", std::string_view last_sep = ", ") {
+  std::string out;
+  for (std::size_t i = 0; i < kControllerKinds.size(); ++i)
+    out += std::string(i == 0 ? "" : i + 1 == kControllerKinds.size() ? last_sep : sep) + std::string(to_string(kControllerKinds[i]));
+  return out;
+}
 
 struct ControllerConfig {
   ControllerKind kind = ControllerKind::kPid;
