@@ -57,8 +57,13 @@ class PaperFiguresDrawn : public test_support::TempDirTest {
 TEST_F(PaperFiguresDrawn, EightFiguresFromTwoFlightsAndNoScratchFilesLeft) {
   fly(ControllerKind::kPid, "pid.csv");
   fly(ControllerKind::kFel, "fel.csv");
-  write("summary.csv", "controller,channel,metric,n,mean,std,ci_low,ci_high,ci_method,confidence\n"
-                       "pid,x,RMSE,1,0.1,0,0.1,0.1,t,0.95\nfel,x,RMSE,1,0.2,0,0.2,0.2,t,0.95\n");
+  // A summary.csv as verify writes it: every controller, channel and metric (t intervals).
+  std::string summary = "controller,channel,metric,n,mean,std,ci_low,ci_high,ci_method,confidence\n";
+  for (const char* c : {"pid", "fel"})
+    for (const char* ch : {"x", "y", "z", "phi", "theta", "psi"})
+      for (const char* m : {"RMSE", "MAE", "IAE", "ISE", "ITAE", "ITSE", "IAC"})
+        summary += std::string(c) + "," + ch + "," + m + ",2,0.2,0.01,0.19,0.21,t,0.95\n";
+  write("summary.csv", summary);
   std::vector<std::string> errors;
   const std::vector<std::string> written =
       draw_trajectory_figures(dir_, "hover", "hover", {{"pid", "pid.csv"}, {"fel", "fel.csv"}}, "summary.csv", 0.01, errors);
