@@ -85,7 +85,7 @@ TEST_F(TuneRunBest, BestTomlHoldsTheCostsOnceEachKeyAndReadsBackAsAnOverrideFile
   r.validation_best.costs.assign(8, 1.5);
   r.search.evaluations = 60;
   r.search.stop_reason = "budget";
-  const std::string lr1 = format_value(s.experiments.front().scenario, *parse_key_ref("attitude.fel.learning_rate[0]").spec  // the whole vector key);
+  const std::string lr1 = format_value(s.experiments.front().scenario, *parse_key_ref("attitude.fel.learning_rate[0]").spec);
   const std::string toml =
       best_toml(s, r, "quadtune tune conical.toml --controller fel --threads 2 --out results/x --quiet --budget 60");
   const std::vector<std::string> l = lines(toml);
