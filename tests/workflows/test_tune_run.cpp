@@ -98,7 +98,7 @@ TEST_F(TuneRunBest, BestTomlHoldsTheCostsOnceEachKeyAndReadsBackAsAnOverrideFile
   EXPECT_EQ(l[6], "position_controller.k5 = 2.75");
   // The vector key once and whole: element 1 keeps the experiment's value.
   EXPECT_EQ(l[7].rfind("attitude.fel.learning_rate = [0.125, ", 0), 0u) << l[7];
-  EXPECT_EQ(l[7].substr(l[7].size() - 5), ", 0.5]") << l[7];
+  EXPECT_EQ(l[7].substr(l[7].size() - 6), ", 0.5]") << l[7];
   EXPECT_NE(lr1, l[7].substr(l[7].find('=') + 2)) << "the experiment's learning rates differ from the best";
   // Laid over the experiment, best.toml gives exactly the best parameters.
   const fs::path best = write("best.toml", toml);
