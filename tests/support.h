@@ -6,12 +6,15 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
+
+#include "experiments/io/config_error.h"
 
 namespace quadtune::test_support {
 
@@ -77,6 +80,21 @@ inline CommandResult run_in(const std::filesystem::path& dir, const std::string&
 }
 
 // A fresh, empty folder per test (dir_, named by process, suite and test), removed afterwards.
+// The message of the ConfigError that f() throws ("" and a test failure if none).
+template <class F>
+std::string config_error(F&& f) {
+  try {
+    f();
+  } catch (const ConfigError& e) {
+    return e.what();
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << "expected ConfigError, got another exception: " << e.what();
+    return e.what();
+  }
+  ADD_FAILURE() << "expected ConfigError, nothing thrown";
+  return "";
+}
+
 class TempDirTest : public ::testing::Test {
  protected:
   void SetUp() override {

@@ -52,20 +52,6 @@ inline const fs::path kConical = fs::path(QUADTUNE_SOURCE_DIR) / "experiments" /
 
 inline bool contains(const std::string& s, const std::string& sub) { return s.find(sub) != std::string::npos; }
 
-// The message of the ConfigError that f() throws ("" and a test failure if none).
-template <class F>
-inline std::string config_error(F&& f) {
-  try {
-    f();
-  } catch (const ConfigError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << "expected ConfigError, got another exception: " << e.what();
-    return e.what();
-  }
-  ADD_FAILURE() << "expected ConfigError, nothing thrown";
-  return "";
-}
 
 // "where: key: found X, expected Y" (where = file, file:line or "--set key=value").
 inline bool has_message_form(const std::string& msg) {

@@ -24,25 +24,12 @@ namespace {
 
 namespace fs = std::filesystem;
 using test_support::TempDirTest;
+using test_support::config_error;
 const fs::path kExperiments = fs::path(QUADTUNE_SOURCE_DIR) / "experiments";
 
 // A fresh directory per test, removed afterwards.
 using TempDir = TempDirTest;
 
-// The message of the ConfigError that f() throws ("" and a test failure if none).
-template <class F>
-std::string config_error(F&& f) {
-  try {
-    f();
-  } catch (const ConfigError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << "expected ConfigError, got another exception: " << e.what();
-    return e.what();
-  }
-  ADD_FAILURE() << "expected ConfigError, nothing thrown";
-  return "";
-}
 
 bool contains(const std::string& s, const std::string& sub) { return s.find(sub) != std::string::npos; }
 
