@@ -21,7 +21,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using test_support::run_in;
-using TempDir = test_support::TempDirTest;
+class CliArguments : public test_support::TempDirTest {};
 const std::string kConical = std::string(QUADTUNE_SOURCE_DIR) + "/experiments/conical.toml";
 
 // Nothing but the captured .stdout/.stderr in the test's folder: nothing was written.
@@ -33,7 +33,7 @@ bool wrote_nothing(const fs::path& dir) {
   return true;
 }
 
-TEST_F(TempDir, AWordThatIsNotACommandIsNamed) {
+TEST_F(CliArguments, AWordThatIsNotACommandIsNamed) {
   const auto r = run_in(dir_, QUADTUNE_BIN, {"bogus", "--out", "x"});
   EXPECT_EQ(r.rc, 2);
   EXPECT_NE(r.err.find("found \"bogus\", expected a command: simulate, validate, keys, tune, verify, identify, reproduce"),
@@ -42,7 +42,7 @@ TEST_F(TempDir, AWordThatIsNotACommandIsNamed) {
   EXPECT_TRUE(wrote_nothing(dir_));
 }
 
-TEST_F(TempDir, SaveTimeseriesIsDecimalOnly) {
+TEST_F(CliArguments, SaveTimeseriesIsDecimalOnly) {
   for (const std::string& v : {"010", "0x3", "+1", " 1", "-0", "", "99999999999999999999", "1,010", "1e1"}) {
     const auto r = run_in(dir_, QUADTUNE_BIN, {"verify", kConical, "--runs", "2", "--save-timeseries", v, "--out", "o", "--quiet"});
     EXPECT_EQ(r.rc, 2) << "--save-timeseries " << v << ": " << r.err;
@@ -54,7 +54,7 @@ TEST_F(TempDir, SaveTimeseriesIsDecimalOnly) {
   EXPECT_TRUE(fs::exists(dir_ / "o" / "runs" / "1-pid" / "timeseries.csv"));
 }
 
-TEST_F(TempDir, AnEmptyOutIsRefusedByEveryCommand) {
+TEST_F(CliArguments, AnEmptyOutIsRefusedByEveryCommand) {
   const std::vector<std::vector<std::string>> commands = {
       {"simulate", kConical}, {"tune", kConical}, {"verify", kConical}, {"identify", "none.csv", "--experiment", kConical}, {"reproduce"}};
   for (auto args : commands) {
@@ -68,7 +68,7 @@ TEST_F(TempDir, AnEmptyOutIsRefusedByEveryCommand) {
 
 // A legal final component of 240-255 bytes failed with exit 1 (its lock and staging siblings
 // exceeded NAME_MAX); 256+ gave a raw filesystem error. Now: up to 255 work, beyond is exit 2.
-TEST_F(TempDir, OutNamesUpToNameMaxWorkLongerOnesAreRefused) {
+TEST_F(CliArguments, OutNamesUpToNameMaxWorkLongerOnesAreRefused) {
   for (std::size_t n : {222u, 223u, 240u, 255u}) {
     const std::string name(n, 'o');
     const auto r = run_in(dir_, QUADTUNE_BIN, {"simulate", kConical, "--out", name, "--quiet"});

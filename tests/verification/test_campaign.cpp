@@ -160,7 +160,7 @@ TEST(CampaignSettingsCheck, EveryBadSettingIsNamed) {
   EXPECT_EQ(error_of(c), "controllers: pid given twice");
   c = {};
   c.runs = 0;
-  EXPECT_EQ(error_of(c), "runs: found 0, expected an integer >= 1");
+  EXPECT_EQ(error_of(c), "runs: found 0, expected an integer in [1, 100000000]");  // kMinRuns..kMaxRuns
   c = {};
   c.confidence = 1.0;
   EXPECT_EQ(error_of(c), "confidence: found 1, expected a number in (0, 1)");
