@@ -1,6 +1,6 @@
 // Experiment files (experiments/io/config.h): the shipped files load with the paper's values; bad
 // files, bad --set overrides and bad waypoint CSVs give a ConfigError whose message names the
-// file (and line), the key and the value found (STYLE.md rule 10).
+// file (and line), the key and the value found (a message a user can act on).
 #include <filesystem>
 #include <fstream>
 #include <regex>
@@ -51,7 +51,7 @@ TEST(ShippedExperiments, ConicalLoadsWithThePapersValues) {
   EXPECT_EQ(s.duration_s, 60.0);
   EXPECT_EQ(s.control_period_s, 0.01);
   EXPECT_EQ(s.steps(), 6000);
-  // Plant: AR.Drone 2.0 (shared/reference/domain-notes.md), g of paper section 3.
+  // Plant: AR.Drone 2.0 (the sources beside each value in experiments/conical.toml), g of paper section 3.
   EXPECT_EQ(s.plant.mass, 0.429);
   EXPECT_EQ(s.plant.Ix, 2.237568e-3);
   EXPECT_EQ(s.plant.Iy, 2.985236e-3);

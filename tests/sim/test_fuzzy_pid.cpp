@@ -1,5 +1,5 @@
 // Tests of the fuzzy gain-scheduled PID (Zhao, Tomizuka, Isaka 1993; paper ref. [5]) against the
-// rule tables and formulas of shared/reference/domain-notes.md and hand-computed values.
+// rule tables of that paper (Kd' from its Fig. 5, as sim/fuzzy_pid.h cites) and hand-computed values.
 #include "sim/fuzzy_pid.h"
 
 #include <gtest/gtest.h>

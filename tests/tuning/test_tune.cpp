@@ -18,6 +18,7 @@
 #include "experiments/io/config.h"
 #include "tuning/tune.h"
 
+#include "tests/scenarios.h"
 #include "tests/support.h"
 
 namespace quadtune {
@@ -35,17 +36,7 @@ CmdResult run(const std::string& args) {
 
 using TempDir = TempDirTest;
 
-// A hover scenario built in memory (no files).
-Scenario hover(double duration) {
-  Scenario s;
-  s.duration_s = duration;
-  s.trajectory_spec.type = TrajectoryType::kHover;
-  s.trajectory = make_trajectory(s.trajectory_spec);
-  s.initial_state.segment<3>(kX) = s.trajectory_spec.hover.position;
-  s.controller.pid[0] = s.controller.pid[1] = {0.018, 0.0006, 0.008};
-  s.controller.pid[2] = {0.05, 0.0007, 0.002};
-  return s;
-}
+Scenario hover(double duration) { return test_support::hover_scenario(duration); }
 
 TEST(Objective, ADivergedFlightCostsMoreThanAnyCompletedOneAndLessTheLongerItFlew) {
   const Scenario s = hover(10.0);

@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "sim/rng.h"
+#include "tests/scenarios.h"
 #include "verification/campaign.h"
 
 namespace quadtune {
@@ -183,15 +184,9 @@ TEST(CampaignSettingsCheck, EveryBadSettingIsNamed) {
   EXPECT_EQ(error_of(c), "weight_change_time: found [5, 1], expected finite lo <= hi (s)");
 }
 
-// A hover scenario built in memory (no files), PID attitude control.
+// The tests' hover scenario (tests/scenarios.h) with the weight change inside its flight.
 Scenario hover(double duration) {
-  Scenario s;
-  s.duration_s = duration;
-  s.trajectory_spec.type = TrajectoryType::kHover;
-  s.trajectory = make_trajectory(s.trajectory_spec);
-  s.initial_state.segment<3>(kX) = s.trajectory_spec.hover.position;
-  s.controller.pid[0] = s.controller.pid[1] = {0.018, 0.0006, 0.008};
-  s.controller.pid[2] = {0.05, 0.0007, 0.002};
+  Scenario s = test_support::hover_scenario(duration);
   s.weight_change.time_s = 0.5;
   return s;
 }
