@@ -1,20 +1,14 @@
 #include "sim/fel.h"
 
 #include <algorithm>
-#include <charconv>
 #include <stdexcept>
+
+#include "sim/keys.h"
 
 namespace quadtune {
 namespace {
 
 constexpr const char* kAxisName[3] = {"phi", "theta", "psi"};
-
-// Shortest round-trip text of v, so messages show exactly the value that was rejected.
-std::string num(double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, r.ptr);
-}
 
 int round_up8(int n) { return (n + 7) / 8 * 8; }
 
@@ -29,20 +23,20 @@ bool FelOptions::IsValid(std::string* error) const {
   for (int a = 0; a < 3; ++a) {
     const double eta = learning_rate[a];
     if (!(eta >= 0.0 && eta <= 1.0)) {  // also rejects NaN
-      return fail("learning_rate[" + std::string(kAxisName[a]) + "] must be in [0, 1], got " + num(eta));
+      return fail("learning_rate[" + std::string(kAxisName[a]) + "] must be in [0, 1], got " + number_text(eta));
     }
   }
   if (!(std::isfinite(output_scale) && output_scale > 0.0)) {
-    return fail("output_scale must be finite and > 0, got " + num(output_scale));
+    return fail("output_scale must be finite and > 0, got " + number_text(output_scale));
   }
   if (!(std::isfinite(init_range) && init_range >= 0.0)) {
-    return fail("init_range must be finite and >= 0, got " + num(init_range));
+    return fail("init_range must be finite and >= 0, got " + number_text(init_range));
   }
   if (!(std::isfinite(init_output_range) && init_output_range >= 0.0)) {
-    return fail("init_output_range must be finite and >= 0, got " + num(init_output_range));
+    return fail("init_output_range must be finite and >= 0, got " + number_text(init_output_range));
   }
   if (!(learning_signal_bound > 0.0)) {  // +inf (off) allowed, NaN rejected
-    return fail("learning_signal_bound must be > 0 (N m; inf = off), got " + num(learning_signal_bound));
+    return fail("learning_signal_bound must be > 0 (N m; inf = off), got " + number_text(learning_signal_bound));
   }
   return true;
 }
@@ -52,12 +46,12 @@ FelNetwork::FelNetwork(int hidden, double output_scale, double init_range, doubl
                        bool use_fast_tanh)
     : hidden_(hidden), stride_(0), scale_(output_scale), fast_(use_fast_tanh) {
   if (hidden < 1) throw std::invalid_argument("FelNetwork: hidden must be >= 1, got " + std::to_string(hidden));
-  if (!std::isfinite(output_scale)) throw std::invalid_argument("FelNetwork: output_scale must be finite, got " + num(output_scale));
+  if (!std::isfinite(output_scale)) throw std::invalid_argument("FelNetwork: output_scale must be finite, got " + number_text(output_scale));
   if (!(std::isfinite(init_range) && init_range >= 0.0)) {
-    throw std::invalid_argument("FelNetwork: init_range must be finite and >= 0, got " + num(init_range));
+    throw std::invalid_argument("FelNetwork: init_range must be finite and >= 0, got " + number_text(init_range));
   }
   if (!(std::isfinite(init_output_range) && init_output_range >= 0.0)) {
-    throw std::invalid_argument("FelNetwork: init_output_range must be finite and >= 0, got " + num(init_output_range));
+    throw std::invalid_argument("FelNetwork: init_output_range must be finite and >= 0, got " + number_text(init_output_range));
   }
   stride_ = round_up8(hidden);
   buf_.assign(static_cast<std::size_t>(5) * stride_, 0.0);
@@ -275,14 +269,14 @@ void FelNetwork::set_weights(const FelWeights& w) {
     for (std::size_t i = 0; i < n; ++i) {
       if (!std::isfinite(a[i])) {
         throw std::invalid_argument(std::string("FelNetwork::set_weights: ") + name + "[" + std::to_string(i) +
-                                    "] is not finite (" + num(a[i]) + ")");
+                                    "] is not finite (" + number_text(a[i]) + ")");
       }
     }
   };
   check(w.w1, 3 * h, "w1");
   check(w.b1, h, "b1");
   check(w.w2, h, "w2");
-  if (!std::isfinite(w.b2)) throw std::invalid_argument("FelNetwork::set_weights: b2 is not finite (" + num(w.b2) + ")");
+  if (!std::isfinite(w.b2)) throw std::invalid_argument("FelNetwork::set_weights: b2 is not finite (" + number_text(w.b2) + ")");
   for (int i = 0; i < hidden_; ++i) {
     for (int j = 0; j < 3; ++j) w1c(j)[i] = w.w1[3 * i + j];
     b1()[i] = w.b1[i];
@@ -298,10 +292,10 @@ const FelOptions& checked(const FelOptions& opt, const AttitudePidGains& gains, 
   std::string err;
   for (int a = 0; a < 3; ++a)
     if (!(std::isfinite(u_max[a]) && u_max[a] > 0.0))
-      throw std::invalid_argument(std::string("FelAttitude: u_max[") + kAxisName[a] + "] must be finite and > 0 (N m), got " + num(u_max[a]));
+      throw std::invalid_argument(std::string("FelAttitude: u_max[") + kAxisName[a] + "] must be finite and > 0 (N m), got " + number_text(u_max[a]));
   if (!opt.IsValid(&err)) throw std::invalid_argument("FelAttitude: " + err);
   if (!validate(gains, &err)) throw std::invalid_argument("FelAttitude: PID gains: " + err);
-  if (!(std::isfinite(h) && h > 0.0)) throw std::invalid_argument("FelAttitude: h must be finite and > 0 (s), got " + num(h));
+  if (!(std::isfinite(h) && h > 0.0)) throw std::invalid_argument("FelAttitude: h must be finite and > 0 (s), got " + number_text(h));
   return opt;
 }
 

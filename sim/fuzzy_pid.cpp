@@ -1,12 +1,13 @@
 #include "sim/fuzzy_pid.h"
 
 #include <algorithm>
-#include <charconv>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <string>
 #include <utility>
+
+#include "sim/keys.h"
 
 namespace quadtune {
 namespace {
@@ -77,13 +78,6 @@ std::array<double, kNumFuzzySets> memberships(double x, double x_max) {
   return mu;
 }
 
-// Shortest round-trip decimal, so messages show 0.3 rather than 0.300000.
-std::string num(double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, r.ptr);
-}
-
 bool check_axis(const FuzzyAxisOptions& o, const std::string& prefix, std::string* error) {
   const auto fail = [&](const std::string& msg) {
     if (error) *error = prefix + msg;
@@ -93,15 +87,15 @@ bool check_axis(const FuzzyAxisOptions& o, const std::string& prefix, std::strin
                                                    {"kd_min", o.kd_min}, {"kd_max", o.kd_max},
                                                    {"e_max", o.e_max},   {"de_max", o.de_max}};
   for (const auto& [name, v] : fields)
-    if (!std::isfinite(v)) return fail(std::string(name) + " must be finite, got " + num(v));
-  if (!(o.kp_min > 0.0)) return fail("kp_min must be > 0 (N m/rad), got " + num(o.kp_min));
+    if (!std::isfinite(v)) return fail(std::string(name) + " must be finite, got " + number_text(v));
+  if (!(o.kp_min > 0.0)) return fail("kp_min must be > 0 (N m/rad), got " + number_text(o.kp_min));
   if (!(o.kp_max > o.kp_min))
-    return fail("kp_max must be > kp_min (" + num(o.kp_min) + "), got " + num(o.kp_max));
-  if (!(o.kd_min > 0.0)) return fail("kd_min must be > 0 (N m s/rad), got " + num(o.kd_min));
+    return fail("kp_max must be > kp_min (" + number_text(o.kp_min) + "), got " + number_text(o.kp_max));
+  if (!(o.kd_min > 0.0)) return fail("kd_min must be > 0 (N m s/rad), got " + number_text(o.kd_min));
   if (!(o.kd_max > o.kd_min))
-    return fail("kd_max must be > kd_min (" + num(o.kd_min) + "), got " + num(o.kd_max));
-  if (!(o.e_max > 0.0)) return fail("e_max must be > 0 (rad), got " + num(o.e_max));
-  if (!(o.de_max > 0.0)) return fail("de_max must be > 0 (rad per control step), got " + num(o.de_max));
+    return fail("kd_max must be > kd_min (" + number_text(o.kd_min) + "), got " + number_text(o.kd_max));
+  if (!(o.e_max > 0.0)) return fail("e_max must be > 0 (rad), got " + number_text(o.e_max));
+  if (!(o.de_max > 0.0)) return fail("de_max must be > 0 (rad per control step), got " + number_text(o.de_max));
   return true;
 }
 
@@ -133,7 +127,7 @@ int alpha_rule(int ie, int ide) {
 double membership(int set, double x, double x_max) {
   if (set < 0 || set >= kNumFuzzySets)
     throw std::out_of_range("fuzzy set index " + std::to_string(set) + " outside 0..6");
-  if (!(x_max > 0.0)) throw std::invalid_argument("fuzzy universe half-width must be > 0, got " + num(x_max));
+  if (!(x_max > 0.0)) throw std::invalid_argument("fuzzy universe half-width must be > 0, got " + number_text(x_max));
   if (std::isnan(x)) return x;
   return memberships(x, x_max)[set];
 }
@@ -182,7 +176,7 @@ FuzzyPidAttitude::FuzzyPidAttitude(const FuzzyPidOptions& options, double h, con
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument(error);
   if (!std::isfinite(h) || !(h > 0.0))
-    throw std::invalid_argument("fuzzy_pid: control period h must be finite and > 0 (s), got " + num(h));
+    throw std::invalid_argument("fuzzy_pid: control period h must be finite and > 0 (s), got " + number_text(h));
   const double nan = std::numeric_limits<double>::quiet_NaN();
   gains_.fill({nan, nan, nan, nan, nan, nan});  // nothing scheduled yet
 }

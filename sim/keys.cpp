@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <charconv>
+#include <cstdio>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -22,8 +23,15 @@ std::string number_text(double v) {
   return std::string(buf, r.ptr);
 }
 
+std::string number_text(double v, int significant) {
+  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
+  if (std::isnan(v)) return "nan";
+  char buf[48];
+  std::snprintf(buf, sizeof buf, "%.*g", significant, v);
+  return buf;
+}
+
 namespace {
-std::string num(double v) { return number_text(v); }
 
 KeyRange any() { return {}; }
 KeyRange positive() { return {0.0, kInf, false, false}; }
@@ -405,10 +413,10 @@ bool KeyRange::contains(double v) const {
 std::string KeyRange::text() const {
   const bool has_lo = std::isfinite(lo), has_hi = std::isfinite(hi);
   if (!has_lo && !has_hi) return "";
-  if (has_lo && !has_hi) return (lo_closed ? ">= " : "> ") + num(lo);
-  if (!has_lo) return (hi_closed ? "<= " : "< ") + num(hi);
-  const std::string hi_text = std::abs(hi - kHalfPi) < 1e-15 ? "pi/2" : num(hi);
-  return std::string("in ") + (lo_closed ? "[" : "(") + num(lo) + ", " + hi_text + (hi_closed ? "]" : ")");
+  if (has_lo && !has_hi) return (lo_closed ? ">= " : "> ") + number_text(lo);
+  if (!has_lo) return (hi_closed ? "<= " : "< ") + number_text(hi);
+  const std::string hi_text = std::abs(hi - kHalfPi) < 1e-15 ? "pi/2" : number_text(hi);
+  return std::string("in ") + (lo_closed ? "[" : "(") + number_text(lo) + ", " + hi_text + (hi_closed ? "]" : ")");
 }
 
 std::string KeySpec::allowed() const {
@@ -499,16 +507,16 @@ void set_number(Scenario& s, const KeyRef& k, double v) {
 std::string format_value(const Scenario& s, const KeySpec& k) {
   Scenario& m = const_cast<Scenario&>(s);
   switch (k.type) {
-    case KeyType::kNumber: return num(*k.numbers(m));
+    case KeyType::kNumber: return number_text(*k.numbers(m));
     case KeyType::kNumberOrInf: {
       const double v = *k.numbers(m);
-      return std::isinf(v) ? (v > 0 ? "\"inf\"" : "\"-inf\"") : num(v);
+      return std::isinf(v) ? (v > 0 ? "\"inf\"" : "\"-inf\"") : number_text(v);
     }
     case KeyType::kVector3:
     case KeyType::kVector4: {
       const double* v = k.numbers(m);
       std::string out = "[";
-      for (int i = 0; i < k.size(); ++i) out += (i ? ", " : "") + num(v[i]);
+      for (int i = 0; i < k.size(); ++i) out += (i ? ", " : "") + number_text(v[i]);
       return out + "]";
     }
     case KeyType::kInteger: return std::to_string(k.get_int(s));
@@ -536,7 +544,7 @@ bool keys_are_valid(const Scenario& s, std::string* error) {
         if (!k.range.contains(v[i])) {
           if (error)
             *error = (k.size() > 1 ? k.name + "[" + std::to_string(i) + "]" : k.name) + ": expected " + k.allowed() +
-                     ", found " + num(v[i]);
+                     ", found " + number_text(v[i]);
           return false;
         }
       }

@@ -96,6 +96,9 @@ KeyRef parse_key_ref(std::string_view text);
 // The shortest text that reads back as exactly v ("inf", "-inf", "nan" when not finite): how
 // every message and override file shows a number.
 std::string number_text(double v);
+// v with `significant` significant digits ("%.*g"; "inf", "-inf", "nan" when not finite): how
+// reports and tables show a number meant to be read rather than read back.
+std::string number_text(double v, int significant);
 
 // Reads and writes a numeric value. An integer key is written rounded to the nearest integer.
 double get_number(const Scenario& s, const KeyRef& k);

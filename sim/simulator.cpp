@@ -37,12 +37,6 @@ bool fail(std::string* error, const std::string& msg) {
   if (error) *error = msg;
   return false;
 }
-std::string num(double v) {
-  std::ostringstream o;
-  o.precision(17);
-  o << v;
-  return o.str();
-}
 }  // namespace
 
 bool Scenario::IsValid(std::string* error) const {
@@ -50,18 +44,18 @@ bool Scenario::IsValid(std::string* error) const {
   if (!keys_are_valid(*this, error)) return false;
   const double n_steps = duration_s / control_period_s;
   if (!(n_steps >= 0.5 && n_steps <= kMaxSteps))
-    return fail(error, "experiment.duration / experiment.control_period must give between 1 and " + num(kMaxSteps) +
-                           " control steps, found " + num(duration_s) + " s / " + num(control_period_s) + " s = " + num(n_steps));
+    return fail(error, "experiment.duration / experiment.control_period must give between 1 and " + number_text(kMaxSteps) +
+                           " control steps, found " + number_text(duration_s) + " s / " + number_text(control_period_s) + " s = " + number_text(n_steps));
   if (!trajectory) return fail(error, "trajectory is missing");
   for (const auto& d : disturbances) {
     if (!std::isfinite(d.amplitude) || !std::isfinite(d.omega1) || !std::isfinite(d.omega2) || !std::isfinite(d.phase))
       return fail(error, "disturbance amplitude, omega1, omega2 and phase must be finite");
     if (std::isnan(d.t_start) || std::isnan(d.t_end) || !(d.t_start < d.t_end))
-      return fail(error, "disturbance window needs t_start < t_end, found " + num(d.t_start) + " .. " + num(d.t_end));
+      return fail(error, "disturbance window needs t_start < t_end, found " + number_text(d.t_start) + " .. " + number_text(d.t_end));
   }
   if (!(limits.thrust_max_N > limits.thrust_min_N))
-    return fail(error, "limits.thrust_max: expected > limits.thrust_min (" + num(limits.thrust_min_N) + " N), found " +
-                           num(limits.thrust_max_N) + " N");
+    return fail(error, "limits.thrust_max: expected > limits.thrust_min (" + number_text(limits.thrust_min_N) + " N), found " +
+                           number_text(limits.thrust_max_N) + " N");
   // The components' own checks (their relations, e.g. fuzzy kp_max > kp_min). Every controller's
   // options are checked whichever is selected: --controller may switch later.
   std::string sub;
@@ -196,7 +190,7 @@ std::string unflyable(const StateVector& s, const std::string& at) {
   if (!s.allFinite()) return "non-finite state (" + non_finite_components(s) + ")" + at;
   const double c = std::cos(s[kTheta]);
   if (std::abs(c) < kSingularCos)
-    return "singular attitude: theta " + num(s[kTheta]) + " rad, cos(theta) " + num(c) + " (eq. 3 divides by cos(theta))" + at;
+    return "singular attitude: theta " + number_text(s[kTheta]) + " rad, cos(theta) " + number_text(c) + " (eq. 3 divides by cos(theta))" + at;
   return "";
 }
 
@@ -204,11 +198,11 @@ std::string unflyable(const StateVector& s, const std::string& at) {
 // non-finite measurement); "" otherwise.
 std::string position_fault(const PositionCommand& pc, double phi_meas, double theta_meas, const std::string& at) {
   if (!std::isfinite(pc.thrust_N))
-    return "non-finite thrust T = " + num(pc.thrust_N) + " from eq. (22) (cos(phi) cos(theta) = " +
-           num(std::cos(phi_meas) * std::cos(theta_meas)) + ")" + at;
+    return "non-finite thrust T = " + number_text(pc.thrust_N) + " from eq. (22) (cos(phi) cos(theta) = " +
+           number_text(std::cos(phi_meas) * std::cos(theta_meas)) + ")" + at;
   if (!std::isfinite(pc.phi_ref) || !std::isfinite(pc.theta_ref))
-    return "non-finite attitude reference phi_ref = " + num(pc.phi_ref) + ", theta_ref = " + num(pc.theta_ref) +
-           " from eq. (27)-(28) (U_x = " + num(pc.Ux) + ", U_y = " + num(pc.Uy) + ")" + at;
+    return "non-finite attitude reference phi_ref = " + number_text(pc.phi_ref) + ", theta_ref = " + number_text(pc.theta_ref) +
+           " from eq. (27)-(28) (U_x = " + number_text(pc.Ux) + ", U_y = " + number_text(pc.Uy) + ")" + at;
   return "";
 }
 
@@ -216,7 +210,7 @@ std::string position_fault(const PositionCommand& pc, double phi_meas, double th
 std::string command_fault(const ControlInput& cmd, const std::string& at) {
   static constexpr const char* names[3] = {"tau_phi", "tau_theta", "tau_psi"};
   for (int a = 0; a < 3; ++a)
-    if (!std::isfinite(cmd.torque_Nm[a])) return "non-finite command " + std::string(names[a]) + " = " + num(cmd.torque_Nm[a]) + at;
+    if (!std::isfinite(cmd.torque_Nm[a])) return "non-finite command " + std::string(names[a]) + " = " + number_text(cmd.torque_Nm[a]) + at;
   return "";
 }
 
@@ -226,21 +220,21 @@ bool finite(const ReferencePoint& r) { return r.pos.allFinite() && r.vel.allFini
 // Called every control step: the checks are plain comparisons, and a message (with its number
 // formatting) is built only for a run that ends here.
 std::string divergence_reason(const StateVector& s, const ReferencePoint& ref, const DivergenceBounds& d, double t1) {
-  const auto at = [t1] { return " at t=" + num(t1) + " s"; };
+  const auto at = [t1] { return " at t=" + number_text(t1) + " s"; };
   if (!s.allFinite()) return "non-finite state (" + non_finite_components(s) + ")" + at();
   const double tilt = std::max(std::abs(s[kPhi]), std::abs(s[kTheta]));
   if (tilt > d.max_tilt_rad)
-    return "tilt " + num(tilt) + " rad beyond divergence.max_tilt " + num(d.max_tilt_rad) + " rad" + at();
+    return "tilt " + number_text(tilt) + " rad beyond divergence.max_tilt " + number_text(d.max_tilt_rad) + " rad" + at();
   // |cos(theta)| >= cos(1.5) = 0.07 for |theta| <= 1.5: the cosine only where it can be singular.
   if (std::abs(s[kTheta]) > 1.5 && std::abs(std::cos(s[kTheta])) < kSingularCos) return unflyable(s, at());
   const double perr = (ref.pos - s.head<3>()).norm();
   if (perr > d.max_position_error_m)
-    return "position error " + num(perr) + " m beyond divergence.max_position_error " + num(d.max_position_error_m) + " m" + at();
+    return "position error " + number_text(perr) + " m beyond divergence.max_position_error " + number_text(d.max_position_error_m) + " m" + at();
   const double yerr = std::abs(ref.psi - s[kPsi]);
   if (yerr > d.max_yaw_error_rad)
-    return "yaw error " + num(yerr) + " rad beyond divergence.max_yaw_error " + num(d.max_yaw_error_rad) + " rad" + at();
+    return "yaw error " + number_text(yerr) + " rad beyond divergence.max_yaw_error " + number_text(d.max_yaw_error_rad) + " rad" + at();
   if (s[kZ] < d.min_altitude_m)
-    return "altitude z = " + num(s[kZ]) + " m below divergence.min_altitude " + num(d.min_altitude_m) + " m (the ground)" + at();
+    return "altitude z = " + number_text(s[kZ]) + " m below divergence.min_altitude " + number_text(d.min_altitude_m) + " m (the ground)" + at();
   return "";
 }
 
@@ -285,7 +279,7 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
     const double t = static_cast<double>(k) * h;
     const RefSample& now = ring[0];
     if (!finite(now.ref)) {
-      fault = "non-finite reference at t=" + num(t) + " s";
+      fault = "non-finite reference at t=" + number_text(t) + " s";
       res.t_end = t;
       break;
     }
@@ -362,7 +356,7 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
     std::string reason;
     if (!(std::isfinite(pc.thrust_N) && std::isfinite(pc.phi_ref) && std::isfinite(pc.theta_ref) && std::isfinite(cmd.torque_Nm[0]) &&
           std::isfinite(cmd.torque_Nm[1]) && std::isfinite(cmd.torque_Nm[2]))) {
-      const std::string at = " at t=" + num(t) + " s";
+      const std::string at = " at t=" + number_text(t) + " s";
       reason = position_fault(pc, meas.pose[3], meas.pose[4], at);
       if (reason.empty()) reason = command_fault(cmd, at);
       res.t_end = t;

@@ -18,6 +18,9 @@
 
 namespace quadtune::test_support {
 
+// The shipped conical experiment (experiments/conical.toml), which most end-to-end tests fly.
+inline const std::string kConical = std::string(QUADTUNE_SOURCE_DIR) + "/experiments/conical.toml";
+
 // The whole file as bytes ("" when it cannot be opened).
 inline std::string slurp(const std::filesystem::path& p) {
   std::ifstream in(p, std::ios::binary);

@@ -32,7 +32,6 @@ bool fail(std::string* error, const std::string& msg) {
   if (error) *error = msg;
   return false;
 }
-std::string num(double v) { return number_text(v); }  // the shortest text that reads back as v
 bool positive(double v) { return std::isfinite(v) && v > 0.0; }
 
 std::array<double, kNumParams> to_array(const ModelParameters& m) {
@@ -93,22 +92,22 @@ bool IdentifyOptions::IsValid(std::string* error) const {
     return fail(error, "segment_steps must be in [" + std::to_string(min_steps) + ", 1000000] with columns = " +
                            std::string(to_string(columns)) + ", got " + std::to_string(segment_steps));
   if (threads < 1 || threads > 1024) return fail(error, "threads must be in [1, 1024], got " + std::to_string(threads));
-  if (!positive(true_state_scale)) return fail(error, "true_state_scale must be finite and > 0, got " + num(true_state_scale));
+  if (!positive(true_state_scale)) return fail(error, "true_state_scale must be finite and > 0, got " + number_text(true_state_scale));
   if (!positive(position_noise_std_m))
-    return fail(error, "position_noise_std must be finite and > 0 (m), got " + num(position_noise_std_m));
+    return fail(error, "position_noise_std must be finite and > 0 (m), got " + number_text(position_noise_std_m));
   if (!positive(attitude_noise_std_rad))
-    return fail(error, "attitude_noise_std must be finite and > 0 (rad), got " + num(attitude_noise_std_rad));
+    return fail(error, "attitude_noise_std must be finite and > 0 (rad), got " + number_text(attitude_noise_std_rad));
   if (!(continuity_scale >= 0.0) || !std::isfinite(continuity_scale))
-    return fail(error, "continuity_scale must be finite and >= 0 (0: independent segments), got " + num(continuity_scale));
+    return fail(error, "continuity_scale must be finite and >= 0 (0: independent segments), got " + number_text(continuity_scale));
   if (!(min_reciprocal_condition_number > 0.0 && min_reciprocal_condition_number < 1.0))
-    return fail(error, "min_reciprocal_condition_number must be in (0, 1), got " + num(min_reciprocal_condition_number));
+    return fail(error, "min_reciprocal_condition_number must be in (0, 1), got " + number_text(min_reciprocal_condition_number));
   if (max_num_iterations < 1) return fail(error, "max_num_iterations must be >= 1, got " + std::to_string(max_num_iterations));
   if (!(function_tolerance >= 0.0) || !std::isfinite(function_tolerance))
-    return fail(error, "function_tolerance must be finite and >= 0, got " + num(function_tolerance));
+    return fail(error, "function_tolerance must be finite and >= 0, got " + number_text(function_tolerance));
   if (!(gradient_tolerance >= 0.0) || !std::isfinite(gradient_tolerance))
-    return fail(error, "gradient_tolerance must be finite and >= 0, got " + num(gradient_tolerance));
+    return fail(error, "gradient_tolerance must be finite and >= 0, got " + number_text(gradient_tolerance));
   if (!(parameter_tolerance >= 0.0) || !std::isfinite(parameter_tolerance))
-    return fail(error, "parameter_tolerance must be finite and >= 0, got " + num(parameter_tolerance));
+    return fail(error, "parameter_tolerance must be finite and >= 0, got " + number_text(parameter_tolerance));
   return true;
 }
 
@@ -129,12 +128,12 @@ std::array<double, kNumParams> checked_start(const FlightLog& log, const ModelPa
   for (int i = 0; i < 4; ++i)
     if (!positive(start_values[i]))
       throw std::invalid_argument("identify: starting " + std::string(kIdentifyParameterNames[i]) + " must be finite and > 0, got " +
-                                  num(start_values[i]));
+                                  number_text(start_values[i]));
   for (int i = 4; i < kNumParams; ++i)
     if (!std::isfinite(start_values[i]))
       throw std::invalid_argument("identify: starting " + std::string(kIdentifyParameterNames[i]) + " must be finite, got " +
-                                  num(start_values[i]));
-  if (!positive(start.plant.g)) throw std::invalid_argument("identify: plant.g must be finite and > 0, got " + num(start.plant.g));
+                                  number_text(start_values[i]));
+  if (!positive(start.plant.g)) throw std::invalid_argument("identify: plant.g must be finite and > 0, got " + number_text(start.plant.g));
   return start_values;
 }
 
@@ -256,13 +255,13 @@ void solve_stages(ceres::Problem& problem, SegmentEvaluator& ev, const ceres::So
     second.initial_trust_region_radius = 1e8;
     if (noise > options.continuity_scale) {
       ev.set_defect_weight(1.0 / noise);
-      stages.emplace_back("continuity " + num(noise), ceres::Solver::Summary{});
+      stages.emplace_back("continuity " + number_text(noise), ceres::Solver::Summary{});
       ceres::Solve(first, &problem, &stages.back().second);
     } else {
       second = so;
     }
     ev.set_defect_weight(1.0 / options.continuity_scale);
-    stages.emplace_back("continuity " + num(options.continuity_scale), ceres::Solver::Summary{});
+    stages.emplace_back("continuity " + number_text(options.continuity_scale), ceres::Solver::Summary{});
     ceres::Solve(second, &problem, &stages.back().second);
   } else {
     stages.emplace_back(measured ? "independent segments" : "true states", ceres::Solver::Summary{});
@@ -434,7 +433,7 @@ Eigen::MatrixXd covariance_theta(const Eigen::MatrixXd& R, const std::vector<int
       res.covariance_ok = true;
     } else {
       res.covariance_message = "ceres::Covariance failed (Jacobian rank-deficient at min_reciprocal_condition_number " +
-                               num(options.min_reciprocal_condition_number) + ")";
+                               number_text(options.min_reciprocal_condition_number) + ")";
     }
   } else {
     res.covariance_message = "no fitted parameter is identifiable";

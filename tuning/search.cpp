@@ -14,6 +14,8 @@
 #include <ceres/ceres.h>
 #include <nlopt.hpp>
 
+#include "sim/keys.h"
+
 namespace quadtune {
 
 namespace {
@@ -52,7 +54,6 @@ std::string fmt(const char* format, double v) {
   std::snprintf(buf, sizeof buf, format, v);
   return buf;
 }
-std::string num(double v) { return fmt("%.9g", v); }
 
 // Why `name` is not accepted for `option`; "" if it is. local_only: LN_* or ceres.
 std::string algorithm_error(const std::string& option, const std::string& name, bool local_only) {
@@ -466,7 +467,7 @@ StageSummary skipped(const std::string& name, std::string why) {
 
 std::string stage_line(const StageSummary& s) {
   std::string line = s.algorithm + ": " + std::to_string(s.evaluations) + " evaluations, " + s.stop_reason +
-                     ", best cost " + num(s.best_cost);
+                     ", best cost " + number_text(s.best_cost, 9);
   if (!s.message.empty()) line += "; " + s.message;
   return line;
 }
@@ -493,12 +494,12 @@ bool SearchOptions::IsValid(const std::vector<SearchParameter>& params, std::str
     if (p.name.empty()) return fail("parameter " + std::to_string(j) + ": the name is empty");
     if (!names.insert(p.name).second) return fail(who + ": the name is used twice");
     if (!std::isfinite(p.lo) || !std::isfinite(p.hi))
-      return fail(who + ": bounds must be finite, got lo = " + num(p.lo) + ", hi = " + num(p.hi));
-    if (!(p.lo < p.hi)) return fail(who + ": needs lo < hi, got lo = " + num(p.lo) + ", hi = " + num(p.hi));
+      return fail(who + ": bounds must be finite, got lo = " + number_text(p.lo) + ", hi = " + number_text(p.hi));
+    if (!(p.lo < p.hi)) return fail(who + ": needs lo < hi, got lo = " + number_text(p.lo) + ", hi = " + number_text(p.hi));
     if (p.log && !(p.lo > 0))
-      return fail(who + ": log scaling needs lo > 0, got lo = " + num(p.lo));
+      return fail(who + ": log scaling needs lo > 0, got lo = " + number_text(p.lo));
     if (!std::isfinite(p.start) || p.start < p.lo || p.start > p.hi)
-      return fail(who + ": start = " + num(p.start) + " is outside [lo, hi] = [" + num(p.lo) + ", " + num(p.hi) + "]");
+      return fail(who + ": start = " + number_text(p.start) + " is outside [lo, hi] = [" + number_text(p.lo) + ", " + number_text(p.hi) + "]");
   }
   if (std::string m = algorithm_error("algorithm", algorithm, false); !m.empty()) return fail(m);
   if (!no_polish(local_algorithm)) {
@@ -522,18 +523,18 @@ bool SearchOptions::IsValid(const std::vector<SearchParameter>& params, std::str
     return fail("mlsl_local_maxeval = " + std::to_string(mlsl_local_maxeval) + ": must be >= 0 (0 = automatic)");
   if (budget < 1) return fail("budget = " + std::to_string(budget) + ": must be >= 1 objective evaluation");
   if (!(global_fraction > 0 && global_fraction <= 1))
-    return fail("global_fraction = " + num(global_fraction) + ": must be in (0, 1]");
+    return fail("global_fraction = " + number_text(global_fraction) + ": must be in (0, 1]");
   if (!(std::isfinite(max_time_s) && max_time_s >= 0))
-    return fail("max_time_s = " + num(max_time_s) + ": must be finite and >= 0 (0 = no limit)");
+    return fail("max_time_s = " + number_text(max_time_s) + ": must be finite and >= 0 (0 = no limit)");
   if (!(std::isfinite(xtol_rel) && xtol_rel >= 0))
-    return fail("xtol_rel = " + num(xtol_rel) + ": must be finite and >= 0 (0 = off)");
+    return fail("xtol_rel = " + number_text(xtol_rel) + ": must be finite and >= 0 (0 = off)");
   if (!(std::isfinite(ftol_rel) && ftol_rel >= 0))
-    return fail("ftol_rel = " + num(ftol_rel) + ": must be finite and >= 0 (0 = off)");
+    return fail("ftol_rel = " + number_text(ftol_rel) + ": must be finite and >= 0 (0 = off)");
   if (!(polish_initial_step >= 0 && polish_initial_step <= 0.5))
-    return fail("polish_initial_step = " + num(polish_initial_step) +
+    return fail("polish_initial_step = " + number_text(polish_initial_step) +
                 ": must be in [0, 0.5] (a fraction of each parameter's range; 0 = NLopt's heuristic)");
   if (!(ceres_relative_step > 0 && ceres_relative_step < 0.5))
-    return fail("ceres_relative_step = " + num(ceres_relative_step) +
+    return fail("ceres_relative_step = " + number_text(ceres_relative_step) +
                 ": must be in (0, 0.5) (a fraction of each parameter's range)");
   return true;
 }
@@ -602,7 +603,7 @@ SearchSummary run_search(const std::vector<SearchParameter>& params, const Objec
 }
 
 std::string SearchSummary::BriefReport() const {
-  std::string r = "search: " + std::to_string(evaluations) + " evaluations, best cost " + num(best_cost);
+  std::string r = "search: " + std::to_string(evaluations) + " evaluations, best cost " + number_text(best_cost, 9);
   if (best_index >= 0)
     r += " (evaluation " + std::to_string(best_index) + ", " + std::to_string(best_n_diverged) + " diverged)";
   r += ", stop: " + stop_reason;

@@ -10,7 +10,6 @@
 namespace quadtune {
 namespace {
 
-std::string num(double v) { return number_text(v); }
 
 std::vector<NamedSpace> build_spaces() {
   std::vector<std::string> position, pid, fuzzy, fel;
@@ -61,7 +60,7 @@ bool TuneSettings::IsValid(std::string* error) const {
       return fail("space: found \"" + s + "\", expected one of " + list);
     }
   if (budget < 1) return fail("budget: found " + std::to_string(budget) + ", expected an integer >= 1");
-  if (!(max_time_s >= 0.0)) return fail("max_time: found " + num(max_time_s) + ", expected >= 0 (s)");
+  if (!(max_time_s >= 0.0)) return fail("max_time: found " + number_text(max_time_s) + ", expected >= 0 (s)");
   if (train_seed_first < 0 || train_seed_count < 1) return fail("train seeds: expected first >= 0 and count >= 1");
   if (validation_seed_first < 0 || validation_seed_count < 1) return fail("validation seeds: expected first >= 0 and count >= 1");
   const std::int64_t t0 = train_seed_first, t1 = train_seed_first + train_seed_count - 1;
@@ -71,7 +70,7 @@ bool TuneSettings::IsValid(std::string* error) const {
                 std::to_string(t0) + ".." + std::to_string(t1) + ": expected disjoint sets (validation must be held out)");
   if (mass_factors.empty()) return fail("mass_factors: empty, expected at least one factor (e.g. [1.0])");
   for (double m : mass_factors)
-    if (!(std::isfinite(m) && m > 0.0)) return fail("mass_factors: found " + num(m) + ", expected finite numbers > 0");
+    if (!(std::isfinite(m) && m > 0.0)) return fail("mass_factors: found " + number_text(m) + ", expected finite numbers > 0");
   std::string sub;
   if (!objective.IsValid(&sub)) return fail(sub);
   return true;
@@ -114,14 +113,14 @@ std::vector<TuneParameter> resolve_parameters(const TuneSettings& t, ControllerK
     p.log = w.log ? *w.log : (def ? def->log : false);
     p.start = w.start ? *w.start : get_number(base, ref);
     if (!(std::isfinite(p.lo) && std::isfinite(p.hi) && p.lo < p.hi))
-      throw std::invalid_argument(who + ": bounds LO:HI = " + num(p.lo) + ":" + num(p.hi) + ", expected finite LO < HI");
+      throw std::invalid_argument(who + ": bounds LO:HI = " + number_text(p.lo) + ":" + number_text(p.hi) + ", expected finite LO < HI");
     if (p.log && !(p.lo > 0.0))
-      throw std::invalid_argument(who + ": log scale needs LO > 0, found LO = " + num(p.lo));
+      throw std::invalid_argument(who + ": log scale needs LO > 0, found LO = " + number_text(p.lo));
     const KeyRange& r = ref.spec->range;
     if (!r.contains(p.lo) || !r.contains(p.hi))
-      throw std::invalid_argument(who + ": bounds " + num(p.lo) + ":" + num(p.hi) + " leave the key's allowed values (" + ref.spec->allowed() + ")");
+      throw std::invalid_argument(who + ": bounds " + number_text(p.lo) + ":" + number_text(p.hi) + " leave the key's allowed values (" + ref.spec->allowed() + ")");
     if (!(p.start >= p.lo && p.start <= p.hi))
-      throw std::invalid_argument(who + ": start " + num(p.start) + " lies outside the bounds [" + num(p.lo) + ", " + num(p.hi) +
+      throw std::invalid_argument(who + ": start " + number_text(p.start) + " lies outside the bounds [" + number_text(p.lo) + ", " + number_text(p.hi) +
                                   "] (the experiment's value; widen the bounds or give a start)");
     out.push_back(p);
   }

@@ -11,7 +11,6 @@
 
 namespace quadtune {
 namespace {
-std::string num(double v) { return number_text(v); }
 bool fail(std::string* error, const std::string& m) {
   if (error) *error = m;
   return false;
@@ -22,11 +21,11 @@ bool MassDistribution::IsValid(std::string* error) const {
   if (kind == Kind::kList) {
     if (list.empty()) return fail(error, "mass_factors: empty, expected at least one factor");
     for (double m : list)
-      if (!(std::isfinite(m) && m > 0.0)) return fail(error, "mass_factors: found " + num(m) + ", expected finite numbers > 0");
+      if (!(std::isfinite(m) && m > 0.0)) return fail(error, "mass_factors: found " + number_text(m) + ", expected finite numbers > 0");
     return true;
   }
   if (!(std::isfinite(lo) && std::isfinite(hi) && lo > 0.0 && lo < hi))
-    return fail(error, "mass_lo, mass_hi: found [" + num(lo) + ", " + num(hi) + "], expected 0 < mass_lo < mass_hi");
+    return fail(error, "mass_lo, mass_hi: found [" + number_text(lo) + ", " + number_text(hi) + "], expected 0 < mass_lo < mass_hi");
   if (kind == Kind::kNormal) {
     if (!(std::isfinite(mean) && std::isfinite(std) && std > 0.0))
       return fail(error, "mass_mean, mass_std: expected a finite mean and std > 0");
@@ -56,7 +55,7 @@ std::string MassDistribution::describe() const {
 bool TimeDistribution::IsValid(std::string* error) const {
   if (!uniform) return true;
   if (!(std::isfinite(lo) && std::isfinite(hi) && lo <= hi))
-    return fail(error, "weight_change_time: found [" + num(lo) + ", " + num(hi) + "], expected finite lo <= hi (s)");
+    return fail(error, "weight_change_time: found [" + number_text(lo) + ", " + number_text(hi) + "], expected finite lo <= hi (s)");
   return true;
 }
 
@@ -69,7 +68,7 @@ bool CampaignSettings::IsValid(std::string* error) const {
   if (runs < kMinRuns || runs > kMaxRuns) return fail(error, "runs: found " + std::to_string(runs) + ", expected " + in(kMinRuns, kMaxRuns));
   if (batch < kMinBatch || batch > kMaxBatch)
     return fail(error, "batch: found " + std::to_string(batch) + ", expected " + in(kMinBatch, kMaxBatch));
-  if (!(confidence > 0.0 && confidence < 1.0)) return fail(error, "confidence: found " + num(confidence) + ", expected a number in (0, 1)");
+  if (!(confidence > 0.0 && confidence < 1.0)) return fail(error, "confidence: found " + number_text(confidence) + ", expected a number in (0, 1)");
   if (bootstrap_resamples < 100) return fail(error, "bootstrap_resamples: expected >= 100");
   if (!(std::isfinite(noise_scale) && noise_scale >= 0.0)) return fail(error, "noise_scale: expected a finite number >= 0");
   if (until_halfwidth < 0.0 || !std::isfinite(until_halfwidth)) return fail(error, "until_halfwidth: expected a number > 0");

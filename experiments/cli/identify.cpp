@@ -30,13 +30,6 @@ struct IdentifyArgs {
   bool quiet = false;
 };
 
-std::string g(double v, int p = 6) {
-  std::ostringstream o;
-  o.precision(p);
-  o << v;
-  return o.str();
-}
-
 constexpr const char* kStateNames[12] = {"x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r"};
 
 std::string identified_toml(const IdentifyResult& r, const std::string& command) {
@@ -56,11 +49,11 @@ std::string report(const IdentifyResult& r, const IdentifyArgs& a, const std::st
   o << "# quadtune identify: " << a.log << "\n\nCommand: `" << command << "`\n\n";
   o << "Columns: " << a.columns << "; segments of " << a.segment_steps << " control periods (" << r.num_segments << " segments); "
     << r.num_residuals << " residuals, " << r.num_free_parameters << " free parameters; residual variance sigma^2 = "
-    << g(r.residual_variance) << " (standard errors scaled by it).\n\n";
+    << number_text(r.residual_variance, 6) << " (standard errors scaled by it).\n\n";
   o << "## Estimates\n\n| parameter | start | estimate | standard error | 95 % interval | identifiable |\n|---|---|---|---|---|---|\n";
   for (const auto& p : r.parameters)
-    o << "| `" << p.name << "` | " << g(p.start) << " | " << g(p.estimate, 9) << " | " << g(p.std_error, 3) << " | [" << g(p.ci_low, 7) << ", "
-      << g(p.ci_high, 7) << "] | " << (p.identifiable ? "yes" : "**no**") << " |\n";
+    o << "| `" << p.name << "` | " << number_text(p.start, 6) << " | " << number_text(p.estimate, 9) << " | " << number_text(p.std_error, 3) << " | [" << number_text(p.ci_low, 7) << ", "
+      << number_text(p.ci_high, 7) << "] | " << (p.identifiable ? "yes" : "**no**") << " |\n";
   if (!r.covariance_message.empty()) o << "\nCovariance: " << r.covariance_message << "\n";
   o << "\n## Correlation\n\n|";
   for (const auto& p : r.parameters) o << " | `" << p.name << "`";
@@ -69,12 +62,12 @@ std::string report(const IdentifyResult& r, const IdentifyArgs& a, const std::st
   o << "|\n";
   for (std::size_t i = 0; i < r.parameters.size(); ++i) {
     o << "| `" << r.parameters[i].name << "`";
-    for (std::size_t j = 0; j < r.parameters.size(); ++j) o << " | " << g(r.correlation(static_cast<long>(i), static_cast<long>(j)), 3);
+    for (std::size_t j = 0; j < r.parameters.size(); ++j) o << " | " << number_text(r.correlation(static_cast<long>(i), static_cast<long>(j)), 3);
     o << " |\n";
   }
   o << "\n## Residual RMS per state (predicted - logged)\n\n| state | RMS |\n|---|---|\n";
-  for (int i = 0; i < 12; ++i) o << "| " << kStateNames[i] << " | " << g(r.residual_rms[i], 4) << " |\n";
-  o << "\n## Ceres\n\n" << r.iterations << " iterations, termination " << r.termination << ", " << g(r.solver_seconds, 4) << " s.\n\n```\n"
+  for (int i = 0; i < 12; ++i) o << "| " << kStateNames[i] << " | " << number_text(r.residual_rms[i], 4) << " |\n";
+  o << "\n## Ceres\n\n" << r.iterations << " iterations, termination " << r.termination << ", " << number_text(r.solver_seconds, 4) << " s.\n\n```\n"
     << r.brief_report << "\n```\n\n![residuals](residuals.png)\n";
   if (!plot_error.empty()) o << "\n(residuals.png not drawn: " << plot_error << ")\n";
   return o.str();

@@ -12,17 +12,12 @@ std::string cell(const std::string& s) {
   for (char c : s) o += c == '|' ? std::string("\\|") : std::string(1, c);
   return o;
 }
-std::string g(double v) {
-  std::ostringstream o;
-  o << v;
-  return o.str();
-}
 std::string row(const KeySpec& k, const Scenario* defaults) {
   // disturbances.terms[] keys have no accessor: their defaults are written out.
   std::string def = k.default_text.empty() && defaults ? format_value(*defaults, k) : k.default_text;
   if (def.empty()) def = "-";
   std::string range = "-";
-  if (k.tune) range = g(k.tune->lo) + " .. " + g(k.tune->hi) + (k.tune->log ? " log" : "");
+  if (k.tune) range = number_text(k.tune->lo, 6) + " .. " + number_text(k.tune->hi, 6) + (k.tune->log ? " log" : "");
   else if (!k.not_tunable.empty()) range = "not tunable";
   else if (k.numeric()) range = "give LO:HI";
   return "| `" + k.name + "` | " + cell(k.unit.empty() ? "-" : k.unit) + " | " + cell(def) + " | " + cell(k.allowed()) + " | " +

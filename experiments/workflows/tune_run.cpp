@@ -12,15 +12,6 @@
 namespace quadtune {
 namespace {
 
-std::string g(double v, int precision = 6) {
-  std::ostringstream o;
-  o.precision(precision);
-  o << v;
-  return o.str();
-}
-
-std::string full(double v) { return number_text(v); }
-
 nlohmann::json set_json(const SetScore& s) {
   return {{"cost", s.cost}, {"n_scenarios", s.costs.size()}, {"n_diverged", s.n_diverged}, {"n_invalid", s.n_invalid}};
 }
@@ -112,11 +103,11 @@ std::string best_toml(const TuneSetup& s, const TuneResult& r, const std::string
   t += "# command: " + result_command(command) + "\n";
   t += "# controller: " + std::string(to_string(s.controller)) + "; objective: " + s.problem.objective.describe() + "\n";
   t += "# training cost (" + std::to_string(r.train_best.costs.size()) + " scenarios, seeds " +
-       seeds_text(s.settings.train_seed_first, s.settings.train_seed_count) + "): start " + full(r.train_start.cost) + ", best " +
-       full(r.train_best.cost) + "\n";
+       seeds_text(s.settings.train_seed_first, s.settings.train_seed_count) + "): start " + number_text(r.train_start.cost) + ", best " +
+       number_text(r.train_best.cost) + "\n";
   t += "# validation cost (" + std::to_string(r.validation_best.costs.size()) + " scenarios, seeds " +
-       seeds_text(s.settings.validation_seed_first, s.settings.validation_seed_count) + "): start " + full(r.validation_start.cost) +
-       ", best " + full(r.validation_best.cost) + "\n";
+       seeds_text(s.settings.validation_seed_first, s.settings.validation_seed_count) + "): start " + number_text(r.validation_start.cost) +
+       ", best " + number_text(r.validation_best.cost) + "\n";
   t += "# evaluations: " + std::to_string(r.search.evaluations) + ", stop: " + r.search.stop_reason + "\n";
   std::vector<const KeySpec*> written;
   for (const auto& p : s.problem.params) {
@@ -151,7 +142,7 @@ std::string tune_report(const TuneSetup& s, const TuneResult& r, const std::stri
     << seeds_text(s.settings.validation_seed_first, s.settings.validation_seed_count) << ", disjoint).\n\n";
   o << "## Cost\n\n| set | start | best | change | diverged (start / best) |\n|---|---|---|---|---|\n";
   auto line = [&](const char* name, const SetScore& a, const SetScore& b) {
-    o << "| " << name << " | " << g(a.cost) << " | " << g(b.cost) << " | " << g(100.0 * (b.cost - a.cost) / a.cost, 3) << " % | "
+    o << "| " << name << " | " << number_text(a.cost, 6) << " | " << number_text(b.cost, 6) << " | " << number_text(100.0 * (b.cost - a.cost) / a.cost, 3) << " % | "
       << a.n_diverged + a.n_invalid << " / " << b.n_diverged + b.n_invalid << " |\n";
   };
   line("training", r.train_start, r.train_best);
@@ -159,22 +150,22 @@ std::string tune_report(const TuneSetup& s, const TuneResult& r, const std::stri
   o << "\n## Parameters\n\n| key | lo | hi | scale | start | best |\n|---|---|---|---|---|---|\n";
   for (std::size_t i = 0; i < s.problem.params.size(); ++i) {
     const auto& p = s.problem.params[i];
-    o << "| `" << p.key.name() << "` | " << g(p.lo) << " | " << g(p.hi) << " | " << (p.log ? "log" : "linear") << " | " << g(r.start[i])
-      << " | " << g(r.best[i], 8) << " |\n";
+    o << "| `" << p.key.name() << "` | " << number_text(p.lo, 6) << " | " << number_text(p.hi, 6) << " | " << (p.log ? "log" : "linear") << " | " << number_text(r.start[i], 6)
+      << " | " << number_text(r.best[i], 8) << " |\n";
   }
   o << "\n## Validation metrics (means over the completed validation flights)\n\n| channel | metric | start | best |\n|---|---|---|---|\n";
   for (int c = 0; c < kNumChannels; ++c)
     for (int m = 0; m < 7; ++m) {
       if (m == 6 && c < kChZ) continue;
       if (m != 0 && m != 6) continue;  // RMSE and IAC per channel; every metric is in runs of verify
-      o << "| " << kChannelNames[c] << " | " << kMetricNames[m] << " | " << g(r.validation_start.mean_metrics[c][m]) << " | "
-        << g(r.validation_best.mean_metrics[c][m]) << " |\n";
+      o << "| " << kChannelNames[c] << " | " << kMetricNames[m] << " | " << number_text(r.validation_start.mean_metrics[c][m], 6) << " | "
+        << number_text(r.validation_best.mean_metrics[c][m], 6) << " |\n";
     }
   o << "\n## Search\n\n";
   o << "Algorithm " << s.settings.algorithm << ", polish " << s.settings.local_algorithm << ", budget " << s.settings.budget
-    << ", seed " << s.settings.seed << ". Evaluations: " << r.search.evaluations << " in " << g(r.wall_seconds, 4) << " s ("
-    << g(r.search.evaluations / std::max(r.search.wall_time_s, 1e-9), 4) << " evaluations/s, "
-    << g(r.search.evaluations * static_cast<double>(r.train_best.costs.size()) / std::max(r.search.wall_time_s, 1e-9), 4)
+    << ", seed " << s.settings.seed << ". Evaluations: " << r.search.evaluations << " in " << number_text(r.wall_seconds, 4) << " s ("
+    << number_text(r.search.evaluations / std::max(r.search.wall_time_s, 1e-9), 4) << " evaluations/s, "
+    << number_text(r.search.evaluations * static_cast<double>(r.train_best.costs.size()) / std::max(r.search.wall_time_s, 1e-9), 4)
     << " flights/s). Stop: " << r.search.stop_reason << ".\n\n";
   for (const auto& line : r.search.stage_reports) o << "- " << line << "\n";
   o << "\n![convergence](convergence.png)\n";

@@ -12,18 +12,11 @@
 
 namespace quadtune {
 namespace fs = std::filesystem;
-namespace {
 
-std::string full(double v) { return number_text(v); }
+// The helpers shared with verify_campaign.cpp and verify_outputs.cpp (verify_internal.h).
+namespace verify_detail {
+std::string g(double v, int precision) { return number_text(v, precision); }
 
-std::string g(double v, int precision = 4) {
-  if (std::isnan(v)) return "nan";
-  char buf[48];
-  std::snprintf(buf, sizeof buf, "%.*g", precision, v);
-  return buf;
-}
-
-// A percentage for the tables: two decimals, or two significant digits below 0.1 (never "-0.00").
 std::string pct(double v) {
   if (std::isnan(v)) return "nan";
   char buf[48];
@@ -39,6 +32,14 @@ std::string join(const std::vector<std::string>& v, const std::string& sep) {
   for (std::size_t i = 0; i < v.size(); ++i) o += (i ? sep : "") + v[i];
   return o;
 }
+}  // namespace verify_detail
+
+using verify_detail::ctrl_name;
+using verify_detail::g;
+using verify_detail::join;
+using verify_detail::pct;
+
+namespace {
 
 std::string ci_name(CiMethod m) { return m == CiMethod::kT ? "t" : m == CiMethod::kBca ? "bca" : "both"; }
 
@@ -60,13 +61,6 @@ std::vector<std::string> split_commas(const std::string& s) {
 
 }  // namespace
 
-// The helpers above, for verify_campaign.cpp and verify_outputs.cpp (verify_internal.h).
-namespace verify_detail {
-std::string g(double v, int precision) { return quadtune::g(v, precision); }
-std::string pct(double v) { return quadtune::pct(v); }
-std::string ctrl_name(const VerifySetup& s, int j) { return quadtune::ctrl_name(s, j); }
-std::string join(const std::vector<std::string>& v, const std::string& sep) { return quadtune::join(v, sep); }
-}  // namespace verify_detail
 
 // ---------------------------------------------------------------------------------------------
 // Setup
@@ -112,14 +106,14 @@ void apply_flags(const VerifyRequest& r, CampaignSettings& c) {
   }
   if (r.confidence) {
     if (!(*r.confidence > 0.0 && *r.confidence < 1.0))
-      throw ConfigError("--confidence: found " + full(*r.confidence) + ", expected a number in (0, 1), e.g. 0.95");
+      throw ConfigError("--confidence: found " + number_text(*r.confidence) + ", expected a number in (0, 1), e.g. 0.95");
     c.confidence = *r.confidence;
   }
   if (r.until_halfwidth) {
     if (!(std::isfinite(*r.until_halfwidth) && *r.until_halfwidth > 0.0))
-      throw ConfigError("--until-halfwidth: found " + full(*r.until_halfwidth) + ", expected a number > 0 (a fraction of |mean|, e.g. 0.05)");
+      throw ConfigError("--until-halfwidth: found " + number_text(*r.until_halfwidth) + ", expected a number > 0 (a fraction of |mean|, e.g. 0.05)");
     if (!r.max_runs)
-      throw ConfigError("--until-halfwidth: found " + full(*r.until_halfwidth) +
+      throw ConfigError("--until-halfwidth: found " + number_text(*r.until_halfwidth) +
                         " without --max-runs; allowed: --until-halfwidth X --max-runs N (N >= --runs), which bounds the campaign");
     c.until_halfwidth = *r.until_halfwidth;
   }

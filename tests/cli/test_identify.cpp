@@ -18,7 +18,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using namespace quadtune::test_support;
-const std::string kConical = std::string(QUADTUNE_SOURCE_DIR) + "/experiments/conical.toml";
+using quadtune::test_support::kConical;
 
 using CmdResult = CommandResult;
 CmdResult run(const std::string& args, const fs::path& dir) {

@@ -35,7 +35,7 @@ using namespace quadtune::test_support;
 using nlohmann::json;
 
 const fs::path kExperiments = fs::path(QUADTUNE_SOURCE_DIR) / "experiments";
-const std::string kConical = (kExperiments / "conical.toml").string();
+using quadtune::test_support::kConical;
 
 // Every timeseries.csv column of docs/outputs.md.
 const std::vector<std::string> kTimeseriesColumns = {

@@ -12,6 +12,7 @@
 #include "experiments/workflows/settings.h"
 #include "experiments/io/config.h"
 #include "sim/simulator.h"
+#include "tests/support.h"
 
 #ifndef QUADTUNE_SOURCE_DIR
 #error "QUADTUNE_SOURCE_DIR must point at the source tree"
@@ -20,7 +21,7 @@
 namespace quadtune {
 namespace {
 
-const char* const kConical = QUADTUNE_SOURCE_DIR "/experiments/conical.toml";
+using test_support::kConical;
 
 class PositionSink final : public StepSink {
  public:

@@ -22,7 +22,7 @@ namespace {
 namespace fs = std::filesystem;
 using namespace quadtune::test_support;
 const fs::path kSource = QUADTUNE_SOURCE_DIR;
-const fs::path kConical = kSource / "experiments" / "conical.toml";
+using test_support::kConical;
 
 TEST(KeyRegistry, NamesAreUniqueDottedAndFound) {
   std::set<std::string> seen;

@@ -509,15 +509,15 @@ TEST(Identify, DISABLED_SpeedOfASixtySecondLog) {
 
 // ---- Flight logs from CSV ------------------------------------------------------------------
 
-class TempDir {
+class ScratchDir {
  public:
-  TempDir() {
+  ScratchDir() {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
     path_ = fs::temp_directory_path() / ("quadtune_test_identify_" + std::string(info->name()) + "_" + std::to_string(::getpid()));
     fs::remove_all(path_);
     fs::create_directories(path_);
   }
-  ~TempDir() { fs::remove_all(path_); }
+  ~ScratchDir() { fs::remove_all(path_); }
   const fs::path& path() const { return path_; }
 
  private:
@@ -540,7 +540,7 @@ std::string config_error(const fs::path& file, const FlightLogReadOptions& o) {
 }
 
 TEST(FlightLogCsv, ReadsWhatSimulateWritesBitForBit) {
-  TempDir dir;
+  ScratchDir dir;
   Scenario sc = conical_scenario(1.0);
   sc.noise.enabled = true;
   LogSink mem(sc.control_period_s, sc.integration_substeps);
@@ -599,7 +599,7 @@ std::string replace_in_line(std::string s, int line, const std::string& from, co
 }
 
 TEST(FlightLogCsv, AcceptsCrlfAndAByteOrderMark) {
-  TempDir dir;
+  ScratchDir dir;
   const fs::path p = dir.path() / "bom_crlf.csv";
   write_file(p, "\xEF\xBB\xBF" + small_csv(5, "\r\n") + "\r\n");
   FlightLogReadOptions o;
@@ -616,7 +616,7 @@ TEST(FlightLogCsv, AcceptsCrlfAndAByteOrderMark) {
 }
 
 TEST(FlightLogCsv, RejectsEveryBadLogNamingFileLineAndColumn) {
-  TempDir dir;
+  ScratchDir dir;
   FlightLogReadOptions o;
   int n = 0;
   // Writes `text`, reads it and checks the message holds every fragment.
