@@ -238,6 +238,112 @@ std::string divergence_reason(const StateVector& s, const ReferencePoint& ref, c
   return "";
 }
 
+// The random streams of the measurements (sim/rng.h), one per kind so that none shifts another.
+struct NoiseStreams {
+  Rng pose, velocity, rate;
+  explicit NoiseStreams(std::uint64_t seed)
+      : pose(Rng::for_stream(seed, kStreamMeasurementNoise)),
+        velocity(Rng::for_stream(seed, kStreamVelocityNoise)),
+        rate(Rng::for_stream(seed, kStreamRateNoise)) {}
+};
+
+// What one control period computes before the plant moves: steps 1-3 of the loop in simulate().
+struct PeriodValues {
+  Measurement meas;
+  PositionCommand pc;               // eq. (22)-(28), before the tilt limit
+  double phi_ref = 0.0, theta_ref = 0.0;  // after the tilt limit
+  AttitudeOutput ao;                // u_fb, u_nn
+  ControlInput cmd;                 // commanded (eq. 39), before saturation
+  ControlInput u;                   // u_act: what acts on the plant (saturated, delayed, lagged)
+  PlantForcing forcing;             // mass and disturbances over [t, t + h)
+  DisturbanceValue dv;
+};
+
+// Step 3's input. The look-ahead of phi_ref and theta_ref (not known in advance: the position
+// loop computes them from measurements) is today's value shifted by the change of the
+// feed-forward attitude; for psi it is the trajectory's own psi_ref(t_k + j h).
+AttitudeInput attitude_input(double t, double phi_ref, double theta_ref, const RefSample (&ring)[3], const Measurement& meas,
+                             DerivativeSource derivative) {
+  const RefSample& now = ring[0];
+  AttitudeInput ai;
+  ai.t = t;
+  ai.ref = {phi_ref, theta_ref, now.ref.psi};
+  ai.ref_ahead1 = {phi_ref + ring[1].phi_ff - now.phi_ff, theta_ref + ring[1].theta_ff - now.theta_ff, ring[1].ref.psi};
+  ai.ref_ahead2 = {phi_ref + ring[2].phi_ff - now.phi_ff, theta_ref + ring[2].theta_ff - now.theta_ff, ring[2].ref.psi};
+  ai.meas = {meas.pose[3], meas.pose[4], meas.pose[5]};
+  if (derivative == DerivativeSource::kGyro) ai.euler_rate_meas = euler_rates(meas.pose[3], meas.pose[4], meas.rates);
+  return ai;
+}
+
+// Steps 1-3 at t_k: measurement, position controller (eq. 22-28) with the tilt limit, attitude
+// controller, saturation (counted in `sat`) and the actuators; then the forcing of the period.
+PeriodValues control_period(const Scenario& sc, double t, const StateVector& state, const RefSample (&ring)[3], NoiseStreams& rng,
+                            AttitudeController& ctrl, Actuators& actuators, const std::vector<DisturbanceTerm>& dist,
+                            SaturationCounts& sat) {
+  const PlantParams& plant = sc.plant;
+  const ActuatorLimits& limits = sc.limits;
+  const double h = sc.control_period_s;
+  PeriodValues v;
+  v.meas = measure(state, sc.noise, rng.pose, rng.velocity, rng.rate);  // 1.
+  v.pc = backstepping(plant.mass, plant.g, sc.position_gains, ring[0].ref,  // 2.
+                      Eigen::Vector3d(v.meas.pose[0], v.meas.pose[1], v.meas.pose[2]), v.meas.velocity, v.meas.pose[3],
+                      v.meas.pose[4]);
+  v.phi_ref = v.pc.phi_ref;
+  v.theta_ref = v.pc.theta_ref;
+  const bool tilt_phi = clip(v.phi_ref, -limits.tilt_max_rad, limits.tilt_max_rad);
+  const bool tilt_theta = clip(v.theta_ref, -limits.tilt_max_rad, limits.tilt_max_rad);
+  sat.tilt += (tilt_phi || tilt_theta);
+
+  v.ao = ctrl.update(attitude_input(t, v.phi_ref, v.theta_ref, ring, v.meas, sc.controller.derivative.source));  // 3.
+  v.cmd.thrust_N = v.pc.thrust_N;
+  for (int a = 0; a < 3; ++a) v.cmd.torque_Nm[a] = v.ao.u_fb[a] + v.ao.u_nn[a];  // eq. (39)
+  ControlInput clipped = v.cmd;
+  sat.thrust += clip(clipped.thrust_N, limits.thrust_min_N, limits.thrust_max_N);
+  for (int a = 0; a < 3; ++a) sat.torque[a] += clip(clipped.torque_Nm[a], -limits.torque_max_Nm[a], limits.torque_max_Nm[a]);
+  v.u = actuators.step(clipped);
+
+  const bool changed = sc.weight_change.enabled && t >= sc.weight_change.time_s;
+  v.forcing.mass_kg = plant.mass * sc.true_mass_factor * (changed ? sc.weight_change.factor : 1.0);
+  // Sampled at the middle of the period: a window (a, b) of eq. (43)-(47) whose ends lie on the
+  // control grid then acts over exactly [a, b).
+  v.dv = evaluate_disturbances(dist, t + 0.5 * h);
+  v.forcing.d_z = v.dv.d_z;
+  v.forcing.d_torque_Nm = v.dv.d_torque;
+  return v;
+}
+
+// Step 4's row for the sink: the true state at t_k, before the command acts.
+void record_period(StepSink& sink, double t, const StateVector& state, const RefSample& now, const PeriodValues& v,
+                   const AttitudeController& ctrl, StepRecord& row, std::vector<double>& extra) {
+  row.t = t;
+  row.state = state;
+  row.ref = now.ref;
+  row.phi_ref = v.phi_ref;
+  row.theta_ref = v.theta_ref;
+  row.phi_ref_cmd = v.pc.phi_ref;
+  row.theta_ref_cmd = v.pc.theta_ref;
+  row.meas = v.meas.pose;
+  row.rates_meas = v.meas.rates;
+  row.applied = v.u;
+  row.commanded = v.cmd;
+  row.attitude = v.ao;
+  row.mass = v.forcing.mass_kg;
+  row.disturbance = v.dv;
+  ctrl.extra_values(extra);
+  sink.record(row, extra);
+}
+
+// Step 5's check: why the command of the period cannot be flown (non-finite), or "".
+std::string lost_command(const PeriodValues& v, double t) {
+  const ControlInput& cmd = v.cmd;
+  if (std::isfinite(v.pc.thrust_N) && std::isfinite(v.pc.phi_ref) && std::isfinite(v.pc.theta_ref) && std::isfinite(cmd.torque_Nm[0]) &&
+      std::isfinite(cmd.torque_Nm[1]) && std::isfinite(cmd.torque_Nm[2]))
+    return "";
+  const std::string at = " at t=" + number_text(t) + " s";
+  const std::string reason = position_fault(v.pc, v.meas.pose[3], v.meas.pose[4], at);
+  return reason.empty() ? command_fault(cmd, at) : reason;
+}
+
 }  // namespace
 
 RunResult simulate(const Scenario& sc, StepSink* sink) {
@@ -248,13 +354,10 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
   const long n_steps = sc.steps();
   const PlantParams& plant = sc.plant;
   const Trajectory& traj = *sc.trajectory;
-  const ActuatorLimits& limits = sc.limits;
 
   // Per-run state: the controller, the random streams, the metric sums.
   const std::unique_ptr<AttitudeController> ctrl = make_controller(sc);
-  Rng noise = Rng::for_stream(sc.seed, kStreamMeasurementNoise);
-  Rng vnoise = Rng::for_stream(sc.seed, kStreamVelocityNoise);
-  Rng rnoise = Rng::for_stream(sc.seed, kStreamRateNoise);
+  NoiseStreams rng(sc.seed);
   Actuators actuators(sc.actuators, h);
   const std::vector<std::string> extra_names = ctrl->extra_column_names();
   std::vector<double> extra(extra_names.size());
@@ -283,85 +386,23 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
       res.t_end = t;
       break;
     }
-
-    // 1. measurement.
-    const Measurement meas = measure(state, sc.noise, noise, vnoise, rnoise);
-
-    // 2. position controller (eq. 22-28), tilt limit, thrust saturation below.
-    const PositionCommand pc = backstepping(plant.mass, plant.g, sc.position_gains, now.ref,
-                                            Eigen::Vector3d(meas.pose[0], meas.pose[1], meas.pose[2]), meas.velocity,
-                                            meas.pose[3], meas.pose[4]);
-    double phi_ref = pc.phi_ref, theta_ref = pc.theta_ref;
-    const bool tilt_phi = clip(phi_ref, -limits.tilt_max_rad, limits.tilt_max_rad);
-    const bool tilt_theta = clip(theta_ref, -limits.tilt_max_rad, limits.tilt_max_rad);
-    res.saturation.tilt += (tilt_phi || tilt_theta);
-
-    // 3. attitude controller. The look-ahead of phi_ref and theta_ref (not known in advance: the
-    // position loop computes them from measurements) is today's value shifted by the change of the
-    // feed-forward attitude; for psi it is the trajectory's own psi_ref(t_k + j h).
-    AttitudeInput ai;
-    ai.t = t;
-    ai.ref = {phi_ref, theta_ref, now.ref.psi};
-    ai.ref_ahead1 = {phi_ref + ring[1].phi_ff - now.phi_ff, theta_ref + ring[1].theta_ff - now.theta_ff, ring[1].ref.psi};
-    ai.ref_ahead2 = {phi_ref + ring[2].phi_ff - now.phi_ff, theta_ref + ring[2].theta_ff - now.theta_ff, ring[2].ref.psi};
-    ai.meas = {meas.pose[3], meas.pose[4], meas.pose[5]};
-    if (sc.controller.derivative.source == DerivativeSource::kGyro) ai.euler_rate_meas = euler_rates(meas.pose[3], meas.pose[4], meas.rates);
-    const AttitudeOutput ao = ctrl->update(ai);
-
-    ControlInput cmd;
-    cmd.thrust_N = pc.thrust_N;
-    for (int a = 0; a < 3; ++a) cmd.torque_Nm[a] = ao.u_fb[a] + ao.u_nn[a];  // eq. (39)
-    ControlInput sat = cmd;
-    res.saturation.thrust += clip(sat.thrust_N, limits.thrust_min_N, limits.thrust_max_N);
-    for (int a = 0; a < 3; ++a)
-      res.saturation.torque[a] += clip(sat.torque_Nm[a], -limits.torque_max_Nm[a], limits.torque_max_Nm[a]);
-    const ControlInput u = actuators.step(sat);  // u_act: what acts on the plant
-
-    PlantForcing forcing;
-    const bool changed = sc.weight_change.enabled && t >= sc.weight_change.time_s;
-    forcing.mass_kg = plant.mass * sc.true_mass_factor * (changed ? sc.weight_change.factor : 1.0);
-    // Sampled at the middle of the period: a window (a, b) of eq. (43)-(47) whose ends lie on the
-    // control grid then acts over exactly [a, b).
-    const DisturbanceValue dv = evaluate_disturbances(dist, t + 0.5 * h);
-    forcing.d_z = dv.d_z;
-    forcing.d_torque_Nm = dv.d_torque;
+    const PeriodValues v = control_period(sc, t, state, ring, rng, *ctrl, actuators, dist, res.saturation);  // 1.-3.
 
     // 4. log row k and accumulate the metrics (e = reference - true state).
     const std::array<double, kNumChannels> e = {now.ref.pos.x() - state[kX], now.ref.pos.y() - state[kY],
-                                                now.ref.pos.z() - state[kZ], phi_ref - state[kPhi],
-                                                theta_ref - state[kTheta], now.ref.psi - state[kPsi]};
-    const std::array<double, kNumChannels> effort = {0.0, 0.0, u.thrust_N, u.torque_Nm[0], u.torque_Nm[1], u.torque_Nm[2]};
+                                                now.ref.pos.z() - state[kZ], v.phi_ref - state[kPhi],
+                                                v.theta_ref - state[kTheta], now.ref.psi - state[kPsi]};
+    const std::array<double, kNumChannels> effort = {0.0, 0.0, v.u.thrust_N, v.u.torque_Nm[0], v.u.torque_Nm[1], v.u.torque_Nm[2]};
     acc.add(t, e, effort);
-    if (sink) {
-      row.t = t;
-      row.state = state;
-      row.ref = now.ref;
-      row.phi_ref = phi_ref;
-      row.theta_ref = theta_ref;
-      row.phi_ref_cmd = pc.phi_ref;
-      row.theta_ref_cmd = pc.theta_ref;
-      row.meas = meas.pose;
-      row.rates_meas = meas.rates;
-      row.applied = u;
-      row.commanded = cmd;
-      row.attitude = ao;
-      row.mass = forcing.mass_kg;
-      row.disturbance = dv;
-      ctrl->extra_values(extra);
-      sink->record(row, extra);
-    }
+    if (sink) record_period(*sink, t, state, now, v, *ctrl, row, extra);
     res.rows = k + 1;
 
     // 5. integrate over [t_k, t_k + h), unless the command itself is already lost.
-    std::string reason;
-    if (!(std::isfinite(pc.thrust_N) && std::isfinite(pc.phi_ref) && std::isfinite(pc.theta_ref) && std::isfinite(cmd.torque_Nm[0]) &&
-          std::isfinite(cmd.torque_Nm[1]) && std::isfinite(cmd.torque_Nm[2]))) {
-      const std::string at = " at t=" + number_text(t) + " s";
-      reason = position_fault(pc, meas.pose[3], meas.pose[4], at);
-      if (reason.empty()) reason = command_fault(cmd, at);
+    std::string reason = lost_command(v, t);
+    if (!reason.empty()) {
       res.t_end = t;
     } else {
-      integrate_period(plant, u, forcing, h, sc.integration_substeps, state);
+      integrate_period(plant, v.u, v.forcing, h, sc.integration_substeps, state);
       ring[0] = ring[1];
       ring[1] = ring[2];
       ring[2] = sample(traj, static_cast<double>(k + 3) * h, plant.g, lookahead);

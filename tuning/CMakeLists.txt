@@ -3,6 +3,8 @@
 add_library(quadtune_tuning
   objective.cpp   # cost of a flight and of a candidate; the divergence penalty
   search.cpp      # NLopt / Ceres searches over a normalised box
+  search_options.cpp  # the searches' options checked, the algorithm names accepted
+  search_options.cpp  # the searches' options checked, the algorithm names accepted
   tune.cpp        # parameter spaces, scenario sets, scoring, the tuning run
   versions.cpp    # library versions for manifests
   identify.cpp    # plant identification by multiple shooting (Ceres, automatic differentiation)
