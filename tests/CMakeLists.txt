@@ -55,10 +55,11 @@ quadtune_test(test_tuning
   SOURCES tuning/test_search.cpp tuning/test_objective.cpp tuning/test_tune.cpp tuning/test_identify.cpp
   LIBS quadtune::experiments BIN)
 
-# verification/: statistics against published tables, the campaign's draws.
+# verification/: statistics against published tables, the campaign's draws, repeated flights
+# (the campaign against the chain flown by hand, through the library and the binary).
 quadtune_test(test_verification
-  SOURCES verification/test_statistics.cpp verification/test_campaign.cpp
-  LIBS quadtune::experiments)
+  SOURCES verification/test_statistics.cpp verification/test_campaign.cpp verification/test_prior_flights.cpp
+  LIBS quadtune::experiments BIN)
 
 # experiments/io/: experiment files, provenance, plots.
 quadtune_test(test_io

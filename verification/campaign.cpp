@@ -78,6 +78,7 @@ bool CampaignSettings::IsValid(std::string* error) const {
   std::string sub;
   if (!mass.IsValid(&sub)) return fail(error, sub);
   if (!weight_change_time.IsValid(&sub)) return fail(error, sub);
+  if (!prior.IsValid(&sub)) return fail(error, sub);
   return true;
 }
 
@@ -135,7 +136,9 @@ std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Sce
     RunRecord& r = out[static_cast<std::size_t>(i)];
     r.draw = draw_run(c, bases[static_cast<std::size_t>(j)], run);
     r.controller = j;
-    const RunResult res = simulate(run_scenario(c, bases[static_cast<std::size_t>(j)], r.draw));
+    PriorOutcome prior;
+    const RunResult res = fly_after_prior(run_scenario(c, bases[static_cast<std::size_t>(j)], r.draw), c.prior, &prior);
+    r.prior_diverged = prior.diverged;
     r.status = res.status;
     r.t_end = res.t_end;
     r.metrics = res.metrics;

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "sim/simulator.h"
+#include "verification/prior_flights.h"
 
 namespace quadtune {
 
@@ -62,6 +63,9 @@ struct CampaignSettings {
   long batch = 50;                      // runs per checkpoint / sequential-stopping batch, in [kMinBatch, kMaxBatch]
   double until_halfwidth = 0.0;         // > 0: add batches until every half-width < X |mean| or max_runs
   long max_runs = 0;
+  // FEL's training flights before each held-out flight (verification/prior_flights.h); their
+  // seeds come from the run seed's stream "prior_flights", so they shift no other draw.
+  PriorFlights prior{};
   bool IsValid(std::string* error) const;
 };
 
@@ -85,9 +89,10 @@ struct RunRecord {
   RunStatus status = RunStatus::kOk;
   double t_end = 0.0;
   Metrics metrics{};
+  int prior_diverged = 0;  // of the run's prior flights (CampaignSettings::prior), how many diverged
 };
 
-// Flies runs [first, last) of every controller, in parallel over (run, controller) with OpenMP;
+// Flies runs [first, last) of every controller (each held-out flight after its prior flights), in parallel over (run, controller) with OpenMP;
 // records indexed by (run - first) * n_controllers + controller, whatever the thread count.
 std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Scenario>& bases, long first, long last, int threads);
 

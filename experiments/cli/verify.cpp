@@ -33,6 +33,8 @@ struct VerifyArgs {
   std::optional<std::int64_t> seed;
   std::optional<std::string> ci;
   std::optional<double> confidence, until_halfwidth;
+  std::optional<long> prior_flights;
+  std::optional<std::string> prior_learning;
   std::vector<long> save_timeseries;
   int threads = 0;
   std::string out;
@@ -50,6 +52,8 @@ VerifyRequest request_of(const VerifyArgs& a) {
   r.ci = a.ci;
   r.confidence = a.confidence;
   r.until_halfwidth = a.until_halfwidth;
+  r.prior_flights = a.prior_flights;
+  r.prior_learning = a.prior_learning;
   r.save_timeseries = a.save_timeseries;
   r.set = a.set;
   r.params.assign(a.params.begin(), a.params.end());
@@ -269,6 +273,12 @@ Runner add_verify(CLI::App& app, const std::string& command_line) {
                 "Add batches until every interval's half-width < X |mean| (failure rate excluded); needs --max-runs");
   v->add_option("--max-runs", a->max_runs, "Upper bound on the runs with --until-halfwidth")->check(DecimalInteger(kMinRuns, kMaxRuns));
   v->add_option("--batch", a->batch, "Runs per batch: checkpoint and stopping granularity (default 50)")->check(DecimalInteger(kMinBatch, kMaxBatch));
+  v->add_option("--prior-flights", a->prior_flights,
+                "FEL: K training flights (weights carried over) before each held-out flight, 0.." + std::to_string(kMaxPriorFlights) +
+                    " (default 0; [verify] prior_flights)")
+      ->check(DecimalInteger(0, kMaxPriorFlights));
+  v->add_option("--prior-learning", a->prior_learning, "FEL's learning during the held-out flight after prior flights: on or frozen (default on)")
+      ->check(CLI::IsMember({"on", "frozen"}));
   v->add_option("--save-timeseries", a->save_timeseries, "Runs whose time series to write, e.g. 0,5 -> runs/<run>-<controller>/timeseries.csv")
       ->delimiter(',')
       ->check(DecimalInteger(0, std::numeric_limits<std::int64_t>::max()))

@@ -141,6 +141,8 @@ CampaignSettings read_verify_section(const toml::node* node, const std::filesyst
   const std::string ci = s.text("ci", "both", {"t", "bca", "both"});
   c.ci = ci == "t" ? CiMethod::kT : ci == "bca" ? CiMethod::kBca : CiMethod::kBoth;
   c.bootstrap_resamples = static_cast<int>(s.integer("bootstrap_resamples", c.bootstrap_resamples, 100, 1000000));
+  c.prior.count = s.integer("prior_flights", c.prior.count, 0, kMaxPriorFlights);
+  c.prior.learning = *prior_learning_from_string(s.text("prior_learning", std::string(to_string(c.prior.learning)), {"on", "frozen"}));
   s.finish();
   std::string err;
   if (!c.IsValid(&err)) throw ConfigError(at_key(node, "verify", err, file));

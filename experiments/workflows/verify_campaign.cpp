@@ -55,6 +55,7 @@ std::string serialize_records(std::span<const RunRecord> records) {
     put<std::int32_t>(out, r.controller);
     put<std::int32_t>(out, r.status == RunStatus::kOk ? 0 : 1);
     put<double>(out, r.t_end);
+    put<std::int32_t>(out, r.prior_diverged);
     put<std::int64_t>(out, r.metrics.rows);
     for (const auto& ch : r.metrics.channel)
       for (double v : {ch.rmse, ch.mae, ch.iae, ch.ise, ch.itae, ch.itse, ch.iac}) put<double>(out, v);
@@ -75,6 +76,7 @@ std::vector<RunRecord> deserialize_records(const std::string& bytes) {
     r.controller = take<std::int32_t>(p);
     r.status = take<std::int32_t>(p) == 0 ? RunStatus::kOk : RunStatus::kDiverged;
     r.t_end = take<double>(p);
+    r.prior_diverged = take<std::int32_t>(p);
     r.metrics.rows = take<std::int64_t>(p);
     for (auto& ch : r.metrics.channel)
       for (double* v : {&ch.rmse, &ch.mae, &ch.iae, &ch.ise, &ch.itae, &ch.itse, &ch.iac}) *v = take<double>(p);

@@ -28,7 +28,10 @@ using verify_detail::pct;
 
 void write_runs_csv(const fs::path& path, const VerifySetup& s, std::span<const RunRecord> records, long runs) {
   AtomicFile f(path);
-  std::string buf = "run,controller,seed,mass_factor,status,channel,metric,value,weight_change_time,t_end\n";
+  std::string buf = "run,controller,seed,mass_factor,status,channel,metric,value,weight_change_time,t_end,prior_flights,prior_learning,"
+                    "prior_diverged\n";
+  const long n_prior = s.settings.prior.count;
+  const std::string prior_learning(to_string(s.settings.prior.learning));
   const long nc = static_cast<long>(s.settings.controllers.size());
   const auto cells = metric_cells();
   for (long i = 0; i < runs * nc; ++i) {
@@ -42,7 +45,10 @@ void write_runs_csv(const fs::path& path, const VerifySetup& s, std::span<const 
     append_number(tail, r.draw.weight_change_time);
     tail += ",";
     append_number(tail, r.t_end);
-    tail += "\n";
+    // FEL alone carries anything from a prior flight: the others' held-out flights are flown alone.
+    const bool is_fel = s.settings.controllers[static_cast<std::size_t>(r.controller)] == ControllerKind::kFel;
+    tail += "," + std::to_string(is_fel ? n_prior : 0) + "," + (is_fel ? prior_learning : std::string("none")) + "," +
+            std::to_string(r.prior_diverged) + "\n";
     const bool ok = r.status == RunStatus::kOk;
     for (const auto& cell : cells) {
       buf += head;
@@ -124,7 +130,7 @@ void write_timeseries(OutputFolder& folder, const VerifySetup& s, std::span<cons
       const int j = static_cast<int>(i % nc);
       const RunRecord& rec = records[static_cast<std::size_t>(run * nc + j)];
       TimeseriesCsvSink sink(folder.path(names[ui] + "/timeseries.csv"));
-      const RunResult res = simulate(run_scenario(s.settings, s.bases[static_cast<std::size_t>(j)], rec.draw), &sink);
+      const RunResult res = fly_after_prior(run_scenario(s.settings, s.bases[static_cast<std::size_t>(j)], rec.draw), s.settings.prior, nullptr, &sink);
       sink.commit();
       if (res.status != rec.status || !same_metrics(res.metrics, rec.metrics))
         errors[ui] = names[ui] + ": the re-flown run does not reproduce the campaign's metrics (internal error)";
@@ -273,6 +279,7 @@ void report_settings(std::ostringstream& r, const VerifySetup& s, const Campaign
   r << "| measurement noise | " << (c.noise && s.bases.front().noise.enabled ? "on, stds x " + g(c.noise_scale) : std::string("off"))
     << " (stream `measurement_noise`) |\n";
   r << "| disturbances | " << (c.disturbances && s.bases.front().disturbances_enabled ? "on" : "off") << " |\n";
+  r << "| prior flights | " << prior_flights_text(c.prior) << " |\n";
   r << "| confidence | " << conf << " |\n";
   r << "| intervals | " << (c.ci == CiMethod::kT ? "Student t" : c.ci == CiMethod::kBca ? "BCa bootstrap" : "Student t and BCa bootstrap")
     << " on each mean; BCa with " << c.bootstrap_resamples << " resamples |\n";
@@ -398,7 +405,7 @@ std::string verify_report(const VerifySetup& s, const CampaignOutcome& o, std::s
   if (!comparisons.empty()) r << "![RMSE improvements](improvements.png)\n\n";
   if (!plot_error.empty()) r << "(figures not drawn: " << plot_error << ")\n\n";
   r << "## Files\n\n- `runs.csv`: every run, controller, channel and metric (diverged runs keep their rows, values nan); "
-    << "extension columns `weight_change_time`, `t_end`. Replay run i alone: `quadtune simulate EXPERIMENT --controller C --seed <seed> "
+    << "extension columns `weight_change_time`, `t_end`, `prior_flights`, `prior_learning`, `prior_diverged`. Replay run i alone: `quadtune simulate EXPERIMENT --controller C --seed <seed> "
     << "--set plant.true_mass_factor=<mass_factor> --set weight_change.time=<weight_change_time>`.\n"
     << "- `summary.csv`: n, mean, std and intervals per controller, channel, metric and method; failure rates.\n"
     << "- `comparison.csv`: every (baseline, candidate) pair, channel and metric.\n";
@@ -426,6 +433,10 @@ nlohmann::json verify_manifest(const VerifySetup& s, const CampaignOutcome& o, s
   m["noise"] = c.noise && s.bases.front().noise.enabled;
   m["disturbances"] = c.disturbances && s.bases.front().disturbances_enabled;
   m["params_for"] = params_for;
+  long prior_diverged = 0;
+  for (const auto& r : o.records) prior_diverged += r.prior_diverged;
+  m["prior_flights"] = {{"count", c.prior.count}, {"learning", to_string(c.prior.learning)}, {"diverged", prior_diverged},
+                        {"rule", prior_flights_text(c.prior)}};
   nlohmann::json failures = nlohmann::json::object();
   for (const auto& r : summary)
     if (r.metric == kFailureRateMetric) failures[names[static_cast<std::size_t>(r.controller)]] = std::lround(r.mean * static_cast<double>(r.n));

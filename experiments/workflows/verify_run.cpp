@@ -117,6 +117,17 @@ void apply_flags(const VerifyRequest& r, CampaignSettings& c) {
                         " without --max-runs; allowed: --until-halfwidth X --max-runs N (N >= --runs), which bounds the campaign");
     c.until_halfwidth = *r.until_halfwidth;
   }
+  if (r.prior_flights) {
+    if (*r.prior_flights < 0 || *r.prior_flights > kMaxPriorFlights)
+      throw ConfigError("--prior-flights: found " + std::to_string(*r.prior_flights) + ", expected an integer in [0, " +
+                        std::to_string(kMaxPriorFlights) + "]");
+    c.prior.count = *r.prior_flights;
+  }
+  if (r.prior_learning) {
+    const auto l = prior_learning_from_string(*r.prior_learning);
+    if (!l) throw ConfigError("--prior-learning: found \"" + *r.prior_learning + "\", expected on or frozen");
+    c.prior.learning = *l;
+  }
   if (r.max_runs) {
     if (!r.until_halfwidth)
       throw ConfigError("--max-runs: found " + std::to_string(*r.max_runs) + " without --until-halfwidth; allowed only with --until-halfwidth X");
@@ -233,6 +244,8 @@ nlohmann::json fingerprint_of(const VerifySetup& s) {
       {"until_halfwidth", c.until_halfwidth},
       {"max_runs", c.max_runs},
   };
+  // Only when set, so that a campaign without prior flights keeps its fingerprint.
+  if (c.prior.count > 0 || c.prior.learning != PriorLearning::kOn) j["campaign"]["prior"] = {{"flights", c.prior.count}, {"learning", to_string(c.prior.learning)}};
   return j;
 }
 

@@ -55,6 +55,8 @@ struct VerifyRequest {
   std::optional<std::int64_t> seed;
   std::optional<std::string> ci;                         // t | bca | both
   std::optional<double> confidence, until_halfwidth;
+  std::optional<long> prior_flights;                     // --prior-flights K (verification/prior_flights.h)
+  std::optional<std::string> prior_learning;             // --prior-learning on | frozen
   std::vector<long> save_timeseries;                     // run indices
   std::vector<std::string> set;                          // --set k=v (every controller)
   std::vector<std::filesystem::path> params;             // --params FILE (every controller)
@@ -89,7 +91,7 @@ nlohmann::json fingerprint_of(const VerifySetup& s);
 
 // RunRecords <-> bytes, bit-exact (memcpy of every field, little-endian), for the checkpoint and
 // the MPI gather.
-inline constexpr std::size_t kRecordBytes = 8 * 4 + 4 * 2 + 8 + 8 + 8 * kNumChannels * 7;
+inline constexpr std::size_t kRecordBytes = 8 * 4 + 4 * 2 + 8 + 4 + 8 + 8 * kNumChannels * 7;
 std::string serialize_records(std::span<const RunRecord> records);
 std::vector<RunRecord> deserialize_records(const std::string& bytes);
 
@@ -153,7 +155,8 @@ CampaignOutcome run_campaign(const VerifySetup& s, std::vector<RunRecord> initia
                              const CampaignHooks& hooks);
 
 // runs.csv: run,controller,seed,mass_factor,status,channel,metric,value (outputs.md), then the
-// extension columns weight_change_time,t_end; streamed to `path` (atomic).
+// extension columns weight_change_time,t_end,prior_flights,prior_learning,prior_diverged;
+// streamed to `path` (atomic).
 void write_runs_csv(const std::filesystem::path& path, const VerifySetup& s, std::span<const RunRecord> records, long runs);
 // summary.csv: controller,channel,metric,n,mean,std,ci_low,ci_high,ci_method,confidence.
 std::string summary_csv(const VerifySetup& s, std::span<const SummaryRow> rows);

@@ -146,12 +146,13 @@ Runs parse_runs(const std::string& text) {
   const auto l = lines(text);
   EXPECT_FALSE(l.empty());
   if (l.empty()) return r;
-  EXPECT_EQ(l[0], "run,controller,seed,mass_factor,status,channel,metric,value,weight_change_time,t_end");
+  EXPECT_EQ(l[0], "run,controller,seed,mass_factor,status,channel,metric,value,weight_change_time,t_end,prior_flights,prior_learning,"
+                  "prior_diverged");
   std::map<std::pair<long, std::string>, std::pair<std::string, std::string>> draw;  // seed, mass per (run, controller)
   for (std::size_t i = 1; i < l.size(); ++i) {
     const auto f = split(l[i]);
-    EXPECT_EQ(f.size(), 10u) << l[i];
-    if (f.size() != 10) continue;
+    EXPECT_EQ(f.size(), 13u) << l[i];
+    if (f.size() != 13) continue;
     const long run = std::stol(f[0]);
     if (std::find(r.controllers.begin(), r.controllers.end(), f[1]) == r.controllers.end()) r.controllers.push_back(f[1]);
     r.status[{run, f[1]}] = f[4];
@@ -499,6 +500,7 @@ RunRecord record(long run, int controller, RunStatus status, double base) {
   r.controller = controller;
   r.status = status;
   r.t_end = 60.0 - base;
+  r.prior_diverged = controller + 3;
   r.metrics.rows = 6000 + run;
   for (int c = 0; c < kNumChannels; ++c) {
     ChannelMetrics& m = r.metrics.channel[c];
@@ -519,8 +521,9 @@ TEST(VerifyRunRecords, BytesRoundTripBitExactAtAFixedSizePerRecord) {
   const std::vector<RunRecord> in = {record(0, 0, RunStatus::kOk, 0.25), record(0, 1, RunStatus::kDiverged, 0.5),
                                      record(917, 2, RunStatus::kOk, 1e-17)};
   const std::string bytes = serialize_records(in);
-  // 4 eight-byte draw fields, controller and status as 4 bytes each, t_end, rows, 6 x 7 metrics.
-  EXPECT_EQ(kRecordBytes, 8u * 4 + 4 * 2 + 8 + 8 + 8 * 6 * 7);
+  // 4 eight-byte draw fields, controller and status as 4 bytes each, t_end, prior_diverged as 4
+  // bytes, rows, 6 x 7 metrics.
+  EXPECT_EQ(kRecordBytes, 8u * 4 + 4 * 2 + 8 + 4 + 8 + 8 * 6 * 7);
   ASSERT_EQ(bytes.size(), 3 * kRecordBytes);
   const std::vector<RunRecord> out = deserialize_records(bytes);
   ASSERT_EQ(out.size(), in.size());
@@ -532,6 +535,7 @@ TEST(VerifyRunRecords, BytesRoundTripBitExactAtAFixedSizePerRecord) {
     EXPECT_EQ(out[i].controller, in[i].controller);
     EXPECT_EQ(out[i].status, in[i].status);
     EXPECT_TRUE(same_bits(out[i].t_end, in[i].t_end));
+    EXPECT_EQ(out[i].prior_diverged, in[i].prior_diverged);
     EXPECT_EQ(out[i].metrics.rows, in[i].metrics.rows);
     for (int c = 0; c < kNumChannels; ++c)
       for (int m = 0; m < 7; ++m)
