@@ -6,6 +6,7 @@ add_library(quadtune_study
   study_tables.cpp      # averaged_improvement (joint paired bootstrap), Tables 1-2, per trajectory
   study_stages.cpp      # the tuning stages and the verification campaigns
   study_conditions.cpp  # the conditions (a)-(e): campaigns, conditions.csv/.md, figures
+  study_model_error.cpp  # the model-error conditions (issue 13), both FEL arms; Table 3
   study_figures.cpp     # the figures' flights and the paper's figures per trajectory
   study_readme.cpp      # README.md
   study_manifest.cpp    # manifest.json's reproduce part

@@ -36,6 +36,7 @@ ReproduceOutcome Study::run() {
   // 3. Tables 1 and 2.
   t = std::chrono::steady_clock::now();
   tables(out);
+  table3();
   stamp("tables", t);
 
   // 4. Conditions.
@@ -68,7 +69,7 @@ Experiment Study::load_inputs() {
 
 // No campaign run seed may be a training or validation seed (held-out means disjoint).
 void Study::check_held_out() const {
-  const long runs = std::max(c_.verify.runs, c_.conditions.runs);
+  const long runs = std::max({c_.verify.runs, c_.conditions.runs, c_.conditions.model_error_runs, c_.conditions.prior_runs});
   auto in = [](std::uint64_t s, std::int64_t first, long count) {
     return s >= static_cast<std::uint64_t>(first) && s < static_cast<std::uint64_t>(first + count);
   };
@@ -78,6 +79,25 @@ void Study::check_held_out() const {
       throw ConfigError(c_.file.string() + ": verify.seed: campaign run " + std::to_string(r) + " flies seed " + std::to_string(s) +
                         ", a training or validation seed; expected held-out seeds (choose another verify.seed)");
   }
+}
+
+// The model-error conditions' part of the plan (study_model_error.cpp): adds their work units to
+// total_ and returns their steps.
+long Study::plan_model_error() {
+  const StudyConditionSettings& c = c_.conditions;
+  const long T = static_cast<long>(traj_.size());
+  const long fel = flight_units(ControllerKind::kFel), pid = flight_units(ControllerKind::kPid);
+  // Two arms per level: the PID once, FEL twice.
+  const long simple = static_cast<long>(c.actuator_lags.size() + c.inertia_factors.size() + c.disturbance_units.size());
+  total_ += simple * T * c.model_error_runs * (pid + 2 * fel);
+  long prior_flights = 0;
+  for (double k : c.prior_flight_counts) prior_flights += 1 + static_cast<long>(k);
+  total_ += 2 * T * c.prior_runs * (static_cast<long>(c.prior_flight_counts.size()) * pid + 2 * prior_flights * fel);
+  const long cells = static_cast<long>(c.derivative_sources.size() * c.derivative_noise_levels.size());
+  const long per_eval = c.derivative_train_seed_count * static_cast<long>(c_.tune.mass_factors.size());
+  total_ += cells * T * (c.model_error_runs * (pid + 2 * fel) + c.derivative_retune_budget * per_eval * (pid + fel));
+  const long levels = simple + 2 * static_cast<long>(c.prior_flight_counts.size()) + cells;
+  return 2 * levels * T + 2 * cells * T;
 }
 
 // The plan, in work units, for the ETA, and the number of steps the progress line counts.
@@ -98,8 +118,9 @@ void Study::plan() {
       total_ += T * (tune_units(c_.conditions.retune_budget, ControllerKind::kPid) + tune_units(c_.conditions.retune_budget, ControllerKind::kFel));
       ++retuned;
     }
+  const long model_error = plan_model_error();
   // Steps: the tuning stages, one campaign per trajectory and level, the figures, the conditions' outputs.
-  stages_ = static_cast<int>(1 + 3 * T + 2 * T * retuned + T + levels * T + 2);
+  stages_ = static_cast<int>(1 + 3 * T + 2 * T * retuned + T + levels * T + model_error + 2);
 }
 
 }  // namespace study_detail

@@ -67,6 +67,10 @@ struct StudyTuneSettings {
   std::int64_t validation_seed_first = 201;
   long validation_seed_count = 16;
   std::vector<double> mass_factors{0.9, 1.0, 1.1};
+  // The fuzzy PID's search starts at the fuzzy controller closest to the tuned PID (issue 13 §3).
+  bool fuzzy_near_pid = true;
+  double fuzzy_start_spread = 0.05;  // Kp, Kd ranges at the start: the PID's +- this fraction
+  double fuzzy_box = 2.0;            // the search box: kp_min in [kp / box, ...], kp_max in [..., kp box] (same for kd)
 };
 
 struct StudyVerifySettings {
@@ -86,6 +90,25 @@ struct StudyConditionSettings {
   std::vector<double> retune_noise_levels{0.0, 0.01, 0.03, 0.1};
   long retune_budget = 200;
   bool runs_csv = false;  // write runs.csv for every condition campaign (large)
+  // Model error and sensing in the attitude loop (issue 13 §4), each factor alone, gains tuned on
+  // the nominal plant unless the factor re-tunes; FEL flown as two arms (tuned, learning).
+  long model_error_runs = 50;                           // held-out runs per controller, trajectory and level
+  std::vector<double> actuator_lags{0.0, 0.03, 0.08};    // time constant of T and the torques (s)
+  int actuator_delay_steps = 1;                         // with every lag > 0 (control periods)
+  std::vector<double> inertia_factors{1.0, 1.5, 2.0};    // the plant's Ix, Iy, Iz x level
+  std::vector<std::string> disturbance_units{"acceleration", "torque"};
+  std::vector<double> prior_flight_counts{0, 1, 3, 10};  // K, learning on and frozen
+  long prior_runs = 30;                                 // held-out runs of the prior-flight levels (each costs K + 1 FEL flights)
+  double prior_actuator_lag = 0.08;                     // the plant the prior-flight levels fly (s; 0 = nominal)
+  double prior_inertia_factor = 2.0;
+  std::vector<std::string> derivative_sources{"difference", "gyro", "filtered"};
+  std::vector<double> derivative_noise_levels{0.1, 0.03, 0.01};  // attitude, position (rad, m) and gyro (rad/s) std
+  long derivative_retune_budget = 30;                   // evaluations per re-tuning stage (PID, then FEL) in each cell
+  long derivative_train_seed_count = 2;                 // training seeds of those stages (x mass_factors)
+  long derivative_validation_seed_count = 2;
+  // FEL's learning arm: fixed hyperparameters shown to learn by tests/test_fel.cpp.
+  long learning_hidden = 100;
+  double learning_rate = 0.003, learning_output_scale = 1.0, learning_init_range = 1.0, learning_init_output_range = 0.0;
 };
 
 struct StudyConfig {

@@ -31,6 +31,7 @@ void Study::run_conditions() {
     gain_sweep("shipped_pid_gain_scale", c_.conditions.shipped_gain_scales, from, std::vector<Overrides>(traj_.size()),
                std::vector<Overrides>(traj_.size()));
   }
+  model_error_conditions();  // (f)-(k), study_model_error.cpp
   label_ = step("conditions: tables and figures");
   report("");
   conditions_outputs();
@@ -128,17 +129,20 @@ Overrides Study::scaled_learning_rate(std::size_t t, double m, bool* clipped) co
 }
 
 ConditionLevel Study::condition_level(const std::string& factor, double level, const std::vector<Overrides>& pid,
-                                      const std::vector<Overrides>& fel, const std::string& note) {
+                                      const std::vector<Overrides>& fel, const std::string& note, const LevelOptions& opt) {
   ConditionLevel L;
   L.factor = factor;
   L.level = level;
+  L.level_text = opt.level_text;
+  L.fel_arm = opt.arm;
   L.note = note;
   std::vector<CampaignResult> cs;
   const std::vector<ControllerKind> kinds = {ControllerKind::kPid, ControllerKind::kFel};
+  const long runs = opt.runs > 0 ? opt.runs : c_.conditions.runs;
+  const std::string name = factor + "/" + L.label() + (opt.arm == "tuned" ? "" : "-" + opt.arm);
   for (std::size_t t = 0; t < traj_.size(); ++t) {
-    const std::string dir = "conditions/" + factor + "/" + num(level) + "/" + traj_[t];
-    cs.push_back(campaign(factor + "=" + num(level) + " " + traj_[t], dir, t, kinds, {pid[t], fel[t]}, c_.conditions.runs,
-                          c_.conditions.runs_csv));
+    const std::string dir = "conditions/" + name + "/" + traj_[t];
+    cs.push_back(campaign(name + " " + traj_[t], dir, t, kinds, {pid[t], fel[t]}, runs, c_.conditions.runs_csv, opt.prior));
   }
   std::vector<const CampaignResult*> ptrs;
   for (const auto& cr : cs) {
@@ -149,14 +153,15 @@ ConditionLevel Study::condition_level(const std::string& factor, double level, c
     for (const auto& row : cr.comparisons) {
       const int ch = row.cell.channel;
       if (ch < kChPhi) continue;
-      L.by_trajectory_csv += factor + "," + num(level) + "," + cr.trajectory + "," + kTableChannels[static_cast<std::size_t>(ch - kChPhi)] +
+      L.by_trajectory_csv += factor + "," + L.label() + "," + cr.trajectory + "," + kTableChannels[static_cast<std::size_t>(ch - kChPhi)] +
                              "," + std::string(kMetricNames[row.cell.metric]) + "," + std::to_string(row.result.n_pairs);
       for (double v : {row.result.improvement_pct, row.result.ci_low, row.result.ci_high, row.result.p_value}) L.by_trajectory_csv += "," + num(v);
       L.by_trajectory_csv += "," + std::to_string(cr.runs) + "," + std::to_string(cr.failures(ControllerKind::kPid)) + "," +
-                             std::to_string(cr.failures(ControllerKind::kFel)) + "\n";
+                             std::to_string(cr.failures(ControllerKind::kFel)) + "," + L.fel_arm + "\n";
     }
   }
-  L.cells = averaged(ptrs, ControllerKind::kPid, ControllerKind::kFel, "conditions/" + factor + "/" + num(level));
+  // The bootstrap stream of the tuned arm keeps its old name, so the conditions (a)-(e) keep their bytes.
+  L.cells = averaged(ptrs, ControllerKind::kPid, ControllerKind::kFel, "conditions/" + name);
   return L;
 }
 
@@ -166,14 +171,15 @@ void Study::draw_condition_figure(const std::string& factor, const std::string& 
   std::string d = "# index level, then per channel (roll pitch yaw): RMSE pct lo hi, IAC pct lo hi\n";
   std::string xt;
   for (std::size_t i = 0; i < levels.size(); ++i) {
-    d += std::to_string(i) + " " + num(levels[i]->level);
+    d += std::to_string(i) + " " + std::to_string(i);
     for (std::size_t ch = 0; ch < 3; ++ch)
       for (int m : {0, 6}) {
         const AveragedCell& a = levels[i]->cells[ch * 7 + static_cast<std::size_t>(m)];
         d += " " + num(a.improvement_pct) + " " + num(a.ci_low) + " " + num(a.ci_high);
       }
     d += "\n";
-    xt += (i ? ", " : "") + std::string("'") + num(levels[i]->level) + "' " + std::to_string(i);
+    const std::string arm = levels[i]->fel_arm == "tuned" ? "" : " " + levels[i]->fel_arm;
+    xt += (i ? ", " : "") + std::string("'") + levels[i]->label() + arm + "' " + std::to_string(i);
   }
   write_text_atomic(folder_.path(dat), d);
   std::string s = png_terminal(png, 1000, 1100);
@@ -207,15 +213,15 @@ void Study::draw_condition_figure(const std::string& factor, const std::string& 
 }
 
 void Study::conditions_outputs() {
-  std::string csv = "factor,level,channel,metric,n_pairs,improvement_pct,ci_low,ci_high,runs,baseline_failures,candidate_failures\n";
-  std::string by = "factor,level,trajectory,channel,metric,n_pairs,improvement_pct,ci_low,ci_high,p_value,runs,baseline_failures,candidate_failures\n";
+  std::string csv = "factor,level,channel,metric,n_pairs,improvement_pct,ci_low,ci_high,runs,baseline_failures,candidate_failures,fel_arm\n";
+  std::string by = "factor,level,trajectory,channel,metric,n_pairs,improvement_pct,ci_low,ci_high,p_value,runs,baseline_failures,candidate_failures,fel_arm\n";
   for (const auto& L : levels_) {
     for (std::size_t c = 0; c < 3; ++c)
       for (std::size_t m = 0; m < 7; ++m) {
         const AveragedCell& a = L.cells[c * 7 + m];
-        csv += L.factor + "," + num(L.level) + "," + kTableChannels[c] + "," + std::string(kMetricNames[m]) + "," + std::to_string(a.n_pairs) +
+        csv += L.factor + "," + L.label() + "," + kTableChannels[c] + "," + std::string(kMetricNames[m]) + "," + std::to_string(a.n_pairs) +
                "," + num(a.improvement_pct) + "," + num(a.ci_low) + "," + num(a.ci_high) + "," + std::to_string(L.runs) + "," +
-               std::to_string(L.pid_failures) + "," + std::to_string(L.fel_failures) + "\n";
+               std::to_string(L.pid_failures) + "," + std::to_string(L.fel_failures) + "," + L.fel_arm + "\n";
       }
     by += L.by_trajectory_csv;
   }
@@ -235,11 +241,11 @@ void Study::conditions_outputs() {
       if (L.factor == f.name) ls.push_back(&L);
     if (ls.empty()) continue;
     md << "## " << f.name << "\n\n" << f.what << ".\n\n![" << f.name << "](conditions_" << f.name << ".png)\n\n";
-    md << "| level | roll RMSE | pitch RMSE | yaw RMSE | roll IAC | pitch IAC | yaw IAC | sign | opposite | size | failures PID / FEL (of runs) |\n";
-    md << "|---|---|---|---|---|---|---|---|---|---|---|\n";
+    md << "| level | FEL arm | roll RMSE | pitch RMSE | yaw RMSE | roll IAC | pitch IAC | yaw IAC | sign | opposite | size | failures PID / FEL (of runs) |\n";
+    md << "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for (const ConditionLevel* L : ls) {
       const Verdict v = verdict_of(L->cells, c_.table1);
-      md << "| " << num(L->level) << (L->note.empty() ? "" : " (" + L->note + ")");
+      md << "| " << L->label() << (L->note.empty() ? "" : " (" + L->note + ")") << " | " << L->fel_arm;
       for (int m : {0, 6})
         for (std::size_t ch = 0; ch < 3; ++ch) {
           const AveragedCell& a = L->cells[ch * 7 + static_cast<std::size_t>(m)];

@@ -1,4 +1,6 @@
 // paper.toml, the study's configuration: load_study_config (experiments/study/reproduce.h).
+#include <cmath>
+
 #include <toml++/toml.h>
 
 #include "experiments/io/toml_section.h"
@@ -57,6 +59,9 @@ StudyTuneSettings read_tune(Section r, StudyTuneSettings d) {
   d.validation_seed_first = r.integer("validation_seed_first", d.validation_seed_first, 0, kMaxSeed);
   d.validation_seed_count = r.integer("validation_seed_count", d.validation_seed_count, 1, kMaxCount);
   d.mass_factors = r.numbers("mass_factors", d.mass_factors, {kPositive, "numbers > 0 (true mass / nominal)"});
+  d.fuzzy_near_pid = r.boolean("fuzzy_near_pid", d.fuzzy_near_pid);
+  d.fuzzy_start_spread = r.number("fuzzy_start_spread", d.fuzzy_start_spread, {[](double v) { return v > 0.0 && v < 0.5; }, "a number in (0, 0.5)"});
+  d.fuzzy_box = r.number("fuzzy_box", d.fuzzy_box, {[](double v) { return v > 1.0 && std::isfinite(v); }, "a finite number > 1"});
   r.finish();
   return d;
 }
@@ -76,6 +81,40 @@ StudyVerifySettings read_verify(Section r, StudyVerifySettings d) {
   return d;
 }
 
+// The counts of `key` (whole numbers in [lo, hi]) as doubles.
+std::vector<double> whole_numbers(Section& r, const std::string& key, const std::vector<double>& def, long lo, long hi) {
+  const std::string what = "whole numbers in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+  return r.numbers(key, def, {[lo, hi](double v) { return v == std::floor(v) && v >= static_cast<double>(lo) && v <= static_cast<double>(hi); }, what});
+}
+
+// The model-error factors of [conditions] (issue 13 §4) and FEL's learning arm.
+void read_model_error(Section& r, StudyConditionSettings& d) {
+  d.model_error_runs = r.integer("model_error_runs", d.model_error_runs, kMinStudyRuns, kMaxRuns);
+  d.actuator_lags = r.numbers("actuator_lags", d.actuator_lags, {kNonNegative, "numbers >= 0 (s)"});
+  d.actuator_delay_steps = static_cast<int>(r.integer("actuator_delay_steps", d.actuator_delay_steps, 0, 100000));
+  d.inertia_factors = r.numbers("inertia_factors", d.inertia_factors, {kPositive, "numbers > 0 (x the plant's Ix, Iy, Iz)"});
+  d.disturbance_units = r.texts("disturbance_units", d.disturbance_units);
+  for (const auto& u : d.disturbance_units)
+    if (u != "acceleration" && u != "torque") r.fail(r.node("disturbance_units"), "disturbance_units", "\"" + u + "\"", "acceleration or torque");
+  d.prior_flight_counts = whole_numbers(r, "prior_flight_counts", d.prior_flight_counts, 0, kMaxPriorFlights);
+  d.prior_runs = r.integer("prior_runs", d.prior_runs, kMinStudyRuns, kMaxRuns);
+  d.prior_actuator_lag = r.number("prior_actuator_lag", d.prior_actuator_lag, {kNonNegative, "a number >= 0 (s)"});
+  d.prior_inertia_factor = r.number("prior_inertia_factor", d.prior_inertia_factor, {kPositive, "a number > 0"});
+  d.derivative_sources = r.texts("derivative_sources", d.derivative_sources);
+  for (const auto& u : d.derivative_sources)
+    if (u != "difference" && u != "gyro" && u != "filtered")
+      r.fail(r.node("derivative_sources"), "derivative_sources", "\"" + u + "\"", "difference, gyro or filtered");
+  d.derivative_noise_levels = r.numbers("derivative_noise_levels", d.derivative_noise_levels, {kNonNegative, "numbers >= 0 (std)"});
+  d.derivative_retune_budget = r.integer("derivative_retune_budget", d.derivative_retune_budget, 1, kMaxCount);
+  d.derivative_train_seed_count = r.integer("derivative_train_seed_count", d.derivative_train_seed_count, 1, kMaxCount);
+  d.derivative_validation_seed_count = r.integer("derivative_validation_seed_count", d.derivative_validation_seed_count, 1, kMaxCount);
+  d.learning_hidden = r.integer("learning_hidden", d.learning_hidden, 1, 100000);
+  d.learning_rate = r.number("learning_rate", d.learning_rate, {[](double v) { return v >= 0.0 && v <= 1.0; }, "a number in [0, 1] (eta)"});
+  d.learning_output_scale = r.number("learning_output_scale", d.learning_output_scale, {kPositive, "a number > 0"});
+  d.learning_init_range = r.number("learning_init_range", d.learning_init_range, {kNonNegative, "a number >= 0"});
+  d.learning_init_output_range = r.number("learning_init_output_range", d.learning_init_output_range, {kNonNegative, "a number >= 0"});
+}
+
 StudyConditionSettings read_conditions(Section r, StudyConditionSettings d) {
   d.runs = r.integer("runs", d.runs, kMinStudyRuns, kMaxRuns);
   d.noise_levels = r.numbers("noise_levels", d.noise_levels, {kNonNegative, "numbers >= 0 (std: rad on the angles, m on the position)"});
@@ -88,6 +127,7 @@ StudyConditionSettings read_conditions(Section r, StudyConditionSettings d) {
   d.retune_noise_levels = r.numbers("retune_noise_levels", d.retune_noise_levels, {kNonNegative, "numbers >= 0 (std)"});
   d.retune_budget = r.integer("retune_budget", d.retune_budget, 1, kMaxCount);
   d.runs_csv = r.boolean("runs_csv", d.runs_csv);
+  read_model_error(r, d);
   r.finish();
   return d;
 }

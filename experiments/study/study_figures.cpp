@@ -33,7 +33,7 @@ void Study::figure_flights(const CampaignResult& cr) {
     try {
       const RunRecord& rec = cr.records[static_cast<std::size_t>(run * nc + j)];
       TimeseriesCsvSink sink(folder_.path(dir + "/timeseries.csv"));
-      const RunResult res = simulate(run_scenario(cr.setup.settings, cr.setup.bases[uj], rec.draw), &sink);
+      const RunResult res = fly_after_prior(run_scenario(cr.setup.settings, cr.setup.bases[uj], rec.draw), cr.setup.settings.prior, nullptr, &sink);
       sink.commit();
       bool same = res.status == rec.status;
       for (int ch = 0; ch < kNumChannels && same; ++ch)

@@ -7,6 +7,7 @@
 //   study_tables.cpp      averaged_improvement (the joint paired bootstrap), Tables 1-2 and per trajectory
 //   study_stages.cpp      the tuning stages and the verification campaigns (flights reused between them)
 //   study_conditions.cpp  the conditions (a)-(e): their campaigns, conditions.csv/.md, their figures
+//   study_model_error.cpp the model-error conditions (issue 13 §4) with both FEL arms; Table 3
 //   study_figures.cpp     the figures' flights and the paper's figures per trajectory
 //   study_readme.cpp      README.md
 //   study_manifest.cpp    manifest.json's reproduce part
@@ -135,6 +136,9 @@ struct CampaignResult {
 struct ConditionLevel {
   std::string factor;
   double level = 0.0;
+  std::string level_text;           // written instead of the number when set (e.g. "torque", "gyro@0.03")
+  std::string fel_arm = "tuned";    // tuned | learning (fixed hyperparameters shown to learn)
+  std::string label() const { return level_text.empty() ? num(level) : level_text; }
   std::vector<AveragedCell> cells;  // FEL vs PID, averaged over the trajectories
   long runs = 0, pid_failures = 0, fel_failures = 0;  // pooled over the trajectories
   std::string note;                 // e.g. "learning rate clipped at 1"
@@ -155,7 +159,7 @@ struct FactorInfo {
   const char* xlabel;
   const char* what;
 };
-inline constexpr std::array<FactorInfo, 5> kFactors = {{
+inline constexpr std::array<FactorInfo, 11> kFactors = {{
     {"noise_std", "attitude and position noise std (rad, m); both as tuned at 0.1",
      "(a) measurement noise: attitude and position std set to the level (the paper: 0.1), both controllers as tuned at 0.1"},
     {"pid_gain_scale", "PID gains (x the tuned gains); FEL built on the same scaled PID",
@@ -167,7 +171,36 @@ inline constexpr std::array<FactorInfo, 5> kFactors = {{
     {"shipped_pid_gain_scale", "PID gains (x the hand-set gains of the experiment files); all else as shipped",
      "(e) a hand-set baseline: the experiment files as shipped (their gains and FEL settings come from earlier quadtune tune "
      "runs, the commands beside the values, not from this study), every PID gain x the level, for the PID and for FEL's feedback part"},
+    {"actuator_lag", "actuator time constant (s); 1-step delay when > 0",
+     "(f) actuator lag: a first-order lag of T and the torques with this time constant, and a transport delay when > 0; gains tuned "
+     "without it"},
+    {"inertia_factor", "plant Ix, Iy, Iz (x nominal)", "(g) inertia error: the plant's Ix, Iy, Iz x the level; gains tuned on the nominal plant"},
+    {"disturbance_unit", "eq. 45-47 read as (0 acceleration, 1 torque)",
+     "(h) the disturbance reading: eq. 45-47 as angular accelerations (I x value, today) or as torques (N m)"},
+    {"prior_flights_on", "prior flights K (learning on during the held-out flight)",
+     "(i) repeated flights: K training flights before each held-out flight, weights carried over, learning on during it; flown on "
+     "the plant with an actuator lag and an inertia error (prior_actuator_lag, prior_inertia_factor)"},
+    {"prior_flights_frozen", "prior flights K (weights frozen during the held-out flight)",
+     "(j) as (i) with the weights frozen (eta = 0) during the held-out flight; K = 0 is FEL without learning"},
+    {"derivative_source", "derivative source @ noise std",
+     "(k) the D term's de/dt from the difference quotient, the gyro or the filtered difference, at each noise std (attitude and "
+     "position; the gyro's too for gyro), the PID and FEL re-tuned in each cell"},
 }};
+
+// How condition_level flies a level: runs (0: [conditions] runs), FEL arm, level text, prior flights.
+struct LevelOptions {
+  long runs = 0;
+  std::string arm = "tuned";
+  std::string level_text;
+  PriorFlights prior{};
+};
+
+// A tuning stage's training and validation seed counts (0: [tune]'s) and explicit parameters
+// (replacing the space's entries for the same keys: bounds and start).
+struct StageOptions {
+  long train = 0, validation = 0;
+  std::vector<ParamSetting> params;
+};
 
 // The study's controllers: all three (the main campaigns), PID and FEL (the conditions).
 inline const std::vector<ControllerKind> kAllKinds = {ControllerKind::kPid, ControllerKind::kFuzzyPid, ControllerKind::kFel};
@@ -215,6 +248,7 @@ class Study {
   Experiment load_inputs();
   void check_held_out() const;
   void plan();
+  long plan_model_error();
   void tune_all(const std::string& position_name);                  // study_stages.cpp
   void verify_all();                                                // study_stages.cpp
   void tables(ReproduceOutcome& out);                               // study_tables.cpp
@@ -222,11 +256,11 @@ class Study {
 
   // Steps -----------------------------------------------------------------------------------
   TunedStage tune_stage(const std::string& name, const std::string& dir, const fs::path& experiment, ControllerKind k,
-                        const std::string& space, long budget, const Overrides& base);
+                        const std::string& space, long budget, const Overrides& base, const StageOptions& seeds = {});
   CampaignResult campaign(const std::string& name, const std::string& dir, std::size_t traj, const std::vector<ControllerKind>& kinds,
-                          const std::vector<Overrides>& overrides, long runs, bool runs_csv);
+                          const std::vector<Overrides>& overrides, long runs, bool runs_csv, const PriorFlights& prior = {});
   void campaign_setup(CampaignResult& cr, std::size_t traj, const std::vector<ControllerKind>& kinds,
-                      const std::vector<Overrides>& overrides);
+                      const std::vector<Overrides>& overrides, const PriorFlights& prior);
   std::vector<std::string> fly_or_reuse(const CampaignResult& cr);
   void fly_missing(const CampaignResult& cr, const std::vector<std::string>& keys, const std::vector<ControllerKind>& missing,
                    const std::vector<Scenario>& missing_bases);
@@ -239,7 +273,22 @@ class Study {
   void figure_flights(const CampaignResult& cr);
   void draw_figures();
   ConditionLevel condition_level(const std::string& factor, double level, const std::vector<Overrides>& pid,
-                                 const std::vector<Overrides>& fel, const std::string& note);
+                                 const std::vector<Overrides>& fel, const std::string& note, const LevelOptions& opt = {});
+  void model_error_conditions();  // study_model_error.cpp
+  void both_arms(const std::string& factor, double level, const std::string& text, const Overrides& extra,
+                 const std::vector<Overrides>& pid, const std::vector<Overrides>& fel, long runs, const PriorFlights& prior);
+  void prior_flight_conditions();
+  void derivative_conditions();
+  Overrides learning_arm() const;
+  std::vector<ParamSetting> fuzzy_near_pid(const Scenario& pid) const;  // study_stages.cpp
+  Overrides lag(double time_constant) const;
+  Overrides inertia(std::size_t traj, double factor) const;
+  void table3();
+  std::string level_verdict(const ConditionLevel& L) const;  // study_model_error.cpp
+  std::string per_flight_spread() const;
+  std::string per_trajectory_rmse(ControllerKind b, ControllerKind c) const;
+  void readme_fel_position(std::ostringstream& o) const;
+  void readme_table3(std::ostringstream& o) const;
   void noise_conditions();
   void gain_sweep(const std::string& factor, const std::vector<double>& scales, const std::vector<const Scenario*>& from,
                   const std::vector<Overrides>& pbase, const std::vector<Overrides>& fbase);
@@ -294,7 +343,7 @@ class Study {
   std::vector<std::vector<Overrides>> main_over_;  // per trajectory: pid, fuzzy_pid, fel's complete overrides
   std::vector<Overrides> pid_base_, fel_base_;     // per trajectory: main_over_[i][0], main_over_[i][2]
   std::vector<CampaignResult> main_;           // per trajectory: pid, fuzzy_pid, fel
-  std::vector<AveragedCell> table1_, table2_;
+  std::vector<AveragedCell> table1_, table2_, table3_;
   std::vector<ConditionLevel> levels_;
   std::map<std::string, std::vector<double>> skipped_;  // gain sweeps: the levels not flown
   std::map<std::string, std::vector<RunRecord>> flights_;  // (configuration hash | campaign draws) -> runs 0..n-1

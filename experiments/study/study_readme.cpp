@@ -11,8 +11,11 @@ namespace {
 AveragedCell cell(const std::vector<AveragedCell>& t, std::size_t ch, std::size_t m) { return t[ch * 7 + m]; }
 
 // One stage's row of the tuning table.
-void stage_row(std::ostringstream& o, const TunedStage& st) {
-  o << "| " << st.name << " | " << st.result.search.evaluations << " | " << g4(st.result.train_start.cost) << " -> "
+void stage_row(std::ostringstream& o, const TunedStage& st, long budget) {
+  std::string stages;  // per search stage: algorithm evaluations (why it stopped)
+  for (const auto& sg : st.result.search.stages)
+    stages += (stages.empty() ? "" : "; ") + sg.algorithm + " " + std::to_string(sg.evaluations) + " (" + sg.stop_reason + ")";
+  o << "| " << st.name << " | " << st.result.search.evaluations << " of " << budget << " | " << stages << " | " << g4(st.result.train_start.cost) << " -> "
     << g4(st.result.train_best.cost) << " | " << g4(st.result.validation_start.cost) << " -> " << g4(st.result.validation_best.cost) << " |\n";
 }
 
@@ -118,12 +121,15 @@ void Study::readme_tuning(std::ostringstream& o) const {
   o << "   - then per trajectory (" << trajectory_list() << ") each attitude controller's own space with " << c_.tune.budget
     << " evaluations: `pid` (9 gains), `fuzzy_pid` (18 ranges and universes), `fel` (learning rates, output scale, output-layer "
        "initial range) with FEL's feedback gains = that trajectory's tuned PID.\n\n";
-  o << "| stage | evaluations | training cost start -> best | validation cost start -> best |\n|---|---|---|---|\n";
-  stage_row(o, position_);
+  o << "Evaluations used of each stage's cap, and per search stage why it stopped (MAXEVAL_REACHED: its share of the cap; "
+       "XTOL/FTOL_REACHED: converged before it; the counts differ between controllers where a stage stopped early):\n\n";
+  o << "| stage | evaluations | search stages: evaluations (stop reason) | training cost start -> best | validation cost start -> best |\n"
+       "|---|---|---|---|---|\n";
+  stage_row(o, position_, c_.tune.position_budget);
   for (std::size_t i = 0; i < traj_.size(); ++i) {
-    stage_row(o, pid_[i]);
-    stage_row(o, fuzzy_[i]);
-    stage_row(o, fel_[i]);
+    stage_row(o, pid_[i], c_.tune.budget);
+    stage_row(o, fuzzy_[i], c_.tune.budget);
+    stage_row(o, fel_[i], c_.tune.budget);
   }
 }
 
@@ -146,7 +152,17 @@ void Study::readme_verification(std::ostringstream& o) const {
        "gains scaled down, change; "
     << c_.conditions.runs << " held-out runs (the same seeds) per controller, trajectory and level; in (d) the PID and then FEL on it are "
        "re-tuned at each noise level with "
-    << c_.conditions.retune_budget << " evaluations each on the same training flights (at the paper's 0.1 the main tuning is used).\n";
+    << c_.conditions.retune_budget << " evaluations each on the same training flights (at the paper's 0.1 the main tuning is used). "
+    << "(f)-(k), issue 13: the attitude loop with something to learn: (f) an actuator lag, (g) an inertia error, (h) the disturbances "
+       "as torques, (i)-(j) K prior flights with FEL's weights carried over (learning on or frozen during the held-out flight; on the "
+       "plant with a " << num(c_.conditions.prior_actuator_lag) << " s lag and " << num(c_.conditions.prior_inertia_factor)
+    << "x inertia), (k) the D term's derivative source at each noise std (PID and FEL re-tuned in each cell with "
+    << c_.conditions.derivative_retune_budget << " evaluations on " << c_.conditions.derivative_train_seed_count
+    << " training seeds x the mass factors); " << c_.conditions.model_error_runs << " held-out runs per level ((i)-(j): "
+    << c_.conditions.prior_runs << "), gains tuned on the nominal plant; each level flown with two FEL arms against the same PID: "
+       "`tuned` (this study's FEL) and `learning` (fixed: H = " << c_.conditions.learning_hidden << ", eta = " << num(c_.conditions.learning_rate)
+    << ", output scale " << num(c_.conditions.learning_output_scale) << ", initial output weights " << num(c_.conditions.learning_init_output_range)
+    << "; the hyperparameters tests/test_fel.cpp shows to learn).\n";
   o << "5. **Figures** (`figures/`): per trajectory the paper's Figures 2-9 / 10-17 from held-out run " << c_.study.figure_run
     << " of every controller (path, positions, position errors, Euler angles, attitude errors, controls, metric bars with "
        "intervals, cumulative IAC); pid blue, fuzzy_pid orange, fel green.\n\n";
@@ -157,9 +173,13 @@ void Study::readme_findings(std::ostringstream& o) const {
   const Verdict v1 = verdict_of(table1_, c_.table1), v2 = verdict_of(table2_, c_.table2);
   o << "## Findings in plain words\n\n";
   readme_sentence(o, table1_, c_.table1, v1, "the PID it is built on (Table 1)");
+  o << "  " << per_trajectory_rmse(ControllerKind::kPid, ControllerKind::kFel) << "\n";
   plain(o, table1_, v1, "the PID", "+49.4 % to +98.3 %");
   readme_sentence(o, table2_, c_.table2, v2, "the fuzzy PID (Table 2)");
+  o << "  " << per_trajectory_rmse(ControllerKind::kFuzzyPid, ControllerKind::kFel) << "\n";
   plain(o, table2_, v2, "the fuzzy PID", "-21.6 % to +86.3 %");
+  readme_table3(o);
+  readme_fel_position(o);
 }
 
 void Study::readme_sentence(std::ostringstream& o, const std::vector<AveragedCell>& t, const PaperTable& p, const Verdict& v,
@@ -196,11 +216,13 @@ void Study::readme_conditions(std::ostringstream& o) const {
     for (std::size_t i = 0; i < ls.size(); ++i) {
       const Verdict v = verdict_of(ls[i]->cells, c_.table1);
       const AveragedCell r = cell(ls[i]->cells, 0, 0), p = cell(ls[i]->cells, 1, 0), y = cell(ls[i]->cells, 2, 0);
-      o << (i ? "; " : "") << "at " << num(ls[i]->level) << (ls[i]->note.empty() ? "" : " (" + ls[i]->note + ")") << " RMSE roll "
+      o << (i ? "; " : "") << "at " << ls[i]->label() << (ls[i]->note.empty() ? "" : " (" + ls[i]->note + ")")
+        << (ls[i]->fel_arm == "tuned" ? "" : " (" + ls[i]->fel_arm + " FEL)") << " RMSE roll "
         << pct(r.improvement_pct) << " " << interval(r.ci_low, r.ci_high) << ", pitch " << pct(p.improvement_pct) << " " << interval(p.ci_low, p.ci_high)
         << ", yaw " << pct(y.improvement_pct) << " " << interval(y.ci_low, y.ci_high) << " %, sign " << v.sign << "/18, opposite " << v.opposite
-        << ", size " << v.size << "/18, diverged PID " << ls[i]->pid_failures << " FEL " << ls[i]->fel_failures << " of " << ls[i]->runs;
-      const std::string tag = std::string(f.name) + " = " + num(ls[i]->level);
+        << ", size " << v.size << "/18, diverged PID " << ls[i]->pid_failures << " FEL " << ls[i]->fel_failures << " of " << ls[i]->runs
+        << ": **" << level_verdict(*ls[i]) << "**";
+      const std::string tag = std::string(f.name) + " = " + ls[i]->label() + (ls[i]->fel_arm == "tuned" ? "" : " (" + ls[i]->fel_arm + ")");
       if (v.sign >= c_.sign_cells_min && v.size >= c_.size_cells_min) both.push_back(tag);
       else if (v.sign >= c_.sign_cells_min) sign_only.push_back(tag);
     }
@@ -235,7 +257,7 @@ void Study::readme_best_condition(std::ostringstream& o) const {
     }
   }
   if (best)
-    o << "\nWhere FEL did best against the PID: " << best->factor << " = " << num(best->level) << ", with " << best_better
+    o << "\nWhere FEL did best against the PID: " << best->factor << " = " << best->label() << " (" << best->fel_arm << " FEL), with " << best_better
       << " of 18 error cells significantly better and a mean RMSE change over roll, pitch and yaw of " << pct(best_rmse) << " %.\n";
 }
 
@@ -246,7 +268,8 @@ void Study::readme_disagreement(std::ostringstream& o) const {
   o << "In Table 1 the paper's value lies outside our interval in " << 21 - (v1.size + v1.iac_size) << " of 21 cells, in Table 2 in "
     << 21 - (v2.size + v2.iac_size) << " of 21. Possible reasons, none of which we can check from the paper:\n\n"
     << "- **Gains.** The paper gives no PID, fuzzy or FEL parameters (\"finely tuned\"). Here every controller's free parameters come "
-       "from the same search with the same budget on the same training flights. A baseline that is tuned less carefully than the "
+       "from the same search with the same budget cap on the same training flights; a stage may stop before its cap (the evaluations "
+       "each used are in the tuning table above), so the evaluation counts can differ. A baseline that is tuned less carefully than the "
        "controller it is compared with makes any learning controller look better; condition (b) measures how much.\n"
     << "- **Noise handling.** The paper adds white noise of variance 0.01 (std 0.1 rad on the angles, 0.1 m on the position) and "
        "says nothing of filtering. Fed unfiltered at 100 Hz, the noise bounds the PID's derivative gain and FEL's useful learning "
@@ -255,12 +278,11 @@ void Study::readme_disagreement(std::ostringstream& o) const {
        "of times the AR.Drone's range and every flight diverges; the scale we add (`attitude.fel.output_scale`, tuned) is not in "
        "the paper.\n"
     << "- **Single runs.** The paper's tables come from one flight per trajectory, without intervals; ours are averages over "
-    << c_.verify.runs << " held-out runs with the weight change, disturbances and a mass spread. One flight can differ from the mean "
-       "by more than the effect.\n"
+    << c_.verify.runs << " held-out runs with the weight change, disturbances and a mass spread. " << per_flight_spread() << "\n"
     << "- **The spiral** is never defined in the paper (ours: a helix, see below), the square's size and timing neither; the paper's "
        "averages may be over different trajectories.\n"
     << "- **Disturbance units.** Eq. 45-47 carry no unit; read as torques, eq. 47 would exceed the yaw authority. We read them as "
-       "angular accelerations (assumed).\n\n";
+       "angular accelerations (assumed); condition (h) flies them as torques.\n\n";
 }
 
 // The values the paper leaves open (a table of data: where each comes from).
@@ -297,6 +319,7 @@ void Study::readme_files(std::ostringstream& o) const {
     << "| file | what |\n|---|---|\n"
     << "| `table1.csv`, `table1.md`, `table2.csv`, `table2.md` | the averaged tables (columns: docs/outputs.md, \"reproduce\") |\n"
     << "| `table1_by_trajectory.*`, `table2_by_trajectory.*` | per trajectory, BCa intervals and Wilcoxon p-values |\n"
+    << "| `table3.csv`, `table3.md` | the fuzzy PID against the PID (not in the paper) |\n"
     << "| `conditions.csv`, `conditions_by_trajectory.csv`, `conditions.md`, `conditions_*.png` | the conditions (factor, level) |\n"
     << "| `figures/<trajectory>_*.png` | the paper's Figures 2-17 per trajectory |\n"
     << "| `tuning/position/`, `tuning/<trajectory>/<controller>/` | history.csv, best.toml, report.md, convergence.png of every stage; "

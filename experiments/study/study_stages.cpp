@@ -27,7 +27,7 @@ std::string draws_key(const CampaignSettings& s) {
 }  // namespace
 
 TunedStage Study::tune_stage(const std::string& name, const std::string& dir, const fs::path& experiment, ControllerKind k,
-                             const std::string& space, long budget, const Overrides& base) {
+                             const std::string& space, long budget, const Overrides& base, const StageOptions& seeds) {
   check_stop();
   const auto t_start = std::chrono::steady_clock::now();
   label_ = step("tune " + name);
@@ -37,7 +37,7 @@ TunedStage Study::tune_stage(const std::string& name, const std::string& dir, co
   const Experiment ex = load_checked_experiment(experiment, list);
   TuneSettings t = read_tune_settings(ex);  // the objective of the experiment's [tune] section
   t.spaces = {space};
-  t.params.clear();
+  t.params = seeds.params;
   t.experiments.clear();
   t.algorithm = c_.tune.algorithm;
   t.local_algorithm = c_.tune.local_algorithm;
@@ -45,9 +45,9 @@ TunedStage Study::tune_stage(const std::string& name, const std::string& dir, co
   t.max_time_s = 0.0;  // a wall-clock stop would make the study depend on the machine
   t.seed = c_.tune.seed;
   t.train_seed_first = c_.tune.train_seed_first;
-  t.train_seed_count = c_.tune.train_seed_count;
+  t.train_seed_count = seeds.train > 0 ? seeds.train : c_.tune.train_seed_count;
   t.validation_seed_first = c_.tune.validation_seed_first;
-  t.validation_seed_count = c_.tune.validation_seed_count;
+  t.validation_seed_count = seeds.validation > 0 ? seeds.validation : c_.tune.validation_seed_count;
   t.mass_factors = c_.tune.mass_factors;
   TuneSetup setup = make_tune_setup(ex, t, list, {}, o_.threads);
   setup.problem.search.stop = o_.stop;
@@ -102,9 +102,30 @@ void Study::tune_all(const std::string& position_name) {
     const fs::path& f = c_.study.experiments[i];
     const std::string d = "tuning/" + traj_[i] + "/";
     pid_.push_back(tune_stage(traj_[i] + " pid", d + "pid", f, ControllerKind::kPid, "pid", c_.tune.budget, pos_));
-    fuzzy_.push_back(tune_stage(traj_[i] + " fuzzy_pid", d + "fuzzy_pid", f, ControllerKind::kFuzzyPid, "fuzzy_pid", c_.tune.budget, pos_));
+    StageOptions fuzzy;
+    if (c_.tune.fuzzy_near_pid) fuzzy.params = fuzzy_near_pid(pid_.back().best);
+    fuzzy_.push_back(tune_stage(traj_[i] + " fuzzy_pid", d + "fuzzy_pid", f, ControllerKind::kFuzzyPid, "fuzzy_pid", c_.tune.budget, pos_, fuzzy));
     fel_.push_back(tune_stage(traj_[i] + " fel", d + "fel", f, ControllerKind::kFel, "fel", c_.tune.budget, merged(pos_, pid_[i].tuned)));
   }
+}
+
+// Zhao's fuzzy PID started at the fuzzy controller closest to the tuned PID (issue 13 §3): per
+// axis, with the PID's kp and kd, Kp in [kp (1 - s), kp (1 + s)] and Kd in [kd (1 - s), kd (1 + s)]
+// at the start (s = fuzzy_start_spread), so the scheduled gains stay within s of the PID's
+// whatever the rules say; the box lets the search widen them to [kp / b, kp] x [kp, b kp] (b =
+// fuzzy_box). Ki is not free in Zhao's scheme (Ki = Kp^2 / (alpha Kd)): the PID's ki is not matched.
+std::vector<ParamSetting> Study::fuzzy_near_pid(const Scenario& pid) const {
+  const double s = c_.tune.fuzzy_start_spread, b = c_.tune.fuzzy_box;
+  std::vector<ParamSetting> out;
+  for (const char* axis : {"phi", "theta", "psi"})
+    for (const char* g : {"kp", "kd"}) {
+      const double v = get_number(pid, parse_key_ref(std::string("attitude.pid.") + axis + "." + g));
+      const std::string k = std::string("attitude.fuzzy_pid.") + axis + "." + g;
+      const std::string origin = "paper.toml [tune] fuzzy_near_pid";
+      out.push_back({k + "_min", v / b, v * (1.0 - 0.5 * s), v * (1.0 - s), std::nullopt, origin});
+      out.push_back({k + "_max", v * (1.0 + 0.5 * s), v * b, v * (1.0 + s), std::nullopt, origin});
+    }
+  return out;
 }
 
 // Step 2: the main campaign of every trajectory (all three controllers) and the override files.
@@ -133,7 +154,7 @@ void Study::write_params_files(std::size_t i) {
 }
 
 CampaignResult Study::campaign(const std::string& name, const std::string& dir, std::size_t traj, const std::vector<ControllerKind>& kinds,
-                               const std::vector<Overrides>& overrides, long runs, bool runs_csv) {
+                               const std::vector<Overrides>& overrides, long runs, bool runs_csv, const PriorFlights& prior) {
   check_stop();
   const auto t_start = std::chrono::steady_clock::now();
   label_ = step("verify " + name);
@@ -142,7 +163,7 @@ CampaignResult Study::campaign(const std::string& name, const std::string& dir, 
   cr.dir = dir;
   cr.trajectory = traj_[traj];
   cr.runs = runs;
-  campaign_setup(cr, traj, kinds, overrides);
+  campaign_setup(cr, traj, kinds, overrides, prior);
   const std::vector<std::string> keys = fly_or_reuse(cr);
   campaign_outputs(cr, keys, runs_csv);
   log_campaign(cr, traj, overrides, runs_csv, t_start);
@@ -152,7 +173,7 @@ CampaignResult Study::campaign(const std::string& name, const std::string& dir, 
 // The campaign's experiments (one per controller, its overrides and experiment.controller) and
 // settings: the study's runs, seed, mass draws, confidence and bootstrap; both interval kinds.
 void Study::campaign_setup(CampaignResult& cr, std::size_t traj, const std::vector<ControllerKind>& kinds,
-                           const std::vector<Overrides>& overrides) {
+                           const std::vector<Overrides>& overrides, const PriorFlights& prior) {
   const long runs = cr.runs;
   VerifySetup& s = cr.setup;
   for (std::size_t j = 0; j < kinds.size(); ++j) {
@@ -173,6 +194,7 @@ void Study::campaign_setup(CampaignResult& cr, std::size_t traj, const std::vect
   cs.batch = c_.verify.batch;
   cs.until_halfwidth = 0.0;
   cs.max_runs = 0;
+  cs.prior = prior;
   std::string err;
   if (!cs.IsValid(&err)) throw ConfigError(cr.name + ": verify: " + err);
   s.params_for.assign(kinds.size(), {});
@@ -192,7 +214,11 @@ std::vector<std::string> Study::fly_or_reuse(const CampaignResult& cr) {
   std::vector<ControllerKind> missing;
   std::vector<Scenario> missing_bases;
   for (std::size_t j = 0; j < kinds.size(); ++j) {
-    keys.push_back(s.experiments[j].config_sha256 + "|" + dk);
+    // Prior flights change FEL's held-out flight only (verification/prior_flights.h).
+    const std::string prior = kinds[j] == ControllerKind::kFel && (cs.prior.count > 0 || cs.prior.learning != PriorLearning::kOn)
+                                  ? ";prior=" + std::to_string(cs.prior.count) + "," + std::string(to_string(cs.prior.learning))
+                                  : "";
+    keys.push_back(s.experiments[j].config_sha256 + "|" + dk + prior);
     const auto it = flights_.find(keys.back());
     if (it != flights_.end() && static_cast<long>(it->second.size()) >= runs) {
       done_ += runs * flight_units(kinds[j]);
@@ -276,6 +302,7 @@ void Study::log_campaign(const CampaignResult& cr, std::size_t traj, const std::
   m["runs"] = cr.runs;
   m["campaign_seed"] = cs.seed;
   m["mass"] = cs.mass.describe();
+  m["prior_flights"] = prior_flights_text(cs.prior);
   nlohmann::json ctrls = nlohmann::json::array();
   for (std::size_t j = 0; j < kinds.size(); ++j)
     ctrls.push_back({{"controller", ctrl(kinds[j])},

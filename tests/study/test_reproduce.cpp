@@ -211,7 +211,8 @@ void check_files(const QuickRuns& q) {
   const fs::path o = q.dir / "t1";
   for (const char* f : {"README.md", "manifest.json", "table1.csv", "table1.md", "table2.csv", "table2.md", "table1_by_trajectory.csv",
                         "table1_by_trajectory.md", "table2_by_trajectory.csv", "table2_by_trajectory.md", "conditions.csv",
-                        "conditions_by_trajectory.csv", "conditions.md", "tuning/position/history.csv", "tuning/position/best.toml"})
+                        "conditions_by_trajectory.csv", "conditions.md", "tuning/position/history.csv", "tuning/position/best.toml",
+                        "table3.csv", "table3.md"})
     EXPECT_TRUE(fs::is_regular_file(o / f)) << f;
   for (const char* t : {"conical", "square", "spiral"}) {
     for (const char* f : {"runs.csv", "summary.csv", "comparison.csv"})
@@ -370,23 +371,46 @@ void check_tables(const QuickRuns& q) {
   levels += c.conditions.gain_scales.size() - (not_flown.contains("pid_gain_scale") ? not_flown["pid_gain_scale"].size() : 0);
   levels += c.conditions.shipped_gain_scales.size() -
             (not_flown.contains("shipped_pid_gain_scale") ? not_flown["shipped_pid_gain_scale"].size() : 0);
+  // (f)-(k): every level twice (fel_arm tuned, learning).
+  const auto& k = c.conditions;
+  levels += 2 * (k.actuator_lags.size() + k.inertia_factors.size() + k.disturbance_units.size() + 2 * k.prior_flight_counts.size() +
+                 k.derivative_sources.size() * k.derivative_noise_levels.size());
   EXPECT_EQ(cond.size(), 1 + 21 * levels);
+  EXPECT_EQ(cond[0].back(), "fel_arm");
   // An averaged improvement is finite when every trajectory has at least 2 pairs (a trajectory
-  // whose runs all fail, e.g. below divergence.min_altitude at a halved PID gain, makes it nan).
+  // whose runs all fail, e.g. below divergence.min_altitude at a halved PID gain, makes it nan);
+  // per FEL arm (the last column), since both arms share factor and level.
   std::map<std::string, long> min_pairs;
   for (const auto& r : read_csv(o / "conditions_by_trajectory.csv")) {
     if (r[0] == "factor") continue;
-    const std::string key = r[0] + "," + r[1] + "," + r[3] + "," + r[4];
+    const std::string key = r[0] + "," + r[1] + "," + r[3] + "," + r[4] + "," + r.back();
     const long n = std::stol(r[5]);
     min_pairs[key] = min_pairs.count(key) ? std::min(min_pairs[key], n) : n;
   }
+  std::map<std::string, std::set<std::string>> arms;
   for (std::size_t i = 1; i < cond.size(); ++i) {
     factors.insert(cond[i][0]);
-    if (min_pairs.at(cond[i][0] + "," + cond[i][1] + "," + cond[i][2] + "," + cond[i][3]) >= 2) {
+    arms[cond[i][0]].insert(cond[i].back());
+    if (min_pairs.at(cond[i][0] + "," + cond[i][1] + "," + cond[i][2] + "," + cond[i][3] + "," + cond[i].back()) >= 2) {
       EXPECT_TRUE(all_finite(cond[i], 5, 7)) << "conditions.csv row " << i;
     }
   }
-  EXPECT_EQ(factors, (std::set<std::string>{"noise_std", "pid_gain_scale", "fel_learning_rate_scale", "retuned_noise_std", "shipped_pid_gain_scale"}));
+  EXPECT_EQ(factors, (std::set<std::string>{"noise_std", "pid_gain_scale", "fel_learning_rate_scale", "retuned_noise_std", "shipped_pid_gain_scale",
+                                            "actuator_lag", "inertia_factor", "disturbance_unit", "prior_flights_on", "prior_flights_frozen",
+                                            "derivative_source"}));
+  EXPECT_EQ(arms["noise_std"], (std::set<std::string>{"tuned"}));
+  for (const char* f : {"actuator_lag", "inertia_factor", "disturbance_unit", "prior_flights_on", "prior_flights_frozen", "derivative_source"})
+    EXPECT_EQ(arms[f], (std::set<std::string>{"tuned", "learning"})) << f;
+  // Table 3: the fuzzy PID against the PID, 21 cells with intervals around the estimate.
+  const auto t3 = read_csv(o / "table3.csv");
+  ASSERT_EQ(t3.size(), 22u);
+  EXPECT_EQ(t3[0], (std::vector<std::string>{"channel", "metric", "improvement_pct", "ci_low", "ci_high"}));
+  for (std::size_t i = 1; i < t3.size(); ++i) {
+    ASSERT_EQ(t3[i].size(), 5u);
+    EXPECT_TRUE(all_finite(t3[i], 2, 4)) << "table3.csv row " << i;
+    EXPECT_LE(std::stod(t3[i][3]), std::stod(t3[i][2]));
+    EXPECT_LE(std::stod(t3[i][2]), std::stod(t3[i][4]));
+  }
   // The README shows Table 1 and the conditions' findings.
   const std::string readme = slurp(o / "README.md");
   for (const char* s : {"Table 1", "Table 2", "When does FEL win", "reproduced in sign and size", "Values the paper leaves open", "Quick mode"})
