@@ -24,6 +24,22 @@ std::string draws_key(const CampaignSettings& s) {
   return k;
 }
 
+// A space key whose experiment value lies outside its search box (the shipped FEL learning rates
+// after the normalised step: 2.5e-8 against the box [1e-4, 1]) starts at the nearest point of the
+// box instead of refusing the stage; keys given explicitly keep their own start.
+void add_clamped_starts(const std::string& space, const Scenario& s, std::vector<ParamSetting>& params) {
+  const NamedSpace* sp = find_space(space);
+  if (!sp) return;
+  for (const auto& k : sp->keys) {
+    if (std::any_of(params.begin(), params.end(), [&](const ParamSetting& p) { return p.key == k; })) continue;
+    const KeyRef ref = parse_key_ref(k);
+    if (!ref.spec->tune) continue;
+    const double v = get_number(s, ref), lo = ref.spec->tune->lo, hi = ref.spec->tune->hi;
+    if (v >= lo && v <= hi) continue;
+    params.push_back({k, std::nullopt, std::nullopt, std::clamp(v, lo, hi), std::nullopt, "reproduce: the experiment's value clamped into the box"});
+  }
+}
+
 }  // namespace
 
 TunedStage Study::tune_stage(const std::string& name, const std::string& dir, const fs::path& experiment, ControllerKind k,
@@ -38,6 +54,7 @@ TunedStage Study::tune_stage(const std::string& name, const std::string& dir, co
   TuneSettings t = read_tune_settings(ex);  // the objective of the experiment's [tune] section
   t.spaces = {space};
   t.params = seeds.params;
+  add_clamped_starts(space, ex.scenario, t.params);
   t.experiments.clear();
   t.algorithm = c_.tune.algorithm;
   t.local_algorithm = c_.tune.local_algorithm;

@@ -58,7 +58,10 @@ bool same_weights(const std::array<FelWeights, 3>& a, const std::array<FelWeight
 
 void expect_same_metrics(const Metrics& a, const Metrics& b, const std::string& what) {
   for (int c = 0; c < kNumChannels; ++c)
-    for (int m = 0; m < 7; ++m) EXPECT_EQ(a.channel[c][m], b.channel[c][m]) << what << " channel " << c << " metric " << m;
+    for (int m = 0; m < 7; ++m) {
+      const double x = a.channel[c][m], y = b.channel[c][m];  // x, y have no IAC (NaN in both)
+      if (!(std::isnan(x) && std::isnan(y))) EXPECT_EQ(x, y) << what << " channel " << c << " metric " << m;
+    }
 }
 
 TEST(PriorFlights, SeedsComeFromTheirOwnStream) {
