@@ -120,7 +120,7 @@ void Study::plan() {
     }
   const long model_error = plan_model_error();
   // Steps: the tuning stages, one campaign per trajectory and level, the figures, the conditions' outputs.
-  stages_ = static_cast<int>(1 + 3 * T + 2 * T * retuned + T + levels * T + model_error + 2);
+  stages_ = static_cast<int>(1 + 3 * T + (c_.tune.fuzzy_near_pid ? T : 0) + 2 * T * retuned + T + levels * T + model_error + 2);
 }
 
 }  // namespace study_detail

@@ -281,6 +281,8 @@ class Study {
   void derivative_conditions();
   Overrides learning_arm() const;
   std::vector<ParamSetting> fuzzy_near_pid(const Scenario& pid) const;  // study_stages.cpp
+  StageOptions fuzzy_start(std::size_t traj, const fs::path& file);
+  static std::string ki_ratio(const Scenario& pid);
   Overrides lag(double time_constant) const;
   Overrides inertia(std::size_t traj, double factor) const;
   void table3();
@@ -340,6 +342,7 @@ class Study {
   TunedStage position_;
   Overrides pos_;                    // the tuned k1..k6
   std::vector<TunedStage> pid_, fuzzy_, fel_;  // per trajectory
+  std::vector<std::string> fuzzy_start_;       // per trajectory: where the fuzzy search started, and why
   std::vector<std::vector<Overrides>> main_over_;  // per trajectory: pid, fuzzy_pid, fel's complete overrides
   std::vector<Overrides> pid_base_, fel_base_;     // per trajectory: main_over_[i][0], main_over_[i][2]
   std::vector<CampaignResult> main_;           // per trajectory: pid, fuzzy_pid, fel

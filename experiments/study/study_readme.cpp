@@ -131,6 +131,10 @@ void Study::readme_tuning(std::ostringstream& o) const {
     stage_row(o, fuzzy_[i], c_.tune.budget);
     stage_row(o, fel_[i], c_.tune.budget);
   }
+  o << "\nWhere the fuzzy PID's search started (issue 13: at the fuzzy PID closest to the tuned PID, its Kp and Kd ranges the PID's "
+       "kp, kd +- "
+    << num(100 * c_.tune.fuzzy_start_spread) << " %, when that flies; probed by a one-evaluation stage `tuning/<trajectory>/fuzzy_pid-near_pid_probe/`):\n\n";
+  for (std::size_t i = 0; i < traj_.size() && i < fuzzy_start_.size(); ++i) o << "- " << traj_[i] << ": " << fuzzy_start_[i] << ".\n";
 }
 
 // 2.-5. Verification, the tables' method, the conditions, the figures.

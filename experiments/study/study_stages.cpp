@@ -119,8 +119,7 @@ void Study::tune_all(const std::string& position_name) {
     const fs::path& f = c_.study.experiments[i];
     const std::string d = "tuning/" + traj_[i] + "/";
     pid_.push_back(tune_stage(traj_[i] + " pid", d + "pid", f, ControllerKind::kPid, "pid", c_.tune.budget, pos_));
-    StageOptions fuzzy;
-    if (c_.tune.fuzzy_near_pid) fuzzy.params = fuzzy_near_pid(pid_.back().best);
+    const StageOptions fuzzy = fuzzy_start(i, f);
     fuzzy_.push_back(tune_stage(traj_[i] + " fuzzy_pid", d + "fuzzy_pid", f, ControllerKind::kFuzzyPid, "fuzzy_pid", c_.tune.budget, pos_, fuzzy));
     fel_.push_back(tune_stage(traj_[i] + " fel", d + "fel", f, ControllerKind::kFel, "fel", c_.tune.budget, merged(pos_, pid_[i].tuned)));
   }
@@ -143,6 +142,41 @@ std::vector<ParamSetting> Study::fuzzy_near_pid(const Scenario& pid) const {
       out.push_back({k + "_max", v * (1.0 + 0.5 * s), v * b, v * (1.0 + s), std::nullopt, origin});
     }
   return out;
+}
+
+// The fuzzy stage's start (issue 13 §3): the fuzzy PID closest to trajectory i's tuned PID when it
+// flies, probed first as a one-evaluation stage (its start only); when any of its training flights
+// diverges, the experiment file's values as before. fuzzy_start_[i] says which and why.
+StageOptions Study::fuzzy_start(std::size_t i, const fs::path& file) {
+  StageOptions o;
+  if (!c_.tune.fuzzy_near_pid) {
+    fuzzy_start_.push_back("the experiment file's values ([tune] fuzzy_near_pid = false)");
+    return o;
+  }
+  o.params = fuzzy_near_pid(pid_[i].best);
+  const TunedStage probe = tune_stage(traj_[i] + " fuzzy_pid near-PID start (probe)", "tuning/" + traj_[i] + "/fuzzy_pid-near_pid_probe", file,
+                                      ControllerKind::kFuzzyPid, "fuzzy_pid", 1, pos_, o);
+  const SetScore& s = probe.result.train_start;
+  if (s.n_diverged == 0) {
+    fuzzy_start_.push_back("the fuzzy PID closest to the tuned PID (training cost " + g4(s.cost) + ", PID " + g4(pid_[i].result.train_best.cost) + ")");
+    return o;
+  }
+  fuzzy_start_.push_back("the experiment file's values: the fuzzy PID closest to the tuned PID diverged in " + std::to_string(s.n_diverged) +
+                         " training flights (Zhao's Ki = Kp^2 / (alpha Kd) is not free: at the PID's kp, kd it is " + ki_ratio(pid_[i].best) +
+                         " the PID's ki)");
+  o.params.clear();
+  return o;
+}
+
+// "a..b x" per axis: Zhao's Ki = kp^2 / (alpha kd), alpha in [2, 5], over the PID's ki.
+std::string Study::ki_ratio(const Scenario& pid) {
+  std::string s;
+  for (const char* axis : {"phi", "theta", "psi"}) {
+    auto g = [&](const char* k) { return get_number(pid, parse_key_ref(std::string("attitude.pid.") + axis + "." + k)); };
+    const double r = g("kp") * g("kp") / g("kd") / g("ki");
+    s += (s.empty() ? "" : ", ") + std::string(axis) + " " + g4(r / 5.0) + ".." + g4(r / 2.0) + "x";
+  }
+  return s;
 }
 
 // Step 2: the main campaign of every trajectory (all three controllers) and the override files.
