@@ -8,12 +8,14 @@
 //      every stage starts from the values in the experiment files;
 //   2. verify every controller on held-out seeds with common random numbers (verify's campaign:
 //      run i flies seed derive_seed(S, i); no run seed equals a training or validation seed);
-//   3. Tables 1 and 2: FEL against PID and against fuzzy PID, each cell the average over the
+//   3. Tables 1 and 2: FEL against PID and against fuzzy PID (Table 3: fuzzy PID against PID), each cell the average over the
 //      trajectories of the paired improvement 100 (1 - mean(candidate) / mean(baseline)) with a
 //      percentile interval from a joint paired bootstrap (averaged_improvement below);
 //   4. conditions: FEL's paired improvement over the same PID against the noise std, a scaled
 //      baseline PID, FEL's learning rate, the noise std with both re-tuned, and the experiment
-//      files' hand-set gains scaled;
+//      files' hand-set gains scaled; and (issue 13) an actuator lag, an inertia error, the
+//      disturbance reading, K prior flights (learning on, frozen) and the derivative source, each
+//      level with two FEL arms (tuned, learning);
 //   5. the paper's figures per trajectory from the first held-out flight of every controller;
 //   6. README.md, manifest.json.
 // The configuration (experiment files, budgets, seeds, run counts, condition levels, quick-mode

@@ -1,7 +1,7 @@
 // The conditions (step 4): FEL against the same PID as (a) the noise, (b) the tuned PID's gains
 // scaled down, (c) FEL's learning rate, (d) the noise with both re-tuned, (e) the experiment files'
-// hand-set gains scaled down, change; conditions.csv, conditions_by_trajectory.csv, conditions.md
-// and a figure per factor.
+// hand-set gains scaled down, change ((f)-(k): study_model_error.cpp); conditions.csv,
+// conditions_by_trajectory.csv, conditions.md and a figure per factor.
 #include <sstream>
 
 #include "experiments/io/output.h"

@@ -378,11 +378,14 @@ void check_tables(const QuickRuns& q) {
   EXPECT_EQ(cond.size(), 1 + 21 * levels);
   EXPECT_EQ(cond[0].back(), "fel_arm");
   // An averaged improvement is finite when every trajectory has at least 2 pairs (a trajectory
-  // whose runs all fail, e.g. below divergence.min_altitude at a halved PID gain, makes it nan);
-  // per FEL arm (the last column), since both arms share factor and level.
-  std::map<std::string, long> min_pairs;
-  for (const auto& r : read_csv(o / "conditions_by_trajectory.csv")) {
-    if (r[0] == "factor") continue;
+  // whose runs all fail, e.g. below divergence.min_altitude at a halved PID gain, makes it nan;
+  // reproduce.h); per FEL arm (the last column), since both arms share factor and level.
+  const auto by_t = read_csv(o / "conditions_by_trajectory.csv");
+  ASSERT_GE(by_t.size(), 2u);
+  EXPECT_EQ(by_t[0].back(), "fel_arm");
+  std::map<std::string, long> min_pairs;  // factor,level,channel,metric,arm -> fewest pairs of a trajectory
+  for (std::size_t i = 1; i < by_t.size(); ++i) {
+    const auto& r = by_t[i];
     const std::string key = r[0] + "," + r[1] + "," + r[3] + "," + r[4] + "," + r.back();
     const long n = std::stol(r[5]);
     min_pairs[key] = min_pairs.count(key) ? std::min(min_pairs[key], n) : n;
@@ -413,7 +416,8 @@ void check_tables(const QuickRuns& q) {
   }
   // The README shows Table 1 and the conditions' findings.
   const std::string readme = slurp(o / "README.md");
-  for (const char* s : {"Table 1", "Table 2", "When does FEL win", "reproduced in sign and size", "Values the paper leaves open", "Quick mode"})
+  for (const char* s : {"Table 1", "Table 2", "When does FEL win", "reproduced in sign and size", "Values the paper leaves open", "Quick mode",
+                        "Table 3", "Where the fuzzy PID's search started", "Position channels", "Per trajectory (RMSE", "learning FEL"})
     EXPECT_NE(readme.find(s), std::string::npos) << s;
 }
 
