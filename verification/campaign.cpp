@@ -112,6 +112,7 @@ Scenario run_scenario(const CampaignSettings& c, const Scenario& base, const Run
   s.noise.position_std_m *= c.noise_scale;
   s.noise.attitude_std_rad *= c.noise_scale;
   s.noise.velocity_std_mps *= c.noise_scale;
+  s.noise.rate_std_radps *= c.noise_scale;
   s.disturbances_enabled = base.disturbances_enabled && c.disturbances;
   return s;
 }

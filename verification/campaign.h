@@ -55,7 +55,7 @@ struct CampaignSettings {
   MassDistribution mass{};
   TimeDistribution weight_change_time{};
   bool noise = true;                    // measurement noise on/off
-  double noise_scale = 1.0;             // multiplies the experiment's noise stds
+  double noise_scale = 1.0;             // multiplies the experiment's noise stds (position, attitude, velocity, gyro rate)
   bool disturbances = true;
   double confidence = 0.95;
   CiMethod ci = CiMethod::kBoth;

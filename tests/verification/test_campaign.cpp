@@ -128,6 +128,7 @@ TEST(CampaignDraws, RunScenarioAppliesTheDrawAndTheCampaignsSwitches) {
   base.noise.position_std_m = 0.1;
   base.noise.attitude_std_rad = 0.2;
   base.noise.velocity_std_mps = 0.4;
+  base.noise.rate_std_radps = 0.8;  // the gyro's rate noise (noise.rate_std) scales like the others
   const RunDraw d{3, 123456789, 1.07, 4.5};
   Scenario s = run_scenario(c, base, d);
   EXPECT_EQ(s.seed, 123456789u);
@@ -136,6 +137,7 @@ TEST(CampaignDraws, RunScenarioAppliesTheDrawAndTheCampaignsSwitches) {
   EXPECT_EQ(s.noise.position_std_m, 0.05);
   EXPECT_EQ(s.noise.attitude_std_rad, 0.1);
   EXPECT_EQ(s.noise.velocity_std_mps, 0.2);
+  EXPECT_EQ(s.noise.rate_std_radps, 0.4);
   EXPECT_TRUE(s.noise.enabled);
   EXPECT_TRUE(s.disturbances_enabled);
   // A switch is on only when both the experiment and the campaign have it on.
