@@ -60,7 +60,9 @@ void expect_same_metrics(const Metrics& a, const Metrics& b, const std::string& 
   for (int c = 0; c < kNumChannels; ++c)
     for (int m = 0; m < 7; ++m) {
       const double x = a.channel[c][m], y = b.channel[c][m];  // x, y have no IAC (NaN in both)
-      if (!(std::isnan(x) && std::isnan(y))) EXPECT_EQ(x, y) << what << " channel " << c << " metric " << m;
+      if (!(std::isnan(x) && std::isnan(y))) {
+        EXPECT_EQ(x, y) << what << " channel " << c << " metric " << m;
+      }
     }
 }
 
