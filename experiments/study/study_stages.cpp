@@ -24,10 +24,26 @@ std::string draws_key(const CampaignSettings& s) {
   return k;
 }
 
+// A space key whose experiment value lies outside its search box (the shipped FEL learning rates
+// after the normalised step: 2.5e-8 against the box [1e-4, 1]) starts at the nearest point of the
+// box instead of refusing the stage; keys given explicitly keep their own start.
+void add_clamped_starts(const std::string& space, const Scenario& s, std::vector<ParamSetting>& params) {
+  const NamedSpace* sp = find_space(space);
+  if (!sp) return;
+  for (const auto& k : sp->keys) {
+    if (std::any_of(params.begin(), params.end(), [&](const ParamSetting& p) { return p.key == k; })) continue;
+    const KeyRef ref = parse_key_ref(k);
+    if (!ref.spec->tune) continue;
+    const double v = get_number(s, ref), lo = ref.spec->tune->lo, hi = ref.spec->tune->hi;
+    if (v >= lo && v <= hi) continue;
+    params.push_back({k, std::nullopt, std::nullopt, std::clamp(v, lo, hi), std::nullopt, "reproduce: the experiment's value clamped into the box"});
+  }
+}
+
 }  // namespace
 
 TunedStage Study::tune_stage(const std::string& name, const std::string& dir, const fs::path& experiment, ControllerKind k,
-                             const std::string& space, long budget, const Overrides& base) {
+                             const std::string& space, long budget, const Overrides& base, const StageOptions& seeds) {
   check_stop();
   const auto t_start = std::chrono::steady_clock::now();
   label_ = step("tune " + name);
@@ -37,7 +53,8 @@ TunedStage Study::tune_stage(const std::string& name, const std::string& dir, co
   const Experiment ex = load_checked_experiment(experiment, list);
   TuneSettings t = read_tune_settings(ex);  // the objective of the experiment's [tune] section
   t.spaces = {space};
-  t.params.clear();
+  t.params = seeds.params;
+  add_clamped_starts(space, ex.scenario, t.params);
   t.experiments.clear();
   t.algorithm = c_.tune.algorithm;
   t.local_algorithm = c_.tune.local_algorithm;
@@ -45,9 +62,9 @@ TunedStage Study::tune_stage(const std::string& name, const std::string& dir, co
   t.max_time_s = 0.0;  // a wall-clock stop would make the study depend on the machine
   t.seed = c_.tune.seed;
   t.train_seed_first = c_.tune.train_seed_first;
-  t.train_seed_count = c_.tune.train_seed_count;
+  t.train_seed_count = seeds.train > 0 ? seeds.train : c_.tune.train_seed_count;
   t.validation_seed_first = c_.tune.validation_seed_first;
-  t.validation_seed_count = c_.tune.validation_seed_count;
+  t.validation_seed_count = seeds.validation > 0 ? seeds.validation : c_.tune.validation_seed_count;
   t.mass_factors = c_.tune.mass_factors;
   TuneSetup setup = make_tune_setup(ex, t, list, {}, o_.threads);
   setup.problem.search.stop = o_.stop;
@@ -102,9 +119,64 @@ void Study::tune_all(const std::string& position_name) {
     const fs::path& f = c_.study.experiments[i];
     const std::string d = "tuning/" + traj_[i] + "/";
     pid_.push_back(tune_stage(traj_[i] + " pid", d + "pid", f, ControllerKind::kPid, "pid", c_.tune.budget, pos_));
-    fuzzy_.push_back(tune_stage(traj_[i] + " fuzzy_pid", d + "fuzzy_pid", f, ControllerKind::kFuzzyPid, "fuzzy_pid", c_.tune.budget, pos_));
+    const StageOptions fuzzy = fuzzy_start(i, f);
+    fuzzy_.push_back(tune_stage(traj_[i] + " fuzzy_pid", d + "fuzzy_pid", f, ControllerKind::kFuzzyPid, "fuzzy_pid", c_.tune.budget, pos_, fuzzy));
     fel_.push_back(tune_stage(traj_[i] + " fel", d + "fel", f, ControllerKind::kFel, "fel", c_.tune.budget, merged(pos_, pid_[i].tuned)));
   }
+}
+
+// Zhao's fuzzy PID started at the fuzzy controller closest to the tuned PID (issue 13 §3): per
+// axis, with the PID's kp and kd, Kp in [kp (1 - s), kp (1 + s)] and Kd in [kd (1 - s), kd (1 + s)]
+// at the start (s = fuzzy_start_spread), so the scheduled gains stay within s of the PID's
+// whatever the rules say; the box lets the search widen them to [kp / b, kp] x [kp, b kp] (b =
+// fuzzy_box). Ki is not free in Zhao's scheme (Ki = Kp^2 / (alpha Kd)): the PID's ki is not matched.
+std::vector<ParamSetting> Study::fuzzy_near_pid(const Scenario& pid) const {
+  const double s = c_.tune.fuzzy_start_spread, b = c_.tune.fuzzy_box;
+  std::vector<ParamSetting> out;
+  for (const char* axis : {"phi", "theta", "psi"})
+    for (const char* g : {"kp", "kd"}) {
+      const double v = get_number(pid, parse_key_ref(std::string("attitude.pid.") + axis + "." + g));
+      const std::string k = std::string("attitude.fuzzy_pid.") + axis + "." + g;
+      const std::string origin = "paper.toml [tune] fuzzy_near_pid";
+      out.push_back({k + "_min", v / b, v * (1.0 - 0.5 * s), v * (1.0 - s), std::nullopt, origin});
+      out.push_back({k + "_max", v * (1.0 + 0.5 * s), v * b, v * (1.0 + s), std::nullopt, origin});
+    }
+  return out;
+}
+
+// The fuzzy stage's start (issue 13 §3): the fuzzy PID closest to trajectory i's tuned PID when it
+// flies, probed first as a one-evaluation stage (its start only); when any of its training flights
+// diverges, the experiment file's values as before. fuzzy_start_[i] says which and why.
+StageOptions Study::fuzzy_start(std::size_t i, const fs::path& file) {
+  StageOptions o;
+  if (!c_.tune.fuzzy_near_pid) {
+    fuzzy_start_.push_back("the experiment file's values ([tune] fuzzy_near_pid = false)");
+    return o;
+  }
+  o.params = fuzzy_near_pid(pid_[i].best);
+  const TunedStage probe = tune_stage(traj_[i] + " fuzzy_pid near-PID start (probe)", "tuning/" + traj_[i] + "/fuzzy_pid-near_pid_probe", file,
+                                      ControllerKind::kFuzzyPid, "fuzzy_pid", 1, pos_, o);
+  const SetScore& s = probe.result.train_start;
+  if (s.n_diverged == 0) {
+    fuzzy_start_.push_back("the fuzzy PID closest to the tuned PID (training cost " + g4(s.cost) + ", PID " + g4(pid_[i].result.train_best.cost) + ")");
+    return o;
+  }
+  fuzzy_start_.push_back("the experiment file's values: the fuzzy PID closest to the tuned PID diverged in " + std::to_string(s.n_diverged) +
+                         " training flights (Zhao's Ki = Kp^2 / (alpha Kd) is not free: at the PID's kp, kd it is " + ki_ratio(pid_[i].best) +
+                         " the PID's ki)");
+  o.params.clear();
+  return o;
+}
+
+// "a..b x" per axis: Zhao's Ki = kp^2 / (alpha kd), alpha in [2, 5], over the PID's ki.
+std::string Study::ki_ratio(const Scenario& pid) {
+  std::string s;
+  for (const char* axis : {"phi", "theta", "psi"}) {
+    auto g = [&](const char* k) { return get_number(pid, parse_key_ref(std::string("attitude.pid.") + axis + "." + k)); };
+    const double r = g("kp") * g("kp") / g("kd") / g("ki");
+    s += (s.empty() ? "" : ", ") + std::string(axis) + " " + g4(r / 5.0) + ".." + g4(r / 2.0) + "x";
+  }
+  return s;
 }
 
 // Step 2: the main campaign of every trajectory (all three controllers) and the override files.
@@ -133,7 +205,7 @@ void Study::write_params_files(std::size_t i) {
 }
 
 CampaignResult Study::campaign(const std::string& name, const std::string& dir, std::size_t traj, const std::vector<ControllerKind>& kinds,
-                               const std::vector<Overrides>& overrides, long runs, bool runs_csv) {
+                               const std::vector<Overrides>& overrides, long runs, bool runs_csv, const PriorFlights& prior) {
   check_stop();
   const auto t_start = std::chrono::steady_clock::now();
   label_ = step("verify " + name);
@@ -142,7 +214,7 @@ CampaignResult Study::campaign(const std::string& name, const std::string& dir, 
   cr.dir = dir;
   cr.trajectory = traj_[traj];
   cr.runs = runs;
-  campaign_setup(cr, traj, kinds, overrides);
+  campaign_setup(cr, traj, kinds, overrides, prior);
   const std::vector<std::string> keys = fly_or_reuse(cr);
   campaign_outputs(cr, keys, runs_csv);
   log_campaign(cr, traj, overrides, runs_csv, t_start);
@@ -152,7 +224,7 @@ CampaignResult Study::campaign(const std::string& name, const std::string& dir, 
 // The campaign's experiments (one per controller, its overrides and experiment.controller) and
 // settings: the study's runs, seed, mass draws, confidence and bootstrap; both interval kinds.
 void Study::campaign_setup(CampaignResult& cr, std::size_t traj, const std::vector<ControllerKind>& kinds,
-                           const std::vector<Overrides>& overrides) {
+                           const std::vector<Overrides>& overrides, const PriorFlights& prior) {
   const long runs = cr.runs;
   VerifySetup& s = cr.setup;
   for (std::size_t j = 0; j < kinds.size(); ++j) {
@@ -173,6 +245,7 @@ void Study::campaign_setup(CampaignResult& cr, std::size_t traj, const std::vect
   cs.batch = c_.verify.batch;
   cs.until_halfwidth = 0.0;
   cs.max_runs = 0;
+  cs.prior = prior;
   std::string err;
   if (!cs.IsValid(&err)) throw ConfigError(cr.name + ": verify: " + err);
   s.params_for.assign(kinds.size(), {});
@@ -192,7 +265,11 @@ std::vector<std::string> Study::fly_or_reuse(const CampaignResult& cr) {
   std::vector<ControllerKind> missing;
   std::vector<Scenario> missing_bases;
   for (std::size_t j = 0; j < kinds.size(); ++j) {
-    keys.push_back(s.experiments[j].config_sha256 + "|" + dk);
+    // Prior flights change FEL's held-out flight only (verification/prior_flights.h).
+    const std::string prior = kinds[j] == ControllerKind::kFel && (cs.prior.count > 0 || cs.prior.learning != PriorLearning::kOn)
+                                  ? ";prior=" + std::to_string(cs.prior.count) + "," + std::string(to_string(cs.prior.learning))
+                                  : "";
+    keys.push_back(s.experiments[j].config_sha256 + "|" + dk + prior);
     const auto it = flights_.find(keys.back());
     if (it != flights_.end() && static_cast<long>(it->second.size()) >= runs) {
       done_ += runs * flight_units(kinds[j]);
@@ -276,6 +353,7 @@ void Study::log_campaign(const CampaignResult& cr, std::size_t traj, const std::
   m["runs"] = cr.runs;
   m["campaign_seed"] = cs.seed;
   m["mass"] = cs.mass.describe();
+  m["prior_flights"] = prior_flights_text(cs.prior);
   nlohmann::json ctrls = nlohmann::json::array();
   for (std::size_t j = 0; j < kinds.size(); ++j)
     ctrls.push_back({{"controller", ctrl(kinds[j])},
