@@ -11,7 +11,9 @@ namespace {
 using namespace quadtune;
 
 Scenario conical(const std::string& controller) {
-  return load_experiment(QUADTUNE_SOURCE_DIR "/experiments/conical.toml", {"experiment.controller=\"" + controller + "\""}).scenario;
+  return load_experiment(QUADTUNE_SOURCE_DIR "/experiments/conical.toml",
+                         {"experiment.controller=\"" + controller + "\""})
+      .scenario;
 }
 
 void flight(benchmark::State& state, const std::string& controller) {
@@ -22,8 +24,10 @@ void flight(benchmark::State& state, const std::string& controller) {
     benchmark::DoNotOptimize(r);
     steps += r.rows;
   }
-  state.counters["ns_per_step"] = benchmark::Counter(static_cast<double>(steps) * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
-  state.counters["realtime_factor"] = benchmark::Counter(static_cast<double>(steps) * sc.control_period_s, benchmark::Counter::kIsRate);
+  state.counters["ns_per_step"] = benchmark::Counter(
+      static_cast<double>(steps) * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["realtime_factor"] =
+      benchmark::Counter(static_cast<double>(steps) * sc.control_period_s, benchmark::Counter::kIsRate);
 }
 
 void BM_ConicalFlightPid(benchmark::State& s) { flight(s, "pid"); }

@@ -12,8 +12,9 @@ using namespace quadtune;
 
 void objective(benchmark::State& state, const std::string& controller) {
   const int threads = static_cast<int>(state.range(0));
-  const Scenario base =
-      load_experiment(QUADTUNE_SOURCE_DIR "/experiments/conical.toml", {"experiment.controller=\"" + controller + "\""}).scenario;
+  const Scenario base = load_experiment(QUADTUNE_SOURCE_DIR "/experiments/conical.toml",
+                                        {"experiment.controller=\"" + controller + "\""})
+                            .scenario;
   const std::vector<Scenario> training = scenario_set({base}, 101, 16, {1.0});
   TuneSettings t;
   const std::vector<TuneParameter> params = resolve_parameters(t, base.controller.kind, base);
@@ -24,7 +25,8 @@ void objective(benchmark::State& state, const std::string& controller) {
     SetScore s = score(training, params, x, o, threads);
     benchmark::DoNotOptimize(s);
   }
-  state.counters["evaluations_per_s"] = benchmark::Counter(1.0, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["evaluations_per_s"] =
+      benchmark::Counter(1.0, benchmark::Counter::kIsIterationInvariantRate);
   state.counters["flights_per_s"] = benchmark::Counter(16.0, benchmark::Counter::kIsIterationInvariantRate);
 }
 

@@ -28,12 +28,23 @@ void campaign(benchmark::State& state, ControllerKind kind, const char* name) {
     std::vector<RunRecord> r = fly_runs(c, {base}, 0, kRuns, threads);
     benchmark::DoNotOptimize(r);
   }
-  state.counters["runs_per_s"] = benchmark::Counter(static_cast<double>(kRuns), benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["runs_per_s"] =
+      benchmark::Counter(static_cast<double>(kRuns), benchmark::Counter::kIsIterationInvariantRate);
 }
 
 void BM_VerifyCampaign1000Pid(benchmark::State& s) { campaign(s, ControllerKind::kPid, "pid"); }
 void BM_VerifyCampaign1000Fel(benchmark::State& s) { campaign(s, ControllerKind::kFel, "fel"); }
-BENCHMARK(BM_VerifyCampaign1000Pid)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
-BENCHMARK(BM_VerifyCampaign1000Fel)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(2);
+BENCHMARK(BM_VerifyCampaign1000Pid)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(3);
+BENCHMARK(BM_VerifyCampaign1000Fel)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(2);
 
 }  // namespace

@@ -15,11 +15,11 @@ namespace quadtune {
 using Axes = std::array<double, 3>;
 
 struct AttitudeInput {
-  double t = 0.0;   // time t_k (s)
-  Axes ref{};       // alpha_r(k): phi_ref, theta_ref, psi_ref (rad)
+  double t = 0.0;     // time t_k (s)
+  Axes ref{};         // alpha_r(k): phi_ref, theta_ref, psi_ref (rad)
   Axes ref_ahead1{};  // alpha_r(k+1): the reference one control step ahead (rad), eq. (29)
   Axes ref_ahead2{};  // alpha_r(k+2): two control steps ahead (rad), eq. (29)
-  Axes meas{};      // measured phi, theta, psi (rad), true + noise
+  Axes meas{};        // measured phi, theta, psi (rad), true + noise
   // Measured Euler rates d(phi, theta, psi)/dt (rad/s): eq. (3) at the measured angles and the
   // gyro's body rates p, q, r (true + noise.rate_std). Read by attitude.derivative = "gyro" only.
   Axes euler_rate_meas{};

@@ -9,7 +9,8 @@ bool PositionGains::IsValid(std::string* error) const {
   const double v[6] = {k1, k2, k3, k4, k5, k6};
   for (int i = 0; i < 6; ++i) {
     if (!std::isfinite(v[i]) || v[i] <= 0.0) {
-      if (error) *error = "k" + std::to_string(i + 1) + " must be finite and > 0, got " + std::to_string(v[i]);
+      if (error)
+        *error = "k" + std::to_string(i + 1) + " must be finite and > 0, got " + std::to_string(v[i]);
       return false;
     }
   }

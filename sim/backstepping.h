@@ -6,9 +6,9 @@
 //   phi_r   = asin(U_x sin(psi_r) - U_y cos(psi_r))                                     eq. (27)
 //   theta_r = asin((U_x cos(psi_r) + U_y sin(psi_r)) / cos(phi_r))                       eq. (28)
 // phi, theta in eq. (22) are the measured angles; m is the nominal mass. Eq. (23)-(24) use T of
-// eq. (22) before any saturation, floored at 1e-3 m g (only a free-fall demand reaches it). Where the arcsine argument leaves [-1, 1] it is clamped (the
-// laws ask for more tilt than exists); saturation of T and the tilt limit are applied afterwards
-// by the simulator and logged.
+// eq. (22) before any saturation, floored at 1e-3 m g (only a free-fall demand reaches it). Where the arcsine
+// argument leaves [-1, 1] it is clamped (the laws ask for more tilt than exists); saturation of T and the
+// tilt limit are applied afterwards by the simulator and logged.
 #pragma once
 
 #include <string>
@@ -28,10 +28,10 @@ struct PositionGains {
 };
 
 struct PositionCommand {
-  double thrust_N = 0.0;  // T of eq. (22) (N), before saturation
+  double thrust_N = 0.0;      // T of eq. (22) (N), before saturation
   double Ux = 0.0, Uy = 0.0;  // virtual inputs of eq. (23)-(24)
-  double phi_ref = 0.0;   // eq. (27) (rad), before the tilt limit
-  double theta_ref = 0.0; // eq. (28) (rad), before the tilt limit
+  double phi_ref = 0.0;       // eq. (27) (rad), before the tilt limit
+  double theta_ref = 0.0;     // eq. (28) (rad), before the tilt limit
 };
 
 PositionCommand backstepping(double mass_kg, double g, const PositionGains& k, const ReferencePoint& ref,

@@ -24,12 +24,14 @@ DisturbanceValue evaluate_disturbances(const std::vector<DisturbanceTerm>& terms
   return v;
 }
 
-std::vector<DisturbanceTerm> acting_disturbances(const std::vector<DisturbanceTerm>& terms, const PlantParams& plant,
-                                                 AngularDisturbanceUnit unit) {
+std::vector<DisturbanceTerm> acting_disturbances(const std::vector<DisturbanceTerm>& terms,
+                                                 const PlantParams& plant, AngularDisturbanceUnit unit) {
   std::vector<DisturbanceTerm> out = terms;
   for (auto& d : out) {
     if (std::isnan(d.angular_value) || d.channel == DisturbanceChannel::kZ) continue;
-    const double I = d.channel == DisturbanceChannel::kPhi ? plant.Ix : d.channel == DisturbanceChannel::kTheta ? plant.Iy : plant.Iz;
+    const double I = d.channel == DisturbanceChannel::kPhi     ? plant.Ix
+                     : d.channel == DisturbanceChannel::kTheta ? plant.Iy
+                                                               : plant.Iz;
     d.amplitude = unit == AngularDisturbanceUnit::kTorque ? d.angular_value : d.angular_value * I;
   }
   return out;
@@ -41,11 +43,11 @@ std::vector<DisturbanceTerm> paper_disturbances(const PlantParams& plant) {
   using S = DisturbanceShape;
   constexpr double inf = std::numeric_limits<double>::infinity();
   return {
-      {C::kZ, S::kConstant, 0.5 * g, 0, 0, 0, 30.0, 32.1},       // eq. (43)
-      {C::kZ, S::kConstant, -0.45 * g, 0, 0, 0, 55.0, 58.1},     // eq. (44)
-      {C::kPhi, S::kSinCos, 0.002 * plant.Ix, 1.0, 2.0, 0, -inf, inf, 0.002},      // eq. (45)
-      {C::kTheta, S::kConstant, 0.002 * plant.Iy, 0, 0, 0, 20.0, 23.1, 0.002},     // eq. (46)
-      {C::kPsi, S::kConstant, 0.105 * plant.Iz, 0, 0, 0, 40.0, 43.1, 0.105},       // eq. (47)
+      {C::kZ, S::kConstant, 0.5 * g, 0, 0, 0, 30.0, 32.1},                      // eq. (43)
+      {C::kZ, S::kConstant, -0.45 * g, 0, 0, 0, 55.0, 58.1},                    // eq. (44)
+      {C::kPhi, S::kSinCos, 0.002 * plant.Ix, 1.0, 2.0, 0, -inf, inf, 0.002},   // eq. (45)
+      {C::kTheta, S::kConstant, 0.002 * plant.Iy, 0, 0, 0, 20.0, 23.1, 0.002},  // eq. (46)
+      {C::kPsi, S::kConstant, 0.105 * plant.Iz, 0, 0, 0, 40.0, 43.1, 0.105},    // eq. (47)
   };
 }
 

@@ -23,10 +23,10 @@ enum class DisturbanceShape {
 struct DisturbanceTerm {
   DisturbanceChannel channel = DisturbanceChannel::kZ;
   DisturbanceShape shape = DisturbanceShape::kConstant;
-  double amplitude = 0.0;   // m/s^2 (z) or N m (angles)
-  double omega1 = 0.0;      // rad/s
-  double omega2 = 0.0;      // rad/s
-  double phase = 0.0;       // rad
+  double amplitude = 0.0;  // m/s^2 (z) or N m (angles)
+  double omega1 = 0.0;     // rad/s
+  double omega2 = 0.0;     // rad/s
+  double phase = 0.0;      // rad
   // Active for t_start < t < t_end (open interval, as eq. 43-47 write it).
   double t_start = -std::numeric_limits<double>::infinity();  // s
   double t_end = std::numeric_limits<double>::infinity();     // s
@@ -42,8 +42,8 @@ struct DisturbanceTerm {
 enum class AngularDisturbanceUnit { kAcceleration, kTorque };
 
 struct DisturbanceValue {
-  double d_z = 0.0;   // m/s^2
-  Axes d_torque{};    // N m
+  double d_z = 0.0;  // m/s^2
+  Axes d_torque{};   // N m
 };
 
 DisturbanceValue evaluate_disturbances(const std::vector<DisturbanceTerm>& terms, double t);
@@ -51,8 +51,8 @@ DisturbanceValue evaluate_disturbances(const std::vector<DisturbanceTerm>& terms
 // The terms as they act on `plant`: a term with an angular_value gets amplitude = I_axis x value
 // (kAcceleration; the product the loader forms, bit for bit) or = value (kTorque); every other
 // term is returned unchanged.
-std::vector<DisturbanceTerm> acting_disturbances(const std::vector<DisturbanceTerm>& terms, const PlantParams& plant,
-                                                 AngularDisturbanceUnit unit);
+std::vector<DisturbanceTerm> acting_disturbances(const std::vector<DisturbanceTerm>& terms,
+                                                 const PlantParams& plant, AngularDisturbanceUnit unit);
 
 // The paper's five terms, eq. (43)-(47): d_z in m/s^2 (0.5 g and -0.45 g). The paper gives the
 // roll/pitch/yaw terms no unit; they are read (assumed) as angular accelerations added to dp/dt,

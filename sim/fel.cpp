@@ -19,11 +19,13 @@ bool FelOptions::IsValid(std::string* error) const {
     if (error) *error = "fel." + msg;
     return false;
   };
-  if (hidden < 1 || hidden > 100000) return fail("hidden must be in [1, 100000], got " + std::to_string(hidden));
+  if (hidden < 1 || hidden > 100000)
+    return fail("hidden must be in [1, 100000], got " + std::to_string(hidden));
   for (int a = 0; a < 3; ++a) {
     const double eta = learning_rate[a];
     if (!(eta >= 0.0 && eta <= 1.0)) {  // also rejects NaN
-      return fail("learning_rate[" + std::string(kAxisName[a]) + "] must be in [0, 1], got " + number_text(eta));
+      return fail("learning_rate[" + std::string(kAxisName[a]) + "] must be in [0, 1], got " +
+                  number_text(eta));
     }
   }
   if (!(std::isfinite(output_scale) && output_scale > 0.0)) {
@@ -36,7 +38,8 @@ bool FelOptions::IsValid(std::string* error) const {
     return fail("init_output_range must be finite and >= 0, got " + number_text(init_output_range));
   }
   if (!(learning_signal_bound > 0.0)) {  // +inf (off) allowed, NaN rejected
-    return fail("learning_signal_bound must be > 0 (N m; inf = off), got " + number_text(learning_signal_bound));
+    return fail("learning_signal_bound must be > 0 (N m; inf = off), got " +
+                number_text(learning_signal_bound));
   }
   return true;
 }
@@ -45,13 +48,17 @@ bool FelOptions::IsValid(std::string* error) const {
 FelNetwork::FelNetwork(int hidden, double output_scale, double init_range, double init_output_range, Rng& rng,
                        bool use_fast_tanh)
     : hidden_(hidden), stride_(0), scale_(output_scale), fast_(use_fast_tanh) {
-  if (hidden < 1) throw std::invalid_argument("FelNetwork: hidden must be >= 1, got " + std::to_string(hidden));
-  if (!std::isfinite(output_scale)) throw std::invalid_argument("FelNetwork: output_scale must be finite, got " + number_text(output_scale));
+  if (hidden < 1)
+    throw std::invalid_argument("FelNetwork: hidden must be >= 1, got " + std::to_string(hidden));
+  if (!std::isfinite(output_scale))
+    throw std::invalid_argument("FelNetwork: output_scale must be finite, got " + number_text(output_scale));
   if (!(std::isfinite(init_range) && init_range >= 0.0)) {
-    throw std::invalid_argument("FelNetwork: init_range must be finite and >= 0, got " + number_text(init_range));
+    throw std::invalid_argument("FelNetwork: init_range must be finite and >= 0, got " +
+                                number_text(init_range));
   }
   if (!(std::isfinite(init_output_range) && init_output_range >= 0.0)) {
-    throw std::invalid_argument("FelNetwork: init_output_range must be finite and >= 0, got " + number_text(init_output_range));
+    throw std::invalid_argument("FelNetwork: init_output_range must be finite and >= 0, got " +
+                                number_text(init_output_range));
   }
   stride_ = round_up8(hidden);
   buf_.assign(static_cast<std::size_t>(5) * stride_, 0.0);
@@ -68,8 +75,9 @@ FelNetwork::FelNetwork(int hidden, double output_scale, double init_range, doubl
 namespace {
 
 // tanh over an array: the bulk of the cost of a step. On x86-64 a second AVX2 copy of this and
-// the other per-unit loops is selected at load time when the CPU has it; it vectorises 4-wide instead of 2-wide and uses no FMA, so
-// each element goes through the same IEEE operations and the results are identical.
+// the other per-unit loops is selected at load time when the CPU has it; it vectorises 4-wide instead of
+// 2-wide and uses no FMA, so each element goes through the same IEEE operations and the results are
+// identical.
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__AVX2__)
 #define QUADTUNE_FEL_CLONES __attribute__((target_clones("avx2", "default")))
 #else
@@ -85,8 +93,9 @@ QUADTUNE_FEL_CLONES void tanh_array(const double* __restrict in, double* __restr
 }
 
 // net[i] = W1 row i . x + b1[i]
-QUADTUNE_FEL_CLONES void hidden_net(const double* __restrict w0, const double* __restrict w1, const double* __restrict w2c,
-                const double* __restrict b, double* __restrict net, int n, const std::array<double, 3>& x) {
+QUADTUNE_FEL_CLONES void hidden_net(const double* __restrict w0, const double* __restrict w1,
+                                    const double* __restrict w2c, const double* __restrict b,
+                                    double* __restrict net, int n, const std::array<double, 3>& x) {
   const double x0 = x[0], x1 = x[1], x2 = x[2];
   for (int i = 0; i < n; ++i) net[i] = w0[i] * x0 + w1[i] * x1 + w2c[i] * x2 + b[i];
 }
@@ -104,9 +113,10 @@ QUADTUNE_FEL_CLONES double dot4(const double* __restrict a, const double* __rest
 
 // The update (33), (35), (37) of one step, element-wise over hidden units; on exit net holds
 // net1 with the updated weights (the rank-one shortcut).
-QUADTUNE_FEL_CLONES void update_units(double* __restrict w0, double* __restrict w1, double* __restrict w2c, double* __restrict b,
-                  double* __restrict v, double* __restrict net, const double* __restrict o, int n, double x0,
-                  double x1, double x2, double g, double eta, double xx1, double* __restrict delta) {
+QUADTUNE_FEL_CLONES void update_units(double* __restrict w0, double* __restrict w1, double* __restrict w2c,
+                                      double* __restrict b, double* __restrict v, double* __restrict net,
+                                      const double* __restrict o, int n, double x0, double x1, double x2,
+                                      double g, double eta, double xx1, double* __restrict delta) {
   const double eg = eta * g;
   for (int i = 0; i < n; ++i) {
     const double d = g * v[i] * (1.0 - o[i] * o[i]);  // dE/dnet1_i with the old W2, eq. (35)
@@ -122,7 +132,8 @@ QUADTUNE_FEL_CLONES void update_units(double* __restrict w0, double* __restrict 
 }
 
 // K / s^2 = 1 + sum_i o_i^2 + xx1 sum_i (v_i (1 - o_i^2))^2 (n a multiple of 4), fixed order as dot4.
-QUADTUNE_FEL_CLONES double kernel_over_s2(const double* __restrict v, const double* __restrict o, int n, double xx1) {
+QUADTUNE_FEL_CLONES double kernel_over_s2(const double* __restrict v, const double* __restrict o, int n,
+                                          double xx1) {
   double a[4] = {0.0, 0.0, 0.0, 0.0}, b[4] = {0.0, 0.0, 0.0, 0.0};
   for (int i = 0; i < n; i += 4) {
     for (int j = 0; j < 4; ++j) {
@@ -257,26 +268,27 @@ FelWeights FelNetwork::weights() const {
 void FelNetwork::set_weights(const FelWeights& w) {
   const std::size_t h = static_cast<std::size_t>(hidden_);
   if (w.hidden != hidden_) {
-    throw std::invalid_argument("FelNetwork::set_weights: hidden must be " + std::to_string(hidden_) + ", got " +
-                                std::to_string(w.hidden));
+    throw std::invalid_argument("FelNetwork::set_weights: hidden must be " + std::to_string(hidden_) +
+                                ", got " + std::to_string(w.hidden));
   }
   auto check = [&](const std::vector<double>& a, std::size_t n, const char* name) {
     if (a.size() != n) {
-      throw std::invalid_argument(std::string("FelNetwork::set_weights: ") + name + " must have " + std::to_string(n) +
-                                  " entries (hidden = " + std::to_string(hidden_) + "), got " +
-                                  std::to_string(a.size()));
+      throw std::invalid_argument(std::string("FelNetwork::set_weights: ") + name + " must have " +
+                                  std::to_string(n) + " entries (hidden = " + std::to_string(hidden_) +
+                                  "), got " + std::to_string(a.size()));
     }
     for (std::size_t i = 0; i < n; ++i) {
       if (!std::isfinite(a[i])) {
-        throw std::invalid_argument(std::string("FelNetwork::set_weights: ") + name + "[" + std::to_string(i) +
-                                    "] is not finite (" + number_text(a[i]) + ")");
+        throw std::invalid_argument(std::string("FelNetwork::set_weights: ") + name + "[" +
+                                    std::to_string(i) + "] is not finite (" + number_text(a[i]) + ")");
       }
     }
   };
   check(w.w1, 3 * h, "w1");
   check(w.b1, h, "b1");
   check(w.w2, h, "w2");
-  if (!std::isfinite(w.b2)) throw std::invalid_argument("FelNetwork::set_weights: b2 is not finite (" + number_text(w.b2) + ")");
+  if (!std::isfinite(w.b2))
+    throw std::invalid_argument("FelNetwork::set_weights: b2 is not finite (" + number_text(w.b2) + ")");
   for (int i = 0; i < hidden_; ++i) {
     for (int j = 0; j < 3; ++j) w1c(j)[i] = w.w1[3 * i + j];
     b1()[i] = w.b1[i];
@@ -292,10 +304,12 @@ const FelOptions& checked(const FelOptions& opt, const AttitudePidGains& gains, 
   std::string err;
   for (int a = 0; a < 3; ++a)
     if (!(std::isfinite(u_max[a]) && u_max[a] > 0.0))
-      throw std::invalid_argument(std::string("FelAttitude: u_max[") + kAxisName[a] + "] must be finite and > 0 (N m), got " + number_text(u_max[a]));
+      throw std::invalid_argument(std::string("FelAttitude: u_max[") + kAxisName[a] +
+                                  "] must be finite and > 0 (N m), got " + number_text(u_max[a]));
   if (!opt.IsValid(&err)) throw std::invalid_argument("FelAttitude: " + err);
   if (!validate(gains, &err)) throw std::invalid_argument("FelAttitude: PID gains: " + err);
-  if (!(std::isfinite(h) && h > 0.0)) throw std::invalid_argument("FelAttitude: h must be finite and > 0 (s), got " + number_text(h));
+  if (!(std::isfinite(h) && h > 0.0))
+    throw std::invalid_argument("FelAttitude: h must be finite and > 0 (s), got " + number_text(h));
   return opt;
 }
 
@@ -318,11 +332,13 @@ AttitudeOutput FelAttitude::update(const AttitudeInput& in) {
   AttitudeOutput out;
   const double bound = opt_.learning_signal_bound;
   for (int a = 0; a < 3; ++a) {
-    const double u_pid = pid_[a].update(in.ref[a] - in.meas[a], gains_[a], in.ref[a], in.euler_rate_meas[a]);  // (38)
+    const double u_pid =
+        pid_[a].update(in.ref[a] - in.meas[a], gains_[a], in.ref[a], in.euler_rate_meas[a]);  // (38)
     const double signal = std::clamp(u_pid, -bound, bound);
     out.u_fb[a] = u_pid;
     // Normalised command units (header): the network sees u_pid / u_max and outputs u_nn / u_max.
-    out.u_nn[a] = u_max_[a] * net_[a].step({in.ref[a], in.ref_ahead1[a], in.ref_ahead2[a]}, signal / u_max_[a], opt_.learning_rate[a]);
+    out.u_nn[a] = u_max_[a] * net_[a].step({in.ref[a], in.ref_ahead1[a], in.ref_ahead2[a]},
+                                           signal / u_max_[a], opt_.learning_rate[a]);
   }
   return out;
 }

@@ -21,9 +21,9 @@
 // Why eta / K (normalised LMS; assumed, the paper uses eta itself): to first order the step moves
 // the network's output at the current input by eta_k K e_n = eta e_n, i.e. u_nn(x(k)) moves by
 // eta * u_pid(k) (N m), whatever s, H, the weights or u_max (first order in the weight change,
-// which is ~ eta e_n / s: a very small s makes the weights move far and the step nonlinear). So the paper's "0 < eta <= 1" bounds
-// the adaptation: eta is the fraction of the current feedback command the network absorbs per
-// control step (eta / h per second), and eta = 1 absorbs all of it. Without the division (and in
+// which is ~ eta e_n / s: a very small s makes the weights move far and the step nonlinear). So the paper's
+// "0 < eta <= 1" bounds the adaptation: eta is the fraction of the current feedback command the network
+// absorbs per control step (eta / h per second), and eta = 1 absorbs all of it. Without the division (and in
 // N m, as before) the output moved by eta K u_pid per step with K ~ 40 s^2 (H = 100, +-1 hidden
 // weights): the effective gain was ~40 eta s^2, which the tuner drove to ~1e-9 (no learning at
 // all), and eta <= 1 bounded nothing.

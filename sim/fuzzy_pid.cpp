@@ -57,7 +57,8 @@ constexpr AlphaTable kAlpha = {{
 constexpr bool rows_symmetric() {
   for (int i = 0; i < kNumFuzzySets; ++i)
     for (int j = 0; j < kNumFuzzySets; ++j)
-      if (kKpPrime[i][j] != kKpPrime[6 - i][j] || kKdPrime[i][j] != kKdPrime[6 - i][j] || kAlpha[i][j] != kAlpha[6 - i][j])
+      if (kKpPrime[i][j] != kKpPrime[6 - i][j] || kKdPrime[i][j] != kKdPrime[6 - i][j] ||
+          kAlpha[i][j] != kAlpha[6 - i][j])
         return false;
   return true;
 }
@@ -95,7 +96,8 @@ bool check_axis(const FuzzyAxisOptions& o, const std::string& prefix, std::strin
   if (!(o.kd_max > o.kd_min))
     return fail("kd_max must be > kd_min (" + number_text(o.kd_min) + "), got " + number_text(o.kd_max));
   if (!(o.e_max > 0.0)) return fail("e_max must be > 0 (rad), got " + number_text(o.e_max));
-  if (!(o.de_max > 0.0)) return fail("de_max must be > 0 (rad per control step), got " + number_text(o.de_max));
+  if (!(o.de_max > 0.0))
+    return fail("de_max must be > 0 (rad per control step), got " + number_text(o.de_max));
   return true;
 }
 
@@ -127,7 +129,8 @@ int alpha_rule(int ie, int ide) {
 double membership(int set, double x, double x_max) {
   if (set < 0 || set >= kNumFuzzySets)
     throw std::out_of_range("fuzzy set index " + std::to_string(set) + " outside 0..6");
-  if (!(x_max > 0.0)) throw std::invalid_argument("fuzzy universe half-width must be > 0, got " + number_text(x_max));
+  if (!(x_max > 0.0))
+    throw std::invalid_argument("fuzzy universe half-width must be > 0, got " + number_text(x_max));
   if (std::isnan(x)) return x;
   return memberships(x, x_max)[set];
 }
@@ -171,12 +174,14 @@ ScheduledGains schedule_gains(const FuzzyAxisOptions& o, double e, double de) {
   return g;
 }
 
-FuzzyPidAttitude::FuzzyPidAttitude(const FuzzyPidOptions& options, double h, const DerivativeOptions& derivative)
+FuzzyPidAttitude::FuzzyPidAttitude(const FuzzyPidOptions& options, double h,
+                                   const DerivativeOptions& derivative)
     : options_(options), pid_{Pid(h, derivative), Pid(h, derivative), Pid(h, derivative)} {
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument(error);
   if (!std::isfinite(h) || !(h > 0.0))
-    throw std::invalid_argument("fuzzy_pid: control period h must be finite and > 0 (s), got " + number_text(h));
+    throw std::invalid_argument("fuzzy_pid: control period h must be finite and > 0 (s), got " +
+                                number_text(h));
   const double nan = std::numeric_limits<double>::quiet_NaN();
   gains_.fill({nan, nan, nan, nan, nan, nan});  // nothing scheduled yet
 }

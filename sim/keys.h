@@ -28,8 +28,8 @@ enum class KeyType {
   kVector4,      // an array of 4 finite doubles; elements addressed as key[0..3]
   kInteger,      // a TOML integer (tuned as a real number rounded to the nearest integer)
   kBoolean,
-  kString,       // free text, or one of `choices`
-  kTableArray,   // an array of tables with its own keys (disturbances.terms; read by the loader)
+  kString,      // free text, or one of `choices`
+  kTableArray,  // an array of tables with its own keys (disturbances.terms; read by the loader)
 };
 std::string_view to_string(KeyType t);
 
@@ -49,30 +49,34 @@ struct TuneRange {
 };
 
 struct KeySpec {
-  std::string name;   // dotted path, e.g. "attitude.fel.output_scale"
+  std::string name;  // dotted path, e.g. "attitude.fel.output_scale"
   KeyType type = KeyType::kNumber;
-  std::string unit;   // "kg", "N m/rad", "" (dimensionless)
-  KeyRange range;     // numeric kinds (each element of a vector)
+  std::string unit;                  // "kg", "N m/rad", "" (dimensionless)
+  KeyRange range;                    // numeric kinds (each element of a vector)
   std::vector<std::string> choices;  // kString: allowed values (empty = free text)
-  std::string doc;    // one line
-  std::string default_text;  // shown in the docs when the default is not a Scenario field value
-  std::optional<TuneRange> tune;  // default search range (named spaces use it)
-  std::string not_tunable;  // why, for numeric keys the tuner refuses (empty = tunable)
+  std::string doc;                   // one line
+  std::string default_text;          // shown in the docs when the default is not a Scenario field value
+  std::optional<TuneRange> tune;     // default search range (named spaces use it)
+  std::string not_tunable;           // why, for numeric keys the tuner refuses (empty = tunable)
 
   // Accessors (the one set that matches `type` is non-null).
-  std::function<double*(Scenario&)> numbers;        // kNumber, kNumberOrInf (1 value), kVector3 (3), kVector4 (4)
+  std::function<double*(Scenario&)> numbers;  // kNumber, kNumberOrInf (1 value), kVector3 (3), kVector4 (4)
   std::function<std::int64_t(const Scenario&)> get_int;
   std::function<void(Scenario&, std::int64_t)> set_int;
-  std::int64_t int_lo = 0, int_hi = 0;              // kInteger bounds (closed)
-  std::function<bool*(Scenario&)> flag;             // kBoolean
+  std::int64_t int_lo = 0, int_hi = 0;                   // kInteger bounds (closed)
+  std::function<bool*(Scenario&)> flag;                  // kBoolean
   std::function<std::string(const Scenario&)> get_text;  // kString
   std::function<void(Scenario&, const std::string&)> set_text;
 
   int size() const { return type == KeyType::kVector3 ? 3 : type == KeyType::kVector4 ? 4 : 1; }
   bool vector() const { return type == KeyType::kVector3 || type == KeyType::kVector4; }
-  bool numeric() const { return type == KeyType::kNumber || type == KeyType::kNumberOrInf || vector() || type == KeyType::kInteger; }
+  bool numeric() const {
+    return type == KeyType::kNumber || type == KeyType::kNumberOrInf || vector() || type == KeyType::kInteger;
+  }
   // kNumberOrInf: whether v (+-inf) may stand for "no bound" (the range is open on that side).
-  bool allows_infinite(double v) const { return type == KeyType::kNumberOrInf && (v > 0 ? std::isinf(range.hi) : std::isinf(range.lo)); }
+  bool allows_infinite(double v) const {
+    return type == KeyType::kNumberOrInf && (v > 0 ? std::isinf(range.hi) : std::isinf(range.lo));
+  }
   // "a finite number > 0 (kg)", "an integer in [1, 100000]", "true or false", "one of ..."
   std::string allowed() const;
 };
@@ -86,7 +90,7 @@ const KeySpec* find_key(std::string_view name);
 // One numeric value: a key and, for a vector key, the element.
 struct KeyRef {
   const KeySpec* spec = nullptr;
-  int index = 0;  // element of a vector key
+  int index = 0;             // element of a vector key
   std::string name() const;  // "attitude.fel.learning_rate[2]" or the key itself
 };
 // Parses "key" or "key[i]". Throws std::invalid_argument naming the key and what is allowed

@@ -12,8 +12,10 @@
 namespace quadtune {
 
 enum MetricChannel : int { kChX = 0, kChY, kChZ, kChPhi, kChTheta, kChPsi, kNumChannels };
-inline constexpr std::array<std::string_view, kNumChannels> kChannelNames = {"x", "y", "z", "phi", "theta", "psi"};
-inline constexpr std::array<std::string_view, 7> kMetricNames = {"RMSE", "MAE", "IAE", "ISE", "ITAE", "ITSE", "IAC"};
+inline constexpr std::array<std::string_view, kNumChannels> kChannelNames = {"x",   "y",     "z",
+                                                                             "phi", "theta", "psi"};
+inline constexpr std::array<std::string_view, 7> kMetricNames = {"RMSE", "MAE",  "IAE", "ISE",
+                                                                 "ITAE", "ITSE", "IAC"};
 
 struct ChannelMetrics {
   double rmse = 0, mae = 0, iae = 0, ise = 0, itae = 0, itse = 0, iac = 0;

@@ -11,7 +11,9 @@ bool validate(const AttitudePidGains& gains, std::string* error) {
     static constexpr const char* kName[3] = {"kp", "ki", "kd"};
     for (int i = 0; i < 3; ++i) {
       if (!std::isfinite(v[i]) || v[i] < 0.0) {
-        if (error) *error = std::string(kAxis[a]) + "." + kName[i] + " must be finite and >= 0, got " + std::to_string(v[i]);
+        if (error)
+          *error = std::string(kAxis[a]) + "." + kName[i] + " must be finite and >= 0, got " +
+                   std::to_string(v[i]);
         return false;
       }
     }

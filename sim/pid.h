@@ -87,9 +87,9 @@ class Pid {
   double h() const { return h_; }
 
  private:
-  double h_;           // control period (s)
+  double h_;  // control period (s)
   DerivativeSource source_;
-  double b_;           // kFiltered: 1 - exp(-2 pi f_c h)
+  double b_;            // kFiltered: 1 - exp(-2 pi f_c h)
   double sum_e_ = 0.0;  // sum_{j<=k} e_j (rad)
   double prev_e_ = 0.0;
   double prev_ref_ = 0.0;  // r_{k-1} (kGyro)

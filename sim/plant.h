@@ -24,11 +24,11 @@
 namespace quadtune {
 
 struct PlantParams {
-  double mass = 0.429;       // nominal mass m (kg); the controller is designed with this value
-  double Ix = 2.237568e-3;   // roll inertia (kg m^2)
-  double Iy = 2.985236e-3;   // pitch inertia (kg m^2)
-  double Iz = 4.80374e-3;    // yaw inertia (kg m^2)
-  double g = 9.81;           // gravitational acceleration (m/s^2), paper section 3
+  double mass = 0.429;      // nominal mass m (kg); the controller is designed with this value
+  double Ix = 2.237568e-3;  // roll inertia (kg m^2)
+  double Iy = 2.985236e-3;  // pitch inertia (kg m^2)
+  double Iz = 4.80374e-3;   // yaw inertia (kg m^2)
+  double g = 9.81;          // gravitational acceleration (m/s^2), paper section 3
 };
 
 using StateVector = Eigen::Matrix<double, 12, 1>;
@@ -73,13 +73,15 @@ struct PlantParamsT {
 // PlantForcing with scalar T.
 template <class T>
 struct PlantForcingT {
-  T mass_kg;                   // true mass over the period (kg)
-  T d_z;                       // added to dv_z/dt (m/s^2)
+  T mass_kg;                     // true mass over the period (kg)
+  T d_z;                         // added to dv_z/dt (m/s^2)
   std::array<T, 3> d_torque_Nm;  // added to the applied torques (N m)
 };
 
 inline PlantParamsT<double> to_scalar_params(const PlantParams& p) { return {p.mass, p.Ix, p.Iy, p.Iz, p.g}; }
-inline PlantForcingT<double> to_scalar_forcing(const PlantForcing& f) { return {f.mass_kg, f.d_z, f.d_torque_Nm}; }
+inline PlantForcingT<double> to_scalar_forcing(const PlantForcing& f) {
+  return {f.mass_kg, f.d_z, f.d_torque_Nm};
+}
 
 // Constants of eq. (2)-(4) over one control period (inertia ratios, inverse inertias, T/m,
 // angular accelerations from the held torques), computed once instead of in every RK4 stage.
@@ -91,10 +93,15 @@ struct PeriodCoefficientsT {
   T ax, ay, az;  // (tau + d)/I per axis (rad/s^2)
   T g, d_z;      // m/s^2
   PeriodCoefficientsT(const PlantParamsT<T>& p, const ControlInput& u, const PlantForcingT<T>& f)
-      : cx((p.Iy - p.Iz) / p.Ix), cy((p.Iz - p.Ix) / p.Iy), cz((p.Ix - p.Iy) / p.Iz),
-        a(u.thrust_N / f.mass_kg), ax((u.torque_Nm[0] + f.d_torque_Nm[0]) / p.Ix),
-        ay((u.torque_Nm[1] + f.d_torque_Nm[1]) / p.Iy), az((u.torque_Nm[2] + f.d_torque_Nm[2]) / p.Iz),
-        g(p.g), d_z(f.d_z) {}
+      : cx((p.Iy - p.Iz) / p.Ix),
+        cy((p.Iz - p.Ix) / p.Iy),
+        cz((p.Ix - p.Iy) / p.Iz),
+        a(u.thrust_N / f.mass_kg),
+        ax((u.torque_Nm[0] + f.d_torque_Nm[0]) / p.Ix),
+        ay((u.torque_Nm[1] + f.d_torque_Nm[1]) / p.Iy),
+        az((u.torque_Nm[2] + f.d_torque_Nm[2]) / p.Iz),
+        g(p.g),
+        d_z(f.d_z) {}
 };
 
 // sin and cos of the three Euler angles at once. The plant spends most of its time here (libm's
@@ -180,8 +187,8 @@ inline StateVectorT<T> plant_derivative_t(const PeriodCoefficientsT<T>& c, const
 
 // ds/dt of eq. (1)-(4), with the true mass of `f` and its disturbances.
 template <class T>
-inline StateVectorT<T> plant_derivative_t(const PlantParamsT<T>& p, const StateVectorT<T>& s, const ControlInput& u,
-                                          const PlantForcingT<T>& f) {
+inline StateVectorT<T> plant_derivative_t(const PlantParamsT<T>& p, const StateVectorT<T>& s,
+                                          const ControlInput& u, const PlantForcingT<T>& f) {
   return plant_derivative_t(PeriodCoefficientsT<T>(p, u, f), s);
 }
 

@@ -28,12 +28,15 @@ constexpr std::uint64_t fnv1a64(std::string_view s) {
 }
 
 // The named streams of one run (scenario seed s): Rng::for_stream(s, name). Declared once here.
-inline constexpr std::string_view kStreamMeasurementNoise = "measurement_noise";  // position and attitude noise
-inline constexpr std::string_view kStreamVelocityNoise = "velocity_noise";        // velocity noise
-inline constexpr std::string_view kStreamRateNoise = "rate_noise";                // gyro noise on p, q, r
-inline constexpr std::string_view kStreamFelInit = "fel_init";                    // FEL weight initialisation
-inline constexpr std::string_view kStreamMassDraw = "mass_draw";                  // a campaign's mass factor and weight-change time
-inline constexpr std::string_view kStreamPriorFlights = "prior_flights";          // the seeds of a run's prior flights (verification/prior_flights.h)
+inline constexpr std::string_view kStreamMeasurementNoise =
+    "measurement_noise";                                                    // position and attitude noise
+inline constexpr std::string_view kStreamVelocityNoise = "velocity_noise";  // velocity noise
+inline constexpr std::string_view kStreamRateNoise = "rate_noise";          // gyro noise on p, q, r
+inline constexpr std::string_view kStreamFelInit = "fel_init";              // FEL weight initialisation
+inline constexpr std::string_view kStreamMassDraw =
+    "mass_draw";  // a campaign's mass factor and weight-change time
+inline constexpr std::string_view kStreamPriorFlights =
+    "prior_flights";  // the seeds of a run's prior flights (verification/prior_flights.h)
 
 // The seed of run `run` of a campaign with seed `campaign_seed`: the one derivation every command
 // uses. Below 2^63 so that it can be given back to `quadtune simulate --seed` to replay the run alone.

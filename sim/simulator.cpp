@@ -44,17 +44,21 @@ bool Scenario::IsValid(std::string* error) const {
   if (!keys_are_valid(*this, error)) return false;
   const double n_steps = duration_s / control_period_s;
   if (!(n_steps >= 0.5 && n_steps <= kMaxSteps))
-    return fail(error, "experiment.duration / experiment.control_period must give between 1 and " + number_text(kMaxSteps) +
-                           " control steps, found " + number_text(duration_s) + " s / " + number_text(control_period_s) + " s = " + number_text(n_steps));
+    return fail(error, "experiment.duration / experiment.control_period must give between 1 and " +
+                           number_text(kMaxSteps) + " control steps, found " + number_text(duration_s) +
+                           " s / " + number_text(control_period_s) + " s = " + number_text(n_steps));
   if (!trajectory) return fail(error, "trajectory is missing");
   for (const auto& d : disturbances) {
-    if (!std::isfinite(d.amplitude) || !std::isfinite(d.omega1) || !std::isfinite(d.omega2) || !std::isfinite(d.phase))
+    if (!std::isfinite(d.amplitude) || !std::isfinite(d.omega1) || !std::isfinite(d.omega2) ||
+        !std::isfinite(d.phase))
       return fail(error, "disturbance amplitude, omega1, omega2 and phase must be finite");
     if (std::isnan(d.t_start) || std::isnan(d.t_end) || !(d.t_start < d.t_end))
-      return fail(error, "disturbance window needs t_start < t_end, found " + number_text(d.t_start) + " .. " + number_text(d.t_end));
+      return fail(error, "disturbance window needs t_start < t_end, found " + number_text(d.t_start) +
+                             " .. " + number_text(d.t_end));
   }
   if (!(limits.thrust_max_N > limits.thrust_min_N))
-    return fail(error, "limits.thrust_max: expected > limits.thrust_min (" + number_text(limits.thrust_min_N) + " N), found " +
+    return fail(error, "limits.thrust_max: expected > limits.thrust_min (" +
+                           number_text(limits.thrust_min_N) + " N), found " +
                            number_text(limits.thrust_max_N) + " N");
   // The components' own checks (their relations, e.g. fuzzy kp_max > kp_min). Every controller's
   // options are checked whichever is selected: --controller may switch later.
@@ -83,8 +87,14 @@ RefSample sample(const Trajectory& traj, double t, double g, bool with_feedforwa
 }
 
 bool clip(double& v, double lo, double hi) {
-  if (v < lo) { v = lo; return true; }
-  if (v > hi) { v = hi; return true; }
+  if (v < lo) {
+    v = lo;
+    return true;
+  }
+  if (v > hi) {
+    v = hi;
+    return true;
+  }
   return false;
 }
 
@@ -96,13 +106,15 @@ namespace {
 std::unique_ptr<AttitudeController> make_controller(const Scenario& sc) {
   const double h = sc.control_period_s;
   switch (sc.controller.kind) {
-    case ControllerKind::kPid: return std::make_unique<PidAttitude>(sc.controller.pid, h, sc.controller.derivative);
-    case ControllerKind::kFuzzyPid: return std::make_unique<FuzzyPidAttitude>(sc.controller.fuzzy, h, sc.controller.derivative);
+    case ControllerKind::kPid:
+      return std::make_unique<PidAttitude>(sc.controller.pid, h, sc.controller.derivative);
+    case ControllerKind::kFuzzyPid:
+      return std::make_unique<FuzzyPidAttitude>(sc.controller.fuzzy, h, sc.controller.derivative);
     case ControllerKind::kFel: {
       Rng init = Rng::for_stream(sc.seed, kStreamFelInit);
       // Normalised command units: u_max = the torque limit of each axis (sim/fel.h).
-      auto f = std::make_unique<FelAttitude>(sc.controller.fel, sc.controller.pid, h, init, sc.limits.torque_max_Nm,
-                                             sc.controller.derivative);
+      auto f = std::make_unique<FelAttitude>(sc.controller.fel, sc.controller.pid, h, init,
+                                             sc.limits.torque_max_Nm, sc.controller.derivative);
       if (sc.controller.fel_initial_weights) f->set_weights(*sc.controller.fel_initial_weights);
       return f;
     }
@@ -138,14 +150,17 @@ Measurement measure(const StateVector& s, const NoiseOptions& n, Rng& noise, Rng
 // Euler rates from body rates, eq. (3), at the measured angles phi, theta (what the vehicle knows).
 Axes euler_rates(double phi, double theta, const std::array<double, 3>& pqr) {
   const double sphi = std::sin(phi), cphi = std::cos(phi), cth = std::cos(theta), tth = std::tan(theta);
-  return {pqr[0] + sphi * tth * pqr[1] + cphi * tth * pqr[2], cphi * pqr[1] - sphi * pqr[2], (sphi * pqr[1] + cphi * pqr[2]) / cth};
+  return {pqr[0] + sphi * tth * pqr[1] + cphi * tth * pqr[2], cphi * pqr[1] - sphi * pqr[2],
+          (sphi * pqr[1] + cphi * pqr[2]) / cth};
 }
 
 // The actuator delay and first-order lag (sim/simulator.h), one per run.
 class Actuators {
  public:
-  explicit Actuators(const ActuatorDynamics& d, double h) : delay_(d.delay_steps), buf_(static_cast<std::size_t>(d.delay_steps) + 1) {
-    for (int i = 0; i < 4; ++i) a_[i] = d.time_constant_s[i] > 0.0 ? -std::expm1(-h / d.time_constant_s[i]) : 1.0;
+  explicit Actuators(const ActuatorDynamics& d, double h)
+      : delay_(d.delay_steps), buf_(static_cast<std::size_t>(d.delay_steps) + 1) {
+    for (int i = 0; i < 4; ++i)
+      a_[i] = d.time_constant_s[i] > 0.0 ? -std::expm1(-h / d.time_constant_s[i]) : 1.0;
   }
   // u_act[k] from the saturated command of step k.
   ControlInput step(const ControlInput& sat) {
@@ -156,7 +171,8 @@ class Actuators {
     buf_[static_cast<std::size_t>(k_ % static_cast<long>(buf_.size()))] = sat;
     ++k_;
     // The command of step k - delay sits in the slot after the newest (mod delay + 1).
-    const ControlInput& target = delay_ == 0 ? sat : buf_[static_cast<std::size_t>(k_ % static_cast<long>(buf_.size()))];
+    const ControlInput& target =
+        delay_ == 0 ? sat : buf_[static_cast<std::size_t>(k_ % static_cast<long>(buf_.size()))];
     act_.thrust_N = lag(act_.thrust_N, target.thrust_N, a_[0]);
     for (int i = 0; i < 3; ++i) act_.torque_Nm[i] = lag(act_.torque_Nm[i], target.torque_Nm[i], a_[1 + i]);
     return act_;
@@ -164,7 +180,9 @@ class Actuators {
 
  private:
   // a = 1 is exactly the target (no lag: today's bits).
-  static double lag(double prev, double target, double a) { return a == 1.0 ? target : prev + a * (target - prev); }
+  static double lag(double prev, double target, double a) {
+    return a == 1.0 ? target : prev + a * (target - prev);
+  }
   int delay_;
   std::array<double, 4> a_{};
   std::vector<ControlInput> buf_;  // the last delay + 1 saturated commands, ring
@@ -178,7 +196,8 @@ constexpr double kSingularCos = 1e-6;
 
 // The components of a state that are not finite ("theta, q").
 std::string non_finite_components(const StateVector& s) {
-  static constexpr const char* names[12] = {"x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r"};
+  static constexpr const char* names[12] = {"x",   "y",     "z",   "vx", "vy", "vz",
+                                            "phi", "theta", "psi", "p",  "q",  "r"};
   std::string out;
   for (int i = 0; i < 12; ++i)
     if (!std::isfinite(s[i])) out += (out.empty() ? "" : ", ") + std::string(names[i]);
@@ -190,19 +209,23 @@ std::string unflyable(const StateVector& s, const std::string& at) {
   if (!s.allFinite()) return "non-finite state (" + non_finite_components(s) + ")" + at;
   const double c = std::cos(s[kTheta]);
   if (std::abs(c) < kSingularCos)
-    return "singular attitude: theta " + number_text(s[kTheta]) + " rad, cos(theta) " + number_text(c) + " (eq. 3 divides by cos(theta))" + at;
+    return "singular attitude: theta " + number_text(s[kTheta]) + " rad, cos(theta) " + number_text(c) +
+           " (eq. 3 divides by cos(theta))" + at;
   return "";
 }
 
 // Step 2's faults: eq. (22) or eq. (27)-(28) gave a non-finite value (an overflowing gain, a
 // non-finite measurement); "" otherwise.
-std::string position_fault(const PositionCommand& pc, double phi_meas, double theta_meas, const std::string& at) {
+std::string position_fault(const PositionCommand& pc, double phi_meas, double theta_meas,
+                           const std::string& at) {
   if (!std::isfinite(pc.thrust_N))
-    return "non-finite thrust T = " + number_text(pc.thrust_N) + " from eq. (22) (cos(phi) cos(theta) = " +
-           number_text(std::cos(phi_meas) * std::cos(theta_meas)) + ")" + at;
+    return "non-finite thrust T = " + number_text(pc.thrust_N) +
+           " from eq. (22) (cos(phi) cos(theta) = " + number_text(std::cos(phi_meas) * std::cos(theta_meas)) +
+           ")" + at;
   if (!std::isfinite(pc.phi_ref) || !std::isfinite(pc.theta_ref))
-    return "non-finite attitude reference phi_ref = " + number_text(pc.phi_ref) + ", theta_ref = " + number_text(pc.theta_ref) +
-           " from eq. (27)-(28) (U_x = " + number_text(pc.Ux) + ", U_y = " + number_text(pc.Uy) + ")" + at;
+    return "non-finite attitude reference phi_ref = " + number_text(pc.phi_ref) +
+           ", theta_ref = " + number_text(pc.theta_ref) + " from eq. (27)-(28) (U_x = " + number_text(pc.Ux) +
+           ", U_y = " + number_text(pc.Uy) + ")" + at;
   return "";
 }
 
@@ -210,31 +233,39 @@ std::string position_fault(const PositionCommand& pc, double phi_meas, double th
 std::string command_fault(const ControlInput& cmd, const std::string& at) {
   static constexpr const char* names[3] = {"tau_phi", "tau_theta", "tau_psi"};
   for (int a = 0; a < 3; ++a)
-    if (!std::isfinite(cmd.torque_Nm[a])) return "non-finite command " + std::string(names[a]) + " = " + number_text(cmd.torque_Nm[a]) + at;
+    if (!std::isfinite(cmd.torque_Nm[a]))
+      return "non-finite command " + std::string(names[a]) + " = " + number_text(cmd.torque_Nm[a]) + at;
   return "";
 }
 
-bool finite(const ReferencePoint& r) { return r.pos.allFinite() && r.vel.allFinite() && r.acc.allFinite() && std::isfinite(r.psi); }
+bool finite(const ReferencePoint& r) {
+  return r.pos.allFinite() && r.vel.allFinite() && r.acc.allFinite() && std::isfinite(r.psi);
+}
 
 // Step 6: why the state at t1 ends the run, or "" when it does not.
 // Called every control step: the checks are plain comparisons, and a message (with its number
 // formatting) is built only for a run that ends here.
-std::string divergence_reason(const StateVector& s, const ReferencePoint& ref, const DivergenceBounds& d, double t1) {
+std::string divergence_reason(const StateVector& s, const ReferencePoint& ref, const DivergenceBounds& d,
+                              double t1) {
   const auto at = [t1] { return " at t=" + number_text(t1) + " s"; };
   if (!s.allFinite()) return "non-finite state (" + non_finite_components(s) + ")" + at();
   const double tilt = std::max(std::abs(s[kPhi]), std::abs(s[kTheta]));
   if (tilt > d.max_tilt_rad)
-    return "tilt " + number_text(tilt) + " rad beyond divergence.max_tilt " + number_text(d.max_tilt_rad) + " rad" + at();
+    return "tilt " + number_text(tilt) + " rad beyond divergence.max_tilt " + number_text(d.max_tilt_rad) +
+           " rad" + at();
   // |cos(theta)| >= cos(1.5) = 0.07 for |theta| <= 1.5: the cosine only where it can be singular.
   if (std::abs(s[kTheta]) > 1.5 && std::abs(std::cos(s[kTheta])) < kSingularCos) return unflyable(s, at());
   const double perr = (ref.pos - s.head<3>()).norm();
   if (perr > d.max_position_error_m)
-    return "position error " + number_text(perr) + " m beyond divergence.max_position_error " + number_text(d.max_position_error_m) + " m" + at();
+    return "position error " + number_text(perr) + " m beyond divergence.max_position_error " +
+           number_text(d.max_position_error_m) + " m" + at();
   const double yerr = std::abs(ref.psi - s[kPsi]);
   if (yerr > d.max_yaw_error_rad)
-    return "yaw error " + number_text(yerr) + " rad beyond divergence.max_yaw_error " + number_text(d.max_yaw_error_rad) + " rad" + at();
+    return "yaw error " + number_text(yerr) + " rad beyond divergence.max_yaw_error " +
+           number_text(d.max_yaw_error_rad) + " rad" + at();
   if (s[kZ] < d.min_altitude_m)
-    return "altitude z = " + number_text(s[kZ]) + " m below divergence.min_altitude " + number_text(d.min_altitude_m) + " m (the ground)" + at();
+    return "altitude z = " + number_text(s[kZ]) + " m below divergence.min_altitude " +
+           number_text(d.min_altitude_m) + " m (the ground)" + at();
   return "";
 }
 
@@ -250,56 +281,62 @@ struct NoiseStreams {
 // What one control period computes before the plant moves: steps 1-3 of the loop in simulate().
 struct PeriodValues {
   Measurement meas;
-  PositionCommand pc;               // eq. (22)-(28), before the tilt limit
+  PositionCommand pc;                     // eq. (22)-(28), before the tilt limit
   double phi_ref = 0.0, theta_ref = 0.0;  // after the tilt limit
-  AttitudeOutput ao;                // u_fb, u_nn
-  ControlInput cmd;                 // commanded (eq. 39), before saturation
-  ControlInput u;                   // u_act: what acts on the plant (saturated, delayed, lagged)
-  PlantForcing forcing;             // mass and disturbances over [t, t + h)
+  AttitudeOutput ao;                      // u_fb, u_nn
+  ControlInput cmd;                       // commanded (eq. 39), before saturation
+  ControlInput u;                         // u_act: what acts on the plant (saturated, delayed, lagged)
+  PlantForcing forcing;                   // mass and disturbances over [t, t + h)
   DisturbanceValue dv;
 };
 
 // Step 3's input. The look-ahead of phi_ref and theta_ref (not known in advance: the position
 // loop computes them from measurements) is today's value shifted by the change of the
 // feed-forward attitude; for psi it is the trajectory's own psi_ref(t_k + j h).
-AttitudeInput attitude_input(double t, double phi_ref, double theta_ref, const RefSample (&ring)[3], const Measurement& meas,
-                             DerivativeSource derivative) {
+AttitudeInput attitude_input(double t, double phi_ref, double theta_ref, const RefSample (&ring)[3],
+                             const Measurement& meas, DerivativeSource derivative) {
   const RefSample& now = ring[0];
   AttitudeInput ai;
   ai.t = t;
   ai.ref = {phi_ref, theta_ref, now.ref.psi};
-  ai.ref_ahead1 = {phi_ref + ring[1].phi_ff - now.phi_ff, theta_ref + ring[1].theta_ff - now.theta_ff, ring[1].ref.psi};
-  ai.ref_ahead2 = {phi_ref + ring[2].phi_ff - now.phi_ff, theta_ref + ring[2].theta_ff - now.theta_ff, ring[2].ref.psi};
+  ai.ref_ahead1 = {phi_ref + ring[1].phi_ff - now.phi_ff, theta_ref + ring[1].theta_ff - now.theta_ff,
+                   ring[1].ref.psi};
+  ai.ref_ahead2 = {phi_ref + ring[2].phi_ff - now.phi_ff, theta_ref + ring[2].theta_ff - now.theta_ff,
+                   ring[2].ref.psi};
   ai.meas = {meas.pose[3], meas.pose[4], meas.pose[5]};
-  if (derivative == DerivativeSource::kGyro) ai.euler_rate_meas = euler_rates(meas.pose[3], meas.pose[4], meas.rates);
+  if (derivative == DerivativeSource::kGyro)
+    ai.euler_rate_meas = euler_rates(meas.pose[3], meas.pose[4], meas.rates);
   return ai;
 }
 
 // Steps 1-3 at t_k: measurement, position controller (eq. 22-28) with the tilt limit, attitude
 // controller, saturation (counted in `sat`) and the actuators; then the forcing of the period.
-PeriodValues control_period(const Scenario& sc, double t, const StateVector& state, const RefSample (&ring)[3], NoiseStreams& rng,
-                            AttitudeController& ctrl, Actuators& actuators, const std::vector<DisturbanceTerm>& dist,
+PeriodValues control_period(const Scenario& sc, double t, const StateVector& state,
+                            const RefSample (&ring)[3], NoiseStreams& rng, AttitudeController& ctrl,
+                            Actuators& actuators, const std::vector<DisturbanceTerm>& dist,
                             SaturationCounts& sat) {
   const PlantParams& plant = sc.plant;
   const ActuatorLimits& limits = sc.limits;
   const double h = sc.control_period_s;
   PeriodValues v;
-  v.meas = measure(state, sc.noise, rng.pose, rng.velocity, rng.rate);  // 1.
+  v.meas = measure(state, sc.noise, rng.pose, rng.velocity, rng.rate);      // 1.
   v.pc = backstepping(plant.mass, plant.g, sc.position_gains, ring[0].ref,  // 2.
-                      Eigen::Vector3d(v.meas.pose[0], v.meas.pose[1], v.meas.pose[2]), v.meas.velocity, v.meas.pose[3],
-                      v.meas.pose[4]);
+                      Eigen::Vector3d(v.meas.pose[0], v.meas.pose[1], v.meas.pose[2]), v.meas.velocity,
+                      v.meas.pose[3], v.meas.pose[4]);
   v.phi_ref = v.pc.phi_ref;
   v.theta_ref = v.pc.theta_ref;
   const bool tilt_phi = clip(v.phi_ref, -limits.tilt_max_rad, limits.tilt_max_rad);
   const bool tilt_theta = clip(v.theta_ref, -limits.tilt_max_rad, limits.tilt_max_rad);
   sat.tilt += (tilt_phi || tilt_theta);
 
-  v.ao = ctrl.update(attitude_input(t, v.phi_ref, v.theta_ref, ring, v.meas, sc.controller.derivative.source));  // 3.
+  v.ao = ctrl.update(
+      attitude_input(t, v.phi_ref, v.theta_ref, ring, v.meas, sc.controller.derivative.source));  // 3.
   v.cmd.thrust_N = v.pc.thrust_N;
   for (int a = 0; a < 3; ++a) v.cmd.torque_Nm[a] = v.ao.u_fb[a] + v.ao.u_nn[a];  // eq. (39)
   ControlInput clipped = v.cmd;
   sat.thrust += clip(clipped.thrust_N, limits.thrust_min_N, limits.thrust_max_N);
-  for (int a = 0; a < 3; ++a) sat.torque[a] += clip(clipped.torque_Nm[a], -limits.torque_max_Nm[a], limits.torque_max_Nm[a]);
+  for (int a = 0; a < 3; ++a)
+    sat.torque[a] += clip(clipped.torque_Nm[a], -limits.torque_max_Nm[a], limits.torque_max_Nm[a]);
   v.u = actuators.step(clipped);
 
   const bool changed = sc.weight_change.enabled && t >= sc.weight_change.time_s;
@@ -313,8 +350,9 @@ PeriodValues control_period(const Scenario& sc, double t, const StateVector& sta
 }
 
 // Step 4's row for the sink: the true state at t_k, before the command acts.
-void record_period(StepSink& sink, double t, const StateVector& state, const RefSample& now, const PeriodValues& v,
-                   const AttitudeController& ctrl, StepRecord& row, std::vector<double>& extra) {
+void record_period(StepSink& sink, double t, const StateVector& state, const RefSample& now,
+                   const PeriodValues& v, const AttitudeController& ctrl, StepRecord& row,
+                   std::vector<double>& extra) {
   row.t = t;
   row.state = state;
   row.ref = now.ref;
@@ -336,8 +374,8 @@ void record_period(StepSink& sink, double t, const StateVector& state, const Ref
 // Step 5's check: why the command of the period cannot be flown (non-finite), or "".
 std::string lost_command(const PeriodValues& v, double t) {
   const ControlInput& cmd = v.cmd;
-  if (std::isfinite(v.pc.thrust_N) && std::isfinite(v.pc.phi_ref) && std::isfinite(v.pc.theta_ref) && std::isfinite(cmd.torque_Nm[0]) &&
-      std::isfinite(cmd.torque_Nm[1]) && std::isfinite(cmd.torque_Nm[2]))
+  if (std::isfinite(v.pc.thrust_N) && std::isfinite(v.pc.phi_ref) && std::isfinite(v.pc.theta_ref) &&
+      std::isfinite(cmd.torque_Nm[0]) && std::isfinite(cmd.torque_Nm[1]) && std::isfinite(cmd.torque_Nm[2]))
     return "";
   const std::string at = " at t=" + number_text(t) + " s";
   const std::string reason = position_fault(v.pc, v.meas.pose[3], v.meas.pose[4], at);
@@ -372,7 +410,8 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
   RefSample ring[3] = {sample(traj, 0.0, plant.g, lookahead), sample(traj, h, plant.g, lookahead),
                        sample(traj, 2.0 * h, plant.g, lookahead)};
   const std::vector<DisturbanceTerm> dist =
-      sc.disturbances_enabled ? acting_disturbances(sc.disturbances, plant, sc.disturbance_angular_unit) : std::vector<DisturbanceTerm>{};
+      sc.disturbances_enabled ? acting_disturbances(sc.disturbances, plant, sc.disturbance_angular_unit)
+                              : std::vector<DisturbanceTerm>{};
 
   // Numerical faults end the run as diverged, with the reason and the time, like any divergence: a
   // start that cannot be flown, a non-finite reference, eq. (22)/(27)-(28) or the command overflowing.
@@ -386,13 +425,15 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
       res.t_end = t;
       break;
     }
-    const PeriodValues v = control_period(sc, t, state, ring, rng, *ctrl, actuators, dist, res.saturation);  // 1.-3.
+    const PeriodValues v =
+        control_period(sc, t, state, ring, rng, *ctrl, actuators, dist, res.saturation);  // 1.-3.
 
     // 4. log row k and accumulate the metrics (e = reference - true state).
     const std::array<double, kNumChannels> e = {now.ref.pos.x() - state[kX], now.ref.pos.y() - state[kY],
                                                 now.ref.pos.z() - state[kZ], v.phi_ref - state[kPhi],
                                                 v.theta_ref - state[kTheta], now.ref.psi - state[kPsi]};
-    const std::array<double, kNumChannels> effort = {0.0, 0.0, v.u.thrust_N, v.u.torque_Nm[0], v.u.torque_Nm[1], v.u.torque_Nm[2]};
+    const std::array<double, kNumChannels> effort = {
+        0.0, 0.0, v.u.thrust_N, v.u.torque_Nm[0], v.u.torque_Nm[1], v.u.torque_Nm[2]};
     acc.add(t, e, effort);
     if (sink) record_period(*sink, t, state, now, v, *ctrl, row, extra);
     res.rows = k + 1;
@@ -432,7 +473,8 @@ std::vector<RunResult> simulate_batch(std::span<const Scenario> scenarios, int t
   // Validate first: an exception must not escape an OpenMP region.
   for (std::size_t i = 0; i < scenarios.size(); ++i) {
     std::string err;
-    if (!scenarios[i].IsValid(&err)) throw std::invalid_argument("scenario " + std::to_string(i) + ": " + err);
+    if (!scenarios[i].IsValid(&err))
+      throw std::invalid_argument("scenario " + std::to_string(i) + ": " + err);
   }
   std::vector<RunResult> out(scenarios.size());
   const long n = static_cast<long>(scenarios.size());

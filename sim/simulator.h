@@ -55,8 +55,8 @@ std::string_view to_string(ControllerKind k);
 std::optional<ControllerKind> controller_kind_from_string(std::string_view s);
 // Every controller kind, in the order docs and messages list them. With to_string, the one list
 // of controller names: readers, CLI choices, help and messages use these, never a typed copy.
-inline constexpr std::array<ControllerKind, 3> kControllerKinds = {ControllerKind::kPid, ControllerKind::kFuzzyPid,
-                                                                   ControllerKind::kFel};
+inline constexpr std::array<ControllerKind, 3> kControllerKinds = {
+    ControllerKind::kPid, ControllerKind::kFuzzyPid, ControllerKind::kFel};
 // {"pid", "fuzzy_pid", "fel"}
 inline std::vector<std::string> controller_names() {
   std::vector<std::string> out;
@@ -67,25 +67,28 @@ inline std::vector<std::string> controller_names() {
 inline std::string controller_names_text(std::string_view sep = ", ", std::string_view last_sep = ", ") {
   std::string out;
   for (std::size_t i = 0; i < kControllerKinds.size(); ++i)
-    out += std::string(i == 0 ? "" : i + 1 == kControllerKinds.size() ? last_sep : sep) + std::string(to_string(kControllerKinds[i]));
+    out += std::string(i == 0                             ? ""
+                       : i + 1 == kControllerKinds.size() ? last_sep
+                                                          : sep) +
+           std::string(to_string(kControllerKinds[i]));
   return out;
 }
 
 struct ControllerConfig {
   ControllerKind kind = ControllerKind::kPid;
-  AttitudePidGains pid{};       // fixed PID gains; also the feedback part of FEL (eq. 38-39)
-  FuzzyPidOptions fuzzy{};      // fuzzy gain scheduling (kind == kFuzzyPid)
-  FelOptions fel{};             // network hyperparameters (kind == kFel)
+  AttitudePidGains pid{};          // fixed PID gains; also the feedback part of FEL (eq. 38-39)
+  FuzzyPidOptions fuzzy{};         // fuzzy gain scheduling (kind == kFuzzyPid)
+  FelOptions fel{};                // network hyperparameters (kind == kFel)
   DerivativeOptions derivative{};  // de/dt of the D term for PID, fuzzy PID and FEL's PID (sim/pid.h)
   // Warm start for FEL: weights to use instead of the random initialisation of eq. (30).
   std::optional<std::array<FelWeights, 3>> fel_initial_weights;
 };
 
 struct ActuatorLimits {
-  double thrust_min_N = 0.0;    // T >= thrust_min (N)
-  double thrust_max_N = 6.733;  // T <= thrust_max (N)
+  double thrust_min_N = 0.0;                 // T >= thrust_min (N)
+  double thrust_max_N = 6.733;               // T <= thrust_max (N)
   Axes torque_max_Nm = {0.30, 0.30, 0.101};  // |tau| <= torque_max per axis (N m)
-  double tilt_max_rad = 0.35;   // |phi_ref|, |theta_ref| <= tilt_max (rad)
+  double tilt_max_rad = 0.35;                // |phi_ref|, |theta_ref| <= tilt_max (rad)
 };
 
 // First-order lag and transport delay between the saturated command and the plant (see the top).
@@ -108,29 +111,30 @@ struct DivergenceBounds {
 
 struct NoiseOptions {
   bool enabled = true;
-  double position_std_m = 0.1;     // std of x, y, z measurement noise (paper: variance 0.01)
-  double attitude_std_rad = 0.1;   // std of phi, theta, psi measurement noise (paper: variance 0.01)
-  double velocity_std_mps = 0.0;   // std of vx, vy, vz measurement noise (paper silent)
-  double rate_std_radps = 0.0;     // std of the gyro's p, q, r noise (rad/s; paper silent; own stream)
+  double position_std_m = 0.1;    // std of x, y, z measurement noise (paper: variance 0.01)
+  double attitude_std_rad = 0.1;  // std of phi, theta, psi measurement noise (paper: variance 0.01)
+  double velocity_std_mps = 0.0;  // std of vx, vy, vz measurement noise (paper silent)
+  double rate_std_radps = 0.0;    // std of the gyro's p, q, r noise (rad/s; paper silent; own stream)
 };
 
 struct WeightChange {
   bool enabled = true;
-  double time_s = 45.0;   // the true mass becomes factor * nominal from t_k >= time on
+  double time_s = 45.0;  // the true mass becomes factor * nominal from t_k >= time on
   double factor = 1.1;
 };
 
 struct Scenario {
   static constexpr double kMaxSteps = 1e8;  // bound on round(duration / control_period)
-  std::string name = "experiment";  // names output folders; letters, digits, '-', '_', '.' (no "..")
+  std::string name = "experiment";          // names output folders; letters, digits, '-', '_', '.' (no "..")
   std::string description;
-  PlantParams plant{};            // nominal plant; the controller always uses plant.mass
+  PlantParams plant{};  // nominal plant; the controller always uses plant.mass
   // True mass / nominal mass from t = 0 (a model error: a campaign's mass draw sets it); the
   // weight change multiplies on top of it.
   double true_mass_factor = 1.0;
-  double control_period_s = 0.01; // h
-  double duration_s = 60.0;       // N = round(duration / h) control steps
-  int integration_substeps = 4;   // RK4 steps per control period (tests/test_convergence.cpp: 1.5e-7 m vs 16x finer)
+  double control_period_s = 0.01;  // h
+  double duration_s = 60.0;        // N = round(duration / h) control steps
+  int integration_substeps =
+      4;  // RK4 steps per control period (tests/test_convergence.cpp: 1.5e-7 m vs 16x finer)
   // Where the flight starts. With initial_at_reference the loader sets position, velocity and yaw
   // from the trajectory at t = 0 (attitude roll/pitch and rates from the file or 0).
   bool initial_at_reference = true;
@@ -163,15 +167,15 @@ struct StepRecord {
   double t = 0.0;
   StateVector state = StateVector::Zero();  // true state at t_k
   ReferencePoint ref{};
-  double phi_ref = 0.0, theta_ref = 0.0;    // after the tilt limit (what the attitude loop tracks)
+  double phi_ref = 0.0, theta_ref = 0.0;          // after the tilt limit (what the attitude loop tracks)
   double phi_ref_cmd = 0.0, theta_ref_cmd = 0.0;  // eq. (27)-(28) before the tilt limit
-  std::array<double, 6> meas{};             // x y z phi theta psi as measured
-  std::array<double, 3> rates_meas{};       // p q r as measured by the gyro (rad/s)
-  ControlInput applied{};                   // what acts on the plant: u_act (after saturation, delay, lag)
-  ControlInput commanded{};                 // before saturation
-  AttitudeOutput attitude{};                // u_fb, u_nn
-  double mass = 0.0;                        // true mass over [t_k, t_k + h)
-  DisturbanceValue disturbance{};           // over [t_k, t_k + h)
+  std::array<double, 6> meas{};                   // x y z phi theta psi as measured
+  std::array<double, 3> rates_meas{};             // p q r as measured by the gyro (rad/s)
+  ControlInput applied{};          // what acts on the plant: u_act (after saturation, delay, lag)
+  ControlInput commanded{};        // before saturation
+  AttitudeOutput attitude{};       // u_fb, u_nn
+  double mass = 0.0;               // true mass over [t_k, t_k + h)
+  DisturbanceValue disturbance{};  // over [t_k, t_k + h)
 };
 
 class StepSink {
@@ -186,17 +190,17 @@ enum class RunStatus { kOk, kDiverged };
 std::string_view to_string(RunStatus s);
 
 struct SaturationCounts {
-  long thrust = 0;  // steps with T clipped
+  long thrust = 0;               // steps with T clipped
   std::array<long, 3> torque{};  // steps with each torque clipped
-  long tilt = 0;    // steps with phi_ref or theta_ref clipped
+  long tilt = 0;                 // steps with phi_ref or theta_ref clipped
 };
 
 struct RunResult {
   RunStatus status = RunStatus::kOk;
-  std::string reason;        // why a diverged run ended; empty when ok
-  long rows = 0;             // rows logged (N when ok)
-  double t_end = 0.0;        // time the run ended (s)
-  Metrics metrics{};         // over the rows logged
+  std::string reason;  // why a diverged run ended; empty when ok
+  long rows = 0;       // rows logged (N when ok)
+  double t_end = 0.0;  // time the run ended (s)
+  Metrics metrics{};   // over the rows logged
   SaturationCounts saturation{};
   StateVector final_state = StateVector::Zero();
   std::optional<std::array<FelWeights, 3>> fel_final_weights;  // FEL only

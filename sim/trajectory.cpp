@@ -39,14 +39,17 @@ ReferencePoint StepTrajectory::at(double t) const {
 
 WaypointTrajectory::WaypointTrajectory(std::vector<Waypoint> waypoints, LegTiming timing)
     : wp_(std::move(waypoints)), timing_(timing) {
-  if (wp_.size() < 2) throw std::invalid_argument("a waypoint trajectory needs at least 2 waypoints, got " + std::to_string(wp_.size()));
+  if (wp_.size() < 2)
+    throw std::invalid_argument("a waypoint trajectory needs at least 2 waypoints, got " +
+                                std::to_string(wp_.size()));
   for (std::size_t i = 0; i < wp_.size(); ++i) {
     const auto& w = wp_[i];
     if (!std::isfinite(w.t) || !w.pos.allFinite() || !std::isfinite(w.psi))
       throw std::invalid_argument("waypoint " + std::to_string(i) + " has a non-finite value");
     if (i > 0 && !(w.t > wp_[i - 1].t))
-      throw std::invalid_argument("waypoint times must increase strictly: waypoint " + std::to_string(i) + " has t = " +
-                                  std::to_string(w.t) + " after t = " + std::to_string(wp_[i - 1].t));
+      throw std::invalid_argument("waypoint times must increase strictly: waypoint " + std::to_string(i) +
+                                  " has t = " + std::to_string(w.t) +
+                                  " after t = " + std::to_string(wp_[i - 1].t));
   }
 }
 
@@ -63,7 +66,8 @@ ReferencePoint WaypointTrajectory::at(double t) const {
     return r;
   }
   // Leg i is [wp_[i].t, wp_[i+1].t): the waypoint itself belongs to the leg that starts there.
-  const auto it = std::upper_bound(wp_.begin(), wp_.end(), t, [](double tt, const Waypoint& w) { return tt < w.t; });
+  const auto it =
+      std::upper_bound(wp_.begin(), wp_.end(), t, [](double tt, const Waypoint& w) { return tt < w.t; });
   const Waypoint& a = *(it - 1);
   const Waypoint& b = *it;
   const double T = b.t - a.t;
@@ -98,11 +102,13 @@ std::shared_ptr<const Trajectory> make_trajectory(const TrajectorySpec& spec) {
     case TrajectoryType::kSpiral: return std::make_shared<SpiralTrajectory>(spec.spiral);
     case TrajectoryType::kSquare:
       return std::make_shared<WaypointTrajectory>(square_waypoints(spec.square), spec.square.timing);
-    case TrajectoryType::kHover: return std::make_shared<HoverTrajectory>(spec.hover.position, spec.hover.yaw);
+    case TrajectoryType::kHover:
+      return std::make_shared<HoverTrajectory>(spec.hover.position, spec.hover.yaw);
     case TrajectoryType::kStep:
-      return std::make_shared<StepTrajectory>(spec.step.from, spec.step.to, spec.step.yaw_from, spec.step.yaw_to,
-                                              spec.step.time);
-    case TrajectoryType::kWaypoints: return std::make_shared<WaypointTrajectory>(spec.waypoints.points, spec.waypoints.timing);
+      return std::make_shared<StepTrajectory>(spec.step.from, spec.step.to, spec.step.yaw_from,
+                                              spec.step.yaw_to, spec.step.time);
+    case TrajectoryType::kWaypoints:
+      return std::make_shared<WaypointTrajectory>(spec.waypoints.points, spec.waypoints.timing);
   }
   throw std::invalid_argument("unknown trajectory type");
 }

@@ -26,12 +26,12 @@ class Trajectory {
 // Paper eq. (48)-(51): x_r = a t sin(w t), y_r = a t cos(w t), z_r = c t + z0, psi_r = A sin(w_psi t),
 // with a = 0.2 m/s, w = 1/3 rad/s, c = 0.8 m/s, z0 = 2 m, A = 0.0873 rad, w_psi = 1/3 rad/s.
 struct ConicalParams {
-  double radius_rate = 0.2;    // a (m/s)
-  double omega = 1.0 / 3.0;    // w (rad/s)
-  double climb_rate = 0.8;     // c (m/s)
-  double z0 = 2.0;             // (m)
-  double yaw_amplitude = 0.0873;   // A (rad)
-  double yaw_omega = 1.0 / 3.0;    // w_psi (rad/s)
+  double radius_rate = 0.2;       // a (m/s)
+  double omega = 1.0 / 3.0;       // w (rad/s)
+  double climb_rate = 0.8;        // c (m/s)
+  double z0 = 2.0;                // (m)
+  double yaw_amplitude = 0.0873;  // A (rad)
+  double yaw_omega = 1.0 / 3.0;   // w_psi (rad/s)
 };
 class ConicalTrajectory final : public Trajectory {
  public:
@@ -46,12 +46,12 @@ class ConicalTrajectory final : public Trajectory {
 // constant-radius climbing helix: x_r = R cos(w t), y_r = R sin(w t), z_r = z0 + c t,
 // psi_r = A sin(w_psi t). All values are choices, documented in experiments/spiral.toml.
 struct SpiralParams {
-  double radius = 2.0;                        // R (m)
+  double radius = 2.0;                                 // R (m)
   double omega = 2.0 * 3.14159265358979323846 / 20.0;  // w (rad/s)
-  double climb_rate = 0.1;                    // c (m/s)
-  double z0 = 2.0;                            // (m)
-  double yaw_amplitude = 0.0873;              // A (rad)
-  double yaw_omega = 1.0 / 3.0;               // w_psi (rad/s)
+  double climb_rate = 0.1;                             // c (m/s)
+  double z0 = 2.0;                                     // (m)
+  double yaw_amplitude = 0.0873;                       // A (rad)
+  double yaw_omega = 1.0 / 3.0;                        // w_psi (rad/s)
 };
 class SpiralTrajectory final : public Trajectory {
  public:
@@ -65,7 +65,10 @@ class SpiralTrajectory final : public Trajectory {
 // Constant position and yaw (tests, hover studies).
 class HoverTrajectory final : public Trajectory {
  public:
-  HoverTrajectory(const Eigen::Vector3d& pos, double psi) { r_.pos = pos; r_.psi = psi; }
+  HoverTrajectory(const Eigen::Vector3d& pos, double psi) {
+    r_.pos = pos;
+    r_.psi = psi;
+  }
   ReferencePoint at(double) const override { return r_; }
 
  private:
@@ -75,7 +78,8 @@ class HoverTrajectory final : public Trajectory {
 // Hold `from` until t_step, then `to` (a position and yaw step; velocity and acceleration 0).
 class StepTrajectory final : public Trajectory {
  public:
-  StepTrajectory(const Eigen::Vector3d& from, const Eigen::Vector3d& to, double psi_from, double psi_to, double t_step)
+  StepTrajectory(const Eigen::Vector3d& from, const Eigen::Vector3d& to, double psi_from, double psi_to,
+                 double t_step)
       : from_(from), to_(to), psi_from_(psi_from), psi_to_(psi_to), t_step_(t_step) {}
   ReferencePoint at(double t) const override;
 
@@ -85,9 +89,9 @@ class StepTrajectory final : public Trajectory {
 };
 
 struct Waypoint {
-  double t = 0.0;  // s
+  double t = 0.0;                                 // s
   Eigen::Vector3d pos = Eigen::Vector3d::Zero();  // m
-  double psi = 0.0;  // rad
+  double psi = 0.0;                               // rad
 };
 
 // How a waypoint trajectory moves along each straight leg between consecutive waypoints.
@@ -119,11 +123,11 @@ class WaypointTrajectory final : public Trajectory {
 // (x0+side,y0+side), (x0,y0+side) at constant altitude, visited in that order starting at t = 0
 // and repeated for `laps` laps, each leg taking leg_time seconds; constant yaw.
 struct SquareParams {
-  double side = 2.0;       // m
-  double altitude = 2.0;   // m
-  double leg_time = 5.0;   // s
+  double side = 2.0;          // m
+  double altitude = 2.0;      // m
+  double leg_time = 5.0;      // s
   double x0 = 0.0, y0 = 0.0;  // first vertex (m)
-  double yaw = 0.0;        // rad
+  double yaw = 0.0;           // rad
   int laps = 3;
   LegTiming timing = LegTiming::kLinear;
 };
@@ -131,7 +135,7 @@ std::vector<Waypoint> square_waypoints(const SquareParams& s);
 
 struct HoverParams {
   Eigen::Vector3d position{0.0, 0.0, 2.0};  // m
-  double yaw = 0.0;                          // rad
+  double yaw = 0.0;                         // rad
 };
 
 struct StepParams {
@@ -142,9 +146,9 @@ struct StepParams {
 };
 
 struct WaypointsParams {
-  std::string file;                   // where the points came from (recorded, never read here)
+  std::string file;  // where the points came from (recorded, never read here)
   LegTiming timing = LegTiming::kLinear;
-  std::vector<Waypoint> points;       // read by the experiment loader
+  std::vector<Waypoint> points;  // read by the experiment loader
 };
 
 enum class TrajectoryType { kConical, kSquare, kSpiral, kHover, kStep, kWaypoints };

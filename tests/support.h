@@ -29,6 +29,25 @@ inline std::string slurp(const std::filesystem::path& p) {
   return b.str();
 }
 
+// The shipped study (experiments/paper.toml) on one 2-s conical flight instead of its three
+// trajectories: every stage of `reproduce --quick` in a few seconds. Writes dir/short.toml (the
+// flight) and returns the study's text, to be written into dir under any name.
+inline std::string short_study(const std::filesystem::path& dir) {
+  std::ofstream(dir / "short.toml") << "extends = \"" << kConical << "\"\n[experiment]\nduration = 2.0\n";
+  std::string study = slurp(std::filesystem::path(QUADTUNE_SOURCE_DIR) / "experiments" / "paper.toml");
+  for (const auto& [from, to] :
+       {std::pair<std::string, std::string>{
+            "experiments = [\"conical.toml\", \"square.toml\", \"spiral.toml\"]",
+            "experiments = [\"short.toml\"]"},
+        {"position_experiment = \"conical.toml\"", "position_experiment = \"short.toml\""}}) {
+    const auto at = study.find(from);
+    if (at == std::string::npos)
+      throw std::runtime_error("short_study: experiments/paper.toml has no line " + from);
+    study.replace(at, from.size(), to);
+  }
+  return study;
+}
+
 // s quoted for /bin/sh.
 inline std::string quote(const std::string& s) {
   std::string q = "'";
@@ -60,7 +79,8 @@ struct CommandResult {
   int rc = -1;
   std::string out, err;
 };
-inline CommandResult run_shell(const std::string& command, const std::filesystem::path& out, const std::filesystem::path& err) {
+inline CommandResult run_shell(const std::string& command, const std::filesystem::path& out,
+                               const std::filesystem::path& err) {
   const int st = std::system((command + " > " + quote(out.string()) + " 2> " + quote(err.string())).c_str());
   CommandResult r;
   r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
@@ -75,8 +95,8 @@ inline CommandResult run_shell(const std::string& command, const std::filesystem
 
 // `program args...` run in `dir` (every word quoted; `prefix`, e.g. an environment or an mpirun,
 // goes unquoted before the program); stdout and stderr captured in dir/.stdout and dir/.stderr.
-inline CommandResult run_in(const std::filesystem::path& dir, const std::string& program, const std::vector<std::string>& args,
-                            const std::string& prefix = "") {
+inline CommandResult run_in(const std::filesystem::path& dir, const std::string& program,
+                            const std::vector<std::string>& args, const std::string& prefix = "") {
   std::string cmd = "cd " + quote(dir.string()) + " && " + prefix + quote(program);
   for (const auto& a : args) cmd += " " + quote(a);
   return run_shell(cmd, dir / ".stdout", dir / ".stderr");
@@ -102,8 +122,8 @@ class TempDirTest : public ::testing::Test {
  protected:
   void SetUp() override {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = std::filesystem::temp_directory_path() /
-           ("quadtune_test_" + std::to_string(::getpid()) + "_" + info->test_suite_name() + "_" + info->name());
+    dir_ = std::filesystem::temp_directory_path() / ("quadtune_test_" + std::to_string(::getpid()) + "_" +
+                                                     info->test_suite_name() + "_" + info->name());
     std::filesystem::remove_all(dir_);
     std::filesystem::create_directories(dir_);
   }

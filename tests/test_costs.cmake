@@ -1,11 +1,14 @@
 # Read by ctest after the discovered tests are defined (TEST_INCLUDE_FILES, tests/CMakeLists.txt).
 # ctest -j starts the tests of highest COST first; without a history (a fresh build folder has no
 # Testing/Temporary/CTestCostData.txt) every test costs the same and the longest may start last,
-# leaving one core idle at the end. The costs are seconds measured in the Release build.
+# leaving one core idle at the end. The costs are seconds measured in the Release build, raised
+# for the two tests that the sanitizer build slows most (identification 17x, the million-row CSV 11x).
 set(quadtune_test_costs
-  "QuickStudy.WritesEveryFileFiguresWithDataTablesWithTheirRowsTheSameBytesForAnyThreadsAndStopsCleanly" 33
+  "TempDir.ReproduceKilledAtAnyMomentLeavesACompleteResult" 64
+  "QuickStudy.WritesEveryFileFiguresWithDataTablesWithTheirRowsTheSameBytesForAnyThreadsAndStopsCleanly" 38
+  "Identify.StandardErrorsAreHonestOverTwentySeeds" 30
   "TempDir.TuneKilledAtAnyMomentLeavesACompleteResult" 20
-  "TempDir.ReproduceKilledAtAnyMomentLeavesACompleteResult" 20
+  "TempDir.AMillionRowWaypointCsvLoadsInReasonableTime" 16
   "TempDir.VerifyKilledAtAnyMomentLeavesACompleteResult" 15
   "TempDir.SimulateKilledAtAnyMomentLeavesACompleteResult" 10
 )

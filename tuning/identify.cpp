@@ -21,12 +21,12 @@ namespace quadtune {
 namespace {
 
 using identify_detail::CachedSegmentCost;
+using identify_detail::initial_state_guess;
 using identify_detail::kNumParams;
 using identify_detail::kObserved;
 using identify_detail::LogData;
 using identify_detail::RowMajor;
 using identify_detail::SegmentEvaluator;
-using identify_detail::initial_state_guess;
 
 bool fail(std::string* error, const std::string& msg) {
   if (error) *error = msg;
@@ -35,7 +35,8 @@ bool fail(std::string* error, const std::string& msg) {
 bool positive(double v) { return std::isfinite(v) && v > 0.0; }
 
 std::array<double, kNumParams> to_array(const ModelParameters& m) {
-  return {m.plant.mass, m.plant.Ix, m.plant.Iy, m.plant.Iz, m.d_z, m.d_torque_Nm[0], m.d_torque_Nm[1], m.d_torque_Nm[2]};
+  return {m.plant.mass, m.plant.Ix,       m.plant.Iy,       m.plant.Iz,
+          m.d_z,        m.d_torque_Nm[0], m.d_torque_Nm[1], m.d_torque_Nm[2]};
 }
 ModelParameters from_array(const std::array<double, kNumParams>& a, const PlantParams& base) {
   ModelParameters m;
@@ -70,7 +71,8 @@ class LinearCost final : public ceres::CostFunction {
     const Eigen::Map<const Eigen::VectorXd> y(parameters[0], R_.cols());
     Eigen::Map<Eigen::VectorXd>(residuals, R_.rows()) = R_ * y;
     if (jacobians && jacobians[0])
-      Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(jacobians[0], R_.rows(), R_.cols()) = R_;
+      Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+          jacobians[0], R_.rows(), R_.cols()) = R_;
     return true;
   }
 
@@ -83,31 +85,41 @@ class LinearCost final : public ceres::CostFunction {
 bool IdentifyOptions::IsValid(std::string* error) const {
   if (fit.empty()) return fail(error, "fit must name at least one parameter; allowed: " + allowed_names());
   for (std::size_t i = 0; i < fit.size(); ++i) {
-    if (parameter_index(fit[i]) < 0) return fail(error, "fit: unknown parameter \"" + fit[i] + "\"; allowed: " + allowed_names());
+    if (parameter_index(fit[i]) < 0)
+      return fail(error, "fit: unknown parameter \"" + fit[i] + "\"; allowed: " + allowed_names());
     for (std::size_t j = 0; j < i; ++j)
       if (fit[j] == fit[i]) return fail(error, "fit: parameter \"" + fit[i] + "\" named twice");
   }
   const int min_steps = columns == LogColumns::kMeasured ? 3 : 1;
   if (segment_steps < min_steps || segment_steps > 1000000)
-    return fail(error, "segment_steps must be in [" + std::to_string(min_steps) + ", 1000000] with columns = " +
-                           std::string(to_string(columns)) + ", got " + std::to_string(segment_steps));
-  if (threads < 1 || threads > 1024) return fail(error, "threads must be in [1, 1024], got " + std::to_string(threads));
-  if (!positive(true_state_scale)) return fail(error, "true_state_scale must be finite and > 0, got " + number_text(true_state_scale));
+    return fail(error, "segment_steps must be in [" + std::to_string(min_steps) +
+                           ", 1000000] with columns = " + std::string(to_string(columns)) + ", got " +
+                           std::to_string(segment_steps));
+  if (threads < 1 || threads > 1024)
+    return fail(error, "threads must be in [1, 1024], got " + std::to_string(threads));
+  if (!positive(true_state_scale))
+    return fail(error, "true_state_scale must be finite and > 0, got " + number_text(true_state_scale));
   if (!positive(position_noise_std_m))
-    return fail(error, "position_noise_std must be finite and > 0 (m), got " + number_text(position_noise_std_m));
+    return fail(error,
+                "position_noise_std must be finite and > 0 (m), got " + number_text(position_noise_std_m));
   if (!positive(attitude_noise_std_rad))
-    return fail(error, "attitude_noise_std must be finite and > 0 (rad), got " + number_text(attitude_noise_std_rad));
+    return fail(
+        error, "attitude_noise_std must be finite and > 0 (rad), got " + number_text(attitude_noise_std_rad));
   if (!(continuity_scale >= 0.0) || !std::isfinite(continuity_scale))
-    return fail(error, "continuity_scale must be finite and >= 0 (0: independent segments), got " + number_text(continuity_scale));
+    return fail(error, "continuity_scale must be finite and >= 0 (0: independent segments), got " +
+                           number_text(continuity_scale));
   if (!(min_reciprocal_condition_number > 0.0 && min_reciprocal_condition_number < 1.0))
-    return fail(error, "min_reciprocal_condition_number must be in (0, 1), got " + number_text(min_reciprocal_condition_number));
-  if (max_num_iterations < 1) return fail(error, "max_num_iterations must be >= 1, got " + std::to_string(max_num_iterations));
+    return fail(error, "min_reciprocal_condition_number must be in (0, 1), got " +
+                           number_text(min_reciprocal_condition_number));
+  if (max_num_iterations < 1)
+    return fail(error, "max_num_iterations must be >= 1, got " + std::to_string(max_num_iterations));
   if (!(function_tolerance >= 0.0) || !std::isfinite(function_tolerance))
     return fail(error, "function_tolerance must be finite and >= 0, got " + number_text(function_tolerance));
   if (!(gradient_tolerance >= 0.0) || !std::isfinite(gradient_tolerance))
     return fail(error, "gradient_tolerance must be finite and >= 0, got " + number_text(gradient_tolerance));
   if (!(parameter_tolerance >= 0.0) || !std::isfinite(parameter_tolerance))
-    return fail(error, "parameter_tolerance must be finite and >= 0, got " + number_text(parameter_tolerance));
+    return fail(error,
+                "parameter_tolerance must be finite and >= 0, got " + number_text(parameter_tolerance));
   return true;
 }
 
@@ -115,32 +127,37 @@ namespace {
 
 // The log and the starting values, checked; returns the start as an array (mass, Ix, Iy, Iz,
 // d_z, d_phi, d_theta, d_psi).
-std::array<double, kNumParams> checked_start(const FlightLog& log, const ModelParameters& start, const IdentifyOptions& options) {
+std::array<double, kNumParams> checked_start(const FlightLog& log, const ModelParameters& start,
+                                             const IdentifyOptions& options) {
   std::string err;
   if (!options.IsValid(&err)) throw std::invalid_argument("identify: " + err);
   if (!log.IsValid(options.columns, &err)) throw std::invalid_argument("identify: flight log: " + err);
   const long rows = static_cast<long>(log.rows());
   const int S = options.segment_steps;
   if (rows < S + 1)
-    throw std::invalid_argument("identify: flight log has " + std::to_string(rows) + " rows, fewer than one segment (segment_steps " +
-                                std::to_string(S) + " needs at least " + std::to_string(S + 1) + ")");
+    throw std::invalid_argument("identify: flight log has " + std::to_string(rows) +
+                                " rows, fewer than one segment (segment_steps " + std::to_string(S) +
+                                " needs at least " + std::to_string(S + 1) + ")");
   const std::array<double, kNumParams> start_values = to_array(start);
   for (int i = 0; i < 4; ++i)
     if (!positive(start_values[i]))
-      throw std::invalid_argument("identify: starting " + std::string(kIdentifyParameterNames[i]) + " must be finite and > 0, got " +
-                                  number_text(start_values[i]));
+      throw std::invalid_argument("identify: starting " + std::string(kIdentifyParameterNames[i]) +
+                                  " must be finite and > 0, got " + number_text(start_values[i]));
   for (int i = 4; i < kNumParams; ++i)
     if (!std::isfinite(start_values[i]))
-      throw std::invalid_argument("identify: starting " + std::string(kIdentifyParameterNames[i]) + " must be finite, got " +
-                                  number_text(start_values[i]));
-  if (!positive(start.plant.g)) throw std::invalid_argument("identify: plant.g must be finite and > 0, got " + number_text(start.plant.g));
+      throw std::invalid_argument("identify: starting " + std::string(kIdentifyParameterNames[i]) +
+                                  " must be finite, got " + number_text(start_values[i]));
+  if (!positive(start.plant.g))
+    throw std::invalid_argument("identify: plant.g must be finite and > 0, got " +
+                                number_text(start.plant.g));
   return start_values;
 }
 
 // Scaled parameters theta = value / scale: mass and inertias relative to their start, the
 // disturbances in units of 1 m/s^2 and 1e-3 N m (the size of the paper's eq. 43-47 terms).
-LogData log_data(const FlightLog& log, const ModelParameters& start, const std::array<double, kNumParams>& start_values,
-                 const IdentifyOptions& options, bool measured) {
+LogData log_data(const FlightLog& log, const ModelParameters& start,
+                 const std::array<double, kNumParams>& start_values, const IdentifyOptions& options,
+                 bool measured) {
   LogData d;
   d.h = log.control_period_s;
   d.substeps = log.integration_substeps;
@@ -157,7 +174,9 @@ LogData log_data(const FlightLog& log, const ModelParameters& start, const std::
 }
 
 // Segments: S control periods each, the last taking the remainder.
-struct Span { int k0, L; };
+struct Span {
+  int k0, L;
+};
 std::vector<Span> segment_spans(long rows, int S, bool measured) {
   std::vector<Span> spans;
   if (!measured) {
@@ -179,8 +198,10 @@ std::vector<Span> segment_spans(long rows, int S, bool measured) {
 
 // The problem: theta (8, unfitted entries held by a SubsetManifold) and, measured, x0 per
 // segment. Returns the number of observation residuals.
-long build_problem(ceres::Problem& problem, SegmentEvaluator& ev, const LogData& d, const std::vector<Span>& spans, bool measured,
-                   bool linked, const std::vector<int>& fit_index, double* theta, std::vector<std::array<double, 12>>& x0) {
+long build_problem(ceres::Problem& problem, SegmentEvaluator& ev, const LogData& d,
+                   const std::vector<Span>& spans, bool measured, bool linked,
+                   const std::vector<int>& fit_index, double* theta,
+                   std::vector<std::array<double, 12>>& x0) {
   const int n_seg = static_cast<int>(spans.size());
   long m_obs = 0;
   for (int s = 0; s < n_seg; ++s) {
@@ -192,9 +213,12 @@ long build_problem(ceres::Problem& problem, SegmentEvaluator& ev, const LogData&
   }
   for (int s = 0; s < n_seg; ++s) {
     auto* c = new CachedSegmentCost(&ev, s, measured);
-    if (!measured) problem.AddResidualBlock(c, nullptr, theta);
-    else if (ev.segment(s).linked) problem.AddResidualBlock(c, nullptr, theta, x0[s].data(), x0[s + 1].data());
-    else problem.AddResidualBlock(c, nullptr, theta, x0[s].data());
+    if (!measured)
+      problem.AddResidualBlock(c, nullptr, theta);
+    else if (ev.segment(s).linked)
+      problem.AddResidualBlock(c, nullptr, theta, x0[s].data(), x0[s + 1].data());
+    else
+      problem.AddResidualBlock(c, nullptr, theta, x0[s].data());
   }
   std::vector<int> constant;
   for (int i = 0; i < kNumParams; ++i)
@@ -228,8 +252,9 @@ ceres::Solver::Options solver_options(const IdentifyOptions& options, bool measu
     // library frees memory that the AddressSanitizer build's Eigen allocated with its own
     // aligned malloc (one inline Eigen function, two definitions), which aborts that build.
     so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-    so.sparse_linear_algebra_library_type = ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE)
-                                                ? ceres::SUITE_SPARSE : ceres::EIGEN_SPARSE;
+    so.sparse_linear_algebra_library_type =
+        ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE) ? ceres::SUITE_SPARSE
+                                                                              : ceres::EIGEN_SPARSE;
   } else {
     so.linear_solver_type = ceres::DENSE_QR;
   }
@@ -237,8 +262,8 @@ ceres::Solver::Options solver_options(const IdentifyOptions& options, bool measu
 }
 
 // Solves, in one stage or (measured, linked) two, and reports each stage into res.
-void solve_stages(ceres::Problem& problem, SegmentEvaluator& ev, const ceres::Solver::Options& so, const IdentifyOptions& options,
-                  bool measured, bool linked, IdentifyResult& res) {
+void solve_stages(ceres::Problem& problem, SegmentEvaluator& ev, const ceres::Solver::Options& so,
+                  const IdentifyOptions& options, bool measured, bool linked, IdentifyResult& res) {
   std::vector<std::pair<std::string, ceres::Solver::Summary>> stages;
   if (linked) {
     // Two stages: junctions scaled like the measurement noise (the initial states, fitted to
@@ -288,7 +313,9 @@ void residual_statistics(SegmentEvaluator& ev, const LogData& d, bool measured, 
   double ssr = 0.0;
   for (int s = 0; s < ev.size(); ++s) {
     const auto& sg = ev.segment(s);
-    if (!sg.ok) throw std::runtime_error("identify: residual evaluation failed at the estimate (segment " + std::to_string(s) + ")");
+    if (!sg.ok)
+      throw std::runtime_error("identify: residual evaluation failed at the estimate (segment " +
+                               std::to_string(s) + ")");
     const int n_obs = (measured ? 6 : 12) * sg.L;
     for (int k = 0; k < sg.rows; ++k) {
       ssr += sg.r[k] * sg.r[k];
@@ -300,7 +327,8 @@ void residual_statistics(SegmentEvaluator& ev, const LogData& d, bool measured, 
     }
   }
   for (int i = 0; i < 12; ++i)
-    res.residual_rms[i] = count[i] > 0 ? std::sqrt(sum_sq[i] / static_cast<double>(count[i])) : std::numeric_limits<double>::quiet_NaN();
+    res.residual_rms[i] = count[i] > 0 ? std::sqrt(sum_sq[i] / static_cast<double>(count[i]))
+                                       : std::numeric_limits<double>::quiet_NaN();
   const long dof = res.num_residuals - res.num_free_parameters;
   res.residual_variance = dof > 0 ? ssr / static_cast<double>(dof) : std::numeric_limits<double>::quiet_NaN();
 }
@@ -363,8 +391,10 @@ Eigen::MatrixXd measured_r(const SegmentEvaluator& ev, const std::vector<int>& f
     // segment has no junction (then the x0_{s+1} part of the carry is zero).
     const long left = Rm.rows() - 12;
     carry = Eigen::MatrixXd::Zero(left, 12 + n_fit);
-    if (sg.linked) carry = Rm.block(12, 12, left, 12 + n_fit);
-    else carry.rightCols(n_fit) = Rm.block(12, 12, left, n_fit);
+    if (sg.linked)
+      carry = Rm.block(12, 12, left, 12 + n_fit);
+    else
+      carry.rightCols(n_fit) = Rm.block(12, 12, left, n_fit);
   }
   return carry.rightCols(n_fit);  // the last segment has no junction
 }
@@ -372,7 +402,8 @@ Eigen::MatrixXd measured_r(const SegmentEvaluator& ev, const std::vector<int>& f
 // Identifiability: null directions of R (theta units) from its SVD; a parameter whose unit
 // vector lies at least half (in norm) in the null space is not identifiable. Then, while the
 // rest is still rank-deficient, the parameter loading most on the weakest direction is dropped.
-std::vector<char> identifiable_parameters(const Eigen::MatrixXd& R, int n_fit, double min_reciprocal_condition_number) {
+std::vector<char> identifiable_parameters(const Eigen::MatrixXd& R, int n_fit,
+                                          double min_reciprocal_condition_number) {
   const double sv_ratio = std::sqrt(min_reciprocal_condition_number);
   std::vector<char> identifiable(n_fit, 1);
   {
@@ -399,7 +430,8 @@ std::vector<char> identifiable_parameters(const Eigen::MatrixXd& R, int n_fit, d
     if (sv[last] > sv_ratio * sv[0]) break;
     int worst = 0;
     for (std::size_t j = 1; j < idx.size(); ++j)
-      if (std::abs(svd.matrixV()(j, last)) > std::abs(svd.matrixV()(worst, last))) worst = static_cast<int>(j);
+      if (std::abs(svd.matrixV()(j, last)) > std::abs(svd.matrixV()(worst, last)))
+        worst = static_cast<int>(j);
     identifiable[idx[worst]] = 0;
   }
   return identifiable;
@@ -407,10 +439,11 @@ std::vector<char> identifiable_parameters(const Eigen::MatrixXd& R, int n_fit, d
 
 // Covariance of the identifiable ones `idx` (theta units) by ceres::Covariance on
 // r = R_idx (y - y0); NaN elsewhere. Sets res.covariance_ok, or res.covariance_message.
-Eigen::MatrixXd covariance_theta(const Eigen::MatrixXd& R, const std::vector<int>& idx, int n_fit, const IdentifyOptions& options,
-                                 IdentifyResult& res) {
+Eigen::MatrixXd covariance_theta(const Eigen::MatrixXd& R, const std::vector<int>& idx, int n_fit,
+                                 const IdentifyOptions& options, IdentifyResult& res) {
   const int q = static_cast<int>(idx.size());
-  Eigen::MatrixXd cov_theta = Eigen::MatrixXd::Constant(n_fit, n_fit, std::numeric_limits<double>::quiet_NaN());
+  Eigen::MatrixXd cov_theta =
+      Eigen::MatrixXd::Constant(n_fit, n_fit, std::numeric_limits<double>::quiet_NaN());
   if (q > 0) {
     Eigen::MatrixXd Rq(n_fit, q);
     for (int j = 0; j < q; ++j) Rq.col(j) = R.col(idx[j]);
@@ -429,11 +462,13 @@ Eigen::MatrixXd covariance_theta(const Eigen::MatrixXd& R, const std::vector<int
       cov.GetCovarianceMatrix(blocks, c.data());
       for (int a = 0; a < q; ++a)
         for (int b = 0; b < q; ++b)  // symmetric to the bit (the SVD's product is only to rounding)
-          cov_theta(idx[a], idx[b]) = 0.5 * (c[static_cast<std::size_t>(a) * q + b] + c[static_cast<std::size_t>(b) * q + a]);
+          cov_theta(idx[a], idx[b]) =
+              0.5 * (c[static_cast<std::size_t>(a) * q + b] + c[static_cast<std::size_t>(b) * q + a]);
       res.covariance_ok = true;
     } else {
-      res.covariance_message = "ceres::Covariance failed (Jacobian rank-deficient at min_reciprocal_condition_number " +
-                               number_text(options.min_reciprocal_condition_number) + ")";
+      res.covariance_message =
+          "ceres::Covariance failed (Jacobian rank-deficient at min_reciprocal_condition_number " +
+          number_text(options.min_reciprocal_condition_number) + ")";
     }
   } else {
     res.covariance_message = "no fitted parameter is identifiable";
@@ -443,8 +478,9 @@ Eigen::MatrixXd covariance_theta(const Eigen::MatrixXd& R, const std::vector<int
 
 // Each fitted parameter's estimate, standard error (sigma^2-scaled when scale_covariance),
 // 95 % interval, and the correlations among the identifiable ones.
-void parameter_estimates(const std::vector<int>& fit_index, const std::vector<char>& identifiable, const Eigen::MatrixXd& cov_theta,
-                         const std::array<double, kNumParams>& start_values, const std::array<double, kNumParams>& est, const LogData& d,
+void parameter_estimates(const std::vector<int>& fit_index, const std::vector<char>& identifiable,
+                         const Eigen::MatrixXd& cov_theta, const std::array<double, kNumParams>& start_values,
+                         const std::array<double, kNumParams>& est, const LogData& d,
                          const IdentifyOptions& options, IdentifyResult& res) {
   const int n_fit = static_cast<int>(fit_index.size());
   const double var_scale = options.scale_covariance ? res.residual_variance : 1.0;
@@ -463,7 +499,8 @@ void parameter_estimates(const std::vector<int>& fit_index, const std::vector<ch
     } else {
       pe.std_error = d.scale[ia] * std::sqrt(var_scale * cov_theta(a, a));
       for (int b = 0; b < n_fit; ++b)
-        if (identifiable[b]) res.correlation(a, b) = cov_theta(a, b) / std::sqrt(cov_theta(a, a) * cov_theta(b, b));
+        if (identifiable[b])
+          res.correlation(a, b) = cov_theta(a, b) / std::sqrt(cov_theta(a, a) * cov_theta(b, b));
     }
     pe.ci_low = pe.estimate - 1.96 * pe.std_error;
     pe.ci_high = pe.estimate + 1.96 * pe.std_error;
@@ -482,7 +519,8 @@ IdentifyResult identify(const FlightLog& log, const ModelParameters& start, cons
   std::vector<int> fit_index;
   for (const auto& n : options.fit) fit_index.push_back(parameter_index(n));
   const int n_fit = static_cast<int>(fit_index.size());
-  const std::vector<Span> spans = segment_spans(static_cast<long>(log.rows()), options.segment_steps, measured);
+  const std::vector<Span> spans =
+      segment_spans(static_cast<long>(log.rows()), options.segment_steps, measured);
   const int n_seg = static_cast<int>(spans.size());
   const bool linked = measured && options.continuity_scale > 0.0 && n_seg > 1;
 
@@ -503,24 +541,29 @@ IdentifyResult identify(const FlightLog& log, const ModelParameters& start, cons
   res.num_free_parameters = n_fit + (measured ? 12L * n_seg : 0L);
 
   std::array<double, kNumParams> est{};
-  for (int i = 0; i < kNumParams; ++i) est[i] = (std::find(fit_index.begin(), fit_index.end(), i) == fit_index.end())
-                                                    ? start_values[i] : theta[i] * d.scale[i];
+  for (int i = 0; i < kNumParams; ++i)
+    est[i] = (std::find(fit_index.begin(), fit_index.end(), i) == fit_index.end()) ? start_values[i]
+                                                                                   : theta[i] * d.scale[i];
   res.estimate = from_array(est, start.plant);
   residual_statistics(ev, d, measured, res);
 
   // R (n_fit x n_fit) with R'R = the Schur complement of the initial states in J'J, by QR over
   // the segments in order.
   const Eigen::MatrixXd R = measured ? measured_r(ev, fit_index) : true_state_r(ev, fit_index);
-  const std::vector<char> identifiable = identifiable_parameters(R, n_fit, options.min_reciprocal_condition_number);
+  const std::vector<char> identifiable =
+      identifiable_parameters(R, n_fit, options.min_reciprocal_condition_number);
   std::vector<int> idx;
   std::string unidentified;
   for (int j = 0; j < n_fit; ++j) {
-    if (identifiable[j]) idx.push_back(j);
-    else unidentified += (unidentified.empty() ? "" : ", ") + options.fit[j];
+    if (identifiable[j])
+      idx.push_back(j);
+    else
+      unidentified += (unidentified.empty() ? "" : ", ") + options.fit[j];
   }
   const Eigen::MatrixXd cov_theta = covariance_theta(R, idx, n_fit, options, res);
   if (!unidentified.empty())
-    res.covariance_message += (res.covariance_message.empty() ? "" : "; ") + std::string("not identifiable from this log: ") + unidentified;
+    res.covariance_message += (res.covariance_message.empty() ? "" : "; ") +
+                              std::string("not identifiable from this log: ") + unidentified;
   parameter_estimates(fit_index, identifiable, cov_theta, start_values, est, d, options, res);
   return res;
 }

@@ -97,31 +97,33 @@ struct IdentifyOptions {
   // Residual scale of every component in true mode (its unit: m, m/s, rad, rad/s), > 0. Small so
   // that the problem is well conditioned; the covariance scaling removes its effect on the errors.
   double true_state_scale = 1e-3;
-  double position_noise_std_m = 0.1;    // measured mode: scale of x, y, z residuals (m), > 0 (paper: variance 0.01)
-  double attitude_noise_std_rad = 0.1;  // measured mode: scale of phi, theta, psi residuals (rad), > 0 (paper: variance 0.01)
+  double position_noise_std_m =
+      0.1;  // measured mode: scale of x, y, z residuals (m), > 0 (paper: variance 0.01)
+  double attitude_noise_std_rad =
+      0.1;  // measured mode: scale of phi, theta, psi residuals (rad), > 0 (paper: variance 0.01)
   // measured mode: scale of the continuity defects between segments (m, m/s, rad, rad/s), >= 0.
   // Small against the noise so that the segments join (1e-3 of the paper's 0.1 noise); 0 leaves
   // the segments independent (biased in closed loop, see above).
   double continuity_scale = 1e-4;
-  bool scale_covariance = true;         // multiply the covariance by sigma^2 = SSR / (m - p)
+  bool scale_covariance = true;  // multiply the covariance by sigma^2 = SSR / (m - p)
   // Rank test: a singular value of the column-normalised Jacobian below
   // sqrt(min_reciprocal_condition_number) times the largest is a null direction. In (0, 1).
   double min_reciprocal_condition_number = 1e-14;
   // Ceres Levenberg-Marquardt stopping rules (ceres::Solver::Options of the same names).
-  int max_num_iterations = 100;         // >= 1
-  double function_tolerance = 1e-12;    // |d cost| / cost, >= 0
-  double gradient_tolerance = 1e-14;    // max |projected gradient|, >= 0
-  double parameter_tolerance = 1e-12;   // |dx| / (|x| + tol), >= 0
+  int max_num_iterations = 100;        // >= 1
+  double function_tolerance = 1e-12;   // |d cost| / cost, >= 0
+  double gradient_tolerance = 1e-14;   // max |projected gradient|, >= 0
+  double parameter_tolerance = 1e-12;  // |dx| / (|x| + tol), >= 0
 
   // Checks every field; the message names the option, the value and what is allowed.
   bool IsValid(std::string* error) const;
 };
 
 struct ParameterEstimate {
-  std::string name;        // one of kIdentifyParameterNames
-  double start = 0.0;      // starting value (physical unit)
+  std::string name;    // one of kIdentifyParameterNames
+  double start = 0.0;  // starting value (physical unit)
   double estimate = 0.0;
-  double std_error = 0.0;  // +inf when not identifiable; NaN when the covariance failed
+  double std_error = 0.0;              // +inf when not identifiable; NaN when the covariance failed
   double ci_low = 0.0, ci_high = 0.0;  // estimate -+ 1.96 std_error (95 %, normal approximation)
   bool identifiable = true;
 };
@@ -135,18 +137,18 @@ struct IdentifyResult {
   long num_residuals = 0;        // m (observations plus continuity defects)
   long num_free_parameters = 0;  // p: fitted parameters plus 12 per segment in measured mode
   long num_segments = 0;
-  double final_cost = 0.0;          // SSR / 2 of the scaled residuals
-  double residual_variance = 0.0;   // sigma^2 = SSR / (m - p)
-  bool converged = false;           // Ceres ended with CONVERGENCE
-  bool covariance_ok = false;       // ceres::Covariance::Compute succeeded
-  std::string covariance_message;   // why not, or which parameters were not identifiable
+  double final_cost = 0.0;         // SSR / 2 of the scaled residuals
+  double residual_variance = 0.0;  // sigma^2 = SSR / (m - p)
+  bool converged = false;          // Ceres ended with CONVERGENCE
+  bool covariance_ok = false;      // ceres::Covariance::Compute succeeded
+  std::string covariance_message;  // why not, or which parameters were not identifiable
   // ceres::Solver::Summary of each stage, one line each / in full, each headed by its stage:
   // "true states"; measured with continuity "continuity <noise std>" then "continuity
   // <continuity_scale>"; measured without "independent segments".
   std::string brief_report, full_report;
-  int iterations = 0;               // over all stages
-  std::string termination;          // of the last stage, ceres::TerminationType as text: CONVERGENCE, ...
-  double solver_seconds = 0.0;      // Ceres total time over all stages (wall)
+  int iterations = 0;           // over all stages
+  std::string termination;      // of the last stage, ceres::TerminationType as text: CONVERGENCE, ...
+  double solver_seconds = 0.0;  // Ceres total time over all stages (wall)
 };
 
 // Fits the parameters named in options.fit to the log, starting from (and holding the others at)

@@ -37,7 +37,9 @@ PlantParamsT<T> model_params(const LogData& d, const T* theta) {
 }
 template <class T>
 PlantForcingT<T> model_forcing(const LogData& d, const T* theta) {
-  return {theta[0] * d.scale[0], theta[4] * d.scale[4], {theta[5] * d.scale[5], theta[6] * d.scale[6], theta[7] * d.scale[7]}};
+  return {theta[0] * d.scale[0],
+          theta[4] * d.scale[4],
+          {theta[5] * d.scale[5], theta[6] * d.scale[6], theta[7] * d.scale[7]}};
 }
 
 // A prediction that left the finite numbers (a trial step to an absurd inertia) is reported to
@@ -145,7 +147,7 @@ class SegmentEvaluator final : public ceres::EvaluationCallback {
  public:
   struct Segment {
     int k0 = 0, L = 0;
-    bool linked = false;  // measured: has a junction to segment s+1
+    bool linked = false;                         // measured: has a junction to segment s+1
     std::unique_ptr<ceres::CostFunction> model;  // autodiff of TrueSegment / MeasuredSegment
     int rows = 0;                                // residuals Ceres sees
     // Cache at the last point: residuals, d/dtheta (rows x 8), d/dx0 (rows x 12).
@@ -154,18 +156,21 @@ class SegmentEvaluator final : public ceres::EvaluationCallback {
     bool ok = false, has_jac = false;
   };
 
-  SegmentEvaluator(const LogData& d, bool measured, int threads) : d_(d), measured_(measured), threads_(threads) {}
+  SegmentEvaluator(const LogData& d, bool measured, int threads)
+      : d_(d), measured_(measured), threads_(threads) {}
 
   void add_segment(int k0, int L, bool linked) {
     Segment sg;
     sg.k0 = k0, sg.L = L, sg.linked = linked;
     if (measured_) {
       const int n_out = 6 * L + (linked ? 12 : 0);
-      sg.model = std::make_unique<ceres::AutoDiffCostFunction<MeasuredSegment, ceres::DYNAMIC, kNumParams, 12>>(
-          new MeasuredSegment{&d_, k0, L, linked}, n_out);
+      sg.model =
+          std::make_unique<ceres::AutoDiffCostFunction<MeasuredSegment, ceres::DYNAMIC, kNumParams, 12>>(
+              new MeasuredSegment{&d_, k0, L, linked}, n_out);
       sg.rows = n_out;
     } else {
-      sg.model = std::make_unique<ceres::AutoDiffCostFunction<TrueSegment, ceres::DYNAMIC, kNumParams>>(new TrueSegment{&d_, k0, L}, 12 * L);
+      sg.model = std::make_unique<ceres::AutoDiffCostFunction<TrueSegment, ceres::DYNAMIC, kNumParams>>(
+          new TrueSegment{&d_, k0, L}, 12 * L);
       sg.rows = 12 * L;
     }
     sg.r.assign(sg.rows, 0.0);
@@ -234,7 +239,8 @@ class CachedSegmentCost final : public ceres::CostFunction {
     if (measured) mutable_parameter_block_sizes()->push_back(12);
     if (sg.linked) mutable_parameter_block_sizes()->push_back(12);
   }
-  bool Evaluate(double const* const* /*parameters: the evaluator's*/, double* residuals, double** jacobians) const override {
+  bool Evaluate(double const* const* /*parameters: the evaluator's*/, double* residuals,
+                double** jacobians) const override {
     const auto& sg = ev_->segment(s_);
     if (jacobians && !sg.has_jac) ev_->evaluate_all(true);  // not announced: evaluate now
     if (!sg.ok) return false;

@@ -36,15 +36,20 @@ bool ObjectiveOptions::IsValid(std::string* error) const {
   };
   if (terms.empty()) return fail("objective terms: empty; give at least one channel/metric term");
   for (const auto& t : terms) {
-    if (t.channel < 0 || t.channel >= kNumChannels || t.metric < 0 || t.metric >= static_cast<int>(kMetricNames.size()))
+    if (t.channel < 0 || t.channel >= kNumChannels || t.metric < 0 ||
+        t.metric >= static_cast<int>(kMetricNames.size()))
       return fail("objective term: unknown channel or metric");
     if (t.metric == 6 && (t.channel == kChX || t.channel == kChY))
-      return fail("objective term IAC(" + std::string(kChannelNames[t.channel]) + "): IAC is defined for z, phi, theta, psi only");
+      return fail("objective term IAC(" + std::string(kChannelNames[t.channel]) +
+                  "): IAC is defined for z, phi, theta, psi only");
     if (!(std::isfinite(t.weight) && t.weight >= 0.0))
-      return fail("objective term weight: found " + std::to_string(t.weight) + ", expected a finite number >= 0");
+      return fail("objective term weight: found " + std::to_string(t.weight) +
+                  ", expected a finite number >= 0");
   }
-  if (!(std::isfinite(std_weight) && std_weight >= 0.0)) return fail("objective std_weight: expected a finite number >= 0");
-  if (!(cvar_level >= 0.0 && cvar_level < 1.0)) return fail("objective cvar_level: expected a number in [0, 1)");
+  if (!(std::isfinite(std_weight) && std_weight >= 0.0))
+    return fail("objective std_weight: expected a finite number >= 0");
+  if (!(cvar_level >= 0.0 && cvar_level < 1.0))
+    return fail("objective cvar_level: expected a number in [0, 1)");
   return true;
 }
 
@@ -55,7 +60,8 @@ std::string ObjectiveOptions::describe() const {
   if (aggregation == Aggregation::kCvar) o << " (level " << cvar_level << ")";
   o << " over scenarios of ";
   for (std::size_t i = 0; i < terms.size(); ++i)
-    o << (i ? " + " : "") << terms[i].weight << " " << kMetricNames[terms[i].metric] << "(" << kChannelNames[terms[i].channel] << ")";
+    o << (i ? " + " : "") << terms[i].weight << " " << kMetricNames[terms[i].metric] << "("
+      << kChannelNames[terms[i].channel] << ")";
   return o.str();
 }
 
@@ -64,17 +70,20 @@ namespace {
 double metric_bound(const Scenario& s, int c, int m) {
   const double T = s.duration_s;
   double e = 0.0;
-  if (c <= kChZ) e = s.divergence.max_position_error_m;
-  else if (c == kChPsi) e = s.divergence.max_yaw_error_rad;
-  else e = s.limits.tilt_max_rad + s.divergence.max_tilt_rad;
+  if (c <= kChZ)
+    e = s.divergence.max_position_error_m;
+  else if (c == kChPsi)
+    e = s.divergence.max_yaw_error_rad;
+  else
+    e = s.limits.tilt_max_rad + s.divergence.max_tilt_rad;
   switch (m) {
-    case 0:  // RMSE
-    case 1: return e;  // MAE
-    case 2: return e * T;  // IAE
-    case 3: return e * e * T;  // ISE
-    case 4: return e * T * T;  // ITAE (h sum t_k |e| <= T^2 e; a loose bound is fine)
+    case 0:                        // RMSE
+    case 1: return e;              // MAE
+    case 2: return e * T;          // IAE
+    case 3: return e * e * T;      // ISE
+    case 4: return e * T * T;      // ITAE (h sum t_k |e| <= T^2 e; a loose bound is fine)
     case 5: return e * e * T * T;  // ITSE
-    case 6: {  // IAC
+    case 6: {                      // IAC
       const double u = c == kChZ ? s.limits.thrust_max_N : s.limits.torque_max_Nm[c - kChPhi];
       return u * T;
     }
@@ -92,7 +101,8 @@ double divergence_penalty_scale(const Scenario& s, const ObjectiveOptions& o) {
 std::vector<double> flight_terms(const Scenario& s, const RunResult& r, const ObjectiveOptions& o) {
   std::vector<double> v(o.terms.size());
   if (r.status == RunStatus::kOk) {
-    for (std::size_t i = 0; i < v.size(); ++i) v[i] = o.terms[i].weight * r.metrics.channel[o.terms[i].channel][o.terms[i].metric];
+    for (std::size_t i = 0; i < v.size(); ++i)
+      v[i] = o.terms[i].weight * r.metrics.channel[o.terms[i].channel][o.terms[i].metric];
     return v;
   }
   const double share = (2.0 - std::clamp(r.t_end / s.duration_s, 0.0, 1.0));
@@ -100,8 +110,9 @@ std::vector<double> flight_terms(const Scenario& s, const RunResult& r, const Ob
   double wsum = 0.0;
   for (const auto& t : o.terms) wsum += t.weight * metric_bound(s, t.channel, t.metric);
   for (std::size_t i = 0; i < v.size(); ++i)
-    v[i] = share * (wsum > 0.0 ? o.terms[i].weight * metric_bound(s, o.terms[i].channel, o.terms[i].metric) * b / wsum
-                               : b / static_cast<double>(v.size()));
+    v[i] = share *
+           (wsum > 0.0 ? o.terms[i].weight * metric_bound(s, o.terms[i].channel, o.terms[i].metric) * b / wsum
+                       : b / static_cast<double>(v.size()));
   return v;
 }
 
@@ -110,7 +121,9 @@ double flight_cost(const Scenario& s, const RunResult& r, const ObjectiveOptions
   return std::accumulate(v.begin(), v.end(), 0.0);
 }
 
-double invalid_candidate_cost(const Scenario& s, const ObjectiveOptions& o) { return 2.0 * divergence_penalty_scale(s, o); }
+double invalid_candidate_cost(const Scenario& s, const ObjectiveOptions& o) {
+  return 2.0 * divergence_penalty_scale(s, o);
+}
 
 double aggregate(std::span<const double> costs, const ObjectiveOptions& o) {
   const double n = static_cast<double>(costs.size());

@@ -44,7 +44,11 @@ class Engine {
  public:
   Engine(const std::vector<SearchParameter>& params, const Objective& f, const SearchOptions& options,
          const EvaluationObserver& observe)
-      : params_(params), f_(f), options_(options), observe_(observe), start_(Clock::now()),
+      : params_(params),
+        f_(f),
+        options_(options),
+        observe_(observe),
+        start_(Clock::now()),
         x_(params.size()) {
     best_u_.resize(params.size());
     for (std::size_t j = 0; j < params.size(); ++j) best_u_[j] = to_u(j, params[j].start);
@@ -61,8 +65,8 @@ class Engine {
   double to_x(std::size_t j, double u) const {
     const SearchParameter& p = params_[j];
     u = std::clamp(u, 0.0, 1.0);
-    const double x = p.log ? std::exp(std::log(p.lo) + u * (std::log(p.hi) - std::log(p.lo)))
-                           : p.lo + u * (p.hi - p.lo);
+    const double x =
+        p.log ? std::exp(std::log(p.lo) + u * (std::log(p.hi) - std::log(p.lo))) : p.lo + u * (p.hi - p.lo);
     return std::clamp(x, p.lo, p.hi);
   }
   std::vector<double> to_x(const std::vector<double>& u) const {
@@ -199,10 +203,11 @@ StageSummary run_nlopt(Engine& e, const std::string& name, std::vector<double> u
     local.set_xtol_rel(o.xtol_rel);
     local.set_ftol_rel(o.ftol_rel);
     const long cap = o.mlsl_local_maxeval > 0 ? o.mlsl_local_maxeval
-                                             : std::max<long>(20 * (static_cast<long>(n) + 1), budget / 10);
+                                              : std::max<long>(20 * (static_cast<long>(n) + 1), budget / 10);
     local.set_maxeval(as_int(cap));
     opt.set_local_optimizer(local);
-    s.message = "local optimiser " + inner + ", at most " + std::to_string(cap) + " evaluations per local run";
+    s.message =
+        "local optimiser " + inner + ", at most " + std::to_string(cap) + " evaluations per local run";
   }
 
   e.begin_stage(name, budget);
@@ -355,13 +360,14 @@ StageSummary run_ceres(Engine& e, std::vector<double> u, long budget) {
   s.evaluations = e.stage_evaluations();
   if (r0.empty()) {
     s.stop_reason = "FAILURE";
-    s.message = "the objective returns no residuals (Evaluation::residuals is empty); the ceres stage needs them";
+    s.message =
+        "the objective returns no residuals (Evaluation::residuals is empty); the ceres stage needs them";
     return s;
   }
   if (e.stage_remaining() < 2 * n) {
     s.stop_reason = "MAXEVAL_REACHED";
-    s.message = "budget left (" + std::to_string(e.stage_remaining()) + " calls) is below one Jacobian (2n = " +
-                std::to_string(2 * n) + " calls)";
+    s.message = "budget left (" + std::to_string(e.stage_remaining()) +
+                " calls) is below one Jacobian (2n = " + std::to_string(2 * n) + " calls)";
     return s;
   }
 
@@ -394,8 +400,8 @@ StageSummary run_ceres(Engine& e, std::vector<double> u, long budget) {
   e.rethrow_if_failed();
 
   s.evaluations = e.stage_evaluations();
-  s.stop_reason =
-      e.halt() != Halt::kNone ? halt_reason(e.halt()) : ceres::TerminationTypeToString(summary.termination_type);
+  s.stop_reason = e.halt() != Halt::kNone ? halt_reason(e.halt())
+                                          : ceres::TerminationTypeToString(summary.termination_type);
   s.message = summary.BriefReport();
   return s;
 }
@@ -461,7 +467,8 @@ SearchSummary run_search(const std::vector<SearchParameter>& params, const Objec
   if (first_budget > 0 && !e.final_halt())
     add(run_stage(e, options.algorithm, u0, first_budget));
   else
-    add(skipped(options.algorithm, e.final_halt() ? std::string("not run: ") + halt_reason(e.halt()) : "not run: no budget left"));
+    add(skipped(options.algorithm, e.final_halt() ? std::string("not run: ") + halt_reason(e.halt())
+                                                  : "not run: no budget left"));
   if (polish) {
     const long left = options.budget - e.evaluations();
     if (e.final_halt())
@@ -486,7 +493,8 @@ SearchSummary run_search(const std::vector<SearchParameter>& params, const Objec
 }
 
 std::string SearchSummary::BriefReport() const {
-  std::string r = "search: " + std::to_string(evaluations) + " evaluations, best cost " + number_text(best_cost, 9);
+  std::string r =
+      "search: " + std::to_string(evaluations) + " evaluations, best cost " + number_text(best_cost, 9);
   if (best_index >= 0)
     r += " (evaluation " + std::to_string(best_index) + ", " + std::to_string(best_n_diverged) + " diverged)";
   r += ", stop: " + stop_reason;

@@ -53,8 +53,8 @@ struct SearchParameter {
 // a diverged or failed candidate gets a finite cost (the caller's divergence penalty) and
 // n_diverged > 0. A non-finite cost is passed to NLopt as +HUGE_VAL and never becomes the best.
 struct Evaluation {
-  double cost = 0.0;              // minimised
-  long n_diverged = 0;            // how many of the caller's runs diverged (reported, not used)
+  double cost = 0.0;    // minimised
+  long n_diverged = 0;  // how many of the caller's runs diverged (reported, not used)
   // Weighted residual vector for the Ceres stage (Ceres minimises 1/2 sum r_i^2, which need not
   // equal cost). Its length is fixed by the first call of a Ceres stage. Ignored by NLopt.
   std::vector<double> residuals;
@@ -64,11 +64,11 @@ using Objective = std::function<Evaluation(std::span<const double> x)>;
 // What the observer sees after every evaluation, in the order they happened. The views are valid
 // only during the call.
 struct EvaluationRecord {
-  long index;                  // 0-based position in the sequence of all evaluations of the search
-  std::string_view stage;      // the algorithm that asked for it: "GN_DIRECT_L", "LN_BOBYQA", "ceres"
-  std::span<const double> x;   // physical x
+  long index;                 // 0-based position in the sequence of all evaluations of the search
+  std::string_view stage;     // the algorithm that asked for it: "GN_DIRECT_L", "LN_BOBYQA", "ceres"
+  std::span<const double> x;  // physical x
   const Evaluation& eval;
-  double best_cost;            // lowest cost so far, this evaluation included
+  double best_cost;  // lowest cost so far, this evaluation included
 };
 using EvaluationObserver = std::function<void(const EvaluationRecord&)>;
 
@@ -85,7 +85,7 @@ struct SearchOptions {
   // Evaluations per MLSL local run; 0 = automatic: max(20 (n + 1), first-stage budget / 10).
   // MLSL also stops a local run at xtol_rel / ftol_rel and at its own remaining budget.
   long mlsl_local_maxeval = 0;
-  long budget = 200;               // total objective calls over all stages (>= 1), a hard cap
+  long budget = 200;  // total objective calls over all stages (>= 1), a hard cap
   // Evaluate the start point first (stage "start", one call of the first stage's share), so the
   // best is never worse than the start whatever the algorithm samples.
   bool evaluate_start = false;
@@ -103,7 +103,7 @@ struct SearchOptions {
   // NLopt's heuristic, min(0.25, 0.75 x the distance to the nearer bound). A first-stage local
   // algorithm always uses the heuristic. (BOBYQA also stops at rho = xtol_rel x this step.)
   double polish_initial_step = 0.0;
-  std::uint64_t seed = 1;          // nlopt::srand(seed) before every NLopt optimize()
+  std::uint64_t seed = 1;  // nlopt::srand(seed) before every NLopt optimize()
   // Ceres Jacobian by central differences in u with step h = ceres_relative_step (a fraction of
   // each parameter's range, in (0, 0.5)): dr/du_j = (r(b) - r(a)) / (b - a) with
   // a = max(0, u_j - h), b = min(1, u_j + h), so no call leaves the box. A Jacobian costs 2n calls.
@@ -119,27 +119,27 @@ struct SearchOptions {
 
 // What one stage did.
 struct StageSummary {
-  std::string algorithm;      // "GN_DIRECT_L", "LN_BOBYQA", "ceres", ...
-  long evaluations = 0;       // objective calls made by this stage
+  std::string algorithm;  // "GN_DIRECT_L", "LN_BOBYQA", "ceres", ...
+  long evaluations = 0;   // objective calls made by this stage
   // Why it ended: an NLopt result name ("MAXEVAL_REACHED", "XTOL_REACHED", "FTOL_REACHED",
   // "ROUNDOFF_LIMITED", "FAILURE", ...), a Ceres termination type ("CONVERGENCE",
   // "NO_CONVERGENCE", "FAILURE"), or ours: "MAXEVAL_REACHED" (this stage's share of the budget),
   // "MAXTIME_REACHED", "interrupted", "skipped".
   std::string stop_reason;
-  std::string message;        // detail: NLopt's error message, Ceres's BriefReport, why skipped
-  double best_cost = 0.0;     // lowest cost of the whole search at the end of this stage
+  std::string message;     // detail: NLopt's error message, Ceres's BriefReport, why skipped
+  double best_cost = 0.0;  // lowest cost of the whole search at the end of this stage
 };
 
 struct SearchSummary {
-  std::vector<double> best_x;          // physical; the start point if nothing was evaluated
-  double best_cost = 0.0;              // +infinity if nothing was evaluated
-  long best_n_diverged = 0;            // n_diverged of the best evaluation (reported, not avoided)
-  long best_index = -1;                // EvaluationRecord::index of the best; -1 if none
-  long evaluations = 0;                // objective calls over all stages (<= budget)
-  std::string stop_reason;             // stop reason of the last stage that ran
-  bool interrupted = false;            // *stop was set
-  bool time_limit_reached = false;     // max_time_s stopped it (not reproducible)
-  double wall_time_s = 0.0;            // elapsed (s), informational
+  std::vector<double> best_x;       // physical; the start point if nothing was evaluated
+  double best_cost = 0.0;           // +infinity if nothing was evaluated
+  long best_n_diverged = 0;         // n_diverged of the best evaluation (reported, not avoided)
+  long best_index = -1;             // EvaluationRecord::index of the best; -1 if none
+  long evaluations = 0;             // objective calls over all stages (<= budget)
+  std::string stop_reason;          // stop reason of the last stage that ran
+  bool interrupted = false;         // *stop was set
+  bool time_limit_reached = false;  // max_time_s stopped it (not reproducible)
+  double wall_time_s = 0.0;         // elapsed (s), informational
   std::vector<StageSummary> stages;
   // One line per stage: algorithm, evaluations, stop reason, best cost, and for Ceres its
   // BriefReport (iterations, initial and final cost, termination).

@@ -22,10 +22,21 @@ namespace {
 // ones (LD_*, GD_*), LN_NEWUOA (no bounds), LN_AUGLAG* / AUGLAG* (constraint wrappers, pointless
 // here) and GN_AGS (not built into every NLopt, and it ignores a start point).
 constexpr const char* kGlobalNlopt[] = {
-    "GN_DIRECT",         "GN_DIRECT_L",         "GN_DIRECT_L_RAND", "GN_DIRECT_NOSCAL",
-    "GN_DIRECT_L_NOSCAL", "GN_DIRECT_L_RAND_NOSCAL", "GN_ORIG_DIRECT", "GN_ORIG_DIRECT_L",
-    "GN_CRS2_LM",        "GN_ISRES",            "GN_ESCH",          "GN_MLSL",
-    "GN_MLSL_LDS",       "G_MLSL",              "G_MLSL_LDS",
+    "GN_DIRECT",
+    "GN_DIRECT_L",
+    "GN_DIRECT_L_RAND",
+    "GN_DIRECT_NOSCAL",
+    "GN_DIRECT_L_NOSCAL",
+    "GN_DIRECT_L_RAND_NOSCAL",
+    "GN_ORIG_DIRECT",
+    "GN_ORIG_DIRECT_L",
+    "GN_CRS2_LM",
+    "GN_ISRES",
+    "GN_ESCH",
+    "GN_MLSL",
+    "GN_MLSL_LDS",
+    "G_MLSL",
+    "G_MLSL_LDS",
 };
 constexpr const char* kLocalNlopt[] = {
     "LN_BOBYQA", "LN_SBPLX", "LN_NELDERMEAD", "LN_COBYLA", "LN_NEWUOA_BOUND", "LN_PRAXIS",
@@ -59,17 +70,21 @@ std::string join_known() {
 std::string algorithm_error(const std::string& option, const std::string& name, bool local_only) {
   const std::string head = option + " = '" + name + "' ";
   if (name.rfind("NLOPT_", 0) == 0)
-    return head + "is not allowed: write NLopt names without the NLOPT_ prefix, e.g. '" + name.substr(6) + "'";
+    return head + "is not allowed: write NLopt names without the NLOPT_ prefix, e.g. '" + name.substr(6) +
+           "'";
   if (name.rfind("LD_", 0) == 0 || name.rfind("GD_", 0) == 0)
-    return head + "is a gradient-based NLopt algorithm; the objective has no gradient, use a "
-                  "derivative-free one (GN_*, G_MLSL*, LN_*)";
+    return head +
+           "is a gradient-based NLopt algorithm; the objective has no gradient, use a "
+           "derivative-free one (GN_*, G_MLSL*, LN_*)";
   if (local_only) {
     if (is_local(name)) return "";
     if (is_global_nlopt(name))
-      return head + "is a global algorithm; allowed here: " + std::string(kCeres) + ", none, or one of LN_BOBYQA, "
-                    "LN_SBPLX, LN_NELDERMEAD, LN_COBYLA, LN_NEWUOA_BOUND, LN_PRAXIS";
-    return head + "is not a known local algorithm; allowed: ceres, none, LN_BOBYQA, LN_SBPLX, LN_NELDERMEAD, "
-                  "LN_COBYLA, LN_NEWUOA_BOUND, LN_PRAXIS";
+      return head + "is a global algorithm; allowed here: " + std::string(kCeres) +
+             ", none, or one of LN_BOBYQA, "
+             "LN_SBPLX, LN_NELDERMEAD, LN_COBYLA, LN_NEWUOA_BOUND, LN_PRAXIS";
+    return head +
+           "is not a known local algorithm; allowed: ceres, none, LN_BOBYQA, LN_SBPLX, LN_NELDERMEAD, "
+           "LN_COBYLA, LN_NEWUOA_BOUND, LN_PRAXIS";
   }
   if (is_global_nlopt(name) || is_local(name)) return "";
   return head + "is not a known algorithm; allowed: " + join_known();
@@ -97,12 +112,14 @@ bool SearchOptions::IsValid(const std::vector<SearchParameter>& params, std::str
     if (p.name.empty()) return fail("parameter " + std::to_string(j) + ": the name is empty");
     if (!names.insert(p.name).second) return fail(who + ": the name is used twice");
     if (!std::isfinite(p.lo) || !std::isfinite(p.hi))
-      return fail(who + ": bounds must be finite, got lo = " + number_text(p.lo) + ", hi = " + number_text(p.hi));
-    if (!(p.lo < p.hi)) return fail(who + ": needs lo < hi, got lo = " + number_text(p.lo) + ", hi = " + number_text(p.hi));
-    if (p.log && !(p.lo > 0))
-      return fail(who + ": log scaling needs lo > 0, got lo = " + number_text(p.lo));
+      return fail(who + ": bounds must be finite, got lo = " + number_text(p.lo) +
+                  ", hi = " + number_text(p.hi));
+    if (!(p.lo < p.hi))
+      return fail(who + ": needs lo < hi, got lo = " + number_text(p.lo) + ", hi = " + number_text(p.hi));
+    if (p.log && !(p.lo > 0)) return fail(who + ": log scaling needs lo > 0, got lo = " + number_text(p.lo));
     if (!std::isfinite(p.start) || p.start < p.lo || p.start > p.hi)
-      return fail(who + ": start = " + number_text(p.start) + " is outside [lo, hi] = [" + number_text(p.lo) + ", " + number_text(p.hi) + "]");
+      return fail(who + ": start = " + number_text(p.start) + " is outside [lo, hi] = [" + number_text(p.lo) +
+                  ", " + number_text(p.hi) + "]");
   }
   if (std::string m = algorithm_error("algorithm", algorithm, false); !m.empty()) return fail(m);
   if (!no_polish(local_algorithm)) {
@@ -112,8 +129,9 @@ bool SearchOptions::IsValid(const std::vector<SearchParameter>& params, std::str
     const bool own = !mlsl_local_algorithm.empty();
     const std::string& inner = own ? mlsl_local_algorithm : local_algorithm;
     if (!is_local_nlopt(inner))
-      return fail(std::string(own ? "mlsl_local_algorithm" : "local_algorithm") + " = '" + inner + "': algorithm = " +
-                  algorithm + " runs it from its promising points, so it must be an NLopt local algorithm "
+      return fail(std::string(own ? "mlsl_local_algorithm" : "local_algorithm") + " = '" + inner +
+                  "': algorithm = " + algorithm +
+                  " runs it from its promising points, so it must be an NLopt local algorithm "
                   "(LN_BOBYQA, LN_SBPLX, LN_NELDERMEAD, LN_COBYLA, LN_NEWUOA_BOUND, LN_PRAXIS)" +
                   (own ? "" : "; or set mlsl_local_algorithm"));
   } else if (!mlsl_local_algorithm.empty() &&
@@ -123,7 +141,8 @@ bool SearchOptions::IsValid(const std::vector<SearchParameter>& params, std::str
   if (mlsl_local_algorithm == kCeres)
     return fail("mlsl_local_algorithm = 'ceres': MLSL's local optimiser must be an NLopt LN_* algorithm");
   if (mlsl_local_maxeval < 0)
-    return fail("mlsl_local_maxeval = " + std::to_string(mlsl_local_maxeval) + ": must be >= 0 (0 = automatic)");
+    return fail("mlsl_local_maxeval = " + std::to_string(mlsl_local_maxeval) +
+                ": must be >= 0 (0 = automatic)");
   if (budget < 1) return fail("budget = " + std::to_string(budget) + ": must be >= 1 objective evaluation");
   if (!(global_fraction > 0 && global_fraction <= 1))
     return fail("global_fraction = " + number_text(global_fraction) + ": must be in (0, 1]");

@@ -10,7 +10,6 @@
 namespace quadtune {
 namespace {
 
-
 std::vector<NamedSpace> build_spaces() {
   std::vector<std::string> position, pid, fuzzy, fel;
   for (int i = 1; i <= 6; ++i) position.push_back("position_controller.k" + std::to_string(i));
@@ -61,24 +60,30 @@ bool TuneSettings::IsValid(std::string* error) const {
     }
   if (budget < 1) return fail("budget: found " + std::to_string(budget) + ", expected an integer >= 1");
   if (!(max_time_s >= 0.0)) return fail("max_time: found " + number_text(max_time_s) + ", expected >= 0 (s)");
-  if (train_seed_first < 0 || train_seed_count < 1) return fail("train seeds: expected first >= 0 and count >= 1");
-  if (validation_seed_first < 0 || validation_seed_count < 1) return fail("validation seeds: expected first >= 0 and count >= 1");
+  if (train_seed_first < 0 || train_seed_count < 1)
+    return fail("train seeds: expected first >= 0 and count >= 1");
+  if (validation_seed_first < 0 || validation_seed_count < 1)
+    return fail("validation seeds: expected first >= 0 and count >= 1");
   const std::int64_t t0 = train_seed_first, t1 = train_seed_first + train_seed_count - 1;
   const std::int64_t v0 = validation_seed_first, v1 = validation_seed_first + validation_seed_count - 1;
   if (t0 <= v1 && v0 <= t1)
-    return fail("validation seeds " + std::to_string(v0) + ".." + std::to_string(v1) + " overlap the training seeds " +
-                std::to_string(t0) + ".." + std::to_string(t1) + ": expected disjoint sets (validation must be held out)");
+    return fail("validation seeds " + std::to_string(v0) + ".." + std::to_string(v1) +
+                " overlap the training seeds " + std::to_string(t0) + ".." + std::to_string(t1) +
+                ": expected disjoint sets (validation must be held out)");
   if (mass_factors.empty()) return fail("mass_factors: empty, expected at least one factor (e.g. [1.0])");
   for (double m : mass_factors)
-    if (!(std::isfinite(m) && m > 0.0)) return fail("mass_factors: found " + number_text(m) + ", expected finite numbers > 0");
+    if (!(std::isfinite(m) && m > 0.0))
+      return fail("mass_factors: found " + number_text(m) + ", expected finite numbers > 0");
   std::string sub;
   if (!objective.IsValid(&sub)) return fail(sub);
   return true;
 }
 
-std::vector<TuneParameter> resolve_parameters(const TuneSettings& t, ControllerKind controller, const Scenario& base) {
+std::vector<TuneParameter> resolve_parameters(const TuneSettings& t, ControllerKind controller,
+                                              const Scenario& base) {
   std::vector<ParamSetting> wanted;
-  const std::vector<std::string> spaces = t.spaces.empty() && t.params.empty() ? std::vector<std::string>{default_space(controller)} : t.spaces;
+  const std::vector<std::string> spaces =
+      t.spaces.empty() && t.params.empty() ? std::vector<std::string>{default_space(controller)} : t.spaces;
   for (const auto& name : spaces) {
     const NamedSpace* sp = find_space(name);
     if (!sp) throw std::invalid_argument("--space " + name + ": unknown space");
@@ -86,9 +91,12 @@ std::vector<TuneParameter> resolve_parameters(const TuneSettings& t, ControllerK
   }
   // An explicit parameter replaces the same key from a space, else it is added.
   for (const auto& p : t.params) {
-    auto it = std::find_if(wanted.begin(), wanted.end(), [&](const ParamSetting& w) { return w.key == p.key; });
-    if (it != wanted.end()) *it = p;
-    else wanted.push_back(p);
+    auto it =
+        std::find_if(wanted.begin(), wanted.end(), [&](const ParamSetting& w) { return w.key == p.key; });
+    if (it != wanted.end())
+      *it = p;
+    else
+      wanted.push_back(p);
   }
   std::vector<TuneParameter> out;
   for (const auto& w : wanted) {
@@ -102,25 +110,30 @@ std::vector<TuneParameter> resolve_parameters(const TuneSettings& t, ControllerK
     if (!ref.spec->not_tunable.empty())
       throw std::invalid_argument(who + ": not tunable (" + ref.spec->not_tunable + ")");
     for (const auto& o : out)
-      if (o.key.spec == ref.spec && o.key.index == ref.index) throw std::invalid_argument(who + ": given twice");
+      if (o.key.spec == ref.spec && o.key.index == ref.index)
+        throw std::invalid_argument(who + ": given twice");
     TuneParameter p;
     p.key = ref;
     const auto& def = ref.spec->tune;
     if ((!w.lo || !w.hi) && !def)
-      throw std::invalid_argument(who + ": no default search range; give bounds, e.g. --param " + ref.name() + "=LO:HI");
+      throw std::invalid_argument(who + ": no default search range; give bounds, e.g. --param " + ref.name() +
+                                  "=LO:HI");
     p.lo = w.lo ? *w.lo : def->lo;
     p.hi = w.hi ? *w.hi : def->hi;
     p.log = w.log ? *w.log : (def ? def->log : false);
     p.start = w.start ? *w.start : get_number(base, ref);
     if (!(std::isfinite(p.lo) && std::isfinite(p.hi) && p.lo < p.hi))
-      throw std::invalid_argument(who + ": bounds LO:HI = " + number_text(p.lo) + ":" + number_text(p.hi) + ", expected finite LO < HI");
+      throw std::invalid_argument(who + ": bounds LO:HI = " + number_text(p.lo) + ":" + number_text(p.hi) +
+                                  ", expected finite LO < HI");
     if (p.log && !(p.lo > 0.0))
       throw std::invalid_argument(who + ": log scale needs LO > 0, found LO = " + number_text(p.lo));
     const KeyRange& r = ref.spec->range;
     if (!r.contains(p.lo) || !r.contains(p.hi))
-      throw std::invalid_argument(who + ": bounds " + number_text(p.lo) + ":" + number_text(p.hi) + " leave the key's allowed values (" + ref.spec->allowed() + ")");
+      throw std::invalid_argument(who + ": bounds " + number_text(p.lo) + ":" + number_text(p.hi) +
+                                  " leave the key's allowed values (" + ref.spec->allowed() + ")");
     if (!(p.start >= p.lo && p.start <= p.hi))
-      throw std::invalid_argument(who + ": start " + number_text(p.start) + " lies outside the bounds [" + number_text(p.lo) + ", " + number_text(p.hi) +
+      throw std::invalid_argument(who + ": start " + number_text(p.start) + " lies outside the bounds [" +
+                                  number_text(p.lo) + ", " + number_text(p.hi) +
                                   "] (the experiment's value; widen the bounds or give a start)");
     out.push_back(p);
   }
@@ -128,8 +141,8 @@ std::vector<TuneParameter> resolve_parameters(const TuneSettings& t, ControllerK
   return out;
 }
 
-std::vector<Scenario> scenario_set(const std::vector<Scenario>& bases, std::int64_t seed_first, long seed_count,
-                                   const std::vector<double>& mass_factors) {
+std::vector<Scenario> scenario_set(const std::vector<Scenario>& bases, std::int64_t seed_first,
+                                   long seed_count, const std::vector<double>& mass_factors) {
   std::vector<Scenario> out;
   out.reserve(bases.size() * static_cast<std::size_t>(seed_count) * mass_factors.size());
   for (const auto& b : bases)
@@ -147,8 +160,8 @@ void apply(const std::vector<TuneParameter>& params, std::span<const double> x, 
   for (std::size_t i = 0; i < params.size(); ++i) set_number(s, params[i].key, x[i]);
 }
 
-SetScore score(const std::vector<Scenario>& set, const std::vector<TuneParameter>& params, std::span<const double> x,
-               const ObjectiveOptions& o, int threads) {
+SetScore score(const std::vector<Scenario>& set, const std::vector<TuneParameter>& params,
+               std::span<const double> x, const ObjectiveOptions& o, int threads) {
   SetScore r;
   std::vector<Scenario> flown;
   std::vector<std::size_t> which;  // index in `set` of each flown scenario
@@ -195,7 +208,8 @@ SetScore score(const std::vector<Scenario>& set, const std::vector<TuneParameter
   }
   for (int ch = 0; ch < kNumChannels; ++ch)
     for (int m = 0; m < 7; ++m)
-      r.mean_metrics[ch][m] = n_ok ? sums[ch][m] / static_cast<double>(n_ok) : std::numeric_limits<double>::quiet_NaN();
+      r.mean_metrics[ch][m] =
+          n_ok ? sums[ch][m] / static_cast<double>(n_ok) : std::numeric_limits<double>::quiet_NaN();
   r.cost = aggregate(r.costs, o);
   return r;
 }

@@ -46,47 +46,49 @@ struct TuneParameter {
 
 // What a [tune] section and the flags of `quadtune tune` set. Defaults documented in README.
 struct TuneSettings {
-  std::vector<std::string> spaces;         // named spaces (empty: default_space of the controller)
-  std::vector<ParamSetting> params;        // explicit parameters (added to, or replacing, a space's)
+  std::vector<std::string> spaces;   // named spaces (empty: default_space of the controller)
+  std::vector<ParamSetting> params;  // explicit parameters (added to, or replacing, a space's)
   ObjectiveOptions objective{};
-  std::int64_t train_seed_first = 101;     // training seeds: first .. first + count - 1
+  std::int64_t train_seed_first = 101;  // training seeds: first .. first + count - 1
   long train_seed_count = 16;
   std::int64_t validation_seed_first = 201;  // disjoint from training (checked)
   long validation_seed_count = 64;
-  std::vector<double> mass_factors{1.0};   // true mass / nominal; each seed flies each factor
-  std::vector<std::string> experiments;    // further experiment files (other trajectories), relative to the experiment
-  std::string algorithm = "GN_DIRECT_L";   // global stage
+  std::vector<double> mass_factors{1.0};  // true mass / nominal; each seed flies each factor
+  std::vector<std::string>
+      experiments;  // further experiment files (other trajectories), relative to the experiment
+  std::string algorithm = "GN_DIRECT_L";      // global stage
   std::string local_algorithm = "LN_BOBYQA";  // polish from the global best ("none": no polish)
-  long budget = 200;                       // evaluations over all stages
-  double max_time_s = 0.0;                 // 0: no limit
-  std::uint64_t seed = 1;                  // nlopt::srand
-  bool IsValid(std::string* error) const;  // seeds, counts, factors, overlap
+  long budget = 200;                          // evaluations over all stages
+  double max_time_s = 0.0;                    // 0: no limit
+  std::uint64_t seed = 1;                     // nlopt::srand
+  bool IsValid(std::string* error) const;     // seeds, counts, factors, overlap
 };
 
 // Resolves spaces and explicit parameters into bounds and starts on `base` (the experiment as
 // loaded, with --params and --set). Throws std::invalid_argument naming the key or setting: unknown
 // or non-numeric key, one the registry marks not tunable, no bounds, lo >= hi, log with lo <= 0,
 // start outside the bounds.
-std::vector<TuneParameter> resolve_parameters(const TuneSettings& t, ControllerKind controller, const Scenario& base);
+std::vector<TuneParameter> resolve_parameters(const TuneSettings& t, ControllerKind controller,
+                                              const Scenario& base);
 
 // The training or validation set: every base scenario (one per experiment file) x seed x mass factor.
-std::vector<Scenario> scenario_set(const std::vector<Scenario>& bases, std::int64_t seed_first, long seed_count,
-                                   const std::vector<double>& mass_factors);
+std::vector<Scenario> scenario_set(const std::vector<Scenario>& bases, std::int64_t seed_first,
+                                   long seed_count, const std::vector<double>& mass_factors);
 
 // Writes x into a copy of each scenario.
 void apply(const std::vector<TuneParameter>& params, std::span<const double> x, Scenario& s);
 
 // A candidate scored on a scenario set.
 struct SetScore {
-  double cost = 0;        // the aggregated objective
-  long n_diverged = 0;    // flights that diverged
-  long n_invalid = 0;     // flights the candidate could not start (invalid parameters)
+  double cost = 0;            // the aggregated objective
+  long n_diverged = 0;        // flights that diverged
+  long n_invalid = 0;         // flights the candidate could not start (invalid parameters)
   std::vector<double> costs;  // per scenario
   std::vector<double> terms;  // per scenario and term (scenario-major), the Ceres residuals
   std::array<std::array<double, 7>, kNumChannels> mean_metrics{};  // over ok flights (NaN if none)
 };
-SetScore score(const std::vector<Scenario>& set, const std::vector<TuneParameter>& params, std::span<const double> x,
-               const ObjectiveOptions& o, int threads);
+SetScore score(const std::vector<Scenario>& set, const std::vector<TuneParameter>& params,
+               std::span<const double> x, const ObjectiveOptions& o, int threads);
 
 struct TuneProblem {
   std::vector<Scenario> training, validation;

@@ -21,18 +21,22 @@ bool MassDistribution::IsValid(std::string* error) const {
   if (kind == Kind::kList) {
     if (list.empty()) return fail(error, "mass_factors: empty, expected at least one factor");
     for (double m : list)
-      if (!(std::isfinite(m) && m > 0.0)) return fail(error, "mass_factors: found " + number_text(m) + ", expected finite numbers > 0");
+      if (!(std::isfinite(m) && m > 0.0))
+        return fail(error, "mass_factors: found " + number_text(m) + ", expected finite numbers > 0");
     return true;
   }
   if (!(std::isfinite(lo) && std::isfinite(hi) && lo > 0.0 && lo < hi))
-    return fail(error, "mass_lo, mass_hi: found [" + number_text(lo) + ", " + number_text(hi) + "], expected 0 < mass_lo < mass_hi");
+    return fail(error, "mass_lo, mass_hi: found [" + number_text(lo) + ", " + number_text(hi) +
+                           "], expected 0 < mass_lo < mass_hi");
   if (kind == Kind::kNormal) {
     if (!(std::isfinite(mean) && std::isfinite(std) && std > 0.0))
       return fail(error, "mass_mean, mass_std: expected a finite mean and std > 0");
     // Rejection sampling must accept often enough to terminate: the window holds >= 1e-3 mass.
     const double a = (lo - mean) / std, b = (hi - mean) / std;
     const double p = 0.5 * (std::erfc(-b / std::sqrt(2.0)) - std::erfc(-a / std::sqrt(2.0)));
-    if (!(p >= 1e-3)) return fail(error, "mass_lo, mass_hi: the truncation window holds less than 0.1 % of the normal distribution");
+    if (!(p >= 1e-3))
+      return fail(error,
+                  "mass_lo, mass_hi: the truncation window holds less than 0.1 % of the normal distribution");
   }
   return true;
 }
@@ -55,26 +59,35 @@ std::string MassDistribution::describe() const {
 bool TimeDistribution::IsValid(std::string* error) const {
   if (!uniform) return true;
   if (!(std::isfinite(lo) && std::isfinite(hi) && lo <= hi))
-    return fail(error, "weight_change_time: found [" + number_text(lo) + ", " + number_text(hi) + "], expected finite lo <= hi (s)");
+    return fail(error, "weight_change_time: found [" + number_text(lo) + ", " + number_text(hi) +
+                           "], expected finite lo <= hi (s)");
   return true;
 }
 
 bool CampaignSettings::IsValid(std::string* error) const {
-  if (controllers.empty()) return fail(error, "controllers: empty, expected at least one of " + controller_names_text());
+  if (controllers.empty())
+    return fail(error, "controllers: empty, expected at least one of " + controller_names_text());
   for (std::size_t i = 0; i < controllers.size(); ++i)
     for (std::size_t j = 0; j < i; ++j)
-      if (controllers[i] == controllers[j]) return fail(error, "controllers: " + std::string(to_string(controllers[i])) + " given twice");
-  auto in = [](long lo, long hi) { return "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]"; };
-  if (runs < kMinRuns || runs > kMaxRuns) return fail(error, "runs: found " + std::to_string(runs) + ", expected " + in(kMinRuns, kMaxRuns));
+      if (controllers[i] == controllers[j])
+        return fail(error, "controllers: " + std::string(to_string(controllers[i])) + " given twice");
+  auto in = [](long lo, long hi) {
+    return "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+  };
+  if (runs < kMinRuns || runs > kMaxRuns)
+    return fail(error, "runs: found " + std::to_string(runs) + ", expected " + in(kMinRuns, kMaxRuns));
   if (batch < kMinBatch || batch > kMaxBatch)
     return fail(error, "batch: found " + std::to_string(batch) + ", expected " + in(kMinBatch, kMaxBatch));
-  if (!(confidence > 0.0 && confidence < 1.0)) return fail(error, "confidence: found " + number_text(confidence) + ", expected a number in (0, 1)");
+  if (!(confidence > 0.0 && confidence < 1.0))
+    return fail(error, "confidence: found " + number_text(confidence) + ", expected a number in (0, 1)");
   if (bootstrap_resamples < 100) return fail(error, "bootstrap_resamples: expected >= 100");
-  if (!(std::isfinite(noise_scale) && noise_scale >= 0.0)) return fail(error, "noise_scale: expected a finite number >= 0");
-  if (until_halfwidth < 0.0 || !std::isfinite(until_halfwidth)) return fail(error, "until_halfwidth: expected a number > 0");
+  if (!(std::isfinite(noise_scale) && noise_scale >= 0.0))
+    return fail(error, "noise_scale: expected a finite number >= 0");
+  if (until_halfwidth < 0.0 || !std::isfinite(until_halfwidth))
+    return fail(error, "until_halfwidth: expected a number > 0");
   if (until_halfwidth > 0.0 && max_runs < runs)
-    return fail(error, "max_runs: found " + std::to_string(max_runs) + ", expected >= runs (" + std::to_string(runs) +
-                           ") with until_halfwidth");
+    return fail(error, "max_runs: found " + std::to_string(max_runs) + ", expected >= runs (" +
+                           std::to_string(runs) + ") with until_halfwidth");
   std::string sub;
   if (!mass.IsValid(&sub)) return fail(error, sub);
   if (!weight_change_time.IsValid(&sub)) return fail(error, sub);
@@ -90,11 +103,17 @@ RunDraw draw_run(const CampaignSettings& c, const Scenario& base, long run) {
   // The weight-change time is drawn first, so the variable number of draws a truncated normal
   // needs never shifts it.
   const double u_time = rng.uniform01();
-  d.weight_change_time = c.weight_change_time.uniform ? c.weight_change_time.lo + (c.weight_change_time.hi - c.weight_change_time.lo) * u_time
-                                                      : base.weight_change.time_s;
+  d.weight_change_time =
+      c.weight_change_time.uniform
+          ? c.weight_change_time.lo + (c.weight_change_time.hi - c.weight_change_time.lo) * u_time
+          : base.weight_change.time_s;
   switch (c.mass.kind) {
-    case MassDistribution::Kind::kList: d.mass_factor = c.mass.list[static_cast<std::size_t>(run) % c.mass.list.size()]; break;
-    case MassDistribution::Kind::kUniform: d.mass_factor = c.mass.lo + (c.mass.hi - c.mass.lo) * rng.uniform01(); break;
+    case MassDistribution::Kind::kList:
+      d.mass_factor = c.mass.list[static_cast<std::size_t>(run) % c.mass.list.size()];
+      break;
+    case MassDistribution::Kind::kUniform:
+      d.mass_factor = c.mass.lo + (c.mass.hi - c.mass.lo) * rng.uniform01();
+      break;
     case MassDistribution::Kind::kNormal:
       do d.mass_factor = c.mass.mean + c.mass.std * rng.normal();
       while (!(d.mass_factor >= c.mass.lo && d.mass_factor <= c.mass.hi));
@@ -117,9 +136,11 @@ Scenario run_scenario(const CampaignSettings& c, const Scenario& base, const Run
   return s;
 }
 
-std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Scenario>& bases, long first, long last, int threads) {
+std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Scenario>& bases, long first,
+                                long last, int threads) {
   const long nc = static_cast<long>(c.controllers.size());
-  if (static_cast<long>(bases.size()) != nc) throw std::invalid_argument("fly_runs: one base scenario per controller expected");
+  if (static_cast<long>(bases.size()) != nc)
+    throw std::invalid_argument("fly_runs: one base scenario per controller expected");
   if (first < 0 || last < first) throw std::invalid_argument("fly_runs: bad run range");
   const long n = (last - first) * nc;
   std::vector<RunRecord> out(static_cast<std::size_t>(n));
@@ -127,7 +148,8 @@ std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Sce
   for (long j = 0; j < nc; ++j) {
     std::string err;
     Scenario probe = run_scenario(c, bases[j], draw_run(c, bases[j], first));
-    if (!probe.IsValid(&err)) throw std::invalid_argument(std::string(to_string(c.controllers[j])) + ": " + err);
+    if (!probe.IsValid(&err))
+      throw std::invalid_argument(std::string(to_string(c.controllers[j])) + ": " + err);
   }
   // Each iteration writes only its own slot; the draws are functions of (campaign seed, run).
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads > 0 ? threads : omp_get_max_threads())
@@ -138,7 +160,8 @@ std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Sce
     r.draw = draw_run(c, bases[static_cast<std::size_t>(j)], run);
     r.controller = j;
     PriorOutcome prior;
-    const RunResult res = fly_after_prior(run_scenario(c, bases[static_cast<std::size_t>(j)], r.draw), c.prior, &prior);
+    const RunResult res =
+        fly_after_prior(run_scenario(c, bases[static_cast<std::size_t>(j)], r.draw), c.prior, &prior);
     r.prior_diverged = prior.diverged;
     r.status = res.status;
     r.t_end = res.t_end;

@@ -49,19 +49,21 @@ inline constexpr long kMinBatch = 1;         // runs per batch
 inline constexpr long kMaxBatch = 1000000;
 
 struct CampaignSettings {
-  std::vector<ControllerKind> controllers{ControllerKind::kPid, ControllerKind::kFuzzyPid, ControllerKind::kFel};
-  long runs = 100;                      // in [kMinRuns, kMaxRuns]
-  std::uint64_t seed = 1;               // campaign seed
+  std::vector<ControllerKind> controllers{ControllerKind::kPid, ControllerKind::kFuzzyPid,
+                                          ControllerKind::kFel};
+  long runs = 100;         // in [kMinRuns, kMaxRuns]
+  std::uint64_t seed = 1;  // campaign seed
   MassDistribution mass{};
   TimeDistribution weight_change_time{};
-  bool noise = true;                    // measurement noise on/off
-  double noise_scale = 1.0;             // multiplies the experiment's noise stds (position, attitude, velocity, gyro rate)
+  bool noise = true;  // measurement noise on/off
+  double noise_scale =
+      1.0;  // multiplies the experiment's noise stds (position, attitude, velocity, gyro rate)
   bool disturbances = true;
   double confidence = 0.95;
   CiMethod ci = CiMethod::kBoth;
-  int bootstrap_resamples = 2000;       // BCa and paired comparisons
-  long batch = 50;                      // runs per checkpoint / sequential-stopping batch, in [kMinBatch, kMaxBatch]
-  double until_halfwidth = 0.0;         // > 0: add batches until every half-width < X |mean| or max_runs
+  int bootstrap_resamples = 2000;  // BCa and paired comparisons
+  long batch = 50;               // runs per checkpoint / sequential-stopping batch, in [kMinBatch, kMaxBatch]
+  double until_halfwidth = 0.0;  // > 0: add batches until every half-width < X |mean| or max_runs
   long max_runs = 0;
   // FEL's training flights before each held-out flight (verification/prior_flights.h); their
   // seeds come from the run seed's stream "prior_flights", so they shift no other draw.
@@ -92,8 +94,10 @@ struct RunRecord {
   int prior_diverged = 0;  // of the run's prior flights (CampaignSettings::prior), how many diverged
 };
 
-// Flies runs [first, last) of every controller (each held-out flight after its prior flights), in parallel over (run, controller) with OpenMP;
-// records indexed by (run - first) * n_controllers + controller, whatever the thread count.
-std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Scenario>& bases, long first, long last, int threads);
+// Flies runs [first, last) of every controller (each held-out flight after its prior flights), in parallel
+// over (run, controller) with OpenMP; records indexed by (run - first) * n_controllers + controller, whatever
+// the thread count.
+std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Scenario>& bases, long first,
+                                long last, int threads);
 
 }  // namespace quadtune

@@ -16,7 +16,8 @@
 // By hand (run i, K = 2):
 //   quadtune simulate E --controller fel --seed P0 --set ...draws...            -> fel_weights.json
 //   quadtune simulate E --controller fel --seed P1 --init-weights w0 ...        -> fel_weights.json
-//   quadtune simulate E --controller fel --seed S  --init-weights w1 ... [--set attitude.fel.learning_rate=[0,0,0]]
+//   quadtune simulate E --controller fel --seed S  --init-weights w1 ... [--set
+//   attitude.fel.learning_rate=[0,0,0]]
 // PID and fuzzy PID carry nothing from flight to flight: their held-out flight is flown alone.
 #pragma once
 
@@ -36,9 +37,9 @@ std::optional<PriorLearning> prior_learning_from_string(std::string_view s);  //
 inline constexpr long kMaxPriorFlights = 1000;
 
 struct PriorFlights {
-  long count = 0;                          // K training flights before each held-out one (0 = none)
+  long count = 0;                               // K training flights before each held-out one (0 = none)
   PriorLearning learning = PriorLearning::kOn;  // during the held-out flight
-  bool IsValid(std::string* error) const;  // the message names prior_flights
+  bool IsValid(std::string* error) const;       // the message names prior_flights
 };
 
 // What the prior flights of one run did.
@@ -55,8 +56,9 @@ std::uint64_t prior_flight_seed(std::uint64_t run_seed, long k);
 
 // The held-out flight of `held_out` (its seed is the run's) after the prior flights of `p`: for
 // FEL, K flights carrying the weights, then the held-out one from their weights (eta = 0 when
-// frozen); for PID and fuzzy PID (or K = 0 with learning on) simulate(held_out) itself. `sink` sees the held-out
-// flight only. Throws as simulate().
-RunResult fly_after_prior(const Scenario& held_out, const PriorFlights& p, PriorOutcome* outcome = nullptr, StepSink* sink = nullptr);
+// frozen); for PID and fuzzy PID (or K = 0 with learning on) simulate(held_out) itself. `sink` sees the
+// held-out flight only. Throws as simulate().
+RunResult fly_after_prior(const Scenario& held_out, const PriorFlights& p, PriorOutcome* outcome = nullptr,
+                          StepSink* sink = nullptr);
 
 }  // namespace quadtune

@@ -11,9 +11,9 @@
 
 #include <boost/math/distributions/beta.hpp>
 
-#include "sim/keys.h"
 #include <boost/math/distributions/normal.hpp>
 #include <boost/math/distributions/students_t.hpp>
+#include "sim/keys.h"
 
 #include "sim/rng.h"
 
@@ -29,12 +29,14 @@ std::string str(double v) { return number_text(v); }
 }
 
 void check_confidence(std::string_view fn, double confidence) {
-  if (!(confidence > 0.0 && confidence < 1.0)) fail(fn, "confidence must be in (0, 1), got " + str(confidence));
+  if (!(confidence > 0.0 && confidence < 1.0))
+    fail(fn, "confidence must be in (0, 1), got " + str(confidence));
 }
 
 void check_finite(std::string_view fn, std::string_view name, std::span<const double> x) {
   for (std::size_t i = 0; i < x.size(); ++i) {
-    if (!std::isfinite(x[i])) fail(fn, std::string(name) + "[" + std::to_string(i) + "] must be finite, got " + str(x[i]));
+    if (!std::isfinite(x[i]))
+      fail(fn, std::string(name) + "[" + std::to_string(i) + "] must be finite, got " + str(x[i]));
   }
 }
 
@@ -153,7 +155,8 @@ double sample_std(std::span<const double> x) {
 
 double quantile_sorted(std::span<const double> sorted, double p) {
   if (!(p >= 0.0 && p <= 1.0)) fail("quantile_sorted", "p must be in [0, 1], got " + str(p));
-  if (!std::is_sorted(sorted.begin(), sorted.end())) fail("quantile_sorted", "sorted must be in ascending order");
+  if (!std::is_sorted(sorted.begin(), sorted.end()))
+    fail("quantile_sorted", "sorted must be in ascending order");
   if (sorted.empty()) return kNaN;
   return quantile7(sorted, p);
 }
@@ -210,12 +213,16 @@ Interval bca_interval(std::span<const double> x, double confidence, const Bootst
 Interval clopper_pearson(long k, long n, double confidence) {
   check_confidence("clopper_pearson", confidence);
   if (n < 0) fail("clopper_pearson", "n must be >= 0, got " + std::to_string(n));
-  if (k < 0 || k > n) fail("clopper_pearson", "k must be in [0, n = " + std::to_string(n) + "], got " + std::to_string(k));
+  if (k < 0 || k > n)
+    fail("clopper_pearson", "k must be in [0, n = " + std::to_string(n) + "], got " + std::to_string(k));
   const double alpha = 1.0 - confidence;
   const double kd = static_cast<double>(k), nd = static_cast<double>(n);
   Interval r{0.0, 1.0};
-  if (k > 0) r.low = boost::math::quantile(boost::math::beta_distribution<double>(kd, nd - kd + 1.0), 0.5 * alpha);
-  if (k < n) r.high = boost::math::quantile(boost::math::beta_distribution<double>(kd + 1.0, nd - kd), 1.0 - 0.5 * alpha);
+  if (k > 0)
+    r.low = boost::math::quantile(boost::math::beta_distribution<double>(kd, nd - kd + 1.0), 0.5 * alpha);
+  if (k < n)
+    r.high =
+        boost::math::quantile(boost::math::beta_distribution<double>(kd + 1.0, nd - kd), 1.0 - 0.5 * alpha);
   return r;
 }
 
@@ -311,14 +318,14 @@ bool constant_ratio(std::span<const double> baseline, std::span<const double> ca
     rmin = i == 0 ? r : std::min(rmin, r);
     rmax = i == 0 ? r : std::max(rmax, r);
   }
-  return constant_ratio &&
-         rmax - rmin <= 8.0 * std::numeric_limits<double>::epsilon() * std::max(std::abs(rmin), std::abs(rmax));
+  return constant_ratio && rmax - rmin <= 8.0 * std::numeric_limits<double>::epsilon() *
+                                              std::max(std::abs(rmin), std::abs(rmax));
 }
 
 // BCa's acceleration from the jackknife R_(i) = (C - c_i) / (B - b_i); nullopt when a
 // leave-one-out baseline sum is zero.
-std::optional<double> jackknife_acceleration(std::span<const double> baseline, std::span<const double> candidate, double sb,
-                                             double sc) {
+std::optional<double> jackknife_acceleration(std::span<const double> baseline,
+                                             std::span<const double> candidate, double sb, double sc) {
   const std::size_t n = baseline.size();
   std::vector<double> jack(n);
   double jmean = 0.0;
@@ -340,8 +347,8 @@ std::optional<double> jackknife_acceleration(std::span<const double> baseline, s
 
 // The bootstrap replicates of the ratio of sums, pairs resampled; false when one has a zero
 // baseline sum.
-bool ratio_replicates(std::span<const double> baseline, std::span<const double> candidate, const BootstrapOptions& opt,
-                      std::vector<double>& reps) {
+bool ratio_replicates(std::span<const double> baseline, std::span<const double> candidate,
+                      const BootstrapOptions& opt, std::vector<double>& reps) {
   const std::size_t n = baseline.size();
   // Pairs interleaved so that one index reads one cache line.
   std::vector<double> pairs(2 * n);
@@ -373,8 +380,8 @@ PairedComparison compare_paired(std::span<const double> baseline, std::span<cons
                                 double confidence, const BootstrapOptions& opt) {
   constexpr std::string_view kFn = "compare_paired";
   if (baseline.size() != candidate.size())
-    fail(kFn, "baseline and candidate must have the same size, got " + std::to_string(baseline.size()) + " and " +
-                  std::to_string(candidate.size()));
+    fail(kFn, "baseline and candidate must have the same size, got " + std::to_string(baseline.size()) +
+                  " and " + std::to_string(candidate.size()));
   check_confidence(kFn, confidence);
   check_options(kFn, opt);
   check_finite(kFn, "baseline", baseline);

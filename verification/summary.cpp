@@ -12,7 +12,9 @@ namespace {
 
 int thread_count(int threads) { return threads > 0 ? threads : omp_get_max_threads(); }
 
-std::string controller_name(const CampaignSettings& s, int j) { return std::string(to_string(s.controllers[static_cast<std::size_t>(j)])); }
+std::string controller_name(const CampaignSettings& s, int j) {
+  return std::string(to_string(s.controllers[static_cast<std::size_t>(j)]));
+}
 
 std::string cell_tag(const MetricCell& c) {
   return std::string(kChannelNames[c.channel]) + "/" + std::string(kMetricNames[c.metric]);
@@ -45,8 +47,8 @@ void parallel_tasks(long n, int threads, F&& f) {
 void check_records(const CampaignSettings& s, std::span<const RunRecord> records, long runs) {
   const long nc = static_cast<long>(s.controllers.size());
   if (runs < 0 || static_cast<long>(records.size()) < runs * nc)
-    throw std::invalid_argument("summary: " + std::to_string(records.size()) + " records for " + std::to_string(runs) + " runs x " +
-                                std::to_string(nc) + " controllers");
+    throw std::invalid_argument("summary: " + std::to_string(records.size()) + " records for " +
+                                std::to_string(runs) + " runs x " + std::to_string(nc) + " controllers");
 }
 
 }  // namespace
@@ -64,7 +66,8 @@ std::uint64_t bootstrap_seed(std::uint64_t campaign_seed, std::string_view tag) 
   return splitmix64(x);
 }
 
-std::vector<SummaryRow> summarize(const CampaignSettings& s, std::span<const RunRecord> records, long runs, int threads) {
+std::vector<SummaryRow> summarize(const CampaignSettings& s, std::span<const RunRecord> records, long runs,
+                                  int threads) {
   check_records(s, records, runs);
   const std::vector<MetricCell> cells = metric_cells();
   const long nc = static_cast<long>(s.controllers.size()), ncell = static_cast<long>(cells.size());
@@ -102,7 +105,9 @@ std::vector<SummaryRow> summarize(const CampaignSettings& s, std::span<const Run
     if (want_bca) {
       *out = base;
       out->method = "bca";
-      const stats::BootstrapOptions opt{s.bootstrap_resamples, bootstrap_seed(s.seed, "summary/" + controller_name(s, j) + "/" + cell_tag(cell))};
+      const stats::BootstrapOptions opt{
+          s.bootstrap_resamples,
+          bootstrap_seed(s.seed, "summary/" + controller_name(s, j) + "/" + cell_tag(cell))};
       const stats::Interval iv = stats::bca_interval(x, s.confidence, opt);
       out->ci_low = iv.low;
       out->ci_high = iv.high;
@@ -131,7 +136,8 @@ std::vector<SummaryRow> summarize(const CampaignSettings& s, std::span<const Run
   return rows;
 }
 
-std::vector<ComparisonRow> compare_controllers(const CampaignSettings& s, std::span<const RunRecord> records, long runs, int threads) {
+std::vector<ComparisonRow> compare_controllers(const CampaignSettings& s, std::span<const RunRecord> records,
+                                               long runs, int threads) {
   check_records(s, records, runs);
   const std::vector<MetricCell> cells = metric_cells();
   const long nc = static_cast<long>(s.controllers.size()), ncell = static_cast<long>(cells.size());
@@ -158,8 +164,8 @@ std::vector<ComparisonRow> compare_controllers(const CampaignSettings& s, std::s
     row.candidate = ci;
     row.cell = cell;
     const stats::BootstrapOptions opt{
-        s.bootstrap_resamples,
-        bootstrap_seed(s.seed, "compare/" + controller_name(s, bi) + "/" + controller_name(s, ci) + "/" + cell_tag(cell))};
+        s.bootstrap_resamples, bootstrap_seed(s.seed, "compare/" + controller_name(s, bi) + "/" +
+                                                          controller_name(s, ci) + "/" + cell_tag(cell))};
     row.result = stats::compare_paired(b, c, s.confidence, opt);
   });
   return rows;

@@ -38,11 +38,11 @@ std::uint64_t bootstrap_seed(std::uint64_t campaign_seed, std::string_view tag);
 inline constexpr int kFailureRateMetric = -1;  // SummaryRow::metric of the failure-rate row
 
 struct SummaryRow {
-  int controller = 0;  // index into CampaignSettings::controllers
-  int channel = 0;     // MetricChannel; unused for the failure rate (channel "all")
-  int metric = 0;      // index into kMetricNames, or kFailureRateMetric
+  int controller = 0;       // index into CampaignSettings::controllers
+  int channel = 0;          // MetricChannel; unused for the failure rate (channel "all")
+  int metric = 0;           // index into kMetricNames, or kFailureRateMetric
   std::string_view method;  // "t", "bca" or "clopper_pearson"
-  long n = 0;          // ok runs with a finite value (failure rate: runs)
+  long n = 0;               // ok runs with a finite value (failure rate: runs)
   double mean = stats::kNaN, std = stats::kNaN;
   double ci_low = stats::kNaN, ci_high = stats::kNaN;
 };
@@ -50,7 +50,8 @@ struct SummaryRow {
 // Per controller (in settings order): per cell one row per method of settings.ci (t, then bca),
 // over the ok runs with a finite value; then the failure-rate row: n = runs, mean = failures/runs,
 // std = sample std of the 0/1 failure indicators, Clopper-Pearson interval at settings.confidence.
-std::vector<SummaryRow> summarize(const CampaignSettings& settings, std::span<const RunRecord> records, long runs, int threads);
+std::vector<SummaryRow> summarize(const CampaignSettings& settings, std::span<const RunRecord> records,
+                                  long runs, int threads);
 
 struct ComparisonRow {
   int baseline = 0, candidate = 0;  // indices into CampaignSettings::controllers, baseline < candidate
@@ -61,8 +62,8 @@ struct ComparisonRow {
 // Every ordered pair (i, j), i < j in settings.controllers order (baseline earlier), every cell,
 // over the runs ok for both (and finite in both): stats::compare_paired (BCa on the ratio of means,
 // Wilcoxon signed-rank p-value).
-std::vector<ComparisonRow> compare_controllers(const CampaignSettings& settings, std::span<const RunRecord> records, long runs,
-                                               int threads);
+std::vector<ComparisonRow> compare_controllers(const CampaignSettings& settings,
+                                               std::span<const RunRecord> records, long runs, int threads);
 
 // Sequential stopping (--until-halfwidth X): met when every metric interval of `rows` with n >= 2
 // has (ci_high - ci_low) / 2 < X |mean|. The failure rate is excluded (a rate of 0 has mean 0 and

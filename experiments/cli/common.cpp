@@ -6,15 +6,15 @@
 #include <stdexcept>
 #include <string_view>
 
-#include <CLI/CLI.hpp>
 #include <unistd.h>
+#include <CLI/CLI.hpp>
 
 #include "experiments/io/config.h"
 #include "experiments/io/output_folder.h"
 
 namespace quadtune::cli {
 namespace {
-std::atomic<bool> g_stop{false};    // the one piece of process state: written by the signal handler
+std::atomic<bool> g_stop{false};  // the one piece of process state: written by the signal handler
 std::atomic<int> g_signal{0};
 
 extern "C" void on_stop_signal(int sig) {
@@ -30,8 +30,10 @@ std::string shown_argument(const std::string& text) {
   return shown + (text.size() > 40 ? "...\"" : "\"");
 }
 
-std::string check_decimal_integer(const std::string& text, std::int64_t lo, std::int64_t hi, std::int64_t* value) {
-  const std::string expected = "expected a decimal integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+std::string check_decimal_integer(const std::string& text, std::int64_t lo, std::int64_t hi,
+                                  std::int64_t* value) {
+  const std::string expected =
+      "expected a decimal integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
   const std::string shown = shown_argument(text);
   std::string_view d = text;
   const bool negative = !d.empty() && d.front() == '-';
@@ -42,7 +44,8 @@ std::string check_decimal_integer(const std::string& text, std::int64_t lo, std:
   if (!ok) return "found " + shown + ", " + expected;
   std::int64_t v = 0;
   const auto r = std::from_chars(text.data(), text.data() + text.size(), v);
-  if (r.ec == std::errc::result_out_of_range) return "found " + text + " (beyond the 64-bit integer range), " + expected;
+  if (r.ec == std::errc::result_out_of_range)
+    return "found " + text + " (beyond the 64-bit integer range), " + expected;
   if (r.ec != std::errc() || r.ptr != text.data() + text.size()) return "found " + shown + ", " + expected;
   if (v < lo || v > hi) return "found " + text + ", " + expected;
   if (value) *value = v;
@@ -55,8 +58,9 @@ CLI::Validator DecimalInteger(std::int64_t lo, std::int64_t hi) {
 }
 
 CLI::Validator NonEmptyPath() {
-  return CLI::Validator([](std::string& s) { return s.empty() ? std::string("found \"\", expected a path") : std::string(); },
-                        "PATH", "NonEmptyPath");
+  return CLI::Validator(
+      [](std::string& s) { return s.empty() ? std::string("found \"\", expected a path") : std::string(); },
+      "PATH", "NonEmptyPath");
 }
 
 void install_stop_handlers() {
@@ -69,7 +73,9 @@ bool stop_requested() { return g_stop.load(); }
 int stop_exit_code() { return g_signal.load() == SIGTERM ? kExitTerminated : kExitInterrupted; }
 
 Progress::Progress(bool enabled, std::string what)
-    : enabled_(enabled && ::isatty(STDERR_FILENO)), what_(std::move(what)), start_(std::chrono::steady_clock::now()) {}
+    : enabled_(enabled && ::isatty(STDERR_FILENO)),
+      what_(std::move(what)),
+      start_(std::chrono::steady_clock::now()) {}
 
 Progress::~Progress() { finish(); }
 
@@ -120,15 +126,16 @@ int exit_code_of_current_exception(const std::string& command, bool report) {
     code = kExitBadInput;
   } catch (const std::exception& e) {
     what = e.what();
-  } catch (...) {
-  }
+  } catch (...) {}
   if (report) error(command, what);
   return code;
 }
 
 std::string command_line(int argc, char** argv) {
   auto quote = [](const std::string& s) {
-    if (!s.empty() && s.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-./=:,+") == std::string::npos)
+    if (!s.empty() &&
+        s.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-./=:,+") ==
+            std::string::npos)
       return s;
     std::string q = "'";
     for (char c : s) q += (c == '\'') ? std::string("'\\''") : std::string(1, c);

@@ -12,15 +12,15 @@
 namespace CLI {
 class App;
 class Validator;
-}
+}  // namespace CLI
 
 namespace quadtune::cli {
 
 // Exit codes of every command (README):
 inline constexpr int kExitOk = 0;
-inline constexpr int kExitIoError = 1;      // an I/O error (message says which file)
-inline constexpr int kExitBadInput = 2;     // invalid input: file, line or key, found, expected
-inline constexpr int kExitDiverged = 3;     // simulate: the flight diverged (files written)
+inline constexpr int kExitIoError = 1;        // an I/O error (message says which file)
+inline constexpr int kExitBadInput = 2;       // invalid input: file, line or key, found, expected
+inline constexpr int kExitDiverged = 3;       // simulate: the flight diverged (files written)
 inline constexpr int kExitInterrupted = 130;  // SIGINT (128 + 2)
 inline constexpr int kExitTerminated = 143;   // SIGTERM (128 + 15)
 
@@ -39,7 +39,8 @@ std::string shown_argument(const std::string& text);
 // Refuses an empty value ("--out \"\"" would otherwise mean the default folder).
 CLI::Validator NonEmptyPath();
 
-std::string check_decimal_integer(const std::string& text, std::int64_t lo, std::int64_t hi, std::int64_t* value = nullptr);
+std::string check_decimal_integer(const std::string& text, std::int64_t lo, std::int64_t hi,
+                                  std::int64_t* value = nullptr);
 
 // SIGINT and SIGTERM set a flag instead of killing the process; long work polls it and stops
 // cleanly. A second signal kills at once (the default action is restored by the first).

@@ -17,17 +17,21 @@ std::string row(const KeySpec& k, const Scenario* defaults) {
   std::string def = k.default_text.empty() && defaults ? format_value(*defaults, k) : k.default_text;
   if (def.empty()) def = "-";
   std::string range = "-";
-  if (k.tune) range = number_text(k.tune->lo, 6) + " .. " + number_text(k.tune->hi, 6) + (k.tune->log ? " log" : "");
-  else if (!k.not_tunable.empty()) range = "not tunable";
-  else if (k.numeric()) range = "give LO:HI";
-  return "| `" + k.name + "` | " + cell(k.unit.empty() ? "-" : k.unit) + " | " + cell(def) + " | " + cell(k.allowed()) + " | " +
-         range + " | " + cell(k.doc) + " |\n";
+  if (k.tune)
+    range = number_text(k.tune->lo, 6) + " .. " + number_text(k.tune->hi, 6) + (k.tune->log ? " log" : "");
+  else if (!k.not_tunable.empty())
+    range = "not tunable";
+  else if (k.numeric())
+    range = "give LO:HI";
+  return "| `" + k.name + "` | " + cell(k.unit.empty() ? "-" : k.unit) + " | " + cell(def) + " | " +
+         cell(k.allowed()) + " | " + range + " | " + cell(k.doc) + " |\n";
 }
 }  // namespace
 
 std::string keys_markdown() {
   const Scenario defaults{};
-  std::string out = "| key | unit | default | allowed | search range | meaning |\n|---|---|---|---|---|---|\n";
+  std::string out =
+      "| key | unit | default | allowed | search range | meaning |\n|---|---|---|---|---|---|\n";
   for (const auto& k : experiment_keys()) out += row(k, &defaults);
   for (const auto& k : disturbance_term_keys()) out += row(k, nullptr);
   return out;

@@ -13,14 +13,20 @@
 
 int main(int argc, char** argv) {
   namespace cli = quadtune::cli;
-  CLI::App app{"quadtune: simulate, tune, verify and identify quadrotor flight controllers (backstepping + PID / fuzzy PID / FEL)"};
-  app.set_version_flag("--version", std::string("quadtune ") + quadtune::kVersion + " (" + quadtune::kGitCommit + ")");
+  CLI::App app{
+      "quadtune: simulate, tune, verify and identify quadrotor flight controllers (backstepping + PID / "
+      "fuzzy PID / FEL)"};
+  app.set_version_flag("--version",
+                       std::string("quadtune ") + quadtune::kVersion + " (" + quadtune::kGitCommit + ")");
   app.require_subcommand(1);
   const std::string line = cli::command_line(argc, argv);
   const std::vector<std::pair<std::string, cli::Runner>> commands = {
-      {"simulate", cli::add_simulate(app, line)}, {"validate", cli::add_validate(app)},
-      {"keys", cli::add_keys(app)},               {"tune", cli::add_tune(app, line)},
-      {"verify", cli::add_verify(app, line)},     {"identify", cli::add_identify(app, line)},
+      {"simulate", cli::add_simulate(app, line)},
+      {"validate", cli::add_validate(app)},
+      {"keys", cli::add_keys(app)},
+      {"tune", cli::add_tune(app, line)},
+      {"verify", cli::add_verify(app, line)},
+      {"identify", cli::add_identify(app, line)},
       {"reproduce", cli::add_reproduce(app, line)},
   };
   // The first word names the command: one that is not a command is named in the message (CLI11

@@ -13,11 +13,14 @@ namespace quadtune {
 namespace {
 
 void check(int rc, const char* what) {
-  if (rc != MPI_SUCCESS) throw std::runtime_error(std::string("MPI: ") + what + " failed (error " + std::to_string(rc) + ")");
+  if (rc != MPI_SUCCESS)
+    throw std::runtime_error(std::string("MPI: ") + what + " failed (error " + std::to_string(rc) + ")");
 }
 
 int as_count(std::size_t n) {
-  if (n > static_cast<std::size_t>(INT_MAX)) throw std::runtime_error("MPI: a message of " + std::to_string(n) + " bytes exceeds INT_MAX; use a smaller batch");
+  if (n > static_cast<std::size_t>(INT_MAX))
+    throw std::runtime_error("MPI: a message of " + std::to_string(n) +
+                             " bytes exceeds INT_MAX; use a smaller batch");
   return static_cast<int>(n);
 }
 
@@ -54,7 +57,9 @@ class MpiComm final : public CampaignComm {
       all.resize(total);
       as_count(total);
     }
-    check(MPI_Gatherv(mine.data(), n, MPI_BYTE, all.data(), counts.data(), displs.data(), MPI_BYTE, 0, MPI_COMM_WORLD), "MPI_Gatherv");
+    check(MPI_Gatherv(mine.data(), n, MPI_BYTE, all.data(), counts.data(), displs.data(), MPI_BYTE, 0,
+                      MPI_COMM_WORLD),
+          "MPI_Gatherv");
     return all;
   }
 

@@ -37,7 +37,9 @@ int run_reproduce_command(const ReproduceArgs& a, const std::string& command_lin
   // Per mille of the estimated work (flights weighted by their cost), so that the ETA covers the
   // whole study, not the current step.
   o.progress = [&](long done, long total, const std::string& what) {
-    progress.update(total > 0 ? static_cast<long>(1000.0 * static_cast<double>(done) / static_cast<double>(total)) : 0, 1000, what);
+    progress.update(
+        total > 0 ? static_cast<long>(1000.0 * static_cast<double>(done) / static_cast<double>(total)) : 0,
+        1000, what);
   };
   ReproduceOutcome r;
   try {
@@ -53,8 +55,9 @@ int run_reproduce_command(const ReproduceArgs& a, const std::string& command_lin
   }
   if (!a.quiet) {
     std::printf("%s", r.table1_md.c_str());
-    std::printf("\nwrote %s in %.1f s: README.md, table1.md, table2.md, conditions.md (and their .csv), figures/\n", o.out.string().c_str(),
-                r.wall_seconds);
+    std::printf(
+        "\nwrote %s in %.1f s: README.md, table1.md, table2.md, conditions.md (and their .csv), figures/\n",
+        o.out.string().c_str(), r.wall_seconds);
     for (const auto& e : r.figure_errors) std::printf("note: figure not drawn: %s\n", e.c_str());
   }
   return kExitOk;
@@ -64,13 +67,18 @@ int run_reproduce_command(const ReproduceArgs& a, const std::string& command_lin
 
 Runner add_reproduce(CLI::App& app, const std::string& command_line) {
   auto a = std::make_shared<ReproduceArgs>();
-  auto* r = app.add_subcommand("reproduce",
-                               "The paper's study end to end: tune every controller alike, verify on held-out seeds, Tables 1-2 with "
-                               "intervals, the conditions under which FEL wins, Figures 2-17 (configuration: experiments/paper.toml)");
-  r->add_flag("--quick", a->quick, "Small budgets and run counts (the [quick] values of the configuration), the same steps; default --out results/paper-quick");
-  r->add_option("--out", a->out, "Output folder (default results/paper, or results/paper-quick with --quick)")->check(NonEmptyPath());
+  auto* r = app.add_subcommand(
+      "reproduce",
+      "The paper's study end to end: tune every controller alike, verify on held-out seeds, Tables 1-2 with "
+      "intervals, the conditions under which FEL wins, Figures 2-17 (configuration: experiments/paper.toml)");
+  r->add_flag("--quick", a->quick,
+              "Small budgets and run counts (the [quick] values of the configuration), the same steps; "
+              "default --out results/paper-quick");
+  r->add_option("--out", a->out, "Output folder (default results/paper, or results/paper-quick with --quick)")
+      ->check(NonEmptyPath());
   r->add_option("--config", a->config, "Study configuration (default experiments/paper.toml)");
-  r->add_option("--threads", a->threads, "Threads (default: all cores); results do not depend on it")->check(DecimalInteger(0, 1024));
+  r->add_option("--threads", a->threads, "Threads (default: all cores); results do not depend on it")
+      ->check(DecimalInteger(0, 1024));
   r->add_flag("--quiet", a->quiet, "No progress line and no summary");
   return [a, command_line] { return run_reproduce_command(*a, command_line); };
 }

@@ -7,13 +7,13 @@
 
 #include <CLI/CLI.hpp>
 
-#include "experiments/workflows/settings.h"
 #include "experiments/cli/commands.h"
 #include "experiments/cli/common.h"
 #include "experiments/io/config.h"
 #include "experiments/io/output.h"
 #include "experiments/io/output_folder.h"
 #include "experiments/io/provenance.h"
+#include "experiments/workflows/settings.h"
 
 namespace quadtune::cli {
 namespace fs = std::filesystem;
@@ -49,7 +49,8 @@ std::vector<std::string> overrides_of(const SimulateArgs& a) {
 TimeseriesChoice parse_timeseries(const std::vector<std::string>& v) {
   std::string found;
   for (const auto& t : v) found += (found.empty() ? "" : " ") + t;
-  const std::string expected = ", expected \"every N\" (N a decimal integer in [1, " + std::to_string(kMaxEvery) + "]) or \"none\"";
+  const std::string expected =
+      ", expected \"every N\" (N a decimal integer in [1, " + std::to_string(kMaxEvery) + "]) or \"none\"";
   if (v.empty()) return {};
   if (v.size() == 1 && v[0] == "none") return {0};
   if (v.size() != 2 || v[0] != "every") throw ConfigError("--timeseries: found \"" + found + "\"" + expected);
@@ -61,7 +62,8 @@ TimeseriesChoice parse_timeseries(const std::vector<std::string>& v) {
 
 void load_init_weights(Experiment& ex, const std::string& wf) {
   if (ex.scenario.controller.kind != ControllerKind::kFel)
-    throw ConfigError("--init-weights " + wf + ": found controller " + std::string(to_string(ex.scenario.controller.kind)) +
+    throw ConfigError("--init-weights " + wf + ": found controller " +
+                      std::string(to_string(ex.scenario.controller.kind)) +
                       ", expected the fel controller (only it has weights)");
   std::string text;
   try {
@@ -73,13 +75,19 @@ void load_init_weights(Experiment& ex, const std::string& wf) {
   try {
     j = nlohmann::json::parse(text);
   } catch (const nlohmann::json::exception& e) {
-    throw ConfigError(wf + ": found invalid JSON (" + std::string(e.what()) + "), expected a fel_weights.json");
+    throw ConfigError(wf + ": found invalid JSON (" + std::string(e.what()) +
+                      "), expected a fel_weights.json");
   }
   auto w = fel_weights_from_json(j.is_object() && j.contains("weights") ? j.at("weights") : j, wf);
   for (int a = 0; a < 3; ++a)
     if (w[a].hidden != ex.scenario.controller.fel.hidden)
-      throw ConfigError(wf + ": " + std::string(a == 0 ? "phi" : a == 1 ? "theta" : "psi") + ".hidden: found " + std::to_string(w[a].hidden) + ", expected attitude.fel.hidden = " +
-                        std::to_string(ex.scenario.controller.fel.hidden));
+      throw ConfigError(
+          wf + ": " +
+          std::string(a == 0   ? "phi"
+                      : a == 1 ? "theta"
+                               : "psi") +
+          ".hidden: found " + std::to_string(w[a].hidden) +
+          ", expected attitude.fel.hidden = " + std::to_string(ex.scenario.controller.fel.hidden));
   ex.scenario.controller.fel_initial_weights = std::move(w);
   // The weights are part of the configuration: record where they came from and what they were.
   ex.resolved["attitude"]["fel"]["initial_weights"] = {{"file", wf}, {"sha256", sha256_hex(text)}};
@@ -94,8 +102,10 @@ void print_table(const RunResult& r, std::FILE* out) {
     std::fprintf(out, "%-6.*s", static_cast<int>(kChannelNames[c].size()), kChannelNames[c].data());
     for (int m = 0; m < 7; ++m) {
       const double v = r.metrics.channel[c][m];
-      if (std::isnan(v)) std::fprintf(out, " %12s", "-");
-      else std::fprintf(out, " %12.5g", v);
+      if (std::isnan(v))
+        std::fprintf(out, " %12s", "-");
+      else
+        std::fprintf(out, " %12.5g", v);
     }
     std::fprintf(out, "\n");
   }
@@ -138,7 +148,8 @@ int run_simulate(const SimulateArgs& args, const std::string& command_line) {
   }
   const Scenario& sc = ex.scenario;
   const std::string ctrl(to_string(sc.controller.kind));
-  const fs::path out = args.out.empty() ? fs::path("results") / "simulate" / (ex.name + "-" + ctrl + "-seed" + std::to_string(sc.seed))
+  const fs::path out = args.out.empty() ? fs::path("results") / "simulate" /
+                                              (ex.name + "-" + ctrl + "-seed" + std::to_string(sc.seed))
                                         : fs::path(args.out);
   try {
     OutputFolder folder(out);
@@ -164,7 +175,8 @@ int run_simulate(const SimulateArgs& args, const std::string& command_line) {
     m["t_end"] = r.t_end;
     m["rows"] = r.rows;
     m["wall_seconds"] = wall;
-    m["timeseries"] = ts.writes() ? nlohmann::json{{"every", series.every}, {"rows", ts.rows_written()}} : nlohmann::json("none");
+    m["timeseries"] = ts.writes() ? nlohmann::json{{"every", series.every}, {"rows", ts.rows_written()}}
+                                  : nlohmann::json("none");
     m["saturation_steps"] = {{"thrust", r.saturation.thrust},
                              {"tau_phi", r.saturation.torque[0]},
                              {"tau_theta", r.saturation.torque[1]},
@@ -177,27 +189,33 @@ int run_simulate(const SimulateArgs& args, const std::string& command_line) {
                   {"output_scale", f.output_scale},
                   // The normalised step (sim/fel.h): per control step, u_nn at the current input moves
                   // by adaptation_step x u_pid to first order, whatever output_scale, hidden or u_max.
-                  {"adaptation", {{"rule", "eta / |dy/dW|^2 (normalised LMS) in units of u / u_max, sim/fel.h"},
-                                  {"u_max_Nm", {sc.limits.torque_max_Nm[0], sc.limits.torque_max_Nm[1], sc.limits.torque_max_Nm[2]}},
-                                  {"adaptation_step", {f.learning_rate[0], f.learning_rate[1], f.learning_rate[2]}},
-                                  {"adaptation_rate_per_s", {f.learning_rate[0] / sc.control_period_s, f.learning_rate[1] / sc.control_period_s,
-                                                             f.learning_rate[2] / sc.control_period_s}}}},
+                  {"adaptation",
+                   {{"rule", "eta / |dy/dW|^2 (normalised LMS) in units of u / u_max, sim/fel.h"},
+                    {"u_max_Nm",
+                     {sc.limits.torque_max_Nm[0], sc.limits.torque_max_Nm[1], sc.limits.torque_max_Nm[2]}},
+                    {"adaptation_step", {f.learning_rate[0], f.learning_rate[1], f.learning_rate[2]}},
+                    {"adaptation_rate_per_s",
+                     {f.learning_rate[0] / sc.control_period_s, f.learning_rate[1] / sc.control_period_s,
+                      f.learning_rate[2] / sc.control_period_s}}}},
                   {"initialisation", sc.controller.fel_initial_weights
                                          ? nlohmann::json{{"from_file", *args.init_weights}}
                                          : nlohmann::json{{"uniform_range", f.init_range},
                                                           {"output_uniform_range", f.init_output_range},
-                                                          {"stream", std::string(kStreamFelInit)}, {"seed", sc.seed}}}};
-      nlohmann::json w = {{"description", "FEL network weights at the end of the run (eq. 30): "
-                                          "w1 is H x 3 row-major; load with --init-weights"},
+                                                          {"stream", std::string(kStreamFelInit)},
+                                                          {"seed", sc.seed}}}};
+      nlohmann::json w = {{"description",
+                           "FEL network weights at the end of the run (eq. 30): "
+                           "w1 is H x 3 row-major; load with --init-weights"},
                           {"weights", fel_weights_to_json(*r.fel_final_weights)}};
       folder.write("fel_weights.json", w.dump(1) + "\n");
     }
     folder.commit(std::move(m));
 
     if (!args.quiet) {
-      std::printf("%s  controller=%s  seed=%llu  status=%s%s%s  (%.3f s wall)\n", ex.name.c_str(), ctrl.c_str(),
-                  static_cast<unsigned long long>(sc.seed), std::string(to_string(r.status)).c_str(),
-                  r.reason.empty() ? "" : ": ", r.reason.c_str(), wall);
+      std::printf("%s  controller=%s  seed=%llu  status=%s%s%s  (%.3f s wall)\n", ex.name.c_str(),
+                  ctrl.c_str(), static_cast<unsigned long long>(sc.seed),
+                  std::string(to_string(r.status)).c_str(), r.reason.empty() ? "" : ": ", r.reason.c_str(),
+                  wall);
       print_table(r, stdout);
       std::printf("wrote %s\n", out.string().c_str());
     }
@@ -211,24 +229,34 @@ int run_simulate(const SimulateArgs& args, const std::string& command_line) {
 
 Runner add_simulate(CLI::App& app, const std::string& command_line) {
   auto a = std::make_shared<SimulateArgs>();
-  auto* s = app.add_subcommand("simulate", "Fly one experiment once; write timeseries.csv, metrics.csv, manifest.json");
+  auto* s = app.add_subcommand("simulate",
+                               "Fly one experiment once; write timeseries.csv, metrics.csv, manifest.json");
   // Not ->required(): `--timeseries none exp.toml` hands the file to --timeseries (it takes 1 or 2
   // values), and the runner gives it back.
-  s->add_option("experiment", a->experiment, "Experiment file (TOML), e.g. experiments/conical.toml (required)");
+  s->add_option("experiment", a->experiment,
+                "Experiment file (TOML), e.g. experiments/conical.toml (required)");
   s->add_option("--controller", a->controller, "Attitude controller (overrides experiment.controller)")
       ->check(CLI::IsMember(controller_names()));
-  s->add_option("--seed", a->seed, "Run seed >= 0: measurement noise and FEL initialisation streams (overrides experiment.seed)")
+  s->add_option("--seed", a->seed,
+                "Run seed >= 0: measurement noise and FEL initialisation streams (overrides experiment.seed)")
       ->check(DecimalInteger(0, std::numeric_limits<std::int64_t>::max()));
   s->add_flag("--no-noise", a->no_noise, "Disable measurement noise (noise.enabled = false)");
   s->add_flag("--no-disturbances", a->no_disturbances, "Disable disturbances (disturbances.enabled = false)");
-  s->add_option("--params", a->params, "Override file in experiment-key space (e.g. a best.toml), laid over the experiment (repeatable; the later wins)")
+  s->add_option("--params", a->params,
+                "Override file in experiment-key space (e.g. a best.toml), laid over the experiment "
+                "(repeatable; the later wins)")
       ->allow_extra_args(false);
-  s->add_option("--set", a->set, "Override a key of the experiment file, e.g. --set plant.mass=0.44 (repeatable, after --params)")
+  s->add_option(
+       "--set", a->set,
+       "Override a key of the experiment file, e.g. --set plant.mass=0.44 (repeatable, after --params)")
       ->allow_extra_args(false);
-  s->add_option("--out", a->out, "Output directory (default results/simulate/<name>-<controller>-seed<N>)")->check(NonEmptyPath());
-  s->add_option("--init-weights", a->init_weights, "FEL only: start from the weights in this file (a fel_weights.json)");
+  s->add_option("--out", a->out, "Output directory (default results/simulate/<name>-<controller>-seed<N>)")
+      ->check(NonEmptyPath());
+  s->add_option("--init-weights", a->init_weights,
+                "FEL only: start from the weights in this file (a fel_weights.json)");
   s->add_option("--timeseries", a->timeseries,
-                "timeseries.csv: \"every N\" writes rows k with k % N == 0 (default every 1: all rows); \"none\" writes no "
+                "timeseries.csv: \"every N\" writes rows k with k % N == 0 (default every 1: all rows); "
+                "\"none\" writes no "
                 "timeseries.csv (the manifest says so). Place it after the experiment file")
       ->expected(1, 2)
       ->allow_extra_args(false)
@@ -256,16 +284,15 @@ Runner add_validate(CLI::App& app) {
   v->add_option("experiments", a->experiments, "Experiment files (TOML)")->required();
   v->add_option("--params", a->params, "Override file, as for simulate (repeatable)")
       ->allow_extra_args(false);
-  v->add_option("--set", a->set, "Override a key, as for simulate (repeatable)")
-      ->allow_extra_args(false);
+  v->add_option("--set", a->set, "Override a key, as for simulate (repeatable)")->allow_extra_args(false);
   return [a] {
     int rc = kExitOk;
     std::vector<fs::path> params(a->params.begin(), a->params.end());
     for (const auto& f : a->experiments) {
       try {
         const Experiment ex = load_checked_experiment(f, a->set, params);
-        std::printf("%s: ok (%s, %ld steps of %g s, controller %s, config_sha256 %s)\n", f.c_str(), ex.name.c_str(),
-                    ex.scenario.steps(), ex.scenario.control_period_s,
+        std::printf("%s: ok (%s, %ld steps of %g s, controller %s, config_sha256 %s)\n", f.c_str(),
+                    ex.name.c_str(), ex.scenario.steps(), ex.scenario.control_period_s,
                     std::string(to_string(ex.scenario.controller.kind)).c_str(), ex.config_sha256.c_str());
       } catch (const ConfigError& e) {
         error("validate", e.what());

@@ -53,11 +53,15 @@ ParamSetting parse_param_flag(const std::string& s) {
   std::vector<std::string> parts;
   std::string rest = s.substr(eq + 1), cur;
   for (char c : rest) {
-    if (c == ':') { parts.push_back(cur); cur.clear(); }
-    else cur += c;
+    if (c == ':') {
+      parts.push_back(cur);
+      cur.clear();
+    } else
+      cur += c;
   }
   parts.push_back(cur);
-  if (parts.size() < 2 || parts.size() > 3 || (parts.size() == 3 && parts[2] != "log" && parts[2] != "linear"))
+  if (parts.size() < 2 || parts.size() > 3 ||
+      (parts.size() == 3 && parts[2] != "log" && parts[2] != "linear"))
     throw ConfigError(flag + ": expected KEY=LO:HI or KEY=LO:HI:log");
   p.lo = parse_double(parts[0], flag + " (LO)");
   p.hi = parse_double(parts[1], flag + " (HI)");
@@ -85,15 +89,18 @@ int run_tune(const TuneArgs& a, const std::string& command_line) {
     if (a.budget) t.budget = *a.budget;
     if (a.max_time) t.max_time_s = *a.max_time;
     if (a.seed) t.seed = static_cast<std::uint64_t>(*a.seed);
-    if (a.budget && *a.budget < 1) throw ConfigError("--budget: found " + std::to_string(*a.budget) + ", expected an integer >= 1");
+    if (a.budget && *a.budget < 1)
+      throw ConfigError("--budget: found " + std::to_string(*a.budget) + ", expected an integer >= 1");
     setup = make_tune_setup(ex, t, overrides, params, a.threads);
   } catch (const ConfigError& e) {
     error("tune", e.what());
     return kExitBadInput;
   }
   const std::string ctrl(to_string(setup.controller));
-  const fs::path out = a.out.empty() ? fs::path("results") / "tune" / (ex.name + "-" + ctrl + "-seed" + std::to_string(setup.settings.seed))
-                                     : fs::path(a.out);
+  const fs::path out = a.out.empty()
+                           ? fs::path("results") / "tune" /
+                                 (ex.name + "-" + ctrl + "-seed" + std::to_string(setup.settings.seed))
+                           : fs::path(a.out);
   try {
     OutputFolder folder(out);
     std::string history = history_header(setup.problem.params);
@@ -110,7 +117,8 @@ int run_tune(const TuneArgs& a, const std::string& command_line) {
     const bool interrupted = r.search.interrupted;
     folder.write("history.csv", history);
     folder.write("best.toml", best_toml(setup, r, command_line));
-    const std::string plot_error = run_gnuplot(folder.path(""), convergence_plot_script(setup.problem.params));
+    const std::string plot_error =
+        run_gnuplot(folder.path(""), convergence_plot_script(setup.problem.params));
     if (plot_error.empty()) folder.add("convergence.png");
     folder.write("report.md", tune_report(setup, r, command_line, interrupted, plot_error));
     nlohmann::json m = command_provenance(command_line);
@@ -119,11 +127,12 @@ int run_tune(const TuneArgs& a, const std::string& command_line) {
     m.update(tune_manifest(setup, r, interrupted));
     folder.commit(std::move(m));
     if (!a.quiet) {
-      std::printf("%s  controller=%s  %ld evaluations (%s)%s\n", ex.name.c_str(), ctrl.c_str(), r.search.evaluations,
-                  r.search.stop_reason.c_str(), interrupted ? "  INTERRUPTED" : "");
-      std::printf("training cost   %.6g -> %.6g  (%zu scenarios)\n", r.train_start.cost, r.train_best.cost, r.train_best.costs.size());
-      std::printf("validation cost %.6g -> %.6g  (%zu scenarios)\n", r.validation_start.cost, r.validation_best.cost,
-                  r.validation_best.costs.size());
+      std::printf("%s  controller=%s  %ld evaluations (%s)%s\n", ex.name.c_str(), ctrl.c_str(),
+                  r.search.evaluations, r.search.stop_reason.c_str(), interrupted ? "  INTERRUPTED" : "");
+      std::printf("training cost   %.6g -> %.6g  (%zu scenarios)\n", r.train_start.cost, r.train_best.cost,
+                  r.train_best.costs.size());
+      std::printf("validation cost %.6g -> %.6g  (%zu scenarios)\n", r.validation_start.cost,
+                  r.validation_best.cost, r.validation_best.costs.size());
       if (!plot_error.empty()) std::printf("note: convergence.png not drawn: %s\n", plot_error.c_str());
       std::printf("wrote %s (%.1f s)\n", out.string().c_str(), r.wall_seconds);
     }
@@ -141,27 +150,47 @@ int run_tune(const TuneArgs& a, const std::string& command_line) {
 
 Runner add_tune(CLI::App& app, const std::string& command_line) {
   auto a = std::make_shared<TuneArgs>();
-  auto* t = app.add_subcommand("tune", "Tune controller parameters (NLopt / Ceres) on training scenarios, check them on held-out ones");
-  t->add_option("experiment", a->experiment, "Experiment file (TOML); its [tune] section sets the defaults below")->required();
-  t->add_option("--controller", a->controller, "Attitude controller to tune")->required()->check(CLI::IsMember(controller_names()));
-  t->add_option("--space", a->spaces, "Named parameter space (repeatable): position, pid, fuzzy_pid, fel, fel+pid (default: the controller's; `quadtune keys --spaces`)")
+  auto* t = app.add_subcommand(
+      "tune",
+      "Tune controller parameters (NLopt / Ceres) on training scenarios, check them on held-out ones");
+  t->add_option("experiment", a->experiment,
+                "Experiment file (TOML); its [tune] section sets the defaults below")
+      ->required();
+  t->add_option("--controller", a->controller, "Attitude controller to tune")
+      ->required()
+      ->check(CLI::IsMember(controller_names()));
+  t->add_option("--space", a->spaces,
+                "Named parameter space (repeatable): position, pid, fuzzy_pid, fel, fel+pid (default: the "
+                "controller's; `quadtune keys --spaces`)")
       ->allow_extra_args(false);
-  t->add_option("--param", a->params_flags, "Tune a key in [LO, HI], e.g. --param attitude.pid.phi.kp=0.001:0.5:log (repeatable; replaces [tune] params)")
+  t->add_option("--param", a->params_flags,
+                "Tune a key in [LO, HI], e.g. --param attitude.pid.phi.kp=0.001:0.5:log (repeatable; "
+                "replaces [tune] params)")
       ->allow_extra_args(false);
-  t->add_option("--algorithm", a->algorithm, "Global stage: GN_DIRECT_L (default), GN_CRS2_LM, GN_ISRES, GN_ESCH, G_MLSL_LDS, or a local one alone: LN_BOBYQA, LN_SBPLX, LN_NELDERMEAD, LN_COBYLA, ceres");
-  t->add_option("--local-algorithm", a->local_algorithm, "Polish from the global best: LN_BOBYQA (default), LN_SBPLX, LN_NELDERMEAD, LN_COBYLA, ceres, none");
-  t->add_option("--budget", a->budget, "Objective evaluations over all stages (default 200; each flies every training scenario)")
+  t->add_option("--algorithm", a->algorithm,
+                "Global stage: GN_DIRECT_L (default), GN_CRS2_LM, GN_ISRES, GN_ESCH, G_MLSL_LDS, or a local "
+                "one alone: LN_BOBYQA, LN_SBPLX, LN_NELDERMEAD, LN_COBYLA, ceres");
+  t->add_option(
+      "--local-algorithm", a->local_algorithm,
+      "Polish from the global best: LN_BOBYQA (default), LN_SBPLX, LN_NELDERMEAD, LN_COBYLA, ceres, none");
+  t->add_option("--budget", a->budget,
+                "Objective evaluations over all stages (default 200; each flies every training scenario)")
       ->check(DecimalInteger(1, 100000000));
-  t->add_option("--max-time", a->max_time, "Wall-clock limit in seconds (0: none; a run it stops is not reproducible)")->check(CLI::NonNegativeNumber);
+  t->add_option("--max-time", a->max_time,
+                "Wall-clock limit in seconds (0: none; a run it stops is not reproducible)")
+      ->check(CLI::NonNegativeNumber);
   t->add_option("--seed", a->seed, "Search seed (nlopt::srand before every stage), default 1")
       ->check(DecimalInteger(0, std::numeric_limits<std::int64_t>::max()));
-  t->add_option("--threads", a->threads, "Threads for the scenarios of one candidate (default: all cores); results do not depend on it")
+  t->add_option(
+       "--threads", a->threads,
+       "Threads for the scenarios of one candidate (default: all cores); results do not depend on it")
       ->check(DecimalInteger(0, 1024));
-  t->add_option("--params", a->params, "Override file laid over the experiment (repeatable; e.g. identified.toml)")
+  t->add_option("--params", a->params,
+                "Override file laid over the experiment (repeatable; e.g. identified.toml)")
       ->allow_extra_args(false);
-  t->add_option("--set", a->set, "Override a key, as for simulate (repeatable)")
-      ->allow_extra_args(false);
-  t->add_option("--out", a->out, "Output directory (default results/tune/<name>-<controller>-seed<N>)")->check(NonEmptyPath());
+  t->add_option("--set", a->set, "Override a key, as for simulate (repeatable)")->allow_extra_args(false);
+  t->add_option("--out", a->out, "Output directory (default results/tune/<name>-<controller>-seed<N>)")
+      ->check(NonEmptyPath());
   t->add_flag("--quiet", a->quiet, "No progress line and no summary");
   return [a, command_line] { return run_tune(*a, command_line); };
 }

@@ -11,12 +11,12 @@
 
 #include <CLI/CLI.hpp>
 
-#include "experiments/workflows/settings.h"
 #include "experiments/cli/commands.h"
 #include "experiments/cli/common.h"
 #include "experiments/io/config.h"
 #include "experiments/io/output_folder.h"
 #include "experiments/io/provenance.h"
+#include "experiments/workflows/settings.h"
 #include "experiments/workflows/verify_run.h"
 #ifdef QUADTUNE_HAVE_MPI
 #include "experiments/cli/mpi_comm.h"
@@ -72,12 +72,14 @@ std::unique_ptr<CampaignComm> make_comm() {
 constexpr int kAlreadyComplete = -1;
 
 // Rank 0, under the output folder's lock: what --resume continues from (or a fresh checkpoint).
-int prepare(const VerifySetup& s, bool resume, bool quiet, std::unique_ptr<OutputFolder>& folder, std::optional<Checkpoint>& ckpt,
-            std::vector<RunRecord>& initial) {
+int prepare(const VerifySetup& s, bool resume, bool quiet, std::unique_ptr<OutputFolder>& folder,
+            std::optional<Checkpoint>& ckpt, std::vector<RunRecord>& initial) {
   if (!resume) {
     folder = std::make_unique<OutputFolder>(s.out);
     if (!quiet && fs::exists(Checkpoint::dir_for(s.out)))
-      std::fprintf(stderr, "quadtune verify: starting afresh; discarding the checkpoint %s of an interrupted campaign (--resume continues one)\n",
+      std::fprintf(stderr,
+                   "quadtune verify: starting afresh; discarding the checkpoint %s of an interrupted "
+                   "campaign (--resume continues one)\n",
                    Checkpoint::dir_for(s.out).string().c_str());
     ckpt = Checkpoint::create(s.out, s.fingerprint, s.fingerprint_sha256);
     return kExitOk;
@@ -88,35 +90,44 @@ int prepare(const VerifySetup& s, bool resume, bool quiet, std::unique_ptr<Outpu
   if (std::ifstream in(s.out / "manifest.json"); in) {
     try {
       manifest = nlohmann::json::parse(in);
-    } catch (const nlohmann::json::exception&) {
-    }
+    } catch (const nlohmann::json::exception&) {}
     if (!manifest.is_object() || !manifest.contains("verify"))
       throw ConfigError("--resume: " + s.out.string() + " holds the result of another command (" +
-                        (manifest.is_object() ? manifest.value("command", std::string("unknown")) : std::string("no readable manifest")) +
+                        (manifest.is_object() ? manifest.value("command", std::string("unknown"))
+                                              : std::string("no readable manifest")) +
                         "), not of quadtune verify; allowed: the --out of an interrupted verify campaign");
   }
   folder = std::make_unique<OutputFolder>(s.out);
-  ckpt = Checkpoint::open(s.out, s.fingerprint, s.fingerprint_sha256, s.settings.controllers.size(), &initial);
+  ckpt =
+      Checkpoint::open(s.out, s.fingerprint, s.fingerprint_sha256, s.settings.controllers.size(), &initial);
   if (ckpt) {
-    if (!quiet) std::fprintf(stderr, "quadtune verify: resuming after run %zu\n", initial.size() / s.settings.controllers.size());
+    if (!quiet)
+      std::fprintf(stderr, "quadtune verify: resuming after run %zu\n",
+                   initial.size() / s.settings.controllers.size());
     return kExitOk;
   }
   if (manifest.is_object() && manifest.contains("verify")) {
     const auto& v = manifest["verify"];
     if (v.value("fingerprint_sha256", std::string()) == s.fingerprint_sha256) {
-      if (!quiet) std::printf("%s: already complete (%s); nothing to resume\n", folder->dir().string().c_str(), v.value("stop_reason", std::string()).c_str());
+      if (!quiet)
+        std::printf("%s: already complete (%s); nothing to resume\n", folder->dir().string().c_str(),
+                    v.value("stop_reason", std::string()).c_str());
       return kAlreadyComplete;
     }
-    throw ConfigError("--resume: " + folder->dir().string() + " holds a verify campaign with different settings: " +
-                      fingerprint_difference(v.value("fingerprint", nlohmann::json::object()), s.fingerprint) +
-                      "; run without --resume to replace it");
+    throw ConfigError(
+        "--resume: " + folder->dir().string() + " holds a verify campaign with different settings: " +
+        fingerprint_difference(v.value("fingerprint", nlohmann::json::object()), s.fingerprint) +
+        "; run without --resume to replace it");
   }
-  if (!quiet) std::fprintf(stderr, "quadtune verify: --resume: no checkpoint for %s; starting at run 0\n", folder->dir().string().c_str());
+  if (!quiet)
+    std::fprintf(stderr, "quadtune verify: --resume: no checkpoint for %s; starting at run 0\n",
+                 folder->dir().string().c_str());
   ckpt = Checkpoint::create(s.out, s.fingerprint, s.fingerprint_sha256);
   return kExitOk;
 }
 
-int write_results(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& folder, int threads, int ranks, const std::string& command_line) {
+int write_results(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& folder, int threads,
+                  int ranks, const std::string& command_line) {
   using clock = std::chrono::steady_clock;
   auto since = [](clock::time_point t) { return std::chrono::duration<double>(clock::now() - t).count(); };
   auto t = clock::now();
@@ -125,7 +136,9 @@ int write_results(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& 
   const double t_stats = since(t);
   t = clock::now();
   // gnuplot draws in its own process while this one writes the CSV files and the time series.
-  auto figures = std::async(std::launch::async, [&] { return draw_verify_figures(folder.path(""), s, o.records, o.runs, comparisons); });
+  auto figures = std::async(std::launch::async, [&] {
+    return draw_verify_figures(folder.path(""), s, o.records, o.runs, comparisons);
+  });
   write_runs_csv(folder.path("runs.csv"), s, o.records, o.runs);
   folder.add("runs.csv");
   folder.write("summary.csv", summary_csv(s, summary));
@@ -143,8 +156,9 @@ int write_results(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& 
   nlohmann::json m = command_provenance(command_line);
   m.update(verify_manifest(s, o, summary));
   m["wall_seconds"] = o.wall_seconds;
-  m["seconds"] = {{"batches", o.wall_seconds}, {"checkpoints", o.checkpoint_seconds}, {"statistics", t_stats},
-                  {"csv_files", t_files}, {"timeseries", t_series}, {"waiting_for_figures", t_figures}};
+  m["seconds"] = {{"batches", o.wall_seconds}, {"checkpoints", o.checkpoint_seconds},
+                  {"statistics", t_stats},     {"csv_files", t_files},
+                  {"timeseries", t_series},    {"waiting_for_figures", t_figures}};
   m["threads"] = threads;
   m["mpi_ranks"] = ranks;
   folder.commit(std::move(m));
@@ -172,14 +186,16 @@ int agree_on_setup(CampaignComm& comm, int code, const std::string& setup_error)
 
 // Rank 0 after the loop: an interrupted campaign says how to resume; a finished one writes its
 // files, removes its checkpoint and says what it did. Returns the exit code.
-int finish(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& folder, Checkpoint& ckpt, const VerifyArgs& a, int ranks,
-           const std::string& command_line) {
+int finish(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& folder, Checkpoint& ckpt,
+           const VerifyArgs& a, int ranks, const std::string& command_line) {
   int code = kExitOk;
   if (o.interrupted) {
     std::string resume_cmd = command_line;
     if (!a.resume) resume_cmd += " --resume";
-    error("verify", "interrupted after " + std::to_string(o.runs) + " of " + std::to_string(s.max_runs()) + " runs; " +
-                        s.out.string() + (fs::exists(s.out) ? " keeps its previous result" : " was not written") + ". The finished runs are checkpointed in " + ckpt.dir().string() +
+    error("verify", "interrupted after " + std::to_string(o.runs) + " of " + std::to_string(s.max_runs()) +
+                        " runs; " + s.out.string() +
+                        (fs::exists(s.out) ? " keeps its previous result" : " was not written") +
+                        ". The finished runs are checkpointed in " + ckpt.dir().string() +
                         "; continue with:\n  " + resume_cmd);
     code = stop_exit_code();
   } else {
@@ -187,9 +203,11 @@ int finish(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& folder,
       const int w = write_results(s, o, folder, a.threads, ranks, command_line);
       ckpt.remove();
       if (!a.quiet) {
-        std::printf("%s: %ld runs x %zu controllers in %.2f s (%.1f flights/s); %s\n", s.experiments.front().name.c_str(), o.runs,
-                    s.settings.controllers.size(), o.wall_seconds,
-                    static_cast<double>((o.runs - o.resumed_runs) * static_cast<long>(s.settings.controllers.size())) / std::max(o.wall_seconds, 1e-9),
+        std::printf("%s: %ld runs x %zu controllers in %.2f s (%.1f flights/s); %s\n",
+                    s.experiments.front().name.c_str(), o.runs, s.settings.controllers.size(), o.wall_seconds,
+                    static_cast<double>((o.runs - o.resumed_runs) *
+                                        static_cast<long>(s.settings.controllers.size())) /
+                        std::max(o.wall_seconds, 1e-9),
                     o.stop_reason.c_str());
         if (w != kExitOk) std::printf("note: some figures were not drawn (see report.md)\n");
         std::printf("wrote %s\n", s.out.string().c_str());
@@ -258,39 +276,59 @@ int run_verify(const VerifyArgs& a, const std::string& command_line) {
 
 Runner add_verify(CLI::App& app, const std::string& command_line) {
   auto a = std::make_shared<VerifyArgs>();
-  auto* v = app.add_subcommand("verify", "Monte Carlo campaign: every controller on the same drawn runs; intervals, failure rates, paired comparisons");
-  v->add_option("experiment", a->experiment, "Experiment file (TOML); its [verify] section sets the defaults below")->required();
-  v->add_option("--controllers", a->controllers, "Comma-separated controllers, in comparison order (earlier = baseline): " + controller_names_text(","))
+  auto* v = app.add_subcommand("verify",
+                               "Monte Carlo campaign: every controller on the same drawn runs; intervals, "
+                               "failure rates, paired comparisons");
+  v->add_option("experiment", a->experiment,
+                "Experiment file (TOML); its [verify] section sets the defaults below")
+      ->required();
+  v->add_option(
+       "--controllers", a->controllers,
+       "Comma-separated controllers, in comparison order (earlier = baseline): " + controller_names_text(","))
       ->allow_extra_args(false);
-  v->add_option("--runs", a->runs, "Runs per controller (default 100; with --until-halfwidth: the first runs)")
+  v->add_option("--runs", a->runs,
+                "Runs per controller (default 100; with --until-halfwidth: the first runs)")
       ->check(DecimalInteger(kMinRuns, kMaxRuns));
   v->add_option("--seed", a->seed, "Campaign seed: run i flies seed derive_seed(seed, i) (default 1)")
       ->check(DecimalInteger(0, std::numeric_limits<std::int64_t>::max()));
-  v->add_option("--threads", a->threads, "Threads (per MPI rank; default: all cores); results do not depend on it")->check(DecimalInteger(0, 1024));
-  v->add_option("--ci", a->ci, "Interval on each mean: t, bca or both (default both)")->check(CLI::IsMember({"t", "bca", "both"}));
-  v->add_option("--confidence", a->confidence, "Confidence level of every interval, in (0, 1) (default 0.95)");
-  v->add_option("--until-halfwidth", a->until_halfwidth,
-                "Add batches until every interval's half-width < X |mean| (failure rate excluded); needs --max-runs");
-  v->add_option("--max-runs", a->max_runs, "Upper bound on the runs with --until-halfwidth")->check(DecimalInteger(kMinRuns, kMaxRuns));
-  v->add_option("--batch", a->batch, "Runs per batch: checkpoint and stopping granularity (default 50)")->check(DecimalInteger(kMinBatch, kMaxBatch));
+  v->add_option("--threads", a->threads,
+                "Threads (per MPI rank; default: all cores); results do not depend on it")
+      ->check(DecimalInteger(0, 1024));
+  v->add_option("--ci", a->ci, "Interval on each mean: t, bca or both (default both)")
+      ->check(CLI::IsMember({"t", "bca", "both"}));
+  v->add_option("--confidence", a->confidence,
+                "Confidence level of every interval, in (0, 1) (default 0.95)");
+  v->add_option(
+      "--until-halfwidth", a->until_halfwidth,
+      "Add batches until every interval's half-width < X |mean| (failure rate excluded); needs --max-runs");
+  v->add_option("--max-runs", a->max_runs, "Upper bound on the runs with --until-halfwidth")
+      ->check(DecimalInteger(kMinRuns, kMaxRuns));
+  v->add_option("--batch", a->batch, "Runs per batch: checkpoint and stopping granularity (default 50)")
+      ->check(DecimalInteger(kMinBatch, kMaxBatch));
   v->add_option("--prior-flights", a->prior_flights,
-                "FEL: K training flights (weights carried over) before each held-out flight, 0.." + std::to_string(kMaxPriorFlights) +
-                    " (default 0; [verify] prior_flights)")
+                "FEL: K training flights (weights carried over) before each held-out flight, 0.." +
+                    std::to_string(kMaxPriorFlights) + " (default 0; [verify] prior_flights)")
       ->check(DecimalInteger(0, kMaxPriorFlights));
-  v->add_option("--prior-learning", a->prior_learning, "FEL's learning during the held-out flight after prior flights: on or frozen (default on)")
+  v->add_option("--prior-learning", a->prior_learning,
+                "FEL's learning during the held-out flight after prior flights: on or frozen (default on)")
       ->check(CLI::IsMember({"on", "frozen"}));
-  v->add_option("--save-timeseries", a->save_timeseries, "Runs whose time series to write, e.g. 0,5 -> runs/<run>-<controller>/timeseries.csv")
+  v->add_option("--save-timeseries", a->save_timeseries,
+                "Runs whose time series to write, e.g. 0,5 -> runs/<run>-<controller>/timeseries.csv")
       ->delimiter(',')
       ->check(DecimalInteger(0, std::numeric_limits<std::int64_t>::max()))
       ->allow_extra_args(false);
-  v->add_option("--params", a->params, "Override file laid over the experiment for every controller (repeatable)")
+  v->add_option("--params", a->params,
+                "Override file laid over the experiment for every controller (repeatable)")
       ->allow_extra_args(false);
-  v->add_option("--params-for", a->params_for, "CONTROLLER=FILE: an override file for one controller, e.g. fel=best.toml (repeatable)")
+  v->add_option("--params-for", a->params_for,
+                "CONTROLLER=FILE: an override file for one controller, e.g. fel=best.toml (repeatable)")
       ->allow_extra_args(false);
   v->add_option("--set", a->set, "Override a key for every controller, as for simulate (repeatable)")
       ->allow_extra_args(false);
-  v->add_flag("--resume", a->resume, "Continue an interrupted campaign with the same command (its checkpoint beside --out)");
-  v->add_option("--out", a->out, "Output directory (default results/verify/<name>-seed<N>)")->check(NonEmptyPath());
+  v->add_flag("--resume", a->resume,
+              "Continue an interrupted campaign with the same command (its checkpoint beside --out)");
+  v->add_option("--out", a->out, "Output directory (default results/verify/<name>-seed<N>)")
+      ->check(NonEmptyPath());
   v->add_flag("--quiet", a->quiet, "No progress line and no summary");
   return [a, command_line] { return run_verify(*a, command_line); };
 }

@@ -6,8 +6,8 @@
 #include <toml++/toml.h>
 
 #include "experiments/io/registry_reader.h"
-#include "experiments/io/toml_section.h"
 #include "experiments/io/toml_guard.h"
+#include "experiments/io/toml_section.h"
 #include "sim/keys.h"
 
 namespace quadtune {
@@ -41,8 +41,10 @@ void merge(toml::table& a, toml::table&& b) {
 toml::table parse_override(const std::string& o) {
   const auto eq = o.find('=');
   const std::string src = "--set " + o;
-  if (eq == std::string::npos || eq == 0) throw ConfigError(src + ": found no key=value, expected key=value, e.g. --set plant.mass=0.44");
-  if (o.find_first_of("\r\n") != std::string::npos) throw ConfigError(src + ": found a line break, expected one key=value per --set");
+  if (eq == std::string::npos || eq == 0)
+    throw ConfigError(src + ": found no key=value, expected key=value, e.g. --set plant.mass=0.44");
+  if (o.find_first_of("\r\n") != std::string::npos)
+    throw ConfigError(src + ": found a line break, expected one key=value per --set");
   const std::string key = o.substr(0, eq), value = o.substr(eq + 1);
   std::string reason;
   try {
@@ -53,14 +55,16 @@ toml::table parse_override(const std::string& o) {
   // A numeric key's value that is not a TOML value (a number out of range, "1.5x") is an error
   // here: read as a string it would be reported as a string the user never meant.
   if (const KeySpec* k = find_key(key); k && k->numeric())
-    throw ConfigError(src + ": " + key + ": found " + shown(value) + " (not a TOML value: " + reason + "), expected " + k->allowed());
+    throw ConfigError(src + ": " + key + ": found " + shown(value) + " (not a TOML value: " + reason +
+                      "), expected " + k->allowed());
   // Not a TOML value: take it as a string (e.g. --set experiment.controller=fel).
   std::ostringstream quoted;
   quoted << key << " = " << toml::value<std::string>(value);
   try {
     return parse_toml_text(quoted.str(), src);
   } catch (const toml::parse_error& e) {
-    throw ConfigError(src + ": found " + shown(key) + " (" + std::string(e.description()) + "), expected a dotted key such as plant.mass");
+    throw ConfigError(src + ": found " + shown(key) + " (" + std::string(e.description()) +
+                      "), expected a dotted key such as plant.mass");
   }
 }
 
@@ -68,7 +72,8 @@ toml::table parse_override(const std::string& o) {
 // that file first and lays this one over it (tables merge key by key, other values replace).
 // `chain`: the files above this one (the first is the file the user named), for the depth limit and
 // cycles; `text` is the file's contents, already read; `layers` gets the files in overlay order.
-toml::table parse_experiment_text(const std::string& text, const fs::path& path, std::vector<fs::path>& chain, Layers& layers);
+toml::table parse_experiment_text(const std::string& text, const fs::path& path, std::vector<fs::path>& chain,
+                                  Layers& layers);
 
 std::string chain_text(const std::vector<fs::path>& chain) {
   std::string s;
@@ -82,15 +87,16 @@ toml::table parse_experiment_file(const fs::path& path, const std::string& what,
   return parse_experiment_text(text, path, chain, layers);
 }
 
-toml::table parse_experiment_text(const std::string& text, const fs::path& path, std::vector<fs::path>& chain, Layers& layers) {
+toml::table parse_experiment_text(const std::string& text, const fs::path& path, std::vector<fs::path>& chain,
+                                  Layers& layers) {
   const std::string file = path.string();
   chain.push_back(path);
   toml::table t;
   try {
     t = parse_toml_text(text, file);
   } catch (const toml::parse_error& e) {
-    throw ConfigError(file + ":" + std::to_string(e.source().begin.line) + ": found invalid TOML (" + std::string(e.description()) +
-                      "), expected a TOML file (https://toml.io)");
+    throw ConfigError(file + ":" + std::to_string(e.source().begin.line) + ": found invalid TOML (" +
+                      std::string(e.description()) + "), expected a TOML file (https://toml.io)");
   }
   const toml::node* ext = t.get("extends");
   if (!ext) {
@@ -98,7 +104,8 @@ toml::table parse_experiment_text(const std::string& text, const fs::path& path,
     return t;
   }
   const std::string at = where(ext, file);
-  if (!ext->is_string()) throw ConfigError(at + ": extends: found " + describe(*ext) + ", expected a file name (a string)");
+  if (!ext->is_string())
+    throw ConfigError(at + ": extends: found " + describe(*ext) + ", expected a file name (a string)");
   const std::string name = ext->as_string()->get();
   fs::path base = name;
   if (base.is_relative()) base = path.parent_path() / base;
@@ -108,13 +115,16 @@ toml::table parse_experiment_text(const std::string& text, const fs::path& path,
   for (const auto& p : chain) {
     std::error_code ec2;
     if (!ec && fs::weakly_canonical(p, ec2) == canon && !ec2)
-      throw ConfigError(at + ": extends: found " + shown(name) + ", a cycle (" + chain_text(chain) + " -> " + base.string() +
-                        "), expected a chain of files without repeats");
+      throw ConfigError(at + ": extends: found " + shown(name) + ", a cycle (" + chain_text(chain) + " -> " +
+                        base.string() + "), expected a chain of files without repeats");
   }
   if (static_cast<int>(chain.size()) > kMaxExtends)
-    throw ConfigError(at + ": extends: found a chain of " + std::to_string(chain.size() + 1) + " files (" + chain_text(chain) + " -> " +
-                      base.string() + "), expected an experiment file and at most " + std::to_string(kMaxExtends) + " files it extends");
-  const std::string base_text = read_input_for_key(base, "an experiment file", kMaxTextFileBytes, at, "extends", name);
+    throw ConfigError(at + ": extends: found a chain of " + std::to_string(chain.size() + 1) + " files (" +
+                      chain_text(chain) + " -> " + base.string() +
+                      "), expected an experiment file and at most " + std::to_string(kMaxExtends) +
+                      " files it extends");
+  const std::string base_text =
+      read_input_for_key(base, "an experiment file", kMaxTextFileBytes, at, "extends", name);
   toml::table merged = parse_experiment_text(base_text, base, chain, layers);
   layers.push_back(file);
   t.erase("extends");
@@ -154,18 +164,21 @@ toml::table merged_document(const fs::path& path, const std::vector<std::string>
 // The waypoint file of trajectory.waypoints.file, relative to the file that names it, read here
 // once: the points flown and the hash recorded come from the same bytes. Returns its manifest
 // entry ({"count", "sha256"}); `rows` and `csv_name` for the messages of build_trajectory.
-nlohmann::json read_waypoint_file(Scenario& sc, const toml::table& root, const fs::path& path, WaypointRows& rows,
-                                  std::string& csv_name) {
+nlohmann::json read_waypoint_file(Scenario& sc, const toml::table& root, const fs::path& path,
+                                  WaypointRows& rows, std::string& csv_name) {
   const std::string file = path.string();
   const toml::node* fn = root.at_path("trajectory.waypoints.file").node();
   if (!fn)
-    throw ConfigError(file + ": trajectory.waypoints.file: found no value, expected a CSV file name when trajectory.type = \"waypoints\"");
+    throw ConfigError(file +
+                      ": trajectory.waypoints.file: found no value, expected a CSV file name when "
+                      "trajectory.type = \"waypoints\"");
   const std::string origin = fn->source().path ? *fn->source().path : std::string();
   fs::path csv = sc.trajectory_spec.waypoints.file;
-  if (csv.is_relative()) csv = (origin.empty() || from_set(origin) ? path : fs::path(origin)).parent_path() / csv;
+  if (csv.is_relative())
+    csv = (origin.empty() || from_set(origin) ? path : fs::path(origin)).parent_path() / csv;
   csv_name = csv.string();
-  const std::string text = read_input_for_key(csv, "a waypoint CSV", kMaxCsvFileBytes, where(fn, file), "trajectory.waypoints.file",
-                                              sc.trajectory_spec.waypoints.file);
+  const std::string text = read_input_for_key(csv, "a waypoint CSV", kMaxCsvFileBytes, where(fn, file),
+                                              "trajectory.waypoints.file", sc.trajectory_spec.waypoints.file);
   rows = parse_waypoint_rows(text, csv_name);
   sc.trajectory_spec.waypoints.points = rows.points;
   return {{"count", rows.points.size()}, {"sha256", sha256_hex(text)}};
@@ -178,7 +191,8 @@ void place_start(Scenario& sc, const toml::table& root, const std::string& file)
   const ReferencePoint r0 = sc.trajectory->at(0.0);
   if (sc.initial_at_reference && (pos || vel)) {
     const std::string k = pos ? "initial_state.position" : "initial_state.velocity";
-    throw ConfigError(where(pos ? pos : vel, file) + ": " + k + ": found a start " + (pos ? "position" : "velocity") +
+    throw ConfigError(where(pos ? pos : vel, file) + ": " + k + ": found a start " +
+                      (pos ? "position" : "velocity") +
                       " with initial_state.at_reference = true, expected at_reference = false to use it");
   }
   if (!pos) sc.initial_state.segment<3>(kX) = r0.pos;
@@ -207,7 +221,8 @@ Experiment load_experiment(const std::filesystem::path& path, const std::vector<
   nlohmann::json waypoints_json;
   WaypointRows rows;
   std::string csv_name;
-  if (sc.trajectory_spec.type == TrajectoryType::kWaypoints) waypoints_json = read_waypoint_file(sc, root, path, rows, csv_name);
+  if (sc.trajectory_spec.type == TrajectoryType::kWaypoints)
+    waypoints_json = read_waypoint_file(sc, root, path, rows, csv_name);
   rr::build_trajectory(sc, root, file, waypoints_json.is_null() ? nullptr : &rows, csv_name);
   place_start(sc, root, file);
 
@@ -233,7 +248,8 @@ std::string config_hash(const nlohmann::json& resolved) {
   // Contents, not spellings: a file named in the configuration enters by its SHA-256 only.
   nlohmann::json j = resolved;
   j["trajectory"]["waypoints"].erase("file");
-  if (j["attitude"]["fel"]["initial_weights"].is_object()) j["attitude"]["fel"]["initial_weights"].erase("file");
+  if (j["attitude"]["fel"]["initial_weights"].is_object())
+    j["attitude"]["fel"]["initial_weights"].erase("file");
   return sha256_hex(j.dump());
 }
 
@@ -268,10 +284,15 @@ nlohmann::json scenario_to_json(const Scenario& s) {
     static constexpr const char* ch[] = {"z", "phi", "theta", "psi"};
     static constexpr const char* sh[] = {"constant", "sin_cos", "sine"};
     auto t_or = [](double v) { return std::isfinite(v) ? json(v) : json(v > 0 ? "inf" : "-inf"); };
-    terms.push_back({{"channel", ch[static_cast<int>(d.channel)]}, {"shape", sh[static_cast<int>(d.shape)]},
-                     {"amplitude", d.amplitude}, {"unit", d.channel == DisturbanceChannel::kZ ? "m/s^2" : "N m"},
-                     {"omega1", d.omega1}, {"omega2", d.omega2}, {"phase", d.phase},
-                     {"t_start", t_or(d.t_start)}, {"t_end", t_or(d.t_end)}});
+    terms.push_back({{"channel", ch[static_cast<int>(d.channel)]},
+                     {"shape", sh[static_cast<int>(d.shape)]},
+                     {"amplitude", d.amplitude},
+                     {"unit", d.channel == DisturbanceChannel::kZ ? "m/s^2" : "N m"},
+                     {"omega1", d.omega1},
+                     {"omega2", d.omega2},
+                     {"phase", d.phase},
+                     {"t_start", t_or(d.t_start)},
+                     {"t_end", t_or(d.t_end)}});
   }
   j["disturbances"]["terms"] = terms;
   j["attitude"]["fel"]["initial_weights"] = s.controller.fel_initial_weights ? "file" : "random";

@@ -49,8 +49,9 @@ CsvNumberProblem parse_csv_number(std::string_view cell, double& v) {
   const auto r = std::from_chars(digits.data(), digits.data() + digits.size(), x, std::chars_format::general);
   const bool whole = r.ec == std::errc() && r.ptr == digits.data() + digits.size();
   if (whole && !std::isfinite(x)) return CsvNumberProblem::kNotFinite;  // "nan", "inf", "-inf"
-  const bool decimal = !digits.empty() && (starts_number(digits.front()) ||
-                                           (!plus && digits.front() == '-' && digits.size() > 1 && starts_number(digits[1])));
+  const bool decimal =
+      !digits.empty() && (starts_number(digits.front()) ||
+                          (!plus && digits.front() == '-' && digits.size() > 1 && starts_number(digits[1])));
   if (!decimal) return CsvNumberProblem::kNotANumber;
   if (r.ec == std::errc::result_out_of_range) return CsvNumberProblem::kOutOfRange;
   if (!whole) return CsvNumberProblem::kNotANumber;
@@ -107,26 +108,29 @@ struct CsvReader::Impl {
       for (std::size_t i = 0; i < header_cells; ++i) {
         if (cells[i] != columns[c]) continue;
         if (at[c] != header_cells)
-          throw ConfigError(where(1) + columns[c] + ": found the column twice (header cells " + std::to_string(at[c] + 1) + " and " +
-                            std::to_string(i + 1) + "), expected it once");
+          throw ConfigError(where(1) + columns[c] + ": found the column twice (header cells " +
+                            std::to_string(at[c] + 1) + " and " + std::to_string(i + 1) +
+                            "), expected it once");
         at[c] = i;
       }
       if (at[c] == header_cells)
-        throw ConfigError(where(1) + columns[c] + ": found no such column in the header " + toml_section::shown(header_line) +
-                          ", expected " + header_expected);
+        throw ConfigError(where(1) + columns[c] + ": found no such column in the header " +
+                          toml_section::shown(header_line) + ", expected " + header_expected);
     }
     row.resize(columns.size());
   }
 };
 
-CsvReader::CsvReader(std::string_view text, std::string file, std::vector<std::string> columns, std::string header_expected)
+CsvReader::CsvReader(std::string_view text, std::string file, std::vector<std::string> columns,
+                     std::string header_expected)
     : impl_(std::make_unique<Impl>()) {
   impl_->file = std::move(file);
   impl_->columns = std::move(columns);
   impl_->start(text, std::move(header_expected));
 }
 
-CsvReader::CsvReader(std::string text, std::string file, std::vector<std::string> columns, std::string header_expected, OwnText)
+CsvReader::CsvReader(std::string text, std::string file, std::vector<std::string> columns,
+                     std::string header_expected, OwnText)
     : impl_(std::make_unique<Impl>()) {
   impl_->owned = std::move(text);
   impl_->file = std::move(file);
@@ -134,9 +138,10 @@ CsvReader::CsvReader(std::string text, std::string file, std::vector<std::string
   impl_->start(impl_->owned, std::move(header_expected));
 }
 
-CsvReader CsvReader::open(const std::filesystem::path& file, const std::string& what, std::vector<std::string> columns,
-                          std::string header_expected) {
-  return CsvReader(read_csv_file(file, what), file.string(), std::move(columns), std::move(header_expected), OwnText{});
+CsvReader CsvReader::open(const std::filesystem::path& file, const std::string& what,
+                          std::vector<std::string> columns, std::string header_expected) {
+  return CsvReader(read_csv_file(file, what), file.string(), std::move(columns), std::move(header_expected),
+                   OwnText{});
 }
 
 CsvReader::~CsvReader() = default;
@@ -153,12 +158,12 @@ bool CsvReader::next_row() {
       continue;
     }
     if (first_blank)
-      throw ConfigError(m.where(first_blank) + "found an empty line, expected " + std::to_string(m.header_cells) +
-                        " cells as in the header");
+      throw ConfigError(m.where(first_blank) + "found an empty line, expected " +
+                        std::to_string(m.header_cells) + " cells as in the header");
     split(l, m.cells);
     if (m.cells.size() != m.header_cells)
-      throw ConfigError(m.where(n) + "found " + std::to_string(m.cells.size()) + " cells, expected " + std::to_string(m.header_cells) +
-                        " as in the header");
+      throw ConfigError(m.where(n) + "found " + std::to_string(m.cells.size()) + " cells, expected " +
+                        std::to_string(m.header_cells) + " as in the header");
     for (std::size_t c = 0; c < m.at.size(); ++c) m.row[c] = m.cells[m.at[c]];
     m.line = m.last_line = n;
     return true;
@@ -172,12 +177,13 @@ double CsvReader::number(std::size_t c, const CsvNumberWords& words) const {
   double v = 0.0;
   const CsvNumberProblem p = parse_csv_number(s, v);
   if (p == CsvNumberProblem::kNone) return v;
-  const std::string& expected = p == CsvNumberProblem::kEmpty         ? words.empty
-                                : p == CsvNumberProblem::kNotFinite   ? words.not_finite
-                                : p == CsvNumberProblem::kOutOfRange  ? words.out_of_range
-                                                                      : words.not_a_number;
-  throw ConfigError(at() + impl_->columns[c] + ": found " + (s.empty() ? std::string("an empty cell") : toml_section::shown(s)) +
-                    ", expected " + expected);
+  const std::string& expected = p == CsvNumberProblem::kEmpty        ? words.empty
+                                : p == CsvNumberProblem::kNotFinite  ? words.not_finite
+                                : p == CsvNumberProblem::kOutOfRange ? words.out_of_range
+                                                                     : words.not_a_number;
+  throw ConfigError(at() + impl_->columns[c] + ": found " +
+                    (s.empty() ? std::string("an empty cell") : toml_section::shown(s)) + ", expected " +
+                    expected);
 }
 
 const std::string& CsvReader::file() const { return impl_->file; }

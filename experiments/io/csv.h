@@ -50,12 +50,13 @@ class CsvReader {
   // `columns`: the header names to read (cell(c) is columns[c]); `header_expected`: what a
   // message about the header says was expected ("a header naming t, x, y, z, psi"). Reads the
   // header. Throws ConfigError.
-  CsvReader(std::string_view text, std::string file, std::vector<std::string> columns, std::string header_expected);
+  CsvReader(std::string_view text, std::string file, std::vector<std::string> columns,
+            std::string header_expected);
   // The same for a file, read whole by read_csv_file (a regular file within the CSV size limit;
   // `what` names it in the message when it is not one, e.g. "a waypoint CSV"); the reader keeps
   // the text.
-  static CsvReader open(const std::filesystem::path& file, const std::string& what, std::vector<std::string> columns,
-                        std::string header_expected);
+  static CsvReader open(const std::filesystem::path& file, const std::string& what,
+                        std::vector<std::string> columns, std::string header_expected);
   CsvReader(const CsvReader&) = delete;
   CsvReader& operator=(const CsvReader&) = delete;
   ~CsvReader();
@@ -77,7 +78,8 @@ class CsvReader {
 
  private:
   struct OwnText {};
-  CsvReader(std::string text, std::string file, std::vector<std::string> columns, std::string header_expected, OwnText);
+  CsvReader(std::string text, std::string file, std::vector<std::string> columns, std::string header_expected,
+            OwnText);
   struct Impl;
   std::unique_ptr<Impl> impl_;  // libfccp's reader: csv.h stays out of this header
 };

@@ -14,7 +14,8 @@ namespace quadtune {
 namespace {
 
 // The words of this reader's messages about numeric cells (flight_log.h).
-const CsvNumberWords kNumberWords = {"a finite number", "a number", "a finite number", "a finite number (out of the double range)"};
+const CsvNumberWords kNumberWords = {"a finite number", "a number", "a finite number",
+                                     "a finite number (out of the double range)"};
 
 }  // namespace
 
@@ -36,8 +37,10 @@ FlightLog read_flight_log_csv(const std::filesystem::path& file, const FlightLog
   if (!options.IsValid(&err)) throw std::invalid_argument("read_flight_log_csv: " + err);
   // The columns read: t, the 12 state components (true) or the 6 measured ones, the 4 inputs.
   const bool measured = options.columns == LogColumns::kMeasured;
-  static constexpr const char* kTrueNames[12] = {"x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r"};
-  static constexpr const char* kMeasNames[6] = {"x_meas", "y_meas", "z_meas", "phi_meas", "theta_meas", "psi_meas"};
+  static constexpr const char* kTrueNames[12] = {"x",   "y",     "z",   "vx", "vy", "vz",
+                                                 "phi", "theta", "psi", "p",  "q",  "r"};
+  static constexpr const char* kMeasNames[6] = {"x_meas",   "y_meas",     "z_meas",
+                                                "phi_meas", "theta_meas", "psi_meas"};
   static constexpr int kMeasIndex[6] = {kX, kY, kZ, kPhi, kTheta, kPsi};
   static constexpr const char* kInputNames[4] = {"T", "tau_phi", "tau_theta", "tau_psi"};
   std::vector<std::string> names = {"t"};
@@ -50,9 +53,10 @@ FlightLog read_flight_log_csv(const std::filesystem::path& file, const FlightLog
     names.push_back(kInputNames[a]);
     target.push_back(100 + a);
   }
-  CsvReader in = CsvReader::open(file, "a timeseries.csv flight log", names,
-               std::string("a header naming the timeseries.csv columns of `quadtune simulate` (t, ") +
-                   (measured ? "x_meas..psi_meas" : "x..r") + ", T, tau_phi, tau_theta, tau_psi)");
+  CsvReader in =
+      CsvReader::open(file, "a timeseries.csv flight log", names,
+                      std::string("a header naming the timeseries.csv columns of `quadtune simulate` (t, ") +
+                          (measured ? "x_meas..psi_meas" : "x..r") + ", T, tau_phi, tau_theta, tau_psi)");
 
   FlightLog log;
   log.control_period_s = options.control_period_s;
@@ -66,18 +70,22 @@ FlightLog read_flight_log_csv(const std::filesystem::path& file, const FlightLog
     double t = 0.0;
     for (std::size_t w = 0; w < names.size(); ++w) {
       const double v = in.number(w, kNumberWords);
-      if (target[w] == -1) t = v;
-      else if (target[w] >= 100) (target[w] == 100 ? u.thrust_N : u.torque_Nm[target[w] - 101]) = v;
-      else s[target[w]] = v;
+      if (target[w] == -1)
+        t = v;
+      else if (target[w] >= 100)
+        (target[w] == 100 ? u.thrust_N : u.torque_Nm[target[w] - 101]) = v;
+      else
+        s[target[w]] = v;
     }
     if (!log.t.empty()) {
       const double prev = log.t.back();
       const double tol = 1e-9 * h + 4.0 * std::numeric_limits<double>::epsilon() * std::abs(t);
       if (!(t > prev))
-        throw ConfigError(where + "t: found " + number_text(t) + " after " + number_text(prev) + ", expected t increasing by the control period " +
-                          number_text(h) + " s");
+        throw ConfigError(where + "t: found " + number_text(t) + " after " + number_text(prev) +
+                          ", expected t increasing by the control period " + number_text(h) + " s");
       if (!(std::abs((t - prev) - h) <= tol))
-        throw ConfigError(where + "t: found " + number_text(t) + " after " + number_text(prev) + " (a step of " + number_text(t - prev) +
+        throw ConfigError(where + "t: found " + number_text(t) + " after " + number_text(prev) +
+                          " (a step of " + number_text(t - prev) +
                           " s), expected a step of the control period " + number_text(h) + " s");
     }
     log.t.push_back(t);
@@ -85,8 +93,9 @@ FlightLog read_flight_log_csv(const std::filesystem::path& file, const FlightLog
     log.input.push_back(u);
   }
   if (static_cast<long>(log.t.size()) < options.min_rows)
-    throw ConfigError(in.file() + ":" + std::to_string(in.last_line()) + ": found " + std::to_string(log.t.size()) +
-                      " data rows, expected at least " + std::to_string(options.min_rows) + " (one shooting segment)");
+    throw ConfigError(in.file() + ":" + std::to_string(in.last_line()) + ": found " +
+                      std::to_string(log.t.size()) + " data rows, expected at least " +
+                      std::to_string(options.min_rows) + " (one shooting segment)");
   return log;
 }
 

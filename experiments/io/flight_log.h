@@ -26,8 +26,8 @@ namespace quadtune {
 
 struct FlightLogReadOptions {
   LogColumns columns = LogColumns::kTrue;  // which state columns to read
-  double control_period_s = 0.01;  // the experiment's h (s): the log's t must step by it, > 0
-  int integration_substeps = 4;    // copied into the FlightLog (the experiment's), in [1, 100000]
+  double control_period_s = 0.01;          // the experiment's h (s): the log's t must step by it, > 0
+  int integration_substeps = 4;            // copied into the FlightLog (the experiment's), in [1, 100000]
   // Fewer data rows are an error; identify() needs segment_steps + 1 (one segment). >= 2.
   long min_rows = 2;
   bool IsValid(std::string* error) const;

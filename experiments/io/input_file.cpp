@@ -39,7 +39,8 @@ struct FileProblem {
 // `max_bytes`: it is examined with stat() before it is opened, opened with O_NONBLOCK (a FIFO or a
 // device swapped in after the stat cannot block the open), and checked again with fstat() on the
 // descriptor (same file, still regular) before a byte is read. A directory never reads as empty.
-std::string read_input(const fs::path& p, const std::string& what, std::uintmax_t max_bytes, FileProblem* problem) {
+std::string read_input(const fs::path& p, const std::string& what, std::uintmax_t max_bytes,
+                       FileProblem* problem) {
   const std::string expected = what + " (a regular file of at most " + mib(max_bytes) + ")";
   auto fail = [&](std::string found) {
     *problem = {std::move(found), expected};
@@ -55,13 +56,15 @@ std::string read_input(const fs::path& p, const std::string& what, std::uintmax_
     return fail("a path that cannot be examined (" + sys(e) + ")");
   }
   if (!S_ISREG(st.st_mode)) return fail(file_kind(st.st_mode));
-  if (static_cast<std::uintmax_t>(st.st_size) > max_bytes) return fail("a file of " + std::to_string(st.st_size) + " bytes");
+  if (static_cast<std::uintmax_t>(st.st_size) > max_bytes)
+    return fail("a file of " + std::to_string(st.st_size) + " bytes");
   const int fd = ::open(p.c_str(), O_RDONLY | O_NONBLOCK | O_NOCTTY | O_CLOEXEC);
   if (fd < 0) return fail("a file that cannot be opened (" + sys(errno) + ")");
   struct stat st2 {};
   if (::fstat(fd, &st2) != 0 || !S_ISREG(st2.st_mode) || st2.st_dev != st.st_dev || st2.st_ino != st.st_ino) {
     ::close(fd);
-    return fail(S_ISREG(st2.st_mode) ? std::string("a file replaced while it was opened") : file_kind(st2.st_mode));
+    return fail(S_ISREG(st2.st_mode) ? std::string("a file replaced while it was opened")
+                                     : file_kind(st2.st_mode));
   }
   std::string out;
   out.reserve(static_cast<std::size_t>(st2.st_size));
@@ -96,12 +99,13 @@ std::string read_input_or_throw(const fs::path& p, const std::string& what, std:
 
 }  // namespace
 
-std::string read_input_for_key(const fs::path& p, const std::string& what, std::uintmax_t max_bytes, const std::string& at,
-                               const std::string& key, const std::string& value) {
+std::string read_input_for_key(const fs::path& p, const std::string& what, std::uintmax_t max_bytes,
+                               const std::string& at, const std::string& key, const std::string& value) {
   FileProblem pr;
   std::string text = read_input(p, what, max_bytes, &pr);
   if (!pr.found.empty())
-    throw ConfigError(at + ": " + key + ": found " + shown(value) + " (" + p.string() + ": " + pr.found + "), expected " + pr.expected);
+    throw ConfigError(at + ": " + key + ": found " + shown(value) + " (" + p.string() + ": " + pr.found +
+                      "), expected " + pr.expected);
   return text;
 }
 
@@ -118,7 +122,8 @@ std::string sha256_hex(const std::string& data) {
   unsigned int len = 0;
   EVP_Digest(data.data(), data.size(), md, &len, EVP_sha256(), nullptr);
   std::ostringstream o;
-  for (unsigned int i = 0; i < len; ++i) o << std::hex << std::setw(2) << std::setfill('0') << static_cast<int>(md[i]);
+  for (unsigned int i = 0; i < len; ++i)
+    o << std::hex << std::setw(2) << std::setfill('0') << static_cast<int>(md[i]);
   return o.str();
 }
 

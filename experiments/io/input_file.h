@@ -24,8 +24,9 @@ std::string read_text_file(const std::filesystem::path& path, const std::string&
 std::string read_csv_file(const std::filesystem::path& path, const std::string& what);
 // The same for a path named by a key (`value` as written at `at`, "file:line"), at most
 // `max_bytes`: ConfigError "<at>: <key>: found "<value>" (<path>: X), expected Y".
-std::string read_input_for_key(const std::filesystem::path& path, const std::string& what, std::uintmax_t max_bytes,
-                               const std::string& at, const std::string& key, const std::string& value);
+std::string read_input_for_key(const std::filesystem::path& path, const std::string& what,
+                               std::uintmax_t max_bytes, const std::string& at, const std::string& key,
+                               const std::string& value);
 
 // SHA-256 of `data` as 64 lowercase hex digits.
 std::string sha256_hex(const std::string& data);

@@ -20,7 +20,8 @@ namespace {
 // "<what>: <the system's reason>", with the errno of the call that failed (never "Success": a
 // short write without errno says so).
 std::runtime_error io_error(const std::string& what, int err) {
-  return std::runtime_error(what + ": " + (err != 0 ? std::strerror(err) : "short write (no system error reported)"));
+  return std::runtime_error(what + ": " +
+                            (err != 0 ? std::strerror(err) : "short write (no system error reported)"));
 }
 }  // namespace
 
@@ -52,7 +53,8 @@ AtomicFile::~AtomicFile() {
 void AtomicFile::write(const std::string& s) {
   if (!f_) throw std::runtime_error(final_.string() + ": write after commit");
   errno = 0;
-  if (std::fwrite(s.data(), 1, s.size(), f_) != s.size()) throw io_error(tmp_.string() + ": write failed", errno);
+  if (std::fwrite(s.data(), 1, s.size(), f_) != s.size())
+    throw io_error(tmp_.string() + ": write failed", errno);
 }
 
 void AtomicFile::commit() {
@@ -80,8 +82,10 @@ void write_text_atomic(const std::filesystem::path& path, const std::string& con
   f.commit();
 }
 
-TimeseriesCsvSink::TimeseriesCsvSink(const std::filesystem::path& path, long every) : file_(path), every_(every) {
-  if (every < 1) throw std::invalid_argument("TimeseriesCsvSink: every must be >= 1, got " + std::to_string(every));
+TimeseriesCsvSink::TimeseriesCsvSink(const std::filesystem::path& path, long every)
+    : file_(path), every_(every) {
+  if (every < 1)
+    throw std::invalid_argument("TimeseriesCsvSink: every must be >= 1, got " + std::to_string(every));
 }
 
 void TimeseriesCsvSink::begin(std::span<const std::string> extra) {

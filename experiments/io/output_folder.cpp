@@ -63,7 +63,8 @@ std::string file_sha256(const fs::path& p) {
   EVP_DigestFinal_ex(ctx, md, &len);
   EVP_MD_CTX_free(ctx);
   std::ostringstream o;
-  for (unsigned int i = 0; i < len; ++i) o << std::hex << std::setw(2) << std::setfill('0') << static_cast<int>(md[i]);
+  for (unsigned int i = 0; i < len; ++i)
+    o << std::hex << std::setw(2) << std::setfill('0') << static_cast<int>(md[i]);
   return o.str();
 }
 
@@ -82,15 +83,18 @@ OutputFolder::OutputFolder(fs::path dir) : dir_(std::move(dir)) {
   if (name.empty() || name == "." || name == "..")
     throw OutputFolderError(dir_.string() + ": --out must name a folder (not \".\" or \"..\")");
   if (name.size() > 255)
-    throw OutputFolderError(dir_.string().substr(0, 60) + "...: --out's last component has " + std::to_string(name.size()) +
-                            " bytes, expected at most 255 (NAME_MAX)");
+    throw OutputFolderError(dir_.string().substr(0, 60) + "...: --out's last component has " +
+                            std::to_string(name.size()) + " bytes, expected at most 255 (NAME_MAX)");
   std::error_code ec;
   fs::create_directories(parent, ec);
   if (ec) throw std::runtime_error(parent.string() + ": cannot create: " + ec.message());
   if (fs::exists(fs::symlink_status(dir_)) && !fs::is_directory(fs::symlink_status(dir_)))
-    throw OutputFolderError(dir_.string() + ": exists and is not a folder (a file or a link); choose another --out");
+    throw OutputFolderError(dir_.string() +
+                            ": exists and is not a folder (a file or a link); choose another --out");
   if (fs::is_directory(fs::symlink_status(dir_)) && !replaceable(dir_))
-    throw OutputFolderError(dir_.string() + ": exists, is not empty and holds no quadtune manifest.json; refusing to replace it (choose another --out)");
+    throw OutputFolderError(dir_.string() +
+                            ": exists, is not empty and holds no quadtune manifest.json; refusing to replace "
+                            "it (choose another --out)");
 
   const fs::path lock = parent / sibling_name(name, ".lock");
   lock_fd_ = ::open(lock.c_str(), O_RDWR | O_CREAT | O_NOFOLLOW | O_CLOEXEC, 0644);
@@ -98,8 +102,8 @@ OutputFolder::OutputFolder(fs::path dir) : dir_(std::move(dir)) {
   if (::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
     ::close(lock_fd_);
     lock_fd_ = -1;
-    throw OutputFolderError(dir_.string() + ": another quadtune command is writing this folder (" + lock.string() +
-                            " is locked); wait for it or choose another --out");
+    throw OutputFolderError(dir_.string() + ": another quadtune command is writing this folder (" +
+                            lock.string() + " is locked); wait for it or choose another --out");
   }
   // We hold the lock: staging folders of this output left by killed runs are ours to remove.
   const std::string prefix = sibling_name(name, ".staging-");
@@ -113,7 +117,8 @@ OutputFolder::OutputFolder(fs::path dir) : dir_(std::move(dir)) {
   }
 
   std::string templ = (parent / (prefix + "XXXXXX")).string();
-  if (!::mkdtemp(templ.data())) throw std::runtime_error(sys_error(parent.string() + ": cannot create a staging folder"));
+  if (!::mkdtemp(templ.data()))
+    throw std::runtime_error(sys_error(parent.string() + ": cannot create a staging folder"));
   staging_ = templ;
 }
 
@@ -140,7 +145,8 @@ void OutputFolder::write(const std::string& name, const std::string& content) {
     }
     done += static_cast<std::size_t>(n);
   }
-  if (::fsync(fd) != 0 || ::close(fd) != 0) throw std::runtime_error(sys_error(p.string() + ": flush failed"));
+  if (::fsync(fd) != 0 || ::close(fd) != 0)
+    throw std::runtime_error(sys_error(p.string() + ": flush failed"));
   add(name);
 }
 

@@ -46,8 +46,7 @@ std::string run_gnuplot(const std::filesystem::path& dir, const std::string& scr
     ::_exit(127);
   }
   int status = 0;
-  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-  }
+  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {}
   std::string msg;
   std::ifstream e(efile);
   std::string line;
@@ -55,7 +54,8 @@ std::string run_gnuplot(const std::filesystem::path& dir, const std::string& scr
   std::error_code ec;
   std::filesystem::remove(sfile, ec);
   std::filesystem::remove(efile, ec);
-  if (WIFEXITED(status) && WEXITSTATUS(status) == 127) return "gnuplot not found (install gnuplot-nox: scripts/install-deps.sh)";
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 127)
+    return "gnuplot not found (install gnuplot-nox: scripts/install-deps.sh)";
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) return "gnuplot failed: " + msg;
   return "";
 }

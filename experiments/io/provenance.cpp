@@ -1,8 +1,8 @@
 #include "experiments/io/provenance.h"
 
-#include <boost/version.hpp>
-#include <Eigen/Core>
 #include <toml++/toml.h>
+#include <Eigen/Core>
+#include <boost/version.hpp>
 
 #include "experiments/version.h"
 
@@ -14,10 +14,13 @@ nlohmann::json provenance(const std::string& command_line, const nlohmann::json&
   m["build"] = {{"compiler", std::string(__VERSION__)},
                 {"cxx_standard", static_cast<long>(__cplusplus)},
                 {"libraries",
-                 {{"eigen", std::to_string(EIGEN_WORLD_VERSION) + "." + std::to_string(EIGEN_MAJOR_VERSION) + "." + std::to_string(EIGEN_MINOR_VERSION)},
-                  {"nlohmann_json", std::to_string(NLOHMANN_JSON_VERSION_MAJOR) + "." + std::to_string(NLOHMANN_JSON_VERSION_MINOR) + "." +
+                 {{"eigen", std::to_string(EIGEN_WORLD_VERSION) + "." + std::to_string(EIGEN_MAJOR_VERSION) +
+                                "." + std::to_string(EIGEN_MINOR_VERSION)},
+                  {"nlohmann_json", std::to_string(NLOHMANN_JSON_VERSION_MAJOR) + "." +
+                                        std::to_string(NLOHMANN_JSON_VERSION_MINOR) + "." +
                                         std::to_string(NLOHMANN_JSON_VERSION_PATCH)},
-                  {"tomlplusplus", std::to_string(TOML_LIB_MAJOR) + "." + std::to_string(TOML_LIB_MINOR) + "." + std::to_string(TOML_LIB_PATCH)},
+                  {"tomlplusplus", std::to_string(TOML_LIB_MAJOR) + "." + std::to_string(TOML_LIB_MINOR) +
+                                       "." + std::to_string(TOML_LIB_PATCH)},
                   {"boost", BOOST_LIB_VERSION}}}};
   for (const auto& [name, version] : more_libraries.items()) m["build"]["libraries"][name] = version;
   m["command"] = command_line;
@@ -49,7 +52,11 @@ nlohmann::json experiment_provenance(const Experiment& ex) {
   m["control_period"] = sc.control_period_s;
   m["duration"] = sc.duration_s;
   m["integration_substeps"] = sc.integration_substeps;
-  m["plant"] = {{"mass", sc.plant.mass}, {"Ix", sc.plant.Ix}, {"Iy", sc.plant.Iy}, {"Iz", sc.plant.Iz}, {"g", sc.plant.g}};
+  m["plant"] = {{"mass", sc.plant.mass},
+                {"Ix", sc.plant.Ix},
+                {"Iy", sc.plant.Iy},
+                {"Iz", sc.plant.Iz},
+                {"g", sc.plant.g}};
   const auto& k = sc.position_gains;
   m["position_gains"] = {{"k1", k.k1}, {"k2", k.k2}, {"k3", k.k3}, {"k4", k.k4}, {"k5", k.k5}, {"k6", k.k6}};
   m["attitude_gains"] = attitude_gains_json(sc);

@@ -13,7 +13,8 @@ namespace quadtune {
 
 // {"tool": {...}, "build": {...}, "command": ...}; `more_libraries` ({"name": version, ...}) join
 // build.libraries: the layers above add theirs (experiments/workflows/settings.h).
-nlohmann::json provenance(const std::string& command_line, const nlohmann::json& more_libraries = nlohmann::json::object());
+nlohmann::json provenance(const std::string& command_line,
+                          const nlohmann::json& more_libraries = nlohmann::json::object());
 
 // The experiment's part of a manifest: experiment, config_sha256, seed, controller,
 // control_period, duration, integration_substeps, plant, position_gains, attitude_gains, noise,

@@ -31,10 +31,12 @@ void read_key(const toml::node& n, const KeySpec& k, Scenario& sc, const std::st
 void check_name(const toml::node* n, const std::string& name, const std::string& file);
 // Relations between keys (duration / control_period steps, thrust_max > thrust_min, the fuzzy
 // PID's min < max), blaming the key written in the later layer.
-void check_relations(const Scenario& sc, const toml::table& root, const Layers& layers, const std::string& file);
+void check_relations(const Scenario& sc, const toml::table& root, const Layers& layers,
+                     const std::string& file);
 // disturbances.terms into terms (the paper's eq. (43)-(47) when absent); `t_max` (s) the last time
 // the simulator samples them.
-std::vector<DisturbanceTerm> load_disturbances(toml_section::Section& d, const PlantParams& plant, double t_max);
+std::vector<DisturbanceTerm> load_disturbances(toml_section::Section& d, const PlantParams& plant,
+                                               double t_max);
 // Makes sc.trajectory and checks it is finite wherever it is sampled; `csv` (nullptr unless the
 // trajectory is a waypoint file named `csv_name`) gives the line of a waypoint to blame.
 void build_trajectory(Scenario& sc, const toml::table& root, const std::string& file, const WaypointRows* csv,

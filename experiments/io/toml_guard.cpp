@@ -51,8 +51,16 @@ class Scanner {
     switch (c) {
       case '"': skip_string('"'); return false;
       case '\'': skip_string('\''); return false;
-      case '[': case '{': stack_.push_back(c); ++i_; return c == '{';
-      case ']': case '}': if (!stack_.empty()) stack_.pop_back(); ++i_; return false;
+      case '[':
+      case '{':
+        stack_.push_back(c);
+        ++i_;
+        return c == '{';
+      case ']':
+      case '}':
+        if (!stack_.empty()) stack_.pop_back();
+        ++i_;
+        return false;
       case ',': ++i_; return !stack_.empty() && stack_.back() == '{';
       default: ++i_; return false;
     }

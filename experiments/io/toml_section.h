@@ -14,8 +14,8 @@
 #include <string_view>
 #include <vector>
 
-#include <Eigen/Core>
 #include <toml++/toml.h>
+#include <Eigen/Core>
 
 #include "experiments/io/config.h"
 #include "sim/keys.h"
@@ -67,22 +67,31 @@ struct Rule {
   std::function<bool(double)> ok;
   std::string allowed;
 };
-inline Rule positive(const std::string& unit) { return {[](double v) { return v > 0.0; }, "a finite number > 0 " + unit}; }
-inline Rule non_negative(const std::string& unit) { return {[](double v) { return v >= 0.0; }, "a finite number >= 0 " + unit}; }
-inline Rule any(const std::string& unit) { return {[](double) { return true; }, "a finite number " + unit}; }
+inline Rule positive(const std::string& unit) {
+  return {[](double v) { return v > 0.0; }, "a finite number > 0 " + unit};
+}
+inline Rule non_negative(const std::string& unit) {
+  return {[](double v) { return v >= 0.0; }, "a finite number >= 0 " + unit};
+}
+inline Rule any(const std::string& unit) {
+  return {[](double) { return true; }, "a finite number " + unit};
+}
 
 // One TOML table being read: remembers which keys were read so the rest can be reported as unknown.
 // Every message has the form "file:line: key: found X, expected Y".
 class Section {
  public:
-  Section(const toml::table* t, std::string prefix, std::string file) : t_(t), prefix_(std::move(prefix)), file_(std::move(file)) {}
+  Section(const toml::table* t, std::string prefix, std::string file)
+      : t_(t), prefix_(std::move(prefix)), file_(std::move(file)) {}
 
   bool present() const { return t_ != nullptr; }  // the table exists in the file
   bool has(const std::string& key) const { return t_ && t_->contains(key); }
 
   // "where: prefix.key: found <found>, expected <expected>"; `n` the node shown (the table if null).
-  [[noreturn]] void fail(const toml::node* n, const std::string& key, const std::string& found, const std::string& expected) const {
-    throw ConfigError(where(n ? n : t_, file_) + ": " + full(key) + ": found " + found + ", expected " + expected);
+  [[noreturn]] void fail(const toml::node* n, const std::string& key, const std::string& found,
+                         const std::string& expected) const {
+    throw ConfigError(where(n ? n : t_, file_) + ": " + full(key) + ": found " + found + ", expected " +
+                      expected);
   }
 
   double number(const std::string& key, double def, const Rule& rule) {
@@ -119,7 +128,8 @@ class Section {
     return b->get();
   }
 
-  std::string text(const std::string& key, const std::string& def, const std::vector<std::string>& allowed = {}) {
+  std::string text(const std::string& key, const std::string& def,
+                   const std::vector<std::string>& allowed = {}) {
     const toml::node* n = get(key);
     if (!n) return def;
     auto s = n->as_string();
@@ -127,7 +137,8 @@ class Section {
     for (const auto& a : allowed) list += (list.empty() ? "\"" : ", \"") + a + "\"";
     const std::string expected = allowed.empty() ? std::string("a string") : "one of " + list;
     if (!s) fail(n, key, describe(*n), expected);
-    if (!allowed.empty() && std::find(allowed.begin(), allowed.end(), s->get()) == allowed.end()) fail(n, key, shown(s->get()), expected);
+    if (!allowed.empty() && std::find(allowed.begin(), allowed.end(), s->get()) == allowed.end())
+      fail(n, key, shown(s->get()), expected);
     return s->get();
   }
 
@@ -142,14 +153,18 @@ class Section {
   }
 
   // A non-empty array of numbers (exactly `size` of them when size > 0).
-  std::vector<double> numbers(const std::string& key, const std::vector<double>& def, const Rule& rule, std::size_t size = 0) {
+  std::vector<double> numbers(const std::string& key, const std::vector<double>& def, const Rule& rule,
+                              std::size_t size = 0) {
     const toml::node* n = get(key);
     if (!n) return def;
     auto a = n->as_array();
     if (!a || a->empty() || (size && a->size() != size))
-      fail(n, key, describe(*n), (size ? "an array of " + std::to_string(size) + " " : std::string("a non-empty array of ")) + rule.allowed);
+      fail(n, key, describe(*n),
+           (size ? "an array of " + std::to_string(size) + " " : std::string("a non-empty array of ")) +
+               rule.allowed);
     std::vector<double> v;
-    for (std::size_t i = 0; i < a->size(); ++i) v.push_back(check_number(*a->get(i), key + "[" + std::to_string(i) + "]", rule));
+    for (std::size_t i = 0; i < a->size(); ++i)
+      v.push_back(check_number(*a->get(i), key + "[" + std::to_string(i) + "]", rule));
     return v;
   }
 
@@ -212,9 +227,12 @@ class Section {
   }
   double check_number(const toml::node& n, const std::string& key, const Rule& rule) const {
     double v;
-    if (auto i = n.as_integer()) v = static_cast<double>(i->get());
-    else if (auto f = n.as_floating_point()) v = f->get();
-    else fail(&n, key, describe(n), rule.allowed);
+    if (auto i = n.as_integer())
+      v = static_cast<double>(i->get());
+    else if (auto f = n.as_floating_point())
+      v = f->get();
+    else
+      fail(&n, key, describe(n), rule.allowed);
     if (!std::isfinite(v) || !rule.ok(v)) fail(&n, key, number_text(v), rule.allowed);
     return v;
   }

@@ -20,21 +20,25 @@ WaypointRows parse_waypoint_rows(std::string_view text, const std::string& f) {
     if (!out.points.empty()) {
       const Waypoint& p = out.points.back();
       if (!(w.t > p.t))
-        throw ConfigError(at_line + "t: found t = " + number_text(w.t) + " after t = " + number_text(p.t) + ", expected times that increase strictly");
+        throw ConfigError(at_line + "t: found t = " + number_text(w.t) + " after t = " + number_text(p.t) +
+                          ", expected times that increase strictly");
       // What the trajectory derives from two consecutive waypoints must be finite too.
-      if (!std::isfinite(w.t - p.t)) throw ConfigError(at_line + "t: found " + number_text(w.t) + " after " + number_text(p.t) + ", expected a finite leg duration");
+      if (!std::isfinite(w.t - p.t))
+        throw ConfigError(at_line + "t: found " + number_text(w.t) + " after " + number_text(p.t) +
+                          ", expected a finite leg duration");
       for (int c = 0; c < 4; ++c) {
         const double a = c < 3 ? p.pos[c] : p.psi, b = c < 3 ? w.pos[c] : w.psi;
         if (!std::isfinite(b - a))
-          throw ConfigError(at_line + kCols[c + 1] + ": found " + number_text(b) + " after " + number_text(a) + ", expected a finite difference to the previous waypoint");
+          throw ConfigError(at_line + kCols[c + 1] + ": found " + number_text(b) + " after " +
+                            number_text(a) + ", expected a finite difference to the previous waypoint");
       }
     }
     out.points.push_back(w);
     out.lines.push_back(in.line());
   }
   if (out.points.size() < 2)
-    throw ConfigError(f + ":" + std::to_string(in.last_line()) + ": found " + std::to_string(out.points.size()) +
-                      " waypoints, expected at least 2");
+    throw ConfigError(f + ":" + std::to_string(in.last_line()) + ": found " +
+                      std::to_string(out.points.size()) + " waypoints, expected at least 2");
   return out;
 }
 

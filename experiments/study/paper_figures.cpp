@@ -30,8 +30,9 @@ namespace {
 // column i + 1), followed by the cumulative IAC h sum_{j<=k} |u_j| of T, tau_phi, tau_theta,
 // tau_psi (columns 18-21). gnuplot looking up named columns in a 60-column CSV on every row is
 // what made the figures slow; this file has only the columns drawn.
-constexpr std::array<const char*, 17> kColumns = {"t",   "x",     "y",   "z",       "x_ref",     "y_ref",   "z_ref",   "phi",      "theta",
-                                                  "psi", "phi_ref", "theta_ref", "psi_ref", "T", "tau_phi", "tau_theta", "tau_psi"};
+constexpr std::array<const char*, 17> kColumns = {
+    "t",   "x",       "y",         "z",       "x_ref", "y_ref",   "z_ref",     "phi",    "theta",
+    "psi", "phi_ref", "theta_ref", "psi_ref", "T",     "tau_phi", "tau_theta", "tau_psi"};
 constexpr int kFirstControl = 13;  // index of T in kColumns
 constexpr int kCumulative = 18;    // gnuplot column of the cumulative IAC of T
 
@@ -46,7 +47,8 @@ std::string col(const std::string& name) {
 std::string extract(const fs::path& csv, const fs::path& dat, double h) {
   std::string out;
   try {
-    CsvReader in = CsvReader::open(csv, "a timeseries.csv", {kColumns.begin(), kColumns.end()}, "the timeseries.csv columns of docs/outputs.md");
+    CsvReader in = CsvReader::open(csv, "a timeseries.csv", {kColumns.begin(), kColumns.end()},
+                                   "the timeseries.csv columns of docs/outputs.md");
     std::array<double, 4> acc{};
     while (in.next_row()) {
       for (std::size_t i = 0; i < kColumns.size(); ++i) {
@@ -70,7 +72,8 @@ std::string extract(const fs::path& csv, const fs::path& dat, double h) {
 }
 
 // noenhanced: controller names such as fuzzy_pid are printed as written.
-const char* kHeader = "set grid\nset key outside right top\nset termoption noenhanced\nset datafile missing 'nan'\n";
+const char* kHeader =
+    "set grid\nset key outside right top\nset termoption noenhanced\nset datafile missing 'nan'\n";
 
 struct Series {
   std::string controller, dat;
@@ -82,35 +85,41 @@ std::string lines(const std::vector<Series>& s, const std::string& y, const std:
   std::string p = "plot ";
   bool first = true;
   if (!ref.empty()) {
-    p += "'" + s.front().dat + "' using 1:" + ref + " with lines lw 2 dt 2 lc rgb '#000000' title 'reference'";
+    p +=
+        "'" + s.front().dat + "' using 1:" + ref + " with lines lw 2 dt 2 lc rgb '#000000' title 'reference'";
     first = false;
   }
   // Earlier controllers drawn wider, so that a later one lying on top of them leaves them visible.
   for (std::size_t i = 0; i < s.size(); ++i) {
     const std::string lw = std::to_string(1.0 + 0.75 * static_cast<double>(s.size() - 1 - i)).substr(0, 4);
-    p += (first ? "" : ", \\\n     ") + std::string("'") + s[i].dat + "' using 1:" + y + " with lines lw " + lw + " lc rgb '" +
-         controller_colour(s[i].controller) + "' title '" + s[i].controller + "'";
+    p += (first ? "" : ", \\\n     ") + std::string("'") + s[i].dat + "' using 1:" + y + " with lines lw " +
+         lw + " lc rgb '" + controller_colour(s[i].controller) + "' title '" + s[i].controller + "'";
     first = false;
   }
   return p + "\n";
 }
 
-std::string diff(const std::string& ref, const std::string& v) { return "($" + col(ref) + "-$" + col(v) + ")"; }
+std::string diff(const std::string& ref, const std::string& v) {
+  return "($" + col(ref) + "-$" + col(v) + ")";
+}
 
 // Fig. 2 / 10: the path in 3D with the reference.
 std::string path3d(const std::string& title, const std::vector<Series>& s) {
-  std::string b = "set title '" + title + ": path (paper Fig. 2, 10)'\nset xlabel 'x (m)'\nset ylabel 'y (m)'\nset zlabel 'z (m)' rotate\nset view 60,30\n";
+  std::string b = "set title '" + title +
+                  ": path (paper Fig. 2, 10)'\nset xlabel 'x (m)'\nset ylabel 'y (m)'\nset zlabel 'z (m)' "
+                  "rotate\nset view 60,30\n";
   b += "splot '" + s.front().dat + "' using " + col("x_ref") + ":" + col("y_ref") + ":" + col("z_ref") +
        " with lines lw 2 dt 2 lc rgb '#000000' title 'reference'";
   for (const auto& f : s)
-    b += ", \\\n      '" + f.dat + "' using " + col("x") + ":" + col("y") + ":" + col("z") + " with lines lc rgb '" +
-         controller_colour(f.controller) + "' title '" + f.controller + "'";
+    b += ", \\\n      '" + f.dat + "' using " + col("x") + ":" + col("y") + ":" + col("z") +
+         " with lines lc rgb '" + controller_colour(f.controller) + "' title '" + f.controller + "'";
   return b + "\n";
 }
 
 // Three panels of (value, reference) channels: the values with the references, or the errors.
-std::string three(const std::string& title, const std::vector<Series>& s, const std::string& fig, const std::string& unit,
-                  bool errors_only, const std::vector<std::array<std::string, 2>>& chans) {
+std::string three(const std::string& title, const std::vector<Series>& s, const std::string& fig,
+                  const std::string& unit, bool errors_only,
+                  const std::vector<std::array<std::string, 2>>& chans) {
   std::string b = "set multiplot layout 3,1 title '" + title + ": " + fig + "'\nset xlabel 't (s)'\n";
   for (const auto& [v, r] : chans) {
     b += "set ylabel '" + (errors_only ? r + " - " + v : v) + " " + unit + "'\n";
@@ -119,11 +128,13 @@ std::string three(const std::string& title, const std::vector<Series>& s, const 
   return b + "unset multiplot\n";
 }
 
-const std::vector<std::array<std::string, 2>> kControls = {{"T", "(N)"}, {"tau_phi", "(N m)"}, {"tau_theta", "(N m)"}, {"tau_psi", "(N m)"}};
+const std::vector<std::array<std::string, 2>> kControls = {
+    {"T", "(N)"}, {"tau_phi", "(N m)"}, {"tau_theta", "(N m)"}, {"tau_psi", "(N m)"}};
 
 // Fig. 7 / 15: control signals.
 std::string controls(const std::string& title, const std::vector<Series>& s) {
-  std::string b = "set multiplot layout 4,1 title '" + title + ": control signals, applied (paper Fig. 7, 15)'\nset xlabel 't (s)'\n";
+  std::string b = "set multiplot layout 4,1 title '" + title +
+                  ": control signals, applied (paper Fig. 7, 15)'\nset xlabel 't (s)'\n";
   for (const auto& [c, u] : kControls) b += "set ylabel '" + c + " " + u + "'\n" + lines(s, col(c));
   return b + "unset multiplot\n";
 }
@@ -132,18 +143,21 @@ std::string controls(const std::string& title, const std::vector<Series>& s) {
 // t-interval rows; columns controller,channel,metric,n,mean,std,ci_low,ci_high,ci_method), one
 // bar group per metric in kMetricNames order.
 std::string metrics(const std::string& title, const std::vector<Series>& s, const std::string& summary) {
-  std::string b = "set multiplot layout 3,1 title '" + title + ": attitude metrics over the campaign, mean and 95 % t interval (paper Fig. 8, 16)'\n";
-  b += "set style data histograms\nset style histogram errorbars gap 2 lw 1\nset style fill solid 0.8 border -1\nset logscale y\n";
-  b += "set xtics (\"RMSE\\n(rad)\" 0, \"MAE\\n(rad)\" 1, \"IAE\\n(rad s)\" 2, \"ISE\\n(rad^2 s)\" 3, \"ITAE\\n(rad s^2)\" 4, "
+  std::string b = "set multiplot layout 3,1 title '" + title +
+                  ": attitude metrics over the campaign, mean and 95 % t interval (paper Fig. 8, 16)'\n";
+  b += "set style data histograms\nset style histogram errorbars gap 2 lw 1\nset style fill solid 0.8 border "
+       "-1\nset logscale y\n";
+  b += "set xtics (\"RMSE\\n(rad)\" 0, \"MAE\\n(rad)\" 1, \"IAE\\n(rad s)\" 2, \"ISE\\n(rad^2 s)\" 3, "
+       "\"ITAE\\n(rad s^2)\" 4, "
        "\"ITSE\\n(rad^2 s^2)\" 5, \"IAC\\n(N m s)\" 6)\n";
   b += "set ylabel 'value (log scale)'\nset datafile separator ','\nset bmargin 4\n";
   for (const char* ch : {"phi", "theta", "psi"}) {
     b += "set title '" + std::string(ch) + "'\nplot ";
     bool first = true;
     for (const auto& f : s) {
-      b += (first ? "" : ", \\\n     ") + std::string("'< awk -F, \"\\$1==\\\"") + f.controller + "\\\" && \\$2==\\\"" + ch +
-           "\\\" && \\$9==\\\"t\\\"\" " + summary + "' using 5:7:8 title '" + f.controller + "' lc rgb '" +
-           controller_colour(f.controller) + "'";
+      b += (first ? "" : ", \\\n     ") + std::string("'< awk -F, \"\\$1==\\\"") + f.controller +
+           "\\\" && \\$2==\\\"" + ch + "\\\" && \\$9==\\\"t\\\"\" " + summary + "' using 5:7:8 title '" +
+           f.controller + "' lc rgb '" + controller_colour(f.controller) + "'";
       first = false;
     }
     b += "\n";
@@ -153,10 +167,12 @@ std::string metrics(const std::string& title, const std::vector<Series>& s, cons
 
 // Fig. 9 / 17: the cumulative integral of |u| (IAC so far).
 std::string cumulative_iac(const std::string& title, const std::vector<Series>& s) {
-  std::string b = "set multiplot layout 4,1 title '" + title + ": cumulative IAC, h sum |u| (paper Fig. 9, 17)'\nset xlabel 't (s)'\n";
+  std::string b = "set multiplot layout 4,1 title '" + title +
+                  ": cumulative IAC, h sum |u| (paper Fig. 9, 17)'\nset xlabel 't (s)'\n";
   for (std::size_t i = 0; i < kControls.size(); ++i) {
     const std::string unit = kControls[i][1].substr(0, kControls[i][1].size() - 1) + " s)";
-    b += "set ylabel 'IAC " + kControls[i][0] + " " + unit + "'\n" + lines(s, std::to_string(kCumulative + static_cast<int>(i)));
+    b += "set ylabel 'IAC " + kControls[i][0] + " " + unit + "'\n" +
+         lines(s, std::to_string(kCumulative + static_cast<int>(i)));
   }
   return b + "unset multiplot\n";
 }
@@ -164,8 +180,10 @@ std::string cumulative_iac(const std::string& title, const std::vector<Series>& 
 }  // namespace
 
 std::vector<std::string> draw_trajectory_figures(const std::filesystem::path& dir, const std::string& prefix,
-                                                 const std::string& title, const std::vector<FigureSeries>& series,
-                                                 const std::string& summary, double h, std::vector<std::string>& errors) {
+                                                 const std::string& title,
+                                                 const std::vector<FigureSeries>& series,
+                                                 const std::string& summary, double h,
+                                                 std::vector<std::string>& errors) {
   std::vector<std::string> written;
   if (series.empty()) {
     errors.push_back(prefix + ": no flights to draw");
@@ -185,20 +203,31 @@ std::vector<std::string> draw_trajectory_figures(const std::filesystem::path& di
   auto draw = [&](const std::string& name, const std::string& body, int w = 1000, int hgt = 700) {
     const std::string file = prefix + "_" + name + ".png";
     const std::string e = run_gnuplot(dir, png_terminal(file, w, hgt) + kHeader + body);
-    if (e.empty()) written.push_back(file);
-    else errors.push_back(file + ": " + e);
+    if (e.empty())
+      written.push_back(file);
+    else
+      errors.push_back(file + ": " + e);
   };
   draw("path3d", path3d(title, s));
   // Fig. 3 / 11 and 4 / 12: positions and their errors; Fig. 5 / 13 and 6 / 14: the Euler angles
   // with their references (each controller has its own phi_ref, theta_ref from its position loop:
   // the reference drawn is the first controller's; the errors are each controller's own).
-  draw("positions", three(title, s, "positions (paper Fig. 3, 11)", "(m)", false, {{"x", "x_ref"}, {"y", "y_ref"}, {"z", "z_ref"}}), 1000, 900);
-  draw("position_errors", three(title, s, "position errors, reference - true (paper Fig. 4, 12)", "(m)", true,
-                                {{"x", "x_ref"}, {"y", "y_ref"}, {"z", "z_ref"}}), 1000, 900);
-  draw("angles", three(title, s, "Euler angles (paper Fig. 5, 13)", "(rad)", false, {{"phi", "phi_ref"}, {"theta", "theta_ref"}, {"psi", "psi_ref"}}),
+  draw("positions",
+       three(title, s, "positions (paper Fig. 3, 11)", "(m)", false,
+             {{"x", "x_ref"}, {"y", "y_ref"}, {"z", "z_ref"}}),
        1000, 900);
-  draw("attitude_errors", three(title, s, "attitude errors, reference - true (paper Fig. 6, 14)", "(rad)", true,
-                                {{"phi", "phi_ref"}, {"theta", "theta_ref"}, {"psi", "psi_ref"}}), 1000, 900);
+  draw("position_errors",
+       three(title, s, "position errors, reference - true (paper Fig. 4, 12)", "(m)", true,
+             {{"x", "x_ref"}, {"y", "y_ref"}, {"z", "z_ref"}}),
+       1000, 900);
+  draw("angles",
+       three(title, s, "Euler angles (paper Fig. 5, 13)", "(rad)", false,
+             {{"phi", "phi_ref"}, {"theta", "theta_ref"}, {"psi", "psi_ref"}}),
+       1000, 900);
+  draw("attitude_errors",
+       three(title, s, "attitude errors, reference - true (paper Fig. 6, 14)", "(rad)", true,
+             {{"phi", "phi_ref"}, {"theta", "theta_ref"}, {"psi", "psi_ref"}}),
+       1000, 900);
   draw("controls", controls(title, s), 1000, 1100);
   draw("metrics", metrics(title, s, summary), 1000, 1200);
   draw("cumulative_iac", cumulative_iac(title, s), 1000, 1100);

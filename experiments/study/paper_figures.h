@@ -24,7 +24,9 @@ struct FigureSeries {
 // _cumulative_iac.png. `summary` is a summary.csv (relative to dir) for the metric bars.
 // `h` is the control period (s). Returns the names written; `errors` collects what failed.
 std::vector<std::string> draw_trajectory_figures(const std::filesystem::path& dir, const std::string& prefix,
-                                                 const std::string& title, const std::vector<FigureSeries>& series,
-                                                 const std::string& summary, double h, std::vector<std::string>& errors);
+                                                 const std::string& title,
+                                                 const std::vector<FigureSeries>& series,
+                                                 const std::string& summary, double h,
+                                                 std::vector<std::string>& errors);
 
 }  // namespace quadtune

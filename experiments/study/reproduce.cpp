@@ -63,21 +63,26 @@ Experiment Study::load_inputs() {
   }
   for (std::size_t i = 0; i < traj_.size(); ++i)
     for (std::size_t j = 0; j < i; ++j)
-      if (traj_[i] == traj_[j]) throw ConfigError(c_.file.string() + ": study.experiments: two files are named \"" + traj_[i] + "\"");
+      if (traj_[i] == traj_[j])
+        throw ConfigError(c_.file.string() + ": study.experiments: two files are named \"" + traj_[i] + "\"");
   return load_checked_experiment(c_.study.position_experiment);
 }
 
 // No campaign run seed may be a training or validation seed (held-out means disjoint).
 void Study::check_held_out() const {
-  const long runs = std::max({c_.verify.runs, c_.conditions.runs, c_.conditions.model_error_runs, c_.conditions.prior_runs});
+  const long runs = std::max(
+      {c_.verify.runs, c_.conditions.runs, c_.conditions.model_error_runs, c_.conditions.prior_runs});
   auto in = [](std::uint64_t s, std::int64_t first, long count) {
     return s >= static_cast<std::uint64_t>(first) && s < static_cast<std::uint64_t>(first + count);
   };
   for (long r = 0; r < runs; ++r) {
     const std::uint64_t s = derive_seed(c_.verify.seed, static_cast<std::uint64_t>(r));
-    if (in(s, c_.tune.train_seed_first, c_.tune.train_seed_count) || in(s, c_.tune.validation_seed_first, c_.tune.validation_seed_count))
-      throw ConfigError(c_.file.string() + ": verify.seed: campaign run " + std::to_string(r) + " flies seed " + std::to_string(s) +
-                        ", a training or validation seed; expected held-out seeds (choose another verify.seed)");
+    if (in(s, c_.tune.train_seed_first, c_.tune.train_seed_count) ||
+        in(s, c_.tune.validation_seed_first, c_.tune.validation_seed_count))
+      throw ConfigError(
+          c_.file.string() + ": verify.seed: campaign run " + std::to_string(r) + " flies seed " +
+          std::to_string(s) +
+          ", a training or validation seed; expected held-out seeds (choose another verify.seed)");
   }
 }
 
@@ -88,14 +93,17 @@ long Study::plan_model_error() {
   const long T = static_cast<long>(traj_.size());
   const long fel = flight_units(ControllerKind::kFel), pid = flight_units(ControllerKind::kPid);
   // Two arms per level: the PID once, FEL twice.
-  const long simple = static_cast<long>(c.actuator_lags.size() + c.inertia_factors.size() + c.disturbance_units.size());
+  const long simple =
+      static_cast<long>(c.actuator_lags.size() + c.inertia_factors.size() + c.disturbance_units.size());
   total_ += simple * T * c.model_error_runs * (pid + 2 * fel);
   long prior_flights = 0;
   for (double k : c.prior_flight_counts) prior_flights += 1 + static_cast<long>(k);
-  total_ += 2 * T * c.prior_runs * (static_cast<long>(c.prior_flight_counts.size()) * pid + 2 * prior_flights * fel);
+  total_ += 2 * T * c.prior_runs *
+            (static_cast<long>(c.prior_flight_counts.size()) * pid + 2 * prior_flights * fel);
   const long cells = static_cast<long>(c.derivative_sources.size() * c.derivative_noise_levels.size());
   const long per_eval = c.derivative_train_seed_count * static_cast<long>(c_.tune.mass_factors.size());
-  total_ += cells * T * (c.model_error_runs * (pid + 2 * fel) + c.derivative_retune_budget * per_eval * (pid + fel));
+  total_ += cells * T *
+            (c.model_error_runs * (pid + 2 * fel) + c.derivative_retune_budget * per_eval * (pid + fel));
   const long levels = simple + 2 * static_cast<long>(c.prior_flight_counts.size()) + cells;
   return 2 * levels * T + 2 * cells * T;
 }
@@ -108,19 +116,23 @@ void Study::plan() {
   total_ = tune_units(c_.tune.position_budget, ControllerKind::kPid);
   for (auto k : all) total_ += T * tune_units(c_.tune.budget, k);
   total_ += T * campaign_units(c_.verify.runs, all) + T * 3 * 60;
-  const long levels = static_cast<long>(c_.conditions.noise_levels.size() + c_.conditions.gain_scales.size() + c_.conditions.shipped_gain_scales.size() +
-                                        c_.conditions.learning_rate_multipliers.size() + c_.conditions.retune_noise_levels.size());
+  const long levels = static_cast<long>(c_.conditions.noise_levels.size() + c_.conditions.gain_scales.size() +
+                                        c_.conditions.shipped_gain_scales.size() +
+                                        c_.conditions.learning_rate_multipliers.size() +
+                                        c_.conditions.retune_noise_levels.size());
   total_ += levels * T * campaign_units(c_.conditions.runs, pf);
   const Scenario& s0 = shipped_.front().scenario;
   long retuned = 0;
   for (double l : c_.conditions.retune_noise_levels)
     if (!is_base_noise(l, s0)) {
-      total_ += T * (tune_units(c_.conditions.retune_budget, ControllerKind::kPid) + tune_units(c_.conditions.retune_budget, ControllerKind::kFel));
+      total_ += T * (tune_units(c_.conditions.retune_budget, ControllerKind::kPid) +
+                     tune_units(c_.conditions.retune_budget, ControllerKind::kFel));
       ++retuned;
     }
   const long model_error = plan_model_error();
   // Steps: the tuning stages, one campaign per trajectory and level, the figures, the conditions' outputs.
-  stages_ = static_cast<int>(1 + 3 * T + (c_.tune.fuzzy_near_pid ? T : 0) + 2 * T * retuned + T + levels * T + model_error + 2);
+  stages_ = static_cast<int>(1 + 3 * T + (c_.tune.fuzzy_near_pid ? T : 0) + 2 * T * retuned + T + levels * T +
+                             model_error + 2);
 }
 
 }  // namespace study_detail

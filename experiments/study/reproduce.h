@@ -8,7 +8,8 @@
 //      every stage starts from the values in the experiment files;
 //   2. verify every controller on held-out seeds with common random numbers (verify's campaign:
 //      run i flies seed derive_seed(S, i); no run seed equals a training or validation seed);
-//   3. Tables 1 and 2: FEL against PID and against fuzzy PID (Table 3: fuzzy PID against PID), each cell the average over the
+//   3. Tables 1 and 2: FEL against PID and against fuzzy PID (Table 3: fuzzy PID against PID), each cell the
+//   average over the
 //      trajectories of the paired improvement 100 (1 - mean(candidate) / mean(baseline)) with a
 //      percentile interval from a joint paired bootstrap (averaged_improvement below);
 //   4. conditions: FEL's paired improvement over the same PID against the noise std, a scaled
@@ -72,7 +73,7 @@ struct StudyTuneSettings {
   // The fuzzy PID's search starts at the fuzzy controller closest to the tuned PID (issue 13 §3).
   bool fuzzy_near_pid = true;
   double fuzzy_start_spread = 0.05;  // Kp, Kd ranges at the start: the PID's +- this fraction
-  double fuzzy_box = 2.0;            // the search box: kp_min in [kp / box, ...], kp_max in [..., kp box] (same for kd)
+  double fuzzy_box = 2.0;  // the search box: kp_min in [kp / box, ...], kp_max in [..., kp box] (same for kd)
 };
 
 struct StudyVerifySettings {
@@ -85,8 +86,9 @@ struct StudyVerifySettings {
 struct StudyConditionSettings {
   long runs = 100;
   std::vector<double> noise_levels{0.0, 0.01, 0.03, 0.1};
-  std::vector<double> gain_scales{1.0, 0.9, 0.8, 0.7, 0.6, 0.5};          // x this study's tuned PID gains
-  std::vector<double> shipped_gain_scales{1.0, 0.9, 0.8, 0.7, 0.6, 0.5};  // x the experiment files' hand-set gains
+  std::vector<double> gain_scales{1.0, 0.9, 0.8, 0.7, 0.6, 0.5};  // x this study's tuned PID gains
+  std::vector<double> shipped_gain_scales{1.0, 0.9, 0.8,
+                                          0.7, 0.6, 0.5};  // x the experiment files' hand-set gains
   double gain_stop_failure_rate = 0.5;  // a gain sweep stops after the level where the PID fails this often
   std::vector<double> learning_rate_multipliers{0.1, 0.316, 1.0, 3.16, 10.0};
   std::vector<double> retune_noise_levels{0.0, 0.01, 0.03, 0.1};
@@ -94,23 +96,25 @@ struct StudyConditionSettings {
   bool runs_csv = false;  // write runs.csv for every condition campaign (large)
   // Model error and sensing in the attitude loop (issue 13 §4), each factor alone, gains tuned on
   // the nominal plant unless the factor re-tunes; FEL flown as two arms (tuned, learning).
-  long model_error_runs = 50;                           // held-out runs per controller, trajectory and level
-  std::vector<double> actuator_lags{0.0, 0.03, 0.08};    // time constant of T and the torques (s)
-  int actuator_delay_steps = 1;                         // with every lag > 0 (control periods)
-  std::vector<double> inertia_factors{1.0, 1.5, 2.0};    // the plant's Ix, Iy, Iz x level
+  long model_error_runs = 50;                          // held-out runs per controller, trajectory and level
+  std::vector<double> actuator_lags{0.0, 0.03, 0.08};  // time constant of T and the torques (s)
+  int actuator_delay_steps = 1;                        // with every lag > 0 (control periods)
+  std::vector<double> inertia_factors{1.0, 1.5, 2.0};  // the plant's Ix, Iy, Iz x level
   std::vector<std::string> disturbance_units{"acceleration", "torque"};
   std::vector<double> prior_flight_counts{0, 1, 3, 10};  // K, learning on and frozen
-  long prior_runs = 30;                                 // held-out runs of the prior-flight levels (each costs K + 1 FEL flights)
-  double prior_actuator_lag = 0.08;                     // the plant the prior-flight levels fly (s; 0 = nominal)
+  long prior_runs = 30;  // held-out runs of the prior-flight levels (each costs K + 1 FEL flights)
+  double prior_actuator_lag = 0.08;  // the plant the prior-flight levels fly (s; 0 = nominal)
   double prior_inertia_factor = 2.0;
   std::vector<std::string> derivative_sources{"difference", "gyro", "filtered"};
-  std::vector<double> derivative_noise_levels{0.1, 0.03, 0.01};  // attitude, position (rad, m) and gyro (rad/s) std
-  long derivative_retune_budget = 30;                   // evaluations per re-tuning stage (PID, then FEL) in each cell
-  long derivative_train_seed_count = 2;                 // training seeds of those stages (x mass_factors)
+  std::vector<double> derivative_noise_levels{0.1, 0.03,
+                                              0.01};  // attitude, position (rad, m) and gyro (rad/s) std
+  long derivative_retune_budget = 30;    // evaluations per re-tuning stage (PID, then FEL) in each cell
+  long derivative_train_seed_count = 2;  // training seeds of those stages (x mass_factors)
   long derivative_validation_seed_count = 2;
   // FEL's learning arm: fixed hyperparameters shown to learn by tests/test_fel.cpp.
   long learning_hidden = 100;
-  double learning_rate = 0.003, learning_output_scale = 1.0, learning_init_range = 1.0, learning_init_output_range = 0.0;
+  double learning_rate = 0.003, learning_output_scale = 1.0, learning_init_range = 1.0,
+         learning_init_output_range = 0.0;
 };
 
 struct StudyConfig {
@@ -138,7 +142,8 @@ struct PairedStratum {
 struct AveragedCell {
   long n_pairs = 0;  // over all strata
   double improvement_pct = std::numeric_limits<double>::quiet_NaN();
-  double ci_low = std::numeric_limits<double>::quiet_NaN(), ci_high = std::numeric_limits<double>::quiet_NaN();
+  double ci_low = std::numeric_limits<double>::quiet_NaN(),
+         ci_high = std::numeric_limits<double>::quiet_NaN();
 };
 
 // The paper's "average percentage change over the trajectories" with a joint paired bootstrap:
@@ -150,14 +155,14 @@ struct AveragedCell {
 // Indices come from Rng::for_stream(seed, "bootstrap") (Lemire's exact method), strata in order,
 // so the result is the same bits everywhere. A stratum with no pair makes the cell NaN; one with
 // fewer than 2 pairs (or a replicate with a zero baseline sum) makes the interval NaN.
-std::vector<AveragedCell> averaged_improvement(std::span<const PairedStratum> strata, std::size_t n_cells, double confidence,
-                                               int resamples, std::uint64_t seed);
+std::vector<AveragedCell> averaged_improvement(std::span<const PairedStratum> strata, std::size_t n_cells,
+                                               double confidence, int resamples, std::uint64_t seed);
 
 struct ReproduceOptions {
   StudyConfig config;
-  std::filesystem::path out;     // the study's output folder
-  int threads = 0;               // 0: all cores
-  std::string command_line;      // for the manifest and the README
+  std::filesystem::path out;                // the study's output folder
+  int threads = 0;                          // 0: all cores
+  std::string command_line;                 // for the manifest and the README
   const std::atomic<bool>* stop = nullptr;  // polled between evaluations and batches
   // Progress in work units (estimated single-thread flight milliseconds): done, total, what.
   std::function<void(long done, long total, const std::string& what)> progress;

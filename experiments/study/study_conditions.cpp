@@ -18,7 +18,7 @@ void Study::run_conditions() {
     fel_base_[i] = main_over_[i][2];
   }
   noise_conditions();  // (a)
-  {  // (b) this study's tuned PID, weakened
+  {                    // (b) this study's tuned PID, weakened
     std::vector<const Scenario*> from;
     for (const auto& st : pid_) from.push_back(&st.best);
     gain_sweep("pid_gain_scale", c_.conditions.gain_scales, from, pid_base_, fel_base_);
@@ -28,8 +28,8 @@ void Study::run_conditions() {
   {  // (e) the experiment files as shipped (hand-set gains, not tuned here), weakened
     std::vector<const Scenario*> from;
     for (const auto& e : shipped_) from.push_back(&e.scenario);
-    gain_sweep("shipped_pid_gain_scale", c_.conditions.shipped_gain_scales, from, std::vector<Overrides>(traj_.size()),
-               std::vector<Overrides>(traj_.size()));
+    gain_sweep("shipped_pid_gain_scale", c_.conditions.shipped_gain_scales, from,
+               std::vector<Overrides>(traj_.size()), std::vector<Overrides>(traj_.size()));
   }
   model_error_conditions();  // (f)-(k), study_model_error.cpp
   label_ = step("conditions: tables and figures");
@@ -51,8 +51,9 @@ void Study::noise_conditions() {
 
 // A gain sweep: every PID gain of `from` x the level, for the PID and for FEL's feedback part;
 // it stops after the first level at which the PID diverges in gain_stop_failure_rate of the runs.
-void Study::gain_sweep(const std::string& factor, const std::vector<double>& scales, const std::vector<const Scenario*>& from,
-                       const std::vector<Overrides>& pbase, const std::vector<Overrides>& fbase) {
+void Study::gain_sweep(const std::string& factor, const std::vector<double>& scales,
+                       const std::vector<const Scenario*>& from, const std::vector<Overrides>& pbase,
+                       const std::vector<Overrides>& fbase) {
   const long T = static_cast<long>(traj_.size());
   for (std::size_t li = 0; li < scales.size(); ++li) {
     std::vector<Overrides> p = pbase, f = fbase;
@@ -62,7 +63,8 @@ void Study::gain_sweep(const std::string& factor, const std::vector<double>& sca
     }
     levels_.push_back(condition_level(factor, scales[li], p, f, ""));
     const ConditionLevel& L = levels_.back();
-    if (static_cast<double>(L.pid_failures) >= c_.conditions.gain_stop_failure_rate * static_cast<double>(L.runs)) {
+    if (static_cast<double>(L.pid_failures) >=
+        c_.conditions.gain_stop_failure_rate * static_cast<double>(L.runs)) {
       for (std::size_t k = li + 1; k < scales.size(); ++k) {
         skipped_[factor].push_back(scales[k]);
         total_ -= T * campaign_units(c_.conditions.runs, kPidFel);
@@ -79,7 +81,8 @@ void Study::learning_rate_conditions() {
     std::vector<Overrides> f = fel_base_;
     bool clipped = false;
     for (std::size_t i = 0; i < traj_.size(); ++i) f[i] = merged(f[i], scaled_learning_rate(i, m, &clipped));
-    levels_.push_back(condition_level("fel_learning_rate_scale", m, pid_base_, f, clipped ? "clipped at 1" : ""));
+    levels_.push_back(
+        condition_level("fel_learning_rate_scale", m, pid_base_, f, clipped ? "clipped at 1" : ""));
   }
 }
 
@@ -96,10 +99,11 @@ void Study::retuned_noise_conditions() {
       const fs::path& file = c_.study.experiments[i];
       const std::string d = "tuning/retuned_noise_std-" + num(l) + "/" + traj_[i] + "/";
       const Overrides base = merged(pos_, noise(l));
-      const TunedStage sp = tune_stage(traj_[i] + " pid at noise " + num(l), d + "pid", file, ControllerKind::kPid, "pid",
-                                       c_.conditions.retune_budget, base);
-      const TunedStage sf = tune_stage(traj_[i] + " fel at noise " + num(l), d + "fel", file, ControllerKind::kFel, "fel",
-                                       c_.conditions.retune_budget, merged(base, sp.tuned));
+      const TunedStage sp = tune_stage(traj_[i] + " pid at noise " + num(l), d + "pid", file,
+                                       ControllerKind::kPid, "pid", c_.conditions.retune_budget, base);
+      const TunedStage sf =
+          tune_stage(traj_[i] + " fel at noise " + num(l), d + "fel", file, ControllerKind::kFel, "fel",
+                     c_.conditions.retune_budget, merged(base, sp.tuned));
       p[i] = merged(base, sp.tuned);
       f[i] = merged(merged(base, sp.tuned), sf.tuned);
     }
@@ -121,15 +125,17 @@ Overrides Study::scaled_pid(const Scenario& from, double s) {
 Overrides Study::scaled_learning_rate(std::size_t t, double m, bool* clipped) const {
   std::string v = "[";
   for (int i = 0; i < 3; ++i) {
-    const double lr = m * get_number(fel_[t].best, parse_key_ref("attitude.fel.learning_rate[" + std::to_string(i) + "]"));
+    const double lr =
+        m * get_number(fel_[t].best, parse_key_ref("attitude.fel.learning_rate[" + std::to_string(i) + "]"));
     if (lr > 1.0) *clipped = true;
     v += (i ? ", " : "") + num(std::min(1.0, lr));  // the key's range: eta in [0, 1] (paper)
   }
   return {{"attitude.fel.learning_rate", v + "]"}};
 }
 
-ConditionLevel Study::condition_level(const std::string& factor, double level, const std::vector<Overrides>& pid,
-                                      const std::vector<Overrides>& fel, const std::string& note, const LevelOptions& opt) {
+ConditionLevel Study::condition_level(const std::string& factor, double level,
+                                      const std::vector<Overrides>& pid, const std::vector<Overrides>& fel,
+                                      const std::string& note, const LevelOptions& opt) {
   ConditionLevel L;
   L.factor = factor;
   L.level = level;
@@ -142,7 +148,8 @@ ConditionLevel Study::condition_level(const std::string& factor, double level, c
   const std::string name = factor + "/" + L.label() + (opt.arm == "tuned" ? "" : "-" + opt.arm);
   for (std::size_t t = 0; t < traj_.size(); ++t) {
     const std::string dir = "conditions/" + name + "/" + traj_[t];
-    cs.push_back(campaign(name + " " + traj_[t], dir, t, kinds, {pid[t], fel[t]}, runs, c_.conditions.runs_csv, opt.prior));
+    cs.push_back(campaign(name + " " + traj_[t], dir, t, kinds, {pid[t], fel[t]}, runs,
+                          c_.conditions.runs_csv, opt.prior));
   }
   std::vector<const CampaignResult*> ptrs;
   for (const auto& cr : cs) {
@@ -153,10 +160,14 @@ ConditionLevel Study::condition_level(const std::string& factor, double level, c
     for (const auto& row : cr.comparisons) {
       const int ch = row.cell.channel;
       if (ch < kChPhi) continue;
-      L.by_trajectory_csv += factor + "," + L.label() + "," + cr.trajectory + "," + kTableChannels[static_cast<std::size_t>(ch - kChPhi)] +
-                             "," + std::string(kMetricNames[row.cell.metric]) + "," + std::to_string(row.result.n_pairs);
-      for (double v : {row.result.improvement_pct, row.result.ci_low, row.result.ci_high, row.result.p_value}) L.by_trajectory_csv += "," + num(v);
-      L.by_trajectory_csv += "," + std::to_string(cr.runs) + "," + std::to_string(cr.failures(ControllerKind::kPid)) + "," +
+      L.by_trajectory_csv += factor + "," + L.label() + "," + cr.trajectory + "," +
+                             kTableChannels[static_cast<std::size_t>(ch - kChPhi)] + "," +
+                             std::string(kMetricNames[row.cell.metric]) + "," +
+                             std::to_string(row.result.n_pairs);
+      for (double v : {row.result.improvement_pct, row.result.ci_low, row.result.ci_high, row.result.p_value})
+        L.by_trajectory_csv += "," + num(v);
+      L.by_trajectory_csv += "," + std::to_string(cr.runs) + "," +
+                             std::to_string(cr.failures(ControllerKind::kPid)) + "," +
                              std::to_string(cr.failures(ControllerKind::kFel)) + "," + L.fel_arm + "\n";
     }
   }
@@ -165,7 +176,8 @@ ConditionLevel Study::condition_level(const std::string& factor, double level, c
   return L;
 }
 
-void Study::draw_condition_figure(const std::string& factor, const std::string& xlabel, const std::vector<const ConditionLevel*>& levels) {
+void Study::draw_condition_figure(const std::string& factor, const std::string& xlabel,
+                                  const std::vector<const ConditionLevel*>& levels) {
   if (levels.empty()) return;
   const std::string dat = ".conditions_" + factor + ".dat", png = "conditions_" + factor + ".png";
   std::string d = "# index level, then per channel (roll pitch yaw): RMSE pct lo hi, IAC pct lo hi\n";
@@ -184,9 +196,11 @@ void Study::draw_condition_figure(const std::string& factor, const std::string& 
   write_text_atomic(folder_.path(dat), d);
   std::string s = png_terminal(png, 1000, 1100);
   s += "set datafile missing 'nan'\nset grid\nset key outside right top\nset termoption noenhanced\n";
-  s += "set xtics (" + xt + ")\nset xrange [-0.5:" + std::to_string(static_cast<double>(levels.size()) - 0.5) + "]\n";
+  s += "set xtics (" + xt +
+       ")\nset xrange [-0.5:" + std::to_string(static_cast<double>(levels.size()) - 0.5) + "]\n";
   s += "set xlabel '" + xlabel + "'\n";
-  s += "set multiplot layout 3,1 title 'FEL against the same PID: paired improvement averaged over the trajectories, " +
+  s += "set multiplot layout 3,1 title 'FEL against the same PID: paired improvement averaged over the "
+       "trajectories, " +
        num(100 * c_.study.confidence) + " % bands (" + factor + ")'\n";
   for (std::size_t ch = 0; ch < 3; ++ch) {
     const int base = 3 + static_cast<int>(ch) * 6;
@@ -200,28 +214,37 @@ void Study::draw_condition_figure(const std::string& factor, const std::string& 
          " with filledcurves fc rgb '#8c564b' fs transparent solid 0.15 noborder title 'IAC interval', \\\n";
     s += "     '' using 1:" + col(base + 3) + ":" + col(base + 4) + ":" + col(base + 5) +
          " with yerrorlines lc rgb '#8c564b' lw 1 pt 5 title 'IAC (control effort)', \\\n";
-    s += "     " + num(c_.table1.pct[ch][0]) + " with lines dt 2 lw 2 lc rgb '#000000' title 'paper Table 1 RMSE', \\\n";
-    s += "     " + num(c_.table1.pct[ch][6]) + " with lines dt 3 lw 1 lc rgb '#8c564b' title 'paper Table 1 IAC', \\\n";
+    s += "     " + num(c_.table1.pct[ch][0]) +
+         " with lines dt 2 lw 2 lc rgb '#000000' title 'paper Table 1 RMSE', \\\n";
+    s += "     " + num(c_.table1.pct[ch][6]) +
+         " with lines dt 3 lw 1 lc rgb '#8c564b' title 'paper Table 1 IAC', \\\n";
     s += "     0 with lines lw 1 lc rgb '#7f7f7f' notitle\n";
   }
   s += "unset multiplot\n";
   const std::string e = run_gnuplot(folder_.path(""), s);
   std::error_code ec;
   fs::remove(folder_.path(dat), ec);
-  if (e.empty()) folder_.add(png);
-  else figure_errors_.push_back(png + ": " + e);
+  if (e.empty())
+    folder_.add(png);
+  else
+    figure_errors_.push_back(png + ": " + e);
 }
 
 void Study::conditions_outputs() {
-  std::string csv = "factor,level,channel,metric,n_pairs,improvement_pct,ci_low,ci_high,runs,baseline_failures,candidate_failures,fel_arm\n";
-  std::string by = "factor,level,trajectory,channel,metric,n_pairs,improvement_pct,ci_low,ci_high,p_value,runs,baseline_failures,candidate_failures,fel_arm\n";
+  std::string csv =
+      "factor,level,channel,metric,n_pairs,improvement_pct,ci_low,ci_high,runs,baseline_failures,candidate_"
+      "failures,fel_arm\n";
+  std::string by =
+      "factor,level,trajectory,channel,metric,n_pairs,improvement_pct,ci_low,ci_high,p_value,runs,baseline_"
+      "failures,candidate_failures,fel_arm\n";
   for (const auto& L : levels_) {
     for (std::size_t c = 0; c < 3; ++c)
       for (std::size_t m = 0; m < 7; ++m) {
         const AveragedCell& a = L.cells[c * 7 + m];
-        csv += L.factor + "," + L.label() + "," + kTableChannels[c] + "," + std::string(kMetricNames[m]) + "," + std::to_string(a.n_pairs) +
-               "," + num(a.improvement_pct) + "," + num(a.ci_low) + "," + num(a.ci_high) + "," + std::to_string(L.runs) + "," +
-               std::to_string(L.pid_failures) + "," + std::to_string(L.fel_failures) + "," + L.fel_arm + "\n";
+        csv += L.factor + "," + L.label() + "," + kTableChannels[c] + "," + std::string(kMetricNames[m]) +
+               "," + std::to_string(a.n_pairs) + "," + num(a.improvement_pct) + "," + num(a.ci_low) + "," +
+               num(a.ci_high) + "," + std::to_string(L.runs) + "," + std::to_string(L.pid_failures) + "," +
+               std::to_string(L.fel_failures) + "," + L.fel_arm + "\n";
       }
     by += L.by_trajectory_csv;
   }
@@ -230,18 +253,24 @@ void Study::conditions_outputs() {
 
   std::ostringstream md;
   md << "# Conditions: when does FEL beat the PID it is built on?\n\n"
-     << "FEL's paired improvement over the same PID (positive = FEL better), averaged over the trajectories, with "
-     << num(100 * c_.study.confidence) << " % percentile intervals of the joint paired bootstrap (as Table 1); " << c_.conditions.runs
-     << " held-out runs per controller and trajectory at every level. `sign`: error cells (of 18: roll, pitch, yaw x RMSE .. ITSE) "
-     << "whose interval lies on the paper's side of 0; `opposite`: on the other side; `size`: cells whose interval holds the paper's "
+     << "FEL's paired improvement over the same PID (positive = FEL better), averaged over the trajectories, "
+        "with "
+     << num(100 * c_.study.confidence)
+     << " % percentile intervals of the joint paired bootstrap (as Table 1); " << c_.conditions.runs
+     << " held-out runs per controller and trajectory at every level. `sign`: error cells (of 18: roll, "
+        "pitch, yaw x RMSE .. ITSE) "
+     << "whose interval lies on the paper's side of 0; `opposite`: on the other side; `size`: cells whose "
+        "interval holds the paper's "
      << "Table 1 value. Failures: diverged runs of PID / FEL, pooled over the trajectories.\n\n";
   for (const auto& f : kFactors) {
     std::vector<const ConditionLevel*> ls;
     for (const auto& L : levels_)
       if (L.factor == f.name) ls.push_back(&L);
     if (ls.empty()) continue;
-    md << "## " << f.name << "\n\n" << f.what << ".\n\n![" << f.name << "](conditions_" << f.name << ".png)\n\n";
-    md << "| level | FEL arm | roll RMSE | pitch RMSE | yaw RMSE | roll IAC | pitch IAC | yaw IAC | sign | opposite | size | failures PID / FEL (of runs) |\n";
+    md << "## " << f.name << "\n\n"
+       << f.what << ".\n\n![" << f.name << "](conditions_" << f.name << ".png)\n\n";
+    md << "| level | FEL arm | roll RMSE | pitch RMSE | yaw RMSE | roll IAC | pitch IAC | yaw IAC | sign | "
+          "opposite | size | failures PID / FEL (of runs) |\n";
     md << "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for (const ConditionLevel* L : ls) {
       const Verdict v = verdict_of(L->cells, c_.table1);
@@ -251,18 +280,20 @@ void Study::conditions_outputs() {
           const AveragedCell& a = L->cells[ch * 7 + static_cast<std::size_t>(m)];
           md << " | " << pct(a.improvement_pct) << " " << interval(a.ci_low, a.ci_high);
         }
-      md << " | " << v.sign << " | " << v.opposite << " | " << v.size << " | " << L->pid_failures << " / " << L->fel_failures << " (" << L->runs
-         << ") |\n";
+      md << " | " << v.sign << " | " << v.opposite << " | " << v.size << " | " << L->pid_failures << " / "
+         << L->fel_failures << " (" << L->runs << ") |\n";
     }
     if (skipped_.count(f.name)) {
-      md << "\nNot flown (the PID's failure rate reached " << num(c_.conditions.gain_stop_failure_rate) << " at the previous level):";
+      md << "\nNot flown (the PID's failure rate reached " << num(c_.conditions.gain_stop_failure_rate)
+         << " at the previous level):";
       for (double s : skipped_.at(f.name)) md << " " << num(s);
       md << ".\n";
     }
     md << "\n";
     draw_condition_figure(f.name, f.xlabel, ls);
   }
-  md << "Every cell of every level: `conditions.csv`; per trajectory with BCa intervals and p-values: `conditions_by_trajectory.csv`; "
+  md << "Every cell of every level: `conditions.csv`; per trajectory with BCa intervals and p-values: "
+        "`conditions_by_trajectory.csv`; "
         "each campaign's summary.csv and comparison.csv: `conditions/<factor>/<level>/<trajectory>/`.\n";
   folder_.write("conditions.md", md.str());
 }

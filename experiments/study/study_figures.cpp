@@ -33,12 +33,15 @@ void Study::figure_flights(const CampaignResult& cr) {
     try {
       const RunRecord& rec = cr.records[static_cast<std::size_t>(run * nc + j)];
       TimeseriesCsvSink sink(folder_.path(dir + "/timeseries.csv"));
-      const RunResult res = fly_after_prior(run_scenario(cr.setup.settings, cr.setup.bases[uj], rec.draw), cr.setup.settings.prior, nullptr, &sink);
+      const RunResult res = fly_after_prior(run_scenario(cr.setup.settings, cr.setup.bases[uj], rec.draw),
+                                            cr.setup.settings.prior, nullptr, &sink);
       sink.commit();
       bool same = res.status == rec.status;
       for (int ch = 0; ch < kNumChannels && same; ++ch)
-        for (int m = 0; m < 7; ++m) same = same && same_bits(res.metrics.channel[ch][m], rec.metrics.channel[ch][m]);
-      if (!same) errors[uj] = dir + ": the re-flown run does not reproduce the campaign's metrics (internal error)";
+        for (int m = 0; m < 7; ++m)
+          same = same && same_bits(res.metrics.channel[ch][m], rec.metrics.channel[ch][m]);
+      if (!same)
+        errors[uj] = dir + ": the re-flown run does not reproduce the campaign's metrics (internal error)";
     } catch (const std::exception& e) {
       errors[uj] = dir + ": " + e.what();
     }
@@ -69,21 +72,27 @@ void Study::draw_figures() {
     j.scratch = "figures/." + cr.trajectory;
     mkdir(j.scratch);
     const auto& ks = cr.setup.settings.controllers;
-    for (auto k : ks) j.series.push_back({ctrl(k), "../../" + cr.dir + "/runs/" + std::to_string(run) + "-" + ctrl(k) + "/timeseries.csv"});
+    for (auto k : ks)
+      j.series.push_back(
+          {ctrl(k), "../../" + cr.dir + "/runs/" + std::to_string(run) + "-" + ctrl(k) + "/timeseries.csv"});
     const RunDraw d = cr.records[static_cast<std::size_t>(run) * ks.size()].draw;
-    j.title = cr.trajectory + ", held-out run " + std::to_string(run) + " (seed " + std::to_string(d.seed) + ", mass x" + g4(d.mass_factor) + ")";
+    j.title = cr.trajectory + ", held-out run " + std::to_string(run) + " (seed " + std::to_string(d.seed) +
+              ", mass x" + g4(d.mass_factor) + ")";
     j.summary = "../../" + cr.dir + "/summary.csv";
     j.h = cr.setup.bases.front().control_period_s;
     jobs.push_back(std::move(j));
   }
-  const std::size_t workers = std::max<std::size_t>(1, std::min<std::size_t>(jobs.size(), o_.threads > 0 ? static_cast<std::size_t>(o_.threads)
-                                                                                                       : static_cast<std::size_t>(omp_get_max_threads())));
+  const std::size_t workers = std::max<std::size_t>(
+      1,
+      std::min<std::size_t>(jobs.size(), o_.threads > 0 ? static_cast<std::size_t>(o_.threads)
+                                                        : static_cast<std::size_t>(omp_get_max_threads())));
   std::atomic<std::size_t> next{0};
   auto work = [&] {
     for (std::size_t i = next++; i < jobs.size(); i = next++) {
       Job& j = jobs[i];
       try {
-        j.names = draw_trajectory_figures(folder_.path(j.scratch), traj_[i], j.title, j.series, j.summary, j.h, j.errors);
+        j.names = draw_trajectory_figures(folder_.path(j.scratch), traj_[i], j.title, j.series, j.summary,
+                                          j.h, j.errors);
       } catch (const std::exception& e) {
         j.errors.push_back(e.what());
       }
@@ -97,7 +106,9 @@ void Study::draw_figures() {
     for (const auto& n : j.names) {
       std::error_code ec;
       fs::rename(folder_.path(j.scratch + "/" + n), folder_.path("figures/" + n), ec);
-      if (ec) throw std::runtime_error(folder_.path("figures/" + n).string() + ": cannot move into place: " + ec.message());
+      if (ec)
+        throw std::runtime_error(folder_.path("figures/" + n).string() +
+                                 ": cannot move into place: " + ec.message());
       folder_.add("figures/" + n);
     }
     for (const auto& e : j.errors) figure_errors_.push_back("figures/" + e);

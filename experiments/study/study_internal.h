@@ -128,7 +128,8 @@ struct CampaignResult {
     const int j = index_of(k);
     const long nc = static_cast<long>(setup.settings.controllers.size());
     long f = 0;
-    for (long r = 0; r < runs; ++r) f += records[static_cast<std::size_t>(r * nc + j)].status != RunStatus::kOk;
+    for (long r = 0; r < runs; ++r)
+      f += records[static_cast<std::size_t>(r * nc + j)].status != RunStatus::kOk;
     return f;
   }
 };
@@ -136,13 +137,13 @@ struct CampaignResult {
 struct ConditionLevel {
   std::string factor;
   double level = 0.0;
-  std::string level_text;           // written instead of the number when set (e.g. "torque", "gyro@0.03")
-  std::string fel_arm = "tuned";    // tuned | learning (fixed hyperparameters shown to learn)
+  std::string level_text;         // written instead of the number when set (e.g. "torque", "gyro@0.03")
+  std::string fel_arm = "tuned";  // tuned | learning (fixed hyperparameters shown to learn)
   std::string label() const { return level_text.empty() ? num(level) : level_text; }
-  std::vector<AveragedCell> cells;  // FEL vs PID, averaged over the trajectories
+  std::vector<AveragedCell> cells;                    // FEL vs PID, averaged over the trajectories
   long runs = 0, pid_failures = 0, fel_failures = 0;  // pooled over the trajectories
-  std::string note;                 // e.g. "learning rate clipped at 1"
-  std::string by_trajectory_csv;    // rows of conditions_by_trajectory.csv
+  std::string note;                                   // e.g. "learning rate clipped at 1"
+  std::string by_trajectory_csv;                      // rows of conditions_by_trajectory.csv
 };
 
 struct Verdict {
@@ -161,29 +162,40 @@ struct FactorInfo {
 };
 inline constexpr std::array<FactorInfo, 11> kFactors = {{
     {"noise_std", "attitude and position noise std (rad, m); both as tuned at 0.1",
-     "(a) measurement noise: attitude and position std set to the level (the paper: 0.1), both controllers as tuned at 0.1"},
+     "(a) measurement noise: attitude and position std set to the level (the paper: 0.1), both controllers "
+     "as tuned at 0.1"},
     {"pid_gain_scale", "PID gains (x the tuned gains); FEL built on the same scaled PID",
-     "(b) a weaker baseline: every PID gain x the level, FEL's feedback part the same scaled PID, FEL's own parameters as tuned"},
+     "(b) a weaker baseline: every PID gain x the level, FEL's feedback part the same scaled PID, FEL's own "
+     "parameters as tuned"},
     {"fel_learning_rate_scale", "FEL learning rate (x the tuned rates, clipped at 1)",
      "(c) FEL's learning rate: the tuned eta of every axis x the level (clipped at the paper's bound 1)"},
     {"retuned_noise_std", "attitude and position noise std (rad, m); both re-tuned at each level",
      "(d) measurement noise with both controllers re-tuned at each level (PID, then FEL on it)"},
-    {"shipped_pid_gain_scale", "PID gains (x the hand-set gains of the experiment files); all else as shipped",
-     "(e) a hand-set baseline: the experiment files as shipped (their gains and FEL settings come from earlier quadtune tune "
-     "runs, the commands beside the values, not from this study), every PID gain x the level, for the PID and for FEL's feedback part"},
+    {"shipped_pid_gain_scale",
+     "PID gains (x the hand-set gains of the experiment files); all else as shipped",
+     "(e) a hand-set baseline: the experiment files as shipped (their gains and FEL settings come from "
+     "earlier quadtune tune "
+     "runs, the commands beside the values, not from this study), every PID gain x the level, for the PID "
+     "and for FEL's feedback part"},
     {"actuator_lag", "actuator time constant (s); 1-step delay when > 0",
-     "(f) actuator lag: a first-order lag of T and the torques with this time constant, and a transport delay when > 0; gains tuned "
+     "(f) actuator lag: a first-order lag of T and the torques with this time constant, and a transport "
+     "delay when > 0; gains tuned "
      "without it"},
-    {"inertia_factor", "plant Ix, Iy, Iz (x nominal)", "(g) inertia error: the plant's Ix, Iy, Iz x the level; gains tuned on the nominal plant"},
+    {"inertia_factor", "plant Ix, Iy, Iz (x nominal)",
+     "(g) inertia error: the plant's Ix, Iy, Iz x the level; gains tuned on the nominal plant"},
     {"disturbance_unit", "eq. 45-47 read as (0 acceleration, 1 torque)",
-     "(h) the disturbance reading: eq. 45-47 as angular accelerations (I x value, today) or as torques (N m)"},
+     "(h) the disturbance reading: eq. 45-47 as angular accelerations (I x value, today) or as torques (N "
+     "m)"},
     {"prior_flights_on", "prior flights K (learning on during the held-out flight)",
-     "(i) repeated flights: K training flights before each held-out flight, weights carried over, learning on during it; flown on "
+     "(i) repeated flights: K training flights before each held-out flight, weights carried over, learning "
+     "on during it; flown on "
      "the plant with an actuator lag and an inertia error (prior_actuator_lag, prior_inertia_factor)"},
     {"prior_flights_frozen", "prior flights K (weights frozen during the held-out flight)",
-     "(j) as (i) with the weights frozen (eta = 0) during the held-out flight; K = 0 is FEL without learning"},
+     "(j) as (i) with the weights frozen (eta = 0) during the held-out flight; K = 0 is FEL without "
+     "learning"},
     {"derivative_source", "derivative source @ noise std",
-     "(k) the D term's de/dt from the difference quotient, the gyro or the filtered difference, at each noise std (attitude and "
+     "(k) the D term's de/dt from the difference quotient, the gyro or the filtered difference, at each "
+     "noise std (attitude and "
      "position; the gyro's too for gyro), the PID and FEL re-tuned in each cell"},
 }};
 
@@ -203,7 +215,8 @@ struct StageOptions {
 };
 
 // The study's controllers: all three (the main campaigns), PID and FEL (the conditions).
-inline const std::vector<ControllerKind> kAllKinds = {ControllerKind::kPid, ControllerKind::kFuzzyPid, ControllerKind::kFel};
+inline const std::vector<ControllerKind> kAllKinds = {ControllerKind::kPid, ControllerKind::kFuzzyPid,
+                                                      ControllerKind::kFel};
 inline const std::vector<ControllerKind> kPidFel = {ControllerKind::kPid, ControllerKind::kFel};
 
 // The experiment's own noise is `level` (the main study's tuning is then the re-tuning at it).
@@ -220,14 +233,19 @@ class Study {
  private:
   // Progress ------------------------------------------------------------------------------
   void report(const std::string& detail) {
-    if (o_.progress) o_.progress(done_, std::max(total_, done_), label_ + (detail.empty() ? "" : ", " + detail));
+    if (o_.progress)
+      o_.progress(done_, std::max(total_, done_), label_ + (detail.empty() ? "" : ", " + detail));
   }
   void check_stop() {
     if (o_.stop && o_.stop->load()) throw Stop{};
   }
   long n_train() const { return c_.tune.train_seed_count * static_cast<long>(c_.tune.mass_factors.size()); }
-  long n_validation() const { return c_.tune.validation_seed_count * static_cast<long>(c_.tune.mass_factors.size()); }
-  long tune_units(long budget, ControllerKind k) const { return (budget * n_train() + 2 * n_validation()) * flight_units(k); }
+  long n_validation() const {
+    return c_.tune.validation_seed_count * static_cast<long>(c_.tune.mass_factors.size());
+  }
+  long tune_units(long budget, ControllerKind k) const {
+    return (budget * n_train() + 2 * n_validation()) * flight_units(k);
+  }
   long campaign_units(long runs, const std::vector<ControllerKind>& ks) const {
     long u = 0;
     for (auto k : ks) u += runs * flight_units(k);
@@ -238,7 +256,9 @@ class Study {
     fs::create_directories(folder_.path(dir), ec);
     if (ec) throw std::runtime_error(folder_.path(dir).string() + ": cannot create: " + ec.message());
   }
-  double since_start() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count(); }
+  double since_start() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+  }
   // seconds_[what]: the wall time since t.
   void stamp(const std::string& what, std::chrono::steady_clock::time_point t) {
     seconds_[what] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
@@ -249,34 +269,38 @@ class Study {
   void check_held_out() const;
   void plan();
   long plan_model_error();
-  void tune_all(const std::string& position_name);                  // study_stages.cpp
-  void verify_all();                                                // study_stages.cpp
-  void tables(ReproduceOutcome& out);                               // study_tables.cpp
-  void run_conditions();                                            // study_conditions.cpp
+  void tune_all(const std::string& position_name);  // study_stages.cpp
+  void verify_all();                                // study_stages.cpp
+  void tables(ReproduceOutcome& out);               // study_tables.cpp
+  void run_conditions();                            // study_conditions.cpp
 
   // Steps -----------------------------------------------------------------------------------
-  TunedStage tune_stage(const std::string& name, const std::string& dir, const fs::path& experiment, ControllerKind k,
-                        const std::string& space, long budget, const Overrides& base, const StageOptions& seeds = {});
-  CampaignResult campaign(const std::string& name, const std::string& dir, std::size_t traj, const std::vector<ControllerKind>& kinds,
-                          const std::vector<Overrides>& overrides, long runs, bool runs_csv, const PriorFlights& prior = {});
+  TunedStage tune_stage(const std::string& name, const std::string& dir, const fs::path& experiment,
+                        ControllerKind k, const std::string& space, long budget, const Overrides& base,
+                        const StageOptions& seeds = {});
+  CampaignResult campaign(const std::string& name, const std::string& dir, std::size_t traj,
+                          const std::vector<ControllerKind>& kinds, const std::vector<Overrides>& overrides,
+                          long runs, bool runs_csv, const PriorFlights& prior = {});
   void campaign_setup(CampaignResult& cr, std::size_t traj, const std::vector<ControllerKind>& kinds,
                       const std::vector<Overrides>& overrides, const PriorFlights& prior);
   std::vector<std::string> fly_or_reuse(const CampaignResult& cr);
-  void fly_missing(const CampaignResult& cr, const std::vector<std::string>& keys, const std::vector<ControllerKind>& missing,
-                   const std::vector<Scenario>& missing_bases);
+  void fly_missing(const CampaignResult& cr, const std::vector<std::string>& keys,
+                   const std::vector<ControllerKind>& missing, const std::vector<Scenario>& missing_bases);
   void campaign_outputs(CampaignResult& cr, const std::vector<std::string>& keys, bool runs_csv);
-  void log_campaign(const CampaignResult& cr, std::size_t traj, const std::vector<Overrides>& overrides, bool runs_csv,
-                    std::chrono::steady_clock::time_point t_start);
+  void log_campaign(const CampaignResult& cr, std::size_t traj, const std::vector<Overrides>& overrides,
+                    bool runs_csv, std::chrono::steady_clock::time_point t_start);
   void write_params_files(std::size_t i);
-  std::vector<AveragedCell> averaged(const std::vector<const CampaignResult*>& cs, ControllerKind b, ControllerKind c,
-                                     const std::string& tag) const;
+  std::vector<AveragedCell> averaged(const std::vector<const CampaignResult*>& cs, ControllerKind b,
+                                     ControllerKind c, const std::string& tag) const;
   void figure_flights(const CampaignResult& cr);
   void draw_figures();
   ConditionLevel condition_level(const std::string& factor, double level, const std::vector<Overrides>& pid,
-                                 const std::vector<Overrides>& fel, const std::string& note, const LevelOptions& opt = {});
+                                 const std::vector<Overrides>& fel, const std::string& note,
+                                 const LevelOptions& opt = {});
   void model_error_conditions();  // study_model_error.cpp
   void both_arms(const std::string& factor, double level, const std::string& text, const Overrides& extra,
-                 const std::vector<Overrides>& pid, const std::vector<Overrides>& fel, long runs, const PriorFlights& prior);
+                 const std::vector<Overrides>& pid, const std::vector<Overrides>& fel, long runs,
+                 const PriorFlights& prior);
   void prior_flight_conditions();
   void derivative_conditions();
   Overrides learning_arm() const;
@@ -292,17 +316,19 @@ class Study {
   void readme_fel_position(std::ostringstream& o) const;
   void readme_table3(std::ostringstream& o) const;
   void noise_conditions();
-  void gain_sweep(const std::string& factor, const std::vector<double>& scales, const std::vector<const Scenario*>& from,
-                  const std::vector<Overrides>& pbase, const std::vector<Overrides>& fbase);
+  void gain_sweep(const std::string& factor, const std::vector<double>& scales,
+                  const std::vector<const Scenario*>& from, const std::vector<Overrides>& pbase,
+                  const std::vector<Overrides>& fbase);
   void learning_rate_conditions();
   void retuned_noise_conditions();
   std::string table_csv(const std::vector<AveragedCell>& cells, const PaperTable& p) const;
   std::string table_md(const std::string& title, const std::vector<AveragedCell>& cells, const PaperTable& p,
                        const std::string& versus) const;
-  std::string by_trajectory(const std::vector<CampaignResult>& cs, ControllerKind b, ControllerKind c, const PaperTable& p,
-                            bool markdown) const;
+  std::string by_trajectory(const std::vector<CampaignResult>& cs, ControllerKind b, ControllerKind c,
+                            const PaperTable& p, bool markdown) const;
   void conditions_outputs();
-  void draw_condition_figure(const std::string& factor, const std::string& xlabel, const std::vector<const ConditionLevel*>& levels);
+  void draw_condition_figure(const std::string& factor, const std::string& xlabel,
+                             const std::vector<const ConditionLevel*>& levels);
   nlohmann::json manifest() const;
   static Overrides scaled_pid(const Scenario& from, double s);
   Overrides scaled_learning_rate(std::size_t t, double m, bool* clipped) const;
@@ -316,8 +342,8 @@ class Study {
   void readme_tuning(std::ostringstream& o) const;
   void readme_verification(std::ostringstream& o) const;
   void readme_findings(std::ostringstream& o) const;
-  void readme_sentence(std::ostringstream& o, const std::vector<AveragedCell>& t, const PaperTable& p, const Verdict& v,
-                       const std::string& base) const;
+  void readme_sentence(std::ostringstream& o, const std::vector<AveragedCell>& t, const PaperTable& p,
+                       const Verdict& v, const std::string& base) const;
   void readme_conditions(std::ostringstream& o) const;
   void readme_best_condition(std::ostringstream& o) const;
   void readme_disagreement(std::ostringstream& o) const;
@@ -334,22 +360,24 @@ class Study {
   int stage_no_ = 0, stages_ = 0;  // the step shown by the progress line, of how many
   std::string step(const std::string& what) {
     ++stage_no_;
-    return "step " + std::to_string(stage_no_) + "/" + std::to_string(std::max(stages_, stage_no_)) + ": " + what;
+    return "step " + std::to_string(stage_no_) + "/" + std::to_string(std::max(stages_, stage_no_)) + ": " +
+           what;
   }
 
   std::vector<Experiment> shipped_;  // one per trajectory, as shipped (pid)
   std::vector<std::string> traj_;    // their names
   TunedStage position_;
-  Overrides pos_;                    // the tuned k1..k6
-  std::vector<TunedStage> pid_, fuzzy_, fel_;  // per trajectory
-  std::vector<std::string> fuzzy_start_;       // per trajectory: where the fuzzy search started, and why
+  Overrides pos_;                                  // the tuned k1..k6
+  std::vector<TunedStage> pid_, fuzzy_, fel_;      // per trajectory
+  std::vector<std::string> fuzzy_start_;           // per trajectory: where the fuzzy search started, and why
   std::vector<std::vector<Overrides>> main_over_;  // per trajectory: pid, fuzzy_pid, fel's complete overrides
   std::vector<Overrides> pid_base_, fel_base_;     // per trajectory: main_over_[i][0], main_over_[i][2]
-  std::vector<CampaignResult> main_;           // per trajectory: pid, fuzzy_pid, fel
+  std::vector<CampaignResult> main_;               // per trajectory: pid, fuzzy_pid, fel
   std::vector<AveragedCell> table1_, table2_, table3_;
   std::vector<ConditionLevel> levels_;
   std::map<std::string, std::vector<double>> skipped_;  // gain sweeps: the levels not flown
-  std::map<std::string, std::vector<RunRecord>> flights_;  // (configuration hash | campaign draws) -> runs 0..n-1
+  std::map<std::string, std::vector<RunRecord>>
+      flights_;  // (configuration hash | campaign draws) -> runs 0..n-1
   nlohmann::json stage_log_ = nlohmann::json::array(), campaign_log_ = nlohmann::json::array();
   nlohmann::json seconds_ = nlohmann::json::object();
   std::vector<std::string> figure_errors_;

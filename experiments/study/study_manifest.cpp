@@ -14,9 +14,14 @@ nlohmann::json Study::manifest() const {
   for (long i = 0; i < c_.tune.train_seed_count; ++i) train.push_back(c_.tune.train_seed_first + i);
   for (long i = 0; i < c_.tune.validation_seed_count; ++i) val.push_back(c_.tune.validation_seed_first + i);
   std::vector<std::uint64_t> run_seeds;
-  for (long r = 0; r < std::max({c_.verify.runs, c_.conditions.runs, c_.conditions.model_error_runs, c_.conditions.prior_runs}); ++r) run_seeds.push_back(derive_seed(c_.verify.seed, static_cast<std::uint64_t>(r)));
+  for (long r = 0; r < std::max({c_.verify.runs, c_.conditions.runs, c_.conditions.model_error_runs,
+                                 c_.conditions.prior_runs});
+       ++r)
+    run_seeds.push_back(derive_seed(c_.verify.seed, static_cast<std::uint64_t>(r)));
   nlohmann::json ex = nlohmann::json::array();
-  for (const auto& e : shipped_) ex.push_back({{"file", e.path.string()}, {"name", e.name}, {"config_sha256_as_shipped", e.config_sha256}});
+  for (const auto& e : shipped_)
+    ex.push_back(
+        {{"file", e.path.string()}, {"name", e.name}, {"config_sha256_as_shipped", e.config_sha256}});
   m["reproduce"] = {
       {"config", c_.file.string()},
       {"config_sha256", c_.sha256},
@@ -57,7 +62,9 @@ nlohmann::json Study::manifest() const {
           {"disturbance_units", c_.conditions.disturbance_units},
           {"prior_flight_counts", c_.conditions.prior_flight_counts},
           {"prior_runs", c_.conditions.prior_runs},
-          {"prior_plant", {{"actuator_lag", c_.conditions.prior_actuator_lag}, {"inertia_factor", c_.conditions.prior_inertia_factor}}},
+          {"prior_plant",
+           {{"actuator_lag", c_.conditions.prior_actuator_lag},
+            {"inertia_factor", c_.conditions.prior_inertia_factor}}},
           {"derivative_sources", c_.conditions.derivative_sources},
           {"derivative_noise_levels", c_.conditions.derivative_noise_levels},
           {"derivative_retune",
@@ -65,13 +72,15 @@ nlohmann::json Study::manifest() const {
             {"train_seed_count", c_.conditions.derivative_train_seed_count},
             {"validation_seed_count", c_.conditions.derivative_validation_seed_count}}},
           {"learning_arm",
-           {{"rule", "fixed hyperparameters shown to learn by tests/test_fel.cpp (LearnsOverRepeatedFlights...)"},
+           {{"rule",
+             "fixed hyperparameters shown to learn by tests/test_fel.cpp (LearnsOverRepeatedFlights...)"},
             {"hidden", c_.conditions.learning_hidden},
             {"learning_rate", c_.conditions.learning_rate},
             {"output_scale", c_.conditions.learning_output_scale},
             {"init_range", c_.conditions.learning_init_range},
             {"init_output_range", c_.conditions.learning_init_output_range}}}}}}},
-      {"table_interval", "percentile, joint paired bootstrap stratified by trajectory (experiments/study/reproduce.h)"},
+      {"table_interval",
+       "percentile, joint paired bootstrap stratified by trajectory (experiments/study/reproduce.h)"},
       {"confidence", c_.study.confidence},
       {"bootstrap_resamples", c_.study.bootstrap_resamples},
       {"stages", stage_log_},

@@ -16,11 +16,14 @@ std::string draws_key(const CampaignSettings& s) {
     k += "list";
     for (double v : s.mass.list) k += "," + num(v);
   } else {
-    k += (s.mass.kind == MassDistribution::Kind::kUniform ? "uniform," : "normal,") + num(s.mass.lo) + "," + num(s.mass.hi) + "," +
-         num(s.mass.mean) + "," + num(s.mass.std);
+    k += (s.mass.kind == MassDistribution::Kind::kUniform ? "uniform," : "normal,") + num(s.mass.lo) + "," +
+         num(s.mass.hi) + "," + num(s.mass.mean) + "," + num(s.mass.std);
   }
-  k += ";wct=" + std::string(s.weight_change_time.uniform ? "uniform," + num(s.weight_change_time.lo) + "," + num(s.weight_change_time.hi) : "fixed");
-  k += ";noise=" + std::to_string(s.noise) + "," + num(s.noise_scale) + ";dist=" + std::to_string(s.disturbances);
+  k += ";wct=" + std::string(s.weight_change_time.uniform ? "uniform," + num(s.weight_change_time.lo) + "," +
+                                                                num(s.weight_change_time.hi)
+                                                          : "fixed");
+  k += ";noise=" + std::to_string(s.noise) + "," + num(s.noise_scale) +
+       ";dist=" + std::to_string(s.disturbances);
   return k;
 }
 
@@ -31,19 +34,22 @@ void add_clamped_starts(const std::string& space, const Scenario& s, std::vector
   const NamedSpace* sp = find_space(space);
   if (!sp) return;
   for (const auto& k : sp->keys) {
-    if (std::any_of(params.begin(), params.end(), [&](const ParamSetting& p) { return p.key == k; })) continue;
+    if (std::any_of(params.begin(), params.end(), [&](const ParamSetting& p) { return p.key == k; }))
+      continue;
     const KeyRef ref = parse_key_ref(k);
     if (!ref.spec->tune) continue;
     const double v = get_number(s, ref), lo = ref.spec->tune->lo, hi = ref.spec->tune->hi;
     if (v >= lo && v <= hi) continue;
-    params.push_back({k, std::nullopt, std::nullopt, std::clamp(v, lo, hi), std::nullopt, "reproduce: the experiment's value clamped into the box"});
+    params.push_back({k, std::nullopt, std::nullopt, std::clamp(v, lo, hi), std::nullopt,
+                      "reproduce: the experiment's value clamped into the box"});
   }
 }
 
 }  // namespace
 
-TunedStage Study::tune_stage(const std::string& name, const std::string& dir, const fs::path& experiment, ControllerKind k,
-                             const std::string& space, long budget, const Overrides& base, const StageOptions& seeds) {
+TunedStage Study::tune_stage(const std::string& name, const std::string& dir, const fs::path& experiment,
+                             ControllerKind k, const std::string& space, long budget, const Overrides& base,
+                             const StageOptions& seeds) {
   check_stop();
   const auto t_start = std::chrono::steady_clock::now();
   label_ = step("tune " + name);
@@ -76,19 +82,24 @@ TunedStage Study::tune_stage(const std::string& name, const std::string& dir, co
   s.result = run_tuning(setup.problem, [&](const EvaluationRecord& rec) {
     append_history_row(history, rec);
     done_ = base_done + std::min(planned, (rec.index + 1) * per_eval);
-    report("evaluation " + std::to_string(rec.index + 1) + "/" + std::to_string(budget) + ", best " + g4(rec.best_cost));
+    report("evaluation " + std::to_string(rec.index + 1) + "/" + std::to_string(budget) + ", best " +
+           g4(rec.best_cost));
   });
   if (s.result.search.interrupted) throw Stop{};
   check_stop();
   done_ = base_done + planned;
   s.objective = setup.problem.objective.describe();
-  const std::string command = "quadtune reproduce" + std::string(c_.quick ? " --quick" : "") + " (stage " + name + ")";
+  const std::string command =
+      "quadtune reproduce" + std::string(c_.quick ? " --quick" : "") + " (stage " + name + ")";
   mkdir(dir);
   folder_.write(dir + "/history.csv", history);
   folder_.write(dir + "/best.toml", best_toml(setup, s.result, command));
-  const std::string plot_error = run_gnuplot(folder_.path(dir), convergence_plot_script(setup.problem.params));
-  if (plot_error.empty()) folder_.add(dir + "/convergence.png");
-  else figure_errors_.push_back(dir + "/convergence.png: " + plot_error);
+  const std::string plot_error =
+      run_gnuplot(folder_.path(dir), convergence_plot_script(setup.problem.params));
+  if (plot_error.empty())
+    folder_.add(dir + "/convergence.png");
+  else
+    figure_errors_.push_back(dir + "/convergence.png: " + plot_error);
   folder_.write(dir + "/report.md", tune_report(setup, s.result, command, false, plot_error));
   s.best = ex.scenario;
   apply(setup.problem.params, s.result.best, s.best);
@@ -112,16 +123,20 @@ TunedStage Study::tune_stage(const std::string& name, const std::string& dir, co
 
 // Step 1: k1..k6 once, then per trajectory the PID, the fuzzy PID and FEL (on that PID).
 void Study::tune_all(const std::string& position_name) {
-  position_ = tune_stage("position (" + position_name + ", pid)", "tuning/position", c_.study.position_experiment, ControllerKind::kPid,
-                         "position", c_.tune.position_budget, {});
+  position_ =
+      tune_stage("position (" + position_name + ", pid)", "tuning/position", c_.study.position_experiment,
+                 ControllerKind::kPid, "position", c_.tune.position_budget, {});
   pos_ = position_.tuned;
   for (std::size_t i = 0; i < traj_.size(); ++i) {
     const fs::path& f = c_.study.experiments[i];
     const std::string d = "tuning/" + traj_[i] + "/";
-    pid_.push_back(tune_stage(traj_[i] + " pid", d + "pid", f, ControllerKind::kPid, "pid", c_.tune.budget, pos_));
+    pid_.push_back(
+        tune_stage(traj_[i] + " pid", d + "pid", f, ControllerKind::kPid, "pid", c_.tune.budget, pos_));
     const StageOptions fuzzy = fuzzy_start(i, f);
-    fuzzy_.push_back(tune_stage(traj_[i] + " fuzzy_pid", d + "fuzzy_pid", f, ControllerKind::kFuzzyPid, "fuzzy_pid", c_.tune.budget, pos_, fuzzy));
-    fel_.push_back(tune_stage(traj_[i] + " fel", d + "fel", f, ControllerKind::kFel, "fel", c_.tune.budget, merged(pos_, pid_[i].tuned)));
+    fuzzy_.push_back(tune_stage(traj_[i] + " fuzzy_pid", d + "fuzzy_pid", f, ControllerKind::kFuzzyPid,
+                                "fuzzy_pid", c_.tune.budget, pos_, fuzzy));
+    fel_.push_back(tune_stage(traj_[i] + " fel", d + "fel", f, ControllerKind::kFel, "fel", c_.tune.budget,
+                              merged(pos_, pid_[i].tuned)));
   }
 }
 
@@ -154,16 +169,20 @@ StageOptions Study::fuzzy_start(std::size_t i, const fs::path& file) {
     return o;
   }
   o.params = fuzzy_near_pid(pid_[i].best);
-  const TunedStage probe = tune_stage(traj_[i] + " fuzzy_pid near-PID start (probe)", "tuning/" + traj_[i] + "/fuzzy_pid-near_pid_probe", file,
+  const TunedStage probe = tune_stage(traj_[i] + " fuzzy_pid near-PID start (probe)",
+                                      "tuning/" + traj_[i] + "/fuzzy_pid-near_pid_probe", file,
                                       ControllerKind::kFuzzyPid, "fuzzy_pid", 1, pos_, o);
   const SetScore& s = probe.result.train_start;
   if (s.n_diverged == 0) {
-    fuzzy_start_.push_back("the fuzzy PID closest to the tuned PID (training cost " + g4(s.cost) + ", PID " + g4(pid_[i].result.train_best.cost) + ")");
+    fuzzy_start_.push_back("the fuzzy PID closest to the tuned PID (training cost " + g4(s.cost) + ", PID " +
+                           g4(pid_[i].result.train_best.cost) + ")");
     return o;
   }
-  fuzzy_start_.push_back("the experiment file's values: the fuzzy PID closest to the tuned PID diverged in " + std::to_string(s.n_diverged) +
-                         " training flights (Zhao's Ki = Kp^2 / (alpha Kd) is not free: at the PID's kp, kd it is " + ki_ratio(pid_[i].best) +
-                         " the PID's ki)");
+  fuzzy_start_.push_back(
+      "the experiment file's values: the fuzzy PID closest to the tuned PID diverged in " +
+      std::to_string(s.n_diverged) +
+      " training flights (Zhao's Ki = Kp^2 / (alpha Kd) is not free: at the PID's kp, kd it is " +
+      ki_ratio(pid_[i].best) + " the PID's ki)");
   o.params.clear();
   return o;
 }
@@ -172,7 +191,9 @@ StageOptions Study::fuzzy_start(std::size_t i, const fs::path& file) {
 std::string Study::ki_ratio(const Scenario& pid) {
   std::string s;
   for (const char* axis : {"phi", "theta", "psi"}) {
-    auto g = [&](const char* k) { return get_number(pid, parse_key_ref(std::string("attitude.pid.") + axis + "." + k)); };
+    auto g = [&](const char* k) {
+      return get_number(pid, parse_key_ref(std::string("attitude.pid.") + axis + "." + k));
+    };
     const double r = g("kp") * g("kp") / g("kd") / g("ki");
     s += (s.empty() ? "" : ", ") + std::string(axis) + " " + g4(r / 5.0) + ".." + g4(r / 2.0) + "x";
   }
@@ -183,8 +204,10 @@ std::string Study::ki_ratio(const Scenario& pid) {
 void Study::verify_all() {
   main_over_.resize(traj_.size());
   for (std::size_t i = 0; i < traj_.size(); ++i) {
-    main_over_[i] = {merged(pos_, pid_[i].tuned), merged(pos_, fuzzy_[i].tuned), merged(merged(pos_, pid_[i].tuned), fel_[i].tuned)};
-    main_.push_back(campaign("main " + traj_[i], "verify/" + traj_[i], i, kAllKinds, main_over_[i], c_.verify.runs, true));
+    main_over_[i] = {merged(pos_, pid_[i].tuned), merged(pos_, fuzzy_[i].tuned),
+                     merged(merged(pos_, pid_[i].tuned), fel_[i].tuned)};
+    main_.push_back(campaign("main " + traj_[i], "verify/" + traj_[i], i, kAllKinds, main_over_[i],
+                             c_.verify.runs, true));
     write_params_files(i);
   }
 }
@@ -193,19 +216,25 @@ void Study::verify_all() {
 void Study::write_params_files(std::size_t i) {
   const std::vector<ControllerKind>& all = kAllKinds;
   for (std::size_t j = 0; j < all.size(); ++j) {
-    std::string p = "# quadtune reproduce: every key the study tuned for " + ctrl(all[j]) + " on " + traj_[i] +
-                    " (position gains, the controller's space" + (all[j] == ControllerKind::kFel ? ", FEL's feedback PID" : "") +
-                    "), as one override file.\n# Replay held-out run i (from the repository root): quadtune simulate experiments/" +
-                    c_.study.experiments[i].filename().string() + " --controller " + ctrl(all[j]) + " --params <this file> --seed <seed>"
-                    " --set plant.true_mass_factor=<mass_factor>, with run i's seed and mass_factor from verify/" + traj_[i] +
-                    "/runs.csv of this study.\n";
+    std::string p =
+        "# quadtune reproduce: every key the study tuned for " + ctrl(all[j]) + " on " + traj_[i] +
+        " (position gains, the controller's space" +
+        (all[j] == ControllerKind::kFel ? ", FEL's feedback PID" : "") +
+        "), as one override file.\n# Replay held-out run i (from the repository root): quadtune simulate "
+        "experiments/" +
+        c_.study.experiments[i].filename().string() + " --controller " + ctrl(all[j]) +
+        " --params <this file> --seed <seed>"
+        " --set plant.true_mass_factor=<mass_factor>, with run i's seed and mass_factor from verify/" +
+        traj_[i] + "/runs.csv of this study.\n";
     for (const auto& [k, v] : main_over_[i][j]) p += k + " = " + v + "\n";
     folder_.write("tuning/" + traj_[i] + "/" + ctrl(all[j]) + "/params.toml", p);
   }
 }
 
-CampaignResult Study::campaign(const std::string& name, const std::string& dir, std::size_t traj, const std::vector<ControllerKind>& kinds,
-                               const std::vector<Overrides>& overrides, long runs, bool runs_csv, const PriorFlights& prior) {
+CampaignResult Study::campaign(const std::string& name, const std::string& dir, std::size_t traj,
+                               const std::vector<ControllerKind>& kinds,
+                               const std::vector<Overrides>& overrides, long runs, bool runs_csv,
+                               const PriorFlights& prior) {
   check_stop();
   const auto t_start = std::chrono::steady_clock::now();
   label_ = step("verify " + name);
@@ -266,9 +295,10 @@ std::vector<std::string> Study::fly_or_reuse(const CampaignResult& cr) {
   std::vector<Scenario> missing_bases;
   for (std::size_t j = 0; j < kinds.size(); ++j) {
     // Prior flights change FEL's held-out flight only (verification/prior_flights.h).
-    const std::string prior = kinds[j] == ControllerKind::kFel && (cs.prior.count > 0 || cs.prior.learning != PriorLearning::kOn)
-                                  ? ";prior=" + std::to_string(cs.prior.count) + "," + std::string(to_string(cs.prior.learning))
-                                  : "";
+    const std::string prior =
+        kinds[j] == ControllerKind::kFel && (cs.prior.count > 0 || cs.prior.learning != PriorLearning::kOn)
+            ? ";prior=" + std::to_string(cs.prior.count) + "," + std::string(to_string(cs.prior.learning))
+            : "";
     keys.push_back(s.experiments[j].config_sha256 + "|" + dk + prior);
     const auto it = flights_.find(keys.back());
     if (it != flights_.end() && static_cast<long>(it->second.size()) >= runs) {
@@ -284,7 +314,8 @@ std::vector<std::string> Study::fly_or_reuse(const CampaignResult& cr) {
 }
 
 // The missing controllers' runs, in batches (stop flag and progress between them), into flights_.
-void Study::fly_missing(const CampaignResult& cr, const std::vector<std::string>& keys, const std::vector<ControllerKind>& missing,
+void Study::fly_missing(const CampaignResult& cr, const std::vector<std::string>& keys,
+                        const std::vector<ControllerKind>& missing,
                         const std::vector<Scenario>& missing_bases) {
   const CampaignSettings& cs = cr.setup.settings;
   const std::vector<ControllerKind>& kinds = cs.controllers;
@@ -310,7 +341,8 @@ void Study::fly_missing(const CampaignResult& cr, const std::vector<std::string>
   for (std::size_t m = 0; m < missing.size(); ++m) {
     std::vector<RunRecord> mine;
     for (long r = 0; r < runs; ++r) mine.push_back(got[static_cast<std::size_t>(r) * missing.size() + m]);
-    const std::size_t j = static_cast<std::size_t>(std::find(kinds.begin(), kinds.end(), missing[m]) - kinds.begin());
+    const std::size_t j =
+        static_cast<std::size_t>(std::find(kinds.begin(), kinds.end(), missing[m]) - kinds.begin());
     flights_[keys[j]] = std::move(mine);
   }
 }
@@ -341,8 +373,8 @@ void Study::campaign_outputs(CampaignResult& cr, const std::vector<std::string>&
 }
 
 // The campaign's entry in the manifest's "campaigns".
-void Study::log_campaign(const CampaignResult& cr, std::size_t traj, const std::vector<Overrides>& overrides, bool runs_csv,
-                         std::chrono::steady_clock::time_point t_start) {
+void Study::log_campaign(const CampaignResult& cr, std::size_t traj, const std::vector<Overrides>& overrides,
+                         bool runs_csv, std::chrono::steady_clock::time_point t_start) {
   const VerifySetup& s = cr.setup;
   const CampaignSettings& cs = s.settings;
   const std::vector<ControllerKind>& kinds = cs.controllers;

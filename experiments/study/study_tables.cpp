@@ -33,9 +33,10 @@ std::uint64_t uniform_index(Rng& rng, std::uint64_t n) {
 
 }  // namespace
 
-std::vector<AveragedCell> averaged_improvement(std::span<const PairedStratum> strata, std::size_t n_cells, double confidence,
-                                               int resamples, std::uint64_t seed) {
-  if (!(confidence > 0.0 && confidence < 1.0)) throw std::invalid_argument("averaged_improvement: confidence must lie in (0, 1)");
+std::vector<AveragedCell> averaged_improvement(std::span<const PairedStratum> strata, std::size_t n_cells,
+                                               double confidence, int resamples, std::uint64_t seed) {
+  if (!(confidence > 0.0 && confidence < 1.0))
+    throw std::invalid_argument("averaged_improvement: confidence must lie in (0, 1)");
   if (resamples < 100) throw std::invalid_argument("averaged_improvement: resamples must be >= 100");
   std::vector<AveragedCell> out(n_cells);
   if (strata.empty() || n_cells == 0) return out;
@@ -44,7 +45,8 @@ std::vector<AveragedCell> averaged_improvement(std::span<const PairedStratum> st
   bool any_empty = false, any_small = false;
   for (std::size_t t = 0; t < T; ++t) {
     if (strata[t].baseline.size() != strata[t].candidate.size() || strata[t].baseline.size() % n_cells != 0)
-      throw std::invalid_argument("averaged_improvement: stratum " + std::to_string(t) + " has unequal or ragged samples");
+      throw std::invalid_argument("averaged_improvement: stratum " + std::to_string(t) +
+                                  " has unequal or ragged samples");
     n[t] = strata[t].baseline.size() / n_cells;
     any_empty |= n[t] == 0;
     any_small |= n[t] < 2;
@@ -122,8 +124,8 @@ Verdict verdict_of(const std::vector<AveragedCell>& cells, const PaperTable& p) 
   return v;
 }
 
-std::vector<AveragedCell> Study::averaged(const std::vector<const CampaignResult*>& cs, ControllerKind b, ControllerKind c,
-                                          const std::string& tag) const {
+std::vector<AveragedCell> Study::averaged(const std::vector<const CampaignResult*>& cs, ControllerKind b,
+                                          ControllerKind c, const std::string& tag) const {
   std::vector<PairedStratum> strata;
   for (const CampaignResult* cr : cs) {
     const int jb = cr->index_of(b), jc = cr->index_of(c);
@@ -147,8 +149,9 @@ std::vector<AveragedCell> Study::averaged(const std::vector<const CampaignResult
     }
     strata.push_back(std::move(st));
   }
-  return averaged_improvement(strata, kCells, c_.study.confidence, c_.study.bootstrap_resamples,
-                              bootstrap_seed(c_.study.bootstrap_seed, "reproduce/" + tag + "/" + ctrl(b) + "/" + ctrl(c)));
+  return averaged_improvement(
+      strata, kCells, c_.study.confidence, c_.study.bootstrap_resamples,
+      bootstrap_seed(c_.study.bootstrap_seed, "reproduce/" + tag + "/" + ctrl(b) + "/" + ctrl(c)));
 }
 
 // Tables 1 and 2 from the main campaigns, with their per-trajectory companions.
@@ -160,13 +163,18 @@ void Study::tables(ReproduceOutcome& out) {
   folder_.write("table1.csv", table_csv(table1_, c_.table1));
   folder_.write("table2.csv", table_csv(table2_, c_.table2));
   out.table1_md = table_md("Table 1: FEL against the fixed-gain PID", table1_, c_.table1, "pid");
-  out.table2_md = table_md("Table 2: FEL against the fuzzy gain-scheduled PID", table2_, c_.table2, "fuzzy_pid");
+  out.table2_md =
+      table_md("Table 2: FEL against the fuzzy gain-scheduled PID", table2_, c_.table2, "fuzzy_pid");
   folder_.write("table1.md", out.table1_md);
   folder_.write("table2.md", out.table2_md);
-  folder_.write("table1_by_trajectory.csv", by_trajectory(main_, ControllerKind::kPid, ControllerKind::kFel, c_.table1, false));
-  folder_.write("table2_by_trajectory.csv", by_trajectory(main_, ControllerKind::kFuzzyPid, ControllerKind::kFel, c_.table2, false));
-  folder_.write("table1_by_trajectory.md", by_trajectory(main_, ControllerKind::kPid, ControllerKind::kFel, c_.table1, true));
-  folder_.write("table2_by_trajectory.md", by_trajectory(main_, ControllerKind::kFuzzyPid, ControllerKind::kFel, c_.table2, true));
+  folder_.write("table1_by_trajectory.csv",
+                by_trajectory(main_, ControllerKind::kPid, ControllerKind::kFel, c_.table1, false));
+  folder_.write("table2_by_trajectory.csv",
+                by_trajectory(main_, ControllerKind::kFuzzyPid, ControllerKind::kFel, c_.table2, false));
+  folder_.write("table1_by_trajectory.md",
+                by_trajectory(main_, ControllerKind::kPid, ControllerKind::kFel, c_.table1, true));
+  folder_.write("table2_by_trajectory.md",
+                by_trajectory(main_, ControllerKind::kFuzzyPid, ControllerKind::kFel, c_.table2, true));
 }
 
 std::string Study::table_csv(const std::vector<AveragedCell>& cells, const PaperTable& p) const {
@@ -175,45 +183,54 @@ std::string Study::table_csv(const std::vector<AveragedCell>& cells, const Paper
     for (std::size_t m = 0; m < 7; ++m) {
       const AveragedCell& a = cells[c * 7 + m];
       const double pv = p.pct[c][m];
-      out += std::string(kTableChannels[c]) + "," + std::string(kMetricNames[m]) + "," + num(a.improvement_pct) + "," + num(a.ci_low) + "," +
-             num(a.ci_high) + "," + num(pv) + "," + (a.ci_low <= pv && pv <= a.ci_high ? "true" : "false") + "\n";
+      out += std::string(kTableChannels[c]) + "," + std::string(kMetricNames[m]) + "," +
+             num(a.improvement_pct) + "," + num(a.ci_low) + "," + num(a.ci_high) + "," + num(pv) + "," +
+             (a.ci_low <= pv && pv <= a.ci_high ? "true" : "false") + "\n";
     }
   return out;
 }
 
-std::string Study::table_md(const std::string& title, const std::vector<AveragedCell>& cells, const PaperTable& p,
-                            const std::string& versus) const {
+std::string Study::table_md(const std::string& title, const std::vector<AveragedCell>& cells,
+                            const PaperTable& p, const std::string& versus) const {
   std::ostringstream o;
   o << "# " << title << "\n\n";
-  o << "FEL against " << versus << ": the average over the trajectories (" ;
+  o << "FEL against " << versus << ": the average over the trajectories (";
   for (std::size_t t = 0; t < traj_.size(); ++t) o << (t ? ", " : "") << traj_[t];
   o << ") of the paired improvement 100 (1 - mean(FEL) / mean(" << versus
-    << ")) over held-out runs; positive = FEL better (the paper's sign). Interval: " << num(100 * c_.study.confidence)
-    << " % percentile interval of a joint paired bootstrap (" << c_.study.bootstrap_resamples
-    << " replicates; runs resampled within each trajectory, the same draws for every cell). Paper: " << p.source << ".\n\n";
-  o << "| channel | metric | ours (%) | " << num(100 * c_.study.confidence) << " % interval | paper (%) | paper inside | pairs |\n";
+    << ")) over held-out runs; positive = FEL better (the paper's sign). Interval: "
+    << num(100 * c_.study.confidence) << " % percentile interval of a joint paired bootstrap ("
+    << c_.study.bootstrap_resamples
+    << " replicates; runs resampled within each trajectory, the same draws for every cell). Paper: "
+    << p.source << ".\n\n";
+  o << "| channel | metric | ours (%) | " << num(100 * c_.study.confidence)
+    << " % interval | paper (%) | paper inside | pairs |\n";
   o << "|---|---|---|---|---|---|---|\n";
   for (std::size_t c = 0; c < 3; ++c)
     for (std::size_t m = 0; m < 7; ++m) {
       const AveragedCell& a = cells[c * 7 + m];
       const double pv = p.pct[c][m];
-      o << "| " << kTableChannels[c] << " | " << kMetricNames[m] << " | " << pct(a.improvement_pct) << " | " << interval(a.ci_low, a.ci_high)
-        << " | " << pct(pv) << " | " << (a.ci_low <= pv && pv <= a.ci_high ? "yes" : "no") << " | " << a.n_pairs << " |\n";
+      o << "| " << kTableChannels[c] << " | " << kMetricNames[m] << " | " << pct(a.improvement_pct) << " | "
+        << interval(a.ci_low, a.ci_high) << " | " << pct(pv) << " | "
+        << (a.ci_low <= pv && pv <= a.ci_high ? "yes" : "no") << " | " << a.n_pairs << " |\n";
     }
   return o.str();
 }
 
-std::string Study::by_trajectory(const std::vector<CampaignResult>& cs, ControllerKind b, ControllerKind c, const PaperTable& p,
-                                 bool markdown) const {
+std::string Study::by_trajectory(const std::vector<CampaignResult>& cs, ControllerKind b, ControllerKind c,
+                                 const PaperTable& p, bool markdown) const {
   std::ostringstream o;
   if (markdown) {
     o << "# FEL against " << ctrl(b) << ", per trajectory\n\n"
-      << "Paired improvement 100 (1 - mean(fel) / mean(" << ctrl(b) << ")) over the held-out runs ok for both, with its "
-      << num(100 * c_.study.confidence) << " % BCa interval and Wilcoxon signed-rank p-value (as the trajectory's comparison.csv). "
-      << "The paper gives only the average over the trajectories; its value is shown beside each for reference.\n\n";
-    o << "| trajectory | channel | metric | ours (%) | interval | paper avg (%) | paper inside | pairs | p |\n|---|---|---|---|---|---|---|---|---|\n";
+      << "Paired improvement 100 (1 - mean(fel) / mean(" << ctrl(b)
+      << ")) over the held-out runs ok for both, with its " << num(100 * c_.study.confidence)
+      << " % BCa interval and Wilcoxon signed-rank p-value (as the trajectory's comparison.csv). "
+      << "The paper gives only the average over the trajectories; its value is shown beside each for "
+         "reference.\n\n";
+    o << "| trajectory | channel | metric | ours (%) | interval | paper avg (%) | paper inside | pairs | p "
+         "|\n|---|---|---|---|---|---|---|---|---|\n";
   } else {
-    o << "trajectory,channel,metric,improvement_pct,ci_low,ci_high,paper_pct,paper_inside_ci,n_pairs,p_value\n";
+    o << "trajectory,channel,metric,improvement_pct,ci_low,ci_high,paper_pct,paper_inside_ci,n_pairs,p_"
+         "value\n";
   }
   for (const auto& cr : cs) {
     const int jb = cr.index_of(b), jc = cr.index_of(c);
@@ -221,19 +238,23 @@ std::string Study::by_trajectory(const std::vector<CampaignResult>& cs, Controll
       for (int m = 0; m < 7; ++m) {
         const ComparisonRow* row = nullptr;
         for (const auto& r : cr.comparisons)
-          if (r.baseline == jb && r.candidate == jc && r.cell.channel == kAttitudeChannels[ch] && r.cell.metric == m) row = &r;
+          if (r.baseline == jb && r.candidate == jc && r.cell.channel == kAttitudeChannels[ch] &&
+              r.cell.metric == m)
+            row = &r;
         if (!row) throw std::logic_error("reproduce: missing comparison row");
         const auto& x = row->result;
         const double pv = p.pct[ch][static_cast<std::size_t>(m)];
         const bool inside = x.ci_low <= pv && pv <= x.ci_high;
         if (markdown)
-          o << "| " << cr.trajectory << " | " << kTableChannels[ch] << " | " << kMetricNames[static_cast<std::size_t>(m)] << " | "
-            << pct(x.improvement_pct) << " | " << interval(x.ci_low, x.ci_high) << " | " << pct(pv) << " | " << (inside ? "yes" : "no")
-            << " | " << x.n_pairs << " | " << g4(x.p_value) << " |\n";
+          o << "| " << cr.trajectory << " | " << kTableChannels[ch] << " | "
+            << kMetricNames[static_cast<std::size_t>(m)] << " | " << pct(x.improvement_pct) << " | "
+            << interval(x.ci_low, x.ci_high) << " | " << pct(pv) << " | " << (inside ? "yes" : "no") << " | "
+            << x.n_pairs << " | " << g4(x.p_value) << " |\n";
         else
-          o << cr.trajectory << "," << kTableChannels[ch] << "," << kMetricNames[static_cast<std::size_t>(m)] << "," << num(x.improvement_pct)
-            << "," << num(x.ci_low) << "," << num(x.ci_high) << "," << num(pv) << "," << (inside ? "true" : "false") << "," << x.n_pairs
-            << "," << num(x.p_value) << "\n";
+          o << cr.trajectory << "," << kTableChannels[ch] << "," << kMetricNames[static_cast<std::size_t>(m)]
+            << "," << num(x.improvement_pct) << "," << num(x.ci_low) << "," << num(x.ci_high) << ","
+            << num(pv) << "," << (inside ? "true" : "false") << "," << x.n_pairs << "," << num(x.p_value)
+            << "\n";
       }
   }
   return o.str();

@@ -28,7 +28,8 @@ int index_of(std::span<const std::string_view> names, const std::string& v) {
 
 // A message of a settings' IsValid ("budget: found 0, expected ...") at the line of the key it
 // starts with, when that key was written in `section`.
-std::string at_key(const toml::node* section, const std::string& prefix, const std::string& err, const std::string& file) {
+std::string at_key(const toml::node* section, const std::string& prefix, const std::string& err,
+                   const std::string& file) {
   const std::string key = err.substr(0, err.find_first_of(":[ "));
   const toml::table* t = section ? section->as_table() : nullptr;
   const toml::node* n = t ? t->get(key) : nullptr;
@@ -40,17 +41,21 @@ TuneSettings read_tune_section(const toml::node* node, const std::filesystem::pa
   TuneSettings t;
   const std::string file = path.string();
   if (!node) return t;
-  if (!node->is_table()) throw ConfigError(where(node, file) + ": tune: found " + describe(*node) + ", expected a table");
+  if (!node->is_table())
+    throw ConfigError(where(node, file) + ": tune: found " + describe(*node) + ", expected a table");
   Section s(node->as_table(), "tune", file);
   t.spaces = s.texts("space", t.spaces);
   t.algorithm = s.text("algorithm", t.algorithm);
   t.local_algorithm = s.text("local_algorithm", t.local_algorithm);
   t.budget = s.integer("budget", t.budget, 1, 100000000);
   t.max_time_s = s.number("max_time", t.max_time_s, non_negative("(s; 0 = no limit)"));
-  t.seed = static_cast<std::uint64_t>(s.integer("seed", static_cast<long>(t.seed), 0, std::numeric_limits<long>::max()));
-  t.train_seed_first = s.integer("train_seed_first", t.train_seed_first, 0, std::numeric_limits<long>::max() / 2);
+  t.seed = static_cast<std::uint64_t>(
+      s.integer("seed", static_cast<long>(t.seed), 0, std::numeric_limits<long>::max()));
+  t.train_seed_first =
+      s.integer("train_seed_first", t.train_seed_first, 0, std::numeric_limits<long>::max() / 2);
   t.train_seed_count = s.integer("train_seed_count", t.train_seed_count, 1, 1000000);
-  t.validation_seed_first = s.integer("validation_seed_first", t.validation_seed_first, 0, std::numeric_limits<long>::max() / 2);
+  t.validation_seed_first =
+      s.integer("validation_seed_first", t.validation_seed_first, 0, std::numeric_limits<long>::max() / 2);
   t.validation_seed_count = s.integer("validation_seed_count", t.validation_seed_count, 1, 1000000);
   t.mass_factors = s.numbers("mass_factors", t.mass_factors, positive("(true mass / nominal)"));
   t.experiments = s.texts("experiments", t.experiments);
@@ -68,12 +73,14 @@ TuneSettings read_tune_section(const toml::node* node, const std::filesystem::pa
       const std::string name = "terms[" + std::to_string(i) + "]";
       if (!n->is_table()) s.fail(n, name, describe(*n), "a table");
       Section e(n->as_table(), "tune." + name, file);
-      std::vector<std::string> ch(kChannelNames.begin(), kChannelNames.end()), me(kMetricNames.begin(), kMetricNames.end());
+      std::vector<std::string> ch(kChannelNames.begin(), kChannelNames.end()),
+          me(kMetricNames.begin(), kMetricNames.end());
       MetricTerm term;
       term.channel = index_of(kChannelNames, e.text("channel", "", ch));
       term.metric = index_of(kMetricNames, e.text("metric", "", me));
       if (term.channel < 0) e.fail(n, "channel", "no value", "one of x, y, z, phi, theta, psi (required)");
-      if (term.metric < 0) e.fail(n, "metric", "no value", std::string("one of ") + kMetricList + " (required)");
+      if (term.metric < 0)
+        e.fail(n, "metric", "no value", std::string("one of ") + kMetricList + " (required)");
       term.weight = e.number("weight", 1.0, non_negative(""));
       e.finish();
       t.objective.terms.push_back(term);
@@ -88,7 +95,8 @@ TuneSettings read_tune_section(const toml::node* node, const std::filesystem::pa
       ParamSetting p;
       p.origin = where(n, file);
       p.key = e.text("key", "");
-      if (p.key.empty()) e.fail(n, "key", "no value", "an experiment key, e.g. \"attitude.pid.phi.kp\" (required)");
+      if (p.key.empty())
+        e.fail(n, "key", "no value", "an experiment key, e.g. \"attitude.pid.phi.kp\" (required)");
       if (e.has("lo")) p.lo = e.number("lo", 0.0, any(""));
       if (e.has("hi")) p.hi = e.number("hi", 0.0, any(""));
       if (e.has("start")) p.start = e.number("start", 0.0, any(""));
@@ -108,7 +116,8 @@ CampaignSettings read_verify_section(const toml::node* node, const std::filesyst
   CampaignSettings c;
   const std::string file = path.string();
   if (!node) return c;
-  if (!node->is_table()) throw ConfigError(where(node, file) + ": verify: found " + describe(*node) + ", expected a table");
+  if (!node->is_table())
+    throw ConfigError(where(node, file) + ": verify: found " + describe(*node) + ", expected a table");
   Section s(node->as_table(), "verify", file);
   if (s.has("controllers")) {
     c.controllers.clear();
@@ -119,10 +128,13 @@ CampaignSettings read_verify_section(const toml::node* node, const std::filesyst
     }
   }
   c.runs = s.integer("runs", c.runs, kMinRuns, kMaxRuns);
-  c.seed = static_cast<std::uint64_t>(s.integer("seed", static_cast<long>(c.seed), 0, std::numeric_limits<long>::max()));
+  c.seed = static_cast<std::uint64_t>(
+      s.integer("seed", static_cast<long>(c.seed), 0, std::numeric_limits<long>::max()));
   c.batch = s.integer("batch", c.batch, kMinBatch, kMaxBatch);
   const std::string mass = s.text("mass", "list", {"list", "uniform", "normal"});
-  c.mass.kind = mass == "list" ? MassDistribution::Kind::kList : mass == "uniform" ? MassDistribution::Kind::kUniform : MassDistribution::Kind::kNormal;
+  c.mass.kind = mass == "list"      ? MassDistribution::Kind::kList
+                : mass == "uniform" ? MassDistribution::Kind::kUniform
+                                    : MassDistribution::Kind::kNormal;
   c.mass.list = s.numbers("mass_factors", c.mass.list, positive("(true mass / nominal)"));
   c.mass.lo = s.number("mass_lo", c.mass.lo, positive(""));
   c.mass.hi = s.number("mass_hi", c.mass.hi, positive(""));
@@ -131,18 +143,22 @@ CampaignSettings read_verify_section(const toml::node* node, const std::filesyst
   if (s.has("weight_change_time")) {
     const auto w = s.numbers("weight_change_time", {}, any("(s)"));
     if (w.size() != 2)
-      s.fail(s.node("weight_change_time"), "weight_change_time", "an array of " + std::to_string(w.size()), "[lo, hi] (s): a uniform draw");
+      s.fail(s.node("weight_change_time"), "weight_change_time", "an array of " + std::to_string(w.size()),
+             "[lo, hi] (s): a uniform draw");
     c.weight_change_time = {true, w[0], w[1]};
   }
   c.noise = s.boolean("noise", c.noise);
   c.noise_scale = s.number("noise_scale", c.noise_scale, non_negative(""));
   c.disturbances = s.boolean("disturbances", c.disturbances);
-  c.confidence = s.number("confidence", c.confidence, {[](double v) { return v > 0.0 && v < 1.0; }, "a number in (0, 1)"});
+  c.confidence = s.number("confidence", c.confidence,
+                          {[](double v) { return v > 0.0 && v < 1.0; }, "a number in (0, 1)"});
   const std::string ci = s.text("ci", "both", {"t", "bca", "both"});
   c.ci = ci == "t" ? CiMethod::kT : ci == "bca" ? CiMethod::kBca : CiMethod::kBoth;
-  c.bootstrap_resamples = static_cast<int>(s.integer("bootstrap_resamples", c.bootstrap_resamples, 100, 1000000));
+  c.bootstrap_resamples =
+      static_cast<int>(s.integer("bootstrap_resamples", c.bootstrap_resamples, 100, 1000000));
   c.prior.count = s.integer("prior_flights", c.prior.count, 0, kMaxPriorFlights);
-  c.prior.learning = *prior_learning_from_string(s.text("prior_learning", std::string(to_string(c.prior.learning)), {"on", "frozen"}));
+  c.prior.learning = *prior_learning_from_string(
+      s.text("prior_learning", std::string(to_string(c.prior.learning)), {"on", "frozen"}));
   s.finish();
   std::string err;
   if (!c.IsValid(&err)) throw ConfigError(at_key(node, "verify", err, file));
@@ -150,7 +166,6 @@ CampaignSettings read_verify_section(const toml::node* node, const std::filesyst
 }
 
 }  // namespace
-
 
 TuneSettings read_tune_settings(const Experiment& ex) {
   return read_tune_section(ex.document ? ex.document->root.at_path("tune").node() : nullptr, ex.path);
@@ -164,7 +179,8 @@ nlohmann::json command_provenance(const std::string& command_line) {
   return provenance(command_line, {{"tuning", tuning_library_versions()}});
 }
 
-Experiment load_checked_experiment(const std::filesystem::path& path, const std::vector<std::string>& overrides,
+Experiment load_checked_experiment(const std::filesystem::path& path,
+                                   const std::vector<std::string>& overrides,
                                    const std::vector<std::filesystem::path>& params_files) {
   Experiment ex = load_experiment(path, overrides, params_files);
   (void)read_tune_settings(ex);

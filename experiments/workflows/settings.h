@@ -20,7 +20,8 @@ nlohmann::json command_provenance(const std::string& command_line);
 
 // load_experiment (experiments/io/config.h), then both sections read and checked: what every
 // command loads, so that a bad [tune] or [verify] is reported whichever command reads the file.
-Experiment load_checked_experiment(const std::filesystem::path& path, const std::vector<std::string>& overrides = {},
+Experiment load_checked_experiment(const std::filesystem::path& path,
+                                   const std::vector<std::string>& overrides = {},
                                    const std::vector<std::filesystem::path>& params_files = {});
 
 }  // namespace quadtune

@@ -1,5 +1,5 @@
-#include "experiments/workflows/settings.h"
 #include "experiments/workflows/tune_run.h"
+#include "experiments/workflows/settings.h"
 
 #include <cmath>
 #include <map>
@@ -13,7 +13,10 @@ namespace quadtune {
 namespace {
 
 nlohmann::json set_json(const SetScore& s) {
-  return {{"cost", s.cost}, {"n_scenarios", s.costs.size()}, {"n_diverged", s.n_diverged}, {"n_invalid", s.n_invalid}};
+  return {{"cost", s.cost},
+          {"n_scenarios", s.costs.size()},
+          {"n_diverged", s.n_diverged},
+          {"n_invalid", s.n_invalid}};
 }
 
 std::string seeds_text(std::int64_t first, long count) {
@@ -22,7 +25,8 @@ std::string seeds_text(std::int64_t first, long count) {
 
 }  // namespace
 
-TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings, const std::vector<std::string>& overrides,
+TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings,
+                          const std::vector<std::string>& overrides,
                           const std::vector<std::filesystem::path>& params_files, int threads) {
   TuneSetup s;
   s.settings = settings;
@@ -30,7 +34,8 @@ TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings, co
   s.experiments.push_back(ex);
   std::vector<std::string> over = overrides;
   over.push_back("experiment.controller=\"" + std::string(to_string(s.controller)) + "\"");
-  for (const auto& f : settings.experiments) s.experiments.push_back(load_checked_experiment(f, over, params_files));
+  for (const auto& f : settings.experiments)
+    s.experiments.push_back(load_checked_experiment(f, over, params_files));
   std::string err;
   if (!settings.IsValid(&err)) throw ConfigError("tune: " + err);
   try {
@@ -40,8 +45,10 @@ TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings, co
   }
   std::vector<Scenario> bases;
   for (const auto& e : s.experiments) bases.push_back(e.scenario);
-  s.problem.training = scenario_set(bases, settings.train_seed_first, settings.train_seed_count, settings.mass_factors);
-  s.problem.validation = scenario_set(bases, settings.validation_seed_first, settings.validation_seed_count, settings.mass_factors);
+  s.problem.training =
+      scenario_set(bases, settings.train_seed_first, settings.train_seed_count, settings.mass_factors);
+  s.problem.validation = scenario_set(bases, settings.validation_seed_first, settings.validation_seed_count,
+                                      settings.mass_factors);
   s.problem.objective = settings.objective;
   s.problem.threads = threads;
   SearchOptions& o = s.problem.search;
@@ -86,8 +93,14 @@ std::string result_command(const std::string& command) {
   std::string w, out;
   bool skip_next = false;
   while (in >> w) {
-    if (skip_next) { skip_next = false; continue; }
-    if (w == "--threads" || w == "--out") { skip_next = true; continue; }
+    if (skip_next) {
+      skip_next = false;
+      continue;
+    }
+    if (w == "--threads" || w == "--out") {
+      skip_next = true;
+      continue;
+    }
     if (w.rfind("--threads=", 0) == 0 || w.rfind("--out=", 0) == 0 || w == "--quiet") continue;
     out += (out.empty() ? "" : " ") + w;
   }
@@ -99,15 +112,17 @@ std::string best_toml(const TuneSetup& s, const TuneResult& r, const std::string
   Scenario best = s.experiments.front().scenario;
   apply(s.problem.params, r.best, best);
   std::string t;
-  t += "# quadtune tune: the best parameters found, as an override file (quadtune simulate|verify --params best.toml).\n";
+  t += "# quadtune tune: the best parameters found, as an override file (quadtune simulate|verify --params "
+       "best.toml).\n";
   t += "# command: " + result_command(command) + "\n";
-  t += "# controller: " + std::string(to_string(s.controller)) + "; objective: " + s.problem.objective.describe() + "\n";
+  t += "# controller: " + std::string(to_string(s.controller)) +
+       "; objective: " + s.problem.objective.describe() + "\n";
   t += "# training cost (" + std::to_string(r.train_best.costs.size()) + " scenarios, seeds " +
-       seeds_text(s.settings.train_seed_first, s.settings.train_seed_count) + "): start " + number_text(r.train_start.cost) + ", best " +
-       number_text(r.train_best.cost) + "\n";
+       seeds_text(s.settings.train_seed_first, s.settings.train_seed_count) + "): start " +
+       number_text(r.train_start.cost) + ", best " + number_text(r.train_best.cost) + "\n";
   t += "# validation cost (" + std::to_string(r.validation_best.costs.size()) + " scenarios, seeds " +
-       seeds_text(s.settings.validation_seed_first, s.settings.validation_seed_count) + "): start " + number_text(r.validation_start.cost) +
-       ", best " + number_text(r.validation_best.cost) + "\n";
+       seeds_text(s.settings.validation_seed_first, s.settings.validation_seed_count) + "): start " +
+       number_text(r.validation_start.cost) + ", best " + number_text(r.validation_best.cost) + "\n";
   t += "# evaluations: " + std::to_string(r.search.evaluations) + ", stop: " + r.search.stop_reason + "\n";
   std::vector<const KeySpec*> written;
   for (const auto& p : s.problem.params) {
@@ -122,50 +137,66 @@ std::string convergence_plot_script(const std::vector<TuneParameter>& params) {
   const std::size_t cost_col = 3 + params.size();
   std::string s = png_terminal("convergence.png");
   s += "set datafile separator ','\nset key top right\nset grid\nset logscale y\n";
-  s += "set xlabel 'evaluation'\nset ylabel 'cost (objective, log scale)'\nset title 'quadtune tune: cost and best so far'\n";
-  s += "plot 'history.csv' using 1:" + std::to_string(cost_col) + " skip 1 with points pt 7 ps 0.5 lc rgb '#9e9e9e' title 'cost', \\\n";
-  s += "     'history.csv' using 1:" + std::to_string(cost_col + 1) + " skip 1 with lines lw 2 lc rgb '#1f77b4' title 'best so far'\n";
+  s += "set xlabel 'evaluation'\nset ylabel 'cost (objective, log scale)'\nset title 'quadtune tune: cost "
+       "and best so far'\n";
+  s += "plot 'history.csv' using 1:" + std::to_string(cost_col) +
+       " skip 1 with points pt 7 ps 0.5 lc rgb '#9e9e9e' title 'cost', \\\n";
+  s += "     'history.csv' using 1:" + std::to_string(cost_col + 1) +
+       " skip 1 with lines lw 2 lc rgb '#1f77b4' title 'best so far'\n";
   return s;
 }
 
 std::string tune_report(const TuneSetup& s, const TuneResult& r, const std::string& command, bool interrupted,
                         const std::string& plot_error) {
   std::ostringstream o;
-  o << "# quadtune tune: " << s.experiments.front().name << ", controller " << to_string(s.controller) << "\n\n";
-  if (interrupted) o << "**Interrupted** (SIGINT/SIGTERM) after " << r.search.evaluations << " evaluations: the best so far is reported.\n\n";
+  o << "# quadtune tune: " << s.experiments.front().name << ", controller " << to_string(s.controller)
+    << "\n\n";
+  if (interrupted)
+    o << "**Interrupted** (SIGINT/SIGTERM) after " << r.search.evaluations
+      << " evaluations: the best so far is reported.\n\n";
   o << "Command: `" << command << "`\n\n";
-  o << "Objective: " << s.problem.objective.describe() << ". A diverged flight costs B (2 - t_end/T), above any completed flight (tuning/objective.h).\n\n";
-  o << "Training: " << r.train_best.costs.size() << " scenarios (" << s.experiments.size() << " experiment file(s) x seeds "
-    << seeds_text(s.settings.train_seed_first, s.settings.train_seed_count) << " x mass factors [";
-  for (std::size_t i = 0; i < s.settings.mass_factors.size(); ++i) o << (i ? ", " : "") << s.settings.mass_factors[i];
+  o << "Objective: " << s.problem.objective.describe()
+    << ". A diverged flight costs B (2 - t_end/T), above any completed flight (tuning/objective.h).\n\n";
+  o << "Training: " << r.train_best.costs.size() << " scenarios (" << s.experiments.size()
+    << " experiment file(s) x seeds " << seeds_text(s.settings.train_seed_first, s.settings.train_seed_count)
+    << " x mass factors [";
+  for (std::size_t i = 0; i < s.settings.mass_factors.size(); ++i)
+    o << (i ? ", " : "") << s.settings.mass_factors[i];
   o << "]). Validation: " << r.validation_best.costs.size() << " scenarios (seeds "
     << seeds_text(s.settings.validation_seed_first, s.settings.validation_seed_count) << ", disjoint).\n\n";
   o << "## Cost\n\n| set | start | best | change | diverged (start / best) |\n|---|---|---|---|---|\n";
   auto line = [&](const char* name, const SetScore& a, const SetScore& b) {
-    o << "| " << name << " | " << number_text(a.cost, 6) << " | " << number_text(b.cost, 6) << " | " << number_text(100.0 * (b.cost - a.cost) / a.cost, 3) << " % | "
-      << a.n_diverged + a.n_invalid << " / " << b.n_diverged + b.n_invalid << " |\n";
+    o << "| " << name << " | " << number_text(a.cost, 6) << " | " << number_text(b.cost, 6) << " | "
+      << number_text(100.0 * (b.cost - a.cost) / a.cost, 3) << " % | " << a.n_diverged + a.n_invalid << " / "
+      << b.n_diverged + b.n_invalid << " |\n";
   };
   line("training", r.train_start, r.train_best);
   line("validation", r.validation_start, r.validation_best);
   o << "\n## Parameters\n\n| key | lo | hi | scale | start | best |\n|---|---|---|---|---|---|\n";
   for (std::size_t i = 0; i < s.problem.params.size(); ++i) {
     const auto& p = s.problem.params[i];
-    o << "| `" << p.key.name() << "` | " << number_text(p.lo, 6) << " | " << number_text(p.hi, 6) << " | " << (p.log ? "log" : "linear") << " | " << number_text(r.start[i], 6)
-      << " | " << number_text(r.best[i], 8) << " |\n";
+    o << "| `" << p.key.name() << "` | " << number_text(p.lo, 6) << " | " << number_text(p.hi, 6) << " | "
+      << (p.log ? "log" : "linear") << " | " << number_text(r.start[i], 6) << " | "
+      << number_text(r.best[i], 8) << " |\n";
   }
-  o << "\n## Validation metrics (means over the completed validation flights)\n\n| channel | metric | start | best |\n|---|---|---|---|\n";
+  o << "\n## Validation metrics (means over the completed validation flights)\n\n| channel | metric | start "
+       "| best |\n|---|---|---|---|\n";
   for (int c = 0; c < kNumChannels; ++c)
     for (int m = 0; m < 7; ++m) {
       if (m == 6 && c < kChZ) continue;
       if (m != 0 && m != 6) continue;  // RMSE and IAC per channel; every metric is in runs of verify
-      o << "| " << kChannelNames[c] << " | " << kMetricNames[m] << " | " << number_text(r.validation_start.mean_metrics[c][m], 6) << " | "
+      o << "| " << kChannelNames[c] << " | " << kMetricNames[m] << " | "
+        << number_text(r.validation_start.mean_metrics[c][m], 6) << " | "
         << number_text(r.validation_best.mean_metrics[c][m], 6) << " |\n";
     }
   o << "\n## Search\n\n";
-  o << "Algorithm " << s.settings.algorithm << ", polish " << s.settings.local_algorithm << ", budget " << s.settings.budget
-    << ", seed " << s.settings.seed << ". Evaluations: " << r.search.evaluations << " in " << number_text(r.wall_seconds, 4) << " s ("
+  o << "Algorithm " << s.settings.algorithm << ", polish " << s.settings.local_algorithm << ", budget "
+    << s.settings.budget << ", seed " << s.settings.seed << ". Evaluations: " << r.search.evaluations
+    << " in " << number_text(r.wall_seconds, 4) << " s ("
     << number_text(r.search.evaluations / std::max(r.search.wall_time_s, 1e-9), 4) << " evaluations/s, "
-    << number_text(r.search.evaluations * static_cast<double>(r.train_best.costs.size()) / std::max(r.search.wall_time_s, 1e-9), 4)
+    << number_text(r.search.evaluations * static_cast<double>(r.train_best.costs.size()) /
+                       std::max(r.search.wall_time_s, 1e-9),
+                   4)
     << " flights/s). Stop: " << r.search.stop_reason << ".\n\n";
   for (const auto& line : r.search.stage_reports) o << "- " << line << "\n";
   o << "\n![convergence](convergence.png)\n";
@@ -178,22 +209,37 @@ nlohmann::json tune_manifest(const TuneSetup& s, const TuneResult& r, bool inter
   nlohmann::json params = nlohmann::json::array();
   for (std::size_t i = 0; i < s.problem.params.size(); ++i) {
     const auto& p = s.problem.params[i];
-    params.push_back({{"key", p.key.name()}, {"lo", p.lo}, {"hi", p.hi}, {"log", p.log}, {"start", r.start[i]}, {"best", r.best[i]}});
+    params.push_back({{"key", p.key.name()},
+                      {"lo", p.lo},
+                      {"hi", p.hi},
+                      {"log", p.log},
+                      {"start", r.start[i]},
+                      {"best", r.best[i]}});
   }
   nlohmann::json terms = nlohmann::json::array();
   for (const auto& t : s.problem.objective.terms)
-    terms.push_back({{"channel", kChannelNames[t.channel]}, {"metric", kMetricNames[t.metric]}, {"weight", t.weight}});
+    terms.push_back(
+        {{"channel", kChannelNames[t.channel]}, {"metric", kMetricNames[t.metric]}, {"weight", t.weight}});
   nlohmann::json files = nlohmann::json::array();
-  for (const auto& e : s.experiments) files.push_back({{"file", e.path.string()}, {"config_sha256", e.config_sha256}});
+  for (const auto& e : s.experiments)
+    files.push_back({{"file", e.path.string()}, {"config_sha256", e.config_sha256}});
   m["tune"] = {
       {"spaces", s.settings.spaces},
       {"parameters", params},
-      {"objective", {{"terms", terms}, {"aggregate", std::string(to_string(s.problem.objective.aggregation))},
-                     {"std_weight", s.problem.objective.std_weight}, {"cvar_level", s.problem.objective.cvar_level},
-                     {"divergence_penalty", "B (2 - t_end / T), B = sum of w_i x the metric's bound (tuning/objective.h)"}}},
-      {"training", {{"seed_first", s.settings.train_seed_first}, {"seed_count", s.settings.train_seed_count},
-                    {"mass_factors", s.settings.mass_factors}, {"experiments", files}}},
-      {"validation", {{"seed_first", s.settings.validation_seed_first}, {"seed_count", s.settings.validation_seed_count}}},
+      {"objective",
+       {{"terms", terms},
+        {"aggregate", std::string(to_string(s.problem.objective.aggregation))},
+        {"std_weight", s.problem.objective.std_weight},
+        {"cvar_level", s.problem.objective.cvar_level},
+        {"divergence_penalty",
+         "B (2 - t_end / T), B = sum of w_i x the metric's bound (tuning/objective.h)"}}},
+      {"training",
+       {{"seed_first", s.settings.train_seed_first},
+        {"seed_count", s.settings.train_seed_count},
+        {"mass_factors", s.settings.mass_factors},
+        {"experiments", files}}},
+      {"validation",
+       {{"seed_first", s.settings.validation_seed_first}, {"seed_count", s.settings.validation_seed_count}}},
       {"algorithm", s.settings.algorithm},
       {"local_algorithm", s.settings.local_algorithm},
       {"budget", s.settings.budget},

@@ -24,7 +24,8 @@ struct TuneSetup {
 // Loads the further experiment files of `settings.experiments` with the same `params_files` and
 // `overrides`, resolves the parameters and builds the training and validation sets. Throws
 // ConfigError naming the key, flag or file.
-TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings, const std::vector<std::string>& overrides,
+TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings,
+                          const std::vector<std::string>& overrides,
                           const std::vector<std::filesystem::path>& params_files, int threads);
 
 // history.csv: evaluation,stage,<parameter keys>,cost,best_cost,n_diverged (no wall times).

@@ -65,7 +65,8 @@ std::string serialize_records(std::span<const RunRecord> records) {
 
 std::vector<RunRecord> deserialize_records(const std::string& bytes) {
   if (bytes.size() % kRecordBytes != 0)
-    throw std::runtime_error("run records: " + std::to_string(bytes.size()) + " bytes is not a whole number of records");
+    throw std::runtime_error("run records: " + std::to_string(bytes.size()) +
+                             " bytes is not a whole number of records");
   std::vector<RunRecord> out(bytes.size() / kRecordBytes);
   const char* p = bytes.data();
   for (auto& r : out) {
@@ -79,7 +80,8 @@ std::vector<RunRecord> deserialize_records(const std::string& bytes) {
     r.prior_diverged = take<std::int32_t>(p);
     r.metrics.rows = take<std::int64_t>(p);
     for (auto& ch : r.metrics.channel)
-      for (double* v : {&ch.rmse, &ch.mae, &ch.iae, &ch.ise, &ch.itae, &ch.itse, &ch.iac}) *v = take<double>(p);
+      for (double* v : {&ch.rmse, &ch.mae, &ch.iae, &ch.ise, &ch.itae, &ch.itse, &ch.iac})
+        *v = take<double>(p);
   }
   return out;
 }
@@ -128,14 +130,17 @@ fs::path Checkpoint::dir_for(const fs::path& out) {
   return parent / sibling_name(d.filename().string(), ".resume");
 }
 
-Checkpoint Checkpoint::create(const fs::path& out, const nlohmann::json& fingerprint, const std::string& sha256) {
+Checkpoint Checkpoint::create(const fs::path& out, const nlohmann::json& fingerprint,
+                              const std::string& sha256) {
   Checkpoint c;
   c.dir_ = dir_for(out);
   std::error_code ec;
   fs::remove_all(c.dir_, ec);
   fs::create_directories(c.dir_, ec);
-  if (ec) throw std::runtime_error(c.dir_.string() + ": cannot create the checkpoint folder: " + ec.message());
-  write_text_atomic(c.dir_ / "fingerprint.json", nlohmann::json{{"fingerprint", fingerprint}, {"sha256", sha256}}.dump(2) + "\n");
+  if (ec)
+    throw std::runtime_error(c.dir_.string() + ": cannot create the checkpoint folder: " + ec.message());
+  write_text_atomic(c.dir_ / "fingerprint.json",
+                    nlohmann::json{{"fingerprint", fingerprint}, {"sha256", sha256}}.dump(2) + "\n");
   const fs::path rec = c.dir_ / "records.bin";
   const int fd = ::open(rec.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) throw std::runtime_error(sys_error(rec.string() + ": cannot create"));
@@ -148,8 +153,9 @@ Checkpoint Checkpoint::create(const fs::path& out, const nlohmann::json& fingerp
   return c;
 }
 
-std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::json& fingerprint, const std::string& sha256,
-                                           std::size_t n_controllers, std::vector<RunRecord>* records) {
+std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::json& fingerprint,
+                                           const std::string& sha256, std::size_t n_controllers,
+                                           std::vector<RunRecord>* records) {
   Checkpoint c;
   c.dir_ = dir_for(out);
   const fs::path fp = c.dir_ / "fingerprint.json", rec = c.dir_ / "records.bin";
@@ -158,10 +164,12 @@ std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::
   try {
     saved = nlohmann::json::parse(slurp(fp));
   } catch (const nlohmann::json::exception& e) {
-    throw ConfigError("--resume: " + fp.string() + ": not a verify checkpoint (" + e.what() + "); run without --resume to start afresh");
+    throw ConfigError("--resume: " + fp.string() + ": not a verify checkpoint (" + e.what() +
+                      "); run without --resume to start afresh");
   }
   if (!saved.is_object() || !saved.contains("sha256") || !saved.contains("fingerprint"))
-    throw ConfigError("--resume: " + fp.string() + ": not a verify checkpoint; run without --resume to start afresh");
+    throw ConfigError("--resume: " + fp.string() +
+                      ": not a verify checkpoint; run without --resume to start afresh");
   if (saved["sha256"] != sha256)
     throw ConfigError("--resume: the checkpoint " + c.dir_.string() + " was made by a different campaign: " +
                       fingerprint_difference(saved["fingerprint"], fingerprint) +
@@ -169,7 +177,8 @@ std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::
   const std::string bytes = slurp(rec);
   const std::string header = kCheckpointMagic + sha256 + "\n";
   if (bytes.compare(0, header.size(), header) != 0)
-    throw ConfigError("--resume: " + rec.string() + ": its header does not match fingerprint.json; run without --resume to start afresh");
+    throw ConfigError("--resume: " + rec.string() +
+                      ": its header does not match fingerprint.json; run without --resume to start afresh");
   std::size_t pos = header.size();
   records->clear();
   long next = 0;
@@ -179,7 +188,9 @@ std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::
     const char* p = bytes.data() + pos;
     const auto magic = take<std::uint64_t>(p);
     const auto first = take<std::int64_t>(p), last = take<std::int64_t>(p), n = take<std::int64_t>(p);
-    if (magic != kBlockMagic || first != next || last <= first || n != (last - first) * static_cast<std::int64_t>(n_controllers)) break;
+    if (magic != kBlockMagic || first != next || last <= first ||
+        n != (last - first) * static_cast<std::int64_t>(n_controllers))
+      break;
     const std::size_t payload = static_cast<std::size_t>(n) * kRecordBytes;
     if (bytes.size() - pos - kHead < payload + 8) break;
     const std::string data = bytes.substr(pos + kHead, payload);
@@ -192,7 +203,8 @@ std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::
   }
   // Drop a block cut short by a kill, so that the next append follows the last complete one.
   if (pos != bytes.size()) {
-    if (::truncate(rec.c_str(), static_cast<off_t>(pos)) != 0) throw std::runtime_error(sys_error(rec.string() + ": cannot truncate"));
+    if (::truncate(rec.c_str(), static_cast<off_t>(pos)) != 0)
+      throw std::runtime_error(sys_error(rec.string() + ": cannot truncate"));
   }
   return c;
 }
@@ -246,8 +258,14 @@ class BatchLoop {
  public:
   enum : std::int64_t { kEnd = 0, kFly = 1, kAbort = 2 };
 
-  BatchLoop(const VerifySetup& s, std::vector<RunRecord> initial, Checkpoint* checkpoint, CampaignComm& comm, const CampaignHooks& hooks)
-      : s_(s), c_(s.settings), checkpoint_(checkpoint), comm_(comm), hooks_(hooks), nc_(static_cast<long>(c_.controllers.size())),
+  BatchLoop(const VerifySetup& s, std::vector<RunRecord> initial, Checkpoint* checkpoint, CampaignComm& comm,
+            const CampaignHooks& hooks)
+      : s_(s),
+        c_(s.settings),
+        checkpoint_(checkpoint),
+        comm_(comm),
+        hooks_(hooks),
+        nc_(static_cast<long>(c_.controllers.size())),
         root_(comm.rank() == 0) {
     if (root_) {
       o_.records = std::move(initial);
@@ -288,8 +306,10 @@ class BatchLoop {
   // signal, an earlier error).
   void decide(std::int64_t& cmd, std::int64_t& first, std::int64_t& last) {
     try {
-      if (failure_) cmd = kAbort;
-      else if (hooks_.stop && hooks_.stop->load()) o_.interrupted = true;
+      if (failure_)
+        cmd = kAbort;
+      else if (hooks_.stop && hooks_.stop->load())
+        o_.interrupted = true;
       else if (done_ < c_.runs) {
         cmd = kFly, first = done_, last = std::min(done_ + c_.batch, c_.runs);
       } else if (c_.until_halfwidth > 0.0) {
@@ -310,15 +330,22 @@ class BatchLoop {
     // the criterion fails whatever the BCa intervals say, and they cost a bootstrap each.
     CampaignSettings t_only = c_;
     t_only.ci = CiMethod::kT;
-    o_.last_check = check_halfwidth(c_, summarize(c_.ci == CiMethod::kBoth ? t_only : c_, o_.records, done_, hooks_.threads), c_.until_halfwidth);
-    if (c_.ci == CiMethod::kBoth && o_.last_check->met) o_.last_check = check_halfwidth(c_, summarize(c_, o_.records, done_, hooks_.threads), c_.until_halfwidth);
+    o_.last_check = check_halfwidth(
+        c_, summarize(c_.ci == CiMethod::kBoth ? t_only : c_, o_.records, done_, hooks_.threads),
+        c_.until_halfwidth);
+    if (c_.ci == CiMethod::kBoth && o_.last_check->met)
+      o_.last_check =
+          check_halfwidth(c_, summarize(c_, o_.records, done_, hooks_.threads), c_.until_halfwidth);
     if (o_.last_check->met)
-      o_.stop_reason = "every interval's half-width < " + g(c_.until_halfwidth) + " |mean| after " + std::to_string(done_) + " runs (" +
-                       std::to_string(o_.last_check->cells) + " intervals; widest relative half-width " +
-                       g(o_.last_check->worst_ratio) + ", " + o_.last_check->worst + ")";
+      o_.stop_reason = "every interval's half-width < " + g(c_.until_halfwidth) + " |mean| after " +
+                       std::to_string(done_) + " runs (" + std::to_string(o_.last_check->cells) +
+                       " intervals; widest relative half-width " + g(o_.last_check->worst_ratio) + ", " +
+                       o_.last_check->worst + ")";
     else if (done_ >= c_.max_runs)
-      o_.stop_reason = "--max-runs " + std::to_string(c_.max_runs) + " reached before every half-width was < " + g(c_.until_halfwidth) +
-                       " |mean| (widest relative half-width " + g(o_.last_check->worst_ratio) + ", " + o_.last_check->worst + ")";
+      o_.stop_reason = "--max-runs " + std::to_string(c_.max_runs) +
+                       " reached before every half-width was < " + g(c_.until_halfwidth) +
+                       " |mean| (widest relative half-width " + g(o_.last_check->worst_ratio) + ", " +
+                       o_.last_check->worst + ")";
     else
       cmd = kFly, first = done_, last = std::min(done_ + c_.batch, c_.max_runs);
   }
@@ -356,12 +383,15 @@ class BatchLoop {
   void accept(std::vector<RunRecord> batch, std::int64_t first, std::int64_t last) {
     const long len = last - first;
     try {
-      if (static_cast<long>(batch.size()) != len * nc_) throw std::runtime_error("campaign: a batch came back incomplete");
+      if (static_cast<long>(batch.size()) != len * nc_)
+        throw std::runtime_error("campaign: a batch came back incomplete");
       if (checkpoint_) {
         // The batch is written and flushed while the next one flies; one write at a time, in
         // batch order. A kill loses at most the batches not yet flushed: --resume flies them again.
         wait_pending();
-        pending_ = std::async(std::launch::async, [checkpoint = checkpoint_, b = batch, first, last] { checkpoint->append(b, first, last); });
+        pending_ = std::async(std::launch::async, [checkpoint = checkpoint_, b = batch, first, last] {
+          checkpoint->append(b, first, last);
+        });
       }
       o_.records.insert(o_.records.end(), batch.begin(), batch.end());
       done_ = last;
@@ -386,8 +416,8 @@ class BatchLoop {
 
 }  // namespace
 
-CampaignOutcome run_campaign(const VerifySetup& s, std::vector<RunRecord> initial, Checkpoint* checkpoint, CampaignComm& comm,
-                             const CampaignHooks& hooks) {
+CampaignOutcome run_campaign(const VerifySetup& s, std::vector<RunRecord> initial, Checkpoint* checkpoint,
+                             CampaignComm& comm, const CampaignHooks& hooks) {
   const auto t0 = std::chrono::steady_clock::now();
   CampaignOutcome o = BatchLoop(s, std::move(initial), checkpoint, comm, hooks).run();
   o.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

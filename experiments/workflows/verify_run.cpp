@@ -5,9 +5,9 @@
 #include <cstdio>
 #include <set>
 
-#include "experiments/workflows/settings.h"
 #include "experiments/io/output.h"
 #include "experiments/version.h"
+#include "experiments/workflows/settings.h"
 #include "experiments/workflows/verify_internal.h"
 
 namespace quadtune {
@@ -20,12 +20,16 @@ std::string g(double v, int precision) { return number_text(v, precision); }
 std::string pct(double v) {
   if (std::isnan(v)) return "nan";
   char buf[48];
-  if (v != 0.0 && std::abs(v) < 0.1) std::snprintf(buf, sizeof buf, "%.2g", v);
-  else std::snprintf(buf, sizeof buf, "%.2f", v);
+  if (v != 0.0 && std::abs(v) < 0.1)
+    std::snprintf(buf, sizeof buf, "%.2g", v);
+  else
+    std::snprintf(buf, sizeof buf, "%.2f", v);
   return buf;
 }
 
-std::string ctrl_name(const VerifySetup& s, int j) { return std::string(to_string(s.settings.controllers[static_cast<std::size_t>(j)])); }
+std::string ctrl_name(const VerifySetup& s, int j) {
+  return std::string(to_string(s.settings.controllers[static_cast<std::size_t>(j)]));
+}
 
 std::string join(const std::vector<std::string>& v, const std::string& sep) {
   std::string o;
@@ -58,9 +62,7 @@ std::vector<std::string> split_commas(const std::string& s) {
   return out;
 }
 
-
 }  // namespace
-
 
 // ---------------------------------------------------------------------------------------------
 // Setup
@@ -73,7 +75,9 @@ void apply_controllers(const std::vector<std::string>& lists, CampaignSettings& 
   for (const auto& list : lists)
     for (const auto& name : split_commas(list)) {
       const auto k = controller_kind_from_string(name);
-      if (!k) throw ConfigError("--controllers: found \"" + name + "\", expected a comma-separated list of " + controller_names_text());
+      if (!k)
+        throw ConfigError("--controllers: found \"" + name + "\", expected a comma-separated list of " +
+                          controller_names_text());
       if (std::find(c.controllers.begin(), c.controllers.end(), *k) != c.controllers.end())
         throw ConfigError("--controllers: \"" + name + "\" given twice; each controller flies once");
       c.controllers.push_back(*k);
@@ -83,7 +87,9 @@ void apply_controllers(const std::vector<std::string>& lists, CampaignSettings& 
 // The flags over the [verify] section's values, each checked.
 void apply_flags(const VerifyRequest& r, CampaignSettings& c) {
   if (r.controllers) apply_controllers(*r.controllers, c);
-  auto in = [](long lo, long hi) { return "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]"; };
+  auto in = [](long lo, long hi) {
+    return "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+  };
   if (r.runs) {
     if (*r.runs < kMinRuns || *r.runs > kMaxRuns)
       throw ConfigError("--runs: found " + std::to_string(*r.runs) + ", expected " + in(kMinRuns, kMaxRuns));
@@ -91,36 +97,45 @@ void apply_flags(const VerifyRequest& r, CampaignSettings& c) {
   }
   if (r.batch) {
     if (*r.batch < kMinBatch || *r.batch > kMaxBatch)
-      throw ConfigError("--batch: found " + std::to_string(*r.batch) + ", expected " + in(kMinBatch, kMaxBatch));
+      throw ConfigError("--batch: found " + std::to_string(*r.batch) + ", expected " +
+                        in(kMinBatch, kMaxBatch));
     c.batch = *r.batch;
   }
   if (r.seed) {
-    if (*r.seed < 0) throw ConfigError("--seed: found " + std::to_string(*r.seed) + ", expected an integer >= 0");
+    if (*r.seed < 0)
+      throw ConfigError("--seed: found " + std::to_string(*r.seed) + ", expected an integer >= 0");
     c.seed = static_cast<std::uint64_t>(*r.seed);
   }
   if (r.ci) {
-    if (*r.ci == "t") c.ci = CiMethod::kT;
-    else if (*r.ci == "bca") c.ci = CiMethod::kBca;
-    else if (*r.ci == "both") c.ci = CiMethod::kBoth;
-    else throw ConfigError("--ci: found \"" + *r.ci + "\", expected t, bca or both");
+    if (*r.ci == "t")
+      c.ci = CiMethod::kT;
+    else if (*r.ci == "bca")
+      c.ci = CiMethod::kBca;
+    else if (*r.ci == "both")
+      c.ci = CiMethod::kBoth;
+    else
+      throw ConfigError("--ci: found \"" + *r.ci + "\", expected t, bca or both");
   }
   if (r.confidence) {
     if (!(*r.confidence > 0.0 && *r.confidence < 1.0))
-      throw ConfigError("--confidence: found " + number_text(*r.confidence) + ", expected a number in (0, 1), e.g. 0.95");
+      throw ConfigError("--confidence: found " + number_text(*r.confidence) +
+                        ", expected a number in (0, 1), e.g. 0.95");
     c.confidence = *r.confidence;
   }
   if (r.until_halfwidth) {
     if (!(std::isfinite(*r.until_halfwidth) && *r.until_halfwidth > 0.0))
-      throw ConfigError("--until-halfwidth: found " + number_text(*r.until_halfwidth) + ", expected a number > 0 (a fraction of |mean|, e.g. 0.05)");
+      throw ConfigError("--until-halfwidth: found " + number_text(*r.until_halfwidth) +
+                        ", expected a number > 0 (a fraction of |mean|, e.g. 0.05)");
     if (!r.max_runs)
       throw ConfigError("--until-halfwidth: found " + number_text(*r.until_halfwidth) +
-                        " without --max-runs; allowed: --until-halfwidth X --max-runs N (N >= --runs), which bounds the campaign");
+                        " without --max-runs; allowed: --until-halfwidth X --max-runs N (N >= --runs), which "
+                        "bounds the campaign");
     c.until_halfwidth = *r.until_halfwidth;
   }
   if (r.prior_flights) {
     if (*r.prior_flights < 0 || *r.prior_flights > kMaxPriorFlights)
-      throw ConfigError("--prior-flights: found " + std::to_string(*r.prior_flights) + ", expected an integer in [0, " +
-                        std::to_string(kMaxPriorFlights) + "]");
+      throw ConfigError("--prior-flights: found " + std::to_string(*r.prior_flights) +
+                        ", expected an integer in [0, " + std::to_string(kMaxPriorFlights) + "]");
     c.prior.count = *r.prior_flights;
   }
   if (r.prior_learning) {
@@ -130,11 +145,14 @@ void apply_flags(const VerifyRequest& r, CampaignSettings& c) {
   }
   if (r.max_runs) {
     if (!r.until_halfwidth)
-      throw ConfigError("--max-runs: found " + std::to_string(*r.max_runs) + " without --until-halfwidth; allowed only with --until-halfwidth X");
+      throw ConfigError("--max-runs: found " + std::to_string(*r.max_runs) +
+                        " without --until-halfwidth; allowed only with --until-halfwidth X");
     if (*r.max_runs > kMaxRuns)
-      throw ConfigError("--max-runs: found " + std::to_string(*r.max_runs) + ", expected " + in(kMinRuns, kMaxRuns));
+      throw ConfigError("--max-runs: found " + std::to_string(*r.max_runs) + ", expected " +
+                        in(kMinRuns, kMaxRuns));
     if (*r.max_runs < c.runs)
-      throw ConfigError("--max-runs: found " + std::to_string(*r.max_runs) + ", expected an integer >= the runs (" + std::to_string(c.runs) + ")");
+      throw ConfigError("--max-runs: found " + std::to_string(*r.max_runs) +
+                        ", expected an integer >= the runs (" + std::to_string(c.runs) + ")");
     c.max_runs = *r.max_runs;
   }
 }
@@ -144,11 +162,13 @@ void read_params_for(const VerifyRequest& r, const std::vector<std::string>& nam
   for (const auto& pf : r.params_for) {
     const auto eq = pf.find('=');
     if (eq == std::string::npos || eq == 0 || eq + 1 == pf.size())
-      throw ConfigError("--params-for: found \"" + pf + "\", expected CONTROLLER=FILE, e.g. fel=results/tune/conical-fel-seed1/best.toml");
+      throw ConfigError("--params-for: found \"" + pf +
+                        "\", expected CONTROLLER=FILE, e.g. fel=results/tune/conical-fel-seed1/best.toml");
     const std::string name = pf.substr(0, eq);
     const auto it = std::find(names.begin(), names.end(), name);
     if (it == names.end())
-      throw ConfigError("--params-for: found controller \"" + name + "\" (" + pf + "), which is not in --controllers; allowed: " + join(names, ", "));
+      throw ConfigError("--params-for: found controller \"" + name + "\" (" + pf +
+                        "), which is not in --controllers; allowed: " + join(names, ", "));
     const std::size_t j = static_cast<std::size_t>(it - names.begin());
     if (!s.params_for[j].empty()) throw ConfigError("--params-for: controller \"" + name + "\" given twice");
     s.params_for[j] = pf.substr(eq + 1);
@@ -160,12 +180,14 @@ void read_save_timeseries(const VerifyRequest& r, VerifySetup& s) {
   const CampaignSettings& c = s.settings;
   for (long i : r.save_timeseries) {
     if (i < 0 || i >= c.runs)
-      throw ConfigError("--save-timeseries: found " + std::to_string(i) + ", expected run indices in [0, " + std::to_string(c.runs - 1) +
-                        "] (the campaign flies runs 0.." + std::to_string(c.runs - 1) + ")");
+      throw ConfigError("--save-timeseries: found " + std::to_string(i) + ", expected run indices in [0, " +
+                        std::to_string(c.runs - 1) + "] (the campaign flies runs 0.." +
+                        std::to_string(c.runs - 1) + ")");
   }
   s.save_timeseries = r.save_timeseries;
   std::sort(s.save_timeseries.begin(), s.save_timeseries.end());
-  s.save_timeseries.erase(std::unique(s.save_timeseries.begin(), s.save_timeseries.end()), s.save_timeseries.end());
+  s.save_timeseries.erase(std::unique(s.save_timeseries.begin(), s.save_timeseries.end()),
+                          s.save_timeseries.end());
 }
 
 // One base per controller: --set and experiment.controller, --params then its --params-for file.
@@ -182,7 +204,8 @@ void load_bases(const VerifyRequest& r, const std::vector<std::string>& names, V
     // Every run's scenario is valid when run 0's is: the draws only set the seed, a mass factor
     // > 0 and a weight-change time, which IsValid accepts at any finite value.
     const Scenario probe = run_scenario(c, s.bases.back(), draw_run(c, s.bases.back(), 0));
-    if (!probe.IsValid(&err)) throw ConfigError(r.experiment.string() + " (controller " + names[j] + "): " + err);
+    if (!probe.IsValid(&err))
+      throw ConfigError(r.experiment.string() + " (controller " + names[j] + "): " + err);
   }
 }
 
@@ -206,7 +229,8 @@ VerifySetup make_verify_setup(const VerifyRequest& r) {
   read_save_timeseries(r, s);
   load_bases(r, names, s);
 
-  s.out = r.out.empty() ? fs::path("results") / "verify" / (first.name + "-seed" + std::to_string(c.seed)) : r.out;
+  s.out = r.out.empty() ? fs::path("results") / "verify" / (first.name + "-seed" + std::to_string(c.seed))
+                        : r.out;
   s.fingerprint = fingerprint_of(s);
   s.fingerprint_sha256 = sha256_hex(s.fingerprint.dump());
   return s;
@@ -217,23 +241,28 @@ nlohmann::json fingerprint_of(const VerifySetup& s) {
   nlohmann::json j;
   j["tool"] = {{"version", kVersion}, {"git_commit", kGitCommit}};
   nlohmann::json ex = nlohmann::json::object();
-  for (std::size_t i = 0; i < s.experiments.size(); ++i) ex[ctrl_name(s, static_cast<int>(i))] = s.experiments[i].config_sha256;
+  for (std::size_t i = 0; i < s.experiments.size(); ++i)
+    ex[ctrl_name(s, static_cast<int>(i))] = s.experiments[i].config_sha256;
   j["experiment"] = ex;
   std::vector<std::string> names;
   for (auto k : c.controllers) names.emplace_back(to_string(k));
   nlohmann::json mass = {{"kind", c.mass.kind == MassDistribution::Kind::kList      ? "list"
                                   : c.mass.kind == MassDistribution::Kind::kUniform ? "uniform"
                                                                                     : "normal"}};
-  if (c.mass.kind == MassDistribution::Kind::kList) mass["list"] = c.mass.list;
-  else mass.update({{"lo", c.mass.lo}, {"hi", c.mass.hi}});
-  if (c.mass.kind == MassDistribution::Kind::kNormal) mass.update({{"mean", c.mass.mean}, {"std", c.mass.std}});
+  if (c.mass.kind == MassDistribution::Kind::kList)
+    mass["list"] = c.mass.list;
+  else
+    mass.update({{"lo", c.mass.lo}, {"hi", c.mass.hi}});
+  if (c.mass.kind == MassDistribution::Kind::kNormal)
+    mass.update({{"mean", c.mass.mean}, {"std", c.mass.std}});
   j["campaign"] = {
       {"controllers", names},
       {"runs", c.runs},
       {"seed", c.seed},
       {"mass", mass},
-      {"weight_change_time", c.weight_change_time.uniform ? nlohmann::json{c.weight_change_time.lo, c.weight_change_time.hi}
-                                                          : nlohmann::json("experiment")},
+      {"weight_change_time", c.weight_change_time.uniform
+                                 ? nlohmann::json{c.weight_change_time.lo, c.weight_change_time.hi}
+                                 : nlohmann::json("experiment")},
       {"noise", c.noise},
       {"noise_scale", c.noise_scale},
       {"disturbances", c.disturbances},
@@ -245,7 +274,8 @@ nlohmann::json fingerprint_of(const VerifySetup& s) {
       {"max_runs", c.max_runs},
   };
   // Only when set, so that a campaign without prior flights keeps its fingerprint.
-  if (c.prior.count > 0 || c.prior.learning != PriorLearning::kOn) j["campaign"]["prior"] = {{"flights", c.prior.count}, {"learning", to_string(c.prior.learning)}};
+  if (c.prior.count > 0 || c.prior.learning != PriorLearning::kOn)
+    j["campaign"]["prior"] = {{"flights", c.prior.count}, {"learning", to_string(c.prior.learning)}};
   return j;
 }
 
@@ -260,9 +290,11 @@ std::string fingerprint_difference(const nlohmann::json& then, const nlohmann::j
     if (ina && inb && a[k] == b[k]) continue;
     std::string name = k.substr(1);
     std::replace(name.begin(), name.end(), '/', '.');
-    std::string what = name + ": " + (ina ? a[k].dump() : std::string("(absent)")) + " then, " + (inb ? b[k].dump() : std::string("(absent)")) + " now";
+    std::string what = name + ": " + (ina ? a[k].dump() : std::string("(absent)")) + " then, " +
+                       (inb ? b[k].dump() : std::string("(absent)")) + " now";
     if (name.rfind("experiment.", 0) == 0)
-      what += " (the resolved configuration of " + name.substr(11) + ": the experiment file, --params, --params-for or --set changed)";
+      what += " (the resolved configuration of " + name.substr(11) +
+              ": the experiment file, --params, --params-for or --set changed)";
     diffs.push_back(what);
   }
   if (diffs.size() > 6) {

@@ -53,25 +53,25 @@ struct VerifyRequest {
   std::optional<std::vector<std::string>> controllers;  // --controllers a,b,c
   std::optional<long> runs, batch, max_runs;
   std::optional<std::int64_t> seed;
-  std::optional<std::string> ci;                         // t | bca | both
+  std::optional<std::string> ci;  // t | bca | both
   std::optional<double> confidence, until_halfwidth;
-  std::optional<long> prior_flights;                     // --prior-flights K (verification/prior_flights.h)
-  std::optional<std::string> prior_learning;             // --prior-learning on | frozen
-  std::vector<long> save_timeseries;                     // run indices
-  std::vector<std::string> set;                          // --set k=v (every controller)
-  std::vector<std::filesystem::path> params;             // --params FILE (every controller)
-  std::vector<std::string> params_for;                   // --params-for CONTROLLER=FILE
-  std::filesystem::path out;                             // empty: results/verify/<name>-seed<N>
+  std::optional<long> prior_flights;          // --prior-flights K (verification/prior_flights.h)
+  std::optional<std::string> prior_learning;  // --prior-learning on | frozen
+  std::vector<long> save_timeseries;          // run indices
+  std::vector<std::string> set;               // --set k=v (every controller)
+  std::vector<std::filesystem::path> params;  // --params FILE (every controller)
+  std::vector<std::string> params_for;        // --params-for CONTROLLER=FILE
+  std::filesystem::path out;                  // empty: results/verify/<name>-seed<N>
 };
 
 struct VerifySetup {
   CampaignSettings settings;
-  std::vector<Experiment> experiments;  // one per controller, in settings.controllers order
-  std::vector<Scenario> bases;          // experiments[j].scenario
+  std::vector<Experiment> experiments;            // one per controller, in settings.controllers order
+  std::vector<Scenario> bases;                    // experiments[j].scenario
   std::vector<std::filesystem::path> params_for;  // per controller; empty: none
-  std::vector<long> save_timeseries;    // sorted, unique, each in [0, settings.runs)
+  std::vector<long> save_timeseries;              // sorted, unique, each in [0, settings.runs)
   std::filesystem::path out;
-  nlohmann::json fingerprint;           // fingerprint_of(*this)
+  nlohmann::json fingerprint;  // fingerprint_of(*this)
   std::string fingerprint_sha256;
   long max_runs() const { return settings.until_halfwidth > 0.0 ? settings.max_runs : settings.runs; }
 };
@@ -101,12 +101,14 @@ class Checkpoint {
  public:
   static std::filesystem::path dir_for(const std::filesystem::path& out);
   // Starts afresh: removes an earlier state, writes fingerprint.json and the header of records.bin.
-  static Checkpoint create(const std::filesystem::path& out, const nlohmann::json& fingerprint, const std::string& sha256);
+  static Checkpoint create(const std::filesystem::path& out, const nlohmann::json& fingerprint,
+                           const std::string& sha256);
   // Opens an existing state and reads its complete batches into `records` (in run order); an
   // incomplete trailing block is dropped. nullopt when there is none. Throws ConfigError when its
   // fingerprint differs from `fingerprint`, naming the parts that differ.
-  static std::optional<Checkpoint> open(const std::filesystem::path& out, const nlohmann::json& fingerprint, const std::string& sha256,
-                                        std::size_t n_controllers, std::vector<RunRecord>* records);
+  static std::optional<Checkpoint> open(const std::filesystem::path& out, const nlohmann::json& fingerprint,
+                                        const std::string& sha256, std::size_t n_controllers,
+                                        std::vector<RunRecord>* records);
   // Appends the batch [first, last) (write, fsync).
   void append(std::span<const RunRecord> records, long first, long last);
   void remove();
@@ -133,31 +135,33 @@ class CampaignComm {
 int broadcast_int(CampaignComm& comm, int value);  // rank 0's value on every rank
 
 struct CampaignHooks {
-  int threads = 0;                              // per rank; 0: all cores
-  const std::atomic<bool>* stop = nullptr;      // polled between batches (rank 0)
+  int threads = 0;                                      // per rank; 0: all cores
+  const std::atomic<bool>* stop = nullptr;              // polled between batches (rank 0)
   std::function<void(long done, long total)> progress;  // after each batch (rank 0)
 };
 
 struct CampaignOutcome {
-  long runs = 0;           // complete runs (every controller)
-  long resumed_runs = 0;   // of which read from the checkpoint
+  long runs = 0;          // complete runs (every controller)
+  long resumed_runs = 0;  // of which read from the checkpoint
   bool interrupted = false;
   std::string stop_reason;
   std::optional<HalfwidthCheck> last_check;  // --until-halfwidth: the last test
   std::vector<RunRecord> records;            // rank 0: records[run * n_controllers + j]
   double wall_seconds = 0.0;                 // the batch loop (flights, gathers, checkpoints)
-  double checkpoint_seconds = 0.0;           // of which waiting for checkpoint writes (rank 0; they overlap the flights)
+  double checkpoint_seconds =
+      0.0;  // of which waiting for checkpoint writes (rank 0; they overlap the flights)
 };
 
 // The batch loop. `initial` holds the records read from a checkpoint (rank 0; a whole number of
 // runs); `checkpoint` is appended after each batch (rank 0; null on the others). All ranks call it.
-CampaignOutcome run_campaign(const VerifySetup& s, std::vector<RunRecord> initial, Checkpoint* checkpoint, CampaignComm& comm,
-                             const CampaignHooks& hooks);
+CampaignOutcome run_campaign(const VerifySetup& s, std::vector<RunRecord> initial, Checkpoint* checkpoint,
+                             CampaignComm& comm, const CampaignHooks& hooks);
 
 // runs.csv: run,controller,seed,mass_factor,status,channel,metric,value (outputs.md), then the
 // extension columns weight_change_time,t_end,prior_flights,prior_learning,prior_diverged;
 // streamed to `path` (atomic).
-void write_runs_csv(const std::filesystem::path& path, const VerifySetup& s, std::span<const RunRecord> records, long runs);
+void write_runs_csv(const std::filesystem::path& path, const VerifySetup& s,
+                    std::span<const RunRecord> records, long runs);
 // summary.csv: controller,channel,metric,n,mean,std,ci_low,ci_high,ci_method,confidence.
 std::string summary_csv(const VerifySetup& s, std::span<const SummaryRow> rows);
 // comparison.csv: baseline,candidate,channel,metric,n_pairs,improvement_pct,ci_low,ci_high,p_value.
@@ -166,7 +170,8 @@ std::string comparison_csv(const VerifySetup& s, std::span<const ComparisonRow> 
 // Re-flies run `run` of controller j through simulate() with a TimeseriesCsvSink into
 // folder.path("runs/<run>-<controller>/timeseries.csv") (its scenario is exactly the campaign's:
 // the metrics must come out bit-equal to the record, else std::runtime_error).
-void write_timeseries(OutputFolder& folder, const VerifySetup& s, std::span<const RunRecord> records, int threads);
+void write_timeseries(OutputFolder& folder, const VerifySetup& s, std::span<const RunRecord> records,
+                      int threads);
 
 // Draws metrics.png and improvements.png (one gnuplot process) in `dir`, the staging folder; its
 // data files are written there and removed again. Touches nothing else, so it may run beside the
@@ -176,13 +181,16 @@ struct FiguresResult {
   std::string error;
   std::vector<std::string> files;
 };
-FiguresResult draw_verify_figures(const std::filesystem::path& dir, const VerifySetup& s, std::span<const RunRecord> records, long runs,
+FiguresResult draw_verify_figures(const std::filesystem::path& dir, const VerifySetup& s,
+                                  std::span<const RunRecord> records, long runs,
                                   std::span<const ComparisonRow> comparisons);
 
 std::string verify_report(const VerifySetup& s, const CampaignOutcome& o, std::span<const SummaryRow> summary,
-                          std::span<const ComparisonRow> comparisons, const std::string& command, const std::string& plot_error);
+                          std::span<const ComparisonRow> comparisons, const std::string& command,
+                          const std::string& plot_error);
 
 // The manifest's verify part: settings, fingerprint, runs, stopping, failures, bootstrap seeding.
-nlohmann::json verify_manifest(const VerifySetup& s, const CampaignOutcome& o, std::span<const SummaryRow> summary);
+nlohmann::json verify_manifest(const VerifySetup& s, const CampaignOutcome& o,
+                               std::span<const SummaryRow> summary);
 
 }  // namespace quadtune

@@ -28,14 +28,19 @@ CmdResult run(const std::string& args, const fs::path& dir) {
 using IdentifyCli = TempDirTest;
 
 TEST_F(IdentifyCli, FitsADifferentDroneAndWritesAnOverrideFile) {
-  const std::string drone = " --set plant.mass=0.5 --set plant.Ix=2.5e-3 --set weight_change.enabled=false --set disturbances.enabled=false"
-                            " --set experiment.duration=20";
+  const std::string drone =
+      " --set plant.mass=0.5 --set plant.Ix=2.5e-3 --set weight_change.enabled=false --set "
+      "disturbances.enabled=false"
+      " --set experiment.duration=20";
   ASSERT_EQ(run("simulate " + kConical + drone + " --quiet --out " + (dir_ / "log").string(), dir_).rc, 0);
   const fs::path out = dir_ / "fit";
-  const CmdResult r = run("identify " + (dir_ / "log" / "timeseries.csv").string() + " --experiment " + kConical +
-                              " --set experiment.duration=20 --threads 2 --quiet --out " + out.string(), dir_);
+  const CmdResult r =
+      run("identify " + (dir_ / "log" / "timeseries.csv").string() + " --experiment " + kConical +
+              " --set experiment.duration=20 --threads 2 --quiet --out " + out.string(),
+          dir_);
   ASSERT_EQ(r.rc, 0) << r.err;
-  for (const char* f : {"identified.toml", "report.md", "residuals.png", "manifest.json"}) EXPECT_TRUE(fs::exists(out / f)) << f;
+  for (const char* f : {"identified.toml", "report.md", "residuals.png", "manifest.json"})
+    EXPECT_TRUE(fs::exists(out / f)) << f;
   const auto m = nlohmann::json::parse(slurp(out / "manifest.json"));
   for (const auto& e : m["identify"]["estimates"]) {
     if (e["name"] == "plant.mass") {
@@ -50,7 +55,11 @@ TEST_F(IdentifyCli, FitsADifferentDroneAndWritesAnOverrideFile) {
 }
 
 TEST_F(IdentifyCli, BadInputExitsTwoAndWritesNothing) {
-  ASSERT_EQ(run("simulate " + kConical + " --set experiment.duration=2 --quiet --out " + (dir_ / "log").string(), dir_).rc, 0);
+  ASSERT_EQ(
+      run("simulate " + kConical + " --set experiment.duration=2 --quiet --out " + (dir_ / "log").string(),
+          dir_)
+          .rc,
+      0);
   const std::string log = (dir_ / "log" / "timeseries.csv").string();
   const fs::path out = dir_ / "out";
   struct Case {

@@ -39,12 +39,12 @@ using quadtune::test_support::kConical;
 
 // Every timeseries.csv column of docs/outputs.md.
 const std::vector<std::string> kTimeseriesColumns = {
-    "t",        "x",        "y",          "z",        "vx",        "vy",        "vz",        "phi",       "theta",
-    "psi",      "p",        "q",          "r",        "x_ref",     "y_ref",     "z_ref",     "vx_ref",    "vy_ref",
-    "vz_ref",   "ax_ref",   "ay_ref",     "az_ref",   "psi_ref",   "phi_ref",   "theta_ref", "x_meas",    "y_meas",
-    "z_meas",   "phi_meas", "theta_meas", "psi_meas", "T",         "tau_phi",   "tau_theta", "tau_psi",   "u_pid_phi",
-    "u_pid_theta", "u_pid_psi", "u_nn_phi", "u_nn_theta", "u_nn_psi", "mass",   "d_z",       "d_phi",     "d_theta",
-    "d_psi"};
+    "t",         "x",         "y",       "z",         "vx",          "vy",         "vz",       "phi",
+    "theta",     "psi",       "p",       "q",         "r",           "x_ref",      "y_ref",    "z_ref",
+    "vx_ref",    "vy_ref",    "vz_ref",  "ax_ref",    "ay_ref",      "az_ref",     "psi_ref",  "phi_ref",
+    "theta_ref", "x_meas",    "y_meas",  "z_meas",    "phi_meas",    "theta_meas", "psi_meas", "T",
+    "tau_phi",   "tau_theta", "tau_psi", "u_pid_phi", "u_pid_theta", "u_pid_psi",  "u_nn_phi", "u_nn_theta",
+    "u_nn_psi",  "mass",      "d_z",     "d_phi",     "d_theta",     "d_psi"};
 
 using Result = CommandResult;
 
@@ -76,7 +76,9 @@ struct Table {
   std::vector<std::string> header;
   std::map<std::string, std::size_t> col;
   std::vector<std::vector<std::string>> rows;
-  double num(std::size_t row, const std::string& name) const { return std::stod(rows.at(row).at(col.at(name))); }
+  double num(std::size_t row, const std::string& name) const {
+    return std::stod(rows.at(row).at(col.at(name)));
+  }
 };
 Table read_table(const fs::path& p) {
   Table t;
@@ -92,17 +94,20 @@ TEST_F(Cli, SimulateConicalWritesTheContractFiles) {
   const fs::path out = dir_ / "out";
   const Result r = run({"simulate", kConical, "--controller", "pid", "--no-noise", "--out", out.string()});
   ASSERT_EQ(r.rc, 0) << r.err;
-  for (const char* f : {"timeseries.csv", "metrics.csv", "manifest.json"}) EXPECT_TRUE(fs::exists(out / f)) << f;
+  for (const char* f : {"timeseries.csv", "metrics.csv", "manifest.json"})
+    EXPECT_TRUE(fs::exists(out / f)) << f;
   // Atomic writes leave no temporaries behind.
   for (const auto& e : fs::directory_iterator(out))
     EXPECT_NE(e.path().filename().string().front(), '.') << "left over: " << e.path();
 
   // timeseries.csv: every column of outputs.md, once; 6000 rows (60 s at 0.01 s), t_k = k h.
   const Table ts = read_table(out / "timeseries.csv");
-  for (const auto& c : kTimeseriesColumns) EXPECT_EQ(std::count(ts.header.begin(), ts.header.end(), c), 1) << c;
+  for (const auto& c : kTimeseriesColumns)
+    EXPECT_EQ(std::count(ts.header.begin(), ts.header.end(), c), 1) << c;
   ASSERT_EQ(ts.rows.size(), 6000u);
   for (const auto& row : ts.rows) ASSERT_EQ(row.size(), ts.header.size());
-  for (std::size_t k = 0; k < ts.rows.size(); k += 97) EXPECT_NEAR(ts.num(k, "t"), 0.01 * static_cast<double>(k), 1e-12);
+  for (std::size_t k = 0; k < ts.rows.size(); k += 97)
+    EXPECT_NEAR(ts.num(k, "t"), 0.01 * static_cast<double>(k), 1e-12);
   // --no-noise: the measurement is the true state, digit for digit.
   for (const auto& row : ts.rows) {
     for (const char* c : {"x", "y", "z", "phi", "theta", "psi"})
@@ -111,10 +116,10 @@ TEST_F(Cli, SimulateConicalWritesTheContractFiles) {
   // Reference of eq. (48)-(51) and the weight change (t >= 45 s: x 1.1) visible in the log.
   EXPECT_NEAR(ts.num(3000, "x_ref"), 0.2 * 30.0 * std::sin(10.0), 1e-12);
   // Eq. (43)'s window (30, 32.1) acts over exactly [30, 32.1): disturbances are sampled at t_k + h/2.
-  EXPECT_EQ(ts.num(2999, "d_z"), 0.0);                   // [29.99, 30.00)
+  EXPECT_EQ(ts.num(2999, "d_z"), 0.0);                  // [29.99, 30.00)
   EXPECT_NEAR(ts.num(3000, "d_z"), 0.5 * 9.81, 1e-12);  // [30.00, 30.01)
   EXPECT_NEAR(ts.num(3209, "d_z"), 0.5 * 9.81, 1e-12);  // [32.09, 32.10)
-  EXPECT_EQ(ts.num(3210, "d_z"), 0.0);                   // [32.10, 32.11)
+  EXPECT_EQ(ts.num(3210, "d_z"), 0.0);                  // [32.10, 32.11)
   EXPECT_EQ(ts.num(4499, "mass"), 0.429);
   EXPECT_NEAR(ts.num(4501, "mass"), 0.429 * 1.1, 1e-15);
 
@@ -153,11 +158,13 @@ TEST_F(Cli, SimulateConicalWritesTheContractFiles) {
 
 TEST_F(Cli, SimulateWritesTheManifestOfTheContract) {
   const fs::path out = dir_ / "out";
-  const Result r = run({"simulate", kConical, "--controller", "pid", "--no-noise", "--out", out.string(), "--quiet"});
+  const Result r =
+      run({"simulate", kConical, "--controller", "pid", "--no-noise", "--out", out.string(), "--quiet"});
   ASSERT_EQ(r.rc, 0) << r.err;
   const json m = json::parse(slurp(out / "manifest.json"));
-  for (const char* k : {"tool", "command", "experiment", "config_sha256", "seed", "controller", "control_period", "duration",
-                        "plant", "position_gains", "attitude_gains", "noise", "disturbances", "status", "wall_seconds", "config"})
+  for (const char* k : {"tool", "command", "experiment", "config_sha256", "seed", "controller",
+                        "control_period", "duration", "plant", "position_gains", "attitude_gains", "noise",
+                        "disturbances", "status", "wall_seconds", "config"})
     EXPECT_TRUE(m.contains(k)) << k;
   ASSERT_TRUE(m["tool"].is_object());
   EXPECT_EQ(m["tool"]["name"], "quadtune");
@@ -178,7 +185,8 @@ TEST_F(Cli, SimulateWritesTheManifestOfTheContract) {
   EXPECT_EQ(m["plant"]["mass"], 0.429);
   EXPECT_EQ(m["plant"]["g"], 9.81);
   EXPECT_EQ(m["plant"]["Ix"], 2.237568e-3);
-  for (const char* k : {"k1", "k2", "k3", "k4", "k5", "k6"}) EXPECT_TRUE(m["position_gains"][k].is_number()) << k;
+  for (const char* k : {"k1", "k2", "k3", "k4", "k5", "k6"})
+    EXPECT_TRUE(m["position_gains"][k].is_number()) << k;
   for (const char* a : {"phi", "theta", "psi"})
     for (const char* k : {"kp", "ki", "kd"}) {
       ASSERT_TRUE(m["attitude_gains"][a][k].is_number()) << a << "." << k;
@@ -197,7 +205,8 @@ TEST_F(Cli, SimulateWritesTheManifestOfTheContract) {
 
 TEST_F(Cli, SameSeedGivesByteIdenticalFilesAndAnotherSeedDoesNot) {
   auto sim = [&](const std::string& out, const std::string& seed) {
-    return run({"simulate", kConical, "--seed", seed, "--set", "experiment.duration=10", "--out", (dir_ / out).string(), "--quiet"});
+    return run({"simulate", kConical, "--seed", seed, "--set", "experiment.duration=10", "--out",
+                (dir_ / out).string(), "--quiet"});
   };
   ASSERT_EQ(sim("a", "7").rc, 0);
   ASSERT_EQ(sim("b", "7").rc, 0);
@@ -240,14 +249,15 @@ TEST_F(Cli, BadExperimentFileExits2NamingFileAndKeyWithoutOutput) {
 TEST_F(Cli, DivergedFlightExits3AndStillWritesItsFiles) {
   const fs::path out = dir_ / "out";
   const Result r = run({"simulate", kConical, "--set", "limits.torque_max=[1e-9, 1e-9, 1e-9]", "--set",
-                     "initial_state.rates=[5.0, 0.0, 0.0]", "--out", out.string(), "--quiet"});
+                        "initial_state.rates=[5.0, 0.0, 0.0]", "--out", out.string(), "--quiet"});
   ASSERT_EQ(r.rc, 3) << r.err;
   const json m = json::parse(slurp(out / "manifest.json"));
   EXPECT_EQ(m["status"], "diverged");
   const Table ts = read_table(out / "timeseries.csv");
   EXPECT_GT(ts.rows.size(), 0u);
   EXPECT_LT(ts.rows.size(), 6000u);
-  for (const auto& [key, value] : read_metrics(out / "metrics.csv")) EXPECT_EQ(value, "nan") << key.first << " " << key.second;
+  for (const auto& [key, value] : read_metrics(out / "metrics.csv"))
+    EXPECT_EQ(value, "nan") << key.first << " " << key.second;
 }
 
 TEST_F(Cli, ValidateGoodAndBadFiles) {
@@ -280,7 +290,8 @@ TEST_F(Cli, VersionUnknownOptionsAndMissingSubcommand) {
 
 TEST_F(Cli, FuzzyPidSmokeRun) {
   const fs::path out = dir_ / "fz";
-  const Result r = run({"simulate", kConical, "--controller", "fuzzy_pid", "--set", "experiment.duration=5", "--out", out.string(), "--quiet"});
+  const Result r = run({"simulate", kConical, "--controller", "fuzzy_pid", "--set", "experiment.duration=5",
+                        "--out", out.string(), "--quiet"});
   EXPECT_TRUE(r.rc == 0 || r.rc == 3) << "rc " << r.rc << ": " << r.err;
   ASSERT_TRUE(fs::exists(out / "manifest.json"));
   const json m = json::parse(slurp(out / "manifest.json"));
@@ -294,7 +305,8 @@ TEST_F(Cli, FuzzyPidSmokeRun) {
 
 TEST_F(Cli, FelSmokeRunWritesWeightsThatWarmStartAnotherRun) {
   const fs::path out = dir_ / "fel";
-  const Result r = run({"simulate", kConical, "--controller", "fel", "--set", "experiment.duration=5", "--out", out.string(), "--quiet"});
+  const Result r = run({"simulate", kConical, "--controller", "fel", "--set", "experiment.duration=5",
+                        "--out", out.string(), "--quiet"});
   EXPECT_TRUE(r.rc == 0 || r.rc == 3) << "rc " << r.rc << ": " << r.err;
   ASSERT_TRUE(fs::exists(out / "fel_weights.json")) << r.err;
   const json w = json::parse(slurp(out / "fel_weights.json"));
@@ -308,8 +320,9 @@ TEST_F(Cli, FelSmokeRunWritesWeightsThatWarmStartAnotherRun) {
   EXPECT_EQ(json::parse(slurp(out / "manifest.json"))["controller"], "fel");
   // Warm start from those weights.
   const fs::path out2 = dir_ / "fel2";
-  const Result r2 = run({"simulate", kConical, "--controller", "fel", "--set", "experiment.duration=5", "--init-weights",
-                      (out / "fel_weights.json").string(), "--out", out2.string(), "--quiet"});
+  const Result r2 =
+      run({"simulate", kConical, "--controller", "fel", "--set", "experiment.duration=5", "--init-weights",
+           (out / "fel_weights.json").string(), "--out", out2.string(), "--quiet"});
   EXPECT_TRUE(r2.rc == 0 || r2.rc == 3) << "rc " << r2.rc << ": " << r2.err;
   ASSERT_TRUE(fs::exists(out2 / "manifest.json"));
   const json m2 = json::parse(slurp(out2 / "manifest.json"));
@@ -320,18 +333,23 @@ TEST_F(Cli, FelSmokeRunWritesWeightsThatWarmStartAnotherRun) {
   EXPECT_NE(m1["config_sha256"], m2["config_sha256"]);
   // A weights file that is not JSON is bad input.
   const fs::path junk = write("junk.json", "{not json");
-  EXPECT_EQ(run({"simulate", kConical, "--controller", "fel", "--init-weights", junk.string(), "--out", (dir_ / "j").string()}).rc, 2);
+  EXPECT_EQ(run({"simulate", kConical, "--controller", "fel", "--init-weights", junk.string(), "--out",
+                 (dir_ / "j").string()})
+                .rc,
+            2);
   EXPECT_FALSE(fs::exists(dir_ / "j"));
 }
 
 TEST_F(Cli, EveryShippedExperimentSmokeRuns) {
   int n = 0;
   for (const auto& e : fs::directory_iterator(kExperiments)) {
-    if (e.path().extension() != ".toml" || e.path().filename() == "paper.toml") continue;  // paper.toml: the reproduce study's configuration (tests/test_reproduce.cpp)
+    if (e.path().extension() != ".toml" || e.path().filename() == "paper.toml")
+      continue;  // paper.toml: the reproduce study's configuration (tests/test_reproduce.cpp)
     ++n;
     SCOPED_TRACE(e.path().string());
     const fs::path out = dir_ / e.path().stem();
-    const Result r = run({"simulate", e.path().string(), "--set", "experiment.duration=2", "--out", out.string(), "--quiet"});
+    const Result r = run(
+        {"simulate", e.path().string(), "--set", "experiment.duration=2", "--out", out.string(), "--quiet"});
     EXPECT_EQ(r.rc, 0) << r.err;
     const Table ts = read_table(out / "timeseries.csv");
     EXPECT_EQ(ts.rows.size(), 200u);
@@ -352,11 +370,19 @@ TEST_F(Cli, NegativeSeedIsBadInputNamingTheOption) {
 
 TEST_F(Cli, BadWeightsFilesAreBadInput) {
   fs::create_directories(dir_ / "adir");
-  EXPECT_EQ(run({"simulate", kConical, "--controller", "fel", "--init-weights", (dir_ / "adir").string(), "--out", (dir_ / "o").string()}).rc, 2);
+  EXPECT_EQ(run({"simulate", kConical, "--controller", "fel", "--init-weights", (dir_ / "adir").string(),
+                 "--out", (dir_ / "o").string()})
+                .rc,
+            2);
   const fs::path big = write("big.json", "{\"phi\": {\"hidden\": 1e999}}");
-  EXPECT_EQ(run({"simulate", kConical, "--controller", "fel", "--init-weights", big.string(), "--out", (dir_ / "o").string()}).rc, 2);
-  const fs::path huge = write("huge.json", "{\"phi\": {\"hidden\": 4000000000, \"w1\": [], \"b1\": [], \"w2\": [], \"b2\": 0}}");
-  const Result r = run({"simulate", kConical, "--controller", "fel", "--init-weights", huge.string(), "--out", (dir_ / "o").string()});
+  EXPECT_EQ(run({"simulate", kConical, "--controller", "fel", "--init-weights", big.string(), "--out",
+                 (dir_ / "o").string()})
+                .rc,
+            2);
+  const fs::path huge = write(
+      "huge.json", "{\"phi\": {\"hidden\": 4000000000, \"w1\": [], \"b1\": [], \"w2\": [], \"b2\": 0}}");
+  const Result r = run({"simulate", kConical, "--controller", "fel", "--init-weights", huge.string(), "--out",
+                        (dir_ / "o").string()});
   EXPECT_EQ(r.rc, 2);
   EXPECT_NE(r.err.find("4000000000"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir_ / "o"));
@@ -364,9 +390,15 @@ TEST_F(Cli, BadWeightsFilesAreBadInput) {
 
 TEST_F(Cli, ReusedOutputDirectoryKeepsNoStaleWeights) {
   const fs::path out = dir_ / "o";
-  ASSERT_EQ(run({"simulate", kConical, "--controller", "fel", "--set", "experiment.duration=1", "--out", out.string(), "--quiet"}).rc, 0);
+  ASSERT_EQ(run({"simulate", kConical, "--controller", "fel", "--set", "experiment.duration=1", "--out",
+                 out.string(), "--quiet"})
+                .rc,
+            0);
   ASSERT_TRUE(fs::exists(out / "fel_weights.json"));
-  ASSERT_EQ(run({"simulate", kConical, "--controller", "pid", "--set", "experiment.duration=1", "--out", out.string(), "--quiet"}).rc, 0);
+  ASSERT_EQ(run({"simulate", kConical, "--controller", "pid", "--set", "experiment.duration=1", "--out",
+                 out.string(), "--quiet"})
+                .rc,
+            0);
   EXPECT_FALSE(fs::exists(out / "fel_weights.json"));
 }
 

@@ -3,8 +3,8 @@
 #include <string>
 #include <vector>
 
-#include "experiments/workflows/settings.h"
 #include "experiments/io/config.h"
+#include "experiments/workflows/settings.h"
 #include "sim/simulator.h"
 #include "tests/fuzz/fuzz_targets.h"
 
@@ -33,7 +33,8 @@ void check(bool ok, const std::string& what) {
 
 int quadtune_fuzz_experiment(const std::uint8_t* data, std::size_t size) {
   const std::filesystem::path& dir = scratch_dir();
-  const std::vector<std::string_view> parts = split_parts(std::string_view(reinterpret_cast<const char*>(data), size));
+  const std::vector<std::string_view> parts =
+      split_parts(std::string_view(reinterpret_cast<const char*>(data), size));
   static constexpr const char* kNames[5] = {"main.toml", "base.toml", "params.toml", "set.txt", "w.csv"};
   for (std::size_t i = 0; i < 5; ++i) {
     std::error_code ec;
@@ -62,10 +63,13 @@ int quadtune_fuzz_experiment(const std::uint8_t* data, std::size_t size) {
   std::string err;
   check(ex.scenario.IsValid(&err), "a loaded scenario is invalid: " + err);
   check(ex.config_sha256.size() == 64, "config_sha256 is not 64 hex digits");
-  check(load_checked_experiment(dir / "main.toml", sets, params).config_sha256 == ex.config_sha256, "loading twice gives another hash");
-  check(ex.scenario.steps() >= 1 && ex.scenario.steps() <= static_cast<long>(Scenario::kMaxSteps), "steps out of bounds");
+  check(load_checked_experiment(dir / "main.toml", sets, params).config_sha256 == ex.config_sha256,
+        "loading twice gives another hash");
+  check(ex.scenario.steps() >= 1 && ex.scenario.steps() <= static_cast<long>(Scenario::kMaxSteps),
+        "steps out of bounds");
   const auto r0 = ex.scenario.trajectory->at(0.0);
-  check(r0.pos.allFinite() && r0.vel.allFinite() && r0.acc.allFinite() && std::isfinite(r0.psi), "the reference at t = 0 is not finite");
+  check(r0.pos.allFinite() && r0.vel.allFinite() && r0.acc.allFinite() && std::isfinite(r0.psi),
+        "the reference at t = 0 is not finite");
   // Three control steps of the loaded scenario (bounded work: a huge network or many substeps are
   // cut down; they are data, not code paths).
   Scenario s = ex.scenario;

@@ -23,12 +23,14 @@ int quadtune_fuzz_flight_log(const std::uint8_t* data, std::size_t size) {
     return 0;
   }
   if (static_cast<long>(log.t.size()) < opt.min_rows) throw FuzzFailure("fewer rows than min_rows accepted");
-  if (log.state.size() != log.t.size() || log.input.size() != log.t.size()) throw FuzzFailure("columns of different lengths");
+  if (log.state.size() != log.t.size() || log.input.size() != log.t.size())
+    throw FuzzFailure("columns of different lengths");
   for (std::size_t k = 0; k < log.t.size(); ++k) {
     if (!std::isfinite(log.t[k])) throw FuzzFailure("a non-finite t accepted");
     if (k > 0 && !(log.t[k] > log.t[k - 1])) throw FuzzFailure("t does not increase");
     const ControlInput& u = log.input[k];
-    if (!std::isfinite(u.thrust_N) || !std::isfinite(u.torque_Nm[0]) || !std::isfinite(u.torque_Nm[1]) || !std::isfinite(u.torque_Nm[2]))
+    if (!std::isfinite(u.thrust_N) || !std::isfinite(u.torque_Nm[0]) || !std::isfinite(u.torque_Nm[1]) ||
+        !std::isfinite(u.torque_Nm[2]))
       throw FuzzFailure("a non-finite input accepted");
     for (int i : {kX, kY, kZ, kPhi, kTheta, kPsi})
       if (!std::isfinite(log.state[k][i])) throw FuzzFailure("a non-finite position or angle accepted");

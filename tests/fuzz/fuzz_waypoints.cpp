@@ -18,7 +18,8 @@ int quadtune_fuzz_waypoints(const std::uint8_t* data, std::size_t size) {
   }
   if (w.size() < 2) throw FuzzFailure("fewer than 2 waypoints accepted");
   for (std::size_t i = 0; i < w.size(); ++i) {
-    if (!std::isfinite(w[i].t) || !w[i].pos.allFinite() || !std::isfinite(w[i].psi)) throw FuzzFailure("a non-finite waypoint accepted");
+    if (!std::isfinite(w[i].t) || !w[i].pos.allFinite() || !std::isfinite(w[i].psi))
+      throw FuzzFailure("a non-finite waypoint accepted");
     if (i > 0 && !(w[i].t > w[i - 1].t)) throw FuzzFailure("waypoint times do not increase");
     if (i > 0 && !((w[i].pos - w[i - 1].pos).allFinite() && std::isfinite(w[i].t - w[i - 1].t)))
       throw FuzzFailure("consecutive waypoints with an infinite difference accepted");

@@ -27,11 +27,11 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "experiments/workflows/settings.h"
 #include "experiments/cli/common.h"
 #include "experiments/io/config.h"
 #include "experiments/io/output.h"
 #include "experiments/io/output_folder.h"
+#include "experiments/workflows/settings.h"
 #include "sim/simulator.h"
 
 #include "tests/support.h"
@@ -50,8 +50,9 @@ using namespace quadtune::test_support;
 using nlohmann::json;
 inline const fs::path kConical = fs::path(QUADTUNE_SOURCE_DIR) / "experiments" / "conical.toml";
 
-inline bool contains(const std::string& s, const std::string& sub) { return s.find(sub) != std::string::npos; }
-
+inline bool contains(const std::string& s, const std::string& sub) {
+  return s.find(sub) != std::string::npos;
+}
 
 // "where: key: found X, expected Y" (where = file, file:line or "--set key=value").
 inline bool has_message_form(const std::string& msg) {
@@ -83,6 +84,8 @@ inline std::string within(std::chrono::seconds limit, F f) {
 
 // The quadtune binary with `args`, run in `dir`.
 using CliResult = CommandResult;
-inline CliResult run_cli(const std::vector<std::string>& args, const fs::path& dir) { return run_in(dir, QUADTUNE_BIN, args); }
+inline CliResult run_cli(const std::vector<std::string>& args, const fs::path& dir) {
+  return run_in(dir, QUADTUNE_BIN, args);
+}
 
 }  // namespace quadtune::hardening

@@ -36,32 +36,42 @@ bool wrote_nothing(const fs::path& dir) {
 TEST_F(CliArguments, AWordThatIsNotACommandIsNamed) {
   const auto r = run_in(dir_, QUADTUNE_BIN, {"bogus", "--out", "x"});
   EXPECT_EQ(r.rc, 2);
-  EXPECT_NE(r.err.find("found \"bogus\", expected a command: simulate, validate, keys, tune, verify, identify, reproduce"),
-            std::string::npos)
+  EXPECT_NE(
+      r.err.find(
+          "found \"bogus\", expected a command: simulate, validate, keys, tune, verify, identify, reproduce"),
+      std::string::npos)
       << r.err;
   EXPECT_TRUE(wrote_nothing(dir_));
 }
 
 TEST_F(CliArguments, SaveTimeseriesIsDecimalOnly) {
   for (const std::string& v : {"010", "0x3", "+1", " 1", "-0", "", "99999999999999999999", "1,010", "1e1"}) {
-    const auto r = run_in(dir_, QUADTUNE_BIN, {"verify", kConical, "--runs", "2", "--save-timeseries", v, "--out", "o", "--quiet"});
+    const auto r =
+        run_in(dir_, QUADTUNE_BIN,
+               {"verify", kConical, "--runs", "2", "--save-timeseries", v, "--out", "o", "--quiet"});
     EXPECT_EQ(r.rc, 2) << "--save-timeseries " << v << ": " << r.err;
     EXPECT_NE(r.err.find("--save-timeseries"), std::string::npos) << v << ": " << r.err;
     EXPECT_TRUE(wrote_nothing(dir_)) << v;
   }
-  const auto ok = run_in(dir_, QUADTUNE_BIN, {"verify", kConical, "--runs", "2", "--save-timeseries", "0,1", "--out", "o", "--quiet"});
+  const auto ok =
+      run_in(dir_, QUADTUNE_BIN,
+             {"verify", kConical, "--runs", "2", "--save-timeseries", "0,1", "--out", "o", "--quiet"});
   EXPECT_EQ(ok.rc, 0) << ok.err;
   EXPECT_TRUE(fs::exists(dir_ / "o" / "runs" / "1-pid" / "timeseries.csv"));
 }
 
 TEST_F(CliArguments, AnEmptyOutIsRefusedByEveryCommand) {
-  const std::vector<std::vector<std::string>> commands = {
-      {"simulate", kConical}, {"tune", kConical}, {"verify", kConical}, {"identify", "none.csv", "--experiment", kConical}, {"reproduce"}};
+  const std::vector<std::vector<std::string>> commands = {{"simulate", kConical},
+                                                          {"tune", kConical},
+                                                          {"verify", kConical},
+                                                          {"identify", "none.csv", "--experiment", kConical},
+                                                          {"reproduce"}};
   for (auto args : commands) {
     args.insert(args.end(), {"--out", ""});
     const auto r = run_in(dir_, QUADTUNE_BIN, args);
     EXPECT_EQ(r.rc, 2) << args[0] << ": " << r.err;
-    EXPECT_NE(r.err.find("--out: found \"\", expected a path"), std::string::npos) << args[0] << ": " << r.err;
+    EXPECT_NE(r.err.find("--out: found \"\", expected a path"), std::string::npos)
+        << args[0] << ": " << r.err;
     EXPECT_TRUE(wrote_nothing(dir_)) << args[0];  // no results/<command>/... default folder
   }
 }
@@ -74,12 +84,14 @@ TEST_F(CliArguments, OutNamesUpToNameMaxWorkLongerOnesAreRefused) {
     const auto r = run_in(dir_, QUADTUNE_BIN, {"simulate", kConical, "--out", name, "--quiet"});
     EXPECT_EQ(r.rc, 0) << n << ": " << r.err;
     EXPECT_TRUE(fs::exists(dir_ / name / "manifest.json")) << n;
-    const auto again = run_in(dir_, QUADTUNE_BIN, {"simulate", kConical, "--out", name, "--quiet"});  // replaces it
+    const auto again =
+        run_in(dir_, QUADTUNE_BIN, {"simulate", kConical, "--out", name, "--quiet"});  // replaces it
     EXPECT_EQ(again.rc, 0) << n << ": " << again.err;
   }
   for (const auto& e : fs::directory_iterator(dir_))  // no staging folder left, every sibling legal
     EXPECT_EQ(e.path().filename().string().find(".staging-"), std::string::npos) << e.path();
-  const auto r = run_in(dir_, QUADTUNE_BIN, {"simulate", kConical, "--out", std::string(256, 'o'), "--quiet"});
+  const auto r =
+      run_in(dir_, QUADTUNE_BIN, {"simulate", kConical, "--out", std::string(256, 'o'), "--quiet"});
   EXPECT_EQ(r.rc, 2) << r.err;
   EXPECT_NE(r.err.find("has 256 bytes, expected at most 255"), std::string::npos) << r.err;
 }

@@ -27,7 +27,8 @@ std::string incomplete(const fs::path& dir) {
     return d;
   }
   for (const auto& [name, sum] : m["sha256"].items()) {
-    if (file_sha256(dir / name) != sum.get<std::string>()) return name + ": SHA-256 does not match the manifest";
+    if (file_sha256(dir / name) != sum.get<std::string>())
+      return name + ": SHA-256 does not match the manifest";
   }
   return "";
 }
@@ -113,13 +114,17 @@ void kill_at_many_moments(const KillCase& k, const fs::path& out) {
     const std::string what = incomplete(out);
     ASSERT_EQ(what, "") << "killed after " << at << " s of " << T << " s";
     const int now = k.id_of(out);
-    if (now == before) ++previous;
-    else if (now == 100 + i) ++fresh;
-    else ADD_FAILURE() << "the folder holds the result of run " << now << ", neither the previous (" << before << ") nor the new one";
+    if (now == before)
+      ++previous;
+    else if (now == 100 + i)
+      ++fresh;
+    else
+      ADD_FAILURE() << "the folder holds the result of run " << now << ", neither the previous (" << before
+                    << ") nor the new one";
   }
   const std::vector<std::string> a = k.args(1);
-  std::printf("%s: %.3f s a run; %d kills (%d while running): %d left the previous result, %d a new one\n", a[0].c_str(), T,
-              k.moments, killed, previous, fresh);
+  std::printf("%s: %.3f s a run; %d kills (%d while running): %d left the previous result, %d a new one\n",
+              a[0].c_str(), T, k.moments, killed, previous, fresh);
   EXPECT_GE(killed, k.moments / 2);  // most kills hit a running process
   EXPECT_GE(previous, 1);
   // The next run succeeds and leaves no staging folder behind.
@@ -131,13 +136,14 @@ void kill_at_many_moments(const KillCase& k, const fs::path& out) {
 
 TEST_F(TempDir, SimulateKilledAtAnyMomentLeavesACompleteResult) {
   const fs::path out = dir_ / "sim";
-  kill_at_many_moments(seeded({"simulate", kConical.string(), "--set", "experiment.duration=30", "--quiet"}, out), out);
+  kill_at_many_moments(
+      seeded({"simulate", kConical.string(), "--set", "experiment.duration=30", "--quiet"}, out), out);
 }
 
 TEST_F(TempDir, TuneKilledAtAnyMomentLeavesACompleteResult) {
   const fs::path out = dir_ / "tune";
-  kill_at_many_moments(seeded({"tune", kConical.string(), "--controller", "pid", "--budget", "8", "--threads", "2", "--set",
-                               "experiment.duration=2", "--quiet"},
+  kill_at_many_moments(seeded({"tune", kConical.string(), "--controller", "pid", "--budget", "8", "--threads",
+                               "2", "--set", "experiment.duration=2", "--quiet"},
                               out),
                        out);
 }
@@ -146,8 +152,8 @@ TEST_F(TempDir, TuneKilledAtAnyMomentLeavesACompleteResult) {
 // tests/test_verify.cpp: KilledCampaignResumesByteIdentical); a run with another seed discards it.
 TEST_F(TempDir, VerifyKilledAtAnyMomentLeavesACompleteResult) {
   const fs::path out = dir_ / "verify";
-  KillCase k = seeded({"verify", kConical.string(), "--runs", "12", "--batch", "2", "--threads", "2", "--ci", "t", "--set",
-                       "experiment.duration=2", "--quiet"},
+  KillCase k = seeded({"verify", kConical.string(), "--runs", "12", "--batch", "2", "--threads", "2", "--ci",
+                       "t", "--set", "experiment.duration=2", "--quiet"},
                       out);
   k.moments = 20;
   kill_at_many_moments(k, out);
@@ -157,21 +163,14 @@ TEST_F(TempDir, VerifyKilledAtAnyMomentLeavesACompleteResult) {
 // reproduce: the whole study is one output folder. A tiny study (one 2 s trajectory, the [quick]
 // budgets); the runs differ by the name of their configuration file.
 TEST_F(TempDir, ReproduceKilledAtAnyMomentLeavesACompleteResult) {
-  write("short.toml", "extends = \"" + kConical.string() + "\"\n[experiment]\nduration = 2.0\n");
-  std::string study = slurp(fs::path(QUADTUNE_SOURCE_DIR) / "experiments" / "paper.toml");
-  const auto swap = [&](const std::string& from, const std::string& to) {
-    const auto at = study.find(from);
-    ASSERT_NE(at, std::string::npos) << from;
-    study.replace(at, from.size(), to);
-  };
-  swap("experiments = [\"conical.toml\", \"square.toml\", \"spiral.toml\"]", "experiments = [\"short.toml\"]");
-  swap("position_experiment = \"conical.toml\"", "position_experiment = \"short.toml\"");
+  const std::string study = short_study(dir_);
   const fs::path out = dir_ / "study";
   KillCase k;
   k.args = [&](int id) {
     const std::string cfg = "study_" + std::to_string(id) + ".toml";
     if (!fs::exists(dir_ / cfg)) write(cfg, study);
-    return std::vector<std::string>{"reproduce", "--quick", "--config", (dir_ / cfg).string(), "--threads", "2", "--quiet", "--out", out.string()};
+    return std::vector<std::string>{"reproduce", "--quick", "--config", (dir_ / cfg).string(), "--threads",
+                                    "2",         "--quiet", "--out",    out.string()};
   };
   k.id_of = [](const fs::path& o) {
     const std::string cmd = json::parse(slurp(o / "manifest.json"))["command"];
@@ -183,7 +182,9 @@ TEST_F(TempDir, ReproduceKilledAtAnyMomentLeavesACompleteResult) {
 
 TEST_F(TempDir, SigintAndSigtermStopSimulateWith130And143KeepingThePreviousResult) {
   const fs::path out = dir_ / "o";
-  ASSERT_EQ(wait_exit(spawn({"simulate", kConical.string(), "--set", "experiment.duration=2", "--quiet", "--out", out.string()})), 0);
+  ASSERT_EQ(wait_exit(spawn({"simulate", kConical.string(), "--set", "experiment.duration=2", "--quiet",
+                             "--out", out.string()})),
+            0);
   const std::string before = slurp(out / "manifest.json");
   for (const auto& [sig, code] : {std::pair{SIGINT, 130}, std::pair{SIGTERM, 143}}) {
     const std::string err = (dir_ / "err.txt").string();
@@ -192,8 +193,9 @@ TEST_F(TempDir, SigintAndSigtermStopSimulateWith130And143KeepingThePreviousResul
       const int fd = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
       ::dup2(fd, 2);
       const std::string bin = QUADTUNE_BIN, exp = kConical.string(), o = out.string();
-      ::execl(bin.c_str(), bin.c_str(), "simulate", exp.c_str(), "--set", "experiment.duration=100000", "--set", "trajectory.type=hover", "--timeseries", "none", "--quiet",
-              "--out", o.c_str(), static_cast<char*>(nullptr));
+      ::execl(bin.c_str(), bin.c_str(), "simulate", exp.c_str(), "--set", "experiment.duration=100000",
+              "--set", "trajectory.type=hover", "--timeseries", "none", "--quiet", "--out", o.c_str(),
+              static_cast<char*>(nullptr));
       ::_exit(127);
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(700));
@@ -207,8 +209,9 @@ TEST_F(TempDir, SigintAndSigtermStopSimulateWith130And143KeepingThePreviousResul
 
 TEST_F(TempDir, SigtermStopsTuneWith143AndCompleteFilesMarkedInterrupted) {
   const fs::path out = dir_ / "t";
-  const pid_t pid = spawn({"tune", kConical.string(), "--controller", "pid", "--budget", "100000", "--threads", "2", "--set",
-                           "experiment.duration=2", "--quiet", "--out", out.string()});
+  const pid_t pid =
+      spawn({"tune", kConical.string(), "--controller", "pid", "--budget", "100000", "--threads", "2",
+             "--set", "experiment.duration=2", "--quiet", "--out", out.string()});
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
   ::kill(pid, SIGTERM);
   EXPECT_EQ(wait_exit(pid), 143);

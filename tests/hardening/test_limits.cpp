@@ -25,14 +25,16 @@ TEST_F(TempDir, ATenMegabyteExperimentFileLoads) {
 TEST_F(TempDir, AnExtendsChainAsDeepAsAllowedWorksOneDeeperIsRefusedNamingTheChain) {
   // f0 extends f1 extends ... f8: the file and 8 it extends -- the limit.
   write("f8.toml", "extends = \"" + kConical.string() + "\"\n[plant]\nmass = 0.5\n");
-  for (int i = 7; i >= 0; --i) write("f" + std::to_string(i) + ".toml", "extends = \"f" + std::to_string(i + 1) + ".toml\"\n");
+  for (int i = 7; i >= 0; --i)
+    write("f" + std::to_string(i) + ".toml", "extends = \"f" + std::to_string(i + 1) + ".toml\"\n");
   // f8 itself extends conical.toml: f0 .. f8 + conical = 10 files, one too many. Without it: ok.
   std::string msg = config_error([&] { load_checked_experiment(dir_ / "f0.toml"); });
   EXPECT_TRUE(contains(msg, "found a chain of 10 files")) << msg;
   for (int i = 0; i <= 8; ++i) EXPECT_TRUE(contains(msg, "f" + std::to_string(i) + ".toml")) << msg;
   EXPECT_TRUE(contains(msg, "conical.toml")) << msg;
   EXPECT_TRUE(contains(msg, "at most 8 files it extends")) << msg;
-  EXPECT_TRUE(contains(msg, (dir_ / "f8.toml").string() + ":1: extends")) << msg;  // the line that goes too deep
+  EXPECT_TRUE(contains(msg, (dir_ / "f8.toml").string() + ":1: extends"))
+      << msg;  // the line that goes too deep
   write("f8.toml", "[plant]\nmass = 0.5\n");
   EXPECT_EQ(load_checked_experiment(dir_ / "f0.toml").scenario.plant.mass, 0.5);  // 9 files: ok
   EXPECT_EQ(load_checked_experiment(dir_ / "f1.toml").name, "f1");
@@ -51,7 +53,8 @@ TEST_F(TempDir, AMillionRowWaypointCsvLoadsInReasonableTime) {
   text.reserve(40'000'000);
   char line[96];
   for (long i = 0; i < 1'000'000; ++i) {
-    std::snprintf(line, sizeof line, "%ld.5,%.6f,%.6f,2.0,%.4f\n", i, std::sin(i * 1e-3), std::cos(i * 1e-3), 1e-4 * static_cast<double>(i % 1000));
+    std::snprintf(line, sizeof line, "%ld.5,%.6f,%.6f,2.0,%.4f\n", i, std::sin(i * 1e-3), std::cos(i * 1e-3),
+                  1e-4 * static_cast<double>(i % 1000));
     text += line;
   }
   const fs::path p = write("big.csv", text);
@@ -64,11 +67,13 @@ TEST_F(TempDir, AMillionRowWaypointCsvLoadsInReasonableTime) {
   std::printf("10^6-row waypoint CSV (%.1f MB): %.3f s\n", static_cast<double>(text.size()) / 1e6, s);
   // Through an experiment (the legs are checked, the reference is sampled): still reasonable.
   write("big.toml", "extends = \"" + kConical.string() +
-                        "\"\n[experiment]\nduration = 100.0\n[trajectory]\ntype = \"waypoints\"\n[trajectory.waypoints]\nfile = \"big.csv\"\n");
+                        "\"\n[experiment]\nduration = 100.0\n[trajectory]\ntype = "
+                        "\"waypoints\"\n[trajectory.waypoints]\nfile = \"big.csv\"\n");
   const auto t1 = std::chrono::steady_clock::now();
   const Experiment ex = load_checked_experiment(dir_ / "big.toml");
   EXPECT_EQ(ex.resolved["trajectory"]["waypoints"]["count"], 1000000);
-  std::printf("  as an experiment's trajectory: %.3f s\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count());
+  std::printf("  as an experiment's trajectory: %.3f s\n",
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count());
 }
 
 TEST(Limits, AHundredMillionStepFlightIsAcceptedOneStepMoreIsNot) {
@@ -76,7 +81,8 @@ TEST(Limits, AHundredMillionStepFlightIsAcceptedOneStepMoreIsNot) {
   EXPECT_EQ(ex.scenario.steps(), 100'000'000L);
   std::string err;
   EXPECT_TRUE(ex.scenario.IsValid(&err)) << err;
-  const std::string msg = config_error([&] { load_checked_experiment(kConical, {"experiment.duration=1000000.01"}); });
+  const std::string msg =
+      config_error([&] { load_checked_experiment(kConical, {"experiment.duration=1000000.01"}); });
   EXPECT_TRUE(contains(msg, "experiment.duration: found 1000000.01 s")) << msg;
 }
 
@@ -108,7 +114,9 @@ TEST_F(TempDir, TimeseriesEveryNWritesTheRowsKModNAndNoneWritesNoFile) {
   EXPECT_FALSE(std::getline(b, lb));
   // The command line: none writes no timeseries.csv and says so in the manifest.
   const fs::path out = dir_ / "none";
-  const CliResult r = run_cli({"simulate", kConical.string(), "--timeseries", "none", "--set", "experiment.duration=1", "--out", out.string(), "--quiet"}, dir_);
+  const CliResult r = run_cli({"simulate", kConical.string(), "--timeseries", "none", "--set",
+                               "experiment.duration=1", "--out", out.string(), "--quiet"},
+                              dir_);
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_FALSE(fs::exists(out / "timeseries.csv"));
   const json m = json::parse(slurp(out / "manifest.json"));
@@ -116,13 +124,21 @@ TEST_F(TempDir, TimeseriesEveryNWritesTheRowsKModNAndNoneWritesNoFile) {
   EXPECT_EQ(m["outputs"], json::array({"metrics.csv", "manifest.json"}));
   // every N at the command line, and the file placed after the option.
   const fs::path out2 = dir_ / "every";
-  ASSERT_EQ(run_cli({"simulate", "--timeseries", "every", "10", kConical.string(), "--set", "experiment.duration=1", "--out", out2.string(), "--quiet"}, dir_).rc, 0);
+  ASSERT_EQ(run_cli({"simulate", "--timeseries", "every", "10", kConical.string(), "--set",
+                     "experiment.duration=1", "--out", out2.string(), "--quiet"},
+                    dir_)
+                .rc,
+            0);
   const json m2 = json::parse(slurp(out2 / "manifest.json"));
   EXPECT_EQ(m2["timeseries"]["every"], 10);
   EXPECT_EQ(m2["timeseries"]["rows"], 10);
   // The metrics do not depend on what is written.
   EXPECT_EQ(slurp(out / "metrics.csv"), slurp(out2 / "metrics.csv"));
-  ASSERT_EQ(run_cli({"simulate", "--timeseries", "none", kConical.string(), "--set", "experiment.duration=1", "--out", out.string(), "--quiet"}, dir_).rc, 0);
+  ASSERT_EQ(run_cli({"simulate", "--timeseries", "none", kConical.string(), "--set", "experiment.duration=1",
+                     "--out", out.string(), "--quiet"},
+                    dir_)
+                .rc,
+            0);
 }
 
 }  // namespace

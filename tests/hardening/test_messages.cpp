@@ -52,7 +52,8 @@ TEST_F(TempDir, EveryLoaderMessageHasTheFormFileLineKeyFoundExpected) {
     EXPECT_EQ(msg.rfind(f.string() + ":", 0), 0u) << body << "-> " << msg;  // the file and its line first
   }
   // --set and --params
-  for (const std::string set : {"plant.mass=-1", "plant.mass=heavy", "plant.masss=1", "experiment.seed=1e400", "plant"}) {
+  for (const std::string set :
+       {"plant.mass=-1", "plant.mass=heavy", "plant.masss=1", "experiment.seed=1e400", "plant"}) {
     const std::string msg = config_error([&] { load_checked_experiment(kConical, {set}); });
     EXPECT_TRUE(contains(msg, "--set " + set)) << msg;
     EXPECT_TRUE(contains(msg, ": found ") && contains(msg, ", expected ")) << msg;
@@ -61,8 +62,11 @@ TEST_F(TempDir, EveryLoaderMessageHasTheFormFileLineKeyFoundExpected) {
   const std::string msg = config_error([&] { load_checked_experiment(kConical, {}, {over}); });
   EXPECT_TRUE(has_message_form(msg)) << msg;
   // The prefix attitude. is kept, and the key the user wrote is the one blamed.
-  const std::string fz = config_error([&] { load_checked_experiment(kConical, {"attitude.fuzzy_pid.theta.kd_min=9"}); });
-  EXPECT_TRUE(contains(fz, "attitude.fuzzy_pid.theta.kd_min: found 9, expected < attitude.fuzzy_pid.theta.kd_max")) << fz;
+  const std::string fz =
+      config_error([&] { load_checked_experiment(kConical, {"attitude.fuzzy_pid.theta.kd_min=9"}); });
+  EXPECT_TRUE(
+      contains(fz, "attitude.fuzzy_pid.theta.kd_min: found 9, expected < attitude.fuzzy_pid.theta.kd_max"))
+      << fz;
 }
 
 TEST_F(TempDir, AFailedRenameOrCreateSaysWhy) {
@@ -97,7 +101,8 @@ TEST_F(TempDir, TemporaryFilesAreCreatedExclusivelyAndNeverFollowALink) {
   // The old temporary name was predictable (".<name>.tmp.<pid>") and opened following links: a
   // planted link redirected the output onto any file. Plant links under every name of that kind.
   const fs::path victim = write("victim.txt", "precious");
-  for (const std::string& n : std::vector<std::string>{".out.csv.tmp." + std::to_string(::getpid()), ".out.csv.tmp", ".out.csv.tmp-XXXXXX"})
+  for (const std::string& n : std::vector<std::string>{".out.csv.tmp." + std::to_string(::getpid()),
+                                                       ".out.csv.tmp", ".out.csv.tmp-XXXXXX"})
     fs::create_symlink(victim, dir_ / n);
   {
     AtomicFile f(dir_ / "out.csv");
@@ -108,7 +113,10 @@ TEST_F(TempDir, TemporaryFilesAreCreatedExclusivelyAndNeverFollowALink) {
   EXPECT_EQ(slurp(dir_ / "out.csv"), "new contents\n");
   EXPECT_FALSE(fs::is_symlink(dir_ / "out.csv"));
   // Destroyed without commit: the temporary is removed, the final name never appears.
-  { AtomicFile g(dir_ / "never.csv"); g.write("x"); }
+  {
+    AtomicFile g(dir_ / "never.csv");
+    g.write("x");
+  }
   EXPECT_FALSE(fs::exists(dir_ / "never.csv"));
   int temporaries = 0;
   for (const auto& e : fs::directory_iterator(dir_))

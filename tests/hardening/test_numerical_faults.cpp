@@ -7,7 +7,8 @@ namespace quadtune::hardening {
 namespace {
 
 Scenario quiet_conical(double duration) {
-  Scenario s = load_checked_experiment(kConical, {"experiment.duration=" + std::to_string(duration)}).scenario;
+  Scenario s =
+      load_checked_experiment(kConical, {"experiment.duration=" + std::to_string(duration)}).scenario;
   s.noise.enabled = false;
   s.disturbances_enabled = false;
   return s;
@@ -24,7 +25,8 @@ void expect_diverged(const RunResult& r, const std::string& reason, double t_max
 }
 
 TEST(NumericalFaults, SingularAttitudeAtTheStart) {
-  for (double theta : {1.5707963267948966, -1.5707963267948966, 1.5707963267948966 + 5e-7, 3 * 1.5707963267948966}) {
+  for (double theta :
+       {1.5707963267948966, -1.5707963267948966, 1.5707963267948966 + 5e-7, 3 * 1.5707963267948966}) {
     Scenario s = quiet_conical(1.0);
     s.initial_state[kTheta] = theta;
     s.initial_state[kR] = 1.0;  // eq. (3): dphi/dt = ... + cos(phi) tan(theta) r
@@ -73,7 +75,8 @@ TEST(NumericalFaults, ThrustNearZeroInEq22) {
   ReferencePoint ref;
   ref.acc = {1.0, -2.0, -9.81};
   for (double ez : {0.0, -1.0, -1e6}) {
-    const PositionCommand c = backstepping(0.429, 9.81, k, ref, {0.0, 0.0, -ez}, Eigen::Vector3d::Zero(), 0.0, 0.0);
+    const PositionCommand c =
+        backstepping(0.429, 9.81, k, ref, {0.0, 0.0, -ez}, Eigen::Vector3d::Zero(), 0.0, 0.0);
     EXPECT_TRUE(std::isfinite(c.Ux) && std::isfinite(c.Uy)) << ez;
     EXPECT_LE(std::abs(c.phi_ref), 1.5707963267948966) << ez;
     EXPECT_LE(std::abs(c.theta_ref), 1.5707963267948966) << ez;
@@ -86,7 +89,8 @@ TEST(NumericalFaults, ArcsineArgumentsOutsideTheUnitInterval) {
   ReferencePoint ref;
   ref.pos = {1e6, -1e6, 2.0};
   ref.psi = 0.7;
-  const PositionCommand c = backstepping(0.429, 9.81, k, ref, {0.0, 0.0, 2.0}, Eigen::Vector3d::Zero(), 0.0, 0.0);
+  const PositionCommand c =
+      backstepping(0.429, 9.81, k, ref, {0.0, 0.0, 2.0}, Eigen::Vector3d::Zero(), 0.0, 0.0);
   EXPECT_GT(std::abs(c.Ux), 1.0);
   EXPECT_TRUE(std::isfinite(c.phi_ref) && std::isfinite(c.theta_ref));
   EXPECT_LE(std::abs(c.phi_ref), 1.5707963267948966);
@@ -102,7 +106,8 @@ TEST(NumericalFaults, ArcsineArgumentsOutsideTheUnitInterval) {
   // Gains so large that eq. (23) overflows: inf - inf in eq. (27) is NaN, a fault with its equation.
   Scenario o = quiet_conical(2.0);
   o.noise.enabled = true;
-  for (double* g : {&o.position_gains.k1, &o.position_gains.k2, &o.position_gains.k3, &o.position_gains.k4}) *g = 1e200;
+  for (double* g : {&o.position_gains.k1, &o.position_gains.k2, &o.position_gains.k3, &o.position_gains.k4})
+    *g = 1e200;
   const RunResult r = simulate(o);
   expect_diverged(r, "eq. (27)-(28)", 2.0);
   EXPECT_TRUE(contains(r.reason, "non-finite attitude reference")) << r.reason;
@@ -114,9 +119,12 @@ TEST(NumericalFaults, NonFiniteCommandFromAnExtremeCandidate) {
   for (const std::string controller : {"pid", "fel", "fuzzy_pid"}) {
     std::vector<std::string> set = {"experiment.duration=2", "experiment.controller=" + controller};
     for (const char* ax : {"phi", "theta", "psi"}) {
-      for (const char* g : {"kp", "kd", "ki"}) set.push_back(std::string("attitude.pid.") + ax + "." + g + "=1e300");
-      for (const char* g : {"kp_min", "kd_min"}) set.push_back(std::string("attitude.fuzzy_pid.") + ax + "." + g + "=1e300");
-      for (const char* g : {"kp_max", "kd_max"}) set.push_back(std::string("attitude.fuzzy_pid.") + ax + "." + g + "=1.7e308");
+      for (const char* g : {"kp", "kd", "ki"})
+        set.push_back(std::string("attitude.pid.") + ax + "." + g + "=1e300");
+      for (const char* g : {"kp_min", "kd_min"})
+        set.push_back(std::string("attitude.fuzzy_pid.") + ax + "." + g + "=1e300");
+      for (const char* g : {"kp_max", "kd_max"})
+        set.push_back(std::string("attitude.fuzzy_pid.") + ax + "." + g + "=1.7e308");
     }
     Scenario s = load_checked_experiment(kConical, set).scenario;
     const RunResult r = simulate(s);
@@ -126,8 +134,9 @@ TEST(NumericalFaults, NonFiniteCommandFromAnExtremeCandidate) {
     EXPECT_TRUE(contains(r.reason, " at t=")) << controller << ": " << r.reason;
   }
   // FEL with an unbounded learning signal and a huge learning rate: the network's output overflows.
-  Scenario f = load_checked_experiment(kConical, {"experiment.duration=5", "experiment.controller=fel", "attitude.fel.output_scale=1e300",
-                                          "attitude.fel.learning_rate=[1, 1, 1]"})
+  Scenario f = load_checked_experiment(
+                   kConical, {"experiment.duration=5", "experiment.controller=fel",
+                              "attitude.fel.output_scale=1e300", "attitude.fel.learning_rate=[1, 1, 1]"})
                    .scenario;
   const RunResult rf = simulate(f);
   std::printf("  fel with output_scale 1e300: %s\n", rf.reason.c_str());

@@ -11,8 +11,8 @@
 
 #include <gtest/gtest.h>
 
-#include "experiments/workflows/settings.h"
 #include "experiments/io/config.h"
+#include "experiments/workflows/settings.h"
 #include "tests/support.h"
 
 #ifndef QUADTUNE_SOURCE_DIR
@@ -23,20 +23,20 @@ namespace quadtune {
 namespace {
 
 namespace fs = std::filesystem;
-using test_support::TempDirTest;
 using test_support::config_error;
+using test_support::TempDirTest;
 const fs::path kExperiments = fs::path(QUADTUNE_SOURCE_DIR) / "experiments";
 
 // A fresh directory per test, removed afterwards.
 using TempDir = TempDirTest;
-
 
 bool contains(const std::string& s, const std::string& sub) { return s.find(sub) != std::string::npos; }
 
 // "file:N:" or "line N" / "line \"N\"" for line N.
 bool names_line(const std::string& msg, int n) {
   const std::string N = std::to_string(n);
-  return std::regex_search(msg, std::regex(":" + N + "(:|\\b)")) || std::regex_search(msg, std::regex("line \"?" + N + "\"?\\b"));
+  return std::regex_search(msg, std::regex(":" + N + "(:|\\b)")) ||
+         std::regex_search(msg, std::regex("line \"?" + N + "\"?\\b"));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -125,7 +125,8 @@ TEST(ShippedExperiments, SpiralLoads) {
 TEST(ShippedExperiments, EveryShippedFileLoads) {
   int n = 0;
   for (const auto& e : fs::directory_iterator(kExperiments)) {
-    if (e.path().extension() != ".toml" || e.path().filename() == "paper.toml") continue;  // paper.toml: the reproduce study's configuration (tests/test_reproduce.cpp)
+    if (e.path().extension() != ".toml" || e.path().filename() == "paper.toml")
+      continue;  // paper.toml: the reproduce study's configuration (tests/test_reproduce.cpp)
     ++n;
     EXPECT_NO_THROW(load_checked_experiment(e.path())) << e.path();
   }
@@ -156,23 +157,47 @@ TEST_P(BadExperiment, ConfigErrorNamesFileKeyAndValue) {
 }
 
 const BadFile kBadFiles[] = {
-    {"unknown_top_level_key", "[experiment]\nduration = 5.0\nbogus = 1\n", {"experiment.bogus", "unknown key"}, 3},
+    {"unknown_top_level_key",
+     "[experiment]\nduration = 5.0\nbogus = 1\n",
+     {"experiment.bogus", "unknown key"},
+     3},
     {"unknown_root_key", "speed = 3\n", {"speed", "unknown key"}, 1},
     {"unknown_nested_key", "[plant]\nmass = 0.429\nmasss = 1\n", {"plant.masss", "unknown key"}, 3},
     {"unknown_table", "[plantt]\nmass = 0.429\n", {"plantt", "unknown key"}, 0},
-    {"unknown_deep_key", "[attitude.pid.phi]\nkp = 0.1\nkpp = 0.2\n", {"attitude.pid.phi.kpp", "unknown key"}, 3},
+    {"unknown_deep_key",
+     "[attitude.pid.phi]\nkp = 0.1\nkpp = 0.2\n",
+     {"attitude.pid.phi.kpp", "unknown key"},
+     3},
     {"wrong_type", "[plant]\nmass = \"heavy\"\n", {"plant.mass", "heavy"}, 2},
     {"wrong_type_bool", "[noise]\nenabled = 1\n", {"noise.enabled", "integer 1"}, 2},
     {"negative_mass", "[plant]\nmass = -0.5\n", {"plant.mass", "-0.5", "> 0"}, 2},
-    {"zero_control_period", "[experiment]\ncontrol_period = 0\n", {"experiment.control_period", "found 0", "> 0"}, 2},
-    {"negative_control_period", "[experiment]\ncontrol_period = -0.01\n", {"experiment.control_period", "-0.01"}, 2},
+    {"zero_control_period",
+     "[experiment]\ncontrol_period = 0\n",
+     {"experiment.control_period", "found 0", "> 0"},
+     2},
+    {"negative_control_period",
+     "[experiment]\ncontrol_period = -0.01\n",
+     {"experiment.control_period", "-0.01"},
+     2},
     {"nan_mass", "[plant]\nmass = nan\n", {"plant.mass", "nan"}, 2},
     {"inf_gain", "[position_controller]\nk4 = inf\n", {"position_controller.k4", "inf"}, 2},
-    {"unknown_trajectory_type", "[trajectory]\ntype = \"circle\"\n", {"trajectory.type", "circle", "conical"}, 2},
-    {"unknown_controller", "[experiment]\ncontroller = \"lqr\"\n", {"experiment.controller", "lqr", "fel"}, 2},
-    {"fractional_substeps", "[experiment]\nintegration_substeps = 1.5\n", {"experiment.integration_substeps", "1.5"}, 2},
+    {"unknown_trajectory_type",
+     "[trajectory]\ntype = \"circle\"\n",
+     {"trajectory.type", "circle", "conical"},
+     2},
+    {"unknown_controller",
+     "[experiment]\ncontroller = \"lqr\"\n",
+     {"experiment.controller", "lqr", "fel"},
+     2},
+    {"fractional_substeps",
+     "[experiment]\nintegration_substeps = 1.5\n",
+     {"experiment.integration_substeps", "1.5"},
+     2},
     {"negative_pid_gain", "[attitude.pid.theta]\nki = -0.05\n", {"attitude.pid.theta.ki", "-0.05"}, 2},
-    {"bad_disturbance_channel", "[[disturbances.terms]]\nchannel = \"w\"\namplitude = 1.0\n", {"disturbances.terms[0].channel", "\"w\""}, 2},
+    {"bad_disturbance_channel",
+     "[[disturbances.terms]]\nchannel = \"w\"\namplitude = 1.0\n",
+     {"disturbances.terms[0].channel", "\"w\""},
+     2},
     {"bad_torque_limits", "[limits]\ntorque_max = [0.3, 0.3]\n", {"limits.torque_max", "2"}, 2},
     {"toml_syntax_error", "[plant\nmass = 1\n", {}, 1},
 };
@@ -191,7 +216,8 @@ using Extends = TempDir;
 
 TEST_F(Extends, ChildOverlaysItsBase) {
   write("base.toml", "[experiment]\nduration = 7.0\nseed = 3\n[plant]\nmass = 0.40\nIx = 2e-3\n");
-  const fs::path child = write("child.toml", "extends = \"base.toml\"\n[experiment]\nseed = 9\n[plant]\nmass = 0.44\n");
+  const fs::path child =
+      write("child.toml", "extends = \"base.toml\"\n[experiment]\nseed = 9\n[plant]\nmass = 0.44\n");
   const Experiment ex = load_checked_experiment(child);
   EXPECT_EQ(ex.scenario.duration_s, 7.0);   // from the base
   EXPECT_EQ(ex.scenario.seed, 9u);          // replaced by the child
@@ -212,7 +238,8 @@ TEST_F(Extends, ErrorsNameTheFileThatHoldsTheBadKey) {
   EXPECT_TRUE(contains(msg, "missing.toml")) << msg;
   const fs::path a = write("a.toml", "extends = \"b.toml\"\n");
   write("b.toml", "extends = \"a.toml\"\n");
-  msg = config_error([&] { load_checked_experiment(a); });  // a cycle ends with an error, not a stack overflow
+  msg =
+      config_error([&] { load_checked_experiment(a); });  // a cycle ends with an error, not a stack overflow
   EXPECT_TRUE(contains(msg, "extends")) << msg;
   const fs::path num = write("num.toml", "extends = 5\n");
   msg = config_error([&] { load_checked_experiment(num); });
@@ -226,7 +253,8 @@ TEST_F(Extends, ErrorsNameTheFileThatHoldsTheBadKey) {
 TEST(Overrides, SetChangesValues) {
   const fs::path conical = kExperiments / "conical.toml";
   const Experiment base = load_checked_experiment(conical);
-  const Experiment ex = load_checked_experiment(conical, {"plant.mass=0.5", "experiment.controller=fel", "experiment.duration=2"});
+  const Experiment ex = load_checked_experiment(
+      conical, {"plant.mass=0.5", "experiment.controller=fel", "experiment.duration=2"});
   EXPECT_EQ(ex.scenario.plant.mass, 0.5);
   EXPECT_EQ(ex.scenario.controller.kind, ControllerKind::kFel);  // a bare string
   EXPECT_EQ(ex.scenario.duration_s, 2.0);
@@ -235,14 +263,16 @@ TEST(Overrides, SetChangesValues) {
   EXPECT_EQ(ex.resolved["plant"]["mass"], 0.5);
   EXPECT_NE(ex.config_sha256, base.config_sha256);
   // Quoted strings, booleans, integers; later overrides win.
-  const Experiment q = load_checked_experiment(conical, {"experiment.controller=\"fuzzy_pid\"", "noise.enabled=false",
-                                                 "experiment.seed=42", "plant.mass=0.4", "plant.mass=0.41"});
+  const Experiment q =
+      load_checked_experiment(conical, {"experiment.controller=\"fuzzy_pid\"", "noise.enabled=false",
+                                        "experiment.seed=42", "plant.mass=0.4", "plant.mass=0.41"});
   EXPECT_EQ(q.scenario.controller.kind, ControllerKind::kFuzzyPid);
   EXPECT_FALSE(q.scenario.noise.enabled);
   EXPECT_EQ(q.scenario.seed, 42u);
   EXPECT_EQ(q.scenario.plant.mass, 0.41);
   // A table not in the file.
-  const Experiment t = load_checked_experiment(conical, {"trajectory.type=hover", "trajectory.hover.position=[1.0, 2.0, 3.0]"});
+  const Experiment t = load_checked_experiment(
+      conical, {"trajectory.type=hover", "trajectory.hover.position=[1.0, 2.0, 3.0]"});
   const ReferencePoint r = t.scenario.trajectory->at(5.0);
   EXPECT_EQ(r.pos, Eigen::Vector3d(1.0, 2.0, 3.0));
 }
@@ -384,7 +414,8 @@ TEST_F(TempDir, DisturbanceTermErrorsNameTheFile) {
 }
 
 TEST_F(TempDir, ParametersAConstantDisturbanceWouldIgnoreAreErrors) {
-  const fs::path f = write("d.toml", "[disturbances]\n[[disturbances.terms]]\nchannel = \"z\"\namplitude = 1\nomega1 = 2\n");
+  const fs::path f =
+      write("d.toml", "[disturbances]\n[[disturbances.terms]]\nchannel = \"z\"\namplitude = 1\nomega1 = 2\n");
   const std::string msg = config_error([&] { load_checked_experiment(f); });
   EXPECT_TRUE(contains(msg, "omega1")) << msg;
   EXPECT_TRUE(contains(msg, "constant")) << msg;
@@ -393,14 +424,18 @@ TEST_F(TempDir, ParametersAConstantDisturbanceWouldIgnoreAreErrors) {
 TEST_F(TempDir, AnExtendingFileIsNamedByItsOwnStem) {
   const std::string base = (kExperiments / "conical.toml").string();
   EXPECT_EQ(load_checked_experiment(write("child.toml", "extends = \"" + base + "\"\n")).name, "child");
-  EXPECT_EQ(load_checked_experiment(write("named.toml", "extends = \"" + base + "\"\n[experiment]\nname = \"mine\"\n")).name, "mine");
+  EXPECT_EQ(load_checked_experiment(
+                write("named.toml", "extends = \"" + base + "\"\n[experiment]\nname = \"mine\"\n"))
+                .name,
+            "mine");
 }
 
 TEST_F(TempDir, WaypointFileIsRelativeToTheFileThatNamesIt) {
   fs::create_directories(dir_ / "sub");
   write("sub/wp.csv", "t,x,y,z,psi\n0,0,0,2,0\n5,1,0,2,0\n");
-  write("sub/base.toml", "extends = \"" + (kExperiments / "conical.toml").string() +
-                             "\"\n[trajectory]\ntype = \"waypoints\"\n[trajectory.waypoints]\nfile = \"wp.csv\"\n");
+  write("sub/base.toml",
+        "extends = \"" + (kExperiments / "conical.toml").string() +
+            "\"\n[trajectory]\ntype = \"waypoints\"\n[trajectory.waypoints]\nfile = \"wp.csv\"\n");
   const Experiment ex = load_checked_experiment(write("top.toml", "extends = \"sub/base.toml\"\n"));
   EXPECT_EQ(ex.resolved["trajectory"]["waypoints"]["count"], 2);
   // The CSV's contents are part of the configuration hash.
@@ -411,20 +446,23 @@ TEST_F(TempDir, WaypointFileIsRelativeToTheFileThatNamesIt) {
 
 TEST(Regressions, StepCountOverflowIsAnErrorNamingBothKeys) {
   const auto conical = kExperiments / "conical.toml";
-  const std::string msg = config_error([&] { load_checked_experiment(conical, {"experiment.control_period=1e-300"}); });
+  const std::string msg =
+      config_error([&] { load_checked_experiment(conical, {"experiment.control_period=1e-300"}); });
   EXPECT_TRUE(contains(msg, "duration")) << msg;
   EXPECT_TRUE(contains(msg, "control_period")) << msg;
 }
 
 TEST(Regressions, EveryControllersOptionsAreCheckedWhicheverIsSelected) {
   const auto conical = kExperiments / "conical.toml";
-  const std::string msg = config_error([&] { load_checked_experiment(conical, {"attitude.fuzzy_pid.phi.kp_max=0.0001"}); });
+  const std::string msg =
+      config_error([&] { load_checked_experiment(conical, {"attitude.fuzzy_pid.phi.kp_max=0.0001"}); });
   EXPECT_TRUE(contains(msg, "kp_max")) << msg;
 }
 
 TEST(Regressions, SetWithALineBreakIsRejected) {
   const auto conical = kExperiments / "conical.toml";
-  const std::string msg = config_error([&] { load_checked_experiment(conical, {"plant.mass=0.5\nplant.Ix=9"}); });
+  const std::string msg =
+      config_error([&] { load_checked_experiment(conical, {"plant.mass=0.5\nplant.Ix=9"}); });
   EXPECT_TRUE(contains(msg, "line break")) << msg;
 }
 
@@ -432,7 +470,9 @@ TEST(Regressions, ZeroPositionNoiseDoesNotShiftTheAttitudeNoise) {
   const auto conical = kExperiments / "conical.toml";
   struct Sink : StepSink {
     std::vector<double> phi_noise;
-    void record(const StepRecord& r, std::span<const double>) override { phi_noise.push_back(r.meas[3] - r.state[kPhi]); }
+    void record(const StepRecord& r, std::span<const double>) override {
+      phi_noise.push_back(r.meas[3] - r.state[kPhi]);
+    }
   } a, b;
   Scenario s1 = load_checked_experiment(conical, {"experiment.duration=1"}).scenario;
   Scenario s2 = load_checked_experiment(conical, {"experiment.duration=1", "noise.position_std=0"}).scenario;

@@ -17,7 +17,8 @@ namespace fs = std::filesystem;
 using test_support::slurp;
 
 TEST(Plot, ThePngTerminalLineNamesTheSizeAndTheOutput) {
-  EXPECT_EQ(png_terminal("a.png", 640, 480), "set terminal pngcairo size 640,480 font 'Sans,10'\nset output 'a.png'\n");
+  EXPECT_EQ(png_terminal("a.png", 640, 480),
+            "set terminal pngcairo size 640,480 font 'Sans,10'\nset output 'a.png'\n");
   EXPECT_EQ(png_terminal("b.png"), "set terminal pngcairo size 900,600 font 'Sans,10'\nset output 'b.png'\n");
 }
 
@@ -31,7 +32,9 @@ class PlotGnuplot : public test_support::TempDirTest {
 
 TEST_F(PlotGnuplot, AScriptDrawsAPngInItsFolderAndLeavesNoScratchFiles) {
   write("d.csv", "0,1\n1,4\n2,9\n");
-  const std::string err = run_gnuplot(dir_, png_terminal("f.png", 320, 200) + "set datafile separator ','\nplot 'd.csv' using 1:2 with lines\n");
+  const std::string err =
+      run_gnuplot(dir_, png_terminal("f.png", 320, 200) +
+                            "set datafile separator ','\nplot 'd.csv' using 1:2 with lines\n");
   EXPECT_EQ(err, "");
   const std::string png = slurp(dir_ / "f.png");
   ASSERT_GE(png.size(), 24u);

@@ -21,7 +21,8 @@ using nlohmann::json;
 const fs::path kConical = fs::path(QUADTUNE_SOURCE_DIR) / "experiments" / "conical.toml";
 
 TEST(Provenance, ToolBuildAndCommandWithTheLibrariesOfTheLayersAbove) {
-  const json m = provenance("quadtune simulate conical.toml --seed 7", {{"nlopt", "2.7.1"}, {"ceres", "2.1.0"}});
+  const json m =
+      provenance("quadtune simulate conical.toml --seed 7", {{"nlopt", "2.7.1"}, {"ceres", "2.1.0"}});
   EXPECT_EQ(m.size(), 3u) << m.dump(2);
   EXPECT_EQ(m["tool"]["name"], "quadtune");
   const std::regex version(R"(\d+\.\d+\.\d+)");
@@ -46,8 +47,9 @@ TEST(Provenance, AnExperimentsPartIsItsScenarioKeyByKey) {
   const Experiment ex = load_experiment(kConical, {"experiment.seed=11", "plant.mass=0.5"});
   const Scenario& s = ex.scenario;
   const json m = experiment_provenance(ex);
-  for (const char* key : {"experiment", "config_sha256", "seed", "controller", "control_period", "duration", "integration_substeps",
-                          "plant", "position_gains", "attitude_gains", "noise", "disturbances", "config"})
+  for (const char* key : {"experiment", "config_sha256", "seed", "controller", "control_period", "duration",
+                          "integration_substeps", "plant", "position_gains", "attitude_gains", "noise",
+                          "disturbances", "config"})
     EXPECT_TRUE(m.contains(key)) << key;
   EXPECT_EQ(m.size(), 13u) << m.dump(2);
   EXPECT_EQ(m["experiment"], kConical.string());

@@ -48,9 +48,10 @@ TEST(TomlGuard, EveryKindOfKeyIsCounted) {
   const std::string deep = key_of(70);
   // A table header, an array-of-tables header, blanks and quoted components, a key in an inline
   // table (after '{' and after ','), a key inside an inline table within an array.
-  for (const std::string& text : {"[" + deep + "]\n", "[[" + deep + "]]\n", "[ a . \"b.c\" . 'd' . " + deep + " ]\n",
-                                  "t = {" + deep + " = 1}\n", "t = {x = 1, " + deep + " = 2}\n",
-                                  "t = [1, {x = [2, 3], " + deep + " = 4}]\n"}) {
+  for (const std::string& text :
+       {"[" + deep + "]\n", "[[" + deep + "]]\n", "[ a . \"b.c\" . 'd' . " + deep + " ]\n",
+        "t = {" + deep + " = 1}\n", "t = {x = 1, " + deep + " = 2}\n",
+        "t = [1, {x = [2, 3], " + deep + " = 4}]\n"}) {
     const auto found = find_deep_toml_key(text);
     ASSERT_TRUE(found.has_value()) << text.substr(0, 40);
     EXPECT_EQ(found->line, 1u);
@@ -65,7 +66,8 @@ TEST(TomlGuard, DotsOutsideKeysDoNotCount) {
   for (const std::string& text :
        {"s = \"" + dots + "\"\n", "s = '" + dots + "'\n", "# " + dots + "\n", floats,
         "s = \"\"\"\n" + dots + "\n\"\"\"\n", "s = '''\n" + dots + "\n'''\n", "s = \"\\\"" + dots + "\"\n",
-        "a = [\n  1.5,\n  \"" + dots + "\",\n]\n", "t = {x = \"" + dots + "\"}\n", "\"" + dots + "\" = 1\n"}) {
+        "a = [\n  1.5,\n  \"" + dots + "\",\n]\n", "t = {x = \"" + dots + "\"}\n",
+        "\"" + dots + "\" = 1\n"}) {
     EXPECT_FALSE(find_deep_toml_key(text).has_value()) << text.substr(0, 60);
   }
   // After a multi-line string that spans lines, lines are still counted.
@@ -84,7 +86,8 @@ TEST_F(TempDir, DeepKeysInFilesAndOverridesAreRefusedWithTheirPlace) {
     (void)load_checked_experiment(f);
     ADD_FAILURE() << "no ConfigError";
   } catch (const ConfigError& e) {
-    EXPECT_EQ(std::string(e.what()), f.string() + ":2: found a key of more than 64 components, expected at most 64");
+    EXPECT_EQ(std::string(e.what()),
+              f.string() + ":2: found a key of more than 64 components, expected at most 64");
   }
   const fs::path h = write("header.toml", "[" + key_of(40000) + "]\n");
   EXPECT_THROW((void)load_checked_experiment(h), ConfigError);

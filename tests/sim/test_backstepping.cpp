@@ -46,7 +46,8 @@ TEST(Backstepping, VirtualInputsMatchEq23And24ByHand) {
   const PositionCommand out = c.run();
   const double T = 5.7911327934045485;
   // Ux = m/T (ax_r + (1 + k1 k2) e_x + (k1 + k2) de_x) = m/T (0.05 + 3 * 0.1 + 3 * (-0.1)) = m/T * 0.05
-  // Uy = m/T (ay_r + (1 + k3 k4) e_y + (k3 + k4) de_y) = m/T (-0.04 + 2.5 * (-0.1) + 3.5 * (-0.1)) = m/T * (-0.64)
+  // Uy = m/T (ay_r + (1 + k3 k4) e_y + (k3 + k4) de_y) = m/T (-0.04 + 2.5 * (-0.1) + 3.5 * (-0.1)) = m/T *
+  // (-0.64)
   EXPECT_NEAR(out.Ux, 0.5 / T * 0.05, 1e-14);
   EXPECT_NEAR(out.Uy, 0.5 / T * -0.64, 1e-14);
   EXPECT_NEAR(out.Ux, 0.004316944696635552, 1e-14);
@@ -142,7 +143,8 @@ TEST(PositionGains, DefaultIsValid) {
 }
 
 TEST(PositionGains, RejectsZeroNegativeAndNonFiniteNamingTheGain) {
-  const double bad[] = {0.0, -1.0, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()};
+  const double bad[] = {0.0, -1.0, std::numeric_limits<double>::quiet_NaN(),
+                        std::numeric_limits<double>::infinity()};
   for (int i = 0; i < 6; ++i) {
     for (double b : bad) {
       PositionGains k;

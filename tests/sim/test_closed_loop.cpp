@@ -6,8 +6,8 @@
 
 #include <gtest/gtest.h>
 
-#include "experiments/workflows/settings.h"
 #include "experiments/io/config.h"
+#include "experiments/workflows/settings.h"
 #include "sim/simulator.h"
 
 namespace quadtune {
@@ -17,7 +17,8 @@ std::vector<Scenario> seeds_1_to_20(const std::string& controller) {
   std::vector<Scenario> v;
   for (int seed = 1; seed <= 20; ++seed)
     v.push_back(load_checked_experiment(QUADTUNE_SOURCE_DIR "/experiments/conical.toml",
-                                {"experiment.controller=\"" + controller + "\"", "experiment.seed=" + std::to_string(seed)})
+                                        {"experiment.controller=\"" + controller + "\"",
+                                         "experiment.seed=" + std::to_string(seed)})
                     .scenario);
   return v;
 }
@@ -26,7 +27,8 @@ void expect_no_divergence(const std::string& controller) {
   const auto scenarios = seeds_1_to_20(controller);
   const auto results = simulate_batch(scenarios, 2);
   for (std::size_t i = 0; i < results.size(); ++i) {
-    EXPECT_EQ(results[i].status, RunStatus::kOk) << controller << " seed " << i + 1 << ": " << results[i].reason;
+    EXPECT_EQ(results[i].status, RunStatus::kOk)
+        << controller << " seed " << i + 1 << ": " << results[i].reason;
     EXPECT_EQ(results[i].rows, scenarios[i].steps()) << controller << " seed " << i + 1;
   }
 }
@@ -43,8 +45,11 @@ TEST(ClosedLoop, BatchIsIdenticalForOneAndTwoThreads) {
     for (int c = 0; c < kNumChannels; ++c)
       for (int m = 0; m < 7; ++m) {
         const double a = one[i].metrics.channel[c][m], b = two[i].metrics.channel[c][m];
-        if (std::isnan(a)) EXPECT_TRUE(std::isnan(b));
-        else EXPECT_EQ(a, b) << "run " << i << " channel " << c << " metric " << m;  // bitwise, not approximately
+        if (std::isnan(a))
+          EXPECT_TRUE(std::isnan(b));
+        else
+          EXPECT_EQ(a, b) << "run " << i << " channel " << c << " metric "
+                          << m;  // bitwise, not approximately
       }
     ASSERT_TRUE(one[i].fel_final_weights && two[i].fel_final_weights);
     EXPECT_EQ((*one[i].fel_final_weights)[0].w1, (*two[i].fel_final_weights)[0].w1);

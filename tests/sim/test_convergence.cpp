@@ -9,8 +9,8 @@
 
 #include <gtest/gtest.h>
 
-#include "experiments/workflows/settings.h"
 #include "experiments/io/config.h"
+#include "experiments/workflows/settings.h"
 #include "sim/simulator.h"
 #include "tests/support.h"
 

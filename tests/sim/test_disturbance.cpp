@@ -16,11 +16,14 @@ double roll(double t) { return 0.002 * 2.237568e-3 * std::sin(t) * std::cos(2.0 
 
 TEST(PaperDisturbances, ZWindowsOfEq43And44) {
   const auto d = paper_disturbances(kPlant);
-  // eq. (43): d_z = 0.5 g = 4.905 m/s^2 for 30 < t < 32.1; eq. (44): -0.45 g = -4.4145 m/s^2 for 55 < t < 58.1.
-  struct { double t, dz; } cases[] = {
-      {0.0, 0.0},     {29.99, 0.0},    {30.0, 0.0},       {30.0 + 1e-9, 4.905}, {31.0, 4.905},
-      {32.0999, 4.905}, {32.1, 0.0},   {32.2, 0.0},       {45.0, 0.0},          {55.0, 0.0},
-      {55.001, -4.4145}, {56.5, -4.4145}, {58.0999, -4.4145}, {58.1, 0.0},     {60.0, 0.0},
+  // eq. (43): d_z = 0.5 g = 4.905 m/s^2 for 30 < t < 32.1; eq. (44): -0.45 g = -4.4145 m/s^2 for 55 < t
+  // < 58.1.
+  struct {
+    double t, dz;
+  } cases[] = {
+      {0.0, 0.0},        {29.99, 0.0},    {30.0, 0.0},        {30.0 + 1e-9, 4.905}, {31.0, 4.905},
+      {32.0999, 4.905},  {32.1, 0.0},     {32.2, 0.0},        {45.0, 0.0},          {55.0, 0.0},
+      {55.001, -4.4145}, {56.5, -4.4145}, {58.0999, -4.4145}, {58.1, 0.0},          {60.0, 0.0},
   };
   for (const auto& c : cases) EXPECT_NEAR(evaluate_disturbances(d, c.t).d_z, c.dz, 1e-12) << "t = " << c.t;
 }
@@ -30,9 +33,11 @@ TEST(PaperDisturbances, PitchAndYawWindowsOfEq46And47) {
   // eq. (46): 0.002 (rad/s^2, read as an angular acceleration) -> torque 0.002 Iy for 20 < t < 23.1.
   // eq. (47): 0.105 -> torque 0.105 Iz for 40 < t < 43.1.
   const double pitch = 0.002 * 2.985236e-3, yaw = 0.105 * 4.80374e-3;
-  struct { double t, pitch, yaw; } cases[] = {
-      {10.0, 0.0, 0.0},  {20.0, 0.0, 0.0},   {20.001, pitch, 0.0}, {23.0999, pitch, 0.0}, {23.1, 0.0, 0.0},
-      {40.0, 0.0, 0.0},  {40.001, 0.0, yaw}, {43.0999, 0.0, yaw},  {43.1, 0.0, 0.0},     {50.0, 0.0, 0.0},
+  struct {
+    double t, pitch, yaw;
+  } cases[] = {
+      {10.0, 0.0, 0.0}, {20.0, 0.0, 0.0},   {20.001, pitch, 0.0}, {23.0999, pitch, 0.0}, {23.1, 0.0, 0.0},
+      {40.0, 0.0, 0.0}, {40.001, 0.0, yaw}, {43.0999, 0.0, yaw},  {43.1, 0.0, 0.0},      {50.0, 0.0, 0.0},
   };
   for (const auto& c : cases) {
     const DisturbanceValue v = evaluate_disturbances(d, c.t);
@@ -55,7 +60,9 @@ TEST(PaperDisturbances, RollTermOfEq45IsAlwaysOn) {
 TEST(PaperDisturbances, ScaleWithThePlantGivenToThem) {
   PlantParams p;
   p.g = 10.0;
-  p.Ix = 1.0; p.Iy = 2.0; p.Iz = 4.0;
+  p.Ix = 1.0;
+  p.Iy = 2.0;
+  p.Iz = 4.0;
   const auto d = paper_disturbances(p);
   EXPECT_NEAR(evaluate_disturbances(d, 31.0).d_z, 5.0, 1e-12);
   EXPECT_NEAR(evaluate_disturbances(d, 56.0).d_z, -4.5, 1e-12);

@@ -33,12 +33,14 @@ struct NaiveNet {
   std::vector<double> b1, w2;
   double b2 = 0.0;
 
-  explicit NaiveNet(const FelWeights& w, double scale) : h(w.hidden), s(scale), w1(w.hidden), b1(w.b1), w2(w.w2), b2(w.b2) {
+  explicit NaiveNet(const FelWeights& w, double scale)
+      : h(w.hidden), s(scale), w1(w.hidden), b1(w.b1), w2(w.w2), b2(w.b2) {
     for (int i = 0; i < h; ++i) w1[i] = {w.w1[3 * i], w.w1[3 * i + 1], w.w1[3 * i + 2]};
   }
   double output(const X& x) const {
     double net2 = b2;
-    for (int i = 0; i < h; ++i) net2 += w2[i] * std::tanh(w1[i][0] * x[0] + w1[i][1] * x[1] + w1[i][2] * x[2] + b1[i]);
+    for (int i = 0; i < h; ++i)
+      net2 += w2[i] * std::tanh(w1[i][0] * x[0] + w1[i][1] * x[1] + w1[i][2] * x[2] + b1[i]);
     return s * net2;
   }
   double step(const X& x, double e, double eta) {
@@ -160,14 +162,15 @@ TEST(FelNetwork, GradientSignAndScaleByHand) {
 //   s = 0.5, eta = 0.1, e = 0.2, x = (0.5, 0.25, -0.5), |x|^2 + 1 = 1.5625
 //   W1 = [[0, 0, 0], [0.5, 1, 0.25]], b1 = (0, 0.175), W2 = (0.8, -0.4), b2 = 0.3
 //   g = dE/dnet2 = -e s = -0.1
-//   net1 = (0, 0.25 + 0.25 - 0.125 + 0.175) = (0, 0.55),  o1 = (0, tanh 0.55) = (0, 0.500520211190235208419953684824)
-//   K = s^2 (1 + sum o1^2 + 1.5625 sum (W2 (1 - o1^2))^2) = 0.25 * 2.39095036885652714775941772469
+//   net1 = (0, 0.25 + 0.25 - 0.125 + 0.175) = (0, 0.55),  o1 = (0, tanh 0.55) = (0,
+//   0.500520211190235208419953684824) K = s^2 (1 + sum o1^2 + 1.5625 sum (W2 (1 - o1^2))^2) = 0.25
+//   * 2.39095036885652714775941772469
 //     = 0.597737592214131786939854431171,  eta_k = eta / K = 0.167297491913769895713617096946
 //   (37) with eta_k: W2' = (0.8, -0.391626422401572322474962084270), b2' = 0.316729749191376989571361709695
-//         W1' row 0 = (0.00669189967655079582854468387786, 0.00334594983827539791427234193893, -0.00669189967655079582854468387786)
-//         b1'_0 = 0.0133837993531015916570893677557
-//         W1' row 1 = (0.497492279127321170826273554029, 0.998746139563660585413136777014, 0.252507720872678829173726445971)
-//         b1'_1 = 0.169984558254642341652547108058
+//         W1' row 0 = (0.00669189967655079582854468387786, 0.00334594983827539791427234193893,
+//         -0.00669189967655079582854468387786) b1'_0 = 0.0133837993531015916570893677557 W1' row 1 =
+//         (0.497492279127321170826273554029, 0.998746139563660585413136777014,
+//         0.252507720872678829173726445971) b1'_1 = 0.169984558254642341652547108058
 //   y = s (W2' tanh(W1' x + b1') + b2') = 0.0698746530778249680973756679687
 //   (y before the step: 0.0498959577619529583160092630352; the change 0.01998 ~ eta e = 0.02.)
 TEST(FelNetwork, OneStepMatchesHandComputation) {
@@ -305,7 +308,9 @@ void RunFastVsNaive(bool use_fast_tanh, double eta = 0.5, double min_weight_chan
   double max_diff = 0.0, max_u = 0.0, max_self = 0.0;
   for (int k = 0; k < steps; ++k) {
     const double t = 0.01 * k;
-    auto r = [](double tt) { return 0.3 * std::sin(2.0 * std::numbers::pi * tt / 3.0) + 0.1 * std::sin(5.0 * tt); };
+    auto r = [](double tt) {
+      return 0.3 * std::sin(2.0 * std::numbers::pi * tt / 3.0) + 0.1 * std::sin(5.0 * tt);
+    };
     const X x = {r(t), r(t + 0.01), r(t + 0.02)};
     const double u_fb = 0.02 * std::sin(1.3 * t) + 0.01 * sig.normal();
     const double a = net.step(x, u_fb, eta);
@@ -371,7 +376,8 @@ TEST(FelNetwork, ConstructorRejectsBadArguments) {
   EXPECT_THROW(FelNetwork(0, 1e-3, 1.0, 1.0, rng), std::invalid_argument);
   EXPECT_THROW(FelNetwork(10, std::nan(""), 1.0, 1.0, rng), std::invalid_argument);
   EXPECT_THROW(FelNetwork(10, 1e-3, -1.0, 1.0, rng), std::invalid_argument);
-  EXPECT_THROW(FelNetwork(10, 1e-3, 1.0, std::numeric_limits<double>::infinity(), rng), std::invalid_argument);
+  EXPECT_THROW(FelNetwork(10, 1e-3, 1.0, std::numeric_limits<double>::infinity(), rng),
+               std::invalid_argument);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -506,9 +512,10 @@ TEST(FelAttitude, ZeroLearningRateFreezesNetwork) {
   Rng a(31), b(31);
   FelAttitude c(o, Gains(0.2, 0.05, 0.03), 0.01, a);
   const auto w0 = c.weights();
-  std::array<FelNetwork, 3> nets = {FelNetwork(o.hidden, o.output_scale, o.init_range, o.init_output_range, b),
-                                    FelNetwork(o.hidden, o.output_scale, o.init_range, o.init_output_range, b),
-                                    FelNetwork(o.hidden, o.output_scale, o.init_range, o.init_output_range, b)};
+  std::array<FelNetwork, 3> nets = {
+      FelNetwork(o.hidden, o.output_scale, o.init_range, o.init_output_range, b),
+      FelNetwork(o.hidden, o.output_scale, o.init_range, o.init_output_range, b),
+      FelNetwork(o.hidden, o.output_scale, o.init_range, o.init_output_range, b)};
   // Constant reference (hover at a tilt), varying measurement so that u_pid is non-zero.
   AttitudeInput in;
   in.ref = in.ref_ahead1 = in.ref_ahead2 = {0.1, -0.05, 0.3};
@@ -553,9 +560,10 @@ TEST(FelAttitude, OutputIsPidPlusUpdatedNetwork) {
   const AttitudePidGains g = Gains(0.2, 0.05, 0.03);
   Rng a(8), b(8);
   FelAttitude c(o, g, 0.01, a);
-  std::array<FelNetwork, 3> nets = {FelNetwork(o.hidden, o.output_scale, o.init_range, o.init_output_range, b),
-                                    FelNetwork(o.hidden, o.output_scale, o.init_range, o.init_output_range, b),
-                                    FelNetwork(o.hidden, o.output_scale, o.init_range, o.init_output_range, b)};
+  std::array<FelNetwork, 3> nets = {
+      FelNetwork(o.hidden, o.output_scale, o.init_range, o.init_output_range, b),
+      FelNetwork(o.hidden, o.output_scale, o.init_range, o.init_output_range, b),
+      FelNetwork(o.hidden, o.output_scale, o.init_range, o.init_output_range, b)};
   PidAttitude pid(g, 0.01);
   for (int k = 0; k < 300; ++k) {
     AttitudeInput in;
@@ -569,7 +577,8 @@ TEST(FelAttitude, OutputIsPidPlusUpdatedNetwork) {
     const AttitudeOutput p = pid.update(in);
     for (int ax = 0; ax < 3; ++ax) {
       EXPECT_EQ(out.u_fb[ax], p.u_fb[ax]);
-      const double u = nets[ax].step({in.ref[ax], in.ref_ahead1[ax], in.ref_ahead2[ax]}, p.u_fb[ax], o.learning_rate[ax]);
+      const double u =
+          nets[ax].step({in.ref[ax], in.ref_ahead1[ax], in.ref_ahead2[ax]}, p.u_fb[ax], o.learning_rate[ax]);
       EXPECT_EQ(out.u_nn[ax], u);
     }
   }

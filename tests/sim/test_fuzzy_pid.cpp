@@ -384,8 +384,8 @@ TEST(FuzzyPidAttitude, MatchesEq38WithScheduledGains) {
 
 TEST(FuzzyPidAttitude, ExtraColumns) {
   FuzzyPidAttitude ctrl(FuzzyPidOptions{}, 0.01);
-  const std::vector<std::string> expected = {"kp_phi",   "ki_phi",   "kd_phi", "kp_theta", "ki_theta",
-                                             "kd_theta", "kp_psi",   "ki_psi", "kd_psi"};
+  const std::vector<std::string> expected = {"kp_phi",   "ki_phi", "kd_phi", "kp_theta", "ki_theta",
+                                             "kd_theta", "kp_psi", "ki_psi", "kd_psi"};
   EXPECT_EQ(ctrl.extra_column_names(), expected);
   std::vector<double> v(9);
   ctrl.extra_values(v);

@@ -17,12 +17,17 @@ namespace {
 //   psi:   e = -3, 0, 0, 0        u = 0, 0, 0, 0
 Metrics hand_series() {
   const double t[4] = {0.0, 0.5, 1.0, 1.5};
-  const double e[4][6] = {{1, 2, 0.5, 0.1, 0, -3}, {-2, -4, 0.5, 0, 0, 0}, {3, 6, -1, -0.1, 0, 0}, {-1, -2, 2, 0.2, 0, 0}};
-  const double u[4][6] = {{99, 99, 4, 0.01, 1, 0}, {99, 99, 5, -0.02, 1, 0}, {99, 99, -6, 0.03, 1, 0}, {99, 99, 3, -0.04, 1, 0}};
+  const double e[4][6] = {
+      {1, 2, 0.5, 0.1, 0, -3}, {-2, -4, 0.5, 0, 0, 0}, {3, 6, -1, -0.1, 0, 0}, {-1, -2, 2, 0.2, 0, 0}};
+  const double u[4][6] = {
+      {99, 99, 4, 0.01, 1, 0}, {99, 99, 5, -0.02, 1, 0}, {99, 99, -6, 0.03, 1, 0}, {99, 99, 3, -0.04, 1, 0}};
   MetricsAccumulator acc;
   for (int k = 0; k < 4; ++k) {
     std::array<double, kNumChannels> ek, uk;
-    for (int c = 0; c < 6; ++c) { ek[c] = e[k][c]; uk[c] = u[k][c]; }
+    for (int c = 0; c < 6; ++c) {
+      ek[c] = e[k][c];
+      uk[c] = u[k][c];
+    }
     acc.add(t[k], ek, uk);
   }
   EXPECT_EQ(acc.rows(), 4);
@@ -111,7 +116,8 @@ TEST(Metrics, ZeroRowsGiveNan) {
   const Metrics m = acc.finish(0.01);
   EXPECT_EQ(m.rows, 0);
   for (int c = 0; c < kNumChannels; ++c)
-    for (int i = 0; i < 7; ++i) EXPECT_TRUE(std::isnan(m.channel[c][i])) << kChannelNames[c] << " " << kMetricNames[i];
+    for (int i = 0; i < 7; ++i)
+      EXPECT_TRUE(std::isnan(m.channel[c][i])) << kChannelNames[c] << " " << kMetricNames[i];
 }
 
 }  // namespace

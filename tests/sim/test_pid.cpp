@@ -33,8 +33,8 @@ TEST(Pid, MatchesEq38OnAHandComputedSequence) {
 TEST(Pid, DerivativeIsZeroAtTheFirstStepWhateverTheError) {
   Pid pid(0.01);
   const PidGains d_only{0.0, 0.0, 1.0};
-  EXPECT_EQ(pid.update(5.0, d_only), 0.0);             // k = 0: no derivative kick
-  EXPECT_NEAR(pid.update(5.5, d_only), 50.0, 1e-10);   // (5.5 - 5) / 0.01
+  EXPECT_EQ(pid.update(5.0, d_only), 0.0);            // k = 0: no derivative kick
+  EXPECT_NEAR(pid.update(5.5, d_only), 50.0, 1e-10);  // (5.5 - 5) / 0.01
 }
 
 TEST(Pid, GainsArePerCallAndTheStateIsShared) {
@@ -109,9 +109,9 @@ TEST(PidAttitude, UsesRefMinusMeasPerAxisWithItsOwnGains) {
   in.meas = {0.1, 0.1, 0.0};
   out = c.update(in);
   EXPECT_NEAR(out.u_fb[0], 0.0, 1e-14);
-  EXPECT_NEAR(out.u_fb[1], 10.0 * -0.1 + 0.1 * (-0.1 - -0.3) / 0.1, 1e-12);       // -1 + 0.2 = -0.8
+  EXPECT_NEAR(out.u_fb[1], 10.0 * -0.1 + 0.1 * (-0.1 - -0.3) / 0.1, 1e-12);  // -1 + 0.2 = -0.8
   EXPECT_NEAR(out.u_fb[1], -0.8, 1e-12);
-  EXPECT_NEAR(out.u_fb[2], 100.0 * 0.2 + 2.0 * 0.1 * (-0.3 + 0.2), 1e-12);        // 20 - 0.02 = 19.98
+  EXPECT_NEAR(out.u_fb[2], 100.0 * 0.2 + 2.0 * 0.1 * (-0.3 + 0.2), 1e-12);  // 20 - 0.02 = 19.98
   EXPECT_NEAR(out.u_fb[2], 19.98, 1e-12);
   EXPECT_TRUE(c.extra_column_names().empty());
 }
@@ -124,7 +124,8 @@ TEST(PidGainsValidation, RejectsNegativeAndNonFiniteNamingTheAxisAndGain) {
   const char* names[3] = {"kp", "ki", "kd"};
   for (int a = 0; a < 3; ++a)
     for (int i = 0; i < 3; ++i)
-      for (double bad : {-0.1, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
+      for (double bad :
+           {-0.1, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
         AttitudePidGains g{};
         double* f[3] = {&g[a].kp, &g[a].ki, &g[a].kd};
         *f[i] = bad;

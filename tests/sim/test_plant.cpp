@@ -50,9 +50,15 @@ TEST(PlantIntegration, FreeFallIsAParabola) {
   ControlInput u;  // T = 0, no torque
   StateVector s = StateVector::Zero();
   const double x0 = 0.5, y0 = -1.0, z0 = 10.0, vx0 = 0.3, vy0 = -0.2, vz0 = 3.0;
-  s[kX] = x0; s[kY] = y0; s[kZ] = z0;
-  s[kVx] = vx0; s[kVy] = vy0; s[kVz] = vz0;
-  s[kPhi] = 0.2; s[kTheta] = -0.1; s[kPsi] = 0.7;  // attitude is irrelevant without thrust
+  s[kX] = x0;
+  s[kY] = y0;
+  s[kZ] = z0;
+  s[kVx] = vx0;
+  s[kVy] = vy0;
+  s[kVz] = vz0;
+  s[kPhi] = 0.2;
+  s[kTheta] = -0.1;
+  s[kPsi] = 0.7;  // attitude is irrelevant without thrust
   const double h = 0.01;
   for (int k = 1; k <= 300; ++k) {
     integrate_period(p, u, nominal_forcing(p), h, 2, s);
@@ -98,14 +104,21 @@ TEST_P(PureTorque, RateIsTauTOverI) {
     }
   }
 }
-INSTANTIATE_TEST_SUITE_P(Axes, PureTorque, ::testing::Values(PureTorqueCase{0}, PureTorqueCase{1}, PureTorqueCase{2}),
-                         [](const auto& info) { return std::string(info.param.axis == 0 ? "Roll" : info.param.axis == 1 ? "Pitch" : "Yaw"); });
+INSTANTIATE_TEST_SUITE_P(
+    Axes, PureTorque, ::testing::Values(PureTorqueCase{0}, PureTorqueCase{1}, PureTorqueCase{2}),
+    [](const auto& info) {
+      return std::string(info.param.axis == 0 ? "Roll" : info.param.axis == 1 ? "Pitch" : "Yaw");
+    });
 
 TEST(PlantDerivative, GyroscopicCouplingOfEq4) {
   PlantParams p;
-  p.Ix = 0.002; p.Iy = 0.003; p.Iz = 0.005;
+  p.Ix = 0.002;
+  p.Iy = 0.003;
+  p.Iz = 0.005;
   StateVector s = StateVector::Zero();
-  s[kP] = 1.0; s[kQ] = 2.0; s[kR] = 3.0;
+  s[kP] = 1.0;
+  s[kQ] = 2.0;
+  s[kR] = 3.0;
   ControlInput u;
   PlantForcing f = nominal_forcing(p);
   StateVector d = plant_derivative(p, s, u, f);
@@ -131,9 +144,15 @@ TEST(PlantDerivative, TranslationAndKinematicsOfEq2And3) {
   const PlantParams p;
   StateVector s = StateVector::Zero();
   const double phi = 0.3, theta = -0.2, psi = 0.5, pr = 0.4, qr = -0.3, rr = 0.2;
-  s[kVx] = 1.0; s[kVy] = 2.0; s[kVz] = 3.0;
-  s[kPhi] = phi; s[kTheta] = theta; s[kPsi] = psi;
-  s[kP] = pr; s[kQ] = qr; s[kR] = rr;
+  s[kVx] = 1.0;
+  s[kVy] = 2.0;
+  s[kVz] = 3.0;
+  s[kPhi] = phi;
+  s[kTheta] = theta;
+  s[kPsi] = psi;
+  s[kP] = pr;
+  s[kQ] = qr;
+  s[kR] = rr;
   ControlInput u;
   u.thrust_N = 5.0;
   PlantForcing f;
@@ -149,7 +168,8 @@ TEST(PlantDerivative, TranslationAndKinematicsOfEq2And3) {
   EXPECT_NEAR(d[kPhi], pr + sin(phi) * tan(theta) * qr + cos(phi) * tan(theta) * rr, 1e-14);
   EXPECT_NEAR(d[kTheta], cos(phi) * qr - sin(phi) * rr, 1e-14);
   EXPECT_NEAR(d[kPsi], (sin(phi) * qr + cos(phi) * rr) / cos(theta), 1e-14);
-  // Hand numbers for the first: 10 (cos .3 sin -.2 cos .5 + sin .3 sin .5) = 10 (-0.166561713... + 0.141679934...)
+  // Hand numbers for the first: 10 (cos .3 sin -.2 cos .5 + sin .3 sin .5) = 10 (-0.166561713... +
+  // 0.141679934...)
   EXPECT_NEAR(d[kVx], -0.24881779183339836, 1e-12);
 }
 
@@ -207,9 +227,15 @@ StateVector nonlinear_flight(double dt) {
   PlantForcing f = nominal_forcing(p);
   f.d_z = 0.3;
   StateVector s = StateVector::Zero();
-  s[kVx] = 0.5; s[kVy] = -0.2; s[kVz] = 0.1;
-  s[kPhi] = 0.3; s[kTheta] = -0.2; s[kPsi] = 0.5;
-  s[kP] = 0.4; s[kQ] = -0.3; s[kR] = 0.6;
+  s[kVx] = 0.5;
+  s[kVy] = -0.2;
+  s[kVz] = 0.1;
+  s[kPhi] = 0.3;
+  s[kTheta] = -0.2;
+  s[kPsi] = 0.5;
+  s[kP] = 0.4;
+  s[kQ] = -0.3;
+  s[kR] = 0.6;
   const int n = static_cast<int>(std::lround(2.0 / dt));
   for (int i = 0; i < n; ++i) rk4_step(p, u, f, dt, s);
   return s;
@@ -234,7 +260,8 @@ TEST(PlantIntegration, IntegratePeriodIsSubstepsOfRk4) {
   u.thrust_N = 4.0;
   u.torque_Nm = {1e-4, 2e-4, -1e-4};
   StateVector a = StateVector::Zero();
-  a[kPhi] = 0.1; a[kQ] = 0.2;
+  a[kPhi] = 0.1;
+  a[kQ] = 0.2;
   StateVector b = a;
   integrate_period(p, u, nominal_forcing(p), 0.01, 4, a);
   for (int i = 0; i < 4; ++i) rk4_step(p, u, nominal_forcing(p), 0.0025, b);

@@ -13,8 +13,8 @@
 
 #include <gtest/gtest.h>
 
-#include "experiments/workflows/settings.h"
 #include "experiments/io/config.h"
+#include "experiments/workflows/settings.h"
 #include "sim/simulator.h"
 #include "tests/support.h"
 
@@ -52,14 +52,17 @@ Scenario conical(double duration) {
   return s;
 }
 
-bool same_bits(double a, double b) { return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b); }
+bool same_bits(double a, double b) {
+  return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
+}
 
 void expect_same_metrics(const Metrics& a, const Metrics& b) {
   EXPECT_EQ(a.rows, b.rows);
   for (int c = 0; c < kNumChannels; ++c)
     for (int m = 0; m < 7; ++m)
       EXPECT_TRUE(same_bits(a.channel[c][m], b.channel[c][m]))
-          << kChannelNames[c] << " " << kMetricNames[m] << ": " << a.channel[c][m] << " vs " << b.channel[c][m];
+          << kChannelNames[c] << " " << kMetricNames[m] << ": " << a.channel[c][m] << " vs "
+          << b.channel[c][m];
 }
 
 void expect_same_result(const RunResult& a, const RunResult& b) {
@@ -68,7 +71,8 @@ void expect_same_result(const RunResult& a, const RunResult& b) {
   EXPECT_EQ(a.rows, b.rows);
   EXPECT_TRUE(same_bits(a.t_end, b.t_end));
   expect_same_metrics(a.metrics, b.metrics);
-  for (int i = 0; i < 12; ++i) EXPECT_TRUE(same_bits(a.final_state[i], b.final_state[i])) << "final_state " << i;
+  for (int i = 0; i < 12; ++i)
+    EXPECT_TRUE(same_bits(a.final_state[i], b.final_state[i])) << "final_state " << i;
   EXPECT_EQ(a.saturation.thrust, b.saturation.thrust);
   EXPECT_EQ(a.saturation.torque, b.saturation.torque);
   EXPECT_EQ(a.saturation.tilt, b.saturation.tilt);
@@ -76,8 +80,8 @@ void expect_same_result(const RunResult& a, const RunResult& b) {
 
 // Every double of a row, in a fixed order.
 std::vector<double> flatten(const StepRecord& r) {
-  std::vector<double> v = {r.t, r.phi_ref, r.theta_ref, r.phi_ref_cmd, r.theta_ref_cmd, r.ref.psi, r.mass,
-                           r.applied.thrust_N, r.commanded.thrust_N, r.disturbance.d_z};
+  std::vector<double> v = {r.t,       r.phi_ref, r.theta_ref,        r.phi_ref_cmd,        r.theta_ref_cmd,
+                           r.ref.psi, r.mass,    r.applied.thrust_N, r.commanded.thrust_N, r.disturbance.d_z};
   for (int i = 0; i < 12; ++i) v.push_back(r.state[i]);
   for (int i = 0; i < 3; ++i) {
     v.push_back(r.ref.pos[i]);
@@ -103,7 +107,8 @@ TEST(Simulator, SameSeedGivesIdenticalResultsAndRows) {
   ASSERT_EQ(a.rows.size(), b.rows.size());
   for (std::size_t k = 0; k < a.rows.size(); ++k) {
     const auto fa = flatten(a.rows[k]), fb = flatten(b.rows[k]);
-    for (std::size_t i = 0; i < fa.size(); ++i) ASSERT_TRUE(same_bits(fa[i], fb[i])) << "row " << k << " field " << i;
+    for (std::size_t i = 0; i < fa.size(); ++i)
+      ASSERT_TRUE(same_bits(fa[i], fb[i])) << "row " << k << " field " << i;
   }
   EXPECT_EQ(a.extras, b.extras);
 }
@@ -120,9 +125,10 @@ TEST(Simulator, DifferentSeedGivesDifferentMeasurementNoise) {
   // Same start: the true state of row 0 is the initial state in both.
   for (int i = 0; i < 12; ++i) EXPECT_EQ(a.rows[0].state[i], b.rows[0].state[i]);
   for (std::size_t k = 0; k < a.rows.size(); ++k)
-    for (int i = 0; i < 6; ++i) ASSERT_NE(a.rows[k].meas[i] - a.rows[k].state[i < 3 ? kX + i : kPhi + i - 3],
-                                          b.rows[k].meas[i] - b.rows[k].state[i < 3 ? kX + i : kPhi + i - 3])
-                                    << "row " << k << " meas " << i;
+    for (int i = 0; i < 6; ++i)
+      ASSERT_NE(a.rows[k].meas[i] - a.rows[k].state[i < 3 ? kX + i : kPhi + i - 3],
+                b.rows[k].meas[i] - b.rows[k].state[i < 3 ? kX + i : kPhi + i - 3])
+          << "row " << k << " meas " << i;
   EXPECT_NE(a.rows.back().state[kX], b.rows.back().state[kX]);
 }
 
@@ -202,7 +208,7 @@ TEST(Simulator, WeightChangeShowsInTheLoggedMassAtTheRightStep) {
 
 TEST(Simulator, SaturationClipsTheAppliedCommandAndLogsTheCommandedOne) {
   Scenario s = conical(5.0);
-  s.limits.thrust_max_N = 4.3;                // just above m g = 4.208 N: noise pushes T past it
+  s.limits.thrust_max_N = 4.3;  // just above m g = 4.208 N: noise pushes T past it
   s.limits.torque_max_Nm = {0.05, 0.05, 0.05};
   s.limits.tilt_max_rad = 0.03;
   StoreSink sink;
@@ -241,7 +247,8 @@ TEST(Simulator, SaturationClipsTheAppliedCommandAndLogsTheCommandedOne) {
 ControlInput saturated(const ControlInput& c, const ActuatorLimits& l) {
   ControlInput u = c;
   u.thrust_N = std::clamp(u.thrust_N, l.thrust_min_N, l.thrust_max_N);
-  for (int a = 0; a < 3; ++a) u.torque_Nm[a] = std::clamp(u.torque_Nm[a], -l.torque_max_Nm[a], l.torque_max_Nm[a]);
+  for (int a = 0; a < 3; ++a)
+    u.torque_Nm[a] = std::clamp(u.torque_Nm[a], -l.torque_max_Nm[a], l.torque_max_Nm[a]);
   return u;
 }
 
@@ -313,7 +320,8 @@ TEST(Simulator, AngularUnitTorqueTakesEq45To47AsNewtonMetres) {
   EXPECT_DOUBLE_EQ(b.rows[4050].disturbance.d_torque[0], d45);
   EXPECT_EQ(b.rows[4050].disturbance.d_torque[1], 0.0);
   EXPECT_EQ(b.rows[4050].disturbance.d_torque[2], 0.105);
-  EXPECT_DOUBLE_EQ(a.rows[4050].disturbance.d_torque[0], 0.002 * acc.plant.Ix * std::sin(t) * std::cos(2.0 * t));
+  EXPECT_DOUBLE_EQ(a.rows[4050].disturbance.d_torque[0],
+                   0.002 * acc.plant.Ix * std::sin(t) * std::cos(2.0 * t));
   EXPECT_EQ(a.rows[4050].disturbance.d_torque[2], 0.105 * acc.plant.Iz);
   EXPECT_EQ(b.rows[2100].disturbance.d_torque[1], 0.002);  // eq. (46) at t = 21 s
   // z is an acceleration either way.
@@ -332,7 +340,8 @@ TEST(Simulator, GyroNoiseHasItsOwnStreamAndIsLogged) {
   for (std::size_t k = 0; k < a.rows.size(); ++k) {
     // With the "difference" derivative nothing reads the gyro: every other value keeps its bits.
     const auto fa = flatten(a.rows[k]), fb = flatten(b.rows[k]);
-    for (std::size_t i = 0; i < fa.size(); ++i) ASSERT_TRUE(same_bits(fa[i], fb[i])) << "row " << k << " field " << i;
+    for (std::size_t i = 0; i < fa.size(); ++i)
+      ASSERT_TRUE(same_bits(fa[i], fb[i])) << "row " << k << " field " << i;
     for (int i = 0; i < 3; ++i) {
       ASSERT_EQ(a.rows[k].rates_meas[i], a.rows[k].state[kP + i]);  // no gyro noise: the true rate
       const double n = b.rows[k].rates_meas[i] - b.rows[k].state[kP + i];
@@ -358,9 +367,11 @@ TEST(Simulator, GyroDerivativeUsesEq3EulerRatesOfTheMeasuredBodyRates) {
   std::array<double, 3> sum{}, prev_ref{};
   for (std::size_t k = 0; k < 60; ++k) {
     const StepRecord& r = sink.rows[k];
-    const double phi = r.state[kPhi], th = r.state[kTheta], p = r.state[kP], q = r.state[kQ], rr = r.state[kR];
+    const double phi = r.state[kPhi], th = r.state[kTheta], p = r.state[kP], q = r.state[kQ],
+                 rr = r.state[kR];
     const double w[3] = {p + std::sin(phi) * std::tan(th) * q + std::cos(phi) * std::tan(th) * rr,
-                         std::cos(phi) * q - std::sin(phi) * rr, (std::sin(phi) * q + std::cos(phi) * rr) / std::cos(th)};
+                         std::cos(phi) * q - std::sin(phi) * rr,
+                         (std::sin(phi) * q + std::cos(phi) * rr) / std::cos(th)};
     const double ref[3] = {r.phi_ref, r.theta_ref, r.ref.psi};
     for (int a = 0; a < 3; ++a) {
       const double e = ref[a] - r.state[kPhi + a];

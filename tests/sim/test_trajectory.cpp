@@ -32,7 +32,8 @@ TEST(ConicalTrajectory, DerivativesMatchFiniteDifferences) {
 }
 
 TEST(ConicalTrajectory, MatchesEq48To51AtHandPickedTimes) {
-  const ConicalTrajectory tr{ConicalParams{}};  // x = 0.2 t sin(t/3), y = 0.2 t cos(t/3), z = 0.8 t + 2, psi = 0.0873 sin(t/3)
+  const ConicalTrajectory tr{
+      ConicalParams{}};  // x = 0.2 t sin(t/3), y = 0.2 t cos(t/3), z = 0.8 t + 2, psi = 0.0873 sin(t/3)
   // t = 0: x = 0, y = 0, z = 2; x' = 0.2 sin + 0.2 t/3 cos = 0, y' = 0.2 cos - ... = 0.2, z' = 0.8;
   // x'' = 2 (0.2/3) cos(0) = 0.13333..., y'' = 0; psi = 0.
   {
@@ -107,7 +108,13 @@ std::vector<Waypoint> square(const SquareParams& p) { return square_waypoints(p)
 TEST(SquareTrajectory, VisitsItsVerticesAtMultiplesOfLegTime) {
   for (LegTiming timing : {LegTiming::kLinear, LegTiming::kQuintic}) {
     SquareParams p;
-    p.side = 3.0; p.altitude = 1.5; p.leg_time = 4.0; p.x0 = -1.0; p.y0 = 0.5; p.laps = 2; p.yaw = 0.2;
+    p.side = 3.0;
+    p.altitude = 1.5;
+    p.leg_time = 4.0;
+    p.x0 = -1.0;
+    p.y0 = 0.5;
+    p.laps = 2;
+    p.yaw = 0.2;
     p.timing = timing;
     const WaypointTrajectory tr(square(p), timing);
     // Vertices (-1, 0.5), (2, 0.5), (2, 3.5), (-1, 3.5), repeated; 4 laps + 1 = 9 waypoints.
@@ -233,11 +240,14 @@ TEST(WaypointTrajectory, HoldsFirstAndLastOutsideTheTimeRange) {
 }
 
 TEST(WaypointTrajectory, RejectsBadWaypoints) {
-  const Waypoint a{0.0, {0, 0, 0}, 0.0}, b{1.0, {1, 0, 0}, 0.0}, c{1.0, {2, 0, 0}, 0.0}, d{0.5, {2, 0, 0}, 0.0};
+  const Waypoint a{0.0, {0, 0, 0}, 0.0}, b{1.0, {1, 0, 0}, 0.0}, c{1.0, {2, 0, 0}, 0.0},
+      d{0.5, {2, 0, 0}, 0.0};
   EXPECT_THROW((void)WaypointTrajectory({}, LegTiming::kLinear), std::invalid_argument);
   EXPECT_THROW((void)WaypointTrajectory({a}, LegTiming::kLinear), std::invalid_argument);
-  EXPECT_THROW((void)WaypointTrajectory({a, b, c}, LegTiming::kLinear), std::invalid_argument);  // equal times
-  EXPECT_THROW((void)WaypointTrajectory({a, b, d}, LegTiming::kQuintic), std::invalid_argument); // decreasing
+  EXPECT_THROW((void)WaypointTrajectory({a, b, c}, LegTiming::kLinear),
+               std::invalid_argument);  // equal times
+  EXPECT_THROW((void)WaypointTrajectory({a, b, d}, LegTiming::kQuintic),
+               std::invalid_argument);  // decreasing
   EXPECT_THROW((void)WaypointTrajectory({b, a}, LegTiming::kLinear), std::invalid_argument);
   Waypoint n = b;
   n.t = std::nan("");

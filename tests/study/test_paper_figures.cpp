@@ -26,8 +26,8 @@ TEST(PaperFigures, EachControllerHasItsOwnFixedColour) {
   EXPECT_EQ(controller_colour("pid"), "#1f77b4");
   EXPECT_EQ(controller_colour("fuzzy_pid"), "#ff7f0e");
   EXPECT_EQ(controller_colour("fel"), "#2ca02c");
-  const std::set<std::string> distinct = {controller_colour("pid"), controller_colour("fuzzy_pid"), controller_colour("fel"),
-                                          controller_colour("other")};
+  const std::set<std::string> distinct = {controller_colour("pid"), controller_colour("fuzzy_pid"),
+                                          controller_colour("fel"), controller_colour("other")};
   EXPECT_EQ(distinct.size(), 4u);  // an unknown name is grey, unlike any controller
 }
 
@@ -65,11 +65,12 @@ TEST_F(PaperFiguresDrawn, EightFiguresFromTwoFlightsAndNoScratchFilesLeft) {
         summary += std::string(c) + "," + ch + "," + m + ",2,0.2,0.01,0.19,0.21,t,0.95\n";
   write("summary.csv", summary);
   std::vector<std::string> errors;
-  const std::vector<std::string> written =
-      draw_trajectory_figures(dir_, "hover", "hover", {{"pid", "pid.csv"}, {"fel", "fel.csv"}}, "summary.csv", 0.01, errors);
+  const std::vector<std::string> written = draw_trajectory_figures(
+      dir_, "hover", "hover", {{"pid", "pid.csv"}, {"fel", "fel.csv"}}, "summary.csv", 0.01, errors);
   EXPECT_TRUE(errors.empty()) << errors.front();
-  const std::vector<std::string> expected = {"hover_path3d.png",          "hover_positions.png", "hover_position_errors.png",
-                                             "hover_angles.png",          "hover_attitude_errors.png", "hover_controls.png",
+  const std::vector<std::string> expected = {"hover_path3d.png",          "hover_positions.png",
+                                             "hover_position_errors.png", "hover_angles.png",
+                                             "hover_attitude_errors.png", "hover_controls.png",
                                              "hover_metrics.png",         "hover_cumulative_iac.png"};
   EXPECT_EQ(written, expected);
   for (const auto& f : written) EXPECT_EQ(slurp(dir_ / f).substr(0, 4), "\x89PNG") << f;
@@ -85,7 +86,8 @@ TEST_F(PaperFiguresDrawn, WhatCannotBeDrawnIsCollectedNotThrown) {
   errors.clear();
   fly(ControllerKind::kPid, "pid.csv");
   std::vector<std::string> written;
-  EXPECT_NO_THROW(written = draw_trajectory_figures(dir_, "sq", "square", {{"pid", "pid.csv"}, {"fel", "missing.csv"}},
+  EXPECT_NO_THROW(written = draw_trajectory_figures(dir_, "sq", "square",
+                                                    {{"pid", "pid.csv"}, {"fel", "missing.csv"}},
                                                     "summary.csv", 0.01, errors));
   EXPECT_TRUE(written.empty());
   ASSERT_EQ(errors.size(), 1u);

@@ -5,10 +5,10 @@
 // SIGINT is exit 130 and leaves the previous result intact.
 #include <algorithm>
 #include <chrono>
-#include <cstdint>
-#include <cstdlib>
 #include <cmath>
 #include <csignal>
+#include <cstdint>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -49,7 +49,8 @@ std::vector<std::vector<std::string>> read_csv(const fs::path& p) {
 
 using CmdResult = CommandResult;
 CmdResult run(const std::string& args) {
-  return run_shell(std::string(QUADTUNE_BIN) + " " + args, fs::temp_directory_path() / ("qt_repro_out_" + std::to_string(::getpid())));
+  return run_shell(std::string(QUADTUNE_BIN) + " " + args,
+                   fs::temp_directory_path() / ("qt_repro_out_" + std::to_string(::getpid())));
 }
 
 fs::path temp_dir(const std::string& name) {
@@ -65,7 +66,8 @@ PairedStratum stratum(const std::vector<double>& b, const std::vector<double>& c
 
 TEST(AveragedImprovement, IsTheMeanOverStrataOfTheRatioOfSumsWithADegenerateIntervalWhenEveryRatioIsEqual) {
   // Stratum 1: candidate = 0.5 baseline (+50 %); stratum 2: candidate = 0.8 baseline (+20 %).
-  const std::vector<PairedStratum> s = {stratum({1, 2, 3, 4}, {0.5, 1, 1.5, 2}), stratum({2, 4, 6}, {1.6, 3.2, 4.8})};
+  const std::vector<PairedStratum> s = {stratum({1, 2, 3, 4}, {0.5, 1, 1.5, 2}),
+                                        stratum({2, 4, 6}, {1.6, 3.2, 4.8})};
   const auto r = averaged_improvement(s, 1, 0.95, 500, 7);
   ASSERT_EQ(r.size(), 1u);
   EXPECT_EQ(r[0].n_pairs, 7);
@@ -149,11 +151,11 @@ TEST(StudyConfig, TheShippedFileLoadsAndQuickReplacesOnlyWhatItNames) {
   EXPECT_EQ(full.study.experiments.size(), 3u);
   EXPECT_LT(quick.tune.budget, full.tune.budget);
   EXPECT_LT(quick.verify.runs, full.verify.runs);
-  EXPECT_EQ(quick.tune.algorithm, full.tune.algorithm);        // not in [quick.tune]
+  EXPECT_EQ(quick.tune.algorithm, full.tune.algorithm);  // not in [quick.tune]
   EXPECT_EQ(quick.verify.seed, full.verify.seed);
   EXPECT_EQ(quick.study.experiments, full.study.experiments);  // the same trajectories
-  EXPECT_DOUBLE_EQ(full.table1.pct[2][6], -238.9);           // paper Table 1, yaw IAC
-  EXPECT_DOUBLE_EQ(full.table2.pct[0][4], -6.3);             // paper Table 2, roll ITAE
+  EXPECT_DOUBLE_EQ(full.table1.pct[2][6], -238.9);             // paper Table 1, yaw IAC
+  EXPECT_DOUBLE_EQ(full.table2.pct[0][4], -6.3);               // paper Table 2, roll ITAE
   EXPECT_TRUE(quick.quick);
   EXPECT_FALSE(full.quick);
 }
@@ -203,16 +205,17 @@ bool all_finite(const std::vector<std::string>& row, std::size_t first, std::siz
 // process, so the checks are one TEST (a study takes tens of seconds).
 struct QuickRuns {
   fs::path dir;
-  CmdResult r1, r2;
+  CmdResult r1;  // the shipped quick study into dir/t1
   double seconds = 0.0;
 };
 
 void check_files(const QuickRuns& q) {
   const fs::path o = q.dir / "t1";
-  for (const char* f : {"README.md", "manifest.json", "table1.csv", "table1.md", "table2.csv", "table2.md", "table1_by_trajectory.csv",
-                        "table1_by_trajectory.md", "table2_by_trajectory.csv", "table2_by_trajectory.md", "conditions.csv",
-                        "conditions_by_trajectory.csv", "conditions.md", "tuning/position/history.csv", "tuning/position/best.toml",
-                        "table3.csv", "table3.md"})
+  for (const char* f :
+       {"README.md", "manifest.json", "table1.csv", "table1.md", "table2.csv", "table2.md",
+        "table1_by_trajectory.csv", "table1_by_trajectory.md", "table2_by_trajectory.csv",
+        "table2_by_trajectory.md", "conditions.csv", "conditions_by_trajectory.csv", "conditions.md",
+        "tuning/position/history.csv", "tuning/position/best.toml", "table3.csv", "table3.md"})
     EXPECT_TRUE(fs::is_regular_file(o / f)) << f;
   for (const char* t : {"conical", "square", "spiral"}) {
     for (const char* f : {"runs.csv", "summary.csv", "comparison.csv"})
@@ -241,7 +244,8 @@ void check_files(const QuickRuns& q) {
   // No held-out run flies a training seed.
   std::set<std::int64_t> training;
   for (const auto& s : m["reproduce"]["seeds"]["training"]) training.insert(s.get<std::int64_t>());
-  for (const auto& s : m["reproduce"]["seeds"]["run_seeds"]) EXPECT_FALSE(training.count(s.get<std::int64_t>()));
+  for (const auto& s : m["reproduce"]["seeds"]["run_seeds"])
+    EXPECT_FALSE(training.count(s.get<std::int64_t>()));
   std::cout << "reproduce --quick --threads 1: " << q.seconds << " s\n";
 }
 
@@ -254,8 +258,10 @@ long coloured_columns(const fs::path& p) {
   const std::string d = slurp(p);
   if (d.size() < 8 || d.compare(1, 3, "PNG") != 0) return -1;
   auto u32 = [&](std::size_t i) {
-    return (static_cast<std::uint32_t>(static_cast<unsigned char>(d[i])) << 24) | (static_cast<std::uint32_t>(static_cast<unsigned char>(d[i + 1])) << 16) |
-           (static_cast<std::uint32_t>(static_cast<unsigned char>(d[i + 2])) << 8) | static_cast<std::uint32_t>(static_cast<unsigned char>(d[i + 3]));
+    return (static_cast<std::uint32_t>(static_cast<unsigned char>(d[i])) << 24) |
+           (static_cast<std::uint32_t>(static_cast<unsigned char>(d[i + 1])) << 16) |
+           (static_cast<std::uint32_t>(static_cast<unsigned char>(d[i + 2])) << 8) |
+           static_cast<std::uint32_t>(static_cast<unsigned char>(d[i + 3]));
   };
   std::uint32_t w = 0, h = 0;
   int bpp = 0;
@@ -278,14 +284,18 @@ long coloured_columns(const fs::path& p) {
   const std::size_t stride = static_cast<std::size_t>(w) * static_cast<std::size_t>(bpp);
   std::vector<unsigned char> raw((stride + 1) * h);
   uLongf n = static_cast<uLongf>(raw.size());
-  if (uncompress(raw.data(), &n, reinterpret_cast<const Bytef*>(idat.data()), static_cast<uLong>(idat.size())) != Z_OK || n != raw.size()) return -1;
+  if (uncompress(raw.data(), &n, reinterpret_cast<const Bytef*>(idat.data()),
+                 static_cast<uLong>(idat.size())) != Z_OK ||
+      n != raw.size())
+    return -1;
   std::vector<unsigned char> prev(stride, 0), row(stride);
   std::vector<bool> coloured(w, false);
   for (std::uint32_t y = 0; y < h; ++y) {
     const unsigned char* in = raw.data() + y * (stride + 1);
     const int filter = in[0];
     for (std::size_t x = 0; x < stride; ++x) {
-      const int a = x >= static_cast<std::size_t>(bpp) ? row[x - static_cast<std::size_t>(bpp)] : 0, b = prev[x];
+      const int a = x >= static_cast<std::size_t>(bpp) ? row[x - static_cast<std::size_t>(bpp)] : 0,
+                b = prev[x];
       const int c = x >= static_cast<std::size_t>(bpp) ? prev[x - static_cast<std::size_t>(bpp)] : 0;
       int pr = 0;
       switch (filter) {
@@ -316,9 +326,11 @@ void check_figures(const QuickRuns& q) {
   const fs::path o = q.dir / "t1";
   std::vector<fs::path> figs;
   for (const char* t : {"conical", "square", "spiral"})
-    for (const char* f : {"path3d", "positions", "position_errors", "angles", "attitude_errors", "controls", "metrics", "cumulative_iac"})
+    for (const char* f : {"path3d", "positions", "position_errors", "angles", "attitude_errors", "controls",
+                          "metrics", "cumulative_iac"})
       figs.push_back(o / "figures" / (std::string(t) + "_" + f + ".png"));
-  for (const char* f : {"noise_std", "pid_gain_scale", "fel_learning_rate_scale", "retuned_noise_std", "shipped_pid_gain_scale"})
+  for (const char* f : {"noise_std", "pid_gain_scale", "fel_learning_rate_scale", "retuned_noise_std",
+                        "shipped_pid_gain_scale"})
     figs.push_back(o / ("conditions_" + std::string(f) + ".png"));
   figs.push_back(o / "tuning" / "conical" / "fel" / "convergence.png");
   for (const auto& f : figs) {
@@ -339,7 +351,8 @@ void check_tables(const QuickRuns& q) {
   for (const auto& [file, paper] : {std::pair{"table1.csv", c.table1}, std::pair{"table2.csv", c.table2}}) {
     const auto rows = read_csv(o / file);
     ASSERT_EQ(rows.size(), 22u) << file;
-    EXPECT_EQ(rows[0], (std::vector<std::string>{"channel", "metric", "improvement_pct", "ci_low", "ci_high", "paper_pct", "paper_inside_ci"}));
+    EXPECT_EQ(rows[0], (std::vector<std::string>{"channel", "metric", "improvement_pct", "ci_low", "ci_high",
+                                                 "paper_pct", "paper_inside_ci"}));
     const char* ch[] = {"roll", "pitch", "yaw"};
     const char* mt[] = {"RMSE", "MAE", "IAE", "ISE", "ITAE", "ITSE", "IAC"};
     for (int i = 0; i < 21; ++i) {
@@ -362,19 +375,24 @@ void check_tables(const QuickRuns& q) {
   const auto cond = read_csv(o / "conditions.csv");
   ASSERT_GE(cond.size(), 2u);
   EXPECT_EQ(std::vector<std::string>(cond[0].begin(), cond[0].begin() + 8),
-            (std::vector<std::string>{"factor", "level", "channel", "metric", "n_pairs", "improvement_pct", "ci_low", "ci_high"}));
+            (std::vector<std::string>{"factor", "level", "channel", "metric", "n_pairs", "improvement_pct",
+                                      "ci_low", "ci_high"}));
   std::set<std::string> factors;
   std::size_t levels = 0;
-  for (const auto& l : {c.conditions.noise_levels, c.conditions.learning_rate_multipliers, c.conditions.retune_noise_levels}) levels += l.size();
+  for (const auto& l :
+       {c.conditions.noise_levels, c.conditions.learning_rate_multipliers, c.conditions.retune_noise_levels})
+    levels += l.size();
   const auto m = nlohmann::json::parse(slurp(o / "manifest.json"));
   const auto& not_flown = m["reproduce"]["conditions"]["not_flown"];
-  levels += c.conditions.gain_scales.size() - (not_flown.contains("pid_gain_scale") ? not_flown["pid_gain_scale"].size() : 0);
+  levels += c.conditions.gain_scales.size() -
+            (not_flown.contains("pid_gain_scale") ? not_flown["pid_gain_scale"].size() : 0);
   levels += c.conditions.shipped_gain_scales.size() -
             (not_flown.contains("shipped_pid_gain_scale") ? not_flown["shipped_pid_gain_scale"].size() : 0);
   // (f)-(k): every level twice (fel_arm tuned, learning).
   const auto& k = c.conditions;
-  levels += 2 * (k.actuator_lags.size() + k.inertia_factors.size() + k.disturbance_units.size() + 2 * k.prior_flight_counts.size() +
-                 k.derivative_sources.size() * k.derivative_noise_levels.size());
+  levels +=
+      2 * (k.actuator_lags.size() + k.inertia_factors.size() + k.disturbance_units.size() +
+           2 * k.prior_flight_counts.size() + k.derivative_sources.size() * k.derivative_noise_levels.size());
   EXPECT_EQ(cond.size(), 1 + 21 * levels);
   EXPECT_EQ(cond[0].back(), "fel_arm");
   // An averaged improvement is finite when every trajectory has at least 2 pairs (a trajectory
@@ -394,15 +412,18 @@ void check_tables(const QuickRuns& q) {
   for (std::size_t i = 1; i < cond.size(); ++i) {
     factors.insert(cond[i][0]);
     arms[cond[i][0]].insert(cond[i].back());
-    if (min_pairs.at(cond[i][0] + "," + cond[i][1] + "," + cond[i][2] + "," + cond[i][3] + "," + cond[i].back()) >= 2) {
+    if (min_pairs.at(cond[i][0] + "," + cond[i][1] + "," + cond[i][2] + "," + cond[i][3] + "," +
+                     cond[i].back()) >= 2) {
       EXPECT_TRUE(all_finite(cond[i], 5, 7)) << "conditions.csv row " << i;
     }
   }
-  EXPECT_EQ(factors, (std::set<std::string>{"noise_std", "pid_gain_scale", "fel_learning_rate_scale", "retuned_noise_std", "shipped_pid_gain_scale",
-                                            "actuator_lag", "inertia_factor", "disturbance_unit", "prior_flights_on", "prior_flights_frozen",
-                                            "derivative_source"}));
+  EXPECT_EQ(factors, (std::set<std::string>{"noise_std", "pid_gain_scale", "fel_learning_rate_scale",
+                                            "retuned_noise_std", "shipped_pid_gain_scale", "actuator_lag",
+                                            "inertia_factor", "disturbance_unit", "prior_flights_on",
+                                            "prior_flights_frozen", "derivative_source"}));
   EXPECT_EQ(arms["noise_std"], (std::set<std::string>{"tuned"}));
-  for (const char* f : {"actuator_lag", "inertia_factor", "disturbance_unit", "prior_flights_on", "prior_flights_frozen", "derivative_source"})
+  for (const char* f : {"actuator_lag", "inertia_factor", "disturbance_unit", "prior_flights_on",
+                        "prior_flights_frozen", "derivative_source"})
     EXPECT_EQ(arms[f], (std::set<std::string>{"tuned", "learning"})) << f;
   // Table 3: the fuzzy PID against the PID, 21 cells with intervals around the estimate.
   const auto t3 = read_csv(o / "table3.csv");
@@ -416,13 +437,15 @@ void check_tables(const QuickRuns& q) {
   }
   // The README shows Table 1 and the conditions' findings.
   const std::string readme = slurp(o / "README.md");
-  for (const char* s : {"Table 1", "Table 2", "When does FEL win", "reproduced in sign and size", "Values the paper leaves open", "Quick mode",
-                        "Table 3", "Where the fuzzy PID's search started", "Position channels", "Per trajectory (RMSE", "learning FEL"})
+  for (const char* s :
+       {"Table 1", "Table 2", "When does FEL win", "reproduced in sign and size",
+        "Values the paper leaves open", "Quick mode", "Table 3", "Where the fuzzy PID's search started",
+        "Position channels", "Per trajectory (RMSE", "learning FEL"})
     EXPECT_NE(readme.find(s), std::string::npos) << s;
 }
 
 void check_threads_do_not_matter(const QuickRuns& q) {
-  const fs::path a = q.dir / "t1", b = q.dir / "t2";
+  const fs::path a = q.dir / "s1", b = q.dir / "s2";
   long compared = 0;
   for (const auto& e : fs::recursive_directory_iterator(a)) {
     const std::string rel = fs::relative(e.path(), a).string();
@@ -441,7 +464,8 @@ void check_threads_do_not_matter(const QuickRuns& q) {
 void check_bad_input_and_sigint(const QuickRuns& q) {
   const fs::path d = temp_dir("bad");
   std::ofstream(d / "paper.toml") << slurp(kPaperToml) << "\n[verify2]\n";
-  const CmdResult bad = run("reproduce --quick --config " + (d / "paper.toml").string() + " --out " + (d / "out").string());
+  const CmdResult bad =
+      run("reproduce --quick --config " + (d / "paper.toml").string() + " --out " + (d / "out").string());
   EXPECT_EQ(bad.rc, 2);
   EXPECT_NE(bad.err.find("verify2: found an unknown key"), std::string::npos) << bad.err;
   EXPECT_FALSE(fs::exists(d / "out"));
@@ -451,8 +475,8 @@ void check_bad_input_and_sigint(const QuickRuns& q) {
   const pid_t pid = ::fork();
   if (pid == 0) {
     const std::string cfg = kPaperToml.string(), out = o.string();
-    ::execl(QUADTUNE_BIN, QUADTUNE_BIN, "reproduce", "--quick", "--quiet", "--config", cfg.c_str(), "--out", out.c_str(), "--threads", "1",
-            static_cast<char*>(nullptr));
+    ::execl(QUADTUNE_BIN, QUADTUNE_BIN, "reproduce", "--quick", "--quiet", "--config", cfg.c_str(), "--out",
+            out.c_str(), "--threads", "1", static_cast<char*>(nullptr));
     ::_exit(127);
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(3000));
@@ -462,20 +486,29 @@ void check_bad_input_and_sigint(const QuickRuns& q) {
   ASSERT_TRUE(WIFEXITED(st));
   EXPECT_EQ(WEXITSTATUS(st), 130);
   EXPECT_EQ(slurp(o / "manifest.json"), before);
-  for (const auto& e : fs::directory_iterator(q.dir)) EXPECT_EQ(e.path().filename().string().find(".t1.staging"), std::string::npos) << e.path();
+  for (const auto& e : fs::directory_iterator(q.dir))
+    EXPECT_EQ(e.path().filename().string().find(".t1.staging"), std::string::npos) << e.path();
   fs::remove_all(d);
 }
 
 TEST(QuickStudy, WritesEveryFileFiguresWithDataTablesWithTheirRowsTheSameBytesForAnyThreadsAndStopsCleanly) {
   QuickRuns q;
   q.dir = temp_dir("quick");
-  const std::string common = "reproduce --quick --quiet --config " + kPaperToml.string() + " --out ";
   const auto t0 = std::chrono::steady_clock::now();
-  q.r1 = run(common + (q.dir / "t1").string() + " --threads 1");
+  q.r1 = run("reproduce --quick --quiet --config " + kPaperToml.string() + " --out " +
+             (q.dir / "t1").string() + " --threads 1");
   q.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  q.r2 = run(common + (q.dir / "t2").string() + " --threads 2");
   ASSERT_EQ(q.r1.rc, 0) << q.r1.err;
-  ASSERT_EQ(q.r2.rc, 0) << q.r2.err;
+  // The thread counts compared on the shipped study flown on one 2-s trajectory (short_study):
+  // every stage, condition and table of the study, at a fifth of the cost of a second full run.
+  std::ofstream(q.dir / "short_study.toml") << short_study(q.dir);
+  const std::string short_common =
+      "reproduce --quick --quiet --config " + (q.dir / "short_study.toml").string() + " --out ";
+  for (const char* threads : {"1", "2"}) {
+    const CmdResult r =
+        run(short_common + (q.dir / (std::string("s") + threads)).string() + " --threads " + threads);
+    ASSERT_EQ(r.rc, 0) << r.err;
+  }
   {
     SCOPED_TRACE("files and manifest");
     check_files(q);

@@ -33,7 +33,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-bool same_bits(double a, double b) { return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b); }
+bool same_bits(double a, double b) {
+  return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
+}
 
 // ---- The templated plant ---------------------------------------------------------------------
 
@@ -63,11 +65,14 @@ TEST(PlantTemplate, DoubleInstantiationIsPlantDerivativeBitForBit) {
     for (int n = 0; n < 20000; ++n) {
       const RandomCase c = random_case(rng, range);
       const StateVector a = plant_derivative(c.P, c.s, c.u, c.f);
-      const StateVector b = plant_derivative_t<double>(to_scalar_params(c.P), c.s, c.u, to_scalar_forcing(c.f));
-      for (int i = 0; i < 12; ++i) ASSERT_TRUE(same_bits(a[i], b[i])) << "component " << i << ": " << a[i] << " vs " << b[i];
+      const StateVector b =
+          plant_derivative_t<double>(to_scalar_params(c.P), c.s, c.u, to_scalar_forcing(c.f));
+      for (int i = 0; i < 12; ++i)
+        ASSERT_TRUE(same_bits(a[i], b[i])) << "component " << i << ": " << a[i] << " vs " << b[i];
       StateVector s1 = c.s, s2 = c.s;
       integrate_period(c.P, c.u, c.f, 0.01, 4, s1);
-      integrate_period_t(PeriodCoefficientsT<double>(to_scalar_params(c.P), c.u, to_scalar_forcing(c.f)), 0.01, 4, s2);
+      integrate_period_t(PeriodCoefficientsT<double>(to_scalar_params(c.P), c.u, to_scalar_forcing(c.f)),
+                         0.01, 4, s2);
       for (int i = 0; i < 12; ++i) ASSERT_TRUE(same_bits(s1[i], s2[i])) << "integrated component " << i;
     }
   }
@@ -87,7 +92,9 @@ TEST(PlantTemplate, JetValueIsTheDoublePathAndItsDerivativeMatchesFiniteDifferen
         return s;
       };
       PlantParamsT<J> pj{J(c.P.mass), J(c.P.Ix, 1), J(c.P.Iy), J(c.P.Iz), J(c.P.g)};
-      PlantForcingT<J> fj{J(c.f.mass_kg, 0), J(c.f.d_z), {J(c.f.d_torque_Nm[0]), J(c.f.d_torque_Nm[1]), J(c.f.d_torque_Nm[2])}};
+      PlantForcingT<J> fj{J(c.f.mass_kg, 0),
+                          J(c.f.d_z),
+                          {J(c.f.d_torque_Nm[0]), J(c.f.d_torque_Nm[1]), J(c.f.d_torque_Nm[2])}};
       StateVectorT<J> sj;
       for (int i = 0; i < 12; ++i) sj[i] = J(c.s[i]);
       sj[kPhi].v[2] = 1.0;
@@ -96,7 +103,8 @@ TEST(PlantTemplate, JetValueIsTheDoublePathAndItsDerivativeMatchesFiniteDifferen
       StateVector ref = c.s;
       integrate_period(c.P, c.u, c.f, 0.01, 4, ref);
       // ceres::Jet divides through the reciprocal: a few ulp from the double path.
-      for (int i = 0; i < 12; ++i) ASSERT_NEAR(out[i].a, ref[i], 1e-14 * std::max(1.0, std::abs(ref[i]))) << "value of component " << i;
+      for (int i = 0; i < 12; ++i)
+        ASSERT_NEAR(out[i].a, ref[i], 1e-14 * std::max(1.0, std::abs(ref[i]))) << "value of component " << i;
       // Central differences, step relative to each variable.
       for (int v = 0; v < 4; ++v) {
         const double x = v == 0 ? c.f.mass_kg : v == 1 ? c.P.Ix : v == 2 ? c.s[kPhi] : c.s[kQ];
@@ -113,7 +121,8 @@ TEST(PlantTemplate, JetValueIsTheDoublePathAndItsDerivativeMatchesFiniteDifferen
         for (int i = 0; i < 12; ++i) {
           const double fd = (sp[i] - sm[i]) / (2.0 * step);
           const double ad = out[i].v[v];
-          worst = std::max(worst, std::abs(fd - ad) / std::max(1.0, std::abs(ad)) * std::max(std::abs(x), 1e-3));
+          worst =
+              std::max(worst, std::abs(fd - ad) / std::max(1.0, std::abs(ad)) * std::max(std::abs(x), 1e-3));
         }
       }
     }
@@ -152,7 +161,8 @@ Scenario conical_scenario(double duration) {
   s.weight_change.enabled = false;
   s.noise.enabled = false;
   s.controller.kind = ControllerKind::kPid;
-  s.controller.pid = {{{0.018, 0.0006, 0.008}, {0.018, 0.0006, 0.008}, {0.05, 0.0007, 0.002}}};  // experiments/conical.toml
+  s.controller.pid = {
+      {{0.018, 0.0006, 0.008}, {0.018, 0.0006, 0.008}, {0.05, 0.0007, 0.002}}};  // experiments/conical.toml
   return s;
 }
 
@@ -311,7 +321,8 @@ TEST(Identify, NoisyMeasuredLogEstimatesWithinThreeStandardErrors) {
   for (const auto& p : r.parameters) {
     const double truth = truth_of(p.name, sc.plant, {});
     EXPECT_TRUE(p.identifiable) << p.name;
-    EXPECT_LT(std::abs(p.estimate - truth), 3.0 * p.std_error) << p.name << ": " << p.estimate << " +- " << p.std_error << " vs " << truth;
+    EXPECT_LT(std::abs(p.estimate - truth), 3.0 * p.std_error)
+        << p.name << ": " << p.estimate << " +- " << p.std_error << " vs " << truth;
     EXPECT_LT(p.std_error / truth, 0.1) << p.name;  // informative, not just wide
     EXPECT_LE(p.ci_low, p.estimate);
     EXPECT_NEAR(p.ci_high - p.estimate, 1.96 * p.std_error, 1e-15 * std::abs(p.estimate));
@@ -344,7 +355,8 @@ TEST(Identify, IndependentSegmentsAreBiasedInClosedLoop) {
   const IdentifyResult r = identify(log.meas, start_values(), o);
   EXPECT_NE(r.brief_report.find("independent segments"), std::string::npos);
   double worst = 0.0;
-  for (const auto& p : r.parameters) worst = std::max(worst, std::abs(p.estimate - truth_of(p.name, sc.plant, {})) / p.std_error);
+  for (const auto& p : r.parameters)
+    worst = std::max(worst, std::abs(p.estimate - truth_of(p.name, sc.plant, {})) / p.std_error);
   std::printf("  independent segments: largest |estimate - truth| / se = %.1f\n", worst);
   EXPECT_GT(worst, 5.0);
 }
@@ -393,13 +405,16 @@ void expect_same_result(const IdentifyResult& a, const IdentifyResult& b) {
   ASSERT_EQ(a.parameters.size(), b.parameters.size());
   for (std::size_t j = 0; j < a.parameters.size(); ++j) {
     const ParameterEstimate &pa = a.parameters[j], &pb = b.parameters[j];
-    EXPECT_TRUE(same_bits(pa.estimate, pb.estimate)) << pa.name << ": relative difference " << (pa.estimate - pb.estimate) / pa.estimate;
+    EXPECT_TRUE(same_bits(pa.estimate, pb.estimate))
+        << pa.name << ": relative difference " << (pa.estimate - pb.estimate) / pa.estimate;
     EXPECT_TRUE(same_bits(pa.std_error, pb.std_error)) << pa.name;
-    for (std::size_t k = 0; k < a.parameters.size(); ++k) EXPECT_TRUE(same_bits(a.correlation(j, k), b.correlation(j, k)));
+    for (std::size_t k = 0; k < a.parameters.size(); ++k)
+      EXPECT_TRUE(same_bits(a.correlation(j, k), b.correlation(j, k)));
   }
   EXPECT_TRUE(same_bits(a.final_cost, b.final_cost));
   EXPECT_EQ(a.iterations, b.iterations);
-  for (int i = 0; i < 12; ++i) EXPECT_TRUE(same_bits(a.residual_rms[i], b.residual_rms[i])) << "residual_rms " << i;
+  for (int i = 0; i < 12; ++i)
+    EXPECT_TRUE(same_bits(a.residual_rms[i], b.residual_rms[i])) << "residual_rms " << i;
 }
 
 TEST(Identify, SameBitsForOneAndTwoThreads) {
@@ -480,7 +495,8 @@ TEST(Identify, RejectsALogShorterThanOneSegmentOrInvalid) {
   EXPECT_THROW(identify(bad, start_values(), o), std::invalid_argument);
   o.columns = LogColumns::kMeasured;
   EXPECT_NO_THROW(identify(log.meas, start_values(), o));  // velocities are NaN there: unobserved
-  EXPECT_THROW(identify(log.meas, start_values(), IdentifyOptions{}), std::invalid_argument);  // not in true mode
+  EXPECT_THROW(identify(log.meas, start_values(), IdentifyOptions{}),
+               std::invalid_argument);  // not in true mode
 }
 
 // Wall time of the 60 s, 100 Hz log (6000 rows) in both modes on 2 threads. Run by hand:
@@ -496,10 +512,12 @@ TEST(Identify, DISABLED_SpeedOfASixtySecondLog) {
       const auto t0 = std::chrono::steady_clock::now();
       const IdentifyResult r = identify(c == LogColumns::kTrue ? log.truth : log.meas, start_values(), o);
       const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      std::printf("  %s columns, %d thread(s): %.2f s wall (Ceres %.2f s, %d iterations, %s)\n", std::string(to_string(c)).c_str(),
-                  threads, wall, r.solver_seconds, r.iterations, r.termination.c_str());
+      std::printf("  %s columns, %d thread(s): %.2f s wall (Ceres %.2f s, %d iterations, %s)\n",
+                  std::string(to_string(c)).c_str(), threads, wall, r.solver_seconds, r.iterations,
+                  r.termination.c_str());
       for (const auto& p : r.parameters)
-        std::printf("    %-10s %.6g +- %.3g (truth %.6g)\n", p.name.c_str(), p.estimate, p.std_error, truth_of(p.name, sc.plant, {}));
+        std::printf("    %-10s %.6g +- %.3g (truth %.6g)\n", p.name.c_str(), p.estimate, p.std_error,
+                    truth_of(p.name, sc.plant, {}));
       for (std::size_t at = r.full_report.find("Jacobian & residual"); at != std::string::npos;
            at = r.full_report.find("Jacobian & residual", at + 1))
         std::printf("    %s\n", r.full_report.substr(at, r.full_report.find('\n', at) - at).c_str());
@@ -513,7 +531,8 @@ class ScratchDir {
  public:
   ScratchDir() {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = fs::temp_directory_path() / ("quadtune_test_identify_" + std::string(info->name()) + "_" + std::to_string(::getpid()));
+    path_ = fs::temp_directory_path() /
+            ("quadtune_test_identify_" + std::string(info->name()) + "_" + std::to_string(::getpid()));
     fs::remove_all(path_);
     fs::create_directories(path_);
   }
@@ -551,7 +570,9 @@ TEST(FlightLogCsv, ReadsWhatSimulateWritesBitForBit) {
       StepSink* a;
       StepSink* b;
       void begin(std::span<const std::string> x) override { a->begin(x), b->begin(x); }
-      void record(const StepRecord& r, std::span<const double> x) override { a->record(r, x), b->record(r, x); }
+      void record(const StepRecord& r, std::span<const double> x) override {
+        a->record(r, x), b->record(r, x);
+      }
     } both;
     both.a = &mem;
     both.b = &file;
@@ -570,17 +591,22 @@ TEST(FlightLogCsv, ReadsWhatSimulateWritesBitForBit) {
     for (std::size_t k = 0; k < log.rows(); ++k) {
       ASSERT_TRUE(same_bits(log.t[k], want.t[k])) << k;
       for (int i = 0; i < 12; ++i)
-        ASSERT_TRUE(same_bits(log.state[k][i], want.state[k][i]) || (std::isnan(log.state[k][i]) && std::isnan(want.state[k][i])))
+        ASSERT_TRUE(same_bits(log.state[k][i], want.state[k][i]) ||
+                    (std::isnan(log.state[k][i]) && std::isnan(want.state[k][i])))
             << "row " << k << " component " << i;
       ASSERT_TRUE(same_bits(log.input[k].thrust_N, want.input[k].thrust_N));
-      for (int a = 0; a < 3; ++a) ASSERT_TRUE(same_bits(log.input[k].torque_Nm[a], want.input[k].torque_Nm[a]));
+      for (int a = 0; a < 3; ++a)
+        ASSERT_TRUE(same_bits(log.input[k].torque_Nm[a], want.input[k].torque_Nm[a]));
     }
   }
 }
 
 // A small log in true columns plus an extra column, as text, to be broken by each test.
 std::string small_csv(int rows, const std::string& eol = "\n") {
-  std::string s = "t,x,y,z,vx,vy,vz,phi,theta,psi,p,q,r,x_meas,y_meas,z_meas,phi_meas,theta_meas,psi_meas,T,tau_phi,tau_theta,tau_psi,mass" + eol;
+  std::string s =
+      "t,x,y,z,vx,vy,vz,phi,theta,psi,p,q,r,x_meas,y_meas,z_meas,phi_meas,theta_meas,psi_meas,T,tau_phi,tau_"
+      "theta,tau_psi,mass" +
+      eol;
   for (int k = 0; k < rows; ++k) {
     s += std::to_string(k * 0.01);  // "0.000000", "0.010000", ...
     for (int i = 0; i < 18; ++i) s += "," + std::to_string(0.001 * (i + 1) * k);
@@ -612,7 +638,7 @@ TEST(FlightLogCsv, AcceptsCrlfAndAByteOrderMark) {
   const FlightLog m = read_flight_log_csv(p, o);
   EXPECT_DOUBLE_EQ(m.state[2][kX], 0.001 * 13 * 2);    // x_meas
   EXPECT_DOUBLE_EQ(m.state[2][kPsi], 0.001 * 18 * 2);  // psi_meas
-  EXPECT_TRUE(std::isnan(m.state[2][kVx]));             // not observed
+  EXPECT_TRUE(std::isnan(m.state[2][kVx]));            // not observed
 }
 
 TEST(FlightLogCsv, RejectsEveryBadLogNamingFileLineAndColumn) {
@@ -620,12 +646,14 @@ TEST(FlightLogCsv, RejectsEveryBadLogNamingFileLineAndColumn) {
   FlightLogReadOptions o;
   int n = 0;
   // Writes `text`, reads it and checks the message holds every fragment.
-  const auto check = [&](const std::string& text, std::vector<std::string> fragments, FlightLogReadOptions opts) {
+  const auto check = [&](const std::string& text, std::vector<std::string> fragments,
+                         FlightLogReadOptions opts) {
     const fs::path p = dir.path() / ("bad" + std::to_string(n++) + ".csv");
     write_file(p, text);
     const std::string msg = config_error(p, opts);
     fragments.insert(fragments.begin(), p.string() + ":");
-    for (const auto& f : fragments) EXPECT_NE(msg.find(f), std::string::npos) << "'" << f << "' not in: " << msg;
+    for (const auto& f : fragments)
+      EXPECT_NE(msg.find(f), std::string::npos) << "'" << f << "' not in: " << msg;
   };
   const std::string good = small_csv(6);
   check(replace_in_line(good, 1, "tau_theta,", ""), {":1: tau_theta: found no such column"}, o);
@@ -641,12 +669,17 @@ TEST(FlightLogCsv, RejectsEveryBadLogNamingFileLineAndColumn) {
   check(replace_in_line(good, 1, ",mass", ",phi"), {":1: phi: found the column twice"}, o);
   check(replace_in_line(good, 4, ",4.2,", ",4.2x,"), {":4: T: found \"4.2x\", expected a number"}, o);
   check(replace_in_line(good, 4, ",4.2,", ",,"), {":4: T: found an empty cell, expected a finite number"}, o);
-  check(replace_in_line(good, 5, ",0.001,", ",nan,"), {":5: tau_phi: found \"nan\", expected a finite number"}, o);
-  check(replace_in_line(good, 5, ",0.001,", ",-inf,"), {":5: tau_phi: found \"-inf\", expected a finite number"}, o);
+  check(replace_in_line(good, 5, ",0.001,", ",nan,"),
+        {":5: tau_phi: found \"nan\", expected a finite number"}, o);
+  check(replace_in_line(good, 5, ",0.001,", ",-inf,"),
+        {":5: tau_phi: found \"-inf\", expected a finite number"}, o);
   check(replace_in_line(good, 3, ",4.2,", ",1e999,"), {":3: T: found \"1e999\"", "finite"}, o);
-  check(replace_in_line(good, 4, "0.020000,", "0.010000,"), {":4: t: found 0.01 after 0.01", "expected t increasing"}, o);
-  check(replace_in_line(good, 4, "0.020000,", "0.005000,"), {":4: t: found 0.005 after 0.01", "expected t increasing"}, o);
-  check(replace_in_line(good, 4, "0.020000,", "0.021000,"), {":4: t: found 0.021 after 0.01", "expected a step of the control period 0.01 s"}, o);
+  check(replace_in_line(good, 4, "0.020000,", "0.010000,"),
+        {":4: t: found 0.01 after 0.01", "expected t increasing"}, o);
+  check(replace_in_line(good, 4, "0.020000,", "0.005000,"),
+        {":4: t: found 0.005 after 0.01", "expected t increasing"}, o);
+  check(replace_in_line(good, 4, "0.020000,", "0.021000,"),
+        {":4: t: found 0.021 after 0.01", "expected a step of the control period 0.01 s"}, o);
   check(replace_in_line(good, 3, ",0.429", ""), {":3: found 23 cells, expected 24"}, o);
   check(replace_in_line(good, 3, "0.010000", ""), {":3: t: found an empty cell"}, o);
   {
@@ -655,7 +688,8 @@ TEST(FlightLogCsv, RejectsEveryBadLogNamingFileLineAndColumn) {
     check(good, {":7: found 6 data rows, expected at least 51"}, shortlog);
   }
   check("", {":1: found an empty file"}, o);
-  check(good.substr(0, good.find('\n') + 1) + "\n" + good.substr(good.find('\n') + 1), {":2: found an empty line"}, o);
+  check(good.substr(0, good.find('\n') + 1) + "\n" + good.substr(good.find('\n') + 1),
+        {":2: found an empty line"}, o);
   // The control period is the experiment's: a 0.02 s log read as 0.01 s is an error.
   {
     FlightLogReadOptions h2 = o;
@@ -663,11 +697,14 @@ TEST(FlightLogCsv, RejectsEveryBadLogNamingFileLineAndColumn) {
     check(good, {":3: t: found 0.01 after 0", "expected a step of the control period 0.02 s"}, h2);
   }
   // Not a regular file: a directory, a fifo, nothing.
-  EXPECT_NE(config_error(dir.path(), o).find(dir.path().string() + ": found a directory, expected a timeseries.csv flight log (a regular file of at most 256 MiB)"),
+  EXPECT_NE(config_error(dir.path(), o)
+                .find(dir.path().string() + ": found a directory, expected a timeseries.csv flight log (a "
+                                            "regular file of at most 256 MiB)"),
             std::string::npos);
   const fs::path fifo = dir.path() / "fifo.csv";
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
-  EXPECT_NE(config_error(fifo, o).find("found a FIFO, expected a timeseries.csv flight log"), std::string::npos);
+  EXPECT_NE(config_error(fifo, o).find("found a FIFO, expected a timeseries.csv flight log"),
+            std::string::npos);
   EXPECT_NE(config_error(dir.path() / "missing.csv", o).find("found no such file"), std::string::npos);
   // Options are checked.
   FlightLogReadOptions bad = o;

@@ -110,9 +110,11 @@ TEST(ObjectiveTerms, AggregationNamesRoundTripAndDescribeNamesEveryTerm) {
   ObjectiveOptions o = four_terms();
   o.aggregation = Aggregation::kCvar;
   o.cvar_level = 0.75;
-  EXPECT_EQ(o.describe(), "cvar (level 0.75) over scenarios of 2 RMSE(x) + 0.5 IAE(z) + 1 ISE(phi) + 1 IAC(z)");
-  EXPECT_EQ(ObjectiveOptions{}.describe(),
-            "mean over scenarios of 1 RMSE(x) + 1 RMSE(y) + 1 RMSE(z) + 1 RMSE(phi) + 1 RMSE(theta) + 1 RMSE(psi)");
+  EXPECT_EQ(o.describe(),
+            "cvar (level 0.75) over scenarios of 2 RMSE(x) + 0.5 IAE(z) + 1 ISE(phi) + 1 IAC(z)");
+  EXPECT_EQ(
+      ObjectiveOptions{}.describe(),
+      "mean over scenarios of 1 RMSE(x) + 1 RMSE(y) + 1 RMSE(z) + 1 RMSE(phi) + 1 RMSE(theta) + 1 RMSE(psi)");
 }
 
 TEST(ObjectiveTerms, InvalidOptionsAreRefusedNamingTheOption) {

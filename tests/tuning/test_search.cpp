@@ -112,7 +112,8 @@ struct Recorder {
 bool bitwise_equal(const std::vector<std::vector<double>>& a, const std::vector<std::vector<double>>& b) {
   if (a.size() != b.size()) return false;
   for (std::size_t i = 0; i < a.size(); ++i)
-    if (a[i].size() != b[i].size() || std::memcmp(a[i].data(), b[i].data(), a[i].size() * sizeof(double)) != 0)
+    if (a[i].size() != b[i].size() ||
+        std::memcmp(a[i].data(), b[i].data(), a[i].size() * sizeof(double)) != 0)
       return false;
   return true;
 }
@@ -126,8 +127,11 @@ struct LocalCase {
 
 TEST(SearchLocal, FindRosenbrockMinimumIn4D) {
   // Start at 0 in [-2, 2]^4 (the classic (-1.2, 1, ...) start leads to the 4-D local minimum).
-  const LocalCase cases[] = {{"LN_BOBYQA", 1e-4},       {"LN_NELDERMEAD", 1e-5}, {"LN_PRAXIS", 1e-6},
-                             {"LN_NEWUOA_BOUND", 1e-3}, {"ceres", 1e-7}};
+  const LocalCase cases[] = {{"LN_BOBYQA", 1e-4},
+                             {"LN_NELDERMEAD", 1e-5},
+                             {"LN_PRAXIS", 1e-6},
+                             {"LN_NEWUOA_BOUND", 1e-3},
+                             {"ceres", 1e-7}};
   for (const LocalCase& c : cases) {
     SearchOptions o;
     o.algorithm = c.algorithm;
@@ -174,8 +178,11 @@ struct GlobalCase {
 
 TEST(SearchGlobal, FindRastriginMinimumFromTheWrongBasin) {
   // Local minima are ~1 apart, so |x - x*| < 0.05 means the global basin was found.
-  const GlobalCase cases[] = {{"GN_DIRECT_L", 300, 1e-4}, {"GN_CRS2_LM", 1000, 1e-4}, {"GN_ISRES", 3000, 0.05},
-                              {"GN_ESCH", 3000, 0.05},     {"G_MLSL_LDS", 1000, 1e-6}};
+  const GlobalCase cases[] = {{"GN_DIRECT_L", 300, 1e-4},
+                              {"GN_CRS2_LM", 1000, 1e-4},
+                              {"GN_ISRES", 3000, 0.05},
+                              {"GN_ESCH", 3000, 0.05},
+                              {"G_MLSL_LDS", 1000, 1e-6}};
   for (const GlobalCase& c : cases) {
     SearchOptions o;
     o.algorithm = c.algorithm;
@@ -393,10 +400,13 @@ TEST(SearchBudget, CeresStopsWithinItsShare) {
     o.budget = budget;
     o.xtol_rel = o.ftol_rel = 0;
     long calls = 0;
-    const SearchSummary s = run_search(box(4, -2, 2, 0.0), [&](std::span<const double> x) {
-      ++calls;
-      return rosenbrock(x);
-    }, o);
+    const SearchSummary s = run_search(
+        box(4, -2, 2, 0.0),
+        [&](std::span<const double> x) {
+          ++calls;
+          return rosenbrock(x);
+        },
+        o);
     EXPECT_EQ(calls, s.evaluations);
     EXPECT_LE(calls, budget);
     EXPECT_GT(calls, budget - 9);
@@ -419,8 +429,9 @@ TEST(SearchDeterminism, RepeatedRunsGiveBitIdenticalSequences) {
     const char* algorithm;
     const char* polish;
   };
-  const Case cases[] = {{"GN_CRS2_LM", "LN_BOBYQA"}, {"GN_ISRES", "ceres"}, {"GN_ESCH", "LN_SBPLX"},
-                        {"G_MLSL", "LN_NELDERMEAD"},  {"GN_DIRECT_L_RAND", "LN_COBYLA"}, {"LN_PRAXIS", "none"}};
+  const Case cases[] = {{"GN_CRS2_LM", "LN_BOBYQA"},       {"GN_ISRES", "ceres"},
+                        {"GN_ESCH", "LN_SBPLX"},           {"G_MLSL", "LN_NELDERMEAD"},
+                        {"GN_DIRECT_L_RAND", "LN_COBYLA"}, {"LN_PRAXIS", "none"}};
   for (const Case& c : cases) {
     auto run = [&](std::uint64_t seed) {
       SearchOptions o;
@@ -451,8 +462,10 @@ TEST(SearchStop, FlagSetAfterKEvaluationsStopsAtK) {
     long k;
   };
   // k = 30 falls in the global stage (share 150), k = 170 in the polish, and ceres alone.
-  const Case cases[] = {{"GN_DIRECT_L", "LN_BOBYQA", 30}, {"GN_DIRECT_L", "LN_BOBYQA", 170},
-                        {"GN_CRS2_LM", "ceres", 170},     {"ceres", "none", 20}};
+  const Case cases[] = {{"GN_DIRECT_L", "LN_BOBYQA", 30},
+                        {"GN_DIRECT_L", "LN_BOBYQA", 170},
+                        {"GN_CRS2_LM", "ceres", 170},
+                        {"ceres", "none", 20}};
   for (const Case& c : cases) {
     std::atomic<bool> stop{false};
     SearchOptions o;
@@ -460,9 +473,10 @@ TEST(SearchStop, FlagSetAfterKEvaluationsStopsAtK) {
     o.local_algorithm = c.polish;
     o.stop = &stop;
     Recorder rec;
-    const SearchSummary s = run_search(box(4, -2, 2, 0.0), rec.wrap(rosenbrock), o, [&](const EvaluationRecord& r) {
-      if (r.index + 1 == c.k) stop = true;
-    });
+    const SearchSummary s =
+        run_search(box(4, -2, 2, 0.0), rec.wrap(rosenbrock), o, [&](const EvaluationRecord& r) {
+          if (r.index + 1 == c.k) stop = true;
+        });
     EXPECT_EQ(s.evaluations, c.k) << c.algorithm << " " << c.k;
     EXPECT_EQ(static_cast<long>(rec.x.size()), c.k);
     EXPECT_TRUE(s.interrupted);
@@ -497,11 +511,14 @@ TEST(SearchStop, TimeLimitStopsAndIsReported) {
     o.xtol_rel = o.ftol_rel = 0;
     o.max_time_s = 0.05;
     long calls = 0;
-    const SearchSummary s = run_search(box(2, -2, 2, 0.0), [&](std::span<const double> x) {
-      ++calls;
-      std::this_thread::sleep_for(std::chrono::milliseconds(1));
-      return rosenbrock(x);
-    }, o);
+    const SearchSummary s = run_search(
+        box(2, -2, 2, 0.0),
+        [&](std::span<const double> x) {
+          ++calls;
+          std::this_thread::sleep_for(std::chrono::milliseconds(1));
+          return rosenbrock(x);
+        },
+        o);
     EXPECT_TRUE(s.time_limit_reached) << a << ": " << s.BriefReport();
     EXPECT_EQ(s.stop_reason, "MAXTIME_REACHED") << a;
     EXPECT_GT(calls, 0) << a;
@@ -514,11 +531,14 @@ TEST(SearchStop, TimeLimitStopsAndIsReported) {
 TEST(SearchStop, DivergedBestIsReported) {
   SearchOptions o;
   o.budget = 50;
-  const SearchSummary s = run_search(box(2, -2, 2, 0.0), [](std::span<const double> x) {
-    Evaluation e = rosenbrock(x);
-    e.n_diverged = x[0] > 0 ? 3 : 0;  // the good half diverges: the best does too
-    return e;
-  }, o);
+  const SearchSummary s = run_search(
+      box(2, -2, 2, 0.0),
+      [](std::span<const double> x) {
+        Evaluation e = rosenbrock(x);
+        e.n_diverged = x[0] > 0 ? 3 : 0;  // the good half diverges: the best does too
+        return e;
+      },
+      o);
   EXPECT_GT(s.best_x[0], 0);
   EXPECT_EQ(s.best_n_diverged, 3);
   EXPECT_NE(s.BriefReport().find("3 diverged"), std::string::npos);
@@ -527,11 +547,14 @@ TEST(SearchStop, DivergedBestIsReported) {
 TEST(SearchStop, NanCostNeverBecomesTheBest) {
   SearchOptions o;
   o.budget = 60;
-  const SearchSummary s = run_search(box(2, -2, 2, 0.0), [](std::span<const double> x) {
-    Evaluation e = rosenbrock(x);
-    if (x[0] < 0) e.cost = std::numeric_limits<double>::quiet_NaN();
-    return e;
-  }, o);
+  const SearchSummary s = run_search(
+      box(2, -2, 2, 0.0),
+      [](std::span<const double> x) {
+        Evaluation e = rosenbrock(x);
+        if (x[0] < 0) e.cost = std::numeric_limits<double>::quiet_NaN();
+        return e;
+      },
+      o);
   EXPECT_FALSE(std::isnan(s.best_cost));
   EXPECT_GE(s.best_x[0], 0);
 }
@@ -586,7 +609,7 @@ TEST(SearchStop, CeresWithoutResidualsFailsTheStageOnly) {
   ASSERT_EQ(s.stages.size(), 2u);
   EXPECT_EQ(s.stages[1].stop_reason, "FAILURE");
   EXPECT_NE(s.stages[1].message.find("residuals"), std::string::npos);
-  EXPECT_EQ(s.evaluations, 76);  // 75 DIRECT + the one call that found no residuals
+  EXPECT_EQ(s.evaluations, 76);                            // 75 DIRECT + the one call that found no residuals
   EXPECT_LT(max_error(s.best_x, kRastriginCenter), 0.05);  // the global stage's best is kept
 }
 
@@ -606,17 +629,29 @@ TEST(SearchOptionsValidation, MessagesNameTheProblem) {
   };
   const double inf = std::numeric_limits<double>::infinity();
   const Case cases[] = {
-      {"unknown algorithm", [](auto& o, auto&) { o.algorithm = "GN_FOO"; }, {"algorithm = 'GN_FOO'", "GN_DIRECT_L"}},
+      {"unknown algorithm",
+       [](auto& o, auto&) { o.algorithm = "GN_FOO"; },
+       {"algorithm = 'GN_FOO'", "GN_DIRECT_L"}},
       {"gradient-based", [](auto& o, auto&) { o.algorithm = "LD_MMA"; }, {"LD_MMA", "gradient"}},
       {"gradient-based global", [](auto& o, auto&) { o.algorithm = "GD_STOGO"; }, {"GD_STOGO", "gradient"}},
-      {"gradient-based local", [](auto& o, auto&) { o.local_algorithm = "LD_LBFGS"; },
+      {"gradient-based local",
+       [](auto& o, auto&) { o.local_algorithm = "LD_LBFGS"; },
        {"local_algorithm = 'LD_LBFGS'", "gradient"}},
       {"prefix", [](auto& o, auto&) { o.algorithm = "NLOPT_GN_DIRECT_L"; }, {"NLOPT_", "'GN_DIRECT_L'"}},
-      {"global as local", [](auto& o, auto&) { o.local_algorithm = "GN_CRS2_LM"; },
+      {"global as local",
+       [](auto& o, auto&) { o.local_algorithm = "GN_CRS2_LM"; },
        {"local_algorithm = 'GN_CRS2_LM'", "global"}},
-      {"MLSL without local", [](auto& o, auto&) { o.algorithm = "G_MLSL_LDS"; o.local_algorithm = "none"; },
+      {"MLSL without local",
+       [](auto& o, auto&) {
+         o.algorithm = "G_MLSL_LDS";
+         o.local_algorithm = "none";
+       },
        {"local_algorithm = 'none'", "G_MLSL_LDS", "mlsl_local_algorithm"}},
-      {"MLSL with ceres", [](auto& o, auto&) { o.algorithm = "G_MLSL"; o.mlsl_local_algorithm = "ceres"; },
+      {"MLSL with ceres",
+       [](auto& o, auto&) {
+         o.algorithm = "G_MLSL";
+         o.mlsl_local_algorithm = "ceres";
+       },
        {"mlsl_local_algorithm = 'ceres'"}},
       {"budget", [](auto& o, auto&) { o.budget = 0; }, {"budget = 0", ">= 1"}},
       {"global_fraction", [](auto& o, auto&) { o.global_fraction = 0; }, {"global_fraction = 0", "(0, 1]"}},
@@ -626,11 +661,22 @@ TEST(SearchOptionsValidation, MessagesNameTheProblem) {
       {"ceres step", [](auto& o, auto&) { o.ceres_relative_step = 0; }, {"ceres_relative_step = 0"}},
       {"polish step", [](auto& o, auto&) { o.polish_initial_step = 0.7; }, {"polish_initial_step = 0.7"}},
       {"mlsl cap", [](auto& o, auto&) { o.mlsl_local_maxeval = -2; }, {"mlsl_local_maxeval = -2"}},
-      {"lo >= hi", [](auto&, auto& p) { p[1].lo = 2; p[1].hi = 2; }, {"parameter 'x1'", "lo < hi", "lo = 2"}},
+      {"lo >= hi",
+       [](auto&, auto& p) {
+         p[1].lo = 2;
+         p[1].hi = 2;
+       },
+       {"parameter 'x1'", "lo < hi", "lo = 2"}},
       {"lo > hi", [](auto&, auto& p) { p[0].lo = 3; }, {"parameter 'x0'", "lo < hi", "lo = 3", "hi = 2"}},
-      {"log lo <= 0", [](auto&, auto& p) { p[2].log = true; p[2].lo = 0; },
+      {"log lo <= 0",
+       [](auto&, auto& p) {
+         p[2].log = true;
+         p[2].lo = 0;
+       },
        {"parameter 'x2'", "log", "lo > 0", "lo = 0"}},
-      {"start outside", [](auto&, auto& p) { p[0].start = 2.5; }, {"parameter 'x0'", "start = 2.5", "[-2, 2]"}},
+      {"start outside",
+       [](auto&, auto& p) { p[0].start = 2.5; },
+       {"parameter 'x0'", "start = 2.5", "[-2, 2]"}},
       {"start nan", [](auto&, auto& p) { p[0].start = std::nan(""); }, {"parameter 'x0'", "start = nan"}},
       {"infinite bound", [=](auto&, auto& p) { p[1].hi = inf; }, {"parameter 'x1'", "finite", "hi = inf"}},
       {"nan bound", [](auto&, auto& p) { p[1].lo = std::nan(""); }, {"parameter 'x1'", "finite", "lo = nan"}},
@@ -652,8 +698,8 @@ TEST(SearchOptionsValidation, MessagesNameTheProblem) {
 
 TEST(SearchOptionsValidation, KnownAlgorithms) {
   const std::vector<std::string> k = known_algorithms();
-  for (const char* a : {"GN_DIRECT_L", "GN_CRS2_LM", "GN_ISRES", "GN_ESCH", "G_MLSL_LDS", "LN_BOBYQA", "LN_SBPLX",
-                        "LN_NELDERMEAD", "LN_COBYLA", "ceres"})
+  for (const char* a : {"GN_DIRECT_L", "GN_CRS2_LM", "GN_ISRES", "GN_ESCH", "G_MLSL_LDS", "LN_BOBYQA",
+                        "LN_SBPLX", "LN_NELDERMEAD", "LN_COBYLA", "ceres"})
     EXPECT_NE(std::find(k.begin(), k.end(), a), k.end()) << a;
   for (const std::string& a : k) {
     EXPECT_NE(a.substr(0, 3), "LD_");
@@ -674,7 +720,8 @@ TEST(SearchReport, BriefReportNamesStagesAndCounts) {
   EXPECT_NE(r.find("GN_DIRECT_L 30 MAXEVAL_REACHED"), std::string::npos) << r;
   EXPECT_NE(r.find("LN_BOBYQA 10"), std::string::npos) << r;
   ASSERT_EQ(s.stage_reports.size(), 2u);
-  EXPECT_EQ(s.stage_reports[0].rfind("GN_DIRECT_L: 30 evaluations, MAXEVAL_REACHED", 0), 0u) << s.stage_reports[0];
+  EXPECT_EQ(s.stage_reports[0].rfind("GN_DIRECT_L: 30 evaluations, MAXEVAL_REACHED", 0), 0u)
+      << s.stage_reports[0];
 }
 
 }  // namespace

@@ -1,8 +1,8 @@
 // Tuning: the objective and its divergence penalty, aggregation, parameter resolution, a real
 // tuning run lowering a cost on held-out scenarios, and the `tune` command end to end
 // (determinism across threads and runs, bad input, SIGINT, best.toml replayed by simulate).
-#include <csignal>
 #include <cmath>
+#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -14,8 +14,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "experiments/workflows/settings.h"
 #include "experiments/io/config.h"
+#include "experiments/workflows/settings.h"
 #include "tuning/tune.h"
 
 #include "tests/scenarios.h"
@@ -31,7 +31,8 @@ const std::string kConical = (kSource / "experiments" / "conical.toml").string()
 
 using CmdResult = CommandResult;
 CmdResult run(const std::string& args) {
-  return run_shell(std::string(QUADTUNE_BIN) + " " + args, fs::temp_directory_path() / ("qt_tune_out_" + std::to_string(::getpid())));
+  return run_shell(std::string(QUADTUNE_BIN) + " " + args,
+                   fs::temp_directory_path() / ("qt_tune_out_" + std::to_string(::getpid())));
 }
 
 using TempDir = TempDirTest;
@@ -45,9 +46,9 @@ TEST(Objective, ADivergedFlightCostsMoreThanAnyCompletedOneAndLessTheLongerItFle
   // The worst completed flight: every metric at its bound (position error 10 m, ...).
   RunResult worst;
   for (int c = 0; c < kNumChannels; ++c) {
-    const double e = c <= kChZ ? s.divergence.max_position_error_m
-                   : c == kChPsi ? s.divergence.max_yaw_error_rad
-                                 : s.limits.tilt_max_rad + s.divergence.max_tilt_rad;
+    const double e = c <= kChZ     ? s.divergence.max_position_error_m
+                     : c == kChPsi ? s.divergence.max_yaw_error_rad
+                                   : s.limits.tilt_max_rad + s.divergence.max_tilt_rad;
     worst.metrics.channel[c].rmse = e;
   }
   EXPECT_LE(flight_cost(s, worst, o), b);
@@ -87,7 +88,8 @@ TEST(Objective, FlightCostIsTheWeightedSumOfTheChosenMetrics) {
   ASSERT_EQ(r.status, RunStatus::kOk);
   ObjectiveOptions o;
   o.terms = {{kChZ, 3, 2.0}, {kChPhi, 6, 0.5}};  // 2 ISE(z) + 0.5 IAC(phi)
-  EXPECT_DOUBLE_EQ(flight_cost(s, r, o), 2.0 * r.metrics.channel[kChZ].ise + 0.5 * r.metrics.channel[kChPhi].iac);
+  EXPECT_DOUBLE_EQ(flight_cost(s, r, o),
+                   2.0 * r.metrics.channel[kChZ].ise + 0.5 * r.metrics.channel[kChPhi].iac);
   o.terms = {{kChX, 6, 1.0}};
   std::string err;
   EXPECT_FALSE(o.IsValid(&err));
@@ -106,7 +108,8 @@ TEST(Parameters, SpacesAndExplicitKeysResolveWithTheirBoundsAndRefuseWhatCannotB
   t.spaces = {"fel+pid"};
   EXPECT_EQ(resolve_parameters(t, ControllerKind::kFel, base).size(), 14u);
   t.spaces.clear();
-  EXPECT_EQ(resolve_parameters(t, ControllerKind::kFuzzyPid, base).size(), 18u);  // the controller's own space
+  EXPECT_EQ(resolve_parameters(t, ControllerKind::kFuzzyPid, base).size(),
+            18u);  // the controller's own space
   auto refuse = [&](ParamSetting s, const std::string& must) {
     TuneSettings u;
     u.params = {s};
@@ -144,7 +147,8 @@ TEST(Tuning, TuningTheAltitudeGainsLowersTheZIseOnHeldOutSeeds) {
   s.weight_change.enabled = false;
   s.position_gains.k5 = s.position_gains.k6 = 0.4;
   TuneSettings t;
-  t.params = {{"position_controller.k5", {}, {}, {}, {}, "test"}, {"position_controller.k6", {}, {}, {}, {}, "test"}};
+  t.params = {{"position_controller.k5", {}, {}, {}, {}, "test"},
+              {"position_controller.k6", {}, {}, {}, {}, "test"}};
   TuneProblem p;
   p.params = resolve_parameters(t, ControllerKind::kPid, s);
   p.training = scenario_set({s}, 101, 4, {1.0});
@@ -186,7 +190,8 @@ TEST_F(TempDir, HistoryIsIdenticalForOneAndTwoThreadsAndForTwoRuns) {
   int rows = 0;
   while (std::getline(h, line)) ++rows;
   EXPECT_EQ(rows, 6);
-  for (const char* f : {"report.md", "manifest.json", "convergence.png"}) EXPECT_TRUE(fs::exists(dir_ / "a" / f)) << f;
+  for (const char* f : {"report.md", "manifest.json", "convergence.png"})
+    EXPECT_TRUE(fs::exists(dir_ / "a" / f)) << f;
   const auto m = nlohmann::json::parse(slurp(dir_ / "a" / "manifest.json"));
   EXPECT_EQ(m["tune"]["evaluations"], 6);
   EXPECT_EQ(m["tune"]["algorithm"], "GN_DIRECT_L");
@@ -198,12 +203,16 @@ TEST_F(TempDir, BestTomlReplayedBySimulateReproducesTheTunersCost) {
   // One training scenario (seed 101), the default objective: the best cost is the sum of the six
   // RMSEs of that one flight, which `simulate --seed 101 --params best.toml` must give exactly.
   const fs::path exp = dir_ / "one.toml";
-  std::ofstream(exp) << "extends = \"" << kConical << "\"\n[experiment]\nduration = 3.0\n[tune]\ntrain_seed_count = 1\nvalidation_seed_count = 2\n";
-  ASSERT_EQ(run("tune " + exp.string() + " --controller pid --budget 5 --quiet --out " + (dir_ / "t").string()).rc, 0);
+  std::ofstream(exp)
+      << "extends = \"" << kConical
+      << "\"\n[experiment]\nduration = 3.0\n[tune]\ntrain_seed_count = 1\nvalidation_seed_count = 2\n";
+  ASSERT_EQ(
+      run("tune " + exp.string() + " --controller pid --budget 5 --quiet --out " + (dir_ / "t").string()).rc,
+      0);
   const auto m = nlohmann::json::parse(slurp(dir_ / "t" / "manifest.json"));
   const double best = m["tune"]["train_best"]["cost"].get<double>();
-  const CmdResult s = run("simulate " + exp.string() + " --controller pid --seed 101 --quiet --params " + (dir_ / "t" / "best.toml").string() +
-                    " --out " + (dir_ / "s").string());
+  const CmdResult s = run("simulate " + exp.string() + " --controller pid --seed 101 --quiet --params " +
+                          (dir_ / "t" / "best.toml").string() + " --out " + (dir_ / "s").string());
   ASSERT_EQ(s.rc, 0) << s.err;
   std::istringstream in(slurp(dir_ / "s" / "metrics.csv"));
   std::string line;
@@ -234,7 +243,8 @@ TEST_F(TempDir, BadInputExitsTwoNamingTheProblemAndWritesNothing) {
   };
   for (const auto& c : cases) {
     const fs::path out = dir_ / "out";
-    const CmdResult r = run("tune " + kConical + " --controller pid --quiet --out " + out.string() + " " + c.args + kShort);
+    const CmdResult r =
+        run("tune " + kConical + " --controller pid --quiet --out " + out.string() + " " + c.args + kShort);
     EXPECT_EQ(r.rc, 2) << c.args << ": " << r.err;
     EXPECT_NE(r.err.find(c.must), std::string::npos) << c.args << ": " << r.err;
     EXPECT_FALSE(fs::exists(out)) << c.args;
@@ -261,8 +271,9 @@ TEST_F(TempDir, SigintStopsTheSearchAndLeavesCompleteFilesMarkedInterrupted) {
   if (pid == 0) {
     const std::string bin = QUADTUNE_BIN;
     const std::string o = out.string();
-    ::execl(bin.c_str(), bin.c_str(), "tune", kConical.c_str(), "--controller", "pid", "--budget", "100000", "--quiet", "--threads", "2",
-            "--set", "experiment.duration=3", "--out", o.c_str(), static_cast<char*>(nullptr));
+    ::execl(bin.c_str(), bin.c_str(), "tune", kConical.c_str(), "--controller", "pid", "--budget", "100000",
+            "--quiet", "--threads", "2", "--set", "experiment.duration=3", "--out", o.c_str(),
+            static_cast<char*>(nullptr));
     ::_exit(127);
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(2500));

@@ -35,7 +35,8 @@ namespace {
 using namespace test_support;
 
 Scenario short_flight(const std::string& controller) {
-  return load_experiment(kConical, {"experiment.duration=3", "experiment.controller=\"" + controller + "\""}).scenario;
+  return load_experiment(kConical, {"experiment.duration=3", "experiment.controller=\"" + controller + "\""})
+      .scenario;
 }
 
 CampaignSettings prior_campaign(long prior, PriorLearning learning, std::vector<ControllerKind> kinds) {
@@ -107,7 +108,8 @@ TEST(PriorFlights, CampaignEqualsTheChainByHand) {
       const RunRecord& r = rec[static_cast<std::size_t>(run)];
       EXPECT_EQ(r.status, held.status);
       EXPECT_EQ(r.prior_diverged, 0);
-      expect_same_metrics(r.metrics, held.metrics, std::string(to_string(learning)) + " run " + std::to_string(run));
+      expect_same_metrics(r.metrics, held.metrics,
+                          std::string(to_string(learning)) + " run " + std::to_string(run));
       // Frozen: the held-out flight ends with the weights it started from, bit for bit; on: it learns.
       ASSERT_TRUE(held.fel_final_weights);
       EXPECT_EQ(same_weights(*held.fel_final_weights, *w), learning == PriorLearning::kFrozen);
@@ -154,7 +156,8 @@ class PriorFlightsCli : public TempDirTest {};
 
 // [verify] prior_flights and prior_learning are read; an out-of-range value names the key.
 TEST_F(PriorFlightsCli, VerifySectionIsRead) {
-  const Experiment ex = load_checked_experiment(kConical, {"verify.prior_flights=4", "verify.prior_learning=\"frozen\""});
+  const Experiment ex =
+      load_checked_experiment(kConical, {"verify.prior_flights=4", "verify.prior_learning=\"frozen\""});
   const CampaignSettings c = read_verify_settings(ex);
   EXPECT_EQ(c.prior.count, 4);
   EXPECT_EQ(c.prior.learning, PriorLearning::kFrozen);
@@ -164,7 +167,9 @@ TEST_F(PriorFlightsCli, VerifySectionIsRead) {
   } catch (const ConfigError& e) {
     EXPECT_NE(std::string(e.what()).find("prior_flights"), std::string::npos) << e.what();
   }
-  const auto r = run_in(dir_, QUADTUNE_BIN, {"verify", kConical, "--prior-flights", std::to_string(kMaxPriorFlights + 1), "--quiet"});
+  const auto r =
+      run_in(dir_, QUADTUNE_BIN,
+             {"verify", kConical, "--prior-flights", std::to_string(kMaxPriorFlights + 1), "--quiet"});
   EXPECT_EQ(r.rc, 2) << r.err;
   EXPECT_NE(r.err.find("--prior-flights"), std::string::npos) << r.err;
 }
@@ -172,14 +177,17 @@ TEST_F(PriorFlightsCli, VerifySectionIsRead) {
 // verify --prior-flights 2 and run 0 flown by hand with the commands of the header: simulate the
 // two prior flights (fel_weights.json carried with --init-weights), then the held-out flight.
 TEST_F(PriorFlightsCli, VerifyEqualsSimulateChainByHand) {
-  const auto v = run_in(dir_, QUADTUNE_BIN,
-                        {"verify", kConical, "--controllers", "pid,fel", "--runs", "1", "--seed", "3", "--prior-flights", "2",
-                         "--prior-learning", "frozen", "--set", "experiment.duration=3", "--out", "v", "--quiet"});
+  const auto v =
+      run_in(dir_, QUADTUNE_BIN,
+             {"verify", kConical, "--controllers", "pid,fel", "--runs", "1", "--seed", "3", "--prior-flights",
+              "2", "--prior-learning", "frozen", "--set", "experiment.duration=3", "--out", "v", "--quiet"});
   ASSERT_EQ(v.rc, 0) << v.err;
   const auto rows = lines(slurp(dir_ / "v" / "runs.csv"));
   ASSERT_GT(rows.size(), 1u);
-  EXPECT_EQ(rows[0], "run,controller,seed,mass_factor,status,channel,metric,value,weight_change_time,t_end,prior_flights,"
-                     "prior_learning,prior_diverged");
+  EXPECT_EQ(
+      rows[0],
+      "run,controller,seed,mass_factor,status,channel,metric,value,weight_change_time,t_end,prior_flights,"
+      "prior_learning,prior_diverged");
   std::map<std::string, std::string> fel_value;  // channel/metric -> value
   std::string seed, mass, wct;
   for (std::size_t i = 1; i < rows.size(); ++i) {
@@ -198,19 +206,25 @@ TEST_F(PriorFlightsCli, VerifyEqualsSimulateChainByHand) {
   }
   ASSERT_FALSE(seed.empty());
   const std::uint64_t s = std::stoull(seed);
-  const std::vector<std::string> common = {"--controller", "fel", "--set", "experiment.duration=3", "--set",
-                                           "plant.true_mass_factor=" + mass, "--set", "weight_change.time=" + wct, "--quiet"};
+  const std::vector<std::string> common = {"--controller", "fel",
+                                           "--set",        "experiment.duration=3",
+                                           "--set",        "plant.true_mass_factor=" + mass,
+                                           "--set",        "weight_change.time=" + wct,
+                                           "--quiet"};
   std::string weights;
   for (long k = 0; k < 2; ++k) {
-    std::vector<std::string> args = {"simulate", kConical, "--seed", std::to_string(prior_flight_seed(s, k)), "--out", "p" + std::to_string(k)};
+    std::vector<std::string> args = {"simulate", kConical,
+                                     "--seed",   std::to_string(prior_flight_seed(s, k)),
+                                     "--out",    "p" + std::to_string(k)};
     args.insert(args.end(), common.begin(), common.end());
     if (!weights.empty()) args.insert(args.end(), {"--init-weights", weights});
     const auto r = run_in(dir_, QUADTUNE_BIN, args);
     ASSERT_EQ(r.rc, 0) << r.err;
     weights = (dir_ / ("p" + std::to_string(k)) / "fel_weights.json").string();
   }
-  std::vector<std::string> args = {"simulate", kConical, "--seed", seed, "--out", "held", "--init-weights", weights, "--set",
-                                   "attitude.fel.learning_rate=[0, 0, 0]"};
+  std::vector<std::string> args = {
+      "simulate", kConical,         "--seed", seed,    "--out",
+      "held",     "--init-weights", weights,  "--set", "attitude.fel.learning_rate=[0, 0, 0]"};
   args.insert(args.end(), common.begin(), common.end());
   const auto r = run_in(dir_, QUADTUNE_BIN, args);
   ASSERT_EQ(r.rc, 0) << r.err;

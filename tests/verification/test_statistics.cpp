@@ -26,7 +26,8 @@ void expect_invalid(const std::function<void()>& f, std::initializer_list<std::s
     ADD_FAILURE() << "no exception thrown";
   } catch (const std::invalid_argument& e) {
     const std::string what = e.what();
-    for (const auto& p : parts) EXPECT_NE(what.find(p), std::string::npos) << "message \"" << what << "\" lacks \"" << p << "\"";
+    for (const auto& p : parts)
+      EXPECT_NE(what.find(p), std::string::npos) << "message \"" << what << "\" lacks \"" << p << "\"";
   }
 }
 
@@ -205,7 +206,11 @@ TEST(Statistics, BcaRejectsInvalidInput) {
   expect_invalid([&] { bca_interval(x, 0.95, bad); }, {"bca_interval", "resamples", "10"});
   expect_invalid([&] { bca_interval(x, 1.0, BootstrapOptions{}); }, {"confidence", "1"});
   expect_invalid([&] { bca_interval(x, -0.5, BootstrapOptions{}); }, {"confidence", "-0.5"});
-  expect_invalid([] { bca_interval(std::vector<double>{1, 2, -INFINITY}, 0.95, BootstrapOptions{}); }, {"x[2]"});
+  expect_invalid(
+      [] {
+        bca_interval(std::vector<double>{1, 2, -INFINITY}, 0.95, BootstrapOptions{});
+      },
+      {"x[2]"});
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -217,7 +222,8 @@ struct Coverage {
   double t_pct = 0, bca_pct = 0;
 };
 
-Coverage coverage(int trials, int n, double truth, const std::function<double(Rng&)>& draw, std::string_view stream) {
+Coverage coverage(int trials, int n, double truth, const std::function<double(Rng&)>& draw,
+                  std::string_view stream) {
   Rng g = Rng::for_stream(2718, stream);
   std::vector<double> x(n);
   BootstrapOptions opt;
@@ -404,7 +410,8 @@ TEST(Statistics, WilcoxonNormalApproximationMatchesExactNearN25) {
     ASSERT_EQ(e.v, v);
     const WilcoxonResult a = wilcoxon_signed_rank(d, WilcoxonMethod::kNormal);
     worst = std::max(worst, std::abs(e.p_value - a.p_value));
-    if (e.p_value >= 0.01 && e.p_value <= 0.1) worst_rel = std::max(worst_rel, std::abs(a.p_value / e.p_value - 1.0));
+    if (e.p_value >= 0.01 && e.p_value <= 0.1)
+      worst_rel = std::max(worst_rel, std::abs(a.p_value / e.p_value - 1.0));
   }
   EXPECT_LT(worst, 0.007);
   EXPECT_GT(worst, 0.005);  // the approximation is not the exact law in disguise
@@ -542,23 +549,31 @@ TEST(Statistics, ComparePairedSmallAndUndefined) {
   EXPECT_TRUE(std::isnan(one.ci_low) && std::isnan(one.ci_high));
   EXPECT_EQ(one.p_value, 1.0);
   // Zero baseline sum: the ratio is undefined.
-  const PairedComparison zero = compare_paired(std::vector<double>{0, 0, 0}, std::vector<double>{1, 2, 3}, 0.95, opt);
+  const PairedComparison zero =
+      compare_paired(std::vector<double>{0, 0, 0}, std::vector<double>{1, 2, 3}, 0.95, opt);
   EXPECT_TRUE(std::isnan(zero.improvement_pct) && std::isnan(zero.ci_low) && std::isnan(zero.ci_high));
   EXPECT_EQ(zero.p_value, 0.25);  // d = -1, -2, -3: V = 0, exact 2 / 2^3
 }
 
 TEST(Statistics, ComparePairedRejectsInvalidInput) {
   const std::vector<double> b = {1, 2, 3}, c = {1, 2};
-  expect_invalid([&] { compare_paired(b, c, 0.95, BootstrapOptions{}); }, {"compare_paired", "size", "3", "2"});
+  expect_invalid([&] { compare_paired(b, c, 0.95, BootstrapOptions{}); },
+                 {"compare_paired", "size", "3", "2"});
   expect_invalid([&] { compare_paired(b, b, 0.0, BootstrapOptions{}); }, {"confidence", "0"});
   expect_invalid([&] { compare_paired(b, b, 2.0, BootstrapOptions{}); }, {"confidence", "2"});
   BootstrapOptions bad;
   bad.resamples = 0;
   expect_invalid([&] { compare_paired(b, b, 0.95, bad); }, {"resamples", "0"});
-  expect_invalid([&] { compare_paired(b, std::vector<double>{1, std::nan(""), 3}, 0.95, BootstrapOptions{}); },
-                 {"candidate[1]", "nan"});
-  expect_invalid([&] { compare_paired(std::vector<double>{INFINITY, 1, 2}, b, 0.95, BootstrapOptions{}); },
-                 {"baseline[0]", "inf"});
+  expect_invalid(
+      [&] {
+        compare_paired(b, std::vector<double>{1, std::nan(""), 3}, 0.95, BootstrapOptions{});
+      },
+      {"candidate[1]", "nan"});
+  expect_invalid(
+      [&] {
+        compare_paired(std::vector<double>{INFINITY, 1, 2}, b, 0.95, BootstrapOptions{});
+      },
+      {"baseline[0]", "inf"});
 }
 
 }  // namespace

@@ -32,7 +32,8 @@ std::vector<TuneParameter> three_params() {
 
 TEST(TuneRunHistory, TheHeaderNamesEveryParameterBetweenStageAndCost) {
   EXPECT_EQ(history_header(three_params()),
-            "evaluation,stage,position_controller.k5,attitude.fel.learning_rate[0],attitude.fel.learning_rate[2],cost,best_cost,"
+            "evaluation,stage,position_controller.k5,attitude.fel.learning_rate[0],attitude.fel.learning_"
+            "rate[2],cost,best_cost,"
             "n_diverged\n");
   EXPECT_EQ(history_header({}), "evaluation,stage,cost,best_cost,n_diverged\n");
 }
@@ -85,9 +86,10 @@ TEST_F(TuneRunBest, BestTomlHoldsTheCostsOnceEachKeyAndReadsBackAsAnOverrideFile
   r.validation_best.costs.assign(8, 1.5);
   r.search.evaluations = 60;
   r.search.stop_reason = "budget";
-  const std::string lr1 = format_value(s.experiments.front().scenario, *parse_key_ref("attitude.fel.learning_rate[0]").spec);
-  const std::string toml =
-      best_toml(s, r, "quadtune tune conical.toml --controller fel --threads 2 --out results/x --quiet --budget 60");
+  const std::string lr1 =
+      format_value(s.experiments.front().scenario, *parse_key_ref("attitude.fel.learning_rate[0]").spec);
+  const std::string toml = best_toml(
+      s, r, "quadtune tune conical.toml --controller fel --threads 2 --out results/x --quiet --budget 60");
   const std::vector<std::string> l = lines(toml);
   ASSERT_EQ(l.size(), 8u) << toml;
   EXPECT_EQ(l[1], "# command: quadtune tune conical.toml --controller fel --budget 60");
@@ -110,7 +112,9 @@ TEST_F(TuneRunBest, BestTomlHoldsTheCostsOnceEachKeyAndReadsBackAsAnOverrideFile
   EXPECT_EQ(get_number(replay, parse_key_ref("attitude.fel.learning_rate[1]")),
             get_number(s.experiments.front().scenario, parse_key_ref("attitude.fel.learning_rate[1]")));
   // Deterministic: no date, no wall time; the same bytes for another --threads and --out.
-  EXPECT_EQ(best_toml(s, r, "quadtune tune conical.toml --controller fel --budget 60 --out=elsewhere --threads=8"), toml);
+  EXPECT_EQ(
+      best_toml(s, r, "quadtune tune conical.toml --controller fel --budget 60 --out=elsewhere --threads=8"),
+      toml);
 }
 
 }  // namespace

@@ -12,12 +12,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstdlib>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
-#include <limits>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <sstream>
 #include <string>
@@ -54,8 +54,10 @@ double num(const std::string& s) { return s == "nan" ? std::nan("") : std::strto
 
 // Equal as written: both NaN, or the same double (the files hold shortest round-trip text).
 void expect_same(double expected, const std::string& written, const std::string& what) {
-  if (std::isnan(expected)) EXPECT_EQ(written, "nan") << what;
-  else EXPECT_EQ(num(written), expected) << what << ": written " << written;
+  if (std::isnan(expected))
+    EXPECT_EQ(written, "nan") << what;
+  else
+    EXPECT_EQ(num(written), expected) << what << ": written " << written;
 }
 
 bool on_path(const std::string& prog) {
@@ -73,12 +75,13 @@ class Verify : public TempDirTest {
   void SetUp() override {
     TempDirTest::SetUp();
     // conical.toml with 5-s flights, drawn mass factors and weight-change times, batches of 4.
-    std::ofstream(dir_ / "exp.toml") << "extends = \"" << kConical << "\"\n"
-                                     << "[experiment]\nname = \"vtest\"\nduration = 5.0\n"
-                                     << "[weight_change]\nfactor = 1.3\n"
-                                     << "[verify]\ncontrollers = [\"pid\", \"fuzzy_pid\", \"fel\"]\nruns = 10\nbatch = 4\n"
-                                     << "mass = \"uniform\"\nmass_lo = 0.85\nmass_hi = 1.15\nweight_change_time = [1.0, 4.0]\n"
-                                     << "bootstrap_resamples = 400\n";
+    std::ofstream(dir_ / "exp.toml")
+        << "extends = \"" << kConical << "\"\n"
+        << "[experiment]\nname = \"vtest\"\nduration = 5.0\n"
+        << "[weight_change]\nfactor = 1.3\n"
+        << "[verify]\ncontrollers = [\"pid\", \"fuzzy_pid\", \"fel\"]\nruns = 10\nbatch = 4\n"
+        << "mass = \"uniform\"\nmass_lo = 0.85\nmass_hi = 1.15\nweight_change_time = [1.0, 4.0]\n"
+        << "bootstrap_resamples = 400\n";
   }
   std::string exp() const { return (dir_ / "exp.toml").string(); }
 
@@ -86,7 +89,8 @@ class Verify : public TempDirTest {
     return run_in(dir_, QUADTUNE_BIN, args, prefix);
   }
   // verify on exp.toml into `out` with extra flags.
-  Result verify(const std::string& out, std::vector<std::string> extra = {}, const std::string& prefix = "") const {
+  Result verify(const std::string& out, std::vector<std::string> extra = {},
+                const std::string& prefix = "") const {
     std::vector<std::string> a = {"verify", exp(), "--out", out, "--quiet"};
     a.insert(a.end(), extra.begin(), extra.end());
     return run(a, prefix);
@@ -136,7 +140,8 @@ class Verify : public TempDirTest {
 // per (run, controller) the status.
 struct Runs {
   std::vector<std::string> controllers;  // in first-seen order
-  std::map<std::tuple<std::string, std::string, std::string>, std::vector<std::pair<long, double>>> values;  // (run, value) of ok runs
+  std::map<std::tuple<std::string, std::string, std::string>, std::vector<std::pair<long, double>>>
+      values;  // (run, value) of ok runs
   std::map<std::pair<long, std::string>, std::string> status;
   long runs = 0;
 };
@@ -146,15 +151,19 @@ Runs parse_runs(const std::string& text) {
   const auto l = lines(text);
   EXPECT_FALSE(l.empty());
   if (l.empty()) return r;
-  EXPECT_EQ(l[0], "run,controller,seed,mass_factor,status,channel,metric,value,weight_change_time,t_end,prior_flights,prior_learning,"
-                  "prior_diverged");
-  std::map<std::pair<long, std::string>, std::pair<std::string, std::string>> draw;  // seed, mass per (run, controller)
+  EXPECT_EQ(l[0],
+            "run,controller,seed,mass_factor,status,channel,metric,value,weight_change_time,t_end,prior_"
+            "flights,prior_learning,"
+            "prior_diverged");
+  std::map<std::pair<long, std::string>, std::pair<std::string, std::string>>
+      draw;  // seed, mass per (run, controller)
   for (std::size_t i = 1; i < l.size(); ++i) {
     const auto f = split(l[i]);
     EXPECT_EQ(f.size(), 13u) << l[i];
     if (f.size() != 13) continue;
     const long run = std::stol(f[0]);
-    if (std::find(r.controllers.begin(), r.controllers.end(), f[1]) == r.controllers.end()) r.controllers.push_back(f[1]);
+    if (std::find(r.controllers.begin(), r.controllers.end(), f[1]) == r.controllers.end())
+      r.controllers.push_back(f[1]);
     r.status[{run, f[1]}] = f[4];
     r.runs = std::max(r.runs, run + 1);
     EXPECT_TRUE(f[4] == "ok" || f[4] == "diverged") << l[i];
@@ -224,7 +233,8 @@ TEST_F(Verify, SummaryAndComparisonRecomputeFromRuns) {
       ++checked_t;
     } else {
       ASSERT_EQ(f[8], "bca");
-      const auto iv = stats::bca_interval(x, 0.95, {400, bootstrap_seed(7, "summary/" + f[0] + "/" + f[1] + "/" + f[2])});
+      const auto iv =
+          stats::bca_interval(x, 0.95, {400, bootstrap_seed(7, "summary/" + f[0] + "/" + f[1] + "/" + f[2])});
       expect_same(iv.low, f[6], s[i]);
       expect_same(iv.high, f[7], s[i]);
       ++checked_bca;
@@ -254,22 +264,28 @@ TEST_F(Verify, SummaryAndComparisonRecomputeFromRuns) {
         xc.push_back(d[run]);
       }
     EXPECT_EQ(std::stol(f[4]), static_cast<long>(xb.size())) << c[i];
-    const auto cmp = stats::compare_paired(xb, xc, 0.95, {400, bootstrap_seed(7, "compare/" + f[0] + "/" + f[1] + "/" + f[2] + "/" + f[3])});
+    const auto cmp = stats::compare_paired(
+        xb, xc, 0.95, {400, bootstrap_seed(7, "compare/" + f[0] + "/" + f[1] + "/" + f[2] + "/" + f[3])});
     expect_same(cmp.improvement_pct, f[5], c[i]);
     expect_same(cmp.ci_low, f[6], c[i]);
     expect_same(cmp.ci_high, f[7], c[i]);
     expect_same(cmp.p_value, f[8], c[i]);
     // The sign convention of outputs.md: positive = candidate smaller.
-    EXPECT_NEAR(num(f[5]), 100.0 * (1.0 - stats::mean(xc) / stats::mean(xb)), 1e-9 * std::max(1.0, std::abs(num(f[5])))) << c[i];
+    EXPECT_NEAR(num(f[5]), 100.0 * (1.0 - stats::mean(xc) / stats::mean(xb)),
+                1e-9 * std::max(1.0, std::abs(num(f[5]))))
+        << c[i];
   }
-  EXPECT_EQ(pairs, (std::vector<std::pair<std::string, std::string>>{{"pid", "fuzzy_pid"}, {"pid", "fel"}, {"fuzzy_pid", "fel"}}));
+  EXPECT_EQ(pairs, (std::vector<std::pair<std::string, std::string>>{
+                       {"pid", "fuzzy_pid"}, {"pid", "fel"}, {"fuzzy_pid", "fel"}}));
 
   // The report: tables in the shape of the paper's Tables 1-2 for every comparison, failure rates,
   // settings, the stopping reason, the figures; the manifest vouches for every file.
   const std::string rep = file("a", "report.md");
-  for (const char* part : {"### pid -> fuzzy_pid", "### pid -> fel", "### fuzzy_pid -> fel", "| roll (phi) |", "| pitch (theta) |",
-                           "| yaw (psi) |", "| RMSE | MAE | IAE | ISE | ITAE | ITSE | IAC |", "## Failure rates", "Clopper-Pearson",
-                           "Wilcoxon signed-rank", "uniform in [0.85, 1.15]", "Stopping: the 10 runs asked for were flown"})
+  for (const char* part :
+       {"### pid -> fuzzy_pid", "### pid -> fel", "### fuzzy_pid -> fel", "| roll (phi) |",
+        "| pitch (theta) |", "| yaw (psi) |", "| RMSE | MAE | IAE | ISE | ITAE | ITSE | IAC |",
+        "## Failure rates", "Clopper-Pearson", "Wilcoxon signed-rank", "uniform in [0.85, 1.15]",
+        "Stopping: the 10 runs asked for were flown"})
     EXPECT_NE(rep.find(part), std::string::npos) << "report.md lacks \"" << part << "\"";
   const auto m = nlohmann::json::parse(file("a", "manifest.json"));
   EXPECT_EQ(m["verify"]["runs"], 10);
@@ -279,7 +295,8 @@ TEST_F(Verify, SummaryAndComparisonRecomputeFromRuns) {
     EXPECT_TRUE(fs::exists(dir_ / "a" / "metrics.png"));
     EXPECT_TRUE(fs::exists(dir_ / "a" / "improvements.png"));
   }
-  for (const auto& e : fs::directory_iterator(dir_ / "a")) EXPECT_NE(e.path().filename().string()[0], '.') << e.path();
+  for (const auto& e : fs::directory_iterator(dir_ / "a"))
+    EXPECT_NE(e.path().filename().string()[0], '.') << e.path();
   EXPECT_FALSE(fs::exists(dir_ / ".a.resume")) << "the checkpoint is removed after a successful commit";
 }
 
@@ -299,7 +316,8 @@ TEST_F(Verify, ByteIdenticalForOneAndTwoMpiRanks) {
   // dlopen'ed plugins, never freed at MPI_Finalize): leak checking is off for the ranks only; every
   // other test checks quadtune's code for leaks, the one-rank run above included.
   const Result r = verify("r2", {"--threads", "1"},
-                          "ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 mpirun -x ASAN_OPTIONS --oversubscribe --allow-run-as-root -np 2 ");
+                          "ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 mpirun -x ASAN_OPTIONS "
+                          "--oversubscribe --allow-run-as-root -np 2 ");
   ASSERT_EQ(r.rc, 0) << r.err << r.out;
   expect_same_files("r1", "r2");
   // One process and two ranks: rank 1 wrote nothing of its own.
@@ -397,7 +415,8 @@ TEST_F(Verify, ChangedConfigurationRefusesToResume) {
 TEST_F(Verify, BadInputExits2NamingTheFlagAndWritesNothing) {
   // A folder written by another command, for --resume.
   fs::create_directories(dir_ / "tuned");
-  std::ofstream(dir_ / "tuned" / "manifest.json") << R"({"tool": {"name": "quadtune"}, "command": "quadtune tune x.toml", "tune": {}})";
+  std::ofstream(dir_ / "tuned" / "manifest.json")
+      << R"({"tool": {"name": "quadtune"}, "command": "quadtune tune x.toml", "tune": {}})";
   const std::string tuned_before = slurp(dir_ / "tuned" / "manifest.json");
   struct Case {
     std::vector<std::string> args;
@@ -409,25 +428,30 @@ TEST_F(Verify, BadInputExits2NamingTheFlagAndWritesNothing) {
       {{"--confidence", "1.5"}, {"--confidence", "1.5", "(0, 1)"}},
       {{"--confidence", "0"}, {"--confidence", "(0, 1)"}},
       {{"--save-timeseries", "3,10"}, {"--save-timeseries", "10", "[0, 9]"}},
-      {{"--controllers", "pid", "--params-for", "fel=best.toml"}, {"--params-for", "fel", "not in --controllers", "pid"}},
+      {{"--controllers", "pid", "--params-for", "fel=best.toml"},
+       {"--params-for", "fel", "not in --controllers", "pid"}},
       {{"--until-halfwidth", "0.1"}, {"--until-halfwidth", "0.1", "--max-runs"}},
       {{"--max-runs", "50"}, {"--max-runs", "--until-halfwidth"}},
   };
   for (const auto& c : cases) {
     const Result r = verify("bad", c.args);
     EXPECT_EQ(r.rc, 2) << c.args[0] << ": " << r.err;
-    for (const auto& part : c.message) EXPECT_NE(r.err.find(part), std::string::npos) << "message \"" << r.err << "\" lacks \"" << part << "\"";
+    for (const auto& part : c.message)
+      EXPECT_NE(r.err.find(part), std::string::npos)
+          << "message \"" << r.err << "\" lacks \"" << part << "\"";
     EXPECT_FALSE(fs::exists(dir_ / "bad")) << c.args[0];
     EXPECT_FALSE(fs::exists(dir_ / ".bad.resume")) << c.args[0];
   }
   const Result r = verify("tuned", {"--resume"});
   EXPECT_EQ(r.rc, 2) << r.err;
-  for (const char* part : {"--resume", "another command", "quadtune tune"}) EXPECT_NE(r.err.find(part), std::string::npos) << r.err;
+  for (const char* part : {"--resume", "another command", "quadtune tune"})
+    EXPECT_NE(r.err.find(part), std::string::npos) << r.err;
   EXPECT_EQ(slurp(dir_ / "tuned" / "manifest.json"), tuned_before);
   EXPECT_FALSE(fs::exists(dir_ / ".tuned.resume"));
   EXPECT_FALSE(fs::exists(dir_ / ".tuned.lock"));
   for (const auto& e : fs::directory_iterator(dir_))
-    EXPECT_EQ(e.path().filename().string().find(".bad"), std::string::npos) << e.path() << ": bad input writes nothing";
+    EXPECT_EQ(e.path().filename().string().find(".bad"), std::string::npos)
+        << e.path() << ": bad input writes nothing";
 }
 
 TEST_F(Verify, SaveTimeseriesWritesTheRunsFlights) {
@@ -440,7 +464,9 @@ TEST_F(Verify, SaveTimeseriesWritesTheRunsFlights) {
       const auto l = lines(slurp(p));
       ASSERT_EQ(l.size(), 501u) << p;  // header + 5 s / 0.01 s
       const auto head = split(l[0]);
-      const auto col = [&](const std::string& n) { return std::find(head.begin(), head.end(), n) - head.begin(); };
+      const auto col = [&](const std::string& n) {
+        return std::find(head.begin(), head.end(), n) - head.begin();
+      };
       // The RMSE of x recomputed from the time series is the campaign's (same flight).
       double sq = 0.0;
       for (std::size_t k = 1; k < l.size(); ++k) {
@@ -455,11 +481,13 @@ TEST_F(Verify, SaveTimeseriesWritesTheRunsFlights) {
     }
   EXPECT_FALSE(fs::exists(dir_ / "ts" / "runs" / "0-pid"));
   const auto m = nlohmann::json::parse(file("ts", "manifest.json"));
-  EXPECT_NE(std::find(m["outputs"].begin(), m["outputs"].end(), "runs/3-fel/timeseries.csv"), m["outputs"].end());
+  EXPECT_NE(std::find(m["outputs"].begin(), m["outputs"].end(), "runs/3-fel/timeseries.csv"),
+            m["outputs"].end());
 }
 
 TEST_F(Verify, SequentialStoppingMeetsItsCriterion) {
-  const Result r = verify("seq", {"--controllers", "pid", "--runs", "4", "--until-halfwidth", "0.1", "--max-runs", "40", "--ci", "t"});
+  const Result r = verify("seq", {"--controllers", "pid", "--runs", "4", "--until-halfwidth", "0.1",
+                                  "--max-runs", "40", "--ci", "t"});
   ASSERT_EQ(r.rc, 0) << r.err;
   const Runs runs = parse_runs(file("seq", "runs.csv"));
   EXPECT_GT(runs.runs, 4);
@@ -475,12 +503,18 @@ TEST_F(Verify, SequentialStoppingMeetsItsCriterion) {
   const std::string rep = file("seq", "report.md");
   if (runs.runs < 40) {
     EXPECT_LT(widest, 0.1);
-    EXPECT_NE(rep.find("every interval's half-width < 0.1 |mean| after " + std::to_string(runs.runs) + " runs"), std::string::npos) << rep;
+    EXPECT_NE(
+        rep.find("every interval's half-width < 0.1 |mean| after " + std::to_string(runs.runs) + " runs"),
+        std::string::npos)
+        << rep;
   } else {
     EXPECT_NE(rep.find("--max-runs 40 reached"), std::string::npos) << rep;
   }
   // Deterministic: the same command stops at the same run with another thread count.
-  ASSERT_EQ(verify("seq2", {"--controllers", "pid", "--runs", "4", "--until-halfwidth", "0.1", "--max-runs", "40", "--ci", "t", "--threads", "1"}).rc, 0);
+  ASSERT_EQ(verify("seq2", {"--controllers", "pid", "--runs", "4", "--until-halfwidth", "0.1", "--max-runs",
+                            "40", "--ci", "t", "--threads", "1"})
+                .rc,
+            0);
   expect_same_files("seq", "seq2");
 }
 
@@ -518,7 +552,8 @@ RunRecord record(long run, int controller, RunStatus status, double base) {
 bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 
 TEST(VerifyRunRecords, BytesRoundTripBitExactAtAFixedSizePerRecord) {
-  const std::vector<RunRecord> in = {record(0, 0, RunStatus::kOk, 0.25), record(0, 1, RunStatus::kDiverged, 0.5),
+  const std::vector<RunRecord> in = {record(0, 0, RunStatus::kOk, 0.25),
+                                     record(0, 1, RunStatus::kDiverged, 0.5),
                                      record(917, 2, RunStatus::kOk, 1e-17)};
   const std::string bytes = serialize_records(in);
   // 4 eight-byte draw fields, controller and status as 4 bytes each, t_end, prior_diverged as 4
@@ -539,10 +574,13 @@ TEST(VerifyRunRecords, BytesRoundTripBitExactAtAFixedSizePerRecord) {
     EXPECT_EQ(out[i].metrics.rows, in[i].metrics.rows);
     for (int c = 0; c < kNumChannels; ++c)
       for (int m = 0; m < 7; ++m)
-        EXPECT_TRUE(same_bits(out[i].metrics.channel[c][m], in[i].metrics.channel[c][m])) << i << " " << c << " " << m;
+        EXPECT_TRUE(same_bits(out[i].metrics.channel[c][m], in[i].metrics.channel[c][m]))
+            << i << " " << c << " " << m;
   }
   // The first field is the run, little-endian.
-  EXPECT_EQ(static_cast<unsigned char>(serialize_records(std::vector<RunRecord>{record(258, 0, RunStatus::kOk, 0)})[1]), 1u);
+  EXPECT_EQ(static_cast<unsigned char>(
+                serialize_records(std::vector<RunRecord>{record(258, 0, RunStatus::kOk, 0)})[1]),
+            1u);
   // A cut record is refused, not read short.
   EXPECT_THROW(deserialize_records(bytes.substr(0, bytes.size() - 1)), std::runtime_error);
   EXPECT_TRUE(deserialize_records("").empty());
@@ -556,9 +594,11 @@ TEST(VerifyRunFingerprint, TheDifferenceNamesEachChangedPartThenAndNow) {
   EXPECT_EQ(fingerprint_difference(then, now), "campaign.runs: 12 then, 8 now");
   now["experiment"]["pid"] = "def";
   now["campaign"]["batch"] = 5;
-  EXPECT_EQ(fingerprint_difference(then, now),
-            "campaign.batch: (absent) then, 5 now; campaign.runs: 12 then, 8 now; experiment.pid: \"abc\" then, \"def\" now "
-            "(the resolved configuration of pid: the experiment file, --params, --params-for or --set changed)");
+  EXPECT_EQ(
+      fingerprint_difference(then, now),
+      "campaign.batch: (absent) then, 5 now; campaign.runs: 12 then, 8 now; experiment.pid: \"abc\" then, "
+      "\"def\" now "
+      "(the resolved configuration of pid: the experiment file, --params, --params-for or --set changed)");
   nlohmann::json many = then;
   for (int i = 0; i < 8; ++i) many["campaign"]["k" + std::to_string(i)] = i;
   const std::string d = fingerprint_difference(then, many);
@@ -594,7 +634,8 @@ TEST(VerifyRunCsv, SummaryAndComparisonRowsHaveTheColumnsOfTheContract) {
             "controller,channel,metric,n,mean,std,ci_low,ci_high,ci_method,confidence\n"
             "fel,phi,ISE,20,0.5,0.25,0.375,0.625,bca,0.9\n"
             "pid,all,failure_rate,20,0,0,0,0.1391,clopper_pearson,0.9\n");
-  EXPECT_EQ(comparison_csv(s, {}), "baseline,candidate,channel,metric,n_pairs,improvement_pct,ci_low,ci_high,p_value\n");
+  EXPECT_EQ(comparison_csv(s, {}),
+            "baseline,candidate,channel,metric,n_pairs,improvement_pct,ci_low,ci_high,p_value\n");
 }
 
 }  // namespace
