@@ -127,39 +127,96 @@ std::string residual_plot_script() {
   return s + "unset multiplot\n";
 }
 
-int run_identify(const IdentifyArgs& a, const std::string& command) {
+// What identify reads before it fits: the experiment, the options from the flags, the log.
+// Throws ConfigError or std::invalid_argument naming the flag or file.
+struct IdentifyInputs {
   Experiment ex;
   FlightLog log;
   IdentifyOptions opt;
   ModelParameters start;
+};
+
+IdentifyInputs read_identify_inputs(const IdentifyArgs& a) {
+  IdentifyInputs in;
+  in.ex =
+      load_checked_experiment(a.experiment, a.set, std::vector<fs::path>(a.params.begin(), a.params.end()));
+  const Scenario& sc = in.ex.scenario;
+  IdentifyOptions& opt = in.opt;
+  const auto cols = log_columns_from_string(a.columns);
+  if (!cols) throw ConfigError("--columns: found \"" + a.columns + "\", expected true or measured");
+  if (!a.fit.empty()) opt.fit = a.fit;
+  for (const auto& f : opt.fit)
+    if (std::find(kIdentifyParameterNames.begin(), kIdentifyParameterNames.end(), f) ==
+        kIdentifyParameterNames.end())
+      throw ConfigError(
+          "--fit: found \"" + f +
+          "\", expected plant.mass, plant.Ix, plant.Iy, plant.Iz, d_z, d_phi, d_theta or d_psi");
+  opt.segment_steps = a.segment_steps;
+  opt.columns = *cols;
+  opt.threads = a.threads;
+  opt.position_noise_std_m = sc.noise.position_std_m > 0 ? sc.noise.position_std_m : opt.position_noise_std_m;
+  opt.attitude_noise_std_rad =
+      sc.noise.attitude_std_rad > 0 ? sc.noise.attitude_std_rad : opt.attitude_noise_std_rad;
+  std::string err;
+  if (!opt.IsValid(&err)) throw ConfigError(err);
+  FlightLogReadOptions ro;
+  ro.columns = opt.columns;
+  ro.control_period_s = sc.control_period_s;
+  ro.integration_substeps = sc.integration_substeps;
+  ro.min_rows = opt.segment_steps + 1;
+  in.log = read_flight_log_csv(a.log, ro);
+  in.start.plant = sc.plant;
+  return in;
+}
+
+// residuals.png, drawn from the log's true states (read again when the fit used the measured
+// ones); "" when drawn, else why not.
+std::string draw_residuals(OutputFolder& folder, const IdentifyArgs& a, const IdentifyInputs& in,
+                           const IdentifyResult& r) {
   try {
-    ex =
-        load_checked_experiment(a.experiment, a.set, std::vector<fs::path>(a.params.begin(), a.params.end()));
-    const auto cols = log_columns_from_string(a.columns);
-    if (!cols) throw ConfigError("--columns: found \"" + a.columns + "\", expected true or measured");
-    if (!a.fit.empty()) opt.fit = a.fit;
-    for (const auto& f : opt.fit)
-      if (std::find(kIdentifyParameterNames.begin(), kIdentifyParameterNames.end(), f) ==
-          kIdentifyParameterNames.end())
-        throw ConfigError(
-            "--fit: found \"" + f +
-            "\", expected plant.mass, plant.Ix, plant.Iy, plant.Iz, d_z, d_phi, d_theta or d_psi");
-    opt.segment_steps = a.segment_steps;
-    opt.columns = *cols;
-    opt.threads = a.threads;
-    opt.position_noise_std_m =
-        ex.scenario.noise.position_std_m > 0 ? ex.scenario.noise.position_std_m : opt.position_noise_std_m;
-    opt.attitude_noise_std_rad = ex.scenario.noise.attitude_std_rad > 0 ? ex.scenario.noise.attitude_std_rad
-                                                                        : opt.attitude_noise_std_rad;
-    std::string err;
-    if (!opt.IsValid(&err)) throw ConfigError(err);
-    FlightLogReadOptions ro;
-    ro.columns = opt.columns;
-    ro.control_period_s = ex.scenario.control_period_s;
-    ro.integration_substeps = ex.scenario.integration_substeps;
-    ro.min_rows = opt.segment_steps + 1;
-    log = read_flight_log_csv(a.log, ro);
-    start.plant = ex.scenario.plant;
+    FlightLogReadOptions tro;
+    tro.columns = LogColumns::kTrue;
+    tro.control_period_s = in.log.control_period_s;
+    tro.integration_substeps = in.log.integration_substeps;
+    const FlightLog truth = in.opt.columns == LogColumns::kTrue ? in.log : read_flight_log_csv(a.log, tro);
+    folder.write(".pred.csv", prediction_csv(truth, r.estimate, in.opt.segment_steps));
+    const std::string plot_error = run_gnuplot(folder.path(""), residual_plot_script());
+    folder.remove(".pred.csv");
+    return plot_error;
+  } catch (const ConfigError& e) {
+    return std::string("the log has no true-state columns to propagate from (") + e.what() + ")";
+  }
+}
+
+// The manifest's "identify" object: the log, the options, the estimates and how the fit ended.
+nlohmann::json identify_manifest(const IdentifyArgs& a, const IdentifyInputs& in, const IdentifyResult& r) {
+  nlohmann::json est = nlohmann::json::array();
+  for (const auto& p : r.parameters)
+    est.push_back(
+        {{"name", p.name},
+         {"start", p.start},
+         {"estimate", p.estimate},
+         {"std_error", std::isfinite(p.std_error) ? nlohmann::json(p.std_error) : nlohmann::json(nullptr)},
+         {"identifiable", p.identifiable}});
+  return {{"log", a.log},
+          {"log_sha256", file_sha256(a.log)},
+          {"columns", a.columns},
+          {"segment_steps", in.opt.segment_steps},
+          {"rows", in.log.rows()},
+          {"estimates", est},
+          {"termination", r.termination},
+          {"iterations", r.iterations},
+          {"converged", r.converged},
+          {"covariance_ok", r.covariance_ok},
+          {"residual_variance", r.residual_variance},
+          {"solver_seconds", r.solver_seconds},
+          {"threads", in.opt.threads}};
+}
+
+int run_identify(const IdentifyArgs& a, const std::string& command) {
+  IdentifyInputs in;
+  try {
+    in = read_identify_inputs(a);
   } catch (const ConfigError& e) {
     error("identify", e.what());
     return kExitBadInput;
@@ -171,46 +228,14 @@ int run_identify(const IdentifyArgs& a, const std::string& command) {
       a.out.empty() ? fs::path("results") / "identify" / fs::path(a.log).stem() : fs::path(a.out);
   try {
     OutputFolder folder(out);
-    const IdentifyResult r = identify(log, start, opt);
+    const IdentifyResult r = identify(in.log, in.start, in.opt);
     folder.write("identified.toml", identified_toml(r, command));
-    std::string plot_error;
-    try {
-      FlightLogReadOptions tro;
-      tro.columns = LogColumns::kTrue;
-      tro.control_period_s = log.control_period_s;
-      tro.integration_substeps = log.integration_substeps;
-      const FlightLog truth = opt.columns == LogColumns::kTrue ? log : read_flight_log_csv(a.log, tro);
-      folder.write(".pred.csv", prediction_csv(truth, r.estimate, opt.segment_steps));
-      plot_error = run_gnuplot(folder.path(""), residual_plot_script());
-      folder.remove(".pred.csv");
-    } catch (const ConfigError& e) {
-      plot_error = std::string("the log has no true-state columns to propagate from (") + e.what() + ")";
-    }
+    const std::string plot_error = draw_residuals(folder, a, in, r);
     if (plot_error.empty()) folder.add("residuals.png");
     folder.write("report.md", report(r, a, command, plot_error));
     nlohmann::json m = command_provenance(command);
-    m.update(experiment_provenance(ex));
-    nlohmann::json est = nlohmann::json::array();
-    for (const auto& p : r.parameters)
-      est.push_back(
-          {{"name", p.name},
-           {"start", p.start},
-           {"estimate", p.estimate},
-           {"std_error", std::isfinite(p.std_error) ? nlohmann::json(p.std_error) : nlohmann::json(nullptr)},
-           {"identifiable", p.identifiable}});
-    m["identify"] = {{"log", a.log},
-                     {"log_sha256", file_sha256(a.log)},
-                     {"columns", a.columns},
-                     {"segment_steps", opt.segment_steps},
-                     {"rows", log.rows()},
-                     {"estimates", est},
-                     {"termination", r.termination},
-                     {"iterations", r.iterations},
-                     {"converged", r.converged},
-                     {"covariance_ok", r.covariance_ok},
-                     {"residual_variance", r.residual_variance},
-                     {"solver_seconds", r.solver_seconds},
-                     {"threads", opt.threads}};
+    m.update(experiment_provenance(in.ex));
+    m["identify"] = identify_manifest(a, in, r);
     m["status"] = r.converged ? "ok" : "not_converged";
     folder.commit(std::move(m));
     if (!a.quiet) {

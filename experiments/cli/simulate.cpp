@@ -134,6 +134,31 @@ class StoppableSink final : public StepSink {
   std::optional<TimeseriesCsvSink> csv_;
 };
 
+// The manifest's "fel" object: the hyperparameters, the adaptation step they mean (sim/fel.h) and
+// where the initial weights came from.
+nlohmann::json fel_manifest(const Scenario& sc, const SimulateArgs& args) {
+  const auto& f = sc.controller.fel;
+  return {
+      {"hidden", f.hidden},
+      {"learning_rate", {f.learning_rate[0], f.learning_rate[1], f.learning_rate[2]}},
+      {"output_scale", f.output_scale},
+      // The normalised step (sim/fel.h): per control step, u_nn at the current input moves
+      // by adaptation_step x u_pid to first order, whatever output_scale, hidden or u_max.
+      {"adaptation",
+       {{"rule", "eta / |dy/dW|^2 (normalised LMS) in units of u / u_max, sim/fel.h"},
+        {"u_max_Nm", {sc.limits.torque_max_Nm[0], sc.limits.torque_max_Nm[1], sc.limits.torque_max_Nm[2]}},
+        {"adaptation_step", {f.learning_rate[0], f.learning_rate[1], f.learning_rate[2]}},
+        {"adaptation_rate_per_s",
+         {f.learning_rate[0] / sc.control_period_s, f.learning_rate[1] / sc.control_period_s,
+          f.learning_rate[2] / sc.control_period_s}}}},
+      {"initialisation", sc.controller.fel_initial_weights
+                             ? nlohmann::json{{"from_file", *args.init_weights}}
+                             : nlohmann::json{{"uniform_range", f.init_range},
+                                              {"output_uniform_range", f.init_output_range},
+                                              {"stream", std::string(kStreamFelInit)},
+                                              {"seed", sc.seed}}}};
+}
+
 int run_simulate(const SimulateArgs& args, const std::string& command_line) {
   Experiment ex;
   TimeseriesChoice series;
@@ -183,26 +208,7 @@ int run_simulate(const SimulateArgs& args, const std::string& command_line) {
                              {"tau_psi", r.saturation.torque[2]},
                              {"tilt", r.saturation.tilt}};
     if (sc.controller.kind == ControllerKind::kFel) {
-      const auto& f = sc.controller.fel;
-      m["fel"] = {{"hidden", f.hidden},
-                  {"learning_rate", {f.learning_rate[0], f.learning_rate[1], f.learning_rate[2]}},
-                  {"output_scale", f.output_scale},
-                  // The normalised step (sim/fel.h): per control step, u_nn at the current input moves
-                  // by adaptation_step x u_pid to first order, whatever output_scale, hidden or u_max.
-                  {"adaptation",
-                   {{"rule", "eta / |dy/dW|^2 (normalised LMS) in units of u / u_max, sim/fel.h"},
-                    {"u_max_Nm",
-                     {sc.limits.torque_max_Nm[0], sc.limits.torque_max_Nm[1], sc.limits.torque_max_Nm[2]}},
-                    {"adaptation_step", {f.learning_rate[0], f.learning_rate[1], f.learning_rate[2]}},
-                    {"adaptation_rate_per_s",
-                     {f.learning_rate[0] / sc.control_period_s, f.learning_rate[1] / sc.control_period_s,
-                      f.learning_rate[2] / sc.control_period_s}}}},
-                  {"initialisation", sc.controller.fel_initial_weights
-                                         ? nlohmann::json{{"from_file", *args.init_weights}}
-                                         : nlohmann::json{{"uniform_range", f.init_range},
-                                                          {"output_uniform_range", f.init_output_range},
-                                                          {"stream", std::string(kStreamFelInit)},
-                                                          {"seed", sc.seed}}}};
+      m["fel"] = fel_manifest(sc, args);
       nlohmann::json w = {{"description",
                            "FEL network weights at the end of the run (eq. 30): "
                            "w1 is H x 3 row-major; load with --init-weights"},

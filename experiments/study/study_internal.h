@@ -109,6 +109,7 @@ struct TunedStage {
   Overrides tuned;  // the tuned keys (a vector key whole) as overrides
   Scenario best;    // the stage's scenario with the best parameters
   TuneResult result;
+  std::vector<TuneParameter> params;  // the searched keys and their boxes (result.best in this order)
   std::string objective;
 };
 

@@ -1,5 +1,6 @@
 // README.md of the study: generated from the numbers (never edited by hand), so a rerun rewrites
 // it whole. One function per section, in the order they appear.
+#include <cmath>
 #include <limits>
 #include <sstream>
 
@@ -19,6 +20,26 @@ void stage_row(std::ostringstream& o, const TunedStage& st, long budget) {
   o << "| " << st.name << " | " << st.result.search.evaluations << " of " << budget << " | " << stages
     << " | " << g4(st.result.train_start.cost) << " -> " << g4(st.result.train_best.cost) << " | "
     << g4(st.result.validation_start.cost) << " -> " << g4(st.result.validation_best.cost) << " |\n";
+}
+
+// A tuned value this close to a bound, as a fraction of its box in the search's coordinates (log
+// for a log-scaled key), is reported as at the edge: the search would have gone further than the
+// box allows, or switched the mechanism off (a learning rate at its lower bound).
+constexpr double kBoxEdge = 0.01;
+
+// The stage's tuned values at the edge of their boxes: "key = value (lower bound lo)", ...; "" when none.
+std::string box_edges(const TunedStage& st) {
+  std::string out;
+  for (std::size_t j = 0; j < st.params.size() && j < st.result.best.size(); ++j) {
+    const TuneParameter& p = st.params[j];
+    const double x = st.result.best[j];
+    const double u = p.log ? (std::log(x) - std::log(p.lo)) / (std::log(p.hi) - std::log(p.lo))
+                           : (x - p.lo) / (p.hi - p.lo);
+    if (!(u <= kBoxEdge || u >= 1.0 - kBoxEdge)) continue;
+    out += (out.empty() ? "" : ", ") + p.key.name() + " = " + g4(x) +
+           (u <= kBoxEdge ? " (lower bound " + g4(p.lo) : " (upper bound " + g4(p.hi)) + ")";
+  }
+  return out;
 }
 
 // Table 1 or 2 as in the paper: a row per channel, a column per metric, ours beside the paper's.
@@ -163,6 +184,18 @@ void Study::readme_tuning(std::ostringstream& o) const {
        "`tuning/<trajectory>/fuzzy_pid-near_pid_probe/`):\n\n";
   for (std::size_t i = 0; i < traj_.size() && i < fuzzy_start_.size(); ++i)
     o << "- " << traj_[i] << ": " << fuzzy_start_[i] << ".\n";
+  o << "\nTuned values at the edge of their box (within " << num(100 * kBoxEdge)
+    << " % of its width, on the log scale for log-scaled keys): there the search would have gone further "
+       "than the box allows, and a learning rate or output scale at its lower bound means it preferred an "
+       "FEL that barely learns (the `learning` arm of the conditions is the FEL that does):\n\n";
+  std::vector<const TunedStage*> stages = {&position_};
+  for (std::size_t i = 0; i < traj_.size(); ++i)
+    for (const auto* v : {&pid_, &fuzzy_, &fel_})
+      if (i < v->size()) stages.push_back(&(*v)[i]);
+  for (const TunedStage* st : stages) {
+    const std::string edges = box_edges(*st);
+    o << "- " << st->name << ": " << (edges.empty() ? "none" : edges) << ".\n";
+  }
 }
 
 // 2.-5. Verification, the tables' method, the conditions, the figures.

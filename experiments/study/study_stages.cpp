@@ -88,6 +88,7 @@ TunedStage Study::tune_stage(const std::string& name, const std::string& dir, co
   if (s.result.search.interrupted) throw Stop{};
   check_stop();
   done_ = base_done + planned;
+  s.params = setup.problem.params;
   s.objective = setup.problem.objective.describe();
   const std::string command =
       "quadtune reproduce" + std::string(c_.quick ? " --quick" : "") + " (stage " + name + ")";

@@ -440,8 +440,12 @@ void check_tables(const QuickRuns& q) {
   for (const char* s :
        {"Table 1", "Table 2", "When does FEL win", "reproduced in sign and size",
         "Values the paper leaves open", "Quick mode", "Table 3", "Where the fuzzy PID's search started",
-        "Position channels", "Per trajectory (RMSE", "learning FEL"})
+        "Position channels", "Per trajectory (RMSE", "learning FEL", "Tuned values at the edge of their box"})
     EXPECT_NE(readme.find(s), std::string::npos) << s;
+  // A line per tuning stage in the box-edge list, each naming its keys at a bound or "none".
+  const std::string edges = readme.substr(readme.find("Tuned values at the edge of their box"));
+  for (const char* stage : {"- position (", "- conical pid: ", "- conical fuzzy_pid: ", "- conical fel: "})
+    EXPECT_NE(edges.find(stage), std::string::npos) << stage;
 }
 
 void check_threads_do_not_matter(const QuickRuns& q) {
