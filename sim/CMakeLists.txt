@@ -11,6 +11,7 @@ add_library(quadtune_sim
   simulator.cpp
   flight_log.cpp
   keys.cpp
+  key_table.cpp
   trajectory.cpp
 )
 add_library(quadtune::sim ALIAS quadtune_sim)

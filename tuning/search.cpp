@@ -4,10 +4,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstdio>
 #include <exception>
 #include <limits>
-#include <set>
 #include <stdexcept>
 #include <utility>
 
@@ -59,8 +57,7 @@ class Engine {
 
   double to_u(std::size_t j, double x) const {
     const SearchParameter& p = params_[j];
-    const double u = p.log ? std::log(x / p.lo) / std::log(p.hi / p.lo) : (x - p.lo) / (p.hi - p.lo);
-    return std::clamp(u, 0.0, 1.0);
+    return box_fraction(x, p.lo, p.hi, p.log);
   }
   double to_x(std::size_t j, double u) const {
     const SearchParameter& p = params_[j];
@@ -427,6 +424,11 @@ std::string stage_line(const StageSummary& s) {
 }
 
 }  // namespace
+
+double box_fraction(double x, double lo, double hi, bool log) {
+  const double u = log ? std::log(x / lo) / std::log(hi / lo) : (x - lo) / (hi - lo);
+  return std::clamp(u, 0.0, 1.0);
+}
 
 SearchSummary run_search(const std::vector<SearchParameter>& params, const Objective& f,
                          const SearchOptions& options, const EvaluationObserver& observe) {

@@ -49,6 +49,10 @@ struct SearchParameter {
   bool log = false;    // search in log(x); needs lo > 0
 };
 
+// Where x lies in the box [lo, hi] as the search sees it (on the log scale when `log`): 0 at lo,
+// 1 at hi, clamped to [0, 1]. The searches run in this coordinate.
+double box_fraction(double x, double lo, double hi, bool log);
+
 // One evaluation of the objective at physical x. The objective never throws for a bad candidate:
 // a diverged or failed candidate gets a finite cost (the caller's divergence penalty) and
 // n_diverged > 0. A non-finite cost is passed to NLopt as +HUGE_VAL and never becomes the best.

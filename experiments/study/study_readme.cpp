@@ -1,6 +1,5 @@
 // README.md of the study: generated from the numbers (never edited by hand), so a rerun rewrites
 // it whole. One function per section, in the order they appear.
-#include <cmath>
 #include <limits>
 #include <sstream>
 
@@ -33,8 +32,7 @@ std::string box_edges(const TunedStage& st) {
   for (std::size_t j = 0; j < st.params.size() && j < st.result.best.size(); ++j) {
     const TuneParameter& p = st.params[j];
     const double x = st.result.best[j];
-    const double u = p.log ? (std::log(x) - std::log(p.lo)) / (std::log(p.hi) - std::log(p.lo))
-                           : (x - p.lo) / (p.hi - p.lo);
+    const double u = box_fraction(x, p.lo, p.hi, p.log);
     if (!(u <= kBoxEdge || u >= 1.0 - kBoxEdge)) continue;
     out += (out.empty() ? "" : ", ") + p.key.name() + " = " + g4(x) +
            (u <= kBoxEdge ? " (lower bound " + g4(p.lo) : " (upper bound " + g4(p.hi)) + ")";
