@@ -16,6 +16,12 @@
 
 #include "experiments/io/config_error.h"
 
+// Every test executable is built with QUADTUNE_SOURCE_DIR (tests/CMakeLists.txt): the shipped
+// experiment files are read from there.
+#ifndef QUADTUNE_SOURCE_DIR
+#error "QUADTUNE_SOURCE_DIR must point at the source tree"
+#endif
+
 namespace quadtune::test_support {
 
 // The shipped conical experiment (experiments/conical.toml), which most end-to-end tests fly.

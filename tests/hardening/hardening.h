@@ -39,16 +39,13 @@
 #ifndef QUADTUNE_BIN
 #error "QUADTUNE_BIN must be the path of the quadtune executable"
 #endif
-#ifndef QUADTUNE_SOURCE_DIR
-#error "QUADTUNE_SOURCE_DIR must point at the source tree"
-#endif
 
 namespace quadtune::hardening {
 
 namespace fs = std::filesystem;
 using namespace quadtune::test_support;
 using nlohmann::json;
-inline const fs::path kConical = fs::path(QUADTUNE_SOURCE_DIR) / "experiments" / "conical.toml";
+inline const fs::path kConical{test_support::kConical};  // as a path, for the hardening files
 
 inline bool contains(const std::string& s, const std::string& sub) {
   return s.find(sub) != std::string::npos;

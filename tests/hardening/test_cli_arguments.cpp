@@ -12,9 +12,6 @@
 #ifndef QUADTUNE_BIN
 #error "QUADTUNE_BIN must name the quadtune binary"
 #endif
-#ifndef QUADTUNE_SOURCE_DIR
-#error "QUADTUNE_SOURCE_DIR must point at the source tree"
-#endif
 
 namespace quadtune {
 namespace {
@@ -22,7 +19,7 @@ namespace {
 namespace fs = std::filesystem;
 using test_support::run_in;
 class CliArguments : public test_support::TempDirTest {};
-const std::string kConical = std::string(QUADTUNE_SOURCE_DIR) + "/experiments/conical.toml";
+using test_support::kConical;
 
 // Nothing but the captured .stdout/.stderr in the test's folder: nothing was written.
 bool wrote_nothing(const fs::path& dir) {
@@ -45,7 +42,7 @@ TEST_F(CliArguments, AWordThatIsNotACommandIsNamed) {
 }
 
 TEST_F(CliArguments, SaveTimeseriesIsDecimalOnly) {
-  for (const std::string& v : {"010", "0x3", "+1", " 1", "-0", "", "99999999999999999999", "1,010", "1e1"}) {
+  for (const std::string v : {"010", "0x3", "+1", " 1", "-0", "", "99999999999999999999", "1,010", "1e1"}) {
     const auto r =
         run_in(dir_, QUADTUNE_BIN,
                {"verify", kConical, "--runs", "2", "--save-timeseries", v, "--out", "o", "--quiet"});

@@ -15,10 +15,6 @@
 #include "experiments/workflows/settings.h"
 #include "tests/support.h"
 
-#ifndef QUADTUNE_SOURCE_DIR
-#error "QUADTUNE_SOURCE_DIR must point at the source tree"
-#endif
-
 namespace quadtune {
 namespace {
 

@@ -14,10 +14,6 @@
 #include "sim/simulator.h"
 #include "tests/support.h"
 
-#ifndef QUADTUNE_SOURCE_DIR
-#error "QUADTUNE_SOURCE_DIR must point at the source tree"
-#endif
-
 namespace quadtune {
 namespace {
 

@@ -25,9 +25,6 @@
 #ifndef QUADTUNE_BIN
 #error "QUADTUNE_BIN must be the path of the quadtune executable"
 #endif
-#ifndef QUADTUNE_SOURCE_DIR
-#error "QUADTUNE_SOURCE_DIR must point at the source tree"
-#endif
 
 namespace quadtune {
 namespace {
