@@ -28,7 +28,26 @@ endif()
 if(QUADTUNE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+  # Executables at fixed addresses: a PIE test binary of the sanitizer build carries ~900,000
+  # relative relocations (the sanitizers' per-check data) that every process start applies and
+  # pages in; without them a test process starts in 0.14 s instead of 0.21 s, and the suite starts
+  # hundreds (ctest runs each case alone, and the end-to-end tests spawn the quadtune binary).
+  add_compile_options(-fno-pie)
+  add_link_options(-no-pie)
 endif()
+
+# The libraries that hold the hot loops (the simulator, the searches and identification, the
+# statistics' bootstrap): -O3 in Release, and -O2 in the sanitizer build, whose other code keeps
+# the build type's -O1. The sanitizer pass runs the whole suite on instrumented code, so there the
+# inner loops' optimisation decides most of the test time (clang's -O1 leaves Eigen and the random
+# number generator as calls: reproduce --quick 82 s at -O1, 60 s at -O2), while the other layers
+# decide most of the build time. Bytes do not depend on it: no -ffast-math, no FMA contraction.
+function(quadtune_hot_library target)
+  target_compile_options(${target} PRIVATE $<$<CONFIG:Release>:-O3>)
+  if(QUADTUNE_SANITIZE)
+    target_compile_options(${target} PRIVATE -O2)
+  endif()
+endfunction()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(OpenMP REQUIRED COMPONENTS CXX)

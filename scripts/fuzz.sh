@@ -16,7 +16,7 @@ if [ ${#targets[@]} -eq 0 ]; then targets=(experiment waypoints weights flight_l
 case "$seconds" in ''|*[!0-9]*) echo "fuzz.sh: SECONDS must be a decimal integer, found '$seconds'" >&2; exit 2 ;; esac
 
 bash scripts/install-deps.sh          # the build's own dependencies
-bash scripts/install-deps.sh --fuzz   # clang and libFuzzer (only this script needs them)
+bash scripts/install-deps.sh --fuzz   # clang's libFuzzer (only this script needs it)
 
 dir=build-fuzz
 mkdir -p "$dir"

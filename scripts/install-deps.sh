@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs, with apt-get, whatever of quadtune's build and test dependencies is missing.
 # Idempotent: with everything present it changes nothing and does not touch the network.
-# With --fuzz: only what scripts/fuzz.sh needs besides them (clang, its libFuzzer and OpenMP).
+# With --fuzz: only what scripts/fuzz.sh needs besides them (clang's libFuzzer).
 set -euo pipefail
 
 packages=(
@@ -20,12 +20,12 @@ packages=(
   libboost-dev           # Boost::headers (verify: Boost.Math distributions and quantiles)
   libopenmpi-dev openmpi-bin  # MPI::MPI_CXX, mpirun (verify across ranks)
   gnuplot-nox            # convergence.png, residuals.png and the verify figures
+  clang                  # the sanitizer pass's compiler (scripts/test.sh) and the fuzz build's
+  libomp-14-dev          # OpenMP for clang (the simulator's batch runs)
 )
 
 fuzz_packages=(
-  clang                  # the fuzz build's compiler (scripts/fuzz.sh)
-  libfuzzer-14-dev       # libFuzzer of Debian's clang 14 (-fsanitize=fuzzer)
-  libomp-14-dev          # OpenMP for clang (the simulator's batch runs)
+  libfuzzer-14-dev       # libFuzzer of Debian's clang 14 (-fsanitize=fuzzer; scripts/fuzz.sh)
 )
 if [ "${1:-}" = "--fuzz" ]; then packages=("${fuzz_packages[@]}"); fi
 

@@ -17,4 +17,4 @@ add_library(quadtune_sim
 add_library(quadtune::sim ALIAS quadtune_sim)
 target_include_directories(quadtune_sim PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(quadtune_sim PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX)
-target_compile_options(quadtune_sim PRIVATE $<$<CONFIG:Release>:-O3>)
+quadtune_hot_library(quadtune_sim)

@@ -62,7 +62,11 @@ class Rng {
     return Rng(splitmix64(x));
   }
 
-  std::uint64_t next_u64() {
+  // Always inlined, also in unoptimised code: the generator sits in the inner loops (noise draws,
+  // bootstrap resampling), and an out-of-line copy compiled at -O0 in one file (the sanitizer
+  // build's test files) would otherwise be the one the linker keeps for every caller, the
+  // optimised libraries' included. The same instructions in Release, where it is inlined anyway.
+  [[gnu::always_inline]] std::uint64_t next_u64() {
     const std::uint64_t result = rotl(s_[0] + s_[3], 23) + s_[0];
     const std::uint64_t t = s_[1] << 17;
     s_[2] ^= s_[0];
@@ -75,7 +79,7 @@ class Rng {
   }
 
   // Uniform in [0, 1) with 53 random bits.
-  double uniform01() { return static_cast<double>(next_u64() >> 11) * 0x1.0p-53; }
+  [[gnu::always_inline]] double uniform01() { return static_cast<double>(next_u64() >> 11) * 0x1.0p-53; }
 
   // Uniform in [lo, hi).
   double uniform(double lo, double hi) { return lo + (hi - lo) * uniform01(); }
@@ -99,7 +103,9 @@ class Rng {
   }
 
  private:
-  static constexpr std::uint64_t rotl(std::uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
+  [[gnu::always_inline]] static constexpr std::uint64_t rotl(std::uint64_t x, int k) {
+    return (x << k) | (x >> (64 - k));
+  }
   std::uint64_t s_[4];
   double spare_ = 0.0;
   bool has_spare_ = false;

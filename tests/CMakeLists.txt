@@ -12,8 +12,8 @@ include(GoogleTest)
 # Release flags (-O3, the same bytes as the shipped binary), while the test code -- mostly
 # GoogleTest macros and set-up -- compiles about twice as fast at -O1 and runs no slower than
 # needed (its heavy work is inside the libraries). In the sanitizer build (QUADTUNE_SANITIZE) the
-# test files are compiled at -O0, still instrumented: the instrumented libraries keep the build's
-# -O1, and the test files compile in half the time.
+# test files are compiled at -O0, still instrumented: the instrumented libraries keep their -O1 or
+# -O2 (quadtune_hot_library in CMakeLists.txt), and the test files compile in a third of the time.
 function(quadtune_test_flags target)
   target_compile_options(${target} PRIVATE $<$<CONFIG:Release>:-O1> -Winvalid-pch)
   if(QUADTUNE_SANITIZE)

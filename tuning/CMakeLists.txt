@@ -4,7 +4,6 @@ add_library(quadtune_tuning
   objective.cpp   # cost of a flight and of a candidate; the divergence penalty
   search.cpp      # NLopt / Ceres searches over a normalised box
   search_options.cpp  # the searches' options checked, the algorithm names accepted
-  search_options.cpp  # the searches' options checked, the algorithm names accepted
   tune.cpp        # parameter spaces, scenario sets, scoring, the tuning run
   versions.cpp    # library versions for manifests
   identify.cpp    # plant identification by multiple shooting (Ceres, automatic differentiation)
@@ -12,4 +11,4 @@ add_library(quadtune_tuning
 add_library(quadtune::tuning ALIAS quadtune_tuning)
 target_include_directories(quadtune_tuning PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(quadtune_tuning PUBLIC quadtune::sim PRIVATE NLopt::nlopt Ceres::ceres)
-target_compile_options(quadtune_tuning PRIVATE $<$<CONFIG:Release>:-O3>)
+quadtune_hot_library(quadtune_tuning)

@@ -230,8 +230,22 @@ long build_problem(ceres::Problem& problem, SegmentEvaluator& ev, const LogData&
   return m_obs;
 }
 
-ceres::Solver::Options solver_options(const IdentifyOptions& options, bool measured) {
+// IdentifyOptions::stop as a Ceres iteration callback: abort after the current iteration.
+class StopCallback final : public ceres::IterationCallback {
+ public:
+  explicit StopCallback(const std::atomic<bool>* stop) : stop_(stop) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
+    return stopped() ? ceres::SOLVER_ABORT : ceres::SOLVER_CONTINUE;
+  }
+  bool stopped() const { return stop_ != nullptr && stop_->load(); }
+
+ private:
+  const std::atomic<bool>* stop_;
+};
+
+ceres::Solver::Options solver_options(const IdentifyOptions& options, bool measured, StopCallback* stop) {
   ceres::Solver::Options so;
+  so.callbacks.push_back(stop);
   so.minimizer_type = ceres::TRUST_REGION;
   so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
   so.max_num_iterations = options.max_num_iterations;
@@ -263,7 +277,8 @@ ceres::Solver::Options solver_options(const IdentifyOptions& options, bool measu
 
 // Solves, in one stage or (measured, linked) two, and reports each stage into res.
 void solve_stages(ceres::Problem& problem, SegmentEvaluator& ev, const ceres::Solver::Options& so,
-                  const IdentifyOptions& options, bool measured, bool linked, IdentifyResult& res) {
+                  const StopCallback& stop, const IdentifyOptions& options, bool measured, bool linked,
+                  IdentifyResult& res) {
   std::vector<std::pair<std::string, ceres::Solver::Summary>> stages;
   if (linked) {
     // Two stages: junctions scaled like the measurement noise (the initial states, fitted to
@@ -282,6 +297,10 @@ void solve_stages(ceres::Problem& problem, SegmentEvaluator& ev, const ceres::So
       ev.set_defect_weight(1.0 / noise);
       stages.emplace_back("continuity " + number_text(noise), ceres::Solver::Summary{});
       ceres::Solve(first, &problem, &stages.back().second);
+      if (stop.stopped()) {
+        res.interrupted = true;
+        return;
+      }
     } else {
       second = so;
     }
@@ -291,6 +310,10 @@ void solve_stages(ceres::Problem& problem, SegmentEvaluator& ev, const ceres::So
   } else {
     stages.emplace_back(measured ? "independent segments" : "true states", ceres::Solver::Summary{});
     ceres::Solve(so, &problem, &stages.back().second);
+  }
+  if (stop.stopped()) {
+    res.interrupted = true;
+    return;
   }
   for (const auto& [name, sm] : stages) {
     res.brief_report += (res.brief_report.empty() ? "" : "\n") + name + ": " + sm.BriefReport();
@@ -510,8 +533,9 @@ void parameter_estimates(const std::vector<int>& fit_index, const std::vector<ch
 
 }  // namespace
 
-// The phases: check, scale, segment, build the problem, solve, residual statistics, R (the
-// Schur complement of the initial states), identifiability, covariance, estimates.
+// The phases: check, scale, segment, build the problem, solve (abandoned when options.stop is
+// raised), residual statistics, R (the Schur complement of the initial states), identifiability,
+// covariance, estimates.
 IdentifyResult identify(const FlightLog& log, const ModelParameters& start, const IdentifyOptions& options) {
   const std::array<double, kNumParams> start_values = checked_start(log, start, options);
   const bool measured = options.columns == LogColumns::kMeasured;
@@ -535,7 +559,9 @@ IdentifyResult identify(const FlightLog& log, const ModelParameters& start, cons
   const long m_obs = build_problem(problem, ev, d, spans, measured, linked, fit_index, theta, x0);
 
   IdentifyResult res;
-  solve_stages(problem, ev, solver_options(options, measured), options, measured, linked, res);
+  StopCallback stop(options.stop);
+  solve_stages(problem, ev, solver_options(options, measured, &stop), stop, options, measured, linked, res);
+  if (res.interrupted) return res;
   res.num_segments = n_seg;
   res.num_residuals = m_obs + (linked ? 12L * (n_seg - 1) : 0L);
   res.num_free_parameters = n_fit + (measured ? 12L * n_seg : 0L);

@@ -61,6 +61,7 @@
 #pragma once
 
 #include <array>
+#include <atomic>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -114,6 +115,9 @@ struct IdentifyOptions {
   double function_tolerance = 1e-12;   // |d cost| / cost, >= 0
   double gradient_tolerance = 1e-14;   // max |projected gradient|, >= 0
   double parameter_tolerance = 1e-12;  // |dx| / (|x| + tol), >= 0
+  // When set and true, Ceres stops after its current iteration (a ceres::IterationCallback) and
+  // identify returns at once with `interrupted` (SIGINT and SIGTERM of `quadtune identify`).
+  const std::atomic<bool>* stop = nullptr;
 
   // Checks every field; the message names the option, the value and what is allowed.
   bool IsValid(std::string* error) const;
@@ -149,6 +153,9 @@ struct IdentifyResult {
   int iterations = 0;           // over all stages
   std::string termination;      // of the last stage, ceres::TerminationType as text: CONVERGENCE, ...
   double solver_seconds = 0.0;  // Ceres total time over all stages (wall)
+  // IdentifyOptions::stop was raised: the solve was abandoned; nothing after it (statistics,
+  // covariance, estimates) was computed, so no field but this one is meaningful.
+  bool interrupted = false;
 };
 
 // Fits the parameters named in options.fit to the log, starting from (and holding the others at)

@@ -8,4 +8,4 @@ add_library(quadtune_verification
 add_library(quadtune::verification ALIAS quadtune_verification)
 target_include_directories(quadtune_verification PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(quadtune_verification PUBLIC quadtune::sim PRIVATE Boost::headers)
-target_compile_options(quadtune_verification PRIVATE $<$<CONFIG:Release>:-O3>)
+quadtune_hot_library(quadtune_verification)

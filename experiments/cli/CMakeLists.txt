@@ -1,7 +1,9 @@
 # quadtune_cli + quadtune: the commands, one thin file each, and the binary. Depends on every layer.
-add_library(quadtune_cli common.cpp simulate.cpp keys.cpp key_docs.cpp tune.cpp verify.cpp identify.cpp reproduce.cpp)
+add_library(quadtune_cli app.cpp common.cpp simulate.cpp keys.cpp key_docs.cpp tune.cpp verify.cpp identify.cpp reproduce.cpp)
 add_library(quadtune::cli ALIAS quadtune_cli)
 target_link_libraries(quadtune_cli PUBLIC quadtune::study CLI11::CLI11)
+# One unity batch for every command file: CLI11, parsed and instantiated once (about 9 s a batch).
+set_target_properties(quadtune_cli PROPERTIES UNITY_BUILD_BATCH_SIZE 16)
 if(MPI_CXX_FOUND)  # verify under mpirun: the ranks share every batch (experiments/cli/mpi_comm.h)
   target_sources(quadtune_cli PRIVATE mpi_comm.cpp)
   target_link_libraries(quadtune_cli PRIVATE MPI::MPI_CXX)

@@ -21,4 +21,8 @@ Runner add_verify(CLI::App& app, const std::string& command_line);
 Runner add_identify(CLI::App& app, const std::string& command_line);
 Runner add_reproduce(CLI::App& app, const std::string& command_line);
 
+// The whole command line of the quadtune binary (main.cpp): parses argv, runs the command, returns
+// the process exit code (experiments/cli/common.h).
+int run_quadtune(int argc, char** argv);
+
 }  // namespace quadtune::cli

@@ -72,6 +72,11 @@ const std::atomic<bool>& stop_flag() { return g_stop; }
 bool stop_requested() { return g_stop.load(); }
 int stop_exit_code() { return g_signal.load() == SIGTERM ? kExitTerminated : kExitInterrupted; }
 
+int interrupted(const std::string& command, const std::filesystem::path& out) {
+  error(command, "interrupted; nothing written (" + out.string() + " keeps its previous result)");
+  return stop_exit_code();
+}
+
 Progress::Progress(bool enabled, std::string what)
     : enabled_(enabled && ::isatty(STDERR_FILENO)),
       what_(std::move(what)),

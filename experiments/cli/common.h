@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cstdint>
 #include <cstdio>
+#include <filesystem>
 #include <string>
 
 namespace CLI {
@@ -48,6 +49,9 @@ void install_stop_handlers();
 const std::atomic<bool>& stop_flag();
 bool stop_requested();
 int stop_exit_code();  // 130 or 143, by the signal received
+// A command stopped by SIGINT or SIGTERM before committing `out`: says so (the folder keeps its
+// previous result) and returns stop_exit_code().
+int interrupted(const std::string& command, const std::filesystem::path& out);
 
 // Thrown by a sink or loop that saw the stop flag.
 struct Interrupted {};

@@ -228,7 +228,9 @@ int run_identify(const IdentifyArgs& a, const std::string& command) {
       a.out.empty() ? fs::path("results") / "identify" / fs::path(a.log).stem() : fs::path(a.out);
   try {
     OutputFolder folder(out);
+    in.opt.stop = &stop_flag();
     const IdentifyResult r = identify(in.log, in.start, in.opt);
+    if (r.interrupted) return interrupted("identify", out);
     folder.write("identified.toml", identified_toml(r, command));
     const std::string plot_error = draw_residuals(folder, a, in, r);
     if (plot_error.empty()) folder.add("residuals.png");
@@ -237,6 +239,7 @@ int run_identify(const IdentifyArgs& a, const std::string& command) {
     m.update(experiment_provenance(in.ex));
     m["identify"] = identify_manifest(a, in, r);
     m["status"] = r.converged ? "ok" : "not_converged";
+    if (stop_requested()) return interrupted("identify", out);  // a signal while the files were written
     folder.commit(std::move(m));
     if (!a.quiet) {
       for (const auto& p : r.parameters)

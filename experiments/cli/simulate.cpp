@@ -184,8 +184,7 @@ int run_simulate(const SimulateArgs& args, const std::string& command_line) {
     try {
       r = simulate(sc, &ts);
     } catch (const Interrupted&) {
-      error("simulate", "interrupted; nothing written (" + out.string() + " keeps its previous result)");
-      return stop_exit_code();
+      return interrupted("simulate", out);
     }
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     ts.commit();
@@ -215,6 +214,7 @@ int run_simulate(const SimulateArgs& args, const std::string& command_line) {
                           {"weights", fel_weights_to_json(*r.fel_final_weights)}};
       folder.write("fel_weights.json", w.dump(1) + "\n");
     }
+    if (stop_requested()) return interrupted("simulate", out);  // a signal while the files were written
     folder.commit(std::move(m));
 
     if (!args.quiet) {

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <bit>
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <exception>
 #include <fstream>
@@ -15,8 +16,10 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include "experiments/io/input_file.h"
 #include "experiments/io/output.h"
 #include "experiments/workflows/verify_internal.h"
+#include "sim/keys.h"
 #include "sim/rng.h"
 
 namespace quadtune {
@@ -75,7 +78,11 @@ std::vector<RunRecord> deserialize_records(const std::string& bytes) {
     r.draw.mass_factor = take<double>(p);
     r.draw.weight_change_time = take<double>(p);
     r.controller = take<std::int32_t>(p);
-    r.status = take<std::int32_t>(p) == 0 ? RunStatus::kOk : RunStatus::kDiverged;
+    const auto status = take<std::int32_t>(p);
+    if (status != 0 && status != 1)
+      throw std::runtime_error("run records: status " + std::to_string(status) +
+                               " is neither 0 (ok) nor 1 (diverged)");
+    r.status = status == 0 ? RunStatus::kOk : RunStatus::kDiverged;
     r.t_end = take<double>(p);
     r.prior_diverged = take<std::int32_t>(p);
     r.metrics.rows = take<std::int64_t>(p);
@@ -90,8 +97,31 @@ std::vector<RunRecord> deserialize_records(const std::string& bytes) {
 // Checkpoint
 
 namespace {
-constexpr std::uint64_t kBlockMagic = 0x3148435441425451ULL;  // "QTBATCH1" little-endian
-const std::string kCheckpointMagic = "quadtune-verify-checkpoint 1\n";
+constexpr std::uint64_t kBlockMagic = 0x3248435441425451ULL;  // "QTBATCH2" little-endian
+const std::string kCheckpointMagic = "quadtune-verify-checkpoint 2\n";
+constexpr std::size_t kBlockHashBytes = 64;  // SHA-256 of the payload, hex
+
+// Why a block's records are not what its campaign wrote ("" when they are): record i of the
+// block [first, last) is run first + i / nc of controller i % nc (fly_runs' order), with every
+// field in its range (the controller and the status index tables of names when runs.csv is
+// written). A block that passes its SHA-256 but fails this was altered, or is foreign.
+std::string block_problem(const std::vector<RunRecord>& b, long first, long nc) {
+  for (std::size_t i = 0; i < b.size(); ++i) {
+    const RunRecord& r = b[i];
+    const long run = first + static_cast<long>(i) / nc, ctrl = static_cast<long>(i) % nc;
+    const std::string at = "record " + std::to_string(i) + " of runs [" + std::to_string(first) + ", ...): ";
+    if (r.draw.run != run)
+      return at + "run " + std::to_string(r.draw.run) + ", expected " + std::to_string(run);
+    if (r.controller != ctrl)
+      return at + "controller " + std::to_string(r.controller) + ", expected " + std::to_string(ctrl);
+    if (!(std::isfinite(r.draw.mass_factor) && r.draw.mass_factor > 0.0))
+      return at + "mass factor " + number_text(r.draw.mass_factor) + ", expected a positive number";
+    if (!(std::isfinite(r.t_end) && r.t_end >= 0.0)) return at + "t_end " + number_text(r.t_end);
+    if (r.prior_diverged < 0) return at + "prior_diverged " + std::to_string(r.prior_diverged);
+    if (r.metrics.rows < 0) return at + "rows " + std::to_string(r.metrics.rows);
+  }
+  return "";
+}
 
 std::string sys_error(const std::string& what) { return what + ": " + std::strerror(errno); }
 
@@ -191,15 +221,29 @@ std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::
     if (magic != kBlockMagic || first != next || last <= first ||
         n != (last - first) * static_cast<std::int64_t>(n_controllers))
       break;
+    // n is at most (size of the file) / kRecordBytes here, so the product does not overflow.
+    if (static_cast<std::size_t>(n) > (bytes.size() - pos - kHead) / kRecordBytes) break;
     const std::size_t payload = static_cast<std::size_t>(n) * kRecordBytes;
-    if (bytes.size() - pos - kHead < payload + 8) break;
+    if (bytes.size() - pos - kHead < payload + kBlockHashBytes) break;
     const std::string data = bytes.substr(pos + kHead, payload);
-    const char* q = bytes.data() + pos + kHead + payload;
-    if (take<std::uint64_t>(q) != fnv1a64(data)) break;
-    auto batch = deserialize_records(data);
+    if (bytes.compare(pos + kHead + payload, kBlockHashBytes, sha256_hex(data)) != 0) break;
+    // A complete block with a matching hash: from here on, anything out of place is not a torn
+    // write but an altered or foreign file, and is refused rather than read.
+    std::vector<RunRecord> batch;
+    std::string problem;
+    try {
+      batch = deserialize_records(data);
+      problem = block_problem(batch, first, static_cast<long>(n_controllers));
+    } catch (const std::runtime_error& e) {
+      problem = e.what();
+    }
+    if (!problem.empty())
+      throw ConfigError("--resume: " + rec.string() + ": " + problem +
+                        "; the checkpoint was altered or is not this campaign's. Run without --resume to "
+                        "start afresh");
     records->insert(records->end(), batch.begin(), batch.end());
     next = last;
-    pos += kHead + payload + 8;
+    pos += kHead + payload + kBlockHashBytes;
   }
   // Drop a block cut short by a kill, so that the next append follows the last complete one.
   if (pos != bytes.size()) {
@@ -217,7 +261,7 @@ void Checkpoint::append(std::span<const RunRecord> records, long first, long las
   put<std::int64_t>(block, last);
   put<std::int64_t>(block, static_cast<std::int64_t>(records.size()));
   block += data;
-  put<std::uint64_t>(block, fnv1a64(data));
+  block += sha256_hex(data);
   const fs::path rec = dir_ / "records.bin";
   const int fd = ::open(rec.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
   if (fd < 0) throw std::runtime_error(sys_error(rec.string() + ": cannot open the checkpoint"));

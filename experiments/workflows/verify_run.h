@@ -19,12 +19,14 @@
 // staging folder, so a kill leaves it), under the output folder's lock:
 //   fingerprint.json  the command's fingerprint (what changes results, see fingerprint_of) and its
 //                     SHA-256, written once (atomically) when the campaign starts;
-//   records.bin       "quadtune-verify-checkpoint 1\n" <fingerprint sha256> "\n", then one block
-//                     per batch: u64 magic "QTBATCH1", i64 first, i64 last, i64 n_records,
-//                     n_records x kRecordBytes (serialize_records), u64 FNV-1a of the payload;
-//                     all little-endian. A block is appended and fsync'd after its batch; one cut
-//                     short by a kill fails its length or checksum and is dropped (and the file
-//                     truncated) on --resume.
+//   records.bin       "quadtune-verify-checkpoint 2\n" <fingerprint sha256> "\n", then one block
+//                     per batch: u64 magic "QTBATCH2", i64 first, i64 last, i64 n_records,
+//                     n_records x kRecordBytes (serialize_records), the payload's SHA-256 (64 hex
+//                     characters); integers little-endian. A block is appended and fsync'd after
+//                     its batch; one cut short by a kill fails its length or hash and is dropped
+//                     (and the file truncated) on --resume. A complete block is then range-checked
+//                     record by record (run and controller in fly_runs' order, status 0 or 1,
+//                     finite draws); one that fails is refused (ConfigError), never read.
 // After a successful commit the folder is removed.
 #pragma once
 
@@ -90,7 +92,8 @@ VerifySetup make_verify_setup(const VerifyRequest& request);
 nlohmann::json fingerprint_of(const VerifySetup& s);
 
 // RunRecords <-> bytes, bit-exact (memcpy of every field, little-endian), for the checkpoint and
-// the MPI gather.
+// the MPI gather. deserialize_records throws std::runtime_error for a size that is not a whole
+// number of records and for a status other than 0 (ok) or 1 (diverged).
 inline constexpr std::size_t kRecordBytes = 8 * 4 + 4 * 2 + 8 + 4 + 8 + 8 * kNumChannels * 7;
 std::string serialize_records(std::span<const RunRecord> records);
 std::vector<RunRecord> deserialize_records(const std::string& bytes);
@@ -105,7 +108,8 @@ class Checkpoint {
                            const std::string& sha256);
   // Opens an existing state and reads its complete batches into `records` (in run order); an
   // incomplete trailing block is dropped. nullopt when there is none. Throws ConfigError when its
-  // fingerprint differs from `fingerprint`, naming the parts that differ.
+  // fingerprint differs from `fingerprint`, naming the parts that differ, and when a complete
+  // block holds a record out of place or out of range (an altered or foreign checkpoint).
   static std::optional<Checkpoint> open(const std::filesystem::path& out, const nlohmann::json& fingerprint,
                                         const std::string& sha256, std::size_t n_controllers,
                                         std::vector<RunRecord>* records);

@@ -1,4 +1,4 @@
-// Kill-safety: simulate, tune, verify and reproduce killed with SIGKILL at 20+ moments of a run
+// Kill-safety: simulate, tune, verify and reproduce killed with SIGKILL at 15 to 24 moments of a run
 // leave a complete result (the previous one or the new one) and no staging folder after the next
 // run; SIGINT and SIGTERM stop cleanly.
 #include "tests/hardening/hardening.h"
@@ -93,14 +93,11 @@ KillCase seeded(std::vector<std::string> base, const fs::path& out) {
 // moments spread over that time; after each kill the folder must be complete -- the previous
 // result or the new one. Then a run to completion removes every staging leftover.
 void kill_at_many_moments(const KillCase& k, const fs::path& out) {
-  // T: the shorter of two complete runs (the first one also warms the caches), so that under a
-  // loaded machine the kills still fall inside the runs.
-  double T = 1e300;
-  for (int rep = 0; rep < 2; ++rep) {
-    const auto t0 = std::chrono::steady_clock::now();
-    ASSERT_EQ(wait_exit(spawn(k.args(1))), 0);
-    T = std::min(T, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-  }
+  // T: the time of one complete run. The kills spread over 1.2 T, so that on a loaded machine
+  // (slower runs) they still cover the whole run, and the last ones may hit a finished run.
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_EQ(wait_exit(spawn(k.args(1))), 0);
+  const double T = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ASSERT_EQ(incomplete(out), "");
   int previous = 0, fresh = 0, killed = 0;
   for (int i = 0; i < k.moments; ++i) {
@@ -161,7 +158,9 @@ TEST_F(TempDir, VerifyKilledAtAnyMomentLeavesACompleteResult) {
 }
 
 // reproduce: the whole study is one output folder. A tiny study (one 2 s trajectory, the [quick]
-// budgets); the runs differ by the name of their configuration file.
+// budgets); the runs differ by the name of their configuration file. 15 kills, as the hostile
+// pass of issue 19: a run of the tiny study is 3 s in Release and 4 s under the sanitizers, most
+// of it the 28 gnuplot processes of its figures, so each kill costs as much as the others' runs.
 TEST_F(TempDir, ReproduceKilledAtAnyMomentLeavesACompleteResult) {
   const std::string study = short_study(dir_);
   const fs::path out = dir_ / "study";
@@ -176,7 +175,7 @@ TEST_F(TempDir, ReproduceKilledAtAnyMomentLeavesACompleteResult) {
     const std::string cmd = json::parse(slurp(o / "manifest.json"))["command"];
     return std::stoi(cmd.substr(cmd.find("study_") + 6));
   };
-  k.moments = 20;
+  k.moments = 15;
   kill_at_many_moments(k, out);
 }
 
@@ -204,6 +203,47 @@ TEST_F(TempDir, SigintAndSigtermStopSimulateWith130And143KeepingThePreviousResul
     EXPECT_TRUE(contains(slurp(err), "interrupted")) << slurp(err);
     EXPECT_EQ(slurp(out / "manifest.json"), before);
     EXPECT_EQ(incomplete(out), "");
+  }
+}
+
+// identify stops between Ceres iterations (issue 19, item 6: it ran to the end and replaced the
+// previous result). The log: a 10-minute hover, 60,000 rows, which takes seconds to fit, so the
+// signal after 0.7 s falls inside the run (reading, building or solving: the first iteration
+// callback sees the flag either way).
+TEST_F(TempDir, SigintAndSigtermStopIdentifyWith130And143KeepingThePreviousResult) {
+  const fs::path log = dir_ / "log", short_log = dir_ / "short", out = dir_ / "id";
+  ASSERT_EQ(wait_exit(spawn({"simulate", kConical.string(), "--set", "experiment.duration=600", "--set",
+                             "trajectory.type=hover", "--quiet", "--out", log.string()})),
+            0);
+  ASSERT_EQ(wait_exit(spawn({"simulate", kConical.string(), "--set", "experiment.duration=2", "--quiet",
+                             "--out", short_log.string()})),
+            0);
+  ASSERT_EQ(wait_exit(spawn({"identify", (short_log / "timeseries.csv").string(), "--experiment",
+                             kConical.string(), "--quiet", "--out", out.string()})),
+            0);
+  const std::string before = slurp(out / "manifest.json");
+  for (const auto& [sig, code] : {std::pair{SIGINT, 130}, std::pair{SIGTERM, 143}}) {
+    const std::string err = (dir_ / "err.txt").string();
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      const int fd = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      ::dup2(fd, 2);
+      const std::string bin = QUADTUNE_BIN, exp = kConical.string(), o = out.string(),
+                        l = (log / "timeseries.csv").string();
+      ::execl(bin.c_str(), bin.c_str(), "identify", l.c_str(), "--experiment", exp.c_str(), "--quiet",
+              "--out", o.c_str(), static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    std::this_thread::sleep_for(std::chrono::milliseconds(700));
+    ::kill(pid, sig);
+    EXPECT_EQ(wait_exit(pid), code) << slurp(err);
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    EXPECT_LT(s, 60.0) << "stopped only after " << s << " s";  // after one iteration, not the whole fit
+    EXPECT_TRUE(contains(slurp(err), "interrupted")) << slurp(err);
+    EXPECT_EQ(slurp(out / "manifest.json"), before);
+    EXPECT_EQ(incomplete(out), "");
+    EXPECT_TRUE(staging_leftovers(out).empty());
   }
 }
 

@@ -28,6 +28,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "experiments/io/input_file.h"
 #include "experiments/workflows/verify_run.h"
 #include "verification/statistics.h"
 #include "verification/summary.h"
@@ -407,6 +408,59 @@ TEST_F(Verify, ChangedConfigurationRefusesToResume) {
   r = verify("c", {"--runs", "120", "--batch", "2", "--threads", "2", "--ci", "t", "--resume"});
   EXPECT_EQ(r.rc, 0) << r.err;
   EXPECT_TRUE(fs::exists(dir_ / "c" / "runs.csv"));
+}
+
+// A checkpoint altered with its block hash recomputed (issue 19, item 4: controller 99 wrote rows
+// named "?", -7 read as fel, status 5 as diverged, run 1e15 was taken; ASan: heap-use-after-free
+// in the name lookup) is refused with exit 2 and left as it was; the untouched one resumes.
+TEST_F(Verify, AlteredCheckpointWithItsHashRecomputedIsRefused) {
+  const std::vector<std::string> args = {"--runs", "120", "--batch", "2", "--threads", "1", "--ci", "t"};
+  const pid_t pid = spawn("a", args);
+  const bool caught = wait_for_checkpoint(pid, "a");
+  ::kill(pid, SIGKILL);
+  int st = 0;
+  ::waitpid(pid, &st, 0);
+  ASSERT_TRUE(caught);
+  const fs::path ckpt = dir_ / ".a.resume" / "records.bin";
+  const std::string saved = slurp(ckpt);
+  // records.bin: the header line "quadtune-verify-checkpoint 2", a 64-character SHA-256 line, then
+  // blocks of 32 bytes of head, n x kRecordBytes, the payload's SHA-256 (64 hex characters).
+  const std::size_t header = saved.find('\n', saved.find('\n') + 1) + 1, head = 32;
+  ASSERT_GE(saved.size(), header + head + quadtune::kRecordBytes + 64);
+  std::int64_t n = 0;
+  std::memcpy(&n, saved.data() + header + 24, 8);
+  const std::size_t payload = static_cast<std::size_t>(n) * quadtune::kRecordBytes;
+  auto altered = [&](std::size_t offset, auto value) {
+    std::string b = saved;
+    std::memcpy(b.data() + header + head + offset, &value, sizeof value);
+    const std::string sum = quadtune::sha256_hex(b.substr(header + head, payload));
+    b.replace(header + head + payload, 64, sum);
+    return b;
+  };
+  // Offsets in the first record: run i64 @0, controller i32 @32, status i32 @36 (serialize_records).
+  const std::vector<std::tuple<std::string, std::size_t, std::int64_t, int>> cases = {
+      {"controller 99", 32, 99, 4},
+      {"controller -7", 32, -7, 4},
+      {"status 5", 36, 5, 4},
+      {"run 1000000000000000", 0, 1000000000000000, 8}};
+  for (const auto& [what, offset, value, size] : cases) {
+    SCOPED_TRACE(what);
+    const std::string b =
+        size == 4 ? altered(offset, static_cast<std::int32_t>(value)) : altered(offset, value);
+    std::ofstream(ckpt, std::ios::binary) << b;
+    auto a = args;
+    a.push_back("--resume");
+    const Result r = verify("a", a);
+    EXPECT_EQ(r.rc, 2) << r.err;
+    EXPECT_NE(r.err.find(what), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("altered"), std::string::npos) << r.err;
+    EXPECT_EQ(slurp(ckpt), b) << "a refused checkpoint is left as it was";
+    EXPECT_FALSE(fs::exists(dir_ / "a"));
+  }
+  std::ofstream(ckpt, std::ios::binary) << saved;
+  auto a = args;
+  a.push_back("--resume");
+  EXPECT_EQ(verify("a", a).rc, 0);
 }
 
 TEST_F(Verify, BadInputExits2NamingTheFlagAndWritesNothing) {
