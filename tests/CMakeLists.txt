@@ -11,9 +11,11 @@ include(GoogleTest)
 # The test files themselves are compiled at -O1 in Release: the libraries they test keep their
 # Release flags (-O3, the same bytes as the shipped binary), while the test code -- mostly
 # GoogleTest macros and set-up -- compiles about twice as fast at -O1 and runs no slower than
-# needed (its heavy work is inside the libraries). In the sanitizer build (QUADTUNE_SANITIZE) the
-# test files are compiled at -O0, still instrumented: the instrumented libraries keep their -O1 or
-# -O2 (quadtune_hot_library in CMakeLists.txt), and the test files compile in a third of the time.
+# needed (its heavy work is inside the libraries). Not -O0: GCC then emits every inline function
+# of Eigen and GoogleTest out of line (test_sim's first batch 22 -> 34 s). In the sanitizer build
+# (QUADTUNE_SANITIZE) the test files are compiled at -O0, still instrumented: the instrumented
+# libraries keep their -O1 or -O2 (quadtune_hot_library in CMakeLists.txt), and clang compiles the
+# test files at -O0 in a third of its -O1 time.
 function(quadtune_test_flags target)
   target_compile_options(${target} PRIVATE $<$<CONFIG:Release>:-O1> -Winvalid-pch)
   if(QUADTUNE_SANITIZE)
@@ -31,6 +33,9 @@ function(quadtune_test name)
     add_dependencies(${name} quadtune)
   endif()
   quadtune_test_flags(${name})
+  if(QUADTUNE_SANITIZE)  # a test may size its workload for instrumented code (tests/README.md, "Time")
+    target_compile_definitions(${name} PRIVATE QUADTUNE_SANITIZED_BUILD)
+  endif()
   if(QUADTUNE_PCH)
     target_precompile_headers(${name} REUSE_FROM quadtune_test_pch)
   endif()
@@ -43,6 +48,9 @@ if(QUADTUNE_PCH)
   add_library(quadtune_test_pch OBJECT pch.cpp)
   target_link_libraries(quadtune_test_pch PRIVATE GTest::gtest Eigen3::Eigen nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
   target_compile_definitions(quadtune_test_pch PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  if(QUADTUNE_SANITIZE)  # the same definitions as the test files, or the header is refused
+    target_compile_definitions(quadtune_test_pch PRIVATE QUADTUNE_SANITIZED_BUILD)
+  endif()
   quadtune_test_flags(quadtune_test_pch)
   target_precompile_headers(quadtune_test_pch PRIVATE pch.h)
 endif()
@@ -100,8 +108,9 @@ quadtune_test(test_cli
 quadtune_test(test_hardening
   SOURCES hardening/test_input_paths.cpp hardening/test_numbers.cpp hardening/test_messages.cpp
           hardening/test_hashes.cpp hardening/test_limits.cpp hardening/test_numerical_faults.cpp
-          hardening/test_kill_safety.cpp hardening/test_cli_arguments.cpp
+          hardening/test_kill_safety.cpp hardening/test_cli_arguments.cpp hardening/test_output_folders.cpp
   LIBS quadtune::cli BIN)
+set_target_properties(test_hardening PROPERTIES UNITY_BUILD_BATCH_SIZE 9)  # one batch, not 8 + 1
 
 # The fuzz corpora replayed through the fuzz targets (tests/fuzz/), in every build.
 quadtune_test(test_fuzz_replay

@@ -4,13 +4,14 @@
 # leaving one core idle at the end. The costs are seconds measured in the Release build, raised
 # for the two tests that the sanitizer build slows most (identification 17x, the million-row CSV 11x).
 set(quadtune_test_costs
-  "TempDir.ReproduceKilledAtAnyMomentLeavesACompleteResult" 64
+  "TempDir.ReproduceKilledAtAnyMomentLeavesACompleteResult" 34
   "QuickStudy.WritesEveryFileFiguresWithDataTablesWithTheirRowsTheSameBytesForAnyThreadsAndStopsCleanly" 38
   "Identify.StandardErrorsAreHonestOverTwentySeeds" 30
   "TempDir.TuneKilledAtAnyMomentLeavesACompleteResult" 20
   "TempDir.AMillionRowWaypointCsvLoadsInReasonableTime" 16
   "TempDir.VerifyKilledAtAnyMomentLeavesACompleteResult" 15
   "TempDir.SimulateKilledAtAnyMomentLeavesACompleteResult" 10
+  "TempDir.SigintAndSigtermStopIdentifyWith130And143KeepingThePreviousResult" 5
 )
 list(LENGTH quadtune_test_costs n)
 math(EXPR last "${n} - 1")

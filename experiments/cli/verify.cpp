@@ -81,25 +81,31 @@ int prepare(const VerifySetup& s, bool resume, bool quiet, std::unique_ptr<Outpu
                    "quadtune verify: starting afresh; discarding the checkpoint %s of an interrupted "
                    "campaign (--resume continues one)\n",
                    Checkpoint::dir_for(s.out).string().c_str());
-    ckpt = Checkpoint::create(s.out, s.fingerprint, s.fingerprint_sha256);
+    ckpt = Checkpoint::create(s.out, s.fingerprint, s.fingerprint_sha256, resolved_configs(s));
     return kExitOk;
   }
-  // The folder --resume points at must be a verify result (or absent): checked before the lock
-  // is taken, so that a wrong --out leaves no trace.
+  // The checkpoint beside --out decides, whatever --out holds: the command printed when a
+  // campaign was interrupted must work even where the campaign was replacing another command's
+  // result (issue 19, item 5). Without a checkpoint, --out must be a verify result (or absent),
+  // checked before the lock is taken, so that a wrong --out leaves no trace.
   nlohmann::json manifest;
+  std::string foreign;
   if (std::ifstream in(s.out / "manifest.json"); in) {
     try {
       manifest = nlohmann::json::parse(in);
     } catch (const nlohmann::json::exception&) {}
     if (!manifest.is_object() || !manifest.contains("verify"))
-      throw ConfigError("--resume: " + s.out.string() + " holds the result of another command (" +
-                        (manifest.is_object() ? manifest.value("command", std::string("unknown"))
-                                              : std::string("no readable manifest")) +
-                        "), not of quadtune verify; allowed: the --out of an interrupted verify campaign");
+      foreign = "--resume: " + s.out.string() + " holds the result of another command (" +
+                (manifest.is_object() ? manifest.value("command", std::string("unknown"))
+                                      : std::string("no readable manifest")) +
+                "), not of quadtune verify, and no checkpoint is beside it; allowed: the --out of an "
+                "interrupted verify campaign";
   }
+  if (!foreign.empty() && !fs::exists(Checkpoint::dir_for(s.out))) throw ConfigError(foreign);
   folder = std::make_unique<OutputFolder>(s.out);
-  ckpt =
-      Checkpoint::open(s.out, s.fingerprint, s.fingerprint_sha256, s.settings.controllers.size(), &initial);
+  ckpt = Checkpoint::open(s.out, s.fingerprint, s.fingerprint_sha256, resolved_configs(s),
+                          s.settings.controllers.size(), &initial);
+  if (!ckpt && !foreign.empty()) throw ConfigError(foreign);
   if (ckpt) {
     if (!quiet)
       std::fprintf(stderr, "quadtune verify: resuming after run %zu\n",
@@ -122,7 +128,7 @@ int prepare(const VerifySetup& s, bool resume, bool quiet, std::unique_ptr<Outpu
   if (!quiet)
     std::fprintf(stderr, "quadtune verify: --resume: no checkpoint for %s; starting at run 0\n",
                  folder->dir().string().c_str());
-  ckpt = Checkpoint::create(s.out, s.fingerprint, s.fingerprint_sha256);
+  ckpt = Checkpoint::create(s.out, s.fingerprint, s.fingerprint_sha256, resolved_configs(s));
   return kExitOk;
 }
 

@@ -64,7 +64,6 @@ FlightLog read_flight_log_csv(const std::filesystem::path& file, const FlightLog
   const double h = options.control_period_s;
   const double nan = std::numeric_limits<double>::quiet_NaN();
   while (in.next_row()) {
-    const std::string where = in.at();
     StateVector s = StateVector::Constant(nan);
     ControlInput u;
     double t = 0.0;
@@ -81,10 +80,10 @@ FlightLog read_flight_log_csv(const std::filesystem::path& file, const FlightLog
       const double prev = log.t.back();
       const double tol = 1e-9 * h + 4.0 * std::numeric_limits<double>::epsilon() * std::abs(t);
       if (!(t > prev))
-        throw ConfigError(where + "t: found " + number_text(t) + " after " + number_text(prev) +
+        throw ConfigError(in.at() + "t: found " + number_text(t) + " after " + number_text(prev) +
                           ", expected t increasing by the control period " + number_text(h) + " s");
       if (!(std::abs((t - prev) - h) <= tol))
-        throw ConfigError(where + "t: found " + number_text(t) + " after " + number_text(prev) +
+        throw ConfigError(in.at() + "t: found " + number_text(t) + " after " + number_text(prev) +
                           " (a step of " + number_text(t - prev) +
                           " s), expected a step of the control period " + number_text(h) + " s");
     }

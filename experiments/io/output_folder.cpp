@@ -1,14 +1,17 @@
 #include "experiments/io/output_folder.h"
 
 #include "experiments/io/config.h"
+#include "experiments/io/toml_section.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <iomanip>
+#include <set>
 #include <sstream>
 #include <system_error>
 #include <thread>
@@ -33,17 +36,69 @@ void fsync_path(const fs::path& p, int flags) {
   ::close(fd);
 }
 
-// A folder quadtune may replace: empty, or holding a manifest a quadtune command wrote.
-bool replaceable(const fs::path& dir) {
-  if (fs::is_empty(dir)) return true;
-  std::ifstream in(dir / "manifest.json");
-  if (!in) return false;
-  try {
-    const auto j = nlohmann::json::parse(in);
-    return j.is_object() && j.contains("tool") && j["tool"].value("name", "") == "quadtune";
-  } catch (const nlohmann::json::exception&) {
-    return false;
+// Why quadtune may not replace the folder ("" when it may): it may when the folder is empty, or
+// holds exactly the files its manifest.json lists, each with the SHA-256 the manifest records: a
+// result quadtune wrote and nobody changed since. A forged manifest ({"tool": {"name":
+// "quadtune"}} alone), a file the user added (notes.txt, analysis/plot.py) or edited all fail, so
+// nothing of the user's is ever swapped away.
+std::string not_replaceable(const fs::path& dir) {
+  std::error_code ec;
+  if (fs::is_empty(dir, ec) && !ec) return "";
+  nlohmann::json j;
+  {
+    std::ifstream in(dir / "manifest.json");
+    if (!in) return "is not empty and holds no quadtune manifest.json";
+    try {
+      j = nlohmann::json::parse(in);
+    } catch (const nlohmann::json::exception&) {
+      return "holds a manifest.json that is not JSON";
+    }
   }
+  if (!j.is_object() || !j.contains("tool") || !j["tool"].is_object() ||
+      j["tool"].value("name", std::string()) != "quadtune")
+    return "holds a manifest.json that quadtune did not write";
+  if (!j.contains("outputs") || !j["outputs"].is_array() || !j.contains("sha256") || !j["sha256"].is_object())
+    return "holds a manifest.json without the list of its files and their SHA-256";
+  std::set<std::string> listed;
+  for (const auto& o : j["outputs"])
+    if (o.is_string()) listed.insert(o.get<std::string>());
+  std::vector<std::string> unlisted;
+  for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::recursive_directory_iterator();
+       it.increment(ec)) {
+    const fs::file_status st = it->symlink_status();
+    if (fs::is_directory(st)) continue;
+    const std::string rel = fs::relative(it->path(), dir).generic_string();
+    if (!fs::is_regular_file(st) || !listed.count(rel)) unlisted.push_back(rel);
+  }
+  if (ec) return "cannot be listed (" + ec.message() + ")";
+  if (!unlisted.empty()) {
+    std::sort(unlisted.begin(), unlisted.end());
+    std::string names;
+    for (std::size_t i = 0; i < std::min<std::size_t>(unlisted.size(), 5); ++i)
+      names += (i ? ", " : "") + toml_section::shown(unlisted[i]);
+    if (unlisted.size() > 5) names += " and " + std::to_string(unlisted.size() - 5) + " more";
+    return "holds files its manifest.json does not list (" + names + ")";
+  }
+  for (const auto& [name, sum] : j["sha256"].items()) {
+    if (!listed.count(name)) continue;  // only the files of the folder (a forged name is not read)
+    const fs::path f = dir / name;
+    if (!fs::is_regular_file(fs::symlink_status(f))) continue;  // deleted since: nothing to lose
+    if (!sum.is_string() || file_sha256(f) != sum.get<std::string>())
+      return "holds " + toml_section::shown(name) + ", changed since quadtune wrote it (its SHA-256 differs)";
+  }
+  return "";
+}
+
+// A staging folder of a killed run of this output: exactly prefix + mkdtemp's 6 characters, a
+// real folder, owned by this user. Not a longer name that starts alike (the staging folder of
+// another output, ".o.staging-x.staging-AB12cd" for --out o.staging-x) or a folder of the user's.
+bool own_leftover(const fs::directory_entry& e, const std::string& prefix) {
+  const std::string f = e.path().filename().string();
+  if (f.size() != prefix.size() + 6 || f.compare(0, prefix.size(), prefix) != 0) return false;
+  if (!std::all_of(f.end() - 6, f.end(), [](char c) { return std::isalnum(static_cast<unsigned char>(c)); }))
+    return false;
+  struct stat st {};
+  return ::lstat(e.path().c_str(), &st) == 0 && S_ISDIR(st.st_mode) && st.st_uid == ::geteuid();
 }
 
 }  // namespace
@@ -91,10 +146,12 @@ OutputFolder::OutputFolder(fs::path dir) : dir_(std::move(dir)) {
   if (fs::exists(fs::symlink_status(dir_)) && !fs::is_directory(fs::symlink_status(dir_)))
     throw OutputFolderError(dir_.string() +
                             ": exists and is not a folder (a file or a link); choose another --out");
-  if (fs::is_directory(fs::symlink_status(dir_)) && !replaceable(dir_))
-    throw OutputFolderError(dir_.string() +
-                            ": exists, is not empty and holds no quadtune manifest.json; refusing to replace "
-                            "it (choose another --out)");
+  if (fs::is_directory(fs::symlink_status(dir_))) {
+    const std::string why = not_replaceable(dir_);
+    if (!why.empty())
+      throw OutputFolderError(dir_.string() + ": exists and " + why +
+                              "; refusing to replace it (move those files away or choose another --out)");
+  }
 
   const fs::path lock = parent / sibling_name(name, ".lock");
   lock_fd_ = ::open(lock.c_str(), O_RDWR | O_CREAT | O_NOFOLLOW | O_CLOEXEC, 0644);
@@ -109,7 +166,7 @@ OutputFolder::OutputFolder(fs::path dir) : dir_(std::move(dir)) {
   const std::string prefix = sibling_name(name, ".staging-");
   // A child of a killed run (gnuplot) may still be finishing a file there: retry briefly.
   for (const auto& e : fs::directory_iterator(parent, ec)) {
-    if (e.path().filename().string().rfind(prefix, 0) != 0) continue;
+    if (!own_leftover(e, prefix)) continue;
     for (int attempt = 0; attempt < 50 && fs::exists(fs::symlink_status(e.path())); ++attempt) {
       if (attempt > 0) std::this_thread::sleep_for(std::chrono::milliseconds(20));
       fs::remove_all(e.path(), ec);
@@ -178,6 +235,24 @@ void OutputFolder::commit(nlohmann::json manifest) {
   ::chmod(staging_.c_str(), 0755 & ~mask);
   fsync_path(staging_, O_RDONLY | O_DIRECTORY);
   if (fs::exists(fs::symlink_status(dir_))) {
+    // The decision again, on what is there now (under the lock, so no other quadtune command
+    // changed it): a folder of the user's that appeared, or files added, while the command ran
+    // are kept, and the new result goes beside them under a name that is printed.
+    const std::string why = fs::is_directory(fs::symlink_status(dir_)) ? not_replaceable(dir_)
+                                                                       : "is not a folder (a file or a link)";
+    if (!why.empty()) {
+      const std::string name = dir_.filename().string(), staging = staging_.filename().string();
+      const std::string suffix = ".new-" + staging.substr(staging.size() - 6);  // mkdtemp's characters
+      const fs::path kept = dir_.parent_path() /
+                            (name.size() + suffix.size() <= 255 ? name + suffix : sibling_name(name, suffix));
+      if (::rename(staging_.c_str(), kept.c_str()) != 0)
+        throw std::runtime_error(sys_error(kept.string() + ": cannot keep the new result"));
+      committed_ = true;
+      throw OutputFolderError(dir_.string() + " " + why +
+                              " now (it changed while the command ran); refusing to "
+                              "replace it. The new result is in " +
+                              kept.string());
+    }
     // Atomic swap: the final name holds the old result or the new one at every instant.
     if (::renameat2(AT_FDCWD, staging_.c_str(), AT_FDCWD, dir_.c_str(), RENAME_EXCHANGE) != 0)
       throw std::runtime_error(sys_error(dir_.string() + ": cannot swap the new result into place"));

@@ -16,20 +16,19 @@ WaypointRows parse_waypoint_rows(std::string_view text, const std::string& f) {
     double v[5];
     for (std::size_t c = 0; c < 5; ++c) v[c] = in.number(c);
     Waypoint w{v[0], {v[1], v[2], v[3]}, v[4]};
-    const std::string at_line = in.at();
     if (!out.points.empty()) {
       const Waypoint& p = out.points.back();
       if (!(w.t > p.t))
-        throw ConfigError(at_line + "t: found t = " + number_text(w.t) + " after t = " + number_text(p.t) +
+        throw ConfigError(in.at() + "t: found t = " + number_text(w.t) + " after t = " + number_text(p.t) +
                           ", expected times that increase strictly");
       // What the trajectory derives from two consecutive waypoints must be finite too.
       if (!std::isfinite(w.t - p.t))
-        throw ConfigError(at_line + "t: found " + number_text(w.t) + " after " + number_text(p.t) +
+        throw ConfigError(in.at() + "t: found " + number_text(w.t) + " after " + number_text(p.t) +
                           ", expected a finite leg duration");
       for (int c = 0; c < 4; ++c) {
         const double a = c < 3 ? p.pos[c] : p.psi, b = c < 3 ? w.pos[c] : w.psi;
         if (!std::isfinite(b - a))
-          throw ConfigError(at_line + kCols[c + 1] + ": found " + number_text(b) + " after " +
+          throw ConfigError(in.at() + kCols[c + 1] + ": found " + number_text(b) + " after " +
                             number_text(a) + ", expected a finite difference to the previous waypoint");
       }
     }

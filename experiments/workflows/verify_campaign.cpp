@@ -14,10 +14,12 @@
 #include <type_traits>
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "experiments/io/input_file.h"
 #include "experiments/io/output.h"
+#include "experiments/io/output_folder.h"
 #include "experiments/workflows/verify_internal.h"
 #include "sim/keys.h"
 #include "sim/rng.h"
@@ -161,16 +163,40 @@ fs::path Checkpoint::dir_for(const fs::path& out) {
 }
 
 Checkpoint Checkpoint::create(const fs::path& out, const nlohmann::json& fingerprint,
-                              const std::string& sha256) {
+                              const std::string& sha256, const nlohmann::json& resolved) {
   Checkpoint c;
   c.dir_ = dir_for(out);
   std::error_code ec;
+  // An earlier state is removed only when it is one: a real folder of this user holding nothing
+  // but fingerprint.json and records.bin (and what a kill leaves of them). A folder of the user's that
+  // happens to have the name
+  // (".<name>.resume") is refused, never deleted.
+  if (fs::exists(fs::symlink_status(c.dir_))) {
+    struct stat st {};
+    bool ours = ::lstat(c.dir_.c_str(), &st) == 0 && S_ISDIR(st.st_mode) && st.st_uid == ::geteuid();
+    for (auto it = fs::directory_iterator(c.dir_, ec); ours && !ec && it != fs::directory_iterator();
+         it.increment(ec)) {
+      const std::string f = it->path().filename().string();
+      // fingerprint.json, records.bin, and the temporary file of fingerprint.json that a kill
+      // during create() leaves (AtomicFile: ".fingerprint.json.tmp-" and 6 characters).
+      const bool tmp = f.size() == 28 && f.rfind(".fingerprint.json.tmp-", 0) == 0;
+      ours =
+          (f == "fingerprint.json" || f == "records.bin" || tmp) && fs::is_regular_file(it->symlink_status());
+    }
+    if (!ours || ec)
+      throw OutputFolderError(c.dir_.string() +
+                              ": exists and is not a verify checkpoint of this user (it may only hold "
+                              "fingerprint.json and records.bin); refusing to remove it (move it away or "
+                              "choose another --out)");
+  }
   fs::remove_all(c.dir_, ec);
   fs::create_directories(c.dir_, ec);
   if (ec)
     throw std::runtime_error(c.dir_.string() + ": cannot create the checkpoint folder: " + ec.message());
-  write_text_atomic(c.dir_ / "fingerprint.json",
-                    nlohmann::json{{"fingerprint", fingerprint}, {"sha256", sha256}}.dump(2) + "\n");
+  write_text_atomic(
+      c.dir_ / "fingerprint.json",
+      nlohmann::json{{"fingerprint", fingerprint}, {"sha256", sha256}, {"resolved", resolved}}.dump(2) +
+          "\n");
   const fs::path rec = c.dir_ / "records.bin";
   const int fd = ::open(rec.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) throw std::runtime_error(sys_error(rec.string() + ": cannot create"));
@@ -184,8 +210,8 @@ Checkpoint Checkpoint::create(const fs::path& out, const nlohmann::json& fingerp
 }
 
 std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::json& fingerprint,
-                                           const std::string& sha256, std::size_t n_controllers,
-                                           std::vector<RunRecord>* records) {
+                                           const std::string& sha256, const nlohmann::json& resolved,
+                                           std::size_t n_controllers, std::vector<RunRecord>* records) {
   Checkpoint c;
   c.dir_ = dir_for(out);
   const fs::path fp = c.dir_ / "fingerprint.json", rec = c.dir_ / "records.bin";
@@ -202,7 +228,8 @@ std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::
                       ": not a verify checkpoint; run without --resume to start afresh");
   if (saved["sha256"] != sha256)
     throw ConfigError("--resume: the checkpoint " + c.dir_.string() + " was made by a different campaign: " +
-                      fingerprint_difference(saved["fingerprint"], fingerprint) +
+                      fingerprint_difference(saved["fingerprint"], fingerprint,
+                                             saved.value("resolved", nlohmann::json()), resolved) +
                       ". Run with the original command and --resume, or without --resume to start afresh");
   const std::string bytes = slurp(rec);
   const std::string header = kCheckpointMagic + sha256 + "\n";

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <set>
 
 #include "experiments/io/output.h"
@@ -279,7 +280,44 @@ nlohmann::json fingerprint_of(const VerifySetup& s) {
   return j;
 }
 
-std::string fingerprint_difference(const nlohmann::json& then, const nlohmann::json& now) {
+nlohmann::json resolved_configs(const VerifySetup& s) {
+  nlohmann::json j = nlohmann::json::object();
+  for (std::size_t i = 0; i < s.experiments.size(); ++i)
+    j[ctrl_name(s, static_cast<int>(i))] = s.experiments[i].resolved;
+  return j;
+}
+
+namespace {
+// "key: A then, B now (controllers)" for every key of the resolved configurations that differs,
+// one entry per key and pair of values, in key order.
+std::vector<std::string> config_differences(const nlohmann::json& then, const nlohmann::json& now) {
+  const nlohmann::json a = then.flatten(), b = now.flatten();
+  std::set<std::string> paths;
+  for (auto it = a.begin(); it != a.end(); ++it) paths.insert(it.key());
+  for (auto it = b.begin(); it != b.end(); ++it) paths.insert(it.key());
+  std::map<std::string, std::vector<std::string>> by_change;  // "key: A then, B now" -> controllers
+  std::vector<std::string> order;
+  for (const auto& path : paths) {
+    const bool ina = a.contains(path), inb = b.contains(path);
+    if (ina && inb && a[path] == b[path]) continue;
+    const std::size_t slash = path.find('/', 1);  // "/<controller>/<key path>"
+    if (slash == std::string::npos) continue;
+    std::string key = path.substr(slash + 1);
+    std::replace(key.begin(), key.end(), '/', '.');
+    const std::string change = key + ": " + (ina ? a[path].dump() : std::string("(absent)")) + " then, " +
+                               (inb ? b[path].dump() : std::string("(absent)")) + " now";
+    if (!by_change.count(change)) order.push_back(change);
+    by_change[change].push_back(path.substr(1, slash - 1));
+  }
+  std::vector<std::string> out;
+  for (const auto& c : order) out.push_back(c + " (" + join(by_change[c], ", ") + ")");
+  return out;
+}
+}  // namespace
+
+std::string fingerprint_difference(const nlohmann::json& then, const nlohmann::json& now,
+                                   const nlohmann::json& resolved_then, const nlohmann::json& resolved_now) {
+  const bool by_key = resolved_then.is_object() && resolved_now.is_object();
   const nlohmann::json a = then.flatten(), b = now.flatten();
   std::set<std::string> keys;
   for (auto it = a.begin(); it != a.end(); ++it) keys.insert(it.key());
@@ -290,6 +328,7 @@ std::string fingerprint_difference(const nlohmann::json& then, const nlohmann::j
     if (ina && inb && a[k] == b[k]) continue;
     std::string name = k.substr(1);
     std::replace(name.begin(), name.end(), '/', '.');
+    if (by_key && name.rfind("experiment.", 0) == 0) continue;  // named by its keys below
     std::string what = name + ": " + (ina ? a[k].dump() : std::string("(absent)")) + " then, " +
                        (inb ? b[k].dump() : std::string("(absent)")) + " now";
     if (name.rfind("experiment.", 0) == 0)
@@ -297,6 +336,8 @@ std::string fingerprint_difference(const nlohmann::json& then, const nlohmann::j
               ": the experiment file, --params, --params-for or --set changed)";
     diffs.push_back(what);
   }
+  if (by_key)
+    for (auto& d : config_differences(resolved_then, resolved_now)) diffs.push_back(std::move(d));
   if (diffs.size() > 6) {
     const std::size_t more = diffs.size() - 6;
     diffs.resize(6);

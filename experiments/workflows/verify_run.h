@@ -103,16 +103,18 @@ std::vector<RunRecord> deserialize_records(const std::string& bytes);
 class Checkpoint {
  public:
   static std::filesystem::path dir_for(const std::filesystem::path& out);
-  // Starts afresh: removes an earlier state, writes fingerprint.json and the header of records.bin.
+  // Starts afresh: removes an earlier state, writes fingerprint.json (the fingerprint, its
+  // SHA-256 and `resolved`: each controller's resolved configuration, resolved_configs(), which
+  // names the keys that changed when a resume is refused) and the header of records.bin.
   static Checkpoint create(const std::filesystem::path& out, const nlohmann::json& fingerprint,
-                           const std::string& sha256);
+                           const std::string& sha256, const nlohmann::json& resolved);
   // Opens an existing state and reads its complete batches into `records` (in run order); an
   // incomplete trailing block is dropped. nullopt when there is none. Throws ConfigError when its
   // fingerprint differs from `fingerprint`, naming the parts that differ, and when a complete
   // block holds a record out of place or out of range (an altered or foreign checkpoint).
   static std::optional<Checkpoint> open(const std::filesystem::path& out, const nlohmann::json& fingerprint,
-                                        const std::string& sha256, std::size_t n_controllers,
-                                        std::vector<RunRecord>* records);
+                                        const std::string& sha256, const nlohmann::json& resolved,
+                                        std::size_t n_controllers, std::vector<RunRecord>* records);
   // Appends the batch [first, last) (write, fsync).
   void append(std::span<const RunRecord> records, long first, long last);
   void remove();
@@ -122,8 +124,15 @@ class Checkpoint {
   std::filesystem::path dir_;
 };
 
+// Each controller's resolved configuration by name ({"pid": {...}, ...}): Experiment::resolved.
+nlohmann::json resolved_configs(const VerifySetup& s);
+
 // Which parts of two fingerprints differ ("campaign.runs: 12 then, 8 now; ..."), for messages.
-std::string fingerprint_difference(const nlohmann::json& then, const nlohmann::json& now);
+// With both resolved configurations (resolved_configs) a changed experiment is named by its keys
+// ("weight_change.factor: 1.1 then, 1.2 now (fel, fuzzy_pid, pid)", controllers in name order) instead of by its hash.
+std::string fingerprint_difference(const nlohmann::json& then, const nlohmann::json& now,
+                                   const nlohmann::json& resolved_then = nullptr,
+                                   const nlohmann::json& resolved_now = nullptr);
 
 // The ranks of a campaign. The default is one process; experiments/cli/mpi_comm.h has MPI's.
 class CampaignComm {

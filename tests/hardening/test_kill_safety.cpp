@@ -1,4 +1,4 @@
-// Kill-safety: simulate, tune, verify and reproduce killed with SIGKILL at 15 to 24 moments of a run
+// Kill-safety: simulate, tune, verify and reproduce killed with SIGKILL at 10 to 24 moments of a run
 // leave a complete result (the previous one or the new one) and no staging folder after the next
 // run; SIGINT and SIGTERM stop cleanly.
 #include "tests/hardening/hardening.h"
@@ -93,11 +93,16 @@ KillCase seeded(std::vector<std::string> base, const fs::path& out) {
 // moments spread over that time; after each kill the folder must be complete -- the previous
 // result or the new one. Then a run to completion removes every staging leftover.
 void kill_at_many_moments(const KillCase& k, const fs::path& out) {
-  // T: the time of one complete run. The kills spread over 1.2 T, so that on a loaded machine
-  // (slower runs) they still cover the whole run, and the last ones may hit a finished run.
-  const auto t0 = std::chrono::steady_clock::now();
-  ASSERT_EQ(wait_exit(spawn(k.args(1))), 0);
-  const double T = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  // T: the shorter of two complete runs (the first one also warms the caches: under the
+  // sanitizers a first run of tune took twice as long as the next, and with T from it alone half
+  // of the kills hit finished runs), so that under a loaded machine the kills still fall inside
+  // the runs.
+  double T = 1e300;
+  for (int rep = 0; rep < 2; ++rep) {
+    const auto t0 = std::chrono::steady_clock::now();
+    ASSERT_EQ(wait_exit(spawn(k.args(1))), 0);
+    T = std::min(T, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
   ASSERT_EQ(incomplete(out), "");
   int previous = 0, fresh = 0, killed = 0;
   for (int i = 0; i < k.moments; ++i) {
@@ -158,9 +163,10 @@ TEST_F(TempDir, VerifyKilledAtAnyMomentLeavesACompleteResult) {
 }
 
 // reproduce: the whole study is one output folder. A tiny study (one 2 s trajectory, the [quick]
-// budgets); the runs differ by the name of their configuration file. 15 kills, as the hostile
-// pass of issue 19: a run of the tiny study is 3 s in Release and 4 s under the sanitizers, most
-// of it the 28 gnuplot processes of its figures, so each kill costs as much as the others' runs.
+// budgets); the runs differ by the name of their configuration file. 10 kills: a run of the tiny
+// study is 3 s in Release and 4 s under the sanitizers, most of it the 28 gnuplot processes of its
+// figures, so this test alone cost 13 % of the test command at 20 kills; 10 still land in every
+// stage (tuning, campaigns, conditions, figures, the swap: about 0.1 T apart).
 TEST_F(TempDir, ReproduceKilledAtAnyMomentLeavesACompleteResult) {
   const std::string study = short_study(dir_);
   const fs::path out = dir_ / "study";
@@ -175,7 +181,7 @@ TEST_F(TempDir, ReproduceKilledAtAnyMomentLeavesACompleteResult) {
     const std::string cmd = json::parse(slurp(o / "manifest.json"))["command"];
     return std::stoi(cmd.substr(cmd.find("study_") + 6));
   };
-  k.moments = 15;
+  k.moments = 10;
   kill_at_many_moments(k, out);
 }
 
@@ -207,12 +213,12 @@ TEST_F(TempDir, SigintAndSigtermStopSimulateWith130And143KeepingThePreviousResul
 }
 
 // identify stops between Ceres iterations (issue 19, item 6: it ran to the end and replaced the
-// previous result). The log: a 10-minute hover, 60,000 rows, which takes seconds to fit, so the
-// signal after 0.7 s falls inside the run (reading, building or solving: the first iteration
-// callback sees the flag either way).
+// previous result). The log: a 200-s hover, 20,000 rows, which takes about 2 s to fit in Release
+// (a 600-s one 5.9 s), so the signal after 0.7 s falls inside the run (reading, building or
+// solving: the first iteration callback sees the flag either way).
 TEST_F(TempDir, SigintAndSigtermStopIdentifyWith130And143KeepingThePreviousResult) {
   const fs::path log = dir_ / "log", short_log = dir_ / "short", out = dir_ / "id";
-  ASSERT_EQ(wait_exit(spawn({"simulate", kConical.string(), "--set", "experiment.duration=600", "--set",
+  ASSERT_EQ(wait_exit(spawn({"simulate", kConical.string(), "--set", "experiment.duration=200", "--set",
                              "trajectory.type=hover", "--quiet", "--out", log.string()})),
             0);
   ASSERT_EQ(wait_exit(spawn({"simulate", kConical.string(), "--set", "experiment.duration=2", "--quiet",

@@ -498,9 +498,22 @@ void check_bad_input_and_sigint(const QuickRuns& q) {
 TEST(QuickStudy, WritesEveryFileFiguresWithDataTablesWithTheirRowsTheSameBytesForAnyThreadsAndStopsCleanly) {
   QuickRuns q;
   q.dir = temp_dir("quick");
+  // The shipped study. Under the sanitizers (every flight about 5x slower) its three trajectories
+  // fly 33 s instead of 60 s -- past the first disturbance windows (pitch and yaw 20-23.1 s, z
+  // 30-32.1 s) -- through files that extend the shipped ones: every stage, table and figure as in
+  // Release at about half the cost (the run was a fifth of the sanitizer pass's test time).
+  fs::path config = kPaperToml;
+#ifdef QUADTUNE_SANITIZED_BUILD
+  for (const char* t : {"conical", "square", "spiral"})
+    std::ofstream(q.dir / (std::string(t) + ".toml"))
+        << "extends = \"" << (kSource / "experiments" / (std::string(t) + ".toml")).string()
+        << "\"\n[experiment]\nduration = 33.0\n";
+  config = q.dir / "paper.toml";
+  std::ofstream(config) << slurp(kPaperToml);
+#endif
   const auto t0 = std::chrono::steady_clock::now();
-  q.r1 = run("reproduce --quick --quiet --config " + kPaperToml.string() + " --out " +
-             (q.dir / "t1").string() + " --threads 1");
+  q.r1 = run("reproduce --quick --quiet --config " + config.string() + " --out " + (q.dir / "t1").string() +
+             " --threads 1");
   q.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ASSERT_EQ(q.r1.rc, 0) << q.r1.err;
   // The thread counts compared on the shipped study flown on one 2-s trajectory (short_study):

@@ -376,6 +376,28 @@ TEST_F(Verify, InterruptedBySigintExits130AndResumes) {
   EXPECT_EQ(file("old", "runs.csv"), done);
 }
 
+// The command printed at an interruption works when --out held another command's result (issue
+// 19, item 5: the resume was refused with exit 2): the checkpoint beside --out decides.
+TEST_F(Verify, ResumeWorksWhereTheCampaignReplacesAnotherCommandsResult) {
+  const std::vector<std::string> args = {"--runs", "120", "--batch", "2", "--threads", "1", "--ci", "t"};
+  ASSERT_EQ(run({"simulate", exp(), "--set", "experiment.duration=1", "--quiet", "--out", "sim"}).rc, 0);
+  const pid_t pid = spawn("sim", args);
+  const bool caught = wait_for_checkpoint(pid, "sim");
+  ::kill(pid, SIGINT);
+  int st = 0;
+  ::waitpid(pid, &st, 0);
+  ASSERT_TRUE(caught);
+  ASSERT_TRUE(WIFEXITED(st));
+  EXPECT_EQ(WEXITSTATUS(st), 130);
+  EXPECT_TRUE(fs::exists(dir_ / "sim" / "metrics.csv")) << "simulate's result stays until the campaign ends";
+  auto resumed = args;
+  resumed.push_back("--resume");
+  const Result r = verify("sim", resumed);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  ASSERT_EQ(verify("whole", args).rc, 0);
+  expect_same_files("whole", "sim");
+}
+
 TEST_F(Verify, ChangedConfigurationRefusesToResume) {
   const std::vector<std::string> args = {"--runs", "120", "--batch", "2", "--threads", "1", "--ci", "t"};
   const pid_t pid = spawn("c", args);
@@ -393,11 +415,14 @@ TEST_F(Verify, ChangedConfigurationRefusesToResume) {
     a.push_back("--resume");
     return a;
   };
-  // A changed experiment key: the configuration of every controller differs.
+  // A changed experiment key: the configuration of every controller differs, and the message
+  // names the key with both values (issue 19, item 9: it named each controller's hash).
   Result r = verify("c", with({"--set", "weight_change.factor=1.2"}));
   EXPECT_EQ(r.rc, 2) << r.err;
   EXPECT_NE(r.err.find("--resume"), std::string::npos) << r.err;
-  EXPECT_NE(r.err.find("experiment.pid"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("weight_change.factor: 1.3 then, 1.2 now (fel, fuzzy_pid, pid)"), std::string::npos)
+      << r.err;
+  EXPECT_EQ(r.err.find("experiment.pid"), std::string::npos) << r.err;
   // A changed campaign setting.
   r = verify("c", with({"--seed", "2"}));
   EXPECT_EQ(r.rc, 2) << r.err;

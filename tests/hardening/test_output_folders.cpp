@@ -1,0 +1,115 @@
+// Output folders (issue 19, item 3: data loss): a folder is replaced only when it is a quadtune
+// result nobody changed since, decided again at the swap; the cleanup of killed runs removes only
+// their own staging folders, and verify only its own checkpoint. Before the fix each case below
+// deleted the user's files (the hostile pass of issue 19).
+#include <map>
+#include <utility>
+
+#include "tests/hardening/hardening.h"
+
+namespace quadtune::hardening {
+namespace {
+
+using OutputFolders = TempDir;
+
+// simulate of a 1-s flight into `out` (relative to the test folder).
+CliResult simulate_into(const fs::path& dir, const std::string& out, const std::string& duration = "1") {
+  return run_cli(
+      {"simulate", kConical.string(), "--set", "experiment.duration=" + duration, "--quiet", "--out", out},
+      dir);
+}
+
+TEST_F(OutputFolders, AResultWithAFileAddedEditedOrAForgedManifestIsNotReplaced) {
+  ASSERT_EQ(simulate_into(dir_, "added").rc, 0);
+  write("added/notes.txt", "my notes\n");
+  ASSERT_EQ(simulate_into(dir_, "nested").rc, 0);
+  fs::create_directories(dir_ / "nested" / "analysis");
+  write("nested/analysis/plot.py", "print(1)\n");
+  ASSERT_EQ(simulate_into(dir_, "edited").rc, 0);
+  write("edited/metrics.csv", "mine\n");
+  fs::create_directories(dir_ / "forged");
+  write("forged/manifest.json", R"({"tool": {"name": "quadtune"}})");
+  write("forged/thesis.tex", "\\documentclass{article}\n");
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"added", "notes.txt"},
+      {"nested", "analysis/plot.py"},
+      {"edited", "metrics.csv"},
+      {"forged", "without the list of its files"}};
+  for (const auto& [out, named] : cases) {
+    SCOPED_TRACE(out);
+    std::map<std::string, std::string> before;
+    for (const auto& e : fs::recursive_directory_iterator(dir_ / out))
+      if (e.is_regular_file()) before[fs::relative(e.path(), dir_ / out).string()] = slurp(e.path());
+    const CliResult r = simulate_into(dir_, out);
+    EXPECT_EQ(r.rc, 2) << r.err;
+    EXPECT_TRUE(contains(r.err, named)) << r.err;
+    EXPECT_TRUE(contains(r.err, "refusing to replace")) << r.err;
+    std::map<std::string, std::string> after;
+    for (const auto& e : fs::recursive_directory_iterator(dir_ / out))
+      if (e.is_regular_file()) after[fs::relative(e.path(), dir_ / out).string()] = slurp(e.path());
+    EXPECT_EQ(after, before) << "the folder is left exactly as it was";
+  }
+  // An unchanged result is replaced, as always.
+  ASSERT_EQ(simulate_into(dir_, "plain").rc, 0);
+  EXPECT_EQ(simulate_into(dir_, "plain").rc, 0);
+}
+
+// A folder of the user's that appears at --out while the command runs is kept; the new result goes
+// beside it under a printed name (before: swapped in and the user's folder deleted).
+TEST_F(OutputFolders, AFolderThatAppearsDuringTheRunIsKeptAndTheResultGoesBesideIt) {
+  const std::string err = (dir_ / "err.txt").string();
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const int fd = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    ::dup2(fd, 2);
+    const std::string bin = QUADTUNE_BIN, exp = kConical.string(), o = (dir_ / "late").string();
+    ::execl(bin.c_str(), bin.c_str(), "simulate", exp.c_str(), "--set", "experiment.duration=20000", "--set",
+            "trajectory.type=hover", "--timeseries", "none", "--quiet", "--out", o.c_str(),
+            static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  fs::create_directories(dir_ / "late");
+  write("late/mine.txt", "the user's\n");
+  int st = 0;
+  ::waitpid(pid, &st, 0);
+  ASSERT_TRUE(WIFEXITED(st));
+  const std::string msg = slurp(err);
+  ASSERT_EQ(WEXITSTATUS(st), 2) << msg << " (the flight ended before the folder appeared?)";
+  EXPECT_EQ(slurp(dir_ / "late" / "mine.txt"), "the user's\n");
+  EXPECT_FALSE(fs::exists(dir_ / "late" / "metrics.csv"));
+  std::vector<fs::path> kept;
+  for (const auto& e : fs::directory_iterator(dir_))
+    if (e.path().filename().string().rfind("late.new-", 0) == 0) kept.push_back(e.path());
+  ASSERT_EQ(kept.size(), 1u) << msg;
+  EXPECT_TRUE(contains(msg, kept[0].string())) << msg;
+  EXPECT_TRUE(fs::exists(kept[0] / "metrics.csv"));
+  EXPECT_TRUE(fs::exists(kept[0] / "manifest.json"));
+}
+
+// The cleanup of killed runs: only `.<name>.staging-` + 6 characters (before: every name with that
+// prefix, so --out o removed the staging folder of a running --out o.staging-x, and folders of the
+// user's named like one).
+TEST_F(OutputFolders, CleanupRemovesOnlyItsOwnStagingFoldersAndVerifyOnlyItsCheckpoint) {
+  fs::create_directories(dir_ / ".o.staging-x.staging-Ab12Cd");  // another output's staging folder
+  fs::create_directories(dir_ / ".o.staging-mine");              // the user's
+  write(".o.staging-mine/keep.txt", "keep\n");
+  fs::create_directories(dir_ / ".o.staging-Zz9Yy8");  // a leftover of a killed run of --out o
+  ASSERT_EQ(simulate_into(dir_, "o").rc, 0);
+  EXPECT_TRUE(fs::exists(dir_ / ".o.staging-x.staging-Ab12Cd"));
+  EXPECT_EQ(slurp(dir_ / ".o.staging-mine" / "keep.txt"), "keep\n");
+  EXPECT_FALSE(fs::exists(dir_ / ".o.staging-Zz9Yy8"));
+  // verify's checkpoint folder: a folder of the user's with its name is refused, not deleted.
+  fs::create_directories(dir_ / ".v.resume");
+  write(".v.resume/mine.txt", "mine\n");
+  const CliResult r = run_cli(
+      {"verify", kConical.string(), "--runs", "2", "--set", "experiment.duration=1", "--quiet", "--out", "v"},
+      dir_);
+  EXPECT_EQ(r.rc, 2) << r.err;
+  EXPECT_TRUE(contains(r.err, ".v.resume")) << r.err;
+  EXPECT_EQ(slurp(dir_ / ".v.resume" / "mine.txt"), "mine\n");
+  EXPECT_FALSE(fs::exists(dir_ / "v"));
+}
+
+}  // namespace
+}  // namespace quadtune::hardening
