@@ -36,9 +36,8 @@ if(QUADTUNE_SANITIZE)
   add_link_options(-no-pie)
 endif()
 
-# The libraries that hold the hot loops (the simulator, the searches and identification, the
-# statistics' bootstrap): -O3 in Release, and -O2 in the sanitizer build, whose other code keeps
-# the build type's -O1. The sanitizer pass runs the whole suite on instrumented code, so there the
+# The libraries that hold the hot loops (the simulator, the statistics' bootstrap): -O3 in
+# Release, and -O2 in the sanitizer build, whose other code keeps the build type's -O1. The sanitizer pass runs the whole suite on instrumented code, so there the
 # inner loops' optimisation decides most of the test time (clang's -O1 leaves Eigen and the random
 # number generator as calls: reproduce --quick 82 s at -O1, 60 s at -O2), while the other layers
 # decide most of the build time. Bytes do not depend on it: no -ffast-math, no FMA contraction.

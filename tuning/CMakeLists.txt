@@ -11,4 +11,6 @@ add_library(quadtune_tuning
 add_library(quadtune::tuning ALIAS quadtune_tuning)
 target_include_directories(quadtune_tuning PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(quadtune_tuning PUBLIC quadtune::sim PRIVATE NLopt::nlopt Ceres::ceres)
-quadtune_hot_library(quadtune_tuning)
+# -O3 in Release; not a hot library in the sanitizer build: at -O2 there clang spends 100 s on
+# identify.cpp's Ceres Jets (36 s at -O1), and the identification tests run no faster.
+target_compile_options(quadtune_tuning PRIVATE $<$<CONFIG:Release>:-O3>)

@@ -190,16 +190,21 @@ Checkpoint Checkpoint::create(const fs::path& out, const nlohmann::json& fingerp
                               "choose another --out)");
   }
   fs::remove_all(c.dir_, ec);
-  fs::create_directories(c.dir_, ec);
-  if (ec)
-    throw std::runtime_error(c.dir_.string() + ": cannot create the checkpoint folder: " + ec.message());
+  // Private (0700) until removed: nobody else can plant a name inside it.
+  if (::mkdir(c.dir_.c_str(), 0700) != 0)
+    throw std::runtime_error(sys_error(c.dir_.string() + ": cannot create the checkpoint folder"));
   write_text_atomic(
       c.dir_ / "fingerprint.json",
       nlohmann::json{{"fingerprint", fingerprint}, {"sha256", sha256}, {"resolved", resolved}}.dump(2) +
           "\n");
   const fs::path rec = c.dir_ / "records.bin";
-  const int fd = ::open(rec.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  const int fd = ::open(rec.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
   if (fd < 0) throw std::runtime_error(sys_error(rec.string() + ": cannot create"));
+  struct stat st {};
+  if (::fstat(fd, &st) == 0) {
+    c.dev_ = st.st_dev;
+    c.ino_ = st.st_ino;
+  }
   write_all(fd, kCheckpointMagic + sha256 + "\n", rec);
   const bool ok = ::fsync(fd) == 0;
   ::close(fd);
@@ -215,7 +220,22 @@ std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::
   Checkpoint c;
   c.dir_ = dir_for(out);
   const fs::path fp = c.dir_ / "fingerprint.json", rec = c.dir_ / "records.bin";
-  if (!fs::is_regular_file(fp) || !fs::is_regular_file(rec)) return std::nullopt;
+  if (!fs::exists(fs::symlink_status(c.dir_))) return std::nullopt;
+  // Only a checkpoint of this user's, never through a link: a folder or file planted by another
+  // user in a shared folder is refused. A state cut short by a kill (no records.bin or no
+  // fingerprint.json yet) is none.
+  struct stat dst {
+  }, rst{};
+  const bool dir_ok = ::lstat(c.dir_.c_str(), &dst) == 0 && S_ISDIR(dst.st_mode) && dst.st_uid == ::geteuid();
+  const bool rec_there = fs::exists(fs::symlink_status(rec)), fp_there = fs::exists(fs::symlink_status(fp));
+  const bool rec_ok = ::lstat(rec.c_str(), &rst) == 0 && S_ISREG(rst.st_mode) && rst.st_uid == ::geteuid();
+  if (!dir_ok || (rec_there && !rec_ok) || (fp_there && !fs::is_regular_file(fs::symlink_status(fp))))
+    throw ConfigError("--resume: " + c.dir_.string() +
+                      ": not a verify checkpoint of this user (a real folder holding fingerprint.json and "
+                      "records.bin, not links); run without --resume to start afresh");
+  if (!rec_there || !fp_there) return std::nullopt;
+  c.dev_ = rst.st_dev;
+  c.ino_ = rst.st_ino;
   nlohmann::json saved;
   try {
     saved = nlohmann::json::parse(slurp(fp));
@@ -274,8 +294,12 @@ std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::
   }
   // Drop a block cut short by a kill, so that the next append follows the last complete one.
   if (pos != bytes.size()) {
-    if (::truncate(rec.c_str(), static_cast<off_t>(pos)) != 0)
-      throw std::runtime_error(sys_error(rec.string() + ": cannot truncate"));
+    const int fd = ::open(rec.c_str(), O_WRONLY | O_NOFOLLOW | O_CLOEXEC);
+    struct stat st {};
+    const bool same = fd >= 0 && ::fstat(fd, &st) == 0 && st.st_dev == c.dev_ && st.st_ino == c.ino_;
+    const bool ok = same && ::ftruncate(fd, static_cast<off_t>(pos)) == 0;
+    if (fd >= 0) ::close(fd);
+    if (!ok) throw std::runtime_error(sys_error(rec.string() + ": cannot truncate"));
   }
   return c;
 }
@@ -290,8 +314,15 @@ void Checkpoint::append(std::span<const RunRecord> records, long first, long las
   block += data;
   block += sha256_hex(data);
   const fs::path rec = dir_ / "records.bin";
-  const int fd = ::open(rec.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
+  const int fd = ::open(rec.c_str(), O_WRONLY | O_APPEND | O_NOFOLLOW | O_CLOEXEC);
   if (fd < 0) throw std::runtime_error(sys_error(rec.string() + ": cannot open the checkpoint"));
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || st.st_dev != dev_ || st.st_ino != ino_) {
+    ::close(fd);
+    throw std::runtime_error(rec.string() +
+                             ": is no longer the checkpoint this campaign wrote (replaced while it "
+                             "ran); not written");
+  }
   try {
     write_all(fd, block, rec);
   } catch (...) {

@@ -122,6 +122,9 @@ class Checkpoint {
 
  private:
   std::filesystem::path dir_;
+  // records.bin as created or opened: an append checks that the name still holds this file (a
+  // link or another file swapped in meanwhile is refused, never written through).
+  unsigned long long dev_ = 0, ino_ = 0;
 };
 
 // Each controller's resolved configuration by name ({"pid": {...}, ...}): Experiment::resolved.

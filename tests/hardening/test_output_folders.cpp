@@ -109,6 +109,22 @@ TEST_F(OutputFolders, CleanupRemovesOnlyItsOwnStagingFoldersAndVerifyOnlyItsChec
   EXPECT_TRUE(contains(r.err, ".v.resume")) << r.err;
   EXPECT_EQ(slurp(dir_ / ".v.resume" / "mine.txt"), "mine\n");
   EXPECT_FALSE(fs::exists(dir_ / "v"));
+  // A checkpoint folder planted with records.bin a link to another file (issue 19, item 2): refused,
+  // the file it points at untouched, fresh or --resume.
+  write("victim.txt", "victim\n");
+  fs::create_directories(dir_ / ".w.resume");
+  write(".w.resume/fingerprint.json", "{}\n");
+  fs::create_symlink(dir_ / "victim.txt", dir_ / ".w.resume" / "records.bin");
+  for (const bool resume : {false, true}) {
+    std::vector<std::string> a = {"verify",  kConical.string(), "--runs",
+                                  "2",       "--set",           "experiment.duration=1",
+                                  "--quiet", "--out",           "w"};
+    if (resume) a.push_back("--resume");
+    const CliResult w = run_cli(a, dir_);
+    EXPECT_EQ(w.rc, 2) << w.err;
+    EXPECT_TRUE(contains(w.err, ".w.resume")) << w.err;
+    EXPECT_EQ(slurp(dir_ / "victim.txt"), "victim\n");
+  }
 }
 
 }  // namespace

@@ -398,6 +398,26 @@ TEST_F(Verify, ResumeWorksWhereTheCampaignReplacesAnotherCommandsResult) {
   expect_same_files("whole", "sim");
 }
 
+// A link swapped in for records.bin while the campaign runs is not written through (issue 19,
+// item 2: the appends followed it): the append sees another file and the campaign fails.
+TEST_F(Verify, ACheckpointReplacedByALinkDuringTheCampaignIsNotWrittenThrough) {
+  const std::string victim_text = "the victim's bytes\n";
+  std::ofstream(dir_ / "victim.txt") << victim_text;
+  const pid_t pid = spawn("l", {"--runs", "400", "--batch", "2", "--threads", "1", "--ci", "t"});
+  const bool caught = wait_for_checkpoint(pid, "l");
+  const fs::path rec = dir_ / ".l.resume" / "records.bin";
+  std::error_code ec;
+  fs::rename(rec, dir_ / "moved.bin", ec);
+  fs::create_symlink(dir_ / "victim.txt", rec, ec);
+  int st = 0;
+  ::waitpid(pid, &st, 0);
+  ASSERT_TRUE(caught);
+  ASSERT_TRUE(WIFEXITED(st));
+  EXPECT_NE(WEXITSTATUS(st), 0) << "the campaign cannot go on without its checkpoint";
+  EXPECT_EQ(slurp(dir_ / "victim.txt"), victim_text);
+  EXPECT_FALSE(fs::exists(dir_ / "l"));
+}
+
 TEST_F(Verify, ChangedConfigurationRefusesToResume) {
   const std::vector<std::string> args = {"--runs", "120", "--batch", "2", "--threads", "1", "--ci", "t"};
   const pid_t pid = spawn("c", args);
