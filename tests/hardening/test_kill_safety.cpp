@@ -41,7 +41,8 @@ std::vector<fs::path> staging_leftovers(const fs::path& out) {
   return left;
 }
 
-pid_t spawn(const std::vector<std::string>& args) {
+// The quadtune binary with `args` in the background, stdout discarded, stderr into `err`.
+pid_t spawn(const std::vector<std::string>& args, const std::string& err = "/dev/null") {
   const pid_t pid = ::fork();
   if (pid == 0) {
     std::vector<char*> argv;
@@ -51,7 +52,7 @@ pid_t spawn(const std::vector<std::string>& args) {
     argv.push_back(nullptr);
     const int null = ::open("/dev/null", O_WRONLY);
     ::dup2(null, 1);
-    ::dup2(null, 2);
+    ::dup2(::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644), 2);
     ::execv(bin.c_str(), argv.data());
     ::_exit(127);
   }
@@ -193,16 +194,10 @@ TEST_F(TempDir, SigintAndSigtermStopSimulateWith130And143KeepingThePreviousResul
   const std::string before = slurp(out / "manifest.json");
   for (const auto& [sig, code] : {std::pair{SIGINT, 130}, std::pair{SIGTERM, 143}}) {
     const std::string err = (dir_ / "err.txt").string();
-    const pid_t pid = ::fork();
-    if (pid == 0) {
-      const int fd = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      ::dup2(fd, 2);
-      const std::string bin = QUADTUNE_BIN, exp = kConical.string(), o = out.string();
-      ::execl(bin.c_str(), bin.c_str(), "simulate", exp.c_str(), "--set", "experiment.duration=100000",
-              "--set", "trajectory.type=hover", "--timeseries", "none", "--quiet", "--out", o.c_str(),
-              static_cast<char*>(nullptr));
-      ::_exit(127);
-    }
+    const pid_t pid =
+        spawn({"simulate", kConical.string(), "--set", "experiment.duration=100000", "--set",
+               "trajectory.type=hover", "--timeseries", "none", "--quiet", "--out", out.string()},
+              err);
     std::this_thread::sleep_for(std::chrono::milliseconds(700));
     ::kill(pid, sig);
     EXPECT_EQ(wait_exit(pid), code);
@@ -230,16 +225,9 @@ TEST_F(TempDir, SigintAndSigtermStopIdentifyWith130And143KeepingThePreviousResul
   const std::string before = slurp(out / "manifest.json");
   for (const auto& [sig, code] : {std::pair{SIGINT, 130}, std::pair{SIGTERM, 143}}) {
     const std::string err = (dir_ / "err.txt").string();
-    const pid_t pid = ::fork();
-    if (pid == 0) {
-      const int fd = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      ::dup2(fd, 2);
-      const std::string bin = QUADTUNE_BIN, exp = kConical.string(), o = out.string(),
-                        l = (log / "timeseries.csv").string();
-      ::execl(bin.c_str(), bin.c_str(), "identify", l.c_str(), "--experiment", exp.c_str(), "--quiet",
-              "--out", o.c_str(), static_cast<char*>(nullptr));
-      ::_exit(127);
-    }
+    const pid_t pid = spawn({"identify", (log / "timeseries.csv").string(), "--experiment", kConical.string(),
+                             "--quiet", "--out", out.string()},
+                            err);
     const auto t0 = std::chrono::steady_clock::now();
     std::this_thread::sleep_for(std::chrono::milliseconds(700));
     ::kill(pid, sig);

@@ -111,6 +111,16 @@ class Verify : public TempDirTest {
     }
     return pid;
   }
+  // Starts a campaign into `out` and kills it with SIGKILL once its checkpoint holds a batch;
+  // true when it did (false: the campaign ended first).
+  bool kill_after_a_checkpoint(const std::string& out, const std::vector<std::string>& args) const {
+    const pid_t pid = spawn(out, args);
+    const bool caught = wait_for_checkpoint(pid, out);
+    ::kill(pid, SIGKILL);
+    int st = 0;
+    ::waitpid(pid, &st, 0);
+    return caught;
+  }
   // Waits until the checkpoint of `out` holds at least one batch (or the process ends).
   bool wait_for_checkpoint(pid_t pid, const std::string& out) const {
     const fs::path rec = dir_ / ("." + out + ".resume") / "records.bin";
@@ -420,12 +430,7 @@ TEST_F(Verify, ACheckpointReplacedByALinkDuringTheCampaignIsNotWrittenThrough) {
 
 TEST_F(Verify, ChangedConfigurationRefusesToResume) {
   const std::vector<std::string> args = {"--runs", "120", "--batch", "2", "--threads", "1", "--ci", "t"};
-  const pid_t pid = spawn("c", args);
-  const bool caught = wait_for_checkpoint(pid, "c");
-  ::kill(pid, SIGKILL);
-  int st = 0;
-  ::waitpid(pid, &st, 0);
-  ASSERT_TRUE(caught);
+  ASSERT_TRUE(kill_after_a_checkpoint("c", args));
   const fs::path ckpt = dir_ / ".c.resume" / "records.bin";
   ASSERT_TRUE(fs::exists(ckpt));
   const std::string saved = slurp(ckpt);
@@ -460,12 +465,7 @@ TEST_F(Verify, ChangedConfigurationRefusesToResume) {
 // in the name lookup) is refused with exit 2 and left as it was; the untouched one resumes.
 TEST_F(Verify, AlteredCheckpointWithItsHashRecomputedIsRefused) {
   const std::vector<std::string> args = {"--runs", "120", "--batch", "2", "--threads", "1", "--ci", "t"};
-  const pid_t pid = spawn("a", args);
-  const bool caught = wait_for_checkpoint(pid, "a");
-  ::kill(pid, SIGKILL);
-  int st = 0;
-  ::waitpid(pid, &st, 0);
-  ASSERT_TRUE(caught);
+  ASSERT_TRUE(kill_after_a_checkpoint("a", args));
   const fs::path ckpt = dir_ / ".a.resume" / "records.bin";
   const std::string saved = slurp(ckpt);
   // records.bin: the header line "quadtune-verify-checkpoint 2", a 64-character SHA-256 line, then
