@@ -6,8 +6,10 @@
 //     swaps the staging folder for the final one in one rename (renameat2 RENAME_EXCHANGE), so
 //     the folder shows the previous complete result or the new one, never a mixture;
 //   - a run killed before commit() leaves only a staging folder, which the next run removes.
-// An existing folder is replaced only when it is empty or holds a quadtune manifest: a folder of
-// the user's own is never swapped away.
+// An existing folder is replaced only when it is empty or holds exactly the files its
+// manifest.json lists, each with the SHA-256 it records (a quadtune result nobody changed since),
+// checked when the folder is opened and again at the swap: a folder of the user's own, a forged
+// manifest or a file added or edited is never swapped away. A run removes only its own leftovers.
 #pragma once
 
 #include <filesystem>
@@ -50,7 +52,9 @@ class OutputFolder {
   // Deletes a scratch file (e.g. a figure's data) and forgets it: it is not part of the result.
   void remove(const std::string& name);
   // Adds "outputs" (names, manifest.json included) and "sha256" ({name: hash}) to `manifest`,
-  // writes manifest.json, then swaps the staging folder into place.
+  // writes manifest.json, then swaps the staging folder into place -- unless the folder changed
+  // into one it may not replace meanwhile: then the new result is renamed to <name>.new-XXXXXX
+  // and OutputFolderError names it.
   void commit(nlohmann::json manifest);
 
  private:

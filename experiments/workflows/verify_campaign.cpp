@@ -153,6 +153,49 @@ std::string slurp(const fs::path& p) {
   b << in.rdbuf();
   return b.str();
 }
+// The complete blocks of records.bin from byte `pos` on, appended to `records`; returns where the
+// first incomplete block (a kill's torn write) starts, or the file's end. A complete block whose
+// records are out of place (block_problem) throws ConfigError.
+std::size_t read_blocks(const std::string& bytes, std::size_t pos, std::size_t n_controllers,
+                        const fs::path& rec, std::vector<RunRecord>* records) {
+  records->clear();
+  long next = 0;
+  for (;;) {
+    constexpr std::size_t kHead = 8 * 4;
+    if (bytes.size() - pos < kHead) break;
+    const char* p = bytes.data() + pos;
+    const auto magic = take<std::uint64_t>(p);
+    const auto first = take<std::int64_t>(p), last = take<std::int64_t>(p), n = take<std::int64_t>(p);
+    if (magic != kBlockMagic || first != next || last <= first ||
+        n != (last - first) * static_cast<std::int64_t>(n_controllers))
+      break;
+    // n is at most (size of the file) / kRecordBytes here, so the product does not overflow.
+    if (static_cast<std::size_t>(n) > (bytes.size() - pos - kHead) / kRecordBytes) break;
+    const std::size_t payload = static_cast<std::size_t>(n) * kRecordBytes;
+    if (bytes.size() - pos - kHead < payload + kBlockHashBytes) break;
+    const std::string data = bytes.substr(pos + kHead, payload);
+    if (bytes.compare(pos + kHead + payload, kBlockHashBytes, sha256_hex(data)) != 0) break;
+    // A complete block with a matching hash: from here on, anything out of place is not a torn
+    // write but an altered or foreign file, and is refused rather than read.
+    std::vector<RunRecord> batch;
+    std::string problem;
+    try {
+      batch = deserialize_records(data);
+      problem = block_problem(batch, first, static_cast<long>(n_controllers));
+    } catch (const std::runtime_error& e) {
+      problem = e.what();
+    }
+    if (!problem.empty())
+      throw ConfigError("--resume: " + rec.string() + ": " + problem +
+                        "; the checkpoint was altered or is not this campaign's. Run without --resume to "
+                        "start afresh");
+    records->insert(records->end(), batch.begin(), batch.end());
+    next = last;
+    pos += kHead + payload + kBlockHashBytes;
+  }
+  return pos;
+}
+
 }  // namespace
 
 fs::path Checkpoint::dir_for(const fs::path& out) {
@@ -256,42 +299,7 @@ std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::
   if (bytes.compare(0, header.size(), header) != 0)
     throw ConfigError("--resume: " + rec.string() +
                       ": its header does not match fingerprint.json; run without --resume to start afresh");
-  std::size_t pos = header.size();
-  records->clear();
-  long next = 0;
-  for (;;) {
-    constexpr std::size_t kHead = 8 * 4;
-    if (bytes.size() - pos < kHead) break;
-    const char* p = bytes.data() + pos;
-    const auto magic = take<std::uint64_t>(p);
-    const auto first = take<std::int64_t>(p), last = take<std::int64_t>(p), n = take<std::int64_t>(p);
-    if (magic != kBlockMagic || first != next || last <= first ||
-        n != (last - first) * static_cast<std::int64_t>(n_controllers))
-      break;
-    // n is at most (size of the file) / kRecordBytes here, so the product does not overflow.
-    if (static_cast<std::size_t>(n) > (bytes.size() - pos - kHead) / kRecordBytes) break;
-    const std::size_t payload = static_cast<std::size_t>(n) * kRecordBytes;
-    if (bytes.size() - pos - kHead < payload + kBlockHashBytes) break;
-    const std::string data = bytes.substr(pos + kHead, payload);
-    if (bytes.compare(pos + kHead + payload, kBlockHashBytes, sha256_hex(data)) != 0) break;
-    // A complete block with a matching hash: from here on, anything out of place is not a torn
-    // write but an altered or foreign file, and is refused rather than read.
-    std::vector<RunRecord> batch;
-    std::string problem;
-    try {
-      batch = deserialize_records(data);
-      problem = block_problem(batch, first, static_cast<long>(n_controllers));
-    } catch (const std::runtime_error& e) {
-      problem = e.what();
-    }
-    if (!problem.empty())
-      throw ConfigError("--resume: " + rec.string() + ": " + problem +
-                        "; the checkpoint was altered or is not this campaign's. Run without --resume to "
-                        "start afresh");
-    records->insert(records->end(), batch.begin(), batch.end());
-    next = last;
-    pos += kHead + payload + kBlockHashBytes;
-  }
+  const std::size_t pos = read_blocks(bytes, header.size(), n_controllers, rec, records);
   // Drop a block cut short by a kill, so that the next append follows the last complete one.
   if (pos != bytes.size()) {
     const int fd = ::open(rec.c_str(), O_WRONLY | O_NOFOLLOW | O_CLOEXEC);
