@@ -121,6 +121,16 @@ class Verify : public TempDirTest {
     ::waitpid(pid, &st, 0);
     return caught;
   }
+  // The same with SIGINT; the exit code of a campaign that exited, -1 when it did not get as far
+  // as a checkpoint or did not exit.
+  int sigint_after_a_checkpoint(const std::string& out, const std::vector<std::string>& args) const {
+    const pid_t pid = spawn(out, args);
+    const bool caught = wait_for_checkpoint(pid, out);
+    ::kill(pid, SIGINT);
+    int st = 0;
+    ::waitpid(pid, &st, 0);
+    return caught && WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  }
   // Waits until the checkpoint of `out` holds at least one batch (or the process ends).
   bool wait_for_checkpoint(pid_t pid, const std::string& out) const {
     const fs::path rec = dir_ / ("." + out + ".resume") / "records.bin";
@@ -365,14 +375,7 @@ TEST_F(Verify, InterruptedBySigintExits130AndResumes) {
   const std::vector<std::string> args = {"--runs", "120", "--batch", "2", "--threads", "1", "--ci", "t"};
   ASSERT_EQ(verify("old", {"--runs", "3", "--ci", "t"}).rc, 0);  // a previous result in the folder
   const std::string before = file("old", "runs.csv");
-  const pid_t pid = spawn("old", args);
-  const bool caught = wait_for_checkpoint(pid, "old");
-  ::kill(pid, SIGINT);
-  int st = 0;
-  ::waitpid(pid, &st, 0);
-  ASSERT_TRUE(caught);
-  ASSERT_TRUE(WIFEXITED(st));
-  EXPECT_EQ(WEXITSTATUS(st), 130);
+  EXPECT_EQ(sigint_after_a_checkpoint("old", args), 130);
   EXPECT_EQ(file("old", "runs.csv"), before) << "the previous complete result stays in place";
   auto resumed = args;
   resumed.push_back("--resume");
@@ -391,14 +394,7 @@ TEST_F(Verify, InterruptedBySigintExits130AndResumes) {
 TEST_F(Verify, ResumeWorksWhereTheCampaignReplacesAnotherCommandsResult) {
   const std::vector<std::string> args = {"--runs", "120", "--batch", "2", "--threads", "1", "--ci", "t"};
   ASSERT_EQ(run({"simulate", exp(), "--set", "experiment.duration=1", "--quiet", "--out", "sim"}).rc, 0);
-  const pid_t pid = spawn("sim", args);
-  const bool caught = wait_for_checkpoint(pid, "sim");
-  ::kill(pid, SIGINT);
-  int st = 0;
-  ::waitpid(pid, &st, 0);
-  ASSERT_TRUE(caught);
-  ASSERT_TRUE(WIFEXITED(st));
-  EXPECT_EQ(WEXITSTATUS(st), 130);
+  EXPECT_EQ(sigint_after_a_checkpoint("sim", args), 130);
   EXPECT_TRUE(fs::exists(dir_ / "sim" / "metrics.csv")) << "simulate's result stays until the campaign ends";
   auto resumed = args;
   resumed.push_back("--resume");
