@@ -97,11 +97,19 @@ bool own_leftover(const fs::directory_entry& e, const std::string& prefix) {
   if (f.size() != prefix.size() + 6 || f.compare(0, prefix.size(), prefix) != 0) return false;
   if (!std::all_of(f.end() - 6, f.end(), [](char c) { return std::isalnum(static_cast<unsigned char>(c)); }))
     return false;
-  struct stat st {};
-  return ::lstat(e.path().c_str(), &st) == 0 && S_ISDIR(st.st_mode) && st.st_uid == ::geteuid();
+  return owned_by_user(e.path(), true);
 }
 
 }  // namespace
+
+bool owned_by_user(const fs::path& p, bool folder, unsigned long long* dev, unsigned long long* ino) {
+  struct stat st {};
+  if (::lstat(p.c_str(), &st) != 0 || st.st_uid != ::geteuid()) return false;
+  if (folder ? !S_ISDIR(st.st_mode) : !S_ISREG(st.st_mode)) return false;
+  if (dev) *dev = st.st_dev;
+  if (ino) *ino = st.st_ino;
+  return true;
+}
 
 std::string file_sha256(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);

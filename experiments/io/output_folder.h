@@ -64,6 +64,11 @@ class OutputFolder {
   bool committed_ = false;
 };
 
+// The entry `p` itself (a link is not followed) is a folder (`folder`) or else a regular file,
+// owned by this process's user; `dev` and `ino`, when given, receive its device and inode.
+bool owned_by_user(const std::filesystem::path& p, bool folder, unsigned long long* dev = nullptr,
+                   unsigned long long* ino = nullptr);
+
 // SHA-256 of a file's contents (hex).
 std::string file_sha256(const std::filesystem::path& p);
 

@@ -103,6 +103,12 @@ constexpr std::uint64_t kBlockMagic = 0x3248435441425451ULL;  // "QTBATCH2" litt
 const std::string kCheckpointMagic = "quadtune-verify-checkpoint 2\n";
 constexpr std::size_t kBlockHashBytes = 64;  // SHA-256 of the payload, hex
 
+// The open file `fd` is the one with device `dev` and inode `ino`.
+bool same_file(int fd, unsigned long long dev, unsigned long long ino) {
+  struct stat st {};
+  return fd >= 0 && ::fstat(fd, &st) == 0 && st.st_dev == dev && st.st_ino == ino;
+}
+
 // Why a block's records are not what its campaign wrote ("" when they are): record i of the
 // block [first, last) is run first + i / nc of controller i % nc (fly_runs' order), with every
 // field in its range (the controller and the status index tables of names when runs.csv is
@@ -211,12 +217,10 @@ Checkpoint Checkpoint::create(const fs::path& out, const nlohmann::json& fingerp
   c.dir_ = dir_for(out);
   std::error_code ec;
   // An earlier state is removed only when it is one: a real folder of this user holding nothing
-  // but fingerprint.json and records.bin (and what a kill leaves of them). A folder of the user's that
-  // happens to have the name
-  // (".<name>.resume") is refused, never deleted.
+  // but fingerprint.json and records.bin (and what a kill leaves of them). A folder of the user's
+  // that happens to have the name (".<name>.resume") is refused, never deleted.
   if (fs::exists(fs::symlink_status(c.dir_))) {
-    struct stat st {};
-    bool ours = ::lstat(c.dir_.c_str(), &st) == 0 && S_ISDIR(st.st_mode) && st.st_uid == ::geteuid();
+    bool ours = owned_by_user(c.dir_, true);
     for (auto it = fs::directory_iterator(c.dir_, ec); ours && !ec && it != fs::directory_iterator();
          it.increment(ec)) {
       const std::string f = it->path().filename().string();
@@ -267,18 +271,14 @@ std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::
   // Only a checkpoint of this user's, never through a link: a folder or file planted by another
   // user in a shared folder is refused. A state cut short by a kill (no records.bin or no
   // fingerprint.json yet) is none.
-  struct stat dst {
-  }, rst{};
-  const bool dir_ok = ::lstat(c.dir_.c_str(), &dst) == 0 && S_ISDIR(dst.st_mode) && dst.st_uid == ::geteuid();
+  const bool dir_ok = owned_by_user(c.dir_, true);
   const bool rec_there = fs::exists(fs::symlink_status(rec)), fp_there = fs::exists(fs::symlink_status(fp));
-  const bool rec_ok = ::lstat(rec.c_str(), &rst) == 0 && S_ISREG(rst.st_mode) && rst.st_uid == ::geteuid();
+  const bool rec_ok = owned_by_user(rec, false, &c.dev_, &c.ino_);
   if (!dir_ok || (rec_there && !rec_ok) || (fp_there && !fs::is_regular_file(fs::symlink_status(fp))))
     throw ConfigError("--resume: " + c.dir_.string() +
                       ": not a verify checkpoint of this user (a real folder holding fingerprint.json and "
                       "records.bin, not links); run without --resume to start afresh");
   if (!rec_there || !fp_there) return std::nullopt;
-  c.dev_ = rst.st_dev;
-  c.ino_ = rst.st_ino;
   nlohmann::json saved;
   try {
     saved = nlohmann::json::parse(slurp(fp));
@@ -303,9 +303,7 @@ std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::
   // Drop a block cut short by a kill, so that the next append follows the last complete one.
   if (pos != bytes.size()) {
     const int fd = ::open(rec.c_str(), O_WRONLY | O_NOFOLLOW | O_CLOEXEC);
-    struct stat st {};
-    const bool same = fd >= 0 && ::fstat(fd, &st) == 0 && st.st_dev == c.dev_ && st.st_ino == c.ino_;
-    const bool ok = same && ::ftruncate(fd, static_cast<off_t>(pos)) == 0;
+    const bool ok = same_file(fd, c.dev_, c.ino_) && ::ftruncate(fd, static_cast<off_t>(pos)) == 0;
     if (fd >= 0) ::close(fd);
     if (!ok) throw std::runtime_error(sys_error(rec.string() + ": cannot truncate"));
   }
@@ -324,8 +322,7 @@ void Checkpoint::append(std::span<const RunRecord> records, long first, long las
   const fs::path rec = dir_ / "records.bin";
   const int fd = ::open(rec.c_str(), O_WRONLY | O_APPEND | O_NOFOLLOW | O_CLOEXEC);
   if (fd < 0) throw std::runtime_error(sys_error(rec.string() + ": cannot open the checkpoint"));
-  struct stat st {};
-  if (::fstat(fd, &st) != 0 || st.st_dev != dev_ || st.st_ino != ino_) {
+  if (!same_file(fd, dev_, ino_)) {
     ::close(fd);
     throw std::runtime_error(rec.string() +
                              ": is no longer the checkpoint this campaign wrote (replaced while it "
