@@ -48,6 +48,15 @@ function(quadtune_hot_library target)
   endif()
 endfunction()
 
+# The layers above the libraries (experiments/io, workflows, study, cli: reading, writing,
+# formatting, the command line): -O1 in Release. Their run time is files and formatting, while
+# at -O3 they took a third of the Release build's compile time; at -O1 they compile 30-40 % faster
+# (cli 24 -> 16 s, study 25 -> 16 s, workflows 18 -> 12 s of CPU). The CSV reader that parses
+# million-row logs keeps -O3 (experiments/io/CMakeLists.txt). Same bytes at any level (above).
+function(quadtune_cold_library target)
+  target_compile_options(${target} PRIVATE $<$<CONFIG:Release>:-O1>)
+endfunction()
+
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(tomlplusplus 3 REQUIRED)

@@ -1,6 +1,7 @@
 # quadtune_cli + quadtune: the commands, one thin file each, and the binary. Depends on every layer.
 add_library(quadtune_cli app.cpp common.cpp simulate.cpp keys.cpp key_docs.cpp tune.cpp verify.cpp identify.cpp reproduce.cpp)
 add_library(quadtune::cli ALIAS quadtune_cli)
+quadtune_cold_library(quadtune_cli)
 target_link_libraries(quadtune_cli PUBLIC quadtune::study CLI11::CLI11)
 # One unity batch for every command file: CLI11, parsed and instantiated once (about 9 s a batch).
 set_target_properties(quadtune_cli PROPERTIES UNITY_BUILD_BATCH_SIZE 16)

@@ -27,8 +27,11 @@ target_include_directories(quadtune_io PUBLIC "${PROJECT_SOURCE_DIR}" "${CMAKE_C
 target_link_libraries(quadtune_io
   PUBLIC quadtune::sim nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus
   PRIVATE FastCppCsvParser::FastCppCsvParser OpenSSL::Crypto Boost::headers)
+quadtune_cold_library(quadtune_io)
+# The CSV reader parses logs of millions of rows: the build type's level, not the layer's -O1.
+set_property(SOURCE csv.cpp APPEND PROPERTY COMPILE_OPTIONS $<$<CONFIG:Release>:-O3>)
 # libfccp's csv.h copies the file name for its error messages with a bounded strncpy; csv.cpp is
 # the one file that includes it.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-  set_source_files_properties(csv.cpp PROPERTIES COMPILE_OPTIONS "-Wno-stringop-truncation")
+  set_property(SOURCE csv.cpp APPEND PROPERTY COMPILE_OPTIONS -Wno-stringop-truncation)
 endif()

@@ -60,4 +60,15 @@ std::string run_gnuplot(const std::filesystem::path& dir, const std::string& scr
   return "";
 }
 
+std::vector<std::string> run_gnuplot_batch(const std::filesystem::path& dir,
+                                           const std::vector<std::string>& scripts) {
+  if (scripts.size() == 1) return {run_gnuplot(dir, scripts[0])};
+  std::string all;
+  for (const auto& s : scripts) all += "reset session\n" + s + "\nunset multiplot\nunset output\n";
+  if (scripts.empty() || run_gnuplot(dir, all).empty()) return std::vector<std::string>(scripts.size());
+  std::vector<std::string> errors;
+  for (const auto& s : scripts) errors.push_back(run_gnuplot(dir, s));
+  return errors;
+}
+
 }  // namespace quadtune

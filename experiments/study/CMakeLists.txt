@@ -12,4 +12,5 @@ add_library(quadtune_study
   study_manifest.cpp    # manifest.json's reproduce part
 )
 add_library(quadtune::study ALIAS quadtune_study)
+quadtune_cold_library(quadtune_study)
 target_link_libraries(quadtune_study PUBLIC quadtune::workflows PRIVATE Boost::headers)

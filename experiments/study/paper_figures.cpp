@@ -200,13 +200,10 @@ std::vector<std::string> draw_trajectory_figures(const std::filesystem::path& di
     }
     s.push_back({f.controller, dat});
   }
+  std::vector<std::string> files, scripts;
   auto draw = [&](const std::string& name, const std::string& body, int w = 1000, int hgt = 700) {
-    const std::string file = prefix + "_" + name + ".png";
-    const std::string e = run_gnuplot(dir, png_terminal(file, w, hgt) + kHeader + body);
-    if (e.empty())
-      written.push_back(file);
-    else
-      errors.push_back(file + ": " + e);
+    files.push_back(prefix + "_" + name + ".png");
+    scripts.push_back(png_terminal(files.back(), w, hgt) + kHeader + body);
   };
   draw("path3d", path3d(title, s));
   // Fig. 3 / 11 and 4 / 12: positions and their errors; Fig. 5 / 13 and 6 / 14: the Euler angles
@@ -231,6 +228,12 @@ std::vector<std::string> draw_trajectory_figures(const std::filesystem::path& di
   draw("controls", controls(title, s), 1000, 1100);
   draw("metrics", metrics(title, s, summary), 1000, 1200);
   draw("cumulative_iac", cumulative_iac(title, s), 1000, 1100);
+  const std::vector<std::string> drawn = run_gnuplot_batch(dir, scripts);
+  for (std::size_t i = 0; i < files.size(); ++i)
+    if (drawn[i].empty())
+      written.push_back(files[i]);
+    else
+      errors.push_back(files[i] + ": " + drawn[i]);
   for (const auto& f : s) {
     std::error_code ec;
     fs::remove(dir / f.dat, ec);

@@ -176,9 +176,8 @@ ConditionLevel Study::condition_level(const std::string& factor, double level,
   return L;
 }
 
-void Study::draw_condition_figure(const std::string& factor, const std::string& xlabel,
-                                  const std::vector<const ConditionLevel*>& levels) {
-  if (levels.empty()) return;
+Study::Figure Study::condition_figure(const std::string& factor, const std::string& xlabel,
+                                     const std::vector<const ConditionLevel*>& levels) {
   const std::string dat = ".conditions_" + factor + ".dat", png = "conditions_" + factor + ".png";
   std::string d = "# index level, then per channel (roll pitch yaw): RMSE pct lo hi, IAC pct lo hi\n";
   std::string xt;
@@ -221,13 +220,21 @@ void Study::draw_condition_figure(const std::string& factor, const std::string& 
     s += "     0 with lines lw 1 lc rgb '#7f7f7f' notitle\n";
   }
   s += "unset multiplot\n";
-  const std::string e = run_gnuplot(folder_.path(""), s);
-  std::error_code ec;
-  fs::remove(folder_.path(dat), ec);
-  if (e.empty())
-    folder_.add(png);
-  else
-    figure_errors_.push_back(png + ": " + e);
+  return {dat, png, s};
+}
+
+void Study::draw_figures_here(const std::vector<Figure>& figures) {
+  std::vector<std::string> scripts;
+  for (const auto& f : figures) scripts.push_back(f.script);
+  const std::vector<std::string> errors = run_gnuplot_batch(folder_.path(""), scripts);
+  for (std::size_t i = 0; i < figures.size(); ++i) {
+    std::error_code ec;
+    fs::remove(folder_.path(figures[i].data), ec);
+    if (errors[i].empty())
+      folder_.add(figures[i].png);
+    else
+      figure_errors_.push_back(figures[i].png + ": " + errors[i]);
+  }
 }
 
 void Study::conditions_outputs() {
@@ -262,6 +269,7 @@ void Study::conditions_outputs() {
      << "whose interval lies on the paper's side of 0; `opposite`: on the other side; `size`: cells whose "
         "interval holds the paper's "
      << "Table 1 value. Failures: diverged runs of PID / FEL, pooled over the trajectories.\n\n";
+  std::vector<Figure> figures;
   for (const auto& f : kFactors) {
     std::vector<const ConditionLevel*> ls;
     for (const auto& L : levels_)
@@ -290,8 +298,9 @@ void Study::conditions_outputs() {
       md << ".\n";
     }
     md << "\n";
-    draw_condition_figure(f.name, f.xlabel, ls);
+    if (!ls.empty()) figures.push_back(condition_figure(f.name, f.xlabel, ls));
   }
+  draw_figures_here(figures);
   md << "Every cell of every level: `conditions.csv`; per trajectory with BCa intervals and p-values: "
         "`conditions_by_trajectory.csv`; "
         "each campaign's summary.csv and comparison.csv: `conditions/<factor>/<level>/<trajectory>/`.\n";

@@ -328,8 +328,12 @@ class Study {
   std::string by_trajectory(const std::vector<CampaignResult>& cs, ControllerKind b, ControllerKind c,
                             const PaperTable& p, bool markdown) const;
   void conditions_outputs();
-  void draw_condition_figure(const std::string& factor, const std::string& xlabel,
-                             const std::vector<const ConditionLevel*>& levels);
+  struct Figure {
+    std::string data, png, script;  // the data file (removed once drawn), the PNG, its gnuplot script
+  };
+  Figure condition_figure(const std::string& factor, const std::string& xlabel,
+                          const std::vector<const ConditionLevel*>& levels);
+  void draw_figures_here(const std::vector<Figure>& figures);  // in one gnuplot, in the folder's top
   nlohmann::json manifest() const;
   static Overrides scaled_pid(const Scenario& from, double s);
   Overrides scaled_learning_rate(std::size_t t, double m, bool* clipped) const;

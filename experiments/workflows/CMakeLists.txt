@@ -7,6 +7,7 @@ add_library(quadtune_workflows
   verify_outputs.cpp  # verify: runs/summary/comparison.csv, time series, figures, report.md, the manifest's part
 )
 add_library(quadtune::workflows ALIAS quadtune_workflows)
+quadtune_cold_library(quadtune_workflows)
 target_link_libraries(quadtune_workflows
   PUBLIC quadtune::io quadtune::tuning quadtune::verification
   PRIVATE Boost::headers)
