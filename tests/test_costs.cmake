@@ -8,7 +8,7 @@ set(quadtune_test_costs
   "QuickStudy.WritesEveryFileFiguresWithDataTablesWithTheirRowsTheSameBytesForAnyThreadsAndStopsCleanly" 38
   "Identify.StandardErrorsAreHonestOverTwentySeeds" 30
   "TempDir.TuneKilledAtAnyMomentLeavesACompleteResult" 20
-  "TempDir.AMillionRowWaypointCsvLoadsInReasonableTime" 16
+  "TempDir.AMillionRowWaypointCsvLoadsEveryRowAlsoAsATrajectory" 16
   "TempDir.VerifyKilledAtAnyMomentLeavesACompleteResult" 15
   "TempDir.SimulateKilledAtAnyMomentLeavesACompleteResult" 10
   "TempDir.SigintAndSigtermStopIdentifyWith130And143KeepingThePreviousResult" 5

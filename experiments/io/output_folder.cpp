@@ -102,6 +102,17 @@ bool own_leftover(const fs::directory_entry& e, const std::string& prefix) {
 
 }  // namespace
 
+std::string unsafe_parent(const fs::path& parent) {
+  struct stat st {};
+  if (::stat(parent.c_str(), &st) != 0) return "";  // reported by whatever then fails to create
+  if ((st.st_mode & S_IWOTH) && !(st.st_mode & S_ISVTX))
+    return parent.string() +
+           ": every user may write this folder and it has no sticky bit (chmod o+w without +t), so "
+           "any of them could replace what quadtune writes there; choose an --out in a folder only you "
+           "(or your group) can write, or set its sticky bit (chmod +t)";
+  return "";
+}
+
 bool owned_by_user(const fs::path& p, bool folder, unsigned long long* dev, unsigned long long* ino) {
   struct stat st {};
   if (::lstat(p.c_str(), &st) != 0 || st.st_uid != ::geteuid()) return false;
@@ -151,6 +162,7 @@ OutputFolder::OutputFolder(fs::path dir) : dir_(std::move(dir)) {
   std::error_code ec;
   fs::create_directories(parent, ec);
   if (ec) throw std::runtime_error(parent.string() + ": cannot create: " + ec.message());
+  if (const std::string why = unsafe_parent(parent); !why.empty()) throw OutputFolderError(why);
   if (fs::exists(fs::symlink_status(dir_)) && !fs::is_directory(fs::symlink_status(dir_)))
     throw OutputFolderError(dir_.string() +
                             ": exists and is not a folder (a file or a link); choose another --out");
@@ -164,6 +176,14 @@ OutputFolder::OutputFolder(fs::path dir) : dir_(std::move(dir)) {
   const fs::path lock = parent / sibling_name(name, ".lock");
   lock_fd_ = ::open(lock.c_str(), O_RDWR | O_CREAT | O_NOFOLLOW | O_CLOEXEC, 0644);
   if (lock_fd_ < 0) throw std::runtime_error(sys_error(lock.string() + ": cannot open the lock file"));
+  struct stat lst {};
+  if (::fstat(lock_fd_, &lst) != 0 || !S_ISREG(lst.st_mode) || lst.st_uid != ::geteuid()) {
+    ::close(lock_fd_);
+    lock_fd_ = -1;
+    throw OutputFolderError(lock.string() +
+                            ": is not a lock file of this user (another user's file, or not a regular "
+                            "file); refusing to use it (remove it or choose another --out)");
+  }
   if (::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
     ::close(lock_fd_);
     lock_fd_ = -1;
@@ -185,19 +205,44 @@ OutputFolder::OutputFolder(fs::path dir) : dir_(std::move(dir)) {
   if (!::mkdtemp(templ.data()))
     throw std::runtime_error(sys_error(parent.string() + ": cannot create a staging folder"));
   staging_ = templ;
+  // The folder just made, by descriptor: private (0700) and this user's, so nobody else can
+  // create a name inside it; every file goes through the descriptor (path()), not the name.
+  staging_fd_ = ::open(staging_.c_str(), O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+  struct stat st {};
+  if (staging_fd_ < 0 || ::fstat(staging_fd_, &st) != 0 || st.st_uid != ::geteuid() ||
+      (st.st_mode & 0077) != 0)
+    throw std::runtime_error(sys_error(staging_.string() + ": cannot open the staging folder just made"));
+  staging_dev_ = st.st_dev;
+  staging_ino_ = st.st_ino;
+  anchor_ = "/proc/self/fd/" + std::to_string(staging_fd_);
+  struct stat at {};
+  if (::stat(anchor_.c_str(), &at) != 0 || at.st_dev != st.st_dev || at.st_ino != st.st_ino)
+    anchor_ = staging_;  // no /proc: by name, in the private folder
+}
+
+void OutputFolder::check_staging_is_ours() const {
+  struct stat st {};
+  if (::lstat(staging_.c_str(), &st) != 0 || st.st_dev != staging_dev_ || st.st_ino != staging_ino_)
+    throw std::runtime_error(staging_.string() +
+                             ": is no longer the staging folder this command made (renamed or replaced "
+                             "by someone else while it ran); the result is not moved into place");
 }
 
 OutputFolder::~OutputFolder() {
-  if (!committed_ && !staging_.empty()) {
+  struct stat st {};
+  if (!committed_ && staging_fd_ >= 0 && ::lstat(staging_.c_str(), &st) == 0 && st.st_dev == staging_dev_ &&
+      st.st_ino == staging_ino_) {  // only the folder this object made, not what replaced its name
     std::error_code ec;
     fs::remove_all(staging_, ec);
   }
+  if (staging_fd_ >= 0) ::close(staging_fd_);
   if (lock_fd_ >= 0) ::close(lock_fd_);  // releases the flock
 }
 
 void OutputFolder::write(const std::string& name, const std::string& content) {
-  const fs::path p = path(name);
-  const int fd = ::open(p.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
+  const fs::path p = shown(name);
+  const int fd =
+      ::openat(staging_fd_, name.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
   if (fd < 0) throw std::runtime_error(sys_error(p.string() + ": cannot create"));
   std::size_t done = 0;
   while (done < content.size()) {
@@ -240,8 +285,9 @@ void OutputFolder::commit(nlohmann::json manifest) {
   // mkdtemp made it private (0700); the result is an ordinary folder (0755 less the umask).
   const mode_t mask = ::umask(0);
   ::umask(mask);
-  ::chmod(staging_.c_str(), 0755 & ~mask);
-  fsync_path(staging_, O_RDONLY | O_DIRECTORY);
+  ::fchmod(staging_fd_, 0755 & ~mask);
+  ::fsync(staging_fd_);
+  check_staging_is_ours();
   if (fs::exists(fs::symlink_status(dir_))) {
     // The decision again, on what is there now (under the lock, so no other quadtune command
     // changed it): a folder of the user's that appeared, or files added, while the command ran

@@ -1,7 +1,9 @@
 // A command's output folder, crash-consistent (docs/outputs.md, "Output folders"):
 //   - a lock `.<name>.lock` beside the folder (flock, released by the kernel when the process
 //     dies) refuses a second writer;
-//   - every file is written into a fresh private sibling `.<name>.staging-XXXXXX` (mkdtemp);
+//   - every file is written into a fresh private (0700) sibling `.<name>.staging-XXXXXX` (mkdtemp),
+//     through a descriptor of that folder opened when it was made (path());
+//   - the parent folder may not be one that every user can write without the sticky bit;
 //   - commit() writes manifest.json (with the SHA-256 of every file it vouches for) last, then
 //     swaps the staging folder for the final one in one rename (renameat2 RENAME_EXCHANGE), so
 //     the folder shows the previous complete result or the new one, never a mixture;
@@ -43,8 +45,13 @@ class OutputFolder {
   OutputFolder& operator=(const OutputFolder&) = delete;
 
   const std::filesystem::path& dir() const { return dir_; }
-  // Where a file of the result is written before commit().
-  std::filesystem::path path(const std::string& name) const { return staging_ / name; }
+  // Where a file of the result is written before commit(): a path through the staging folder's
+  // open descriptor (/proc/self/fd/N/name), so every write lands in the folder this object
+  // created, even if its name in the parent were replaced meanwhile; the staging folder's own
+  // path where /proc is not mounted. Messages should name shown(name).
+  std::filesystem::path path(const std::string& name) const { return anchor_ / name; }
+  // The same file as the user would find it: <parent>/.<name>.staging-XXXXXX/name.
+  std::filesystem::path shown(const std::string& name) const { return staging_ / name; }
   // Writes a complete file into the staging folder (created exclusively, never through a link).
   void write(const std::string& name, const std::string& content);
   // Records a file written by other means (path(name)); commit() hashes it.
@@ -58,11 +65,22 @@ class OutputFolder {
   void commit(nlohmann::json manifest);
 
  private:
-  std::filesystem::path dir_, staging_;
+  // Throws std::runtime_error unless the staging folder's name still leads to the folder this
+  // object created (checked before it is swapped into place or removed by name).
+  void check_staging_is_ours() const;
+
+  std::filesystem::path dir_, staging_, anchor_;
   std::vector<std::string> files_;
-  int lock_fd_ = -1;
+  int lock_fd_ = -1, staging_fd_ = -1;
+  unsigned long long staging_dev_ = 0, staging_ino_ = 0;
   bool committed_ = false;
 };
+
+// Why quadtune may not create files in `parent` ("" when it may): a folder that every user may
+// write without the sticky bit (chmod o+w, not +t) lets any of them rename and replace what
+// quadtune creates there between its steps. Thrown as OutputFolderError by OutputFolder and the
+// verify checkpoint.
+std::string unsafe_parent(const std::filesystem::path& parent);
 
 // The entry `p` itself (a link is not followed) is a folder (`folder`) or else a regular file,
 // owned by this process's user; `dev` and `ino`, when given, receive its device and inode.

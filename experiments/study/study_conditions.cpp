@@ -177,7 +177,7 @@ ConditionLevel Study::condition_level(const std::string& factor, double level,
 }
 
 Study::Figure Study::condition_figure(const std::string& factor, const std::string& xlabel,
-                                     const std::vector<const ConditionLevel*>& levels) {
+                                      const std::vector<const ConditionLevel*>& levels) {
   const std::string dat = ".conditions_" + factor + ".dat", png = "conditions_" + factor + ".png";
   std::string d = "# index level, then per channel (roll pitch yaw): RMSE pct lo hi, IAC pct lo hi\n";
   std::string xt;

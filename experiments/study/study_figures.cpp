@@ -107,7 +107,7 @@ void Study::draw_figures() {
       std::error_code ec;
       fs::rename(folder_.path(j.scratch + "/" + n), folder_.path("figures/" + n), ec);
       if (ec)
-        throw std::runtime_error(folder_.path("figures/" + n).string() +
+        throw std::runtime_error(folder_.shown("figures/" + n).string() +
                                  ": cannot move into place: " + ec.message());
       folder_.add("figures/" + n);
     }

@@ -255,7 +255,7 @@ class Study {
   void mkdir(const std::string& dir) {
     std::error_code ec;
     fs::create_directories(folder_.path(dir), ec);
-    if (ec) throw std::runtime_error(folder_.path(dir).string() + ": cannot create: " + ec.message());
+    if (ec) throw std::runtime_error(folder_.shown(dir).string() + ": cannot create: " + ec.message());
   }
   double since_start() const {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();

@@ -215,6 +215,7 @@ Checkpoint Checkpoint::create(const fs::path& out, const nlohmann::json& fingerp
                               const std::string& sha256, const nlohmann::json& resolved) {
   Checkpoint c;
   c.dir_ = dir_for(out);
+  if (const std::string why = unsafe_parent(c.dir_.parent_path()); !why.empty()) throw OutputFolderError(why);
   std::error_code ec;
   // An earlier state is removed only when it is one: a real folder of this user holding nothing
   // but fingerprint.json and records.bin (and what a kill leaves of them). A folder of the user's
@@ -268,6 +269,7 @@ std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::
   c.dir_ = dir_for(out);
   const fs::path fp = c.dir_ / "fingerprint.json", rec = c.dir_ / "records.bin";
   if (!fs::exists(fs::symlink_status(c.dir_))) return std::nullopt;
+  if (const std::string why = unsafe_parent(c.dir_.parent_path()); !why.empty()) throw OutputFolderError(why);
   // Only a checkpoint of this user's, never through a link: a folder or file planted by another
   // user in a shared folder is refused. A state cut short by a kill (no records.bin or no
   // fingerprint.json yet) is none.

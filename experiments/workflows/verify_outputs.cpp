@@ -131,7 +131,7 @@ void write_timeseries(OutputFolder& folder, const VerifySetup& s, std::span<cons
     std::error_code ec;
     fs::create_directories(folder.path(names[static_cast<std::size_t>(i)]), ec);
     if (ec)
-      throw std::runtime_error(folder.path(names[static_cast<std::size_t>(i)]).string() +
+      throw std::runtime_error(folder.shown(names[static_cast<std::size_t>(i)]).string() +
                                ": cannot create: " + ec.message());
   }
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads > 0 ? threads : omp_get_max_threads())

@@ -48,7 +48,8 @@ TEST_F(TempDir, AnExtendsChainAsDeepAsAllowedWorksOneDeeperIsRefusedNamingTheCha
   EXPECT_TRUE(contains(config_error([&] { load_checked_experiment(dir_ / "self.toml"); }), "a cycle"));
 }
 
-TEST_F(TempDir, AMillionRowWaypointCsvLoadsInReasonableTime) {
+// Its speed is a benchmark (bench/bench_io.cpp), not a limit here.
+TEST_F(TempDir, AMillionRowWaypointCsvLoadsEveryRowAlsoAsATrajectory) {
   std::string text = "t,x,y,z,psi\n";
   text.reserve(40'000'000);
   char line[96];
@@ -63,7 +64,8 @@ TEST_F(TempDir, AMillionRowWaypointCsvLoadsInReasonableTime) {
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_EQ(w.size(), 1'000'000u);
   EXPECT_EQ(w.back().t, 999999.5);
-  EXPECT_LT(s, 30.0);
+  std::snprintf(line, sizeof line, "%.6f", std::sin(123456 * 1e-3));
+  EXPECT_EQ(w[123456].pos.x(), std::stod(line));  // a row inside, value for value
   std::printf("10^6-row waypoint CSV (%.1f MB): %.3f s\n", static_cast<double>(text.size()) / 1e6, s);
   // Through an experiment (the legs are checked, the reference is sampled): still reasonable.
   write("big.toml", "extends = \"" + kConical.string() +

@@ -127,5 +127,79 @@ TEST_F(OutputFolders, CleanupRemovesOnlyItsOwnStagingFoldersAndVerifyOnlyItsChec
   }
 }
 
+// Issue 19, item 2, for the result itself: the files go through the staging folder's descriptor,
+// so a staging folder renamed away and replaced by another folder under its name (what another
+// user could do in a shared folder) still receives them, and the stand-in is neither swapped into
+// place nor deleted. Before: every write went by name into the stand-in.
+TEST_F(OutputFolders, WritesFollowTheStagingFolderMadeNotItsNameAndAStandInIsNeitherSwappedNorDeleted) {
+  auto staging_of = [&](const std::string& out) {
+    for (const auto& e : fs::directory_iterator(dir_))
+      if (e.path().filename().string().rfind("." + out + ".staging-", 0) == 0) return e.path();
+    return fs::path();
+  };
+  {
+    OutputFolder f(dir_ / "o");
+    f.write("a.txt", "a\n");
+    const fs::path staging = staging_of("o");
+    ASSERT_FALSE(staging.empty());
+    fs::rename(staging, dir_ / "moved");
+    fs::create_directories(staging);  // the stand-in
+    f.write("b.txt", "b\n");
+    { std::ofstream(f.path("c.txt")) << "c\n"; }  // a file written by path(), as the sinks do
+    f.add("c.txt");
+    EXPECT_EQ(slurp(dir_ / "moved" / "b.txt"), "b\n");
+    EXPECT_EQ(slurp(dir_ / "moved" / "c.txt"), "c\n");
+    EXPECT_TRUE(fs::is_empty(staging));
+    EXPECT_NE(f.shown("c.txt"), f.path("c.txt"));
+    EXPECT_EQ(f.shown("c.txt"), staging / "c.txt");
+    try {
+      f.commit(nlohmann::json{{"tool", {{"name", "quadtune"}}}});
+      ADD_FAILURE() << "commit swapped a stand-in into place";
+    } catch (const std::runtime_error& e) {
+      EXPECT_TRUE(contains(e.what(), "no longer the staging folder")) << e.what();
+    }
+    EXPECT_FALSE(fs::exists(dir_ / "o"));
+  }
+  EXPECT_TRUE(fs::is_directory(staging_of("o"))) << "the stand-in is not removed";
+}
+
+// A folder every user may write without the sticky bit is refused for --out and for the verify
+// checkpoint (anyone there could rename and replace the staging folder or the checkpoint between
+// two steps); with the sticky bit (as /tmp) it is used.
+TEST_F(OutputFolders, AWorldWritableFolderWithoutTheStickyBitIsRefusedWithTheStickyBitUsed) {
+  fs::create_directories(dir_ / "shared");
+  ASSERT_EQ(::chmod((dir_ / "shared").c_str(), 0777), 0);
+  const CliResult r = simulate_into(dir_, "shared/o");
+  EXPECT_EQ(r.rc, 2) << r.err;
+  EXPECT_TRUE(contains(r.err, "sticky bit")) << r.err;
+  EXPECT_TRUE(fs::is_empty(dir_ / "shared"));
+  const CliResult v = run_cli({"verify", kConical.string(), "--runs", "2", "--set", "experiment.duration=1",
+                               "--quiet", "--out", "shared/v"},
+                              dir_);
+  EXPECT_EQ(v.rc, 2) << v.err;
+  EXPECT_TRUE(contains(v.err, "sticky bit")) << v.err;
+  EXPECT_TRUE(fs::is_empty(dir_ / "shared"));
+  ASSERT_EQ(::chmod((dir_ / "shared").c_str(), 01777), 0);
+  EXPECT_EQ(simulate_into(dir_, "shared/o").rc, 0);
+  EXPECT_TRUE(fs::exists(dir_ / "shared" / "o" / "manifest.json"));
+}
+
+// A lock file that is not this user's regular file (a FIFO, a folder, another user's file) is
+// refused with exit 2, not used.
+TEST_F(OutputFolders, ALockThatIsNotThisUsersRegularFileIsRefused) {
+  ASSERT_EQ(::mkfifo((dir_ / ".f.lock").c_str(), 0644), 0);
+  const CliResult r = simulate_into(dir_, "f");
+  EXPECT_EQ(r.rc, 2) << r.err;
+  EXPECT_TRUE(contains(r.err, "not a lock file of this user")) << r.err;
+  EXPECT_FALSE(fs::exists(dir_ / "f"));
+  if (::geteuid() == 0) {  // another user's lock file: only root can make one here
+    write(".g.lock", "");
+    ASSERT_EQ(::chown((dir_ / ".g.lock").c_str(), 65534, 65534), 0);
+    const CliResult g = simulate_into(dir_, "g");
+    EXPECT_EQ(g.rc, 2) << g.err;
+    EXPECT_TRUE(contains(g.err, "not a lock file of this user")) << g.err;
+  }
+}
+
 }  // namespace
 }  // namespace quadtune::hardening
