@@ -101,7 +101,7 @@ endif()
 
 # experiments/cli/: the binary end to end (simulate, validate, --version; identify).
 quadtune_test(test_cli
-  SOURCES cli/test_simulate.cpp cli/test_identify.cpp
+  SOURCES cli/test_simulate.cpp cli/test_identify.cpp cli/test_progress.cpp
   LIBS quadtune::cli BIN)
 
 # Hostile input and faults (issue 10), one file per kind (tests/hardening/README in tests/README.md).

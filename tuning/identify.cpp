@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <stdexcept>
@@ -230,17 +231,21 @@ long build_problem(ceres::Problem& problem, SegmentEvaluator& ev, const LogData&
   return m_obs;
 }
 
-// IdentifyOptions::stop as a Ceres iteration callback: abort after the current iteration.
+// IdentifyOptions::stop and on_iteration as a Ceres iteration callback: report the iteration,
+// abort after it when the stop flag is up.
 class StopCallback final : public ceres::IterationCallback {
  public:
-  explicit StopCallback(const std::atomic<bool>* stop) : stop_(stop) {}
-  ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
+  explicit StopCallback(const IdentifyOptions& o) : stop_(o.stop), on_iteration_(o.on_iteration) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
+    if (on_iteration_) on_iteration_(++iterations_, s.cost);
     return stopped() ? ceres::SOLVER_ABORT : ceres::SOLVER_CONTINUE;
   }
   bool stopped() const { return stop_ != nullptr && stop_->load(); }
 
  private:
   const std::atomic<bool>* stop_;
+  const std::function<void(long, double)>& on_iteration_;
+  long iterations_ = 0;
 };
 
 ceres::Solver::Options solver_options(const IdentifyOptions& options, bool measured, StopCallback* stop) {
@@ -559,7 +564,7 @@ IdentifyResult identify(const FlightLog& log, const ModelParameters& start, cons
   const long m_obs = build_problem(problem, ev, d, spans, measured, linked, fit_index, theta, x0);
 
   IdentifyResult res;
-  StopCallback stop(options.stop);
+  StopCallback stop(options);
   solve_stages(problem, ev, solver_options(options, measured, &stop), stop, options, measured, linked, res);
   if (res.interrupted) return res;
   res.num_segments = n_seg;

@@ -62,6 +62,7 @@
 
 #include <array>
 #include <atomic>
+#include <functional>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -118,6 +119,9 @@ struct IdentifyOptions {
   // When set and true, Ceres stops after its current iteration (a ceres::IterationCallback) and
   // identify returns at once with `interrupted` (SIGINT and SIGTERM of `quadtune identify`).
   const std::atomic<bool>* stop = nullptr;
+  // When set, called after every Ceres iteration (of every stage of the solve, counted from 1 over
+  // the whole solve) with the cost then, on the solving thread: for a progress display.
+  std::function<void(long iteration, double cost)> on_iteration;
 
   // Checks every field; the message names the option, the value and what is allowed.
   bool IsValid(std::string* error) const;

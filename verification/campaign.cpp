@@ -137,7 +137,7 @@ Scenario run_scenario(const CampaignSettings& c, const Scenario& base, const Run
 }
 
 std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Scenario>& bases, long first,
-                                long last, int threads) {
+                                long last, int threads, std::atomic<long>* flights_done) {
   const long nc = static_cast<long>(c.controllers.size());
   if (static_cast<long>(bases.size()) != nc)
     throw std::invalid_argument("fly_runs: one base scenario per controller expected");
@@ -166,6 +166,7 @@ std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Sce
     r.status = res.status;
     r.t_end = res.t_end;
     r.metrics = res.metrics;
+    if (flights_done) flights_done->fetch_add(1, std::memory_order_relaxed);
   }
   return out;
 }

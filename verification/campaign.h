@@ -9,6 +9,7 @@
 // plant.true_mass_factor=... --set weight_change.time=...` replays run i alone.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <functional>
 #include <span>
@@ -96,8 +97,9 @@ struct RunRecord {
 
 // Flies runs [first, last) of every controller (each held-out flight after its prior flights), in parallel
 // over (run, controller) with OpenMP; records indexed by (run - first) * n_controllers + controller, whatever
-// the thread count.
+// the thread count. `flights_done`, when given, is incremented as each flight lands (for a progress
+// display; it never changes a record).
 std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Scenario>& bases, long first,
-                                long last, int threads);
+                                long last, int threads, std::atomic<long>* flights_done = nullptr);
 
 }  // namespace quadtune

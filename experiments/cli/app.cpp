@@ -9,6 +9,7 @@
 
 #include "experiments/cli/commands.h"
 #include "experiments/cli/common.h"
+#include "experiments/io/toml_section.h"
 #include "experiments/version.h"
 
 namespace quadtune::cli {
@@ -36,13 +37,16 @@ int run_quadtune(int argc, char** argv) {
     const std::string first = argv[1];
     bool known = false;
     std::string names;
+    std::vector<std::string> list;
     for (const auto& [name, run] : commands) {
       known = known || name == first;
       names += (names.empty() ? "" : ", ") + name;
+      list.push_back(name);
     }
     if (!known) {
-      std::fprintf(stderr, "quadtune: found %s, expected a command: %s (quadtune --help)\n",
-                   shown_argument(first).c_str(), names.c_str());
+      std::fprintf(stderr, "quadtune: found %s, expected a command: %s%s (quadtune --help)\n",
+                   shown_argument(first).c_str(), names.c_str(),
+                   toml_section::did_you_mean(first, list).c_str());
       return kExitBadInput;
     }
   }

@@ -1,13 +1,17 @@
 #include "experiments/cli/common.h"
 
 #include <charconv>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <stdexcept>
 #include <string_view>
+#include <utility>
 
 #include <unistd.h>
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 
 #include "experiments/io/config.h"
 #include "experiments/io/output_folder.h"
@@ -77,38 +81,121 @@ int interrupted(const std::string& command, const std::filesystem::path& out) {
   return stop_exit_code();
 }
 
-Progress::Progress(bool enabled, std::string what)
-    : enabled_(enabled && ::isatty(STDERR_FILENO)),
+void add_progress_options(CLI::App* command, ProgressOptions& o) {
+  static constexpr std::pair<const char*, ProgressMode> kModes[] = {{"auto", ProgressMode::kAuto},
+                                                                    {"plain", ProgressMode::kPlain},
+                                                                    {"jsonl", ProgressMode::kJsonl},
+                                                                    {"none", ProgressMode::kNone}};
+  command
+      ->add_option_function<std::string>(
+          "--progress",
+          [&o](const std::string& v) {
+            for (const auto& [name, mode] : kModes)
+              if (v == name) o.mode = mode;
+          },
+          "auto (a live line on a terminal, else plain), plain (a line every --progress-interval), "
+          "jsonl (a JSON object per line), none")
+      ->check(CLI::Validator(
+          [](const std::string& v) {
+            for (const auto& [name, mode] : kModes)
+              if (v == name) return std::string();
+            return "found " + shown_argument(v) + ", expected one of auto, plain, jsonl, none";
+          },
+          "MODE", "ProgressMode"))
+      ->default_str("auto");
+  command
+      ->add_option("--progress-interval", o.interval_s,
+                   "Seconds between the lines of --progress plain and jsonl (default 10)")
+      ->check(CLI::Validator(
+          [](const std::string& s) {
+            char* end = nullptr;
+            const double v = std::strtod(s.c_str(), &end);
+            return (end != s.c_str() && *end == '\0' && std::isfinite(v) && v >= 0.01 && v <= 86400.0)
+                       ? std::string()
+                       : "found " + shown_argument(s) + ", expected a number of seconds in [0.01, 86400]";
+          },
+          "SECONDS", "ProgressInterval"));
+}
+
+Progress::Progress(const ProgressOptions& o, bool enabled, std::string what)
+    : mode_(!enabled                        ? ProgressMode::kNone
+            : o.mode != ProgressMode::kAuto ? o.mode
+            : ::isatty(STDERR_FILENO)       ? ProgressMode::kAuto
+                                            : ProgressMode::kPlain),
+      interval_s_(o.interval_s),
       what_(std::move(what)),
-      start_(std::chrono::steady_clock::now()) {}
+      start_(std::chrono::steady_clock::now()),
+      last_(start_) {}
 
 Progress::~Progress() { finish(); }
 
 void Progress::update(long done, long total, const std::string& detail) {
-  if (!enabled_) return;
+  if (mode_ == ProgressMode::kNone) return;
+  const std::lock_guard<std::mutex> lock(m_);
+  done_ = done;
+  total_ = total;
+  detail_ = detail;
   const auto now = std::chrono::steady_clock::now();
-  if (drawn_ && now - last_ < std::chrono::milliseconds(100) && done != total) return;
+  const auto wait = mode_ == ProgressMode::kAuto ? std::chrono::duration<double>(0.1)
+                                                 : std::chrono::duration<double>(interval_s_);
+  // The live line: at most 10 times a second, and at the end; the others: once per interval.
+  if (mode_ == ProgressMode::kAuto ? (drawn_ && now - last_ < wait && done != total) : now - last_ < wait)
+    return;
   last_ = now;
-  const double el = std::chrono::duration<double>(now - start_).count();
+  emit(done, total, detail, false);
+}
+
+void Progress::emit(long done, long total, const std::string& detail, bool last) {
+  const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
   const double rate = el > 0 ? static_cast<double>(done) / el : 0.0;
+  const bool eta = total > 0 && rate > 0;
+  if (mode_ == ProgressMode::kJsonl) {
+    nlohmann::json j = {
+        {"what", what_},
+        {"done", done},
+        {"total", total > 0 ? nlohmann::json(total) : nlohmann::json()},
+        {"elapsed_s", el},
+        {"rate_per_s", rate},
+        {"eta_s", eta ? nlohmann::json(static_cast<double>(total - done) / rate) : nlohmann::json()},
+        {"detail", detail}};
+    if (last) j["finished"] = true;
+    std::fprintf(stderr, "%s\n", j.dump().c_str());
+    std::fflush(stderr);
+    drawn_ = true;
+    return;
+  }
   std::string line = what_ + ": " + std::to_string(done);
   if (total > 0) line += "/" + std::to_string(total);
   char buf[64];
   std::snprintf(buf, sizeof buf, ", %.1f/s", rate);
   line += buf;
-  if (total > 0 && rate > 0) {
+  if (eta && !last) {
     std::snprintf(buf, sizeof buf, ", ETA %.0f s", static_cast<double>(total - done) / rate);
     line += buf;
   }
+  if (last) {
+    std::snprintf(buf, sizeof buf, ", done in %.1f s", el);
+    line += buf;
+  }
   if (!detail.empty()) line += ", " + detail;
-  std::fprintf(stderr, "\r\033[K%s", line.c_str());
+  if (mode_ == ProgressMode::kAuto)
+    std::fprintf(stderr, "\r\033[K%s", line.c_str());
+  else
+    std::fprintf(stderr, "quadtune %s\n", line.c_str());
   std::fflush(stderr);
   drawn_ = true;
 }
 
 void Progress::finish() {
-  if (enabled_ && drawn_) std::fprintf(stderr, "\r\033[K");
+  if (mode_ == ProgressMode::kNone) return;
+  const std::lock_guard<std::mutex> lock(m_);
+  if (mode_ == ProgressMode::kAuto) {
+    if (drawn_) std::fprintf(stderr, "\r\033[K");
+  } else if (drawn_ || (mode_ == ProgressMode::kJsonl && done_ > 0)) {
+    emit(done_, total_, detail_, true);  // plain: only after a line (a short run stays silent)
+  }
   drawn_ = false;
+  mode_ = ProgressMode::kNone;  // once
 }
 
 void error(const std::string& command, const std::string& message) {

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
+#include <mutex>
 #include <string>
 
 namespace CLI {
@@ -56,21 +57,43 @@ int interrupted(const std::string& command, const std::filesystem::path& out);
 // Thrown by a sink or loop that saw the stop flag.
 struct Interrupted {};
 
-// A one-line progress display on stderr: only when stderr is a terminal and not --quiet;
-// redrawn at most 10 times a second.
+// How long work shows its progress on stderr (--progress, --progress-interval of tune, verify,
+// identify and reproduce; docs in the README):
+//   auto   a live line redrawn in place when stderr is a terminal, else as plain;
+//   plain  one line "quadtune <what>: done/total, rate/s, ETA s[, detail]" every interval;
+//   jsonl  one JSON object per line every interval: {"what", "done", "total", "elapsed_s",
+//          "rate_per_s", "eta_s", "detail"} (total, eta_s null when unknown), for scripts;
+//   none   nothing (as --quiet).
+// plain writes a last line when the work ends after at least one line; jsonl always.
+enum class ProgressMode { kAuto, kPlain, kJsonl, kNone };
+struct ProgressOptions {
+  ProgressMode mode = ProgressMode::kAuto;
+  double interval_s = 10.0;  // plain and jsonl: seconds between lines
+};
+// Declares --progress and --progress-interval on a command, read into `o`.
+void add_progress_options(CLI::App* command, ProgressOptions& o);
+
+// The progress of one piece of work (ProgressOptions), silent when `enabled` is false (--quiet, or
+// an MPI rank other than 0). Thread-safe: a ticker thread may call update() while another works.
 class Progress {
  public:
-  Progress(bool enabled, std::string what);
+  Progress(const ProgressOptions& o, bool enabled, std::string what);
   ~Progress();
   // done of total units (total 0: unknown); `detail` is appended.
   void update(long done, long total, const std::string& detail = "");
   void finish();
 
  private:
-  bool enabled_;
+  void emit(long done, long total, const std::string& detail, bool last);
+
+  ProgressMode mode_;  // kAuto resolved: terminal (kAuto), kPlain, kJsonl or kNone
+  double interval_s_;
   std::string what_;
   std::chrono::steady_clock::time_point start_, last_;
   bool drawn_ = false;
+  long done_ = 0, total_ = 0;
+  std::string detail_;
+  std::mutex m_;
 };
 
 // "quadtune <command>: <message>" on stderr.

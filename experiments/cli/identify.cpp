@@ -28,6 +28,7 @@ struct IdentifyArgs {
   std::vector<std::string> fit, set, params;
   int segment_steps = 50, threads = 1;
   bool quiet = false;
+  ProgressOptions progress;
 };
 
 constexpr const char* kStateNames[12] = {"x",   "y",     "z",   "vx", "vy", "vz",
@@ -229,7 +230,15 @@ int run_identify(const IdentifyArgs& a, const std::string& command) {
   try {
     OutputFolder folder(out);
     in.opt.stop = &stop_flag();
+    Progress progress(a.progress, !a.quiet,
+                      "identify " + fs::path(a.log).filename().string() + ", iterations");
+    in.opt.on_iteration = [&](long iteration, double cost) {
+      char detail[48];
+      std::snprintf(detail, sizeof detail, "cost %.6g", cost);
+      progress.update(iteration, 0, detail);
+    };
     const IdentifyResult r = identify(in.log, in.start, in.opt);
+    progress.finish();
     if (r.interrupted) return interrupted("identify", out);
     folder.write("identified.toml", identified_toml(r, command));
     const std::string plot_error = draw_residuals(folder, a, in, r);
@@ -283,6 +292,7 @@ Runner add_identify(CLI::App& app, const std::string& command_line) {
   c->add_option("--out", a->out, "Output directory (default results/identify/<log stem>)")
       ->check(NonEmptyPath());
   c->add_flag("--quiet", a->quiet, "Print nothing on success");
+  add_progress_options(c, a->progress);
   return [a, command_line] { return run_identify(*a, command_line); };
 }
 

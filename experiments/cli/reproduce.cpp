@@ -18,6 +18,7 @@ struct ReproduceArgs {
   std::string config = "experiments/paper.toml";
   std::string out;
   bool quick = false, quiet = false;
+  ProgressOptions progress;
   int threads = 0;
 };
 
@@ -33,7 +34,8 @@ int run_reproduce_command(const ReproduceArgs& a, const std::string& command_lin
   o.threads = a.threads;
   o.command_line = command_line;
   o.stop = &stop_flag();
-  Progress progress(!a.quiet, std::string("reproduce") + (a.quick ? " --quick" : "") + " (per mille)");
+  Progress progress(a.progress, !a.quiet,
+                    std::string("reproduce") + (a.quick ? " --quick" : "") + " (per mille)");
   // Per mille of the estimated work (flights weighted by their cost), so that the ETA covers the
   // whole study, not the current step.
   o.progress = [&](long done, long total, const std::string& what) {
@@ -80,6 +82,7 @@ Runner add_reproduce(CLI::App& app, const std::string& command_line) {
   r->add_option("--threads", a->threads, "Threads (default: all cores); results do not depend on it")
       ->check(DecimalInteger(0, 1024));
   r->add_flag("--quiet", a->quiet, "No progress line and no summary");
+  add_progress_options(r, a->progress);
   return [a, command_line] { return run_reproduce_command(*a, command_line); };
 }
 

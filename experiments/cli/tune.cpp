@@ -32,6 +32,7 @@ struct TuneArgs {
   int threads = 0;
   std::string out;
   bool quiet = false;
+  ProgressOptions progress;
 };
 
 double parse_double(const std::string& text, const std::string& flag) {
@@ -104,7 +105,7 @@ int run_tune(const TuneArgs& a, const std::string& command_line) {
   try {
     OutputFolder folder(out);
     std::string history = history_header(setup.problem.params);
-    Progress progress(!a.quiet, "tune " + ctrl);
+    Progress progress(a.progress, !a.quiet, "tune " + ctrl);
     setup.problem.search.stop = &stop_flag();
     const long budget = setup.settings.budget;
     const TuneResult r = run_tuning(setup.problem, [&](const EvaluationRecord& rec) {
@@ -192,6 +193,7 @@ Runner add_tune(CLI::App& app, const std::string& command_line) {
   t->add_option("--out", a->out, "Output directory (default results/tune/<name>-<controller>-seed<N>)")
       ->check(NonEmptyPath());
   t->add_flag("--quiet", a->quiet, "No progress line and no summary");
+  add_progress_options(t, a->progress);
   return [a, command_line] { return run_tune(*a, command_line); };
 }
 

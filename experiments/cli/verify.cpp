@@ -1,13 +1,18 @@
 // `quadtune verify`: Monte Carlo campaign with confidence intervals and paired comparisons
 // (experiments/workflows/verify_run.h); files of docs/outputs.md ("verify"). Under mpirun the ranks
 // share every batch and rank 0 writes (experiments/cli/mpi_comm.h).
+#include <algorithm>
+#include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <future>
 #include <memory>
+#include <mutex>
 #include <optional>
+#include <thread>
 
 #include <CLI/CLI.hpp>
 
@@ -39,6 +44,7 @@ struct VerifyArgs {
   int threads = 0;
   std::string out;
   bool resume = false, quiet = false;
+  ProgressOptions progress;
 };
 
 VerifyRequest request_of(const VerifyArgs& a) {
@@ -209,12 +215,17 @@ int finish(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& folder,
       const int w = write_results(s, o, folder, a.threads, ranks, command_line);
       ckpt.remove();
       if (!a.quiet) {
-        std::printf("%s: %ld runs x %zu controllers in %.2f s (%.1f flights/s); %s\n",
-                    s.experiments.front().name.c_str(), o.runs, s.settings.controllers.size(), o.wall_seconds,
-                    static_cast<double>((o.runs - o.resumed_runs) *
-                                        static_cast<long>(s.settings.controllers.size())) /
-                        std::max(o.wall_seconds, 1e-9),
-                    o.stop_reason.c_str());
+        // A resumed campaign counts all its runs, and times only those flown by this process.
+        const long now = o.runs - o.resumed_runs;
+        const double rate = static_cast<double>(now * static_cast<long>(s.settings.controllers.size())) /
+                            std::max(o.wall_seconds, 1e-9);
+        const std::string resumed = o.resumed_runs > 0
+                                        ? " (" + std::to_string(o.resumed_runs) + " from the checkpoint, " +
+                                              std::to_string(now) + " flown now)"
+                                        : "";
+        std::printf("%s: %ld runs x %zu controllers%s in %.2f s (%.1f flights/s); %s\n",
+                    s.experiments.front().name.c_str(), o.runs, s.settings.controllers.size(),
+                    resumed.c_str(), o.wall_seconds, rate, o.stop_reason.c_str());
         if (w != kExitOk) std::printf("note: some figures were not drawn (see report.md)\n");
         std::printf("wrote %s\n", s.out.string().c_str());
       }
@@ -261,17 +272,46 @@ int run_verify(const VerifyArgs& a, const std::string& command_line) {
   if (code == kAlreadyComplete) return kExitOk;
   if (code != kExitOk) return code;
 
-  Progress progress(root && !a.quiet, "verify " + s.experiments.front().name + ", runs");
+  Progress progress(a.progress, root && !a.quiet, "verify " + s.experiments.front().name + ", runs");
+  // Per run, not per batch: a ticker counts the flights as they land (rank 0's own between two
+  // batches; every rank's at each batch's end).
+  const long nc = static_cast<long>(s.settings.controllers.size());
+  std::atomic<long> flights{0}, at_batch{static_cast<long>(initial.size()) / nc}, flights_at_batch{0},
+      total{s.max_runs()};
   CampaignHooks hooks;
   hooks.threads = a.threads;
   hooks.stop = &stop_flag();
-  hooks.progress = [&](long done, long total) { progress.update(done, total); };
+  hooks.flights = &flights;
+  hooks.progress = [&](long done, long t) {
+    flights_at_batch = flights.load();
+    at_batch = done;
+    total = t;
+    progress.update(done, t);
+  };
+  bool flying = root && !a.quiet;
+  std::mutex m;
+  std::condition_variable landed;  // the campaign ended: the ticker stops at once
+  std::thread ticker([&] {
+    long shown = 0;
+    std::unique_lock<std::mutex> lock(m);
+    while (flying) {
+      if (landed.wait_for(lock, std::chrono::milliseconds(100), [&] { return !flying; })) break;
+      shown = std::max(shown, std::min(total.load(), at_batch + (flights - flights_at_batch) / nc));
+      progress.update(shown, total);
+    }
+  });
   CampaignOutcome o;
   try {
     o = run_campaign(s, std::move(initial), ckpt ? &*ckpt : nullptr, *comm, hooks);
   } catch (...) {
     code = exit_code_of_current_exception("verify", root);  // rank 0 reports
   }
+  {
+    const std::lock_guard<std::mutex> lock(m);
+    flying = false;
+  }
+  landed.notify_all();
+  ticker.join();
   progress.finish();
 
   if (root && code == kExitOk) code = finish(s, o, *folder, *ckpt, a, comm->size(), command_line);
@@ -336,6 +376,7 @@ Runner add_verify(CLI::App& app, const std::string& command_line) {
   v->add_option("--out", a->out, "Output directory (default results/verify/<name>-seed<N>)")
       ->check(NonEmptyPath());
   v->add_flag("--quiet", a->quiet, "No progress line and no summary");
+  add_progress_options(v, a->progress);
   return [a, command_line] { return run_verify(*a, command_line); };
 }
 

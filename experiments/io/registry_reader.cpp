@@ -166,8 +166,8 @@ bool is_key_table(const std::string& path) {
   return false;
 }
 
-// What may stand in table `path`: the next component of every key under it.
-std::string allowed_under(const std::string& path) {
+// What may stand in table `path`: the next component of every key under it, sorted.
+std::vector<std::string> names_under(const std::string& path) {
   std::set<std::string> next;
   const std::string pre = path.empty() ? "" : path + ".";
   for (const auto& k : experiment_keys()) {
@@ -175,8 +175,12 @@ std::string allowed_under(const std::string& path) {
     next.insert(k.name.substr(pre.size(), k.name.find('.', pre.size()) - pre.size()));
   }
   if (path.empty()) next.insert(kNonScenarioTables.begin(), kNonScenarioTables.end());
+  return {next.begin(), next.end()};
+}
+
+std::string allowed_under(const std::string& path) {
   std::string list;
-  for (const auto& n : next) list += (list.empty() ? "" : ", ") + n;
+  for (const auto& n : names_under(path)) list += (list.empty() ? "" : ", ") + n;
   return list;
 }
 
@@ -198,7 +202,7 @@ void check_known_keys(const toml::table& t, const std::string& path, const std::
       continue;
     }
     throw ConfigError(where(&node, file) + ": " + full + ": found an unknown key, expected one of " +
-                      allowed_under(path));
+                      allowed_under(path) + toml_section::did_you_mean(key.str(), names_under(path)));
   }
 }
 

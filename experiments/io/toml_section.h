@@ -38,6 +38,43 @@ inline std::string shown(std::string_view s) {
   return out + (s.size() > 60 ? "...\"" : "\"");
 }
 
+// The name of `names` closest to `word` by edit distance (insertions, deletions, substitutions
+// and swaps of neighbours), when it is close enough to be a typo (at most 1 edit for words of up
+// to 4 characters, 2 up to 8, else 3): "" otherwise. For messages: "did you mean ...?".
+inline std::string closest_name(std::string_view word, const std::vector<std::string>& names) {
+  const std::size_t limit = word.size() <= 4 ? 1 : word.size() <= 8 ? 2 : 3;
+  std::string best;
+  std::size_t best_d = limit + 1;
+  for (const auto& n : names) {
+    if (n == word) continue;
+    // Optimal string alignment distance, rows of the dynamic programme.
+    std::vector<std::size_t> prev2(n.size() + 1), prev(n.size() + 1), cur(n.size() + 1);
+    for (std::size_t j = 0; j <= n.size(); ++j) prev[j] = j;
+    for (std::size_t i = 1; i <= word.size(); ++i) {
+      cur[0] = i;
+      for (std::size_t j = 1; j <= n.size(); ++j) {
+        const std::size_t sub = prev[j - 1] + (word[i - 1] == n[j - 1] ? 0 : 1);
+        cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, sub});
+        if (i > 1 && j > 1 && word[i - 1] == n[j - 2] && word[i - 2] == n[j - 1])
+          cur[j] = std::min(cur[j], prev2[j - 2] + 1);
+      }
+      prev2.swap(prev);
+      prev.swap(cur);
+    }
+    if (prev[n.size()] < best_d) {
+      best_d = prev[n.size()];
+      best = n;
+    }
+  }
+  return best;
+}
+
+// "; did you mean "name"?" when closest_name finds one, else "".
+inline std::string did_you_mean(std::string_view word, const std::vector<std::string>& names) {
+  const std::string c = closest_name(word, names);
+  return c.empty() ? "" : "; did you mean " + shown(c) + "?";
+}
+
 // "file:line" of a node; an override of --set is named by itself ("--set key=value").
 inline std::string where(const toml::node* n, const std::string& file) {
   if (n && n->source().path) {
@@ -212,7 +249,8 @@ class Section {
       if (!used_.count(key)) {
         std::string list;
         for (const auto& u : used_) list += (list.empty() ? "" : ", ") + u;
-        fail(&v, key, "an unknown key", "one of " + list);
+        fail(&v, key, "an unknown key",
+             "one of " + list + did_you_mean(key, std::vector<std::string>(used_.begin(), used_.end())));
       }
     }
   }

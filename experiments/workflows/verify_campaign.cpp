@@ -477,7 +477,7 @@ class BatchLoop {
   std::vector<RunRecord> fly(std::int64_t first, std::int64_t last) {
     const long len = last - first, k = comm_.size(), r = comm_.rank();
     const long my_first = first + r * len / k, my_last = first + (r + 1) * len / k;
-    std::vector<RunRecord> mine = fly_runs(c_, s_.bases, my_first, my_last, hooks_.threads);
+    std::vector<RunRecord> mine = fly_runs(c_, s_.bases, my_first, my_last, hooks_.threads, hooks_.flights);
     std::vector<RunRecord> batch;
     if (k > 1) {
       const std::string all = comm_.gather(serialize_records(mine));

@@ -132,7 +132,8 @@ nlohmann::json resolved_configs(const VerifySetup& s);
 
 // Which parts of two fingerprints differ ("campaign.runs: 12 then, 8 now; ..."), for messages.
 // With both resolved configurations (resolved_configs) a changed experiment is named by its keys
-// ("weight_change.factor: 1.1 then, 1.2 now (fel, fuzzy_pid, pid)", controllers in name order) instead of by its hash.
+// ("weight_change.factor: 1.1 then, 1.2 now (fel, fuzzy_pid, pid)", controllers in name order) instead of by
+// its hash.
 std::string fingerprint_difference(const nlohmann::json& then, const nlohmann::json& now,
                                    const nlohmann::json& resolved_then = nullptr,
                                    const nlohmann::json& resolved_now = nullptr);
@@ -154,6 +155,7 @@ struct CampaignHooks {
   int threads = 0;                                      // per rank; 0: all cores
   const std::atomic<bool>* stop = nullptr;              // polled between batches (rank 0)
   std::function<void(long done, long total)> progress;  // after each batch (rank 0)
+  std::atomic<long>* flights = nullptr;                 // flights landed on this rank, as they land
 };
 
 struct CampaignOutcome {

@@ -38,7 +38,17 @@ TEST_F(CliArguments, AWordThatIsNotACommandIsNamed) {
           "found \"bogus\", expected a command: simulate, validate, keys, tune, verify, identify, reproduce"),
       std::string::npos)
       << r.err;
+  EXPECT_EQ(r.err.find("did you mean"), std::string::npos) << "nothing is close to bogus: " << r.err;
   EXPECT_TRUE(wrote_nothing(dir_));
+  // A typo of a command: the closest one is suggested (issue 15, item 8).
+  for (const auto& [typo, meant] : {std::pair<std::string, std::string>{"simulat", "simulate"},
+                                    {"tuen", "tune"},
+                                    {"verfiy", "verify"},
+                                    {"reproduec", "reproduce"}}) {
+    const auto t = run_in(dir_, QUADTUNE_BIN, {typo});
+    EXPECT_EQ(t.rc, 2);
+    EXPECT_NE(t.err.find("did you mean \"" + meant + "\"?"), std::string::npos) << t.err;
+  }
 }
 
 TEST_F(CliArguments, SaveTimeseriesIsDecimalOnly) {

@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "experiments/io/config.h"
+#include "experiments/io/toml_section.h"
 #include "experiments/workflows/settings.h"
 #include "tests/support.h"
 
@@ -139,6 +140,21 @@ struct BadFile {
   int line;                               // 0: not checked
 };
 
+// The typo suggestion of messages: optimal string alignment distance, hand-counted.
+TEST(ClosestName, SuggestsTheNearestNameWithinAFewEditsAndNothingFarther) {
+  const std::vector<std::string> names = {"simulate", "validate", "keys", "tune", "verify"};
+  EXPECT_EQ(toml_section::closest_name("simulat", names), "simulate");  // 1 deletion
+  EXPECT_EQ(toml_section::closest_name("tuen", names), "tune");         // 1 swap of neighbours
+  EXPECT_EQ(toml_section::closest_name("verfiy", names), "verify");     // 1 swap
+  EXPECT_EQ(toml_section::closest_name("kyes", names), "keys");         // 1 swap (4 letters: 1 allowed)
+  EXPECT_EQ(toml_section::closest_name("kxyz", names), "");             // 3 edits from keys
+  EXPECT_EQ(toml_section::closest_name("vlaidte", names), "validate");  // 2 edits (7 letters: 2 allowed)
+  EXPECT_EQ(toml_section::closest_name("bogus", names), "");
+  EXPECT_EQ(toml_section::closest_name("tune", names), "") << "the word itself is not a suggestion";
+  EXPECT_EQ(toml_section::did_you_mean("simulat", names), "; did you mean \"simulate\"?");
+  EXPECT_EQ(toml_section::did_you_mean("bogus", names), "");
+}
+
 class BadExperiment : public TempDir, public ::testing::WithParamInterface<BadFile> {};
 
 TEST_P(BadExperiment, ConfigErrorNamesFileKeyAndValue) {
@@ -158,7 +174,14 @@ const BadFile kBadFiles[] = {
      {"experiment.bogus", "unknown key"},
      3},
     {"unknown_root_key", "speed = 3\n", {"speed", "unknown key"}, 1},
-    {"unknown_nested_key", "[plant]\nmass = 0.429\nmasss = 1\n", {"plant.masss", "unknown key"}, 3},
+    {"unknown_nested_key",
+     "[plant]\nmass = 0.429\nmasss = 1\n",
+     {"plant.masss", "unknown key", "did you mean \"mass\"?"},
+     3},
+    {"mistyped_key_suggested",
+     "[experiment]\nduraton = 5.0\n",
+     {"experiment.duraton", "did you mean \"duration\"?"},
+     2},
     {"unknown_table", "[plantt]\nmass = 0.429\n", {"plantt", "unknown key"}, 0},
     {"unknown_deep_key",
      "[attitude.pid.phi]\nkp = 0.1\nkpp = 0.2\n",

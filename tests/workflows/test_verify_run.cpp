@@ -358,14 +358,20 @@ TEST_F(Verify, KilledCampaignResumesByteIdentical) {
   ASSERT_TRUE(caught) << "the campaign ended before its first checkpoint could be seen";
   ASSERT_TRUE(WIFSIGNALED(st)) << "the campaign finished before the kill: make it longer";
   EXPECT_FALSE(fs::exists(dir_ / "cut")) << "nothing is committed before the campaign ends";
-  const Result r = verify("cut", [&] {
-    auto a = args;
+  const Result r = run([&] {  // not --quiet: the closing line
+    std::vector<std::string> a = {"verify", exp(), "--out", "cut"};
+    a.insert(a.end(), args.begin(), args.end());
     a.push_back("--resume");
     return a;
   }());
   ASSERT_EQ(r.rc, 0) << r.err;
   expect_same_files("whole", "cut");
   const auto m = nlohmann::json::parse(file("cut", "manifest.json"));
+  // The closing line counts the whole campaign and says how many runs came from the checkpoint.
+  const long resumed = m["verify"]["runs_resumed"].get<long>();
+  const std::string closing = "120 runs x 3 controllers (" + std::to_string(resumed) +
+                              " from the checkpoint, " + std::to_string(120 - resumed) + " flown now) in ";
+  EXPECT_NE(r.out.find(closing), std::string::npos) << r.out;
   EXPECT_GT(m["verify"]["runs_resumed"].get<long>(), 0);
   EXPECT_LT(m["verify"]["runs_resumed"].get<long>(), 120);
   EXPECT_FALSE(fs::exists(dir_ / ".cut.resume"));
