@@ -58,24 +58,26 @@ TEST_F(TempDir, AMillionRowWaypointCsvLoadsEveryRowAlsoAsATrajectory) {
                   1e-4 * static_cast<double>(i % 1000));
     text += line;
   }
-  const fs::path p = write("big.csv", text);
-  const auto t0 = std::chrono::steady_clock::now();
-  const auto w = read_waypoints_csv(p);
-  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  EXPECT_EQ(w.size(), 1'000'000u);
-  EXPECT_EQ(w.back().t, 999999.5);
-  std::snprintf(line, sizeof line, "%.6f", std::sin(123456 * 1e-3));
-  EXPECT_EQ(w[123456].pos.x(), std::stod(line));  // a row inside, value for value
-  std::printf("10^6-row waypoint CSV (%.1f MB): %.3f s\n", static_cast<double>(text.size()) / 1e6, s);
-  // Through an experiment (the legs are checked, the reference is sampled): still reasonable.
+  write("big.csv", text);
+  // Read once, through an experiment (the reader, the legs' checks, the reference sampled); the
+  // scenario keeps the points it read. (Under the sanitizers a read of this file takes 7-9 s.)
   write("big.toml", "extends = \"" + kConical.string() +
                         "\"\n[experiment]\nduration = 100.0\n[trajectory]\ntype = "
                         "\"waypoints\"\n[trajectory.waypoints]\nfile = \"big.csv\"\n");
-  const auto t1 = std::chrono::steady_clock::now();
+  const auto t0 = std::chrono::steady_clock::now();
   const Experiment ex = load_checked_experiment(dir_ / "big.toml");
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_EQ(ex.resolved["trajectory"]["waypoints"]["count"], 1000000);
-  std::printf("  as an experiment's trajectory: %.3f s\n",
-              std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count());
+  const std::vector<Waypoint>& w = ex.scenario.trajectory_spec.waypoints.points;
+  ASSERT_EQ(w.size(), 1'000'000u);
+  EXPECT_EQ(w.front().t, 0.5);
+  EXPECT_EQ(w.back().t, 999999.5);
+  std::snprintf(line, sizeof line, "%.6f", std::sin(123456 * 1e-3));
+  EXPECT_EQ(w[123456].pos.x(), std::stod(line));  // a row inside, value for value
+  std::snprintf(line, sizeof line, "%.4f", 1e-4 * 456);
+  EXPECT_EQ(w[123456].psi, std::stod(line));
+  std::printf("10^6-row waypoint CSV (%.1f MB) as an experiment's trajectory: %.3f s\n",
+              static_cast<double>(text.size()) / 1e6, s);
 }
 
 TEST(Limits, AHundredMillionStepFlightIsAcceptedOneStepMoreIsNot) {

@@ -63,12 +63,19 @@ TEST_F(OutputFolders, AFolderThatAppearsDuringTheRunIsKeptAndTheResultGoesBeside
     const int fd = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     ::dup2(fd, 2);
     const std::string bin = QUADTUNE_BIN, exp = kConical.string(), o = (dir_ / "late").string();
-    ::execl(bin.c_str(), bin.c_str(), "simulate", exp.c_str(), "--set", "experiment.duration=20000", "--set",
+    ::execl(bin.c_str(), bin.c_str(), "simulate", exp.c_str(), "--set", "experiment.duration=5000", "--set",
             "trajectory.type=hover", "--timeseries", "none", "--quiet", "--out", o.c_str(),
             static_cast<char*>(nullptr));
     ::_exit(127);
   }
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  // The folder appears as soon as the run has made its staging folder (the flight, 500,000 steps,
+  // takes about 0.35 s in Release and 3 s under the sanitizers, long after).
+  auto staging_made = [&] {
+    for (const auto& e : fs::directory_iterator(dir_))
+      if (e.path().filename().string().rfind(".late.staging-", 0) == 0) return true;
+    return false;
+  };
+  for (int i = 0; i < 2000 && !staging_made(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(5));
   fs::create_directories(dir_ / "late");
   write("late/mine.txt", "the user's\n");
   int st = 0;
