@@ -13,6 +13,7 @@
 #include "experiments/io/output.h"
 #include "experiments/io/output_folder.h"
 #include "experiments/io/provenance.h"
+#include "experiments/study/reproduce.h"
 #include "experiments/workflows/settings.h"
 
 namespace quadtune::cli {
@@ -286,8 +287,10 @@ Runner add_validate(CLI::App& app) {
     std::vector<std::string> experiments, set, params;
   };
   auto a = std::make_shared<Args>();
-  auto* v = app.add_subcommand("validate", "Check experiment files without running them");
-  v->add_option("experiments", a->experiments, "Experiment files (TOML)")->required();
+  auto* v = app.add_subcommand(
+      "validate",
+      "Check experiment files (and study configurations such as paper.toml) without running them");
+  v->add_option("experiments", a->experiments, "Experiment files or study configurations (TOML)")->required();
   v->add_option("--params", a->params, "Override file, as for simulate (repeatable)")
       ->allow_extra_args(false);
   v->add_option("--set", a->set, "Override a key, as for simulate (repeatable)")->allow_extra_args(false);
@@ -296,6 +299,19 @@ Runner add_validate(CLI::App& app) {
     std::vector<fs::path> params(a->params.begin(), a->params.end());
     for (const auto& f : a->experiments) {
       try {
+        if (is_study_config(f)) {  // paper.toml: its full and --quick values, and its experiments
+          if (!a->set.empty() || !a->params.empty())
+            throw ConfigError(f +
+                              ": a study configuration (it has a [study] table); --set and --params "
+                              "apply to experiment files only");
+          const StudyConfig full = load_study_config(f, false);
+          load_study_config(f, true);
+          for (const auto& e : full.study.experiments) load_checked_experiment(e);
+          load_checked_experiment(full.study.position_experiment);
+          std::printf("%s: ok (study configuration of %zu experiments, full and --quick)\n", f.c_str(),
+                      full.study.experiments.size());
+          continue;
+        }
         const Experiment ex = load_checked_experiment(f, a->set, params);
         std::printf("%s: ok (%s, %ld steps of %g s, controller %s, config_sha256 %s)\n", f.c_str(),
                     ex.name.c_str(), ex.scenario.steps(), ex.scenario.control_period_s,

@@ -134,6 +134,11 @@ struct StudyConfig {
 // Unknown keys and bad values throw ConfigError "file:line: key: found X, expected Y".
 StudyConfig load_study_config(const std::filesystem::path& file, bool quick);
 
+// True when `file` is a TOML file with a [study] table: a study configuration (paper.toml), not an
+// experiment. False for anything else, including a file that cannot be read or parsed (the
+// experiment loader then says why).
+bool is_study_config(const std::filesystem::path& file);
+
 // One stratum (a trajectory) of paired runs: values[pair * n_cells + cell].
 struct PairedStratum {
   std::vector<double> baseline, candidate;

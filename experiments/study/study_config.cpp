@@ -180,6 +180,15 @@ PaperTable read_paper_table(Section r) {
 
 }  // namespace
 
+bool is_study_config(const fs::path& file) {
+  try {
+    const toml::table t = parse_toml_text(read_text_file(file, "study configuration"), file.string());
+    return t.contains("study") && t["study"].is_table();
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
 StudyConfig load_study_config(const fs::path& file, bool quick) {
   const std::string text = read_text_file(file, "study configuration");
   toml::table root_table;

@@ -271,6 +271,27 @@ TEST_F(Cli, ValidateGoodAndBadFiles) {
   EXPECT_EQ(run({"validate", kConical, "--set", "plant.mass=-1"}).rc, 2);
 }
 
+// The shipped folder validates as a whole (issue 15, item 8): paper.toml is recognised as a study
+// configuration by its [study] table, and checked with its --quick values and its experiments.
+TEST_F(Cli, ValidateTheShippedExperimentsFolderIncludingTheStudyConfiguration) {
+  const std::string ex = std::string(QUADTUNE_SOURCE_DIR) + "/experiments/";
+  const Result all =
+      run({"validate", ex + "conical.toml", ex + "paper.toml", ex + "spiral.toml", ex + "square.toml"});
+  EXPECT_EQ(all.rc, 0) << all.err;
+  EXPECT_NE(all.out.find("paper.toml: ok (study configuration of 3 experiments, full and --quick)"),
+            std::string::npos)
+      << all.out;
+  // A bad key of a study configuration is reported as one.
+  write("s.toml", slurp(ex + "paper.toml") + "\n[quick.verify2]\n");
+  const Result bad = run({"validate", (dir_ / "s.toml").string()});
+  EXPECT_EQ(bad.rc, 2);
+  EXPECT_NE(bad.err.find("verify2: found an unknown key"), std::string::npos) << bad.err;
+  // Experiment overrides do not apply to it.
+  const Result set = run({"validate", ex + "paper.toml", "--set", "plant.mass=1"});
+  EXPECT_EQ(set.rc, 2);
+  EXPECT_NE(set.err.find("apply to experiment files only"), std::string::npos) << set.err;
+}
+
 TEST_F(Cli, VersionUnknownOptionsAndMissingSubcommand) {
   const Result v = run({"--version"});
   EXPECT_EQ(v.rc, 0);
