@@ -137,6 +137,7 @@ int run_tune(const TuneArgs& a, const std::string& command_line) {
       if (!plot_error.empty()) std::printf("note: convergence.png not drawn: %s\n", plot_error.c_str());
       std::printf("wrote %s (%.1f s)\n", out.string().c_str(), r.wall_seconds);
     }
+    if (const std::string w = validation_warning(r); !w.empty()) error("tune", "warning: " + w);
     if (interrupted) {
       error("tune", "interrupted: " + out.string() + " holds the best so far (marked interrupted)");
       return stop_exit_code();

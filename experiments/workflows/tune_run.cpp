@@ -146,6 +146,16 @@ std::string convergence_plot_script(const std::vector<TuneParameter>& params) {
   return s;
 }
 
+std::string validation_warning(const TuneResult& r) {
+  if (!(r.validation_best.cost > r.validation_start.cost)) return "";
+  return "the best point's validation cost (" + number_text(r.validation_best.cost, 6) +
+         ") is worse than the start's (" + number_text(r.validation_start.cost, 6) +
+         ") on the held-out scenarios, while its training cost went from " +
+         number_text(r.train_start.cost, 6) + " to " + number_text(r.train_best.cost, 6) +
+         ": the search fitted the training scenarios, not the task (more training seeds or mass "
+         "factors, or a robust aggregate, may help); check before using best.toml";
+}
+
 std::string tune_report(const TuneSetup& s, const TuneResult& r, const std::string& command, bool interrupted,
                         const std::string& plot_error) {
   std::ostringstream o;
@@ -172,6 +182,7 @@ std::string tune_report(const TuneSetup& s, const TuneResult& r, const std::stri
   };
   line("training", r.train_start, r.train_best);
   line("validation", r.validation_start, r.validation_best);
+  if (const std::string w = validation_warning(r); !w.empty()) o << "\n**Warning:** " << w << "\n";
   o << "\n## Parameters\n\n| key | lo | hi | scale | start | best |\n|---|---|---|---|---|---|\n";
   for (std::size_t i = 0; i < s.problem.params.size(); ++i) {
     const auto& p = s.problem.params[i];
@@ -254,6 +265,7 @@ nlohmann::json tune_manifest(const TuneSetup& s, const TuneResult& r, bool inter
       {"train_best", set_json(r.train_best)},
       {"validation_start", set_json(r.validation_start)},
       {"validation_best", set_json(r.validation_best)},
+      {"validation_worse", !validation_warning(r).empty()},
       {"threads", s.problem.threads},
   };
   m["wall_seconds"] = r.wall_seconds;

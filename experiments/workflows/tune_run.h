@@ -36,6 +36,10 @@ void append_history_row(std::string& out, const EvaluationRecord& r);
 // by comments with the command and the costs. Deterministic: no dates, no wall times.
 std::string best_toml(const TuneSetup& s, const TuneResult& r, const std::string& command);
 
+// "" unless the best point's validation cost is worse than the start's (issue 15, item 6): then
+// a sentence saying so, with both costs, for the terminal, report.md and the manifest.
+std::string validation_warning(const TuneResult& r);
+
 std::string tune_report(const TuneSetup& s, const TuneResult& r, const std::string& command, bool interrupted,
                         const std::string& plot_error);
 

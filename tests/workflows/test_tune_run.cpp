@@ -64,6 +64,33 @@ TEST(TuneRunHistory, TheConvergenceScriptPlotsTheCostAndBestCostColumns) {
   EXPECT_NE(script.find("convergence.png"), std::string::npos) << script;
 }
 
+// The warning of a best point that is worse on the held-out scenarios than the start (issue 15,
+// item 6): only then, naming both validation costs and both training costs; equal is no warning.
+TEST(TuneRunValidation, AWorseValidationCostThanTheStartsIsAWarningAndOnlyThen) {
+  TuneResult r;
+  r.train_start.cost = 2.0;
+  r.train_best.cost = 0.5;
+  r.validation_start.cost = 1.0;
+  r.validation_best.cost = 1.25;
+  const std::string w = validation_warning(r);
+  EXPECT_NE(w.find("validation cost (1.25) is worse than the start's (1)"), std::string::npos) << w;
+  EXPECT_NE(w.find("from 2 to 0.5"), std::string::npos) << w;
+  r.validation_best.cost = 1.0;
+  EXPECT_EQ(validation_warning(r), "");
+  r.validation_best.cost = 0.75;
+  EXPECT_EQ(validation_warning(r), "");
+  TuneSetup s;
+  s.experiments = {load_experiment(kConical)};
+  r.validation_best.cost = 1.25;
+  EXPECT_NE(
+      tune_report(s, r, "quadtune tune x", false, "").find("**Warning:** the best point's validation cost"),
+      std::string::npos);
+  EXPECT_TRUE(tune_manifest(s, r, false)["tune"]["validation_worse"].get<bool>());
+  r.validation_best.cost = 0.75;
+  EXPECT_EQ(tune_report(s, r, "quadtune tune x", false, "").find("**Warning:**"), std::string::npos);
+  EXPECT_FALSE(tune_manifest(s, r, false)["tune"]["validation_worse"].get<bool>());
+}
+
 class TuneRunBest : public test_support::TempDirTest {};
 
 TEST_F(TuneRunBest, BestTomlHoldsTheCostsOnceEachKeyAndReadsBackAsAnOverrideFile) {
