@@ -5,13 +5,17 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <string>
+#include <vector>
 
 #include <csignal>
 
 #include <fcntl.h>
-#include <sys/prctl.h>
+#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
+
+extern char** environ;
 
 namespace quadtune {
 
@@ -27,26 +31,32 @@ std::string run_gnuplot(const std::filesystem::path& dir, const std::string& scr
     s << script;
     if (!s) return "cannot write " + sfile.string();
   }
-  const pid_t parent = ::getpid();
-  const pid_t pid = ::fork();
-  if (pid < 0) return std::string("fork failed: ") + std::strerror(errno);
-  if (pid == 0) {
-    // gnuplot dies with us: a killed command must not leave it writing into its staging folder
-    // (which the next run of the command removes).
-    if (::prctl(PR_SET_PDEATHSIG, SIGKILL) != 0 || ::getppid() != parent) ::_exit(125);
-    if (::chdir(dir.c_str()) != 0) ::_exit(126);
-    const int err = ::open(".plot.err", O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    const int null = ::open("/dev/null", O_RDWR);
-    if (null >= 0) {
-      ::dup2(null, STDIN_FILENO);
-      ::dup2(null, STDOUT_FILENO);
-    }
-    if (err >= 0) ::dup2(err, STDERR_FILENO);
-    ::execlp("gnuplot", "gnuplot", ".plot.gp", static_cast<char*>(nullptr));
-    ::_exit(127);
-  }
+  // posix_spawn, not fork: the child runs no code of this process before exec. A forked child of
+  // a multithreaded process runs the pthread_atfork handlers (LLVM's OpenMP runtime allocates in
+  // its own), and under AddressSanitizer that allocation could wait forever on a lock another
+  // thread held at the fork -- a child stuck with this process's output lock open, found by the
+  // kill tests. gnuplot dies with us (a killed command must not leave it writing into its staging
+  // folder, which the next run removes): util-linux's setpriv sets its parent-death signal (it
+  // is sent when the thread that spawned it ends; that thread waits for it here).
+  posix_spawn_file_actions_t fa;
+  ::posix_spawn_file_actions_init(&fa);
+  ::posix_spawn_file_actions_addchdir_np(&fa, dir.c_str());
+  ::posix_spawn_file_actions_addopen(&fa, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
+  ::posix_spawn_file_actions_addopen(&fa, STDOUT_FILENO, "/dev/null", O_WRONLY, 0);
+  ::posix_spawn_file_actions_addopen(&fa, STDERR_FILENO, ".plot.err", O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  const bool setpriv = ::access("/usr/bin/setpriv", X_OK) == 0;
+  std::vector<std::string> args =
+      setpriv ? std::vector<std::string>{"/usr/bin/setpriv", "--pdeathsig", "KILL", "gnuplot", ".plot.gp"}
+              : std::vector<std::string>{"gnuplot", ".plot.gp"};
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  pid_t pid = -1;
+  const int rc = ::posix_spawnp(&pid, argv[0], &fa, nullptr, argv.data(), environ);
+  ::posix_spawn_file_actions_destroy(&fa);
   int status = 0;
-  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {}
+  if (rc == 0)
+    while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {}
   std::string msg;
   std::ifstream e(efile);
   std::string line;
@@ -54,8 +64,9 @@ std::string run_gnuplot(const std::filesystem::path& dir, const std::string& scr
   std::error_code ec;
   std::filesystem::remove(sfile, ec);
   std::filesystem::remove(efile, ec);
-  if (WIFEXITED(status) && WEXITSTATUS(status) == 127)
+  if (rc == ENOENT || (rc == 0 && WIFEXITED(status) && WEXITSTATUS(status) == 127))
     return "gnuplot not found (install gnuplot-nox: scripts/install-deps.sh)";
+  if (rc != 0) return std::string("cannot start gnuplot: ") + std::strerror(rc);
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) return "gnuplot failed: " + msg;
   return "";
 }
