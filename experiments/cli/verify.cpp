@@ -236,6 +236,60 @@ int finish(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& folder,
   return code;
 }
 
+// verify's progress per run, not per batch: counts the flights as they land (rank 0's own between
+// two batches; every rank's at each batch's end) and redraws every 0.1 s on a thread of its own,
+// stopped at once when it goes out of scope.
+class RunTicker {
+ public:
+  RunTicker(Progress& progress, CampaignHooks& hooks, long n_controllers, long initial_records, long total,
+            bool enabled)
+      : progress_(progress),
+        hooks_(hooks),
+        nc_(n_controllers),
+        at_batch_(initial_records / n_controllers),
+        total_(total) {
+    hooks.flights = &flights_;
+    hooks.progress = [this](long done, long t) {
+      flights_at_batch_ = flights_.load();
+      at_batch_ = done;
+      total_ = t;
+      progress_.update(done, t);
+    };
+    if (enabled) thread_ = std::thread([this] { tick(); });
+  }
+  ~RunTicker() {
+    {
+      const std::lock_guard<std::mutex> lock(m_);
+      flying_ = false;
+    }
+    landed_.notify_all();
+    if (thread_.joinable()) thread_.join();
+    hooks_.flights = nullptr;  // the hooks outlive this object
+    hooks_.progress = nullptr;
+  }
+  RunTicker(const RunTicker&) = delete;
+  RunTicker& operator=(const RunTicker&) = delete;
+
+ private:
+  void tick() {
+    long shown = 0;
+    std::unique_lock<std::mutex> lock(m_);
+    while (!landed_.wait_for(lock, std::chrono::milliseconds(100), [this] { return !flying_; })) {
+      shown = std::max(shown, std::min(total_.load(), at_batch_ + (flights_ - flights_at_batch_) / nc_));
+      progress_.update(shown, total_);
+    }
+  }
+
+  Progress& progress_;
+  CampaignHooks& hooks_;
+  const long nc_;
+  std::atomic<long> flights_{0}, at_batch_, flights_at_batch_{0}, total_;
+  bool flying_ = true;
+  std::mutex m_;
+  std::condition_variable landed_;  // the campaign ended
+  std::thread thread_;
+};
+
 int run_verify(const VerifyArgs& a, const std::string& command_line) {
   std::unique_ptr<CampaignComm> comm;
   try {
@@ -273,45 +327,19 @@ int run_verify(const VerifyArgs& a, const std::string& command_line) {
   if (code != kExitOk) return code;
 
   Progress progress(a.progress, root && !a.quiet, "verify " + s.experiments.front().name + ", runs");
-  // Per run, not per batch: a ticker counts the flights as they land (rank 0's own between two
-  // batches; every rank's at each batch's end).
-  const long nc = static_cast<long>(s.settings.controllers.size());
-  std::atomic<long> flights{0}, at_batch{static_cast<long>(initial.size()) / nc}, flights_at_batch{0},
-      total{s.max_runs()};
   CampaignHooks hooks;
   hooks.threads = a.threads;
   hooks.stop = &stop_flag();
-  hooks.flights = &flights;
-  hooks.progress = [&](long done, long t) {
-    flights_at_batch = flights.load();
-    at_batch = done;
-    total = t;
-    progress.update(done, t);
-  };
-  bool flying = root && !a.quiet;
-  std::mutex m;
-  std::condition_variable landed;  // the campaign ended: the ticker stops at once
-  std::thread ticker([&] {
-    long shown = 0;
-    std::unique_lock<std::mutex> lock(m);
-    while (flying) {
-      if (landed.wait_for(lock, std::chrono::milliseconds(100), [&] { return !flying; })) break;
-      shown = std::max(shown, std::min(total.load(), at_batch + (flights - flights_at_batch) / nc));
-      progress.update(shown, total);
-    }
-  });
   CampaignOutcome o;
-  try {
-    o = run_campaign(s, std::move(initial), ckpt ? &*ckpt : nullptr, *comm, hooks);
-  } catch (...) {
-    code = exit_code_of_current_exception("verify", root);  // rank 0 reports
-  }
   {
-    const std::lock_guard<std::mutex> lock(m);
-    flying = false;
+    RunTicker ticker(progress, hooks, static_cast<long>(s.settings.controllers.size()),
+                     static_cast<long>(initial.size()), s.max_runs(), root && !a.quiet);
+    try {
+      o = run_campaign(s, std::move(initial), ckpt ? &*ckpt : nullptr, *comm, hooks);
+    } catch (...) {
+      code = exit_code_of_current_exception("verify", root);  // rank 0 reports
+    }
   }
-  landed.notify_all();
-  ticker.join();
   progress.finish();
 
   if (root && code == kExitOk) code = finish(s, o, *folder, *ckpt, a, comm->size(), command_line);
