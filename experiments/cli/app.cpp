@@ -36,17 +36,14 @@ int run_quadtune(int argc, char** argv) {
   if (argc > 1 && argv[1][0] != '-') {
     const std::string first = argv[1];
     bool known = false;
-    std::string names;
-    std::vector<std::string> list;
+    std::vector<std::string> names;
     for (const auto& [name, run] : commands) {
       known = known || name == first;
-      names += (names.empty() ? "" : ", ") + name;
-      list.push_back(name);
+      names.push_back(name);
     }
     if (!known) {
-      std::fprintf(stderr, "quadtune: found %s, expected a command: %s%s (quadtune --help)\n",
-                   shown_argument(first).c_str(), names.c_str(),
-                   toml_section::did_you_mean(first, list).c_str());
+      std::fprintf(stderr, "quadtune: found %s, expected a command: %s (quadtune --help)\n",
+                   shown_argument(first).c_str(), toml_section::names_with_suggestion(first, names).c_str());
       return kExitBadInput;
     }
   }

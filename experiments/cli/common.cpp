@@ -219,14 +219,7 @@ int exit_code_of_current_exception(const std::string& command, bool report) {
   } catch (const std::exception& e) {
     what = e.what();
   } catch (...) {}
-  // Files of a result are written through the staging folder's descriptor (OutputFolder::path);
-  // an I/O error names them by it.
-  const std::string anchor = "/proc/self/fd/";
-  for (std::size_t at = what.find(anchor); at != std::string::npos; at = what.find(anchor, at)) {
-    std::size_t end = at + anchor.size();
-    while (end < what.size() && what[end] >= '0' && what[end] <= '9') ++end;
-    what.replace(at, end - at, "<the staging folder of --out>");
-  }
+  what = readable_paths(std::move(what));  // files of a result are written through a descriptor
   if (report) error(command, what);
   return code;
 }

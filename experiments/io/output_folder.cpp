@@ -102,6 +102,19 @@ bool own_leftover(const fs::directory_entry& e, const std::string& prefix) {
 
 }  // namespace
 
+// The start of a path through an open descriptor (Linux's /proc magic links).
+constexpr std::string_view kDescriptorPaths = "/proc/self/fd/";
+
+std::string readable_paths(std::string message) {
+  for (std::size_t at = message.find(kDescriptorPaths); at != std::string::npos;
+       at = message.find(kDescriptorPaths, at)) {
+    std::size_t end = at + kDescriptorPaths.size();
+    while (end < message.size() && message[end] >= '0' && message[end] <= '9') ++end;
+    message.replace(at, end - at, "<the staging folder of --out>");
+  }
+  return message;
+}
+
 std::string unsafe_parent(const fs::path& parent) {
   struct stat st {};
   if (::stat(parent.c_str(), &st) != 0) return "";  // reported by whatever then fails to create
@@ -214,24 +227,26 @@ OutputFolder::OutputFolder(fs::path dir) : dir_(std::move(dir)) {
     throw std::runtime_error(sys_error(staging_.string() + ": cannot open the staging folder just made"));
   staging_dev_ = st.st_dev;
   staging_ino_ = st.st_ino;
-  anchor_ = "/proc/self/fd/" + std::to_string(staging_fd_);
+  anchor_ = std::string(kDescriptorPaths) + std::to_string(staging_fd_);
   struct stat at {};
   if (::stat(anchor_.c_str(), &at) != 0 || at.st_dev != st.st_dev || at.st_ino != st.st_ino)
     anchor_ = staging_;  // no /proc: by name, in the private folder
 }
 
-void OutputFolder::check_staging_is_ours() const {
+bool OutputFolder::staging_is_ours() const {
   struct stat st {};
-  if (::lstat(staging_.c_str(), &st) != 0 || st.st_dev != staging_dev_ || st.st_ino != staging_ino_)
+  return ::lstat(staging_.c_str(), &st) == 0 && st.st_dev == staging_dev_ && st.st_ino == staging_ino_;
+}
+
+void OutputFolder::check_staging_is_ours() const {
+  if (!staging_is_ours())
     throw std::runtime_error(staging_.string() +
                              ": is no longer the staging folder this command made (renamed or replaced "
                              "by someone else while it ran); the result is not moved into place");
 }
 
 OutputFolder::~OutputFolder() {
-  struct stat st {};
-  if (!committed_ && staging_fd_ >= 0 && ::lstat(staging_.c_str(), &st) == 0 && st.st_dev == staging_dev_ &&
-      st.st_ino == staging_ino_) {  // only the folder this object made, not what replaced its name
+  if (!committed_ && staging_fd_ >= 0 && staging_is_ours()) {  // not what replaced its name
     std::error_code ec;
     fs::remove_all(staging_, ec);
   }

@@ -65,8 +65,10 @@ class OutputFolder {
   void commit(nlohmann::json manifest);
 
  private:
-  // Throws std::runtime_error unless the staging folder's name still leads to the folder this
-  // object created (checked before it is swapped into place or removed by name).
+  // The staging folder's name still leads to the folder this object created (checked before it
+  // is swapped into place or removed by name); check_staging_is_ours throws std::runtime_error
+  // when it does not.
+  bool staging_is_ours() const;
   void check_staging_is_ours() const;
 
   std::filesystem::path dir_, staging_, anchor_;
@@ -75,6 +77,11 @@ class OutputFolder {
   unsigned long long staging_dev_ = 0, staging_ino_ = 0;
   bool committed_ = false;
 };
+
+// `message` with every path through a staging folder's descriptor (OutputFolder::path,
+// "/proc/self/fd/N/...") shown as "<the staging folder of --out>/...": for the messages of I/O
+// errors, which name files by the path they were written through.
+std::string readable_paths(std::string message);
 
 // Why quadtune may not create files in `parent` ("" when it may): a folder that every user may
 // write without the sticky bit (chmod o+w, not +t) lets any of them rename and replace what

@@ -178,12 +178,6 @@ std::vector<std::string> names_under(const std::string& path) {
   return {next.begin(), next.end()};
 }
 
-std::string allowed_under(const std::string& path) {
-  std::string list;
-  for (const auto& n : names_under(path)) list += (list.empty() ? "" : ", ") + n;
-  return list;
-}
-
 }  // namespace
 
 // Every key written must be declared: reports the first that is not, with its file and line.
@@ -202,7 +196,7 @@ void check_known_keys(const toml::table& t, const std::string& path, const std::
       continue;
     }
     throw ConfigError(where(&node, file) + ": " + full + ": found an unknown key, expected one of " +
-                      allowed_under(path) + toml_section::did_you_mean(key.str(), names_under(path)));
+                      toml_section::names_with_suggestion(key.str(), names_under(path)));
   }
 }
 

@@ -75,6 +75,13 @@ inline std::string did_you_mean(std::string_view word, const std::vector<std::st
   return c.empty() ? "" : "; did you mean " + shown(c) + "?";
 }
 
+// What a message expects in place of `word`: "a, b, c", then did_you_mean's suggestion.
+inline std::string names_with_suggestion(std::string_view word, const std::vector<std::string>& names) {
+  std::string list;
+  for (const auto& n : names) list += (list.empty() ? "" : ", ") + n;
+  return list + did_you_mean(word, names);
+}
+
 // "file:line" of a node; an override of --set is named by itself ("--set key=value").
 inline std::string where(const toml::node* n, const std::string& file) {
   if (n && n->source().path) {
@@ -247,10 +254,8 @@ class Section {
     for (const auto& [k, v] : *t_) {
       const std::string key(k.str());
       if (!used_.count(key)) {
-        std::string list;
-        for (const auto& u : used_) list += (list.empty() ? "" : ", ") + u;
         fail(&v, key, "an unknown key",
-             "one of " + list + did_you_mean(key, std::vector<std::string>(used_.begin(), used_.end())));
+             "one of " + names_with_suggestion(key, std::vector<std::string>(used_.begin(), used_.end())));
       }
     }
   }

@@ -170,6 +170,16 @@ TEST_F(OutputFolders, WritesFollowTheStagingFolderMadeNotItsNameAndAStandInIsNei
   EXPECT_TRUE(fs::is_directory(staging_of("o"))) << "the stand-in is not removed";
 }
 
+// An I/O error names a file by the descriptor path it was written through; the message shows the
+// staging folder instead (what the commands print: exit_code_of_current_exception).
+TEST(OutputFolderMessages, DescriptorPathsAreShownAsTheStagingFolder) {
+  EXPECT_EQ(readable_paths("/proc/self/fd/12/verify/runs.csv: write failed: No space left on device"),
+            "<the staging folder of --out>/verify/runs.csv: write failed: No space left on device");
+  EXPECT_EQ(readable_paths("a /proc/self/fd/3/x and /proc/self/fd/45/y"),
+            "a <the staging folder of --out>/x and <the staging folder of --out>/y");
+  EXPECT_EQ(readable_paths("plain/path.csv: cannot create"), "plain/path.csv: cannot create");
+}
+
 // A folder every user may write without the sticky bit is refused for --out and for the verify
 // checkpoint (anyone there could rename and replace the staging folder or the checkpoint between
 // two steps); with the sticky bit (as /tmp) it is used.

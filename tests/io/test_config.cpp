@@ -153,6 +153,9 @@ TEST(ClosestName, SuggestsTheNearestNameWithinAFewEditsAndNothingFarther) {
   EXPECT_EQ(toml_section::closest_name("tune", names), "") << "the word itself is not a suggestion";
   EXPECT_EQ(toml_section::did_you_mean("simulat", names), "; did you mean \"simulate\"?");
   EXPECT_EQ(toml_section::did_you_mean("bogus", names), "");
+  EXPECT_EQ(toml_section::names_with_suggestion("tuen", {"tune", "keys"}),
+            "tune, keys; did you mean \"tune\"?");
+  EXPECT_EQ(toml_section::names_with_suggestion("bogus", {"tune", "keys"}), "tune, keys");
 }
 
 class BadExperiment : public TempDir, public ::testing::WithParamInterface<BadFile> {};

@@ -111,24 +111,25 @@ class Verify : public TempDirTest {
     }
     return pid;
   }
-  // Starts a campaign into `out` and kills it with SIGKILL once its checkpoint holds a batch;
-  // true when it did (false: the campaign ended first).
-  bool kill_after_a_checkpoint(const std::string& out, const std::vector<std::string>& args) const {
+  // Starts a campaign into `out` and sends it `sig` once its checkpoint holds a batch. Returns
+  // whether the checkpoint was seen first (false: the campaign ended before) and the wait status.
+  std::pair<bool, int> signal_after_a_checkpoint(const std::string& out, const std::vector<std::string>& args,
+                                                 int sig) const {
     const pid_t pid = spawn(out, args);
     const bool caught = wait_for_checkpoint(pid, out);
-    ::kill(pid, SIGKILL);
+    ::kill(pid, sig);
     int st = 0;
     ::waitpid(pid, &st, 0);
-    return caught;
+    return {caught, st};
   }
-  // The same with SIGINT; the exit code of a campaign that exited, -1 when it did not get as far
-  // as a checkpoint or did not exit.
+  // SIGKILL: true when the checkpoint was seen first.
+  bool kill_after_a_checkpoint(const std::string& out, const std::vector<std::string>& args) const {
+    return signal_after_a_checkpoint(out, args, SIGKILL).first;
+  }
+  // SIGINT: the exit code of a campaign that exited, -1 when it did not get as far as a
+  // checkpoint or did not exit.
   int sigint_after_a_checkpoint(const std::string& out, const std::vector<std::string>& args) const {
-    const pid_t pid = spawn(out, args);
-    const bool caught = wait_for_checkpoint(pid, out);
-    ::kill(pid, SIGINT);
-    int st = 0;
-    ::waitpid(pid, &st, 0);
+    const auto [caught, st] = signal_after_a_checkpoint(out, args, SIGINT);
     return caught && WIFEXITED(st) ? WEXITSTATUS(st) : -1;
   }
   // Waits until the checkpoint of `out` holds at least one batch (or the process ends).
