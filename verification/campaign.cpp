@@ -1,5 +1,7 @@
 #include "verification/campaign.h"
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -64,13 +66,182 @@ bool TimeDistribution::IsValid(std::string* error) const {
   return true;
 }
 
+// ---------------------------------------------------------------------------------------------
+// Drawn keys
+
+namespace {
+std::vector<std::string> split(std::string_view s, char sep) {
+  std::vector<std::string> out;
+  std::size_t start = 0;
+  for (;;) {
+    const std::size_t at = s.find(sep, start);
+    out.emplace_back(s.substr(start, at == std::string_view::npos ? std::string_view::npos : at - start));
+    if (at == std::string_view::npos) return out;
+    start = at + 1;
+  }
+}
+
+// A finite number, all of the text.
+bool parse_number(const std::string& t, double* v) {
+  if (t.empty() || t.size() > 64) return false;
+  std::size_t used = 0;
+  try {
+    *v = std::stod(t, &used);
+  } catch (const std::exception&) {
+    return false;
+  }
+  return used == t.size() && std::isfinite(*v);
+}
+
+// The normal's mass inside [lo, hi].
+double normal_mass(double mean, double std, double lo, double hi) {
+  const double a = (lo - mean) / std, b = (hi - mean) / std;
+  return 0.5 * (std::erfc(-b / std::sqrt(2.0)) - std::erfc(-a / std::sqrt(2.0)));
+}
+}  // namespace
+
+KeyDraw parse_key_draw(std::string_view key, std::string_view spec) {
+  const std::string allowed =
+      "; allowed: uniform:LO:HI, normal:MEAN:STD, normal:MEAN:STD:LO:HI or list:A,B,... "
+      "(e.g. plant.Ix=uniform:0.0020:0.0026)";
+  KeyDraw d;
+  d.key = parse_key_ref(key);
+  d.spec = std::string(spec);
+  const std::string where = "\"" + d.name() + "=" + d.spec + "\"";
+  const std::size_t colon = spec.find(':');
+  const std::string kind(spec.substr(0, colon));
+  const std::vector<std::string> args = colon == std::string_view::npos
+                                            ? std::vector<std::string>{}
+                                            : split(spec.substr(colon + 1), kind == "list" ? ',' : ':');
+  std::vector<double> v(args.size());
+  for (std::size_t i = 0; i < args.size(); ++i)
+    if (!parse_number(args[i], &v[i]))
+      throw std::invalid_argument(where + ": \"" + args[i] + "\" is not a finite number" + allowed);
+  if (kind == "uniform" && v.size() == 2) {
+    d.kind = KeyDraw::Kind::kUniform;
+    d.lo = v[0], d.hi = v[1];
+  } else if (kind == "normal" && (v.size() == 2 || v.size() == 4)) {
+    d.kind = KeyDraw::Kind::kNormal;
+    d.mean = v[0], d.std = v[1];
+    if (v.size() == 4) d.lo = v[2], d.hi = v[3];
+  } else if (kind == "list" && !v.empty()) {
+    d.kind = KeyDraw::Kind::kList;
+    d.list = v;
+  } else {
+    throw std::invalid_argument(where + ": not a distribution" + allowed);
+  }
+  std::string err;
+  if (!d.IsValid(&err)) throw std::invalid_argument(where + ": " + err);
+  return d;
+}
+
+bool KeyDraw::IsValid(std::string* error) const {
+  if (!key.spec || !key.spec->numeric()) return fail(error, "not a numeric key");
+  // An integer key takes the drawn value rounded to the nearest integer (set_number).
+  const bool integer = key.spec->type == KeyType::kInteger;
+  const KeyRange r = integer ? KeyRange{static_cast<double>(key.spec->int_lo),
+                                        static_cast<double>(key.spec->int_hi), true, true}
+                             : key.spec->range;
+  auto outside = [&](double v) { return !r.contains(v); };
+  const std::string range = key.spec->allowed();
+  switch (kind) {
+    case Kind::kList:
+      for (double v : list)
+        if (outside(v)) return fail(error, number_text(v) + " is outside the key's range: " + range);
+      return true;
+    case Kind::kUniform:
+      if (!(lo < hi)) return fail(error, "expected LO < HI");
+      if (outside(lo) || outside(hi))
+        return fail(error,
+                    "[" + number_text(lo) + ", " + number_text(hi) + "] leaves the key's range: " + range);
+      return true;
+    case Kind::kNormal:
+      if (!(std > 0.0)) return fail(error, "expected STD > 0");
+      if (std::isinf(lo) != std::isinf(hi) || (std::isfinite(lo) && !(lo < hi)))
+        return fail(error, "expected LO < HI");
+      if (std::isinf(lo) && (std::isfinite(r.lo) || std::isfinite(r.hi)))
+        return fail(error, "the key's range is " + range + ": give bounds, normal:MEAN:STD:LO:HI, inside it");
+      if (outside(lo) && std::isfinite(lo)) return fail(error, "LO leaves the key's range: " + range);
+      if (outside(hi) && std::isfinite(hi)) return fail(error, "HI leaves the key's range: " + range);
+      if (!(normal_mass(mean, std, lo, hi) >= 1e-3))
+        return fail(error, "the truncation window holds less than 0.1 % of the normal distribution");
+      return true;
+  }
+  return true;
+}
+
+double KeyDraw::sample(std::uint64_t run_seed, long run) const {
+  if (kind == Kind::kList) return list[static_cast<std::size_t>(run) % list.size()];
+  Rng rng = Rng::for_stream(run_seed, "draw/" + name());
+  if (kind == Kind::kUniform) return lo + (hi - lo) * rng.uniform01();
+  double v;
+  do v = mean + std * rng.normal();
+  while (!(v >= lo && v <= hi));
+  return v;
+}
+
+void CampaignSettings::add_draw(const KeyDraw& d) {
+  const std::string n = d.name();
+  for (const auto& e : draws)
+    if (e.name() == n) throw std::invalid_argument("\"" + n + "\" is drawn twice; each key once");
+  if (n == "plant.true_mass_factor") {
+    mass.kind = d.kind == KeyDraw::Kind::kList      ? MassDistribution::Kind::kList
+                : d.kind == KeyDraw::Kind::kUniform ? MassDistribution::Kind::kUniform
+                                                    : MassDistribution::Kind::kNormal;
+    if (d.kind == KeyDraw::Kind::kList) mass.list = d.list;
+    mass.lo = d.lo, mass.hi = d.hi, mass.mean = d.mean, mass.std = d.std;
+    return;
+  }
+  if (n == "weight_change.time") {
+    if (d.kind != KeyDraw::Kind::kUniform)
+      throw std::invalid_argument("\"" + n + "=" + d.spec +
+                                  "\": the weight-change time takes uniform:LO:HI only (the first uniform of "
+                                  "its stream mass_draw, as [verify] weight_change_time)");
+    weight_change_time = {true, d.lo, d.hi};
+    return;
+  }
+  draws.push_back(d);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Settings
+
+bool valid_variant_name(std::string_view name, std::string* error) {
+  if (name.empty() || name.size() > 40)
+    return fail(error, "variant name \"" + std::string(name) + "\": expected 1 to 40 characters");
+  for (char ch : name)
+    if (!(std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '-' || ch == '.'))
+      return fail(error,
+                  "variant name \"" + std::string(name) + "\": expected letters, digits, '_', '-', '.'");
+  if (name == "all" || name.find("..") != std::string_view::npos || name.front() == '.')
+    return fail(error, "variant name \"" + std::string(name) + "\": reserved");
+  return true;
+}
+
+std::string CampaignSettings::variant_name(std::size_t j) const {
+  return variants.empty() ? std::string(to_string(controllers[j])) : variants[j];
+}
+
 bool CampaignSettings::IsValid(std::string* error) const {
   if (controllers.empty())
     return fail(error, "controllers: empty, expected at least one of " + controller_names_text());
-  for (std::size_t i = 0; i < controllers.size(); ++i)
+  if (!variants.empty() && variants.size() != controllers.size())
+    return fail(error, "variants: one name per controller expected");
+  for (std::size_t i = 0; i < controllers.size(); ++i) {
+    const std::string n = variant_name(i);
+    if (!valid_variant_name(n, error)) return false;
+    const auto k = controller_kind_from_string(n);
+    if (k && *k != controllers[i])
+      return fail(error, "variant \"" + n + "\" flies " + std::string(to_string(controllers[i])) +
+                             ": a controller's name names only that controller's variant");
     for (std::size_t j = 0; j < i; ++j)
-      if (controllers[i] == controllers[j])
-        return fail(error, "controllers: " + std::string(to_string(controllers[i])) + " given twice");
+      if (variant_name(j) == n)
+        return fail(error, (variants.empty() ? "controllers: " : "variants: ") + n + " given twice");
+  }
+  for (std::size_t i = 0; i < draws.size(); ++i) {
+    std::string sub;
+    if (!draws[i].IsValid(&sub)) return fail(error, "draw " + draws[i].name() + ": " + sub);
+  }
   auto in = [](long lo, long hi) {
     return "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
   };
@@ -119,6 +290,8 @@ RunDraw draw_run(const CampaignSettings& c, const Scenario& base, long run) {
       while (!(d.mass_factor >= c.mass.lo && d.mass_factor <= c.mass.hi));
       break;
   }
+  d.values.reserve(c.draws.size());
+  for (const auto& k : c.draws) d.values.push_back(k.sample(d.seed, run));
   return d;
 }
 
@@ -133,6 +306,8 @@ Scenario run_scenario(const CampaignSettings& c, const Scenario& base, const Run
   s.noise.velocity_std_mps *= c.noise_scale;
   s.noise.rate_std_radps *= c.noise_scale;
   s.disturbances_enabled = base.disturbances_enabled && c.disturbances;
+  for (std::size_t k = 0; k < c.draws.size() && k < d.values.size(); ++k)
+    set_number(s, c.draws[k].key, d.values[k]);
   return s;
 }
 
@@ -144,14 +319,24 @@ std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Sce
   if (first < 0 || last < first) throw std::invalid_argument("fly_runs: bad run range");
   const long n = (last - first) * nc;
   std::vector<RunRecord> out(static_cast<std::size_t>(n));
-  // Validate before the parallel region: no exception may escape it.
-  for (long j = 0; j < nc; ++j) {
-    std::string err;
-    Scenario probe = run_scenario(c, bases[j], draw_run(c, bases[j], first));
-    if (!probe.IsValid(&err))
-      throw std::invalid_argument(std::string(to_string(c.controllers[j])) + ": " + err);
-  }
-  // Each iteration writes only its own slot; the draws are functions of (campaign seed, run).
+  // Validate before the parallel region: no exception may escape it. Without drawn keys every
+  // run is valid when one is (the other draws only set a seed, a mass factor > 0 and a time);
+  // drawn keys may combine into an invalid scenario (thrust_max below thrust_min), so then each run.
+  const long check_last = c.draws.empty() ? std::min(first + 1, last) : last;
+  for (long run = first; run < check_last; ++run)
+    for (long j = 0; j < nc; ++j) {
+      std::string err;
+      const RunDraw d = draw_run(c, bases[j], run);
+      Scenario probe = run_scenario(c, bases[j], d);
+      if (!probe.IsValid(&err)) {
+        std::string drawn;
+        for (std::size_t k = 0; k < c.draws.size(); ++k)
+          drawn += (k ? ", " : "; drawn: ") + c.draws[k].name() + "=" + number_text(d.values[k]);
+        throw std::invalid_argument(c.variant_name(static_cast<std::size_t>(j)) + ", run " +
+                                    std::to_string(run) + ": " + err + drawn);
+      }
+    }
+    // Each iteration writes only its own slot; the draws are functions of (campaign seed, run).
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads > 0 ? threads : omp_get_max_threads())
   for (long i = 0; i < n; ++i) {
     const long run = first + i / nc;

@@ -3,19 +3,27 @@
 //
 // Run i of a campaign with seed S: seed_i = derive_seed(S, i) (sim/rng.h). The simulator derives
 // the measurement-noise, velocity-noise and FEL-initialisation streams from seed_i by name; the
-// campaign draws the mass factor and the weight-change time from the stream "mass_draw" of seed_i.
-// So each source has its own stream, adding one never shifts another, every controller flies run
-// i with the same noise, mass and disturbance, and `quadtune simulate --seed seed_i --set
-// plant.true_mass_factor=... --set weight_change.time=...` replays run i alone.
+// campaign draws the mass factor and the weight-change time from the stream "mass_draw" of seed_i,
+// and every other drawn key (KeyDraw, --draw KEY=...) from its own stream "draw/<key>" of seed_i.
+// So each source has its own stream, adding one never shifts another, every variant flies run
+// i with the same noise, mass, drawn keys and disturbance, and `quadtune simulate --seed seed_i
+// --set plant.true_mass_factor=... --set weight_change.time=... --set KEY=...` replays run i alone.
+//
+// A campaign compares variants: each is a controller with its own override files and a name
+// (CampaignSettings::variants); `--controllers pid,fel` is the shorthand for variants named after
+// their controllers.
 #pragma once
 
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
+#include "sim/keys.h"
 #include "sim/simulator.h"
 #include "verification/prior_flights.h"
 
@@ -39,6 +47,33 @@ struct TimeDistribution {
   bool IsValid(std::string* error) const;
 };
 
+// A drawn experiment key: `--draw KEY=SPEC` and [verify.draw] (KEY = "SPEC"), SPEC one of
+//   uniform:LO:HI               uniform in [LO, HI]
+//   normal:MEAN:STD[:LO:HI]     normal, truncated to [LO, HI] by rejection when bounds are given
+//   list:A,B,...                run i takes the (i mod n)-th value (cycled, like mass_factors)
+// for any numeric key of the registry (sim/keys.h) or element of a vector key. Run i's value comes
+// from the stream "draw/<key name>" of seed_i (one uniform, or normals until one is accepted), so
+// adding or removing a draw never shifts another. The drawn value replaces the key's value in
+// every variant's scenario of that run. plant.true_mass_factor and weight_change.time are not
+// KeyDraws: they set CampaignSettings::mass and weight_change_time (stream "mass_draw"), see
+// CampaignSettings::add_draw.
+struct KeyDraw {
+  enum class Kind { kList, kUniform, kNormal };
+  KeyRef key;
+  Kind kind = Kind::kUniform;
+  std::vector<double> list;  // kList
+  double lo = -std::numeric_limits<double>::infinity(), hi = std::numeric_limits<double>::infinity();
+  double mean = 0.0, std = 1.0;  // kNormal
+  std::string spec;              // as written, e.g. "uniform:0.002:0.003"
+  std::string name() const { return key.name(); }
+  // The support lies in the key's allowed range; a normal that needs bounds has them; the
+  // truncation window holds >= 0.1 % of the normal's mass.
+  bool IsValid(std::string* error) const;
+  double sample(std::uint64_t run_seed, long run) const;
+};
+// Parses KEY and SPEC (above). Throws std::invalid_argument naming the text and what is allowed.
+KeyDraw parse_key_draw(std::string_view key, std::string_view spec);
+
 enum class CiMethod { kT, kBca, kBoth };
 
 // The bounds of the settings that count runs, declared once: CampaignSettings::IsValid, the
@@ -49,11 +84,20 @@ inline constexpr long kMaxRuns = 100000000;  // 10^8: runs.csv keeps 42 rows per
 inline constexpr long kMinBatch = 1;         // runs per batch
 inline constexpr long kMaxBatch = 1000000;
 
+// A variant's name: letters, digits, '_', '-', '.', at most 40 characters (it names folders and
+// appears in every file); a controller's name only for that controller.
+bool valid_variant_name(std::string_view name, std::string* error);
+
 struct CampaignSettings {
+  // One entry per variant, in comparison order (earlier = baseline).
   std::vector<ControllerKind> controllers{ControllerKind::kPid, ControllerKind::kFuzzyPid,
                                           ControllerKind::kFel};
-  long runs = 100;         // in [kMinRuns, kMaxRuns]
-  std::uint64_t seed = 1;  // campaign seed
+  // The variants' names, one per controllers entry, unique; empty: each controller's own name
+  // (then each controller at most once).
+  std::vector<std::string> variants;
+  std::vector<KeyDraw> draws;  // drawn keys, each key once, in the order given (runs.csv columns)
+  long runs = 100;             // in [kMinRuns, kMaxRuns]
+  std::uint64_t seed = 1;      // campaign seed
   MassDistribution mass{};
   TimeDistribution weight_change_time{};
   bool noise = true;  // measurement noise on/off
@@ -70,6 +114,12 @@ struct CampaignSettings {
   // seeds come from the run seed's stream "prior_flights", so they shift no other draw.
   PriorFlights prior{};
   bool IsValid(std::string* error) const;
+  std::string variant_name(std::size_t j) const;  // variants[j], or controllers[j]'s name
+  // Adds a draw: plant.true_mass_factor sets `mass` (any SPEC; as for any key > 0, a normal
+  // needs LO:HI), weight_change.time sets `weight_change_time` (uniform:LO:HI only: its
+  // draw is the first uniform of the stream "mass_draw"), any other key is appended to `draws`.
+  // Throws std::invalid_argument for a key drawn twice or a SPEC the key does not take.
+  void add_draw(const KeyDraw& d);
 };
 
 // The drawn conditions of run i (the same for every controller).
@@ -78,6 +128,7 @@ struct RunDraw {
   std::uint64_t seed = 0;
   double mass_factor = 1.0;
   double weight_change_time = 0.0;
+  std::vector<double> values;  // CampaignSettings::draws' values, in their order
 };
 RunDraw draw_run(const CampaignSettings& c, const Scenario& base, long run);
 

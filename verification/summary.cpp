@@ -13,7 +13,7 @@ namespace {
 int thread_count(int threads) { return threads > 0 ? threads : omp_get_max_threads(); }
 
 std::string controller_name(const CampaignSettings& s, int j) {
-  return std::string(to_string(s.controllers[static_cast<std::size_t>(j)]));
+  return s.variant_name(static_cast<std::size_t>(j));
 }
 
 std::string cell_tag(const MetricCell& c) {

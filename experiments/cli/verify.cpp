@@ -33,7 +33,7 @@ namespace {
 
 struct VerifyArgs {
   std::string experiment;
-  std::vector<std::string> controllers, params, params_for, set;
+  std::vector<std::string> controllers, variants, draws, params, params_for, set;
   std::optional<long> runs, batch, max_runs;
   std::optional<std::int64_t> seed;
   std::optional<std::string> ci;
@@ -51,6 +51,8 @@ VerifyRequest request_of(const VerifyArgs& a) {
   VerifyRequest r;
   r.experiment = a.experiment;
   if (!a.controllers.empty()) r.controllers = a.controllers;
+  r.variants = a.variants;
+  r.draws = a.draws;
   r.runs = a.runs;
   r.batch = a.batch;
   r.max_runs = a.max_runs;
@@ -77,6 +79,17 @@ std::unique_ptr<CampaignComm> make_comm() {
 
 constexpr int kAlreadyComplete = -1;
 
+// A resumed or extended campaign may grow, never shrink: its records beyond --runs (--max-runs)
+// would be lost with the folder replaced.
+void check_not_larger(const VerifySetup& s, std::size_t recorded, const fs::path& where) {
+  if (static_cast<long>(recorded) > s.max_runs())
+    throw ConfigError(
+        "--resume: " + where.string() + " holds " + std::to_string(recorded) + " runs, more than the " +
+        std::to_string(s.max_runs()) +
+        " asked for now (--runs, --max-runs); a campaign is extended, never cut: ask for at least " +
+        std::to_string(recorded) + " runs, or write elsewhere with --out");
+}
+
 // Rank 0, under the output folder's lock: what --resume continues from (or a fresh checkpoint).
 int prepare(const VerifySetup& s, bool resume, bool quiet, std::unique_ptr<OutputFolder>& folder,
             std::optional<Checkpoint>& ckpt, std::vector<RunRecord>& initial) {
@@ -87,7 +100,7 @@ int prepare(const VerifySetup& s, bool resume, bool quiet, std::unique_ptr<Outpu
                    "quadtune verify: starting afresh; discarding the checkpoint %s of an interrupted "
                    "campaign (--resume continues one)\n",
                    Checkpoint::dir_for(s.out).string().c_str());
-    ckpt = Checkpoint::create(s.out, s.fingerprint, s.fingerprint_sha256, resolved_configs(s));
+    ckpt = Checkpoint::create(s.out, s.identity, s.identity_sha256, resolved_configs(s));
     return kExitOk;
   }
   // The checkpoint beside --out decides, whatever --out holds: the command printed when a
@@ -109,13 +122,12 @@ int prepare(const VerifySetup& s, bool resume, bool quiet, std::unique_ptr<Outpu
   }
   if (!foreign.empty() && !fs::exists(Checkpoint::dir_for(s.out))) throw ConfigError(foreign);
   folder = std::make_unique<OutputFolder>(s.out);
-  ckpt = Checkpoint::open(s.out, s.fingerprint, s.fingerprint_sha256, resolved_configs(s),
-                          s.settings.controllers.size(), &initial);
+  const std::size_t nc = s.settings.controllers.size(), nd = s.settings.draws.size();
+  ckpt = Checkpoint::open(s.out, s.identity, s.identity_sha256, resolved_configs(s), nc, nd, &initial);
   if (!ckpt && !foreign.empty()) throw ConfigError(foreign);
   if (ckpt) {
-    if (!quiet)
-      std::fprintf(stderr, "quadtune verify: resuming after run %zu\n",
-                   initial.size() / s.settings.controllers.size());
+    check_not_larger(s, initial.size() / nc, ckpt->dir());
+    if (!quiet) std::fprintf(stderr, "quadtune verify: resuming after run %zu\n", initial.size() / nc);
     return kExitOk;
   }
   if (manifest.is_object() && manifest.contains("verify")) {
@@ -125,6 +137,21 @@ int prepare(const VerifySetup& s, bool resume, bool quiet, std::unique_ptr<Outpu
         std::printf("%s: already complete (%s); nothing to resume\n", folder->dir().string().c_str(),
                     v.value("stop_reason", std::string()).c_str());
       return kAlreadyComplete;
+    }
+    // The same campaign with other run counts: extended from the result's records.
+    if (sha256_hex(identity_of(v.value("fingerprint", nlohmann::json::object())).dump()) ==
+        s.identity_sha256) {
+      check_not_larger(s, static_cast<std::size_t>(std::max(0L, v.value("runs", 0L))), s.out);
+      ckpt = Checkpoint::from_result(s.out, s.identity, s.identity_sha256, resolved_configs(s), nc, nd,
+                                     &initial);
+      if (!ckpt)
+        throw ConfigError("--resume: " + s.out.string() +
+                          " holds this campaign without its records.bin (written by an earlier quadtune, or "
+                          "removed), so it cannot be extended; run without --resume to fly it afresh");
+      if (!quiet)
+        std::fprintf(stderr, "quadtune verify: extending the finished campaign of %zu runs in %s\n",
+                     initial.size() / nc, s.out.string().c_str());
+      return kExitOk;
     }
     throw ConfigError(
         "--resume: " + folder->dir().string() + " holds a verify campaign with different settings: " +
@@ -139,13 +166,14 @@ int prepare(const VerifySetup& s, bool resume, bool quiet, std::unique_ptr<Outpu
 }
 
 int write_results(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& folder, int threads,
-                  int ranks, const std::string& command_line) {
+                  int ranks, const std::string& command_line, std::string* table) {
   using clock = std::chrono::steady_clock;
   auto since = [](clock::time_point t) { return std::chrono::duration<double>(clock::now() - t).count(); };
   auto t = clock::now();
   const auto summary = summarize(s.settings, o.records, o.runs, threads);
   const auto comparisons = compare_controllers(s.settings, o.records, o.runs, threads);
   const double t_stats = since(t);
+  *table = paired_rmse_table(s, comparisons);
   t = clock::now();
   // gnuplot draws in its own process while this one writes the CSV files and the time series.
   auto figures = std::async(std::launch::async, [&] {
@@ -153,6 +181,8 @@ int write_results(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& 
   });
   write_runs_csv(folder.path("runs.csv"), s, o.records, o.runs);
   folder.add("runs.csv");
+  write_records_bin(folder.path("records.bin"), s, o.records, o.runs);
+  folder.add("records.bin");
   folder.write("summary.csv", summary_csv(s, summary));
   folder.write("comparison.csv", comparison_csv(s, comparisons));
   const double t_files = since(t);
@@ -212,7 +242,8 @@ int finish(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& folder,
     code = stop_exit_code();
   } else {
     try {
-      const int w = write_results(s, o, folder, a.threads, ranks, command_line);
+      std::string table;
+      const int w = write_results(s, o, folder, a.threads, ranks, command_line, &table);
       ckpt.remove();
       if (!a.quiet) {
         // A resumed campaign counts all its runs, and times only those flown by this process.
@@ -226,6 +257,7 @@ int finish(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& folder,
         std::printf("%s: %ld runs x %zu controllers%s in %.2f s (%.1f flights/s); %s\n",
                     s.experiments.front().name.c_str(), o.runs, s.settings.controllers.size(),
                     resumed.c_str(), o.wall_seconds, rate, o.stop_reason.c_str());
+        std::printf("%s", table.c_str());
         if (w != kExitOk) std::printf("note: some figures were not drawn (see report.md)\n");
         std::printf("wrote %s\n", s.out.string().c_str());
       }
@@ -356,9 +388,19 @@ Runner add_verify(CLI::App& app, const std::string& command_line) {
   v->add_option("experiment", a->experiment,
                 "Experiment file (TOML); its [verify] section sets the defaults below")
       ->required();
+  v->add_option("--controllers", a->controllers,
+                "Comma-separated controllers, in comparison order (earlier = baseline): " +
+                    controller_names_text(",") + " (each a variant named after it)")
+      ->allow_extra_args(false);
   v->add_option(
-       "--controllers", a->controllers,
-       "Comma-separated controllers, in comparison order (earlier = baseline): " + controller_names_text(","))
+       "--variant", a->variants,
+       "NAME=CONTROLLER[:FILE[,FILE...]]: a variant, the controller with override files laid over the "
+       "experiment, e.g. tuned=pid:best.toml (repeatable; after the --controllers given, compared in "
+       "order)")
+      ->allow_extra_args(false);
+  v->add_option("--draw", a->draws,
+                "KEY=SPEC: draw an experiment key per run, SPEC uniform:LO:HI, normal:MEAN:STD[:LO:HI] or "
+                "list:A,B,... (repeatable; [verify.draw])")
       ->allow_extra_args(false);
   v->add_option("--runs", a->runs,
                 "Runs per controller (default 100; with --until-halfwidth: the first runs)")
@@ -394,8 +436,10 @@ Runner add_verify(CLI::App& app, const std::string& command_line) {
   v->add_option("--params", a->params,
                 "Override file laid over the experiment for every controller (repeatable)")
       ->allow_extra_args(false);
-  v->add_option("--params-for", a->params_for,
-                "CONTROLLER=FILE: an override file for one controller, e.g. fel=best.toml (repeatable)")
+  v->add_option(
+       "--params-for", a->params_for,
+       "VARIANT=FILE: an override file for one variant (a controller's name without --variant), e.g. "
+       "fel=best.toml (repeatable)")
       ->allow_extra_args(false);
   v->add_option("--set", a->set, "Override a key for every controller, as for simulate (repeatable)")
       ->allow_extra_args(false);

@@ -4,7 +4,8 @@ add_library(quadtune_workflows
   tune_run.cpp        # tune: setup from files, history.csv, best.toml, report.md
   verify_run.cpp      # verify: campaign setup from the experiment file and the flags, the fingerprint
   verify_campaign.cpp # verify: run records as bytes, the checkpoint, the batch loop (ranks, sequential stopping)
-  verify_outputs.cpp  # verify: runs/summary/comparison.csv, time series, figures, report.md, the manifest's part
+  verify_outputs.cpp  # verify: runs/summary/comparison.csv, time series, report.md, the manifest's part
+  verify_figures.cpp  # verify: metrics.png, improvements.png
 )
 add_library(quadtune::workflows ALIAS quadtune_workflows)
 quadtune_cold_library(quadtune_workflows)

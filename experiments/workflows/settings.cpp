@@ -1,5 +1,6 @@
 #include "experiments/workflows/settings.h"
 
+#include <algorithm>
 #include <limits>
 #include <span>
 #include <string>
@@ -159,6 +160,26 @@ CampaignSettings read_verify_section(const toml::node* node, const std::filesyst
   c.prior.count = s.integer("prior_flights", c.prior.count, 0, kMaxPriorFlights);
   c.prior.learning = *prior_learning_from_string(
       s.text("prior_learning", std::string(to_string(c.prior.learning)), {"on", "frozen"}));
+  // [verify.draw]: "KEY" = "SPEC" (verification/campaign.h, KeyDraw), in the file's order.
+  if (const Section d = s.sub("draw"); d.present()) {
+    std::vector<std::pair<std::string, const toml::node*>> entries;  // in the file's order
+    for (const auto& [k, v] : *s.node("draw")->as_table()) entries.emplace_back(std::string(k.str()), &v);
+    std::stable_sort(entries.begin(), entries.end(), [](const auto& a, const auto& b) {
+      return a.second->source().begin.line < b.second->source().begin.line;
+    });
+    for (const auto& [key, node] : entries) {
+      const toml::node& v = *node;
+      const auto* spec = v.as_string();
+      if (!spec)
+        throw ConfigError(where(&v, file) + ": verify.draw." + key + ": found " + describe(v) +
+                          ", expected a string such as \"uniform:LO:HI\"");
+      try {
+        c.add_draw(parse_draw(key, spec->get()));
+      } catch (const std::invalid_argument& e) {
+        throw ConfigError(where(&v, file) + ": verify.draw: " + e.what());
+      }
+    }
+  }
   s.finish();
   std::string err;
   if (!c.IsValid(&err)) throw ConfigError(at_key(node, "verify", err, file));
@@ -166,6 +187,18 @@ CampaignSettings read_verify_section(const toml::node* node, const std::filesyst
 }
 
 }  // namespace
+
+KeyDraw parse_draw(std::string_view key, std::string_view spec) {
+  const std::string_view base = key.substr(0, key.find('['));
+  if (!find_key(base)) {
+    std::vector<std::string> names;
+    for (const auto& k : experiment_keys())
+      if (k.numeric()) names.push_back(k.name);
+    throw std::invalid_argument(std::string(base) + ": unknown key (`quadtune keys` lists them)" +
+                                did_you_mean(base, names));
+  }
+  return parse_key_draw(key, spec);
+}
 
 TuneSettings read_tune_settings(const Experiment& ex) {
   return read_tune_section(ex.document ? ex.document->root.at_path("tune").node() : nullptr, ex.path);

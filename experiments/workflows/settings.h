@@ -12,6 +12,10 @@
 namespace quadtune {
 
 TuneSettings read_tune_settings(const Experiment& ex);
+
+// parse_key_draw (verification/campaign.h) with a nearest-name suggestion for an unknown key.
+// Throws std::invalid_argument.
+KeyDraw parse_draw(std::string_view key, std::string_view spec);
 CampaignSettings read_verify_settings(const Experiment& ex);
 
 // provenance (experiments/io/provenance.h) with the tuning libraries' versions (NLopt, Ceres):

@@ -64,15 +64,17 @@ std::string serialize_records(std::span<const RunRecord> records) {
     put<std::int64_t>(out, r.metrics.rows);
     for (const auto& ch : r.metrics.channel)
       for (double v : {ch.rmse, ch.mae, ch.iae, ch.ise, ch.itae, ch.itse, ch.iac}) put<double>(out, v);
+    for (double v : r.draw.values) put<double>(out, v);
   }
   return out;
 }
 
-std::vector<RunRecord> deserialize_records(const std::string& bytes) {
-  if (bytes.size() % kRecordBytes != 0)
+std::vector<RunRecord> deserialize_records(const std::string& bytes, std::size_t n_draws) {
+  const std::size_t size = record_bytes(n_draws);
+  if (bytes.size() % size != 0)
     throw std::runtime_error("run records: " + std::to_string(bytes.size()) +
                              " bytes is not a whole number of records");
-  std::vector<RunRecord> out(bytes.size() / kRecordBytes);
+  std::vector<RunRecord> out(bytes.size() / size);
   const char* p = bytes.data();
   for (auto& r : out) {
     r.draw.run = take<std::int64_t>(p);
@@ -91,6 +93,8 @@ std::vector<RunRecord> deserialize_records(const std::string& bytes) {
     for (auto& ch : r.metrics.channel)
       for (double* v : {&ch.rmse, &ch.mae, &ch.iae, &ch.ise, &ch.itae, &ch.itse, &ch.iac})
         *v = take<double>(p);
+    r.draw.values.resize(n_draws);
+    for (double& v : r.draw.values) v = take<double>(p);
   }
   return out;
 }
@@ -100,7 +104,7 @@ std::vector<RunRecord> deserialize_records(const std::string& bytes) {
 
 namespace {
 constexpr std::uint64_t kBlockMagic = 0x3248435441425451ULL;  // "QTBATCH2" little-endian
-const std::string kCheckpointMagic = "quadtune-verify-checkpoint 2\n";
+const std::string kCheckpointMagic = "quadtune-verify-checkpoint 3\n";
 constexpr std::size_t kBlockHashBytes = 64;  // SHA-256 of the payload, hex
 
 // The open file `fd` is the one with device `dev` and inode `ino`.
@@ -127,6 +131,8 @@ std::string block_problem(const std::vector<RunRecord>& b, long first, long nc) 
     if (!(std::isfinite(r.t_end) && r.t_end >= 0.0)) return at + "t_end " + number_text(r.t_end);
     if (r.prior_diverged < 0) return at + "prior_diverged " + std::to_string(r.prior_diverged);
     if (r.metrics.rows < 0) return at + "rows " + std::to_string(r.metrics.rows);
+    for (double v : r.draw.values)
+      if (!std::isfinite(v)) return at + "drawn value " + number_text(v) + ", expected a finite number";
   }
   return "";
 }
@@ -163,7 +169,8 @@ std::string slurp(const fs::path& p) {
 // first incomplete block (a kill's torn write) starts, or the file's end. A complete block whose
 // records are out of place (block_problem) throws ConfigError.
 std::size_t read_blocks(const std::string& bytes, std::size_t pos, std::size_t n_controllers,
-                        const fs::path& rec, std::vector<RunRecord>* records) {
+                        std::size_t n_draws, const fs::path& rec, std::vector<RunRecord>* records) {
+  const std::size_t size = record_bytes(n_draws);
   records->clear();
   long next = 0;
   for (;;) {
@@ -175,9 +182,9 @@ std::size_t read_blocks(const std::string& bytes, std::size_t pos, std::size_t n
     if (magic != kBlockMagic || first != next || last <= first ||
         n != (last - first) * static_cast<std::int64_t>(n_controllers))
       break;
-    // n is at most (size of the file) / kRecordBytes here, so the product does not overflow.
-    if (static_cast<std::size_t>(n) > (bytes.size() - pos - kHead) / kRecordBytes) break;
-    const std::size_t payload = static_cast<std::size_t>(n) * kRecordBytes;
+    // n is at most (size of the file) / size here, so the product does not overflow.
+    if (static_cast<std::size_t>(n) > (bytes.size() - pos - kHead) / size) break;
+    const std::size_t payload = static_cast<std::size_t>(n) * size;
     if (bytes.size() - pos - kHead < payload + kBlockHashBytes) break;
     const std::string data = bytes.substr(pos + kHead, payload);
     if (bytes.compare(pos + kHead + payload, kBlockHashBytes, sha256_hex(data)) != 0) break;
@@ -186,7 +193,7 @@ std::size_t read_blocks(const std::string& bytes, std::size_t pos, std::size_t n
     std::vector<RunRecord> batch;
     std::string problem;
     try {
-      batch = deserialize_records(data);
+      batch = deserialize_records(data, n_draws);
       problem = block_problem(batch, first, static_cast<long>(n_controllers));
     } catch (const std::runtime_error& e) {
       problem = e.what();
@@ -264,7 +271,8 @@ Checkpoint Checkpoint::create(const fs::path& out, const nlohmann::json& fingerp
 
 std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::json& fingerprint,
                                            const std::string& sha256, const nlohmann::json& resolved,
-                                           std::size_t n_controllers, std::vector<RunRecord>* records) {
+                                           std::size_t n_controllers, std::size_t n_draws,
+                                           std::vector<RunRecord>* records) {
   Checkpoint c;
   c.dir_ = dir_for(out);
   const fs::path fp = c.dir_ / "fingerprint.json", rec = c.dir_ / "records.bin";
@@ -301,7 +309,7 @@ std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::
   if (bytes.compare(0, header.size(), header) != 0)
     throw ConfigError("--resume: " + rec.string() +
                       ": its header does not match fingerprint.json; run without --resume to start afresh");
-  const std::size_t pos = read_blocks(bytes, header.size(), n_controllers, rec, records);
+  const std::size_t pos = read_blocks(bytes, header.size(), n_controllers, n_draws, rec, records);
   // Drop a block cut short by a kill, so that the next append follows the last complete one.
   if (pos != bytes.size()) {
     const int fd = ::open(rec.c_str(), O_WRONLY | O_NOFOLLOW | O_CLOEXEC);
@@ -312,7 +320,9 @@ std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::
   return c;
 }
 
-void Checkpoint::append(std::span<const RunRecord> records, long first, long last) {
+namespace {
+// One block of records.bin: the batch [first, last).
+std::string block_bytes(std::span<const RunRecord> records, long first, long last) {
   const std::string data = serialize_records(records);
   std::string block;
   put<std::uint64_t>(block, kBlockMagic);
@@ -321,6 +331,54 @@ void Checkpoint::append(std::span<const RunRecord> records, long first, long las
   put<std::int64_t>(block, static_cast<std::int64_t>(records.size()));
   block += data;
   block += sha256_hex(data);
+  return block;
+}
+}  // namespace
+
+void write_records_bin(const fs::path& path, const VerifySetup& s, std::span<const RunRecord> records,
+                       long runs) {
+  AtomicFile f(path);
+  f.write(kCheckpointMagic + s.identity_sha256 + "\n");
+  const long nc = static_cast<long>(s.settings.controllers.size());
+  for (long first = 0; first < runs; first += s.settings.batch) {
+    const long last = std::min(runs, first + s.settings.batch);
+    f.write(block_bytes(
+        records.subspan(static_cast<std::size_t>(first * nc), static_cast<std::size_t>((last - first) * nc)),
+        first, last));
+  }
+  f.commit();
+}
+
+std::optional<Checkpoint> Checkpoint::from_result(const fs::path& out, const nlohmann::json& identity,
+                                                  const std::string& sha256, const nlohmann::json& resolved,
+                                                  std::size_t n_controllers, std::size_t n_draws,
+                                                  std::vector<RunRecord>* records) {
+  const fs::path src = out / "records.bin";
+  if (!fs::is_regular_file(fs::symlink_status(src))) return std::nullopt;
+  const std::string bytes = slurp(src);
+  const std::string header = kCheckpointMagic + sha256 + "\n";
+  if (bytes.compare(0, header.size(), header) != 0) return std::nullopt;
+  Checkpoint c = create(out, identity, sha256, resolved);
+  const fs::path rec = c.dir_ / "records.bin";
+  const int fd = ::open(rec.c_str(), O_WRONLY | O_APPEND | O_NOFOLLOW | O_CLOEXEC);
+  if (fd < 0 || !same_file(fd, c.dev_, c.ino_)) {
+    if (fd >= 0) ::close(fd);
+    throw std::runtime_error(sys_error(rec.string() + ": cannot open the checkpoint"));
+  }
+  try {
+    write_all(fd, bytes.substr(header.size()), rec);
+  } catch (...) {
+    ::close(fd);
+    throw;
+  }
+  const bool ok = ::fdatasync(fd) == 0;
+  ::close(fd);
+  if (!ok) throw std::runtime_error(sys_error(rec.string() + ": flush failed"));
+  return open(out, identity, sha256, resolved, n_controllers, n_draws, records);
+}
+
+void Checkpoint::append(std::span<const RunRecord> records, long first, long last) {
+  const std::string block = block_bytes(records, first, last);
   const fs::path rec = dir_ / "records.bin";
   const int fd = ::open(rec.c_str(), O_WRONLY | O_APPEND | O_NOFOLLOW | O_CLOEXEC);
   if (fd < 0) throw std::runtime_error(sys_error(rec.string() + ": cannot open the checkpoint"));
@@ -481,7 +539,7 @@ class BatchLoop {
     std::vector<RunRecord> batch;
     if (k > 1) {
       const std::string all = comm_.gather(serialize_records(mine));
-      if (root_) batch = deserialize_records(all);
+      if (root_) batch = deserialize_records(all, c_.draws.size());
     } else {
       batch = std::move(mine);
     }

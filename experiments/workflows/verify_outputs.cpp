@@ -1,9 +1,10 @@
 // `quadtune verify`'s files (experiments/workflows/verify_run.h, docs/outputs.md "verify"):
-// runs.csv, summary.csv, comparison.csv, the re-flown time series, metrics.png and
-// improvements.png, report.md and the manifest's verify part.
+// runs.csv, summary.csv, comparison.csv, the re-flown time series, report.md, the terminal's
+// paired table and the manifest's verify part (the figures: verify_figures.cpp).
 #include "experiments/workflows/verify_run.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <functional>
@@ -32,7 +33,9 @@ void write_runs_csv(const fs::path& path, const VerifySetup& s, std::span<const 
   std::string buf =
       "run,controller,seed,mass_factor,status,channel,metric,value,weight_change_time,t_end,prior_flights,"
       "prior_learning,"
-      "prior_diverged\n";
+      "prior_diverged";
+  for (const auto& d : s.settings.draws) buf += "," + d.name();
+  buf += "\n";
   const long n_prior = s.settings.prior.count;
   const std::string prior_learning(to_string(s.settings.prior.learning));
   const long nc = static_cast<long>(s.settings.controllers.size());
@@ -53,7 +56,12 @@ void write_runs_csv(const fs::path& path, const VerifySetup& s, std::span<const 
     const bool is_fel =
         s.settings.controllers[static_cast<std::size_t>(r.controller)] == ControllerKind::kFel;
     tail += "," + std::to_string(is_fel ? n_prior : 0) + "," +
-            (is_fel ? prior_learning : std::string("none")) + "," + std::to_string(r.prior_diverged) + "\n";
+            (is_fel ? prior_learning : std::string("none")) + "," + std::to_string(r.prior_diverged);
+    for (double v : r.draw.values) {
+      tail += ",";
+      append_number(tail, v);
+    }
+    tail += "\n";
     const bool ok = r.status == RunStatus::kOk;
     for (const auto& cell : cells) {
       buf += head;
@@ -158,131 +166,6 @@ void write_timeseries(OutputFolder& folder, const VerifySetup& s, std::span<cons
   for (const auto& nm : names) folder.add(nm + "/timeseries.csv");
 }
 
-namespace {
-const char* colour_of(ControllerKind k) {
-  switch (k) {
-    case ControllerKind::kPid: return "#1f77b4";
-    case ControllerKind::kFuzzyPid: return "#ff7f0e";
-    case ControllerKind::kFel: return "#2ca02c";
-  }
-  return "#000000";
-}
-const char* unit_of(int channel) { return channel <= kChZ ? "m" : "rad"; }
-
-void remove_quietly(const fs::path& p) {
-  std::error_code ec;
-  fs::remove(p, ec);
-}
-
-// metrics.png's script; writes its data file .metrics.dat (one row per run; column 1 + j * 6 +
-// c + 1 is controller j's RMSE on channel c).
-std::string metrics_script(const fs::path& dir, const VerifySetup& s, std::span<const RunRecord> records,
-                           long runs) {
-  const long nc = static_cast<long>(s.settings.controllers.size());
-  std::string dat = "# run, then RMSE per controller and channel (quadtune verify); nan = diverged\n";
-  for (long r = 0; r < runs; ++r) {
-    dat += std::to_string(r);
-    for (long j = 0; j < nc; ++j) {
-      const RunRecord& rec = records[static_cast<std::size_t>(r * nc + j)];
-      for (int ch = 0; ch < kNumChannels; ++ch) {
-        dat += ' ';
-        append_number(dat, rec.status == RunStatus::kOk ? rec.metrics.channel[ch].rmse : stats::kNaN);
-      }
-    }
-    dat += '\n';
-  }
-  write_text_atomic(dir / ".metrics.dat", dat);  // a data file for gnuplot only: not an output
-  std::string xt;
-  for (long j = 0; j < nc; ++j)
-    xt +=
-        (j ? ", " : "") + std::string("'") + ctrl_name(s, static_cast<int>(j)) + "' " + std::to_string(j + 1);
-  std::string sc = png_terminal("metrics.png", 1200, 760);
-  sc +=
-      "set termoption noenhanced\nset datafile missing 'nan'\nset style fill solid 0.35 border -1\nset style "
-      "boxplot outliers pointtype 7\n";
-  sc += "set pointsize 0.4\nunset key\nset grid ytics\nset xtics (" + xt +
-        ")\nset xrange [0.4:" + std::to_string(nc) + ".6]\n";
-  sc +=
-      "set multiplot layout 2,3 title 'RMSE of every run by controller and channel (box: quartiles; "
-      "whiskers: 1.5 IQR; " +
-      std::to_string(runs) + " runs)'\n";
-  for (int ch = 0; ch < kNumChannels; ++ch) {
-    sc +=
-        "set title '" + std::string(kChannelNames[ch]) + "'\nset ylabel 'RMSE (" + unit_of(ch) + ")'\nplot ";
-    for (long j = 0; j < nc; ++j) {
-      const long col = 2 + j * kNumChannels + ch;
-      sc += std::string(j ? ", " : "") + "'.metrics.dat' using (" + std::to_string(j + 1) +
-            "):" + std::to_string(col) + " with boxplot lc rgb '" +
-            colour_of(s.settings.controllers[static_cast<std::size_t>(j)]) + "'";
-    }
-    sc += "\n";
-  }
-  sc += "unset multiplot\nunset output\nreset\n";
-  return sc;
-}
-
-// improvements.png's script; writes its data file .improvements.dat (one block per pair, gnuplot
-// index, one row per channel: RMSE improvement).
-std::string improvements_script(const fs::path& dir, const VerifySetup& s,
-                                std::span<const ComparisonRow> comparisons) {
-  std::string idat =
-      "# channel index, improvement_pct, ci_low, ci_high of RMSE; one block per (baseline, candidate)\n";
-  std::vector<std::pair<int, int>> pairs;
-  for (const auto& row : comparisons) {
-    if (row.cell.metric != 0) continue;
-    if (pairs.empty() || pairs.back() != std::make_pair(row.baseline, row.candidate)) {
-      if (!pairs.empty()) idat += "\n\n";
-      pairs.emplace_back(row.baseline, row.candidate);
-    }
-    idat += std::to_string(row.cell.channel + 1) + ' ';
-    for (double v : {row.result.improvement_pct, row.result.ci_low, row.result.ci_high}) {
-      append_number(idat, v);
-      idat += ' ';
-    }
-    idat.back() = '\n';
-  }
-  write_text_atomic(dir / ".improvements.dat", idat);
-  std::string ct;
-  for (int ch = 0; ch < kNumChannels; ++ch)
-    ct +=
-        (ch ? ", " : "") + std::string("'") + std::string(kChannelNames[ch]) + "' " + std::to_string(ch + 1);
-  std::string is = png_terminal("improvements.png", std::max(500, 420 * static_cast<int>(pairs.size())), 520);
-  is += "set termoption noenhanced\nset datafile missing 'nan'\nunset key\nset grid ytics\nset xtics (" + ct +
-        ")\nset xrange [0.5:6.5]\n";
-  is += "set ylabel 'RMSE improvement (%), positive = candidate better'\n";
-  is += "set multiplot layout 1," + std::to_string(pairs.size()) +
-        " title 'Paired RMSE improvement of candidate over baseline, " + g(100 * s.settings.confidence, 3) +
-        " % BCa intervals'\n";
-  for (std::size_t p = 0; p < pairs.size(); ++p) {
-    is += "set title '" + ctrl_name(s, pairs[p].first) + " -> " + ctrl_name(s, pairs[p].second) + "'\n";
-    is += "plot 0 with lines dt 2 lc rgb '#808080', '.improvements.dat' index " + std::to_string(p) +
-          " using 1:2:3:4 with yerrorbars pt 7 ps 0.8 lw 1.5 lc rgb '" +
-          colour_of(s.settings.controllers[static_cast<std::size_t>(pairs[p].second)]) + "'\n";
-  }
-  is += "unset multiplot\n";
-  return is;
-}
-
-// Runs gnuplot on `script` in `dir`, then removes the data files.
-FiguresResult draw_script(const fs::path& dir, const std::string& script,
-                          const std::vector<std::string>& pngs) {
-  std::string err = run_gnuplot(dir, script);
-  remove_quietly(dir / ".metrics.dat");
-  remove_quietly(dir / ".improvements.dat");
-  if (!err.empty()) return FiguresResult{join(pngs, ", ") + ": " + err, {}};
-  return FiguresResult{"", pngs};
-}
-
-}  // namespace
-
-FiguresResult draw_verify_figures(const fs::path& dir, const VerifySetup& s,
-                                  std::span<const RunRecord> records, long runs,
-                                  std::span<const ComparisonRow> comparisons) {
-  // Both figures in one gnuplot process (its start-up is most of a figure's cost).
-  const std::string sc = metrics_script(dir, s, records, runs);
-  if (comparisons.empty()) return draw_script(dir, sc, {"metrics.png"});
-  return draw_script(dir, sc + improvements_script(dir, s, comparisons), {"metrics.png", "improvements.png"});
-}
 
 namespace {
 
@@ -301,13 +184,19 @@ void report_settings(std::ostringstream& r, const VerifySetup& s, const Campaign
   r << "## Settings\n\n";
   r << "| setting | value |\n|---|---|\n";
   r << "| experiment | `" << s.experiments.front().path.string() << "` |\n";
-  for (long j = 0; j < nc; ++j)
-    r << "| configuration of " << names[static_cast<std::size_t>(j)] << " | sha256 `"
-      << s.experiments[static_cast<std::size_t>(j)].config_sha256.substr(0, 16) << "…`"
-      << (s.params_for[static_cast<std::size_t>(j)].empty()
+  for (long j = 0; j < nc; ++j) {
+    const std::size_t u = static_cast<std::size_t>(j);
+    std::string files;
+    if (u < s.variant_params.size())
+      for (const auto& f : s.variant_params[u])
+        files += (files.empty() ? "" : ", ") + ("`" + f.string() + "`");
+    r << "| configuration of " << names[u] << " | "
+      << (c.variants.empty()
               ? ""
-              : ", --params-for `" + s.params_for[static_cast<std::size_t>(j)].string() + "`")
-      << " |\n";
+              : std::string(to_string(c.controllers[u])) + (files.empty() ? "" : " with " + files) + "; ")
+      << "sha256 `" << s.experiments[u].config_sha256.substr(0, 16) << "…`"
+      << (s.params_for[u].empty() ? "" : ", --params-for `" + s.params_for[u].string() + "`") << " |\n";
+  }
   r << "| campaign seed | " << c.seed << " (run i: seed = derive_seed(" << c.seed << ", i), sim/rng.h) |\n";
   r << "| runs | " << o.runs << " (asked: " << c.runs;
   if (c.until_halfwidth > 0.0)
@@ -320,6 +209,8 @@ void report_settings(std::ostringstream& r, const VerifySetup& s, const Campaign
                   "] s, stream `mass_draw`"
             : "fixed, the experiment's " + g(s.bases.front().weight_change.time_s) + " s")
     << (s.bases.front().weight_change.enabled ? "" : " (weight change disabled)") << " |\n";
+  for (const auto& d : c.draws)
+    r << "| drawn `" << d.name() << "` | " << d.spec << ", stream `draw/" << d.name() << "` |\n";
   r << "| measurement noise | "
     << (c.noise && s.bases.front().noise.enabled ? "on, stds x " + g(c.noise_scale) : std::string("off"))
     << " (stream `measurement_noise`) |\n";
@@ -401,6 +292,36 @@ void report_comparison(std::ostringstream& r, std::span<const ComparisonRow> com
   report_table(r, pv, kChX, kChPsi, false);
 }
 
+}  // namespace
+
+std::string paired_rmse_table(const VerifySetup& s, std::span<const ComparisonRow> comparisons) {
+  if (comparisons.empty()) return "";
+  const std::string conf = g(100 * s.settings.confidence, 4) + " %";
+  std::vector<std::vector<std::string>> rows = {{"RMSE improvement %"}};
+  for (int ch = 0; ch < kNumChannels; ++ch) rows[0].emplace_back(kChannelNames[ch]);
+  for (const auto& c : comparisons) {
+    if (c.cell.metric != 0) continue;  // RMSE
+    const std::string pair = ctrl_name(s, c.baseline) + " -> " + ctrl_name(s, c.candidate);
+    if (rows.back().front() != pair) rows.push_back({pair});
+    const auto& x = c.result;
+    rows.back().push_back(pct(x.improvement_pct) + " [" + pct(x.ci_low) + ", " + pct(x.ci_high) + "]");
+  }
+  std::vector<std::size_t> width(rows[0].size(), 0);
+  for (const auto& row : rows)
+    for (std::size_t i = 0; i < row.size() && i < width.size(); ++i)
+      width[i] = std::max(width[i], row[i].size());
+  std::string out =
+      "Paired RMSE improvement in % [" + conf + " paired BCa interval], positive = candidate better:\n";
+  for (const auto& row : rows) {
+    for (std::size_t i = 0; i < row.size(); ++i)
+      out += (i ? "  " : "") + row[i] + std::string(i + 1 < row.size() ? width[i] - row[i].size() : 0, ' ');
+    out += "\n";
+  }
+  return out;
+}
+
+namespace {
+
 void report_comparisons(std::ostringstream& r, const CampaignSettings& c,
                         std::span<const ComparisonRow> comparisons, const std::vector<std::string>& names,
                         const std::string& conf) {
@@ -477,8 +398,21 @@ std::string verify_report(const VerifySetup& s, const CampaignOutcome& o, std::s
   r << "## Files\n\n- `runs.csv`: every run, controller, channel and metric (diverged runs keep their rows, "
        "values nan); "
     << "extension columns `weight_change_time`, `t_end`, `prior_flights`, `prior_learning`, "
-       "`prior_diverged`. Replay run i alone: `quadtune simulate EXPERIMENT --controller C --seed <seed> "
-    << "--set plant.true_mass_factor=<mass_factor> --set weight_change.time=<weight_change_time>`.\n"
+       "`prior_diverged`"
+    <<
+      [&] {
+        std::string cols;
+        for (const auto& d : c.draws) cols += ", `" + d.name() + "`";
+        return cols.empty() ? std::string() : " and the drawn keys" + cols;
+      }()
+    << ". Replay run i alone: `quadtune simulate EXPERIMENT --controller C --seed <seed> "
+    << "--set plant.true_mass_factor=<mass_factor> --set weight_change.time=<weight_change_time>" <<
+      [&] {
+        std::string sets;
+        for (const auto& d : c.draws) sets += " --set " + d.name() + "=<" + d.name() + ">";
+        return sets;
+      }()
+    << "` (with the variant's override files as --params).\n"
     << "- `summary.csv`: n, mean, std and intervals per controller, channel, metric and method; failure "
        "rates.\n"
     << "- `comparison.csv`: every (baseline, candidate) pair, channel and metric.\n";
@@ -501,6 +435,22 @@ nlohmann::json verify_manifest(const VerifySetup& s, const CampaignOutcome& o,
     if (!s.params_for[j].empty()) params_for[n] = s.params_for[j].string();
   }
   m["controllers"] = names;
+  if (!c.variants.empty()) {
+    nlohmann::json v = nlohmann::json::array();
+    for (std::size_t j = 0; j < c.controllers.size(); ++j) {
+      std::vector<std::string> files;
+      if (j < s.variant_params.size())
+        for (const auto& f : s.variant_params[j]) files.push_back(f.string());
+      v.push_back({{"name", names[j]}, {"controller", to_string(c.controllers[j])}, {"params", files}});
+    }
+    m["variants"] = v;
+  }
+  if (!c.draws.empty()) {
+    nlohmann::json d = nlohmann::json::array();
+    for (const auto& k : c.draws)
+      d.push_back({{"key", k.name()}, {"spec", k.spec}, {"stream", "draw/" + k.name()}});
+    m["draws"] = d;
+  }
   m["config_sha256"] = hashes;
   m["seed"] = c.seed;
   m["control_period"] = s.bases.front().control_period_s;

@@ -7,6 +7,7 @@
 #include <set>
 
 #include "experiments/io/output.h"
+#include "experiments/io/toml_section.h"
 #include "experiments/version.h"
 #include "experiments/workflows/settings.h"
 #include "experiments/workflows/verify_internal.h"
@@ -29,7 +30,7 @@ std::string pct(double v) {
 }
 
 std::string ctrl_name(const VerifySetup& s, int j) {
-  return std::string(to_string(s.settings.controllers[static_cast<std::size_t>(j)]));
+  return s.settings.variant_name(static_cast<std::size_t>(j));
 }
 
 std::string join(const std::vector<std::string>& v, const std::string& sep) {
@@ -80,14 +81,82 @@ void apply_controllers(const std::vector<std::string>& lists, CampaignSettings& 
         throw ConfigError("--controllers: found \"" + name + "\", expected a comma-separated list of " +
                           controller_names_text());
       if (std::find(c.controllers.begin(), c.controllers.end(), *k) != c.controllers.end())
-        throw ConfigError("--controllers: \"" + name + "\" given twice; each controller flies once");
+        throw ConfigError("--controllers: \"" + name +
+                          "\" given twice; each controller flies once (two settings of one controller: "
+                          "--variant NAME=CONTROLLER:FILE)");
       c.controllers.push_back(*k);
     }
+}
+
+// --variant NAME=CONTROLLER[:FILE[,FILE...]], after the --controllers given.
+void apply_variants(const VerifyRequest& r, VerifySetup& s) {
+  CampaignSettings& c = s.settings;
+  if (r.variants.empty()) return;
+  if (!r.controllers) c.controllers.clear();
+  for (auto k : c.controllers) c.variants.emplace_back(to_string(k));
+  s.variant_params.assign(c.controllers.size(), {});
+  const std::string form = "expected NAME=CONTROLLER[:FILE[,FILE...]] with CONTROLLER one of " +
+                           controller_names_text() +
+                           ", e.g. tuned=pid:results/tune/conical-pid-seed1/best.toml";
+  for (const auto& v : r.variants) {
+    const auto eq = v.find('=');
+    if (eq == std::string::npos || eq == 0) throw ConfigError("--variant: found \"" + v + "\", " + form);
+    const std::string name = v.substr(0, eq), rest = v.substr(eq + 1);
+    const auto colon = rest.find(':');
+    const std::string ctrl = rest.substr(0, colon);
+    const auto k = controller_kind_from_string(ctrl);
+    if (!k)
+      throw ConfigError("--variant: found controller \"" + ctrl + "\" in \"" + v + "\", " + form +
+                        did_you_mean(ctrl, controller_names()));
+    std::vector<fs::path> files;
+    if (colon != std::string::npos)
+      for (const auto& f : split_commas(rest.substr(colon + 1))) {
+        if (f.empty()) throw ConfigError("--variant: an empty file name in \"" + v + "\", " + form);
+        files.emplace_back(f);
+      }
+    std::string err;
+    if (!valid_variant_name(name, &err)) throw ConfigError("--variant: " + err + " (in \"" + v + "\")");
+    if (std::find(c.variants.begin(), c.variants.end(), name) != c.variants.end())
+      throw ConfigError("--variant: \"" + name + "\" given twice (in \"" + v +
+                        "\"); each variant has its own name");
+    c.controllers.push_back(*k);
+    c.variants.push_back(name);
+    s.variant_params.push_back(std::move(files));
+  }
+}
+
+// --draw KEY=SPEC, each over the [verify.draw] of the same key.
+void apply_draws(const VerifyRequest& r, CampaignSettings& c) {
+  std::set<std::string> given;
+  for (const auto& text : r.draws) {
+    const auto eq = text.find('=');
+    if (eq == std::string::npos || eq == 0)
+      throw ConfigError(
+          "--draw: found \"" + text +
+          "\", expected KEY=SPEC, SPEC one of uniform:LO:HI, normal:MEAN:STD[:LO:HI], list:A,B,... "
+          "(e.g. plant.Ix=uniform:0.0020:0.0026)");
+    try {
+      const KeyDraw d = parse_draw(text.substr(0, eq), text.substr(eq + 1));
+      if (!given.insert(d.name()).second)
+        throw std::invalid_argument("\"" + d.name() + "\" is drawn twice (in \"" + text +
+                                    "\"); each key once");
+      // Over the file's draw of the key, in its place (the order of runs.csv's columns).
+      const auto same = std::find_if(c.draws.begin(), c.draws.end(),
+                                     [&](const KeyDraw& e) { return e.name() == d.name(); });
+      if (same != c.draws.end())
+        *same = d;
+      else
+        c.add_draw(d);
+    } catch (const std::invalid_argument& e) {
+      throw ConfigError("--draw: " + std::string(e.what()));
+    }
+  }
 }
 
 // The flags over the [verify] section's values, each checked.
 void apply_flags(const VerifyRequest& r, CampaignSettings& c) {
   if (r.controllers) apply_controllers(*r.controllers, c);
+  apply_draws(r, c);
   auto in = [](long lo, long hi) {
     return "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
   };
@@ -168,8 +237,9 @@ void read_params_for(const VerifyRequest& r, const std::vector<std::string>& nam
     const std::string name = pf.substr(0, eq);
     const auto it = std::find(names.begin(), names.end(), name);
     if (it == names.end())
-      throw ConfigError("--params-for: found controller \"" + name + "\" (" + pf +
-                        "), which is not in --controllers; allowed: " + join(names, ", "));
+      throw ConfigError("--params-for: found \"" + name + "\" (" + pf +
+                        "), which is not in --controllers or --variant; allowed: " + join(names, ", ") +
+                        did_you_mean(name, names));
     const std::size_t j = static_cast<std::size_t>(it - names.begin());
     if (!s.params_for[j].empty()) throw ConfigError("--params-for: controller \"" + name + "\" given twice");
     s.params_for[j] = pf.substr(eq + 1);
@@ -197,16 +267,28 @@ void load_bases(const VerifyRequest& r, const std::vector<std::string>& names, V
   std::string err;
   for (std::size_t j = 0; j < c.controllers.size(); ++j) {
     std::vector<std::string> over = r.set;
-    over.push_back("experiment.controller=\"" + names[j] + "\"");
+    over.push_back("experiment.controller=\"" + std::string(to_string(c.controllers[j])) + "\"");
     std::vector<fs::path> params = r.params;
+    if (j < s.variant_params.size())
+      params.insert(params.end(), s.variant_params[j].begin(), s.variant_params[j].end());
     if (!s.params_for[j].empty()) params.push_back(s.params_for[j]);
     s.experiments.push_back(load_checked_experiment(r.experiment, over, params));
     s.bases.push_back(s.experiments.back().scenario);
     // Every run's scenario is valid when run 0's is: the draws only set the seed, a mass factor
-    // > 0 and a weight-change time, which IsValid accepts at any finite value.
-    const Scenario probe = run_scenario(c, s.bases.back(), draw_run(c, s.bases.back(), 0));
-    if (!probe.IsValid(&err))
-      throw ConfigError(r.experiment.string() + " (controller " + names[j] + "): " + err);
+    // > 0 and a weight-change time, which IsValid accepts at any finite value. Drawn keys may
+    // combine into an invalid scenario (thrust_min above thrust_max): the first kDrawnRunsChecked
+    // runs are checked here, before anything is written; fly_runs checks every later one.
+    const long checked = c.draws.empty() ? 1 : std::min(s.max_runs(), kDrawnRunsChecked);
+    for (long run = 0; run < checked; ++run) {
+      const RunDraw d = draw_run(c, s.bases.back(), run);
+      if (!run_scenario(c, s.bases.back(), d).IsValid(&err)) {
+        std::string drawn;
+        for (std::size_t k = 0; k < c.draws.size(); ++k)
+          drawn += (k ? ", " : "; drawn: ") + c.draws[k].name() + "=" + number_text(d.values[k]);
+        throw ConfigError(r.experiment.string() + " (variant " + names[j] + ", run " + std::to_string(run) +
+                          "): " + err + drawn);
+      }
+    }
   }
 }
 
@@ -219,13 +301,14 @@ VerifySetup make_verify_setup(const VerifyRequest& r) {
   CampaignSettings& c = s.settings;
   c = read_verify_settings(first);
   apply_flags(r, c);
+  apply_variants(r, s);
   std::string err;
   if (!c.IsValid(&err)) throw ConfigError("verify: " + err);
 
-  // --params-for CONTROLLER=FILE, each for a controller of the campaign.
+  // --params-for NAME=FILE, each for a variant of the campaign.
   s.params_for.assign(c.controllers.size(), {});
   std::vector<std::string> names;
-  for (auto k : c.controllers) names.emplace_back(to_string(k));
+  for (std::size_t j = 0; j < c.controllers.size(); ++j) names.push_back(c.variant_name(j));
   read_params_for(r, names, s);
   read_save_timeseries(r, s);
   load_bases(r, names, s);
@@ -234,7 +317,16 @@ VerifySetup make_verify_setup(const VerifyRequest& r) {
                         : r.out;
   s.fingerprint = fingerprint_of(s);
   s.fingerprint_sha256 = sha256_hex(s.fingerprint.dump());
+  s.identity = identity_of(s.fingerprint);
+  s.identity_sha256 = sha256_hex(s.identity.dump());
   return s;
+}
+
+nlohmann::json identity_of(const nlohmann::json& fingerprint) {
+  nlohmann::json j = fingerprint;
+  if (j.is_object() && j.contains("campaign") && j["campaign"].is_object())
+    for (const char* k : {"runs", "max_runs", "until_halfwidth", "batch"}) j["campaign"].erase(k);
+  return j;
 }
 
 nlohmann::json fingerprint_of(const VerifySetup& s) {
@@ -246,7 +338,7 @@ nlohmann::json fingerprint_of(const VerifySetup& s) {
     ex[ctrl_name(s, static_cast<int>(i))] = s.experiments[i].config_sha256;
   j["experiment"] = ex;
   std::vector<std::string> names;
-  for (auto k : c.controllers) names.emplace_back(to_string(k));
+  for (std::size_t i = 0; i < c.controllers.size(); ++i) names.push_back(c.variant_name(i));
   nlohmann::json mass = {{"kind", c.mass.kind == MassDistribution::Kind::kList      ? "list"
                                   : c.mass.kind == MassDistribution::Kind::kUniform ? "uniform"
                                                                                     : "normal"}};
@@ -274,6 +366,17 @@ nlohmann::json fingerprint_of(const VerifySetup& s) {
       {"until_halfwidth", c.until_halfwidth},
       {"max_runs", c.max_runs},
   };
+  // Only when set, so that a campaign without variants or draws keeps its fingerprint.
+  if (!c.variants.empty()) {
+    std::vector<std::string> kinds;
+    for (auto k : c.controllers) kinds.emplace_back(to_string(k));
+    j["campaign"]["variant_controllers"] = kinds;
+  }
+  if (!c.draws.empty()) {
+    nlohmann::json d = nlohmann::json::array();
+    for (const auto& k : c.draws) d.push_back({{"key", k.name()}, {"spec", k.spec}});
+    j["campaign"]["draws"] = d;
+  }
   // Only when set, so that a campaign without prior flights keeps its fingerprint.
   if (c.prior.count > 0 || c.prior.learning != PriorLearning::kOn)
     j["campaign"]["prior"] = {{"flights", c.prior.count}, {"learning", to_string(c.prior.learning)}};

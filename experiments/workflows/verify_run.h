@@ -17,17 +17,23 @@
 //
 // Checkpoint (the resume state): the folder `<parent>/.<name>.resume/` beside --out (outside the
 // staging folder, so a kill leaves it), under the output folder's lock:
-//   fingerprint.json  the command's fingerprint (what changes results, see fingerprint_of) and its
-//                     SHA-256, written once (atomically) when the campaign starts;
-//   records.bin       "quadtune-verify-checkpoint 2\n" <fingerprint sha256> "\n", then one block
+//   fingerprint.json  the campaign's identity (identity_of: the fingerprint without the run
+//                     counts, what changes the record of a run) and its SHA-256, written once
+//                     (atomically) when the campaign starts;
+//   records.bin       "quadtune-verify-checkpoint 3\n" <identity sha256> "\n", then one block
 //                     per batch: u64 magic "QTBATCH2", i64 first, i64 last, i64 n_records,
-//                     n_records x kRecordBytes (serialize_records), the payload's SHA-256 (64 hex
-//                     characters); integers little-endian. A block is appended and fsync'd after
+//                     n_records x record_bytes(n_draws) (serialize_records), the payload's SHA-256
+//                     (64 hex characters); integers little-endian. A block is appended and fsync'd after
 //                     its batch; one cut short by a kill fails its length or hash and is dropped
 //                     (and the file truncated) on --resume. A complete block is then range-checked
 //                     record by record (run and controller in fly_runs' order, status 0 or 1,
 //                     finite draws); one that fails is refused (ConfigError), never read.
-// After a successful commit the folder is removed.
+// After a successful commit the folder is removed; the result keeps the records as records.bin
+// (the same format, one block per `batch` runs), which is what extends a finished campaign:
+// `--resume` with a larger --runs (or --until-halfwidth/--max-runs) and the same identity starts a
+// checkpoint from it and flies only the runs beyond. A run's record depends on the identity alone,
+// never on the run count or the batch size, so the extended result is byte-identical to a campaign
+// of that size from the start.
 #pragma once
 
 #include <atomic>
@@ -53,6 +59,8 @@ namespace quadtune {
 struct VerifyRequest {
   std::filesystem::path experiment;
   std::optional<std::vector<std::string>> controllers;  // --controllers a,b,c
+  std::vector<std::string> variants;                    // --variant NAME=CONTROLLER[:FILE[,FILE...]]
+  std::vector<std::string> draws;                       // --draw KEY=SPEC
   std::optional<long> runs, batch, max_runs;
   std::optional<std::int64_t> seed;
   std::optional<std::string> ci;  // t | bca | both
@@ -66,22 +74,33 @@ struct VerifyRequest {
   std::filesystem::path out;                  // empty: results/verify/<name>-seed<N>
 };
 
+// With drawn keys, the runs whose scenarios make_verify_setup checks before anything is written.
+inline constexpr long kDrawnRunsChecked = 1000;
+
 struct VerifySetup {
   CampaignSettings settings;
-  std::vector<Experiment> experiments;            // one per controller, in settings.controllers order
-  std::vector<Scenario> bases;                    // experiments[j].scenario
-  std::vector<std::filesystem::path> params_for;  // per controller; empty: none
-  std::vector<long> save_timeseries;              // sorted, unique, each in [0, settings.runs)
+  // One entry per variant, in settings.controllers order.
+  std::vector<Experiment> experiments;
+  std::vector<Scenario> bases;                                     // experiments[j].scenario
+  std::vector<std::vector<std::filesystem::path>> variant_params;  // --variant's files
+  std::vector<std::filesystem::path> params_for;                   // --params-for's file; empty: none
+  std::vector<long> save_timeseries;  // sorted, unique, each in [0, settings.runs)
   std::filesystem::path out;
   nlohmann::json fingerprint;  // fingerprint_of(*this)
   std::string fingerprint_sha256;
+  nlohmann::json identity;  // identity_of(fingerprint): the checkpoint's
+  std::string identity_sha256;
   long max_runs() const { return settings.until_halfwidth > 0.0 ? settings.max_runs : settings.runs; }
 };
 
-// Loads the experiment once per controller (--set plus experiment.controller, --params plus that
-// controller's --params-for file), applies the flags over the [verify] section and validates
-// everything before anything runs. Throws ConfigError naming the flag, the value and what is
-// allowed (exit 2).
+// Loads the experiment once per variant (--set plus experiment.controller; --params, then the
+// variant's files, then its --params-for file), applies the flags over the [verify] section and
+// validates everything before anything runs. Throws ConfigError naming the flag, the value and
+// what is allowed (exit 2).
+//
+// Variants: with --variant, the campaign's variants are the --controllers given (each named after
+// its controller, none when the flag is absent: the [verify] controllers are not used), then
+// each --variant in the order given. --draw KEY=SPEC replaces a [verify.draw] of the same key.
 VerifySetup make_verify_setup(const VerifyRequest& request);
 
 // Everything that changes the results: the tool (version, git commit), each controller's resolved
@@ -90,13 +109,18 @@ VerifySetup make_verify_setup(const VerifyRequest& request);
 // ci, bootstrap_resamples, batch, until_halfwidth, max_runs). Not --threads, --quiet, --out,
 // --save-timeseries (time series are re-flown from the records' draws at the end).
 nlohmann::json fingerprint_of(const VerifySetup& s);
+// The fingerprint without campaign.runs, max_runs, until_halfwidth and batch: what a checkpoint
+// must match to be continued (the records of runs 0..n-1 do not depend on them).
+nlohmann::json identity_of(const nlohmann::json& fingerprint);
 
 // RunRecords <-> bytes, bit-exact (memcpy of every field, little-endian), for the checkpoint and
-// the MPI gather. deserialize_records throws std::runtime_error for a size that is not a whole
-// number of records and for a status other than 0 (ok) or 1 (diverged).
+// the MPI gather: kRecordBytes, then the record's drawn key values (8 bytes each, n_draws =
+// CampaignSettings::draws.size()). deserialize_records throws std::runtime_error for a size that
+// is not a whole number of records and for a status other than 0 (ok) or 1 (diverged).
 inline constexpr std::size_t kRecordBytes = 8 * 4 + 4 * 2 + 8 + 4 + 8 + 8 * kNumChannels * 7;
+inline constexpr std::size_t record_bytes(std::size_t n_draws) { return kRecordBytes + 8 * n_draws; }
 std::string serialize_records(std::span<const RunRecord> records);
-std::vector<RunRecord> deserialize_records(const std::string& bytes);
+std::vector<RunRecord> deserialize_records(const std::string& bytes, std::size_t n_draws = 0);
 
 // The checkpoint of a campaign (see the file comment). Used on rank 0 only, under the output
 // folder's lock.
@@ -114,7 +138,15 @@ class Checkpoint {
   // block holds a record out of place or out of range (an altered or foreign checkpoint).
   static std::optional<Checkpoint> open(const std::filesystem::path& out, const nlohmann::json& fingerprint,
                                         const std::string& sha256, const nlohmann::json& resolved,
-                                        std::size_t n_controllers, std::vector<RunRecord>* records);
+                                        std::size_t n_controllers, std::size_t n_draws,
+                                        std::vector<RunRecord>* records);
+  // A finished campaign's records.bin in `out` (the result of an earlier campaign of this
+  // identity) as a new checkpoint, which open() then reads: the extension of a finished campaign.
+  // nullopt when `out` holds no records.bin of this identity.
+  static std::optional<Checkpoint> from_result(const std::filesystem::path& out,
+                                               const nlohmann::json& identity, const std::string& sha256,
+                                               const nlohmann::json& resolved, std::size_t n_controllers,
+                                               std::size_t n_draws, std::vector<RunRecord>* records);
   // Appends the batch [first, last) (write, fsync).
   void append(std::span<const RunRecord> records, long first, long last);
   void remove();
@@ -175,6 +207,11 @@ struct CampaignOutcome {
 CampaignOutcome run_campaign(const VerifySetup& s, std::vector<RunRecord> initial, Checkpoint* checkpoint,
                              CampaignComm& comm, const CampaignHooks& hooks);
 
+// records.bin of a result: the checkpoint's format, one block per `batch` runs (canonical: the same
+// bytes however the campaign was interrupted, resumed or extended).
+void write_records_bin(const std::filesystem::path& path, const VerifySetup& s,
+                       std::span<const RunRecord> records, long runs);
+
 // runs.csv: run,controller,seed,mass_factor,status,channel,metric,value (outputs.md), then the
 // extension columns weight_change_time,t_end,prior_flights,prior_learning,prior_diverged;
 // streamed to `path` (atomic).
@@ -202,6 +239,10 @@ struct FiguresResult {
 FiguresResult draw_verify_figures(const std::filesystem::path& dir, const VerifySetup& s,
                                   std::span<const RunRecord> records, long runs,
                                   std::span<const ComparisonRow> comparisons);
+
+// The paired RMSE comparisons as a text table for the terminal: one row per (baseline, candidate)
+// pair, one column per channel, "improvement [low, high]" in %. "" with one variant.
+std::string paired_rmse_table(const VerifySetup& s, std::span<const ComparisonRow> comparisons);
 
 std::string verify_report(const VerifySetup& s, const CampaignOutcome& o, std::span<const SummaryRow> summary,
                           std::span<const ComparisonRow> comparisons, const std::string& command,

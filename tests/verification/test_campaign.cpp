@@ -186,6 +186,85 @@ TEST(CampaignSettingsCheck, EveryBadSettingIsNamed) {
   EXPECT_EQ(error_of(c), "weight_change_time: found [5, 1], expected finite lo <= hi (s)");
 }
 
+TEST(CampaignSettingsCheck, VariantNamesAreUniqueAndAControllersNameIsOnlyItsOwn) {
+  std::string e;
+  CampaignSettings c;
+  c.controllers = {ControllerKind::kPid, ControllerKind::kPid, ControllerKind::kFel};
+  c.variants = {"pid", "tuned", "fel"};
+  EXPECT_TRUE(c.IsValid(&e)) << e;
+  EXPECT_EQ(c.variant_name(1), "tuned");
+  c.variants = {"pid", "pid", "fel"};
+  EXPECT_FALSE(c.IsValid(&e));
+  EXPECT_EQ(e, "variants: pid given twice");
+  c.variants = {"pid", "fel", "x"};
+  EXPECT_FALSE(c.IsValid(&e));
+  EXPECT_EQ(e, "variant \"fel\" flies pid: a controller's name names only that controller's variant");
+  c.variants = {"pid", "all", "x"};
+  EXPECT_FALSE(c.IsValid(&e));
+  EXPECT_EQ(e, "variant name \"all\": reserved");
+  c.variants = {"pid"};
+  EXPECT_FALSE(c.IsValid(&e));
+  EXPECT_EQ(e, "variants: one name per controller expected");
+}
+
+// The draw of a key, by hand: the uniform of the stream "draw/<key>" of the run seed, mapped to
+// [lo, hi]; a list cycled over runs; a truncated normal inside its window.
+TEST(CampaignDraws, AKeyIsDrawnFromItsOwnStreamAndLandsInEveryScenarioOfTheRun) {
+  CampaignSettings c;
+  c.add_draw(parse_key_draw("plant.Ix", "uniform:0.002:0.003"));
+  c.add_draw(parse_key_draw("actuators.time_constant[2]", "list:0.01,0.02,0.03"));
+  c.add_draw(parse_key_draw("plant.Iz", "normal:0.0045:0.001:0.004:0.005"));
+  const Scenario base;
+  for (long run = 0; run < 20; ++run) {
+    const RunDraw d = draw_run(c, base, run);
+    ASSERT_EQ(d.values.size(), 3u);
+    Rng rng = Rng::for_stream(d.seed, "draw/plant.Ix");
+    EXPECT_EQ(d.values[0], 0.002 + (0.003 - 0.002) * rng.uniform01());
+    EXPECT_EQ(d.values[1], (std::vector<double>{0.01, 0.02, 0.03})[static_cast<std::size_t>(run % 3)]);
+    EXPECT_GE(d.values[2], 0.004);
+    EXPECT_LE(d.values[2], 0.005);
+    const Scenario s = run_scenario(c, base, d);
+    EXPECT_EQ(s.plant.Ix, d.values[0]);
+    EXPECT_EQ(s.actuators.time_constant_s[2], d.values[1]);
+    EXPECT_EQ(s.plant.Iz, d.values[2]);
+    // The mass and weight-change draws keep their own stream: unchanged by the key draws.
+    EXPECT_EQ(d.mass_factor, draw_run(CampaignSettings{}, base, run).mass_factor);
+  }
+  // The mass factor and the weight-change time are the two special keys.
+  c.add_draw(parse_key_draw("plant.true_mass_factor", "uniform:0.9:1.1"));
+  c.add_draw(parse_key_draw("weight_change.time", "uniform:10:20"));
+  EXPECT_EQ(c.draws.size(), 3u);
+  EXPECT_EQ(c.mass.kind, MassDistribution::Kind::kUniform);
+  EXPECT_EQ(c.mass.lo, 0.9);
+  EXPECT_TRUE(c.weight_change_time.uniform);
+  EXPECT_EQ(c.weight_change_time.hi, 20.0);
+  EXPECT_THROW(c.add_draw(parse_key_draw("plant.Ix", "uniform:0.002:0.003")), std::invalid_argument);
+  EXPECT_THROW(c.add_draw(parse_key_draw("weight_change.time", "list:1,2")), std::invalid_argument);
+}
+
+TEST(CampaignDraws, ABadSpecIsRefusedNamingItAndWhatIsAllowed) {
+  auto error_of = [](const std::string& key, const std::string& spec) {
+    try {
+      (void)parse_key_draw(key, spec);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("(accepted)");
+  };
+  EXPECT_EQ(error_of("plant.Ix", "uniform:0.003:0.002"),
+            "\"plant.Ix=uniform:0.003:0.002\": expected LO < HI");
+  EXPECT_NE(error_of("plant.Ix", "uniform:1").find("not a distribution; allowed: uniform:LO:HI"),
+            std::string::npos);
+  EXPECT_NE(error_of("plant.Ix", "list:0.002,abc").find("\"abc\" is not a finite number"), std::string::npos);
+  EXPECT_NE(error_of("plant.Ix", "list:0.002,-1").find("-1 is outside the key's range"), std::string::npos);
+  EXPECT_NE(error_of("plant.Ix", "normal:0.002:0").find("expected STD > 0"), std::string::npos);
+  EXPECT_NE(error_of("plant.Ix", "normal:0.002:0.001:0.006:0.007").find("less than 0.1 %"),
+            std::string::npos);
+  EXPECT_EQ(error_of("trajectory.conical.z0", "normal:2:0.1"), "(accepted)");  // its range is unbounded
+  EXPECT_NE(error_of("attitude.pid.phi.kp", "normal:0.007:0.001").find("give bounds"), std::string::npos);
+  EXPECT_EQ(error_of("actuators.delay_steps", "list:0,1,2"), "(accepted)");  // an integer key, rounded
+}
+
 // The tests' hover scenario (tests/scenarios.h) with the weight change inside its flight.
 Scenario hover(double duration) {
   Scenario s = test_support::hover_scenario(duration);
