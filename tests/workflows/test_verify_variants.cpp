@@ -76,8 +76,11 @@ std::map<std::pair<std::string, std::string>, RunRows> by_run(const std::string&
 }
 
 TEST_F(VerifyVariants, EachVariantsRunIsTheSimulateOfItsSeedFilesAndDrawnValues) {
-  const CommandResult r = verify("v", kVariants);
+  std::vector<std::string> a = kVariants;
+  a.insert(a.end(), {"--save-timeseries", "3"});  // re-flown from the records, drawn value included
+  const CommandResult r = verify("v", a);
   ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_TRUE(fs::exists(dir_ / "v" / "runs" / "3-stiff" / "timeseries.csv"));
   const std::string csv = file("v", "runs.csv");
   ASSERT_EQ(
       lines(csv)[0],
