@@ -359,26 +359,15 @@ std::optional<Checkpoint> Checkpoint::from_result(const fs::path& out, const nlo
   const std::string header = kCheckpointMagic + sha256 + "\n";
   if (bytes.compare(0, header.size(), header) != 0) return std::nullopt;
   Checkpoint c = create(out, identity, sha256, resolved);
-  const fs::path rec = c.dir_ / "records.bin";
-  const int fd = ::open(rec.c_str(), O_WRONLY | O_APPEND | O_NOFOLLOW | O_CLOEXEC);
-  if (fd < 0 || !same_file(fd, c.dev_, c.ino_)) {
-    if (fd >= 0) ::close(fd);
-    throw std::runtime_error(sys_error(rec.string() + ": cannot open the checkpoint"));
-  }
-  try {
-    write_all(fd, bytes.substr(header.size()), rec);
-  } catch (...) {
-    ::close(fd);
-    throw;
-  }
-  const bool ok = ::fdatasync(fd) == 0;
-  ::close(fd);
-  if (!ok) throw std::runtime_error(sys_error(rec.string() + ": flush failed"));
+  c.append_bytes(bytes.substr(header.size()));
   return open(out, identity, sha256, resolved, n_controllers, n_draws, records);
 }
 
 void Checkpoint::append(std::span<const RunRecord> records, long first, long last) {
-  const std::string block = block_bytes(records, first, last);
+  append_bytes(block_bytes(records, first, last));
+}
+
+void Checkpoint::append_bytes(const std::string& block) {
   const fs::path rec = dir_ / "records.bin";
   const int fd = ::open(rec.c_str(), O_WRONLY | O_APPEND | O_NOFOLLOW | O_CLOEXEC);
   if (fd < 0) throw std::runtime_error(sys_error(rec.string() + ": cannot open the checkpoint"));

@@ -153,6 +153,8 @@ class Checkpoint {
   const std::filesystem::path& dir() const { return dir_; }
 
  private:
+  // Appends whole blocks to records.bin (write, fdatasync), through the file created or opened.
+  void append_bytes(const std::string& blocks);
   std::filesystem::path dir_;
   // records.bin as created or opened: an append checks that the name still holds this file (a
   // link or another file swapped in meanwhile is refused, never written through).
