@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <sstream>
 
@@ -145,6 +146,30 @@ double aggregate(std::span<const double> costs, const ObjectiveOptions& o) {
     case Aggregation::kMax: return *std::max_element(costs.begin(), costs.end());
   }
   return mean;
+}
+
+std::vector<double> aggregate_terms(std::span<const double> costs, std::span<const double> terms,
+                                    const ObjectiveOptions& o) {
+  const std::size_t nt = o.terms.size(), S = costs.size();
+  std::vector<double> out(nt, std::numeric_limits<double>::quiet_NaN());
+  if (S == 0 || terms.size() != S * nt) return out;
+  // The scenarios that decide the cost, costliest first (stable: the earlier of equal costs).
+  std::vector<std::size_t> order(S);
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  std::size_t k = S;
+  if (o.aggregation == Aggregation::kCvar || o.aggregation == Aggregation::kMax) {
+    std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return costs[a] > costs[b]; });
+    k = o.aggregation == Aggregation::kMax
+            ? 1
+            : std::max<std::size_t>(
+                  1, static_cast<std::size_t>(std::ceil((1.0 - o.cvar_level) * static_cast<double>(S))));
+  }
+  for (std::size_t j = 0; j < nt; ++j) {
+    double sum = 0.0;
+    for (std::size_t i = 0; i < k; ++i) sum += terms[order[i] * nt + j];
+    out[j] = sum / static_cast<double>(k);
+  }
+  return out;
 }
 
 }  // namespace quadtune

@@ -57,4 +57,17 @@ double invalid_candidate_cost(const Scenario& s, const ObjectiveOptions& o);
 
 double aggregate(std::span<const double> costs, const ObjectiveOptions& o);
 
+// The aggregate split by term (history.csv's term columns): `terms` holds the weighted terms per
+// scenario, scenario-major (costs.size() x o.terms.size(), flight_terms), `costs` their sums.
+// Term j of the result is the same aggregation of term j over the scenarios that decide the cost:
+//   mean      mean over all scenarios                     -> the terms sum to the cost
+//   cvar      mean over the ceil((1 - level) S) costliest  -> the terms sum to the cost
+//             (ties in cost: the earlier scenario first)
+//   max       the costliest scenario (the first of equals) -> the terms sum to the cost
+//   mean+std  mean over all scenarios                      -> the terms sum to the mean; the cost
+//             adds std_weight x the sample std of the costs, which is not split by term
+// ("sum to" up to rounding: a sum of means is not bit-equal to the mean of sums.)
+std::vector<double> aggregate_terms(std::span<const double> costs, std::span<const double> terms,
+                                    const ObjectiveOptions& o);
+
 }  // namespace quadtune

@@ -111,13 +111,14 @@ class Engine {
     last_ = f_(std::span<const double>(x_));
     const double c = last_.cost;
     // Strictly lower wins (the earliest of equal costs stays); NaN never replaces a number.
-    if (best_index_ < 0 || (!std::isnan(c) && (std::isnan(best_cost_) || c < best_cost_))) {
+    const bool improved = best_index_ < 0 || (!std::isnan(c) && (std::isnan(best_cost_) || c < best_cost_));
+    if (improved) {
       best_cost_ = c;
       best_n_diverged_ = last_.n_diverged;
       best_index_ = index;
       best_u_.assign(u, u + n());
     }
-    if (observe_) observe_(EvaluationRecord{index, stage_, std::span<const double>(x_), last_, best_cost_});
+    if (observe_) observe_(EvaluationRecord{index, stage_, std::span<const double>(x_), last_, best_cost_, improved});
     return last_;
   }
 

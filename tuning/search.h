@@ -73,6 +73,7 @@ struct EvaluationRecord {
   std::span<const double> x;  // physical x
   const Evaluation& eval;
   double best_cost;  // lowest cost so far, this evaluation included
+  bool new_best = false;  // this evaluation became the best (the first one always does)
 };
 using EvaluationObserver = std::function<void(const EvaluationRecord&)>;
 

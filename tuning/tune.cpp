@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
@@ -214,7 +215,52 @@ SetScore score(const std::vector<Scenario>& set, const std::vector<TuneParameter
   return r;
 }
 
+namespace {
+
+// Answers the objective from the record while the search asks for the recorded points.
+class Replay {
+ public:
+  explicit Replay(std::span<const RecordedEvaluation> record) : record_(record) {}
+  // The record of the next evaluation when it was made at exactly x (bit for bit); null from the
+  // first mismatch or the end of the record on.
+  const RecordedEvaluation* next(std::span<const double> x) {
+    const std::size_t k = next_++;
+    if (!live_ || k >= record_.size() || record_[k].x.size() != x.size() ||
+        std::memcmp(record_[k].x.data(), x.data(), x.size() * sizeof(double)) != 0)
+      live_ = false;
+    return live_ ? &record_[k] : nullptr;
+  }
+
+ private:
+  std::span<const RecordedEvaluation> record_;
+  std::size_t next_ = 0;
+  bool live_ = true;
+};
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+bool same_bits(std::span<const double> a, std::span<const double> b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) == 0;
+}
+
+// A validation score kept for reuse by the final scoring (the same x gives the same bits).
+struct KeptScore {
+  std::vector<double> x;
+  SetScore score;
+};
+
+}  // namespace
+
 TuneResult run_tuning(const TuneProblem& p, const EvaluationObserver& observe) {
+  TuneObserver o;
+  if (observe) o = [&](const TuneEvaluation& e) { observe(e.search); };
+  return run_tuning(p, o, {});
+}
+
+TuneResult run_tuning(const TuneProblem& p, const TuneObserver& observe,
+                      std::span<const RecordedEvaluation> replay) {
   if (p.training.empty()) throw std::invalid_argument("the training set is empty");
   if (p.validation.empty()) throw std::invalid_argument("the validation set is empty");
   std::string err;
@@ -222,23 +268,61 @@ TuneResult run_tuning(const TuneProblem& p, const EvaluationObserver& observe) {
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<SearchParameter> sp;
   for (const auto& q : p.params) sp.push_back({q.key.name(), q.lo, q.hi, q.start, q.log});
+  Replay record(replay);
+  const RecordedEvaluation* answered = nullptr;  // the record that answered the last call, if any
+  std::vector<double> terms;                     // aggregate_terms of the last call
+  double wall = 0.0;
   const Objective f = [&](std::span<const double> x) {
+    const auto t = std::chrono::steady_clock::now();
+    answered = record.next(x);
+    if (answered) {
+      terms = answered->terms;
+      wall = 0.0;
+      return answered->eval;
+    }
     SetScore s = score(p.training, p.params, x, p.objective, p.threads);
+    terms = aggregate_terms(s.costs, s.terms, p.objective);
     Evaluation e;
     e.cost = s.cost;
     e.n_diverged = s.n_diverged + s.n_invalid;
     e.residuals = std::move(s.terms);
+    wall = seconds_since(t);
     return e;
   };
   TuneResult r;
+  std::optional<KeptScore> first_best, last_best;  // validation scores flown here
+  const EvaluationObserver on_evaluation = [&](const EvaluationRecord& rec) {
+    std::optional<double> validation;
+    double vs = 0.0;
+    if (p.validate_bests && rec.new_best) {
+      if (answered && answered->validation_cost) {
+        validation = answered->validation_cost;
+      } else {
+        const auto t = std::chrono::steady_clock::now();
+        KeptScore k{{rec.x.begin(), rec.x.end()}, score(p.validation, p.params, rec.x, p.objective, p.threads)};
+        vs = seconds_since(t);
+        validation = k.score.cost;
+        (rec.index == 0 ? first_best : last_best) = std::move(k);
+      }
+      r.bests.push_back({rec.index, rec.eval.cost, *validation});
+    }
+    if (answered) ++r.replayed;
+    if (observe) observe(TuneEvaluation{rec, terms, validation, answered != nullptr, wall, vs});
+  };
   for (const auto& q : p.params) r.start.push_back(q.start);
-  r.search = run_search(sp, f, p.search, observe);
+  r.search = run_search(sp, f, p.search, on_evaluation);
   r.best = r.search.best_x.empty() ? r.start : r.search.best_x;
+  r.validation_flights = static_cast<long>(r.bests.size() * p.validation.size());
   r.train_start = score(p.training, p.params, r.start, p.objective, p.threads);
   r.train_best = score(p.training, p.params, r.best, p.objective, p.threads);
-  r.validation_start = score(p.validation, p.params, r.start, p.objective, p.threads);
-  r.validation_best = score(p.validation, p.params, r.best, p.objective, p.threads);
-  r.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  auto validation_of = [&](const std::vector<double>& x) {
+    for (const auto* k : {&first_best, &last_best})
+      if (*k && same_bits((*k)->x, x)) return (*k)->score;
+    return score(p.validation, p.params, x, p.objective, p.threads);
+  };
+  r.validation_start = validation_of(r.start);
+  r.validation_best = validation_of(r.best);
+  r.wall_seconds = seconds_since(t0);
   return r;
 }
 

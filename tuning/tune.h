@@ -5,7 +5,9 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -96,6 +98,9 @@ struct TuneProblem {
   ObjectiveOptions objective{};
   SearchOptions search{};
   int threads = 0;  // 0: OpenMP's default
+  // Score every new best on the validation set too (TuneEvaluation::validation_cost); costs
+  // validation.size() flights per new best.
+  bool validate_bests = false;
 };
 
 struct TuneResult {
@@ -103,10 +108,46 @@ struct TuneResult {
   std::vector<double> start, best;
   SetScore train_start, train_best, validation_start, validation_best;
   double wall_seconds = 0;
+  // With TuneProblem::validate_bests: every new best in order (the first evaluation is one).
+  struct Best {
+    long index = 0;  // EvaluationRecord::index
+    double cost = 0, validation_cost = 0;
+  };
+  std::vector<Best> bests;
+  long validation_flights = 0;  // bests.size() x validation.size(): what validating them costs
+  long replayed = 0;            // evaluations answered from the record (run_tuning's `replay`)
 };
 
 // Runs the search; `observe` sees every evaluation in order (history.csv).
 TuneResult run_tuning(const TuneProblem& p, const EvaluationObserver& observe = {});
+
+// One evaluation as recorded for `tune --resume`: enough to answer the objective again bit for
+// bit (the residuals only when a Ceres stage may ask for them) and to write its history row.
+struct RecordedEvaluation {
+  std::vector<double> x;      // physical, as the search asked for it
+  Evaluation eval;            // cost, n_diverged, residuals (empty unless recorded)
+  std::vector<double> terms;  // aggregate_terms of the training set, one per objective term
+  std::optional<double> validation_cost;  // a new best's validation cost (validate_bests)
+};
+
+// What run_tuning's observer sees after every evaluation, in order.
+struct TuneEvaluation {
+  const EvaluationRecord& search;
+  std::span<const double> terms;          // aggregate_terms of this evaluation (training set)
+  std::optional<double> validation_cost;  // a new best with validate_bests: its validation cost
+  bool replayed = false;                  // answered from the record, not flown
+  double wall_seconds = 0;                // the training flights (0 when replayed)
+  double validation_seconds = 0;          // the validation flights (0 when none or replayed)
+};
+using TuneObserver = std::function<void(const TuneEvaluation&)>;
+
+// The search with a record to replay (tune --resume): while the k-th evaluation asks for exactly
+// the x of replay[k] (bit for bit), the objective answers with the recorded evaluation (and a new
+// best with its recorded validation cost) instead of flying; from the first mismatch or the end
+// of the record on, every evaluation is flown. The search being deterministic (tuning/search.h),
+// the result is the one an uninterrupted search would give.
+TuneResult run_tuning(const TuneProblem& p, const TuneObserver& observe,
+                      std::span<const RecordedEvaluation> replay);
 
 // "NLopt x.y.z, Ceres a.b.c" (for manifests).
 std::string tuning_library_versions();

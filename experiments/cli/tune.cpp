@@ -15,6 +15,7 @@
 #include "experiments/io/plot.h"
 #include "experiments/io/provenance.h"
 #include "experiments/workflows/settings.h"
+#include "experiments/workflows/tune_record.h"
 #include "experiments/workflows/tune_run.h"
 
 namespace quadtune::cli {
@@ -31,7 +32,7 @@ struct TuneArgs {
   std::optional<std::int64_t> seed;
   int threads = 0;
   std::string out;
-  bool quiet = false;
+  bool quiet = false, resume = false;
   ProgressOptions progress;
 };
 
@@ -70,6 +71,65 @@ ParamSetting parse_param_flag(const std::string& s) {
   return p;
 }
 
+// The search (replaying `resume`'s record first), then the result's files (docs/outputs.md "tune").
+int search_and_write(TuneSetup& setup, TuneResume& resume, OutputFolder& folder, const TuneArgs& a,
+                     const Experiment& ex, const std::string& command_line) {
+  const std::string ctrl(to_string(setup.controller));
+  const fs::path& out = folder.dir();
+  std::string history = history_header(setup.problem.params, setup.problem.objective);
+  std::string timing = timing_header(), record = record_header(resume.fingerprint_sha256);
+  const bool residuals = record_residuals(setup);
+  Progress progress(a.progress, !a.quiet, "tune " + ctrl);
+  setup.problem.search.stop = &stop_flag();
+  const long budget = setup.settings.budget;
+  const TuneObserver observe = [&](const TuneEvaluation& e) {
+    const std::string line = record_line(e, residuals);
+    if (!e.replayed) resume.checkpoint->put(e.search.index, line);
+    record += line;
+    append_history_row(history, e);
+    append_timing_row(timing, e);
+    char best[64];
+    std::snprintf(best, sizeof best, "best %.6g (%s)", e.search.best_cost, std::string(e.search.stage).c_str());
+    progress.update(e.search.index + 1, budget, best);
+  };
+  const TuneResult r = run_tuning(setup.problem, observe, resume.replay);
+  progress.finish();
+  const bool interrupted = r.search.interrupted;
+  folder.write("history.csv", history);
+  folder.write("timing.csv", timing);
+  folder.write(kTuneRecordFile, record);
+  folder.write("best.toml", best_toml(setup, r, command_line));
+  const std::string plot_error = run_gnuplot(folder.path(""), convergence_plot_script(setup.problem.params));
+  if (plot_error.empty()) folder.add("convergence.png");
+  folder.write("report.md", tune_report(setup, r, command_line, interrupted, plot_error));
+  nlohmann::json m = command_provenance(command_line);
+  m.update(experiment_provenance(ex));
+  m["params_files"] = a.params;
+  m.update(tune_manifest(setup, r, interrupted));
+  m["tune"].update(tune_record_manifest(resume, r));
+  folder.commit(std::move(m));
+  resume.checkpoint->remove();  // the result's evaluations.txt is the record from here on
+  if (!a.quiet) {
+    std::printf("%s  controller=%s  %ld evaluations (%s)%s\n", ex.name.c_str(), ctrl.c_str(), r.search.evaluations,
+                r.search.stop_reason.c_str(), interrupted ? "  INTERRUPTED" : "");
+    if (r.replayed > 0) std::printf("%ld of them replayed from the record (--resume)\n", r.replayed);
+    std::printf("training cost   %.6g -> %.6g  (%zu scenarios)\n", r.train_start.cost, r.train_best.cost,
+                r.train_best.costs.size());
+    std::printf("validation cost %.6g -> %.6g  (%zu scenarios; %zu new bests scored, %ld extra flights)\n",
+                r.validation_start.cost, r.validation_best.cost, r.validation_best.costs.size(), r.bests.size(),
+                r.validation_flights);
+    if (!plot_error.empty()) std::printf("note: convergence.png not drawn: %s\n", plot_error.c_str());
+    std::printf("wrote %s (%.1f s)\n", out.string().c_str(), r.wall_seconds);
+  }
+  if (const std::string w = validation_warning(r); !w.empty()) error("tune", "warning: " + w);
+  if (interrupted) {
+    error("tune", "interrupted: " + out.string() + " holds the best so far (marked interrupted); continue with " +
+                      "--resume (and the same settings)");
+    return stop_exit_code();
+  }
+  return kExitOk;
+}
+
 int run_tune(const TuneArgs& a, const std::string& command_line) {
   TuneSetup setup;
   Experiment ex;
@@ -104,45 +164,16 @@ int run_tune(const TuneArgs& a, const std::string& command_line) {
                            : fs::path(a.out);
   try {
     OutputFolder folder(out);
-    std::string history = history_header(setup.problem.params);
-    Progress progress(a.progress, !a.quiet, "tune " + ctrl);
-    setup.problem.search.stop = &stop_flag();
-    const long budget = setup.settings.budget;
-    const TuneResult r = run_tuning(setup.problem, [&](const EvaluationRecord& rec) {
-      append_history_row(history, rec);
-      char best[64];
-      std::snprintf(best, sizeof best, "best %.6g (%s)", rec.best_cost, std::string(rec.stage).c_str());
-      progress.update(rec.index + 1, budget, best);
-    });
-    progress.finish();
-    const bool interrupted = r.search.interrupted;
-    folder.write("history.csv", history);
-    folder.write("best.toml", best_toml(setup, r, command_line));
-    const std::string plot_error =
-        run_gnuplot(folder.path(""), convergence_plot_script(setup.problem.params));
-    if (plot_error.empty()) folder.add("convergence.png");
-    folder.write("report.md", tune_report(setup, r, command_line, interrupted, plot_error));
-    nlohmann::json m = command_provenance(command_line);
-    m.update(experiment_provenance(ex));
-    m["params_files"] = a.params;
-    m.update(tune_manifest(setup, r, interrupted));
-    folder.commit(std::move(m));
-    if (!a.quiet) {
-      std::printf("%s  controller=%s  %ld evaluations (%s)%s\n", ex.name.c_str(), ctrl.c_str(),
-                  r.search.evaluations, r.search.stop_reason.c_str(), interrupted ? "  INTERRUPTED" : "");
-      std::printf("training cost   %.6g -> %.6g  (%zu scenarios)\n", r.train_start.cost, r.train_best.cost,
-                  r.train_best.costs.size());
-      std::printf("validation cost %.6g -> %.6g  (%zu scenarios)\n", r.validation_start.cost,
-                  r.validation_best.cost, r.validation_best.costs.size());
-      if (!plot_error.empty()) std::printf("note: convergence.png not drawn: %s\n", plot_error.c_str());
-      std::printf("wrote %s (%.1f s)\n", out.string().c_str(), r.wall_seconds);
+    std::optional<TuneResume> resume;
+    try {
+      resume.emplace(prepare_tune_resume(setup, out, a.resume, a.budget.has_value()));
+    } catch (const ConfigError& e) {
+      error("tune", e.what());
+      return kExitBadInput;
     }
-    if (const std::string w = validation_warning(r); !w.empty()) error("tune", "warning: " + w);
-    if (interrupted) {
-      error("tune", "interrupted: " + out.string() + " holds the best so far (marked interrupted)");
-      return stop_exit_code();
-    }
-    return kExitOk;
+    if (!a.quiet && !resume->note.empty()) error("tune", resume->note);
+    if (resume->already_complete) return kExitOk;
+    return search_and_write(setup, *resume, folder, a, ex, command_line);
   } catch (...) {
     return exit_code_of_current_exception("tune");
   }
@@ -193,6 +224,10 @@ Runner add_tune(CLI::App& app, const std::string& command_line) {
   t->add_option("--set", a->set, "Override a key, as for simulate (repeatable)")->allow_extra_args(false);
   t->add_option("--out", a->out, "Output directory (default results/tune/<name>-<controller>-seed<N>)")
       ->check(NonEmptyPath());
+  t->add_flag("--resume", a->resume,
+              "Continue the search recorded for --out (interrupted, killed or finished): the recorded "
+              "evaluations are replayed, then it goes on to --budget (default: the recorded budget); the "
+              "result is that of one uninterrupted search. Refused when the settings differ");
   t->add_flag("--quiet", a->quiet, "No progress line and no summary");
   add_progress_options(t, a->progress);
   return [a, command_line] { return run_tune(*a, command_line); };

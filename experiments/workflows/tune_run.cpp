@@ -19,6 +19,13 @@ nlohmann::json set_json(const SetScore& s) {
           {"n_invalid", s.n_invalid}};
 }
 
+nlohmann::json bests_json(const TuneResult& r) {
+  nlohmann::json b = nlohmann::json::array();
+  for (const auto& x : r.bests)
+    b.push_back({{"evaluation", x.index + 1}, {"cost", x.cost}, {"validation_cost", x.validation_cost}});
+  return b;
+}
+
 std::string seeds_text(std::int64_t first, long count) {
   return std::to_string(first) + ".." + std::to_string(first + count - 1);
 }
@@ -51,6 +58,7 @@ TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings,
                                       settings.mass_factors);
   s.problem.objective = settings.objective;
   s.problem.threads = threads;
+  s.problem.validate_bests = true;  // history.csv's validation_cost (issue 15, item 6)
   SearchOptions& o = s.problem.search;
   o.algorithm = settings.algorithm;
   o.local_algorithm = settings.local_algorithm;
@@ -85,9 +93,49 @@ void append_history_row(std::string& out, const EvaluationRecord& r) {
   out += ',' + std::to_string(r.eval.n_diverged) + '\n';
 }
 
+std::vector<std::string> term_columns(const ObjectiveOptions& objective) {
+  std::vector<std::string> names;
+  std::map<std::string, int> seen;
+  for (const auto& t : objective.terms) {
+    std::string n = "term:" + std::string(kMetricNames[t.metric]) + ":" + std::string(kChannelNames[t.channel]);
+    const int k = ++seen[n];
+    names.push_back(k == 1 ? n : n + "#" + std::to_string(k));
+  }
+  return names;
+}
+
+std::string history_header(const std::vector<TuneParameter>& params, const ObjectiveOptions& objective) {
+  std::string h = history_header(params);
+  h.pop_back();  // '\n'
+  for (const auto& n : term_columns(objective)) h += "," + n;
+  return h + ",validation_cost\n";
+}
+
+void append_history_row(std::string& out, const TuneEvaluation& e) {
+  append_history_row(out, e.search);
+  out.pop_back();  // '\n'
+  for (double t : e.terms) {
+    out += ',';
+    append_number(out, t);
+  }
+  out += ',';
+  if (e.validation_cost) append_number(out, *e.validation_cost);
+  out += '\n';
+}
+
+std::string timing_header() { return "evaluation,wall_seconds,validation_seconds,replayed\n"; }
+
+void append_timing_row(std::string& out, const TuneEvaluation& e) {
+  out += std::to_string(e.search.index + 1) + ',';
+  append_number(out, e.wall_seconds);
+  out += ',';
+  append_number(out, e.validation_seconds);
+  out += e.replayed ? ",1\n" : ",0\n";
+}
+
 namespace {
-// The command without the options that cannot change the result (--threads, --quiet, --out), so
-// that best.toml is byte-identical for any thread count and output folder.
+// The command without the options that cannot change the result (--threads, --quiet, --out,
+// --resume), so that best.toml is byte-identical for any thread count, output folder and resume.
 std::string result_command(const std::string& command) {
   std::istringstream in(command);
   std::string w, out;
@@ -101,7 +149,7 @@ std::string result_command(const std::string& command) {
       skip_next = true;
       continue;
     }
-    if (w.rfind("--threads=", 0) == 0 || w.rfind("--out=", 0) == 0 || w == "--quiet") continue;
+    if (w.rfind("--threads=", 0) == 0 || w.rfind("--out=", 0) == 0 || w == "--quiet" || w == "--resume") continue;
     out += (out.empty() ? "" : " ") + w;
   }
   return out;
@@ -146,6 +194,26 @@ std::string convergence_plot_script(const std::vector<TuneParameter>& params) {
   return s;
 }
 
+namespace {
+// The new best with the lowest validation cost (the first of equals); null without bests.
+const TuneResult::Best* validation_best(const TuneResult& r) {
+  const TuneResult::Best* b = nullptr;
+  for (const auto& x : r.bests)
+    if (!b || x.validation_cost < b->validation_cost) b = &x;
+  return b;
+}
+
+// "" unless a new best before the last had a lower validation cost than the last one.
+std::string validation_best_note(const TuneResult& r) {
+  const TuneResult::Best* b = validation_best(r);
+  if (!b || b == &r.bests.back() || !(b->validation_cost < r.bests.back().validation_cost)) return "";
+  return ". Of the " + std::to_string(r.bests.size()) + " new bests scored on the validation scenarios, " +
+         "evaluation " + std::to_string(b->index + 1) + " (training cost " + number_text(b->cost, 6) +
+         ") had the lowest validation cost, " + number_text(b->validation_cost, 6) +
+         ": its parameters are that row of history.csv";
+}
+}  // namespace
+
 std::string validation_warning(const TuneResult& r) {
   if (!(r.validation_best.cost > r.validation_start.cost)) return "";
   return "the best point's validation cost (" + number_text(r.validation_best.cost, 6) +
@@ -153,7 +221,8 @@ std::string validation_warning(const TuneResult& r) {
          ") on the held-out scenarios, while its training cost went from " +
          number_text(r.train_start.cost, 6) + " to " + number_text(r.train_best.cost, 6) +
          ": the search fitted the training scenarios, not the task (more training seeds or mass "
-         "factors, or a robust aggregate, may help); check before using best.toml";
+         "factors, or a robust aggregate, may help); check before using best.toml" +
+         validation_best_note(r);
 }
 
 std::string tune_report(const TuneSetup& s, const TuneResult& r, const std::string& command, bool interrupted,
@@ -210,6 +279,11 @@ std::string tune_report(const TuneSetup& s, const TuneResult& r, const std::stri
                    4)
     << " flights/s). Stop: " << r.search.stop_reason << ".\n\n";
   for (const auto& line : r.search.stage_reports) o << "- " << line << "\n";
+  if (const TuneResult::Best* b = validation_best(r))
+    o << "\nEvery new best was scored on the validation scenarios (history.csv, `validation_cost`): "
+      << r.bests.size() << " bests x " << r.validation_best.costs.size()
+      << " scenarios = " << r.validation_flights << " extra flights. The lowest validation cost, "
+      << number_text(b->validation_cost, 6) << ", was evaluation " << b->index + 1 << "'s.\n";
   o << "\n![convergence](convergence.png)\n";
   if (!plot_error.empty()) o << "\n(convergence.png not drawn: " << plot_error << ")\n";
   return o.str();
@@ -266,6 +340,8 @@ nlohmann::json tune_manifest(const TuneSetup& s, const TuneResult& r, bool inter
       {"validation_start", set_json(r.validation_start)},
       {"validation_best", set_json(r.validation_best)},
       {"validation_worse", !validation_warning(r).empty()},
+      {"bests", bests_json(r)},
+      {"validation_flights", r.validation_flights},
       {"threads", s.problem.threads},
   };
   m["wall_seconds"] = r.wall_seconds;

@@ -32,6 +32,20 @@ TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings,
 std::string history_header(const std::vector<TuneParameter>& params);
 void append_history_row(std::string& out, const EvaluationRecord& r);
 
+// history.csv as `tune` writes it (docs/outputs.md "tune"): the columns above, then one
+// `term:<metric>:<channel>` column per objective term (aggregate_terms: the weighted term,
+// aggregated over the training scenarios like the cost; a term given twice gets "#2", ...), then
+// `validation_cost` (a new best's cost on the validation set; empty on the other rows).
+std::vector<std::string> term_columns(const ObjectiveOptions& objective);
+std::string history_header(const std::vector<TuneParameter>& params, const ObjectiveOptions& objective);
+void append_history_row(std::string& out, const TuneEvaluation& e);
+
+// timing.csv, the one file of a tune result that differs from run to run:
+// evaluation,wall_seconds,validation_seconds,replayed (s; replayed = 1 for an evaluation answered
+// from the record by --resume, whose times are 0).
+std::string timing_header();
+void append_timing_row(std::string& out, const TuneEvaluation& e);
+
 // best.toml: the best parameters as an override file (every tuned key, a vector key whole), headed
 // by comments with the command and the costs. Deterministic: no dates, no wall times.
 std::string best_toml(const TuneSetup& s, const TuneResult& r, const std::string& command);
