@@ -103,6 +103,32 @@ TEST(ObjectiveTerms, AggregationsOfKnownCosts) {
   EXPECT_TRUE(std::isnan(aggregate(std::vector<double>{}, o)));
 }
 
+// history.csv's term columns (aggregate_terms) on 4 scenarios x 2 terms with costs 3, 7, 1, 7:
+// mean and mean+std average every scenario, cvar (level 0.5: the 2 costliest) the first 7 and
+// the second, max the first 7 (ties: the earlier scenario); mean, cvar and max sum to the cost.
+TEST(ObjectiveTerms, TermsAggregateOverTheScenariosThatDecideTheCost) {
+  const std::vector<double> terms = {1, 2, 3, 4, 0.5, 0.5, 6, 1};  // scenario-major
+  const std::vector<double> costs = {3, 7, 1, 7};
+  ObjectiveOptions o;
+  o.terms = {{kChX, 0, 1.0}, {kChZ, 0, 1.0}};
+  auto sum = [](const std::vector<double>& v) { return v[0] + v[1]; };
+  o.aggregation = Aggregation::kMean;
+  EXPECT_EQ(aggregate_terms(costs, terms, o), (std::vector<double>{10.5 / 4, 7.5 / 4}));
+  EXPECT_DOUBLE_EQ(sum(aggregate_terms(costs, terms, o)), aggregate(costs, o));
+  o.aggregation = Aggregation::kCvar;
+  o.cvar_level = 0.5;
+  EXPECT_EQ(aggregate_terms(costs, terms, o), (std::vector<double>{4.5, 2.5}));
+  EXPECT_DOUBLE_EQ(sum(aggregate_terms(costs, terms, o)), aggregate(costs, o));
+  o.aggregation = Aggregation::kMax;
+  EXPECT_EQ(aggregate_terms(costs, terms, o), (std::vector<double>{3, 4}));
+  EXPECT_DOUBLE_EQ(sum(aggregate_terms(costs, terms, o)), aggregate(costs, o));
+  o.aggregation = Aggregation::kMeanStd;  // the mean part only: the std is not split by term
+  EXPECT_EQ(aggregate_terms(costs, terms, o), (std::vector<double>{10.5 / 4, 7.5 / 4}));
+  EXPECT_GT(aggregate(costs, o), sum(aggregate_terms(costs, terms, o)) + 1.0);
+  // A shape that does not fit: NaN, never a read past the end.
+  EXPECT_TRUE(std::isnan(aggregate_terms(costs, std::vector<double>{1, 2}, o)[0]));
+}
+
 TEST(ObjectiveTerms, AggregationNamesRoundTripAndDescribeNamesEveryTerm) {
   for (Aggregation a : {Aggregation::kMean, Aggregation::kMeanStd, Aggregation::kCvar, Aggregation::kMax})
     EXPECT_EQ(aggregation_from_string(to_string(a)), a) << to_string(a);

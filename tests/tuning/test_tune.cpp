@@ -168,6 +168,64 @@ TEST(Tuning, TuningTheAltitudeGainsLowersTheZIseOnHeldOutSeeds) {
   EXPECT_EQ(r.validation_best.n_diverged, 0);
 }
 
+// The replay of tune --resume (run_tuning's `replay`): a record answers the evaluations that ask
+// for its points bit for bit and flies nothing for them; a point one ulp off is flown, and so is
+// everything after it; either way the sequence, the costs and the new bests' validation costs are
+// those of the search without a record.
+TEST(Tuning, AReplayedRecordAnswersTheSearchUpToItsFirstMismatch) {
+  Scenario s = hover(1.0);
+  s.disturbances_enabled = false;
+  TuneSettings t;
+  t.params = {{"position_controller.k5", {}, {}, {}, {}, "test"},
+              {"position_controller.k6", {}, {}, {}, {}, "test"}};
+  TuneProblem p;
+  p.params = resolve_parameters(t, ControllerKind::kPid, s);
+  p.training = scenario_set({s}, 101, 1, {1.0});
+  p.validation = scenario_set({s}, 201, 2, {1.0});
+  p.objective.terms = {{kChZ, 0, 1.0}, {kChX, 0, 1.0}};
+  p.search.algorithm = "LN_BOBYQA";
+  p.search.budget = 10;
+  p.search.evaluate_start = true;
+  p.validate_bests = true;
+  std::vector<RecordedEvaluation> record;
+  long replayed = 0;
+  const TuneObserver keep = [&](const TuneEvaluation& e) {
+    record.push_back({{e.search.x.begin(), e.search.x.end()},
+                      e.search.eval,
+                      {e.terms.begin(), e.terms.end()},
+                      e.validation_cost});
+    replayed += e.replayed;
+  };
+  const TuneResult first = run_tuning(p, keep, {});
+  ASSERT_EQ(record.size(), 10u);
+  EXPECT_EQ(replayed, 0);
+  ASSERT_GE(first.bests.size(), 2u);
+  EXPECT_EQ(first.bests.front().validation_cost, first.validation_start.cost);
+  EXPECT_EQ(first.validation_flights, static_cast<long>(2 * first.bests.size()));
+  for (const auto& b : first.bests) EXPECT_TRUE(record[static_cast<std::size_t>(b.index)].validation_cost);
+  auto again = [&](const std::vector<RecordedEvaluation> r) {  // a copy: `record` is refilled
+    const std::vector<RecordedEvaluation> before = record;
+    record.clear();
+    replayed = 0;
+    const TuneResult out = run_tuning(p, keep, r);
+    EXPECT_EQ(out.replayed, replayed);
+    EXPECT_EQ(record.size(), before.size());
+    for (std::size_t k = 0; k < std::min(record.size(), before.size()); ++k) {
+      EXPECT_EQ(record[k].x, before[k].x) << k;
+      EXPECT_EQ(record[k].eval.cost, before[k].eval.cost) << k;
+      EXPECT_EQ(record[k].terms, before[k].terms) << k;
+      EXPECT_EQ(record[k].validation_cost, before[k].validation_cost) << k;
+    }
+    EXPECT_EQ(out.best, first.best);
+    return out;
+  };
+  EXPECT_EQ(again(record).replayed, 10);
+  // Evaluation 5 recorded one ulp off: answered up to it, flown from it on.
+  std::vector<RecordedEvaluation> off = record;
+  off[4].x[1] = std::nextafter(off[4].x[1], 1e9);
+  EXPECT_EQ(again(off).replayed, 4);
+}
+
 // --- the command ------------------------------------------------------------------------------
 
 const std::string kShort = " --set experiment.duration=3";

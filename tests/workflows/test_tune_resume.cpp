@@ -1,7 +1,8 @@
 // `quadtune tune` end to end for issue 15, items 3 and 6 (experiments/workflows/tune_record.h,
 // docs/outputs.md "tune"): a search extended from budget B to 2B, killed with SIGKILL or stopped
 // with SIGINT and resumed, writes history.csv, best.toml and evaluations.txt byte-identical to
-// one uninterrupted search of 2B (1 and 2 threads mixed); a changed setting or a smaller budget
+// one uninterrupted search of 2B (1 and 2 threads mixed; a Ceres search too, from its recorded
+// residuals); a changed setting or a smaller budget
 // is refused naming it, with nothing written; the per-term columns sum to the cost (mean) and
 // every new best carries its validation cost. Cheap: 2 training and 3 validation seeds, 2-s
 // flights, budgets of 10 and 20 (about 10 ms an evaluation).
@@ -148,6 +149,21 @@ TEST_F(TuneResume, ASearchKilledOrInterruptedResumesToTheUninterruptedSearch) {
   EXPECT_TRUE(nlohmann::json::parse(file("stopped", "manifest.json"))["tune"]["interrupted"].get<bool>());
   ASSERT_EQ(run(args("stopped", 20, 2, {"--resume"})).rc, 0);
   expect_same_search("full", "stopped");
+}
+
+// Ceres asks for residuals, not costs: the record keeps them, so a Ceres stage replays too.
+TEST_F(TuneResume, ACeresSearchExtendedReplaysItsRecordedResiduals) {
+  const std::vector<std::string> ceres = {"--algorithm", "ceres", "--param", "attitude.pid.phi.kp=0.001:0.5:log",
+                                          "--param", "attitude.pid.theta.kp=0.001:0.5:log"};
+  ASSERT_EQ(run(args("full", 24, 2, ceres)).rc, 0);
+  ASSERT_EQ(run(args("ext", 12, 1, ceres)).rc, 0);
+  std::vector<std::string> resume = ceres;
+  resume.push_back("--resume");
+  ASSERT_EQ(run(args("ext", 24, 2, resume)).rc, 0);
+  expect_same_search("full", "ext");
+  const auto m = nlohmann::json::parse(file("ext", "manifest.json"));
+  EXPECT_GE(m["tune"]["resume"]["replayed_evaluations"].get<long>(), 6) << "into the Ceres stage";
+  EXPECT_NE(file("full", "history.csv").find(",ceres,"), std::string::npos);
 }
 
 TEST_F(TuneResume, AChangedSettingOrASmallerBudgetIsRefusedNamingItAndNothingIsWritten) {

@@ -5,6 +5,8 @@
 // convergence script's columns.
 #include <filesystem>
 #include <fstream>
+#include <cmath>
+#include <cstring>
 #include <limits>
 #include <string>
 #include <vector>
@@ -12,6 +14,8 @@
 #include <gtest/gtest.h>
 
 #include "experiments/io/config.h"
+#include "experiments/io/config_error.h"
+#include "experiments/workflows/tune_record.h"
 #include "experiments/workflows/tune_run.h"
 #include "sim/keys.h"
 #include "tests/support.h"
@@ -54,6 +58,74 @@ TEST(TuneRunHistory, RowsAreOneBasedWithShortestRoundTripNumbers) {
             "42,LN_BOBYQA,1e-300,2.5e-05,1,inf,0.1,16\n");
   // As many fields as the header has columns.
   for (const auto& l : lines(out)) EXPECT_EQ(test_support::split(l).size(), 8u) << l;
+}
+
+// The extension columns (issue 15, item 6): a term column per objective term after n_diverged
+// (a term given twice numbered), then validation_cost, empty on a row that is not a new best.
+TEST(TuneRunHistory, TermAndValidationColumnsFollowTheOriginalOnes) {
+  ObjectiveOptions o;
+  o.terms = {{kChX, 0, 1.0}, {kChPsi, 3, 2.0}, {kChX, 0, 0.5}};
+  EXPECT_EQ(history_header(three_params(), o),
+            "evaluation,stage,position_controller.k5,attitude.fel.learning_rate[0],attitude.fel.learning_"
+            "rate[2],cost,best_cost,n_diverged,term:RMSE:x,term:ISE:psi,term:RMSE:x#2,validation_cost\n");
+  Evaluation e;
+  e.cost = 0.75;
+  const std::vector<double> x = {2.0, 0.01, 0.5}, terms = {0.25, 0.375, 0.125};
+  const EvaluationRecord rec{4, "LN_BOBYQA", x, e, 0.5, false};
+  std::string out, timing = timing_header();
+  append_history_row(out, TuneEvaluation{rec, terms, std::nullopt, false, 0.5, 0.0});
+  const EvaluationRecord best{5, "LN_BOBYQA", x, e, 0.75, true};
+  append_history_row(out, TuneEvaluation{best, terms, 1.5, true, 0.0, 0.0});
+  EXPECT_EQ(out,
+            "5,LN_BOBYQA,2,0.01,0.5,0.75,0.5,0,0.25,0.375,0.125,\n"
+            "6,LN_BOBYQA,2,0.01,0.5,0.75,0.75,0,0.25,0.375,0.125,1.5\n");
+  append_timing_row(timing, TuneEvaluation{rec, terms, std::nullopt, false, 0.5, 0.25});
+  append_timing_row(timing, TuneEvaluation{best, terms, 1.5, true, 0.0, 0.0});
+  EXPECT_EQ(timing, "evaluation,wall_seconds,validation_seconds,replayed\n5,0.5,0.25,0\n6,0,0,1\n");
+}
+
+// The resume record holds every double bit for bit (hex floats: the awkward ones too), checks
+// each line, drops a last line a kill cut short only where that may happen (a checkpoint), and
+// refuses an altered line or a foreign header naming the file and the line.
+TEST(TuneRunRecord, LinesRoundTripBitExactAndAlteredOnesAreRefused) {
+  const double tiny = std::numeric_limits<double>::denorm_min();
+  const std::vector<double> x = {1.0 / 3.0, -0.0, tiny};
+  const std::vector<double> terms = {0.1, std::numeric_limits<double>::infinity()};
+  Evaluation e;
+  e.cost = std::nextafter(0.3, 1.0);
+  e.n_diverged = 2;
+  e.residuals = {1e-300, -2.5};
+  const std::string sha(64, 'a');
+  std::string text = record_header(sha);
+  text += record_line(TuneEvaluation{EvaluationRecord{0, "start", x, e, e.cost, true}, terms, 0.7, false}, true);
+  text += record_line(TuneEvaluation{EvaluationRecord{1, "ceres", x, e, e.cost, false}, terms, {}, false}, true);
+  const auto r = parse_record(text, sha, 3, 2, true, "rec.txt", false);
+  ASSERT_EQ(r.size(), 2u);
+  for (std::size_t j = 0; j < 3; ++j) EXPECT_EQ(std::memcmp(&r[0].x[j], &x[j], sizeof(double)), 0) << j;
+  EXPECT_EQ(r[0].eval.cost, e.cost);
+  EXPECT_EQ(r[0].eval.n_diverged, 2);
+  EXPECT_EQ(r[0].eval.residuals, e.residuals);
+  EXPECT_EQ(r[0].terms, terms);
+  EXPECT_EQ(r[0].validation_cost, 0.7);
+  EXPECT_FALSE(r[1].validation_cost.has_value());
+  // Cut short: dropped in a checkpoint, refused in a result.
+  const std::string torn = text.substr(0, text.size() - 9);
+  std::size_t complete = 0;
+  EXPECT_EQ(parse_record(torn, sha, 3, 2, true, "rec.txt", true, &complete).size(), 1u);
+  EXPECT_EQ(complete, text.find('\n', record_header(sha).size()) + 1);
+  EXPECT_THROW(parse_record(torn, sha, 3, 2, true, "rec.txt", false), ConfigError);
+  // One digit of the first line changed: its check fails; refused even in a checkpoint.
+  std::string altered = text;
+  altered[record_header(sha).size() + 3] ^= 1;
+  try {
+    parse_record(altered, sha, 3, 2, true, "rec.txt", true);
+    ADD_FAILURE() << "an altered line was read";
+  } catch (const ConfigError& err) {
+    EXPECT_NE(std::string(err.what()).find("rec.txt: line 2: its check does not match"), std::string::npos)
+        << err.what();
+  }
+  EXPECT_THROW(parse_record(text, std::string(64, 'b'), 3, 2, true, "rec.txt", false), ConfigError);
+  EXPECT_THROW(parse_record(text, sha, 4, 2, true, "rec.txt", false), ConfigError);  // another space
 }
 
 TEST(TuneRunHistory, TheConvergenceScriptPlotsTheCostAndBestCostColumns) {
