@@ -163,6 +163,28 @@ TEST(TuneRunValidation, AWorseValidationCostThanTheStartsIsAWarningAndOnlyThen) 
   EXPECT_FALSE(tune_manifest(s, r, false)["tune"]["validation_worse"].get<bool>());
 }
 
+// With every new best scored on validation, the warning also names the one that did best there
+// (1-based evaluation, its training cost), unless that is the final best.
+TEST(TuneRunValidation, TheWarningNamesTheNewBestWithTheLowestValidationCost) {
+  TuneResult r;
+  r.train_start.cost = 2.0;
+  r.train_best.cost = 0.5;
+  r.validation_start.cost = 1.0;
+  r.validation_best.cost = 1.25;
+  r.bests = {{0, 2.0, 1.0}, {3, 1.5, 0.875}, {7, 0.5, 1.25}};
+  const std::string w = validation_warning(r);
+  EXPECT_NE(w.find("is worse than the start's (1)"), std::string::npos) << w;
+  EXPECT_NE(w.find("Of the 3 new bests scored on the validation scenarios, evaluation 4 (training cost 1.5) "
+                   "had the lowest validation cost, 0.875"),
+            std::string::npos)
+      << w;
+  r.bests[1].validation_cost = 1.5;  // the start did best on validation: named too
+  EXPECT_NE(validation_warning(r).find("evaluation 1 (training cost 2)"), std::string::npos);
+  r.bests = {{0, 2.0, 1.0}, {7, 0.5, 1.25}};
+  r.bests[0].validation_cost = 1.25;  // the final best ties: nothing more to say
+  EXPECT_EQ(validation_warning(r).find("Of the"), std::string::npos);
+}
+
 class TuneRunBest : public test_support::TempDirTest {};
 
 TEST_F(TuneRunBest, BestTomlHoldsTheCostsOnceEachKeyAndReadsBackAsAnOverrideFile) {
