@@ -237,17 +237,20 @@ TuneCheckpoint TuneCheckpoint::create(const fs::path& out, const nlohmann::json&
     // Ours only: a real folder of this user's holding the checkpoint's files (and the temporary
     // files of AtomicFile a kill leaves), never a folder of the user's that has the name.
     bool ours = owned_by_user(c.dir_, true);
+    std::vector<fs::path> leftovers;  // temporary files of writes a kill cut short
     for (auto it = fs::directory_iterator(c.dir_, ec); ours && !ec && it != fs::directory_iterator();
          it.increment(ec)) {
       const std::string f = it->path().filename().string();
       const bool tmp = f.rfind(".fingerprint.json.tmp-", 0) == 0 || f.rfind(".evaluations.txt.tmp-", 0) == 0;
       ours = (f == "fingerprint.json" || f == kTuneRecordFile || tmp) && fs::is_regular_file(it->symlink_status());
+      if (tmp) leftovers.push_back(it->path());
     }
     if (!ours || ec)
       throw OutputFolderError(c.dir_.string() +
                               ": exists and is not a tune checkpoint of this user (it may only hold "
                               "fingerprint.json and evaluations.txt); refusing to replace it (move it away or "
                               "choose another --out)");
+    for (const auto& f : leftovers) fs::remove(f, ec);
   } else if (::mkdir(c.dir_.c_str(), 0700) != 0) {
     throw std::runtime_error(trd::sys_error(c.dir_.string() + ": cannot create the checkpoint folder"));
   }

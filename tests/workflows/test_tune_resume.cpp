@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -53,7 +54,11 @@ class TuneResume : public TempDirTest {
     a.insert(a.end(), extra.begin(), extra.end());
     return a;
   }
-  CommandResult run(const std::vector<std::string>& a) const { return run_in(dir_, QUADTUNE_BIN, a); }
+  // Without gnuplot on PATH: convergence.png is not what these tests check, and drawing it would
+  // be a third of their time (tune writes its other files and says so).
+  CommandResult run(const std::vector<std::string>& a) const {
+    return run_in(dir_, QUADTUNE_BIN, a, "PATH=/nonexistent ");
+  }
   std::string file(const std::string& out, const std::string& name) const { return slurp(dir_ / out / name); }
   fs::path record_of_checkpoint(const std::string& out) const {
     return dir_ / ("." + out + ".resume") / "evaluations.txt";
@@ -81,6 +86,7 @@ class TuneResume : public TempDirTest {
       std::vector<char*> argv;
       for (auto& s : v) argv.push_back(s.data());
       argv.push_back(nullptr);
+      ::setenv("PATH", "/nonexistent", 1);
       ::execv(QUADTUNE_BIN, argv.data());
       ::_exit(127);
     }
@@ -199,6 +205,13 @@ TEST_F(TuneResume, AChangedSettingOrASmallerBudgetIsRefusedNamingItAndNothingIsW
   const CommandResult r = run(args("s", 12, 1, {"--resume"}));
   EXPECT_EQ(r.rc, 2);
   EXPECT_NE(r.err.find("not of quadtune tune"), std::string::npos) << r.err;
+  // A folder of the user's that has the checkpoint's name is refused, never replaced.
+  write(".u.resume/notes.txt", "mine");
+  const CommandResult u = run(args("u", 12, 1));
+  EXPECT_EQ(u.rc, 2);
+  EXPECT_NE(u.err.find("not a tune checkpoint"), std::string::npos) << u.err;
+  EXPECT_EQ(slurp(dir_ / ".u.resume" / "notes.txt"), "mine");
+  EXPECT_FALSE(fs::exists(dir_ / "u"));
 }
 
 // history.csv's extension columns: the term columns of the mean aggregation sum to the cost,
