@@ -268,6 +268,7 @@ TuneResult run_tuning(const TuneProblem& p, const TuneObserver& observe,
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<SearchParameter> sp;
   for (const auto& q : p.params) sp.push_back({q.key.name(), q.lo, q.hi, q.start, q.log});
+  TuneResult r;
   Replay record(replay);
   const RecordedEvaluation* answered = nullptr;  // the record that answered the last call, if any
   std::vector<double> terms;                     // aggregate_terms of the last call
@@ -281,6 +282,7 @@ TuneResult run_tuning(const TuneProblem& p, const TuneObserver& observe,
       return answered->eval;
     }
     SetScore s = score(p.training, p.params, x, p.objective, p.threads);
+    r.flights_flown += static_cast<long>(p.training.size());
     terms = aggregate_terms(s.costs, s.terms, p.objective);
     Evaluation e;
     e.cost = s.cost;
@@ -289,7 +291,6 @@ TuneResult run_tuning(const TuneProblem& p, const TuneObserver& observe,
     wall = seconds_since(t);
     return e;
   };
-  TuneResult r;
   std::optional<KeptScore> first_best, last_best;  // validation scores flown here
   const EvaluationObserver on_evaluation = [&](const EvaluationRecord& rec) {
     std::optional<double> validation;
@@ -301,6 +302,7 @@ TuneResult run_tuning(const TuneProblem& p, const TuneObserver& observe,
         const auto t = std::chrono::steady_clock::now();
         KeptScore k{{rec.x.begin(), rec.x.end()}, score(p.validation, p.params, rec.x, p.objective, p.threads)};
         vs = seconds_since(t);
+        r.flights_flown += static_cast<long>(p.validation.size());
         validation = k.score.cost;
         (rec.index == 0 ? first_best : last_best) = std::move(k);
       }

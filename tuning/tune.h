@@ -116,6 +116,7 @@ struct TuneResult {
   std::vector<Best> bests;
   long validation_flights = 0;  // bests.size() x validation.size(): what validating them costs
   long replayed = 0;            // evaluations answered from the record (run_tuning's `replay`)
+  long flights_flown = 0;       // training and validation flights of the search flown by this call
 };
 
 // Runs the search; `observe` sees every evaluation in order (history.csv).

@@ -19,6 +19,11 @@ nlohmann::json set_json(const SetScore& s) {
           {"n_invalid", s.n_invalid}};
 }
 
+// Per second of the search's wall time, counting what this run flew (not what it replayed).
+double flown_rate(const TuneResult& r, long count) {
+  return static_cast<double>(count) / std::max(r.search.wall_time_s, 1e-9);
+}
+
 nlohmann::json bests_json(const TuneResult& r) {
   nlohmann::json b = nlohmann::json::array();
   for (const auto& x : r.bests)
@@ -273,11 +278,11 @@ std::string tune_report(const TuneSetup& s, const TuneResult& r, const std::stri
   o << "Algorithm " << s.settings.algorithm << ", polish " << s.settings.local_algorithm << ", budget "
     << s.settings.budget << ", seed " << s.settings.seed << ". Evaluations: " << r.search.evaluations
     << " in " << number_text(r.wall_seconds, 4) << " s ("
-    << number_text(r.search.evaluations / std::max(r.search.wall_time_s, 1e-9), 4) << " evaluations/s, "
-    << number_text(r.search.evaluations * static_cast<double>(r.train_best.costs.size()) /
-                       std::max(r.search.wall_time_s, 1e-9),
-                   4)
-    << " flights/s). Stop: " << r.search.stop_reason << ".\n\n";
+    << number_text(flown_rate(r, r.search.evaluations - r.replayed), 4) << " evaluations/s, "
+    << number_text(flown_rate(r, r.flights_flown), 4) << " flights/s"
+    << (r.replayed > 0 ? ", " + std::to_string(r.replayed) + " evaluations replayed from the record" : "")
+    << (r.bests.empty() ? "" : ", validation of the new bests included")
+    << "). Stop: " << r.search.stop_reason << ".\n\n";
   for (const auto& line : r.search.stage_reports) o << "- " << line << "\n";
   if (const TuneResult::Best* b = validation_best(r))
     o << "\nEvery new best was scored on the validation scenarios (history.csv, `validation_cost`): "
@@ -345,7 +350,7 @@ nlohmann::json tune_manifest(const TuneSetup& s, const TuneResult& r, bool inter
       {"threads", s.problem.threads},
   };
   m["wall_seconds"] = r.wall_seconds;
-  m["evaluations_per_second"] = r.search.evaluations / std::max(r.search.wall_time_s, 1e-9);
+  m["evaluations_per_second"] = flown_rate(r, r.search.evaluations - r.replayed);
   m["status"] = interrupted ? "interrupted" : "ok";
   return m;
 }
