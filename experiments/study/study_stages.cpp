@@ -74,6 +74,7 @@ TunedStage Study::tune_stage(const std::string& name, const std::string& dir, co
   t.mass_factors = c_.tune.mass_factors;
   TuneSetup setup = make_tune_setup(ex, t, list, {}, o_.threads);
   setup.problem.search.stop = o_.stop;
+  setup.problem.validate_bests = false;  // no validation_cost column here (docs/outputs.md): not flown
   const long per_eval = n_train() * flight_units(k), planned = tune_units(budget, k), base_done = done_;
   std::string history = history_header(setup.problem.params);
   TunedStage s;
