@@ -6,6 +6,7 @@
 
 #include <cerrno>
 #include <charconv>
+#include <chrono>
 #include <cstring>
 #include <fstream>
 #include <sstream>
@@ -262,6 +263,7 @@ TuneCheckpoint TuneCheckpoint::create(const fs::path& out, const nlohmann::json&
   trd::fsync_dir(c.dir_);
   trd::fsync_dir(c.dir_.parent_path());
   c.fd_ = ::open(rec.c_str(), O_WRONLY | O_APPEND | O_NOFOLLOW | O_CLOEXEC);
+  c.synced_ = std::chrono::steady_clock::now();
   if (c.fd_ < 0) throw std::runtime_error(trd::sys_error(rec.string() + ": cannot open the checkpoint"));
   // Where each line ends, to cut the record back to a prefix.
   std::size_t pos = record.find('\n') + 1;
@@ -274,7 +276,7 @@ TuneCheckpoint TuneCheckpoint::create(const fs::path& out, const nlohmann::json&
 }
 
 TuneCheckpoint::TuneCheckpoint(TuneCheckpoint&& o) noexcept
-    : dir_(std::move(o.dir_)), fd_(o.fd_), ends_(std::move(o.ends_)) {
+    : dir_(std::move(o.dir_)), fd_(o.fd_), ends_(std::move(o.ends_)), synced_(o.synced_) {
   o.fd_ = -1;
 }
 
@@ -291,8 +293,12 @@ void TuneCheckpoint::put(long index, const std::string& line) {
     ends_.resize(k + 1);
   }
   trd::write_all(fd_, line, rec);
-  if (::fdatasync(fd_) != 0) throw std::runtime_error(trd::sys_error(rec.string() + ": flush failed"));
   ends_.push_back(ends_.back() + line.size());
+  const auto now = std::chrono::steady_clock::now();
+  if (now - synced_ >= kSyncInterval) {
+    if (::fdatasync(fd_) != 0) throw std::runtime_error(trd::sys_error(rec.string() + ": flush failed"));
+    synced_ = now;
+  }
 }
 
 void TuneCheckpoint::remove() {

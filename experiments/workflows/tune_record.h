@@ -9,13 +9,15 @@
 // Where it is kept, under the output folder's lock:
 //   - while the search runs: the checkpoint folder `<parent>/.<name>.resume/` beside --out
 //     (fingerprint.json: the fingerprint, its SHA-256, the budget and the resolved configurations;
-//     evaluations.txt: appended and fdatasync'd after every evaluation), so a kill leaves it;
+//     evaluations.txt: appended after every evaluation, fdatasync'd at most once a second), so a
+//     kill leaves it;
 //   - in the result: --out/evaluations.txt (the same bytes), so that a finished or SIGINT-ed
 //     search can be extended; the checkpoint is removed after the commit.
 // --resume reads the checkpoint if there is one, else --out's evaluations.txt; a record whose
 // fingerprint differs is refused (ConfigError, naming what changed).
 #pragma once
 
+#include <chrono>
 #include <cstddef>
 #include <filesystem>
 #include <optional>
@@ -72,7 +74,11 @@ class TuneCheckpoint {
   TuneCheckpoint& operator=(TuneCheckpoint&&) = delete;
   ~TuneCheckpoint();
   // Records evaluation `index` (0-based): a record that goes further (a resumed search that left
-  // it) is cut to `index` lines first. write + fdatasync.
+  // it) is cut to `index` lines first. write, and fdatasync when kSyncInterval has passed since
+  // the last one: a kill loses nothing written (it is in the page cache), a power cut at most the
+  // evaluations of that last interval, which --resume flies again (a torn last line is dropped);
+  // syncing every evaluation would cost ~5 ms each on this project's disks.
+  static constexpr std::chrono::milliseconds kSyncInterval{1000};
   void put(long index, const std::string& line);
   void remove();
   const std::filesystem::path& dir() const { return dir_; }
@@ -82,6 +88,7 @@ class TuneCheckpoint {
   std::filesystem::path dir_;
   int fd_ = -1;
   std::vector<std::size_t> ends_;  // byte offset after the header (ends_[0]) and after each line
+  std::chrono::steady_clock::time_point synced_;  // the last fdatasync (or the creation)
 };
 
 // What `tune` continues from, decided under the output folder's lock.
