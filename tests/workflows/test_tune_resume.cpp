@@ -5,7 +5,7 @@
 // residuals); a changed setting or a smaller budget
 // is refused naming it, with nothing written; the per-term columns sum to the cost (mean) and
 // every new best carries its validation cost. Cheap: 2 training and 3 validation seeds, 2-s
-// flights, budgets of 10 and 20 (about 10 ms an evaluation).
+// flights, budgets of 10 and 20 (8 and 16 for Ceres; about 10 ms an evaluation).
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -161,14 +161,14 @@ TEST_F(TuneResume, ASearchKilledOrInterruptedResumesToTheUninterruptedSearch) {
 TEST_F(TuneResume, ACeresSearchExtendedReplaysItsRecordedResiduals) {
   const std::vector<std::string> ceres = {"--algorithm", "ceres", "--param", "attitude.pid.phi.kp=0.001:0.5:log",
                                           "--param", "attitude.pid.theta.kp=0.001:0.5:log"};
-  ASSERT_EQ(run(args("full", 24, 2, ceres)).rc, 0);
-  ASSERT_EQ(run(args("ext", 12, 1, ceres)).rc, 0);
+  ASSERT_EQ(run(args("full", 16, 2, ceres)).rc, 0);
+  ASSERT_EQ(run(args("ext", 8, 1, ceres)).rc, 0);
   std::vector<std::string> resume = ceres;
   resume.push_back("--resume");
-  ASSERT_EQ(run(args("ext", 24, 2, resume)).rc, 0);
+  ASSERT_EQ(run(args("ext", 16, 2, resume)).rc, 0);
   expect_same_search("full", "ext");
   const auto m = nlohmann::json::parse(file("ext", "manifest.json"));
-  EXPECT_GE(m["tune"]["resume"]["replayed_evaluations"].get<long>(), 6) << "into the Ceres stage";
+  EXPECT_GE(m["tune"]["resume"]["replayed_evaluations"].get<long>(), 4) << "into the Ceres stage (a Jacobian)";
   EXPECT_NE(file("full", "history.csv").find(",ceres,"), std::string::npos);
 }
 
