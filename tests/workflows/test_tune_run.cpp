@@ -5,6 +5,8 @@
 // convergence script's columns.
 #include <filesystem>
 #include <fstream>
+#include <cmath>
+#include <cstring>
 #include <limits>
 #include <string>
 #include <vector>
@@ -12,6 +14,8 @@
 #include <gtest/gtest.h>
 
 #include "experiments/io/config.h"
+#include "experiments/io/config_error.h"
+#include "experiments/workflows/tune_record.h"
 #include "experiments/workflows/tune_run.h"
 #include "sim/keys.h"
 #include "tests/support.h"
@@ -56,6 +60,74 @@ TEST(TuneRunHistory, RowsAreOneBasedWithShortestRoundTripNumbers) {
   for (const auto& l : lines(out)) EXPECT_EQ(test_support::split(l).size(), 8u) << l;
 }
 
+// The extension columns (issue 15, item 6): a term column per objective term after n_diverged
+// (a term given twice numbered), then validation_cost, empty on a row that is not a new best.
+TEST(TuneRunHistory, TermAndValidationColumnsFollowTheOriginalOnes) {
+  ObjectiveOptions o;
+  o.terms = {{kChX, 0, 1.0}, {kChPsi, 3, 2.0}, {kChX, 0, 0.5}};
+  EXPECT_EQ(history_header(three_params(), o),
+            "evaluation,stage,position_controller.k5,attitude.fel.learning_rate[0],attitude.fel.learning_"
+            "rate[2],cost,best_cost,n_diverged,term:RMSE:x,term:ISE:psi,term:RMSE:x#2,validation_cost\n");
+  Evaluation e;
+  e.cost = 0.75;
+  const std::vector<double> x = {2.0, 0.01, 0.5}, terms = {0.25, 0.375, 0.125};
+  const EvaluationRecord rec{4, "LN_BOBYQA", x, e, 0.5, false};
+  std::string out, timing = timing_header();
+  append_history_row(out, TuneEvaluation{rec, terms, std::nullopt, false, 0.5, 0.0});
+  const EvaluationRecord best{5, "LN_BOBYQA", x, e, 0.75, true};
+  append_history_row(out, TuneEvaluation{best, terms, 1.5, true, 0.0, 0.0});
+  EXPECT_EQ(out,
+            "5,LN_BOBYQA,2,0.01,0.5,0.75,0.5,0,0.25,0.375,0.125,\n"
+            "6,LN_BOBYQA,2,0.01,0.5,0.75,0.75,0,0.25,0.375,0.125,1.5\n");
+  append_timing_row(timing, TuneEvaluation{rec, terms, std::nullopt, false, 0.5, 0.25});
+  append_timing_row(timing, TuneEvaluation{best, terms, 1.5, true, 0.0, 0.0});
+  EXPECT_EQ(timing, "evaluation,wall_seconds,validation_seconds,replayed\n5,0.5,0.25,0\n6,0,0,1\n");
+}
+
+// The resume record holds every double bit for bit (hex floats: the awkward ones too), checks
+// each line, drops a last line a kill cut short only where that may happen (a checkpoint), and
+// refuses an altered line or a foreign header naming the file and the line.
+TEST(TuneRunRecord, LinesRoundTripBitExactAndAlteredOnesAreRefused) {
+  const double tiny = std::numeric_limits<double>::denorm_min();
+  const std::vector<double> x = {1.0 / 3.0, -0.0, tiny};
+  const std::vector<double> terms = {0.1, std::numeric_limits<double>::infinity()};
+  Evaluation e;
+  e.cost = std::nextafter(0.3, 1.0);
+  e.n_diverged = 2;
+  e.residuals = {1e-300, -2.5};
+  const std::string sha(64, 'a');
+  std::string text = record_header(sha);
+  text += record_line(TuneEvaluation{EvaluationRecord{0, "start", x, e, e.cost, true}, terms, 0.7, false}, true);
+  text += record_line(TuneEvaluation{EvaluationRecord{1, "ceres", x, e, e.cost, false}, terms, {}, false}, true);
+  const auto r = parse_record(text, sha, 3, 2, true, "rec.txt", false);
+  ASSERT_EQ(r.size(), 2u);
+  for (std::size_t j = 0; j < 3; ++j) EXPECT_EQ(std::memcmp(&r[0].x[j], &x[j], sizeof(double)), 0) << j;
+  EXPECT_EQ(r[0].eval.cost, e.cost);
+  EXPECT_EQ(r[0].eval.n_diverged, 2);
+  EXPECT_EQ(r[0].eval.residuals, e.residuals);
+  EXPECT_EQ(r[0].terms, terms);
+  EXPECT_EQ(r[0].validation_cost, 0.7);
+  EXPECT_FALSE(r[1].validation_cost.has_value());
+  // Cut short: dropped in a checkpoint, refused in a result.
+  const std::string torn = text.substr(0, text.size() - 9);
+  std::size_t complete = 0;
+  EXPECT_EQ(parse_record(torn, sha, 3, 2, true, "rec.txt", true, &complete).size(), 1u);
+  EXPECT_EQ(complete, text.find('\n', record_header(sha).size()) + 1);
+  EXPECT_THROW(parse_record(torn, sha, 3, 2, true, "rec.txt", false), ConfigError);
+  // One digit of the first line changed: its check fails; refused even in a checkpoint.
+  std::string altered = text;
+  altered[record_header(sha).size() + 3] ^= 1;
+  try {
+    parse_record(altered, sha, 3, 2, true, "rec.txt", true);
+    ADD_FAILURE() << "an altered line was read";
+  } catch (const ConfigError& err) {
+    EXPECT_NE(std::string(err.what()).find("rec.txt: line 2: its check does not match"), std::string::npos)
+        << err.what();
+  }
+  EXPECT_THROW(parse_record(text, std::string(64, 'b'), 3, 2, true, "rec.txt", false), ConfigError);
+  EXPECT_THROW(parse_record(text, sha, 4, 2, true, "rec.txt", false), ConfigError);  // another space
+}
+
 TEST(TuneRunHistory, TheConvergenceScriptPlotsTheCostAndBestCostColumns) {
   // 3 parameters: evaluation=1, stage=2, parameters 3..5, cost=6, best_cost=7.
   const std::string script = convergence_plot_script(three_params());
@@ -89,6 +161,28 @@ TEST(TuneRunValidation, AWorseValidationCostThanTheStartsIsAWarningAndOnlyThen) 
   r.validation_best.cost = 0.75;
   EXPECT_EQ(tune_report(s, r, "quadtune tune x", false, "").find("**Warning:**"), std::string::npos);
   EXPECT_FALSE(tune_manifest(s, r, false)["tune"]["validation_worse"].get<bool>());
+}
+
+// With every new best scored on validation, the warning also names the one that did best there
+// (1-based evaluation, its training cost), unless that is the final best.
+TEST(TuneRunValidation, TheWarningNamesTheNewBestWithTheLowestValidationCost) {
+  TuneResult r;
+  r.train_start.cost = 2.0;
+  r.train_best.cost = 0.5;
+  r.validation_start.cost = 1.0;
+  r.validation_best.cost = 1.25;
+  r.bests = {{0, 2.0, 1.0}, {3, 1.5, 0.875}, {7, 0.5, 1.25}};
+  const std::string w = validation_warning(r);
+  EXPECT_NE(w.find("is worse than the start's (1)"), std::string::npos) << w;
+  EXPECT_NE(w.find("Of the 3 new bests scored on the validation scenarios, evaluation 4 (training cost 1.5) "
+                   "had the lowest validation cost, 0.875"),
+            std::string::npos)
+      << w;
+  r.bests[1].validation_cost = 1.5;  // the start did best on validation: named too
+  EXPECT_NE(validation_warning(r).find("evaluation 1 (training cost 2)"), std::string::npos);
+  r.bests = {{0, 2.0, 1.0}, {7, 0.5, 1.25}};
+  r.bests[0].validation_cost = 1.25;  // the final best ties: nothing more to say
+  EXPECT_EQ(validation_warning(r).find("Of the"), std::string::npos);
 }
 
 class TuneRunBest : public test_support::TempDirTest {};
