@@ -13,6 +13,7 @@ add_library(quadtune_sim
   keys.cpp
   key_table.cpp
   trajectory.cpp
+  requirements.cpp
 )
 add_library(quadtune::sim ALIAS quadtune_sim)
 target_include_directories(quadtune_sim PUBLIC "${PROJECT_SOURCE_DIR}")

@@ -286,6 +286,8 @@ struct PeriodValues {
   AttitudeOutput ao;                      // u_fb, u_nn
   ControlInput cmd;                       // commanded (eq. 39), before saturation
   ControlInput u;                         // u_act: what acts on the plant (saturated, delayed, lagged)
+  std::array<bool, 4> clipped{};          // T, tau_phi, tau_theta, tau_psi clipped (counted in `sat`)
+  bool tilt_clipped = false;              // phi_ref or theta_ref clipped by the tilt limit
   PlantForcing forcing;                   // mass and disturbances over [t, t + h)
   DisturbanceValue dv;
 };
@@ -327,16 +329,20 @@ PeriodValues control_period(const Scenario& sc, double t, const StateVector& sta
   v.theta_ref = v.pc.theta_ref;
   const bool tilt_phi = clip(v.phi_ref, -limits.tilt_max_rad, limits.tilt_max_rad);
   const bool tilt_theta = clip(v.theta_ref, -limits.tilt_max_rad, limits.tilt_max_rad);
-  sat.tilt += (tilt_phi || tilt_theta);
+  v.tilt_clipped = tilt_phi || tilt_theta;
+  sat.tilt += v.tilt_clipped;
 
   v.ao = ctrl.update(
       attitude_input(t, v.phi_ref, v.theta_ref, ring, v.meas, sc.controller.derivative.source));  // 3.
   v.cmd.thrust_N = v.pc.thrust_N;
   for (int a = 0; a < 3; ++a) v.cmd.torque_Nm[a] = v.ao.u_fb[a] + v.ao.u_nn[a];  // eq. (39)
   ControlInput clipped = v.cmd;
-  sat.thrust += clip(clipped.thrust_N, limits.thrust_min_N, limits.thrust_max_N);
-  for (int a = 0; a < 3; ++a)
-    sat.torque[a] += clip(clipped.torque_Nm[a], -limits.torque_max_Nm[a], limits.torque_max_Nm[a]);
+  v.clipped[0] = clip(clipped.thrust_N, limits.thrust_min_N, limits.thrust_max_N);
+  sat.thrust += v.clipped[0];
+  for (int a = 0; a < 3; ++a) {
+    v.clipped[1 + a] = clip(clipped.torque_Nm[a], -limits.torque_max_Nm[a], limits.torque_max_Nm[a]);
+    sat.torque[a] += v.clipped[1 + a];
+  }
   v.u = actuators.step(clipped);
 
   const bool changed = sc.weight_change.enabled && t >= sc.weight_change.time_s;
@@ -371,6 +377,21 @@ void record_period(StepSink& sink, double t, const StateVector& state, const Ref
   sink.record(row, extra);
 }
 
+// Step 4's row for the requirement metrics (sim/requirements.h).
+RequirementSample requirement_sample(double t, const std::array<double, kNumChannels>& e,
+                                     const ReferencePoint& ref, const PeriodValues& v, const StateVector& state) {
+  RequirementSample rs;
+  rs.t = t;
+  rs.e = e;
+  rs.ref = {ref.pos.x(), ref.pos.y(), ref.pos.z(), v.phi_ref, v.theta_ref, ref.psi};
+  rs.phi = state[kPhi];
+  rs.theta = state[kTheta];
+  rs.z = state[kZ];
+  rs.clipped = v.clipped;
+  rs.tilt_clipped = v.tilt_clipped;
+  return rs;
+}
+
 // Step 5's check: why the command of the period cannot be flown (non-finite), or "".
 std::string lost_command(const PeriodValues& v, double t) {
   const ControlInput& cmd = v.cmd;
@@ -403,6 +424,7 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
 
   RunResult res;
   MetricsAccumulator acc;
+  RequirementAccumulator req(traj.step_time());
   StateVector state = sc.initial_state;
   StepRecord row;
   // References at t_k, t_{k+1}, t_{k+2} (eq. 29 looks two control steps ahead).
@@ -435,6 +457,7 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
     const std::array<double, kNumChannels> effort = {
         0.0, 0.0, v.u.thrust_N, v.u.torque_Nm[0], v.u.torque_Nm[1], v.u.torque_Nm[2]};
     acc.add(t, e, effort);
+    req.add(requirement_sample(t, e, now.ref, v, state));
     if (sink) record_period(*sink, t, state, now, v, *ctrl, row, extra);
     res.rows = k + 1;
 
@@ -462,8 +485,12 @@ RunResult simulate(const Scenario& sc, StepSink* sink) {
     res.reason = std::move(fault);
   }
   res.metrics = acc.finish(h);
+  res.requirements = req.finish();
   // Policy: a diverged run has no metrics (its partial sums would reward flying less).
-  if (res.status == RunStatus::kDiverged) res.metrics = Metrics::undefined(res.metrics.rows);
+  if (res.status == RunStatus::kDiverged) {
+    res.metrics = Metrics::undefined(res.metrics.rows);
+    res.requirements = res.requirements.undefined();
+  }
   res.final_state = state;
   if (auto* fel = dynamic_cast<const FelAttitude*>(ctrl.get())) res.fel_final_weights = fel->weights();
   return res;

@@ -14,7 +14,8 @@
 //   2. position controller on the reference at t_k -> T, phi_ref, theta_ref; tilt limit on phi_ref,
 //      theta_ref; thrust saturation;
 //   3. attitude controller -> u_fb + u_nn; torque saturation; actuator delay and lag (below);
-//   4. log row k (true state at t_k, before the command acts), accumulate metrics;
+//   4. log row k (true state at t_k, before the command acts), accumulate metrics (tracking,
+//      sim/metrics.h, and requirements, sim/requirements.h);
 //   5. integrate over [t_k, t_k + h) with the actuated input u_act, the true mass and the
 //      disturbances held (disturbances sampled at t_k + h/2);
 //   6. divergence check on the state at t_{k+1}.
@@ -45,6 +46,7 @@
 #include "sim/metrics.h"
 #include "sim/pid.h"
 #include "sim/plant.h"
+#include "sim/requirements.h"
 #include "sim/trajectory.h"
 
 namespace quadtune {
@@ -201,6 +203,9 @@ struct RunResult {
   long rows = 0;       // rows logged (N when ok)
   double t_end = 0.0;  // time the run ended (s)
   Metrics metrics{};   // over the rows logged
+  // Peak error, saturation, tilt, altitude, step response (sim/requirements.h), over the rows
+  // logged; every value NaN for a diverged run, like `metrics`.
+  RequirementMetrics requirements{};
   SaturationCounts saturation{};
   StateVector final_state = StateVector::Zero();
   std::optional<std::array<FelWeights, 3>> fel_final_weights;  // FEL only

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -21,6 +22,10 @@ class Trajectory {
  public:
   virtual ~Trajectory() = default;
   virtual ReferencePoint at(double t) const = 0;
+  // The time of the trajectory's step when it is a step response (sim/requirements.h: rise time,
+  // overshoot, settling time): a step's t_step, a hover's 0 (the step from the initial state);
+  // nullopt for the others.
+  virtual std::optional<double> step_time() const { return std::nullopt; }
 };
 
 // Paper eq. (48)-(51): x_r = a t sin(w t), y_r = a t cos(w t), z_r = c t + z0, psi_r = A sin(w_psi t),
@@ -70,6 +75,7 @@ class HoverTrajectory final : public Trajectory {
     r_.psi = psi;
   }
   ReferencePoint at(double) const override { return r_; }
+  std::optional<double> step_time() const override { return 0.0; }
 
  private:
   ReferencePoint r_;
@@ -82,6 +88,7 @@ class StepTrajectory final : public Trajectory {
                  double t_step)
       : from_(from), to_(to), psi_from_(psi_from), psi_to_(psi_to), t_step_(t_step) {}
   ReferencePoint at(double t) const override;
+  std::optional<double> step_time() const override { return t_step_; }
 
  private:
   Eigen::Vector3d from_, to_;

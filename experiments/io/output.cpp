@@ -157,6 +157,15 @@ std::string metrics_csv(const RunResult& r) {
       out += '\n';
     }
   }
+  // The requirement rows, after the tracking ones (columns and rows are only ever appended).
+  for (const RequirementRow& row : requirement_rows(r.requirements)) {
+    out += requirement_channel_name(row.channel);
+    out += ',';
+    out += kRequirementNames[row.metric];
+    out += ',';
+    append_number(out, ok ? row.value : std::numeric_limits<double>::quiet_NaN());
+    out += '\n';
+  }
   return out;
 }
 

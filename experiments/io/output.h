@@ -57,7 +57,8 @@ class TimeseriesCsvSink final : public StepSink {
   long seen_ = 0, written_ = 0;
 };
 
-// metrics.csv: channel,metric,value. A diverged run's values are written as nan (its partial
+// metrics.csv: channel,metric,value: the tracking rows (sim/metrics.h), then the requirement rows
+// (sim/requirements.h, requirement_rows). A diverged run's values are written as nan (its partial
 // metrics would reward flying less); the manifest says why and when it diverged.
 std::string metrics_csv(const RunResult& r);
 

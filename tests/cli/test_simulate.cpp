@@ -124,10 +124,21 @@ TEST_F(Cli, SimulateConicalWritesTheContractFiles) {
   const auto m = read_metrics(out / "metrics.csv");
   const std::vector<std::string> channels = {"x", "y", "z", "phi", "theta", "psi"};
   const std::vector<std::string> metrics = {"RMSE", "MAE", "IAE", "ISE", "ITAE", "ITSE"};
-  EXPECT_EQ(m.size(), 6u * 6u + 4u);
+  // Then the requirement rows (no step rows on the conical): PEAK x 6, SAT x 4, all: SAT, TILT_SAT,
+  // PEAK_TILT, MIN_ALT.
+  EXPECT_EQ(m.size(), 6u * 6u + 4u + 6u + 4u + 4u);
   std::set<std::string> seen;
   for (const auto& [key, value] : m) seen.insert(key.first);
-  EXPECT_EQ(seen, std::set<std::string>(channels.begin(), channels.end()));
+  std::set<std::string> expected_channels(channels.begin(), channels.end());
+  expected_channels.insert("all");
+  EXPECT_EQ(seen, expected_channels);
+  // The 40 tracking rows come first, in their order, as before the requirement rows existed.
+  const auto ml = lines(slurp(out / "metrics.csv"));
+  ASSERT_GT(ml.size(), 41u);
+  EXPECT_EQ(ml[1].substr(0, ml[1].rfind(',')), "x,RMSE");
+  EXPECT_EQ(ml[40].substr(0, ml[40].rfind(',')), "psi,IAC");
+  EXPECT_EQ(ml[41].substr(0, ml[41].rfind(',')), "x,PEAK");
+  EXPECT_EQ(ml.back().substr(0, ml.back().rfind(',')), "all,MIN_ALT");
   for (const auto& c : channels) {
     for (const auto& k : metrics) {
       ASSERT_TRUE(m.count({c, k})) << c << " " << k;
@@ -151,6 +162,17 @@ TEST_F(Cli, SimulateConicalWritesTheContractFiles) {
   EXPECT_LT(rel(std::stod(m.at({"z", "ITAE"})), 0.01 * stz), 1e-12);
   EXPECT_LT(rel(std::stod(m.at({"z", "IAC"})), 0.01 * sT), 1e-12);
   EXPECT_LT(rel(std::stod(m.at({"theta", "IAC"})), 0.01 * stau), 1e-12);
+  // The requirement rows from the same log: the peak x error, the lowest z, the thrust clipped.
+  double peak_x = 0, min_z = 1e300;
+  long thrust_clipped = 0;
+  for (std::size_t k = 0; k < ts.rows.size(); ++k) {
+    peak_x = std::max(peak_x, std::abs(ts.num(k, "x_ref") - ts.num(k, "x")));
+    min_z = std::min(min_z, ts.num(k, "z"));
+    thrust_clipped += ts.num(k, "T") != ts.num(k, "T_cmd");
+  }
+  EXPECT_EQ(std::stod(m.at({"x", "PEAK"})), peak_x);
+  EXPECT_EQ(std::stod(m.at({"all", "MIN_ALT"})), min_z);
+  EXPECT_EQ(std::stod(m.at({"z", "SAT"})), static_cast<double>(thrust_clipped) / 6000.0);
 }
 
 TEST_F(Cli, SimulateWritesTheManifestOfTheContract) {
