@@ -7,6 +7,7 @@ add_library(quadtune_tuning
   tune.cpp        # parameter spaces, scenario sets, scoring, the tuning run
   versions.cpp    # library versions for manifests
   identify.cpp    # plant identification by multiple shooting (Ceres, automatic differentiation)
+  constraint.cpp  # tune constraints: flight values, aggregation, normalised violation, penalty bound
 )
 add_library(quadtune::tuning ALIAS quadtune_tuning)
 target_include_directories(quadtune_tuning PUBLIC "${PROJECT_SOURCE_DIR}")

@@ -109,13 +109,19 @@ class Engine {
     for (std::size_t j = 0; j < n(); ++j) x_[j] = exact_x ? (*exact_x)[j] : to_x(j, u[j]);
     const long index = evaluations_++;
     last_ = f_(std::span<const double>(x_));
-    const double c = last_.cost;
+    if (last_.constraints.size() != options_.n_constraints)
+      throw std::runtime_error("run_search: the objective returned " + std::to_string(last_.constraints.size()) +
+                               " constraint values at evaluation " + std::to_string(index) + ", expected " +
+                               std::to_string(options_.n_constraints));
+    last_u_.assign(u, u + n());
+    const double c = ranked_cost(last_);
     // Strictly lower wins (the earliest of equal costs stays); NaN never replaces a number.
     if (best_index_ < 0 || (!std::isnan(c) && (std::isnan(best_cost_) || c < best_cost_))) {
       best_cost_ = c;
       best_n_diverged_ = last_.n_diverged;
       best_index_ = index;
       best_u_.assign(u, u + n());
+      best_constraints_ = last_.constraints;
     }
     if (observe_) observe_(EvaluationRecord{index, stage_, std::span<const double>(x_), last_, best_cost_});
     return last_;
@@ -134,6 +140,12 @@ class Engine {
   double best_cost() const { return best_index_ < 0 ? std::numeric_limits<double>::infinity() : best_cost_; }
   long best_n_diverged() const { return best_n_diverged_; }
   long best_index() const { return best_index_; }
+  const std::vector<double>& best_constraints() const { return best_constraints_; }
+  // The evaluation at u if it was the latest one (NLopt asks for the constraints at the point it
+  // just evaluated), else null.
+  const Evaluation* last_at(const double* u) const {
+    return !last_u_.empty() && std::equal(u, u + n(), last_u_.begin()) ? &last_ : nullptr;
+  }
 
  private:
   const std::vector<SearchParameter>& params_;
@@ -147,7 +159,7 @@ class Engine {
   std::exception_ptr error_;
   std::vector<double> x_;  // scratch: the physical point of the current call
   Evaluation last_;
-  std::vector<double> best_u_;
+  std::vector<double> best_u_, last_u_, best_constraints_;
   double best_cost_ = std::numeric_limits<double>::infinity();
   long best_n_diverged_ = 0, best_index_ = -1;
 };
@@ -170,6 +182,38 @@ double nlopt_objective(unsigned /*n*/, const double* u, double* /*grad: derivati
   return std::isfinite(c) ? c : HUGE_VAL;
 }
 
+// The same with the penalty of ranked_cost: what algorithms without native constraints minimise.
+double nlopt_penalised_objective(unsigned /*n*/, const double* u, double* /*grad*/, void* data) {
+  Engine& e = *static_cast<Engine*>(data);
+  if (!e.may_evaluate()) throw nlopt::forced_stop();
+  double c = 0.0;
+  try {
+    c = ranked_cost(e.evaluate(u));
+  } catch (...) {
+    e.fail(std::current_exception());
+    throw nlopt::forced_stop();
+  }
+  return std::isfinite(c) ? c : HUGE_VAL;
+}
+
+// Constraint j of the point NLopt just evaluated (an evaluation of its own, counted, otherwise).
+struct NloptConstraint {
+  Engine* engine;
+  std::size_t j;
+};
+double nlopt_constraint(unsigned /*n*/, const double* u, double* /*grad*/, void* data) {
+  const NloptConstraint& k = *static_cast<NloptConstraint*>(data);
+  Engine& e = *k.engine;
+  if (const Evaluation* last = e.last_at(u)) return last->constraints[k.j];
+  if (!e.may_evaluate()) throw nlopt::forced_stop();
+  try {
+    return e.evaluate(u).constraints[k.j];
+  } catch (...) {
+    e.fail(std::current_exception());
+    throw nlopt::forced_stop();
+  }
+}
+
 int as_int(long v) { return static_cast<int>(std::min<long>(v, std::numeric_limits<int>::max())); }
 
 nlopt::opt make_opt(const std::string& name, std::size_t n) {
@@ -186,7 +230,12 @@ StageSummary run_nlopt(Engine& e, const std::string& name, std::vector<double> u
   nlopt::opt opt = make_opt(name, n);
   opt.set_lower_bounds(std::vector<double>(n, 0.0));
   opt.set_upper_bounds(std::vector<double>(n, 1.0));
-  opt.set_min_objective(nlopt_objective, &e);
+  // Constraints: native where NLopt has them, else the penalty (search.h, ranked_cost).
+  const bool native = constraints_are_native(name);
+  std::vector<NloptConstraint> constraints;
+  for (std::size_t j = 0; native && j < o.n_constraints; ++j) constraints.push_back({&e, j});
+  opt.set_min_objective(o.n_constraints > 0 && !native ? nlopt_penalised_objective : nlopt_objective, &e);
+  for (NloptConstraint& k : constraints) opt.add_inequality_constraint(nlopt_constraint, &k, 0.0);
   opt.set_maxeval(as_int(budget));
   opt.set_xtol_rel(o.xtol_rel);
   opt.set_ftol_rel(o.ftol_rel);
@@ -425,6 +474,21 @@ std::string stage_line(const StageSummary& s) {
 
 }  // namespace
 
+double total_violation(const Evaluation& e) {
+  double v = 0.0;
+  for (double c : e.constraints) v += std::max(0.0, c);
+  return v;
+}
+
+double ranked_cost(const Evaluation& e) {
+  const double v = total_violation(e);
+  return v > 0.0 ? e.cost + e.infeasible_offset * (1.0 + v) : e.cost;
+}
+
+bool constraints_are_native(std::string_view algorithm) {
+  return algorithm == "LN_COBYLA" || algorithm == "GN_ISRES";
+}
+
 double box_fraction(double x, double lo, double hi, bool log) {
   const double u = log ? std::log(x / lo) / std::log(hi / lo) : (x - lo) / (hi - lo);
   return std::clamp(u, 0.0, 1.0);
@@ -485,6 +549,9 @@ SearchSummary run_search(const std::vector<SearchParameter>& params, const Objec
   out.best_cost = e.best_cost();
   out.best_n_diverged = e.best_n_diverged();
   out.best_index = e.best_index();
+  out.best_constraints = e.best_constraints();
+  out.best_feasible = std::all_of(out.best_constraints.begin(), out.best_constraints.end(),
+                                  [](double c) { return c <= 0.0; });
   out.evaluations = e.evaluations();
   out.interrupted = e.halt() == Halt::kInterrupted;
   out.time_limit_reached = e.halt() == Halt::kTime;

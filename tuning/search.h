@@ -62,7 +62,21 @@ struct Evaluation {
   // Weighted residual vector for the Ceres stage (Ceres minimises 1/2 sum r_i^2, which need not
   // equal cost). Its length is fixed by the first call of a Ceres stage. Ignored by NLopt.
   std::vector<double> residuals;
+  // Constraints (tuning/constraint.h): c_j <= 0 is feasible; SearchOptions::n_constraints of them
+  // at every call, finite. Empty when the search has none.
+  std::vector<double> constraints;
+  // U: a candidate with V = sum_j max(0, c_j) > 0 ranks at cost + U (1 + V) (ranked_cost), above
+  // every feasible candidate when U bounds the cost from above.
+  double infeasible_offset = 0.0;
 };
+// sum_j max(0, c_j): 0 for a feasible (or unconstrained) evaluation.
+double total_violation(const Evaluation& e);
+// What the search minimises and ranks the best by: cost when feasible, cost + U (1 + V) when not.
+// Algorithms with native constraints (constraints_are_native) get cost and the c_j themselves;
+// the others this penalised cost.
+double ranked_cost(const Evaluation& e);
+// LN_COBYLA and GN_ISRES take inequality constraints natively (NLopt add_inequality_constraint).
+bool constraints_are_native(std::string_view algorithm);
 using Objective = std::function<Evaluation(std::span<const double> x)>;
 
 // What the observer sees after every evaluation, in the order they happened. The views are valid
@@ -72,7 +86,7 @@ struct EvaluationRecord {
   std::string_view stage;     // the algorithm that asked for it: "GN_DIRECT_L", "LN_BOBYQA", "ceres"
   std::span<const double> x;  // physical x
   const Evaluation& eval;
-  double best_cost;  // lowest cost so far, this evaluation included
+  double best_cost;  // lowest cost so far, this evaluation included (ranked_cost with constraints)
 };
 using EvaluationObserver = std::function<void(const EvaluationRecord&)>;
 
@@ -115,6 +129,10 @@ struct SearchOptions {
   // Set (e.g. from a SIGINT handler) to stop cleanly: no further call is made, the best so far is
   // returned and SearchSummary::interrupted is true. Not owned; may be null.
   const std::atomic<bool>* stop = nullptr;
+  // How many constraints every evaluation returns (Evaluation::constraints); 0 = unconstrained.
+  // Native algorithms get them as NLopt inequality constraints (tolerance 0), the others and
+  // Ceres the penalty of ranked_cost (Ceres: the objective adds a residual for it).
+  std::size_t n_constraints = 0;
 
   // Checks the options against the parameters; on failure writes a message that names the option
   // or parameter, the value found and what is allowed.
@@ -136,7 +154,11 @@ struct StageSummary {
 
 struct SearchSummary {
   std::vector<double> best_x;       // physical; the start point if nothing was evaluated
-  double best_cost = 0.0;           // +infinity if nothing was evaluated
+  double best_cost = 0.0;           // +infinity if nothing was evaluated (ranked_cost)
+  // With constraints: whether the best is feasible (the best of the feasible evaluations when any
+  // was, else the least infeasible by ranked_cost) and its c_j.
+  bool best_feasible = true;
+  std::vector<double> best_constraints;
   long best_n_diverged = 0;         // n_diverged of the best evaluation (reported, not avoided)
   long best_index = -1;             // EvaluationRecord::index of the best; -1 if none
   long evaluations = 0;             // objective calls over all stages (<= budget)

@@ -160,8 +160,31 @@ void apply(const std::vector<TuneParameter>& params, std::span<const double> x, 
   for (std::size_t i = 0; i < params.size(); ++i) set_number(s, params[i].key, x[i]);
 }
 
+bool SetScore::feasible() const {
+  return std::all_of(constraint_violations.begin(), constraint_violations.end(),
+                     [](double c) { return c <= 0.0; });
+}
+
+namespace {
+// g and c of each constraint (tuning/constraint.h) from the flights of a set; a scenario not flown
+// (invalid candidate) counts as failed.
+void score_constraints(std::span<const Constraint> constraints, const std::vector<RunResult>& results,
+                       std::size_t n_set, const ObjectiveOptions& o, SetScore& r) {
+  for (const Constraint& c : constraints) {
+    std::vector<double> values;
+    for (const RunResult& res : results)
+      if (const double v = flight_constraint_value(res, c); !std::isnan(v)) values.push_back(v);
+    const long n_failed = static_cast<long>(n_set - values.size());
+    const double g = aggregate_constraint(values, c, o);
+    r.constraint_values.push_back(g);
+    r.constraint_violations.push_back(normalised_violation(g, n_failed, static_cast<long>(n_set), c));
+  }
+}
+}  // namespace
+
 SetScore score(const std::vector<Scenario>& set, const std::vector<TuneParameter>& params,
-               std::span<const double> x, const ObjectiveOptions& o, int threads) {
+               std::span<const double> x, const ObjectiveOptions& o, int threads,
+               std::span<const Constraint> constraints) {
   SetScore r;
   std::vector<Scenario> flown;
   std::vector<std::size_t> which;  // index in `set` of each flown scenario
@@ -211,6 +234,7 @@ SetScore score(const std::vector<Scenario>& set, const std::vector<TuneParameter
       r.mean_metrics[ch][m] =
           n_ok ? sums[ch][m] / static_cast<double>(n_ok) : std::numeric_limits<double>::quiet_NaN();
   r.cost = aggregate(r.costs, o);
+  score_constraints(constraints, results, set.size(), o, r);
   return r;
 }
 
@@ -222,22 +246,30 @@ TuneResult run_tuning(const TuneProblem& p, const EvaluationObserver& observe) {
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<SearchParameter> sp;
   for (const auto& q : p.params) sp.push_back({q.key.name(), q.lo, q.hi, q.start, q.log});
+  const double upper = p.constraints.empty() ? 0.0 : objective_upper_bound(p.training, p.objective);
   const Objective f = [&](std::span<const double> x) {
-    SetScore s = score(p.training, p.params, x, p.objective, p.threads);
+    SetScore s = score(p.training, p.params, x, p.objective, p.threads, p.constraints);
     Evaluation e;
     e.cost = s.cost;
     e.n_diverged = s.n_diverged + s.n_invalid;
     e.residuals = std::move(s.terms);
+    e.constraints = std::move(s.constraint_violations);
+    e.infeasible_offset = upper;
+    // Ceres minimises 1/2 sum r^2: one more residual sqrt(2 P) adds the penalty P of ranked_cost.
+    if (!p.constraints.empty()) e.residuals.push_back(std::sqrt(2.0 * (ranked_cost(e) - e.cost)));
     return e;
   };
+  SearchOptions so = p.search;
+  so.n_constraints = p.constraints.size();
   TuneResult r;
   for (const auto& q : p.params) r.start.push_back(q.start);
-  r.search = run_search(sp, f, p.search, observe);
+  r.search = run_search(sp, f, so, observe);
   r.best = r.search.best_x.empty() ? r.start : r.search.best_x;
-  r.train_start = score(p.training, p.params, r.start, p.objective, p.threads);
-  r.train_best = score(p.training, p.params, r.best, p.objective, p.threads);
-  r.validation_start = score(p.validation, p.params, r.start, p.objective, p.threads);
-  r.validation_best = score(p.validation, p.params, r.best, p.objective, p.threads);
+  const std::span<const Constraint> k = p.constraints;
+  r.train_start = score(p.training, p.params, r.start, p.objective, p.threads, k);
+  r.train_best = score(p.training, p.params, r.best, p.objective, p.threads, k);
+  r.validation_start = score(p.validation, p.params, r.start, p.objective, p.threads, k);
+  r.validation_best = score(p.validation, p.params, r.best, p.objective, p.threads, k);
   r.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
 }

@@ -11,6 +11,7 @@
 
 #include "sim/keys.h"
 #include "sim/simulator.h"
+#include "tuning/constraint.h"
 #include "tuning/objective.h"
 #include "tuning/search.h"
 
@@ -61,6 +62,7 @@ struct TuneSettings {
   long budget = 200;                          // evaluations over all stages
   double max_time_s = 0.0;                    // 0: no limit
   std::uint64_t seed = 1;                     // nlopt::srand
+  std::vector<Constraint> constraints;        // [tune] constraints / --constraint (none: unconstrained)
   bool IsValid(std::string* error) const;     // seeds, counts, factors, overlap
 };
 
@@ -86,9 +88,13 @@ struct SetScore {
   std::vector<double> costs;  // per scenario
   std::vector<double> terms;  // per scenario and term (scenario-major), the Ceres residuals
   std::array<std::array<double, 7>, kNumChannels> mean_metrics{};  // over ok flights (NaN if none)
+  // Per constraint (tuning/constraint.h): g over the completed flights, and c (<= 0: feasible).
+  std::vector<double> constraint_values, constraint_violations;
+  bool feasible() const;  // every c <= 0 (true without constraints)
 };
 SetScore score(const std::vector<Scenario>& set, const std::vector<TuneParameter>& params,
-               std::span<const double> x, const ObjectiveOptions& o, int threads);
+               std::span<const double> x, const ObjectiveOptions& o, int threads,
+               std::span<const Constraint> constraints = {});
 
 struct TuneProblem {
   std::vector<Scenario> training, validation;
@@ -96,6 +102,9 @@ struct TuneProblem {
   ObjectiveOptions objective{};
   SearchOptions search{};
   int threads = 0;  // 0: OpenMP's default
+  // Feasible iff each holds on the training set; the search gets them natively or as the
+  // penalty of tuning/constraint.h (search.n_constraints is set from them).
+  std::vector<Constraint> constraints;
 };
 
 struct TuneResult {

@@ -23,6 +23,7 @@ inline constexpr int kExitOk = 0;
 inline constexpr int kExitIoError = 1;        // an I/O error (message says which file)
 inline constexpr int kExitBadInput = 2;       // invalid input: file, line or key, found, expected
 inline constexpr int kExitDiverged = 3;       // simulate: the flight diverged (files written)
+inline constexpr int kExitInfeasible = 3;     // tune: no evaluated point met the constraints (files written)
 inline constexpr int kExitInterrupted = 130;  // SIGINT (128 + 2)
 inline constexpr int kExitTerminated = 143;   // SIGTERM (128 + 15)
 

@@ -24,7 +24,7 @@ namespace {
 struct TuneArgs {
   std::string experiment;
   std::string controller;
-  std::vector<std::string> spaces, params_flags, set, params;
+  std::vector<std::string> spaces, params_flags, set, params, constraints;
   std::optional<std::string> algorithm, local_algorithm;
   std::optional<long> budget;
   std::optional<double> max_time;
@@ -90,6 +90,10 @@ int run_tune(const TuneArgs& a, const std::string& command_line) {
     if (a.budget) t.budget = *a.budget;
     if (a.max_time) t.max_time_s = *a.max_time;
     if (a.seed) t.seed = static_cast<std::uint64_t>(*a.seed);
+    if (!a.constraints.empty()) {  // replaces [tune] constraints
+      t.constraints.clear();
+      for (const auto& c : a.constraints) t.constraints.push_back(parse_constraint(c, "--constraint"));
+    }
     if (a.budget && *a.budget < 1)
       throw ConfigError("--budget: found " + std::to_string(*a.budget) + ", expected an integer >= 1");
     setup = make_tune_setup(ex, t, overrides, params, a.threads);
@@ -104,7 +108,7 @@ int run_tune(const TuneArgs& a, const std::string& command_line) {
                            : fs::path(a.out);
   try {
     OutputFolder folder(out);
-    std::string history = history_header(setup.problem.params);
+    std::string history = history_header(setup.problem.params, setup.problem.constraints);
     Progress progress(a.progress, !a.quiet, "tune " + ctrl);
     setup.problem.search.stop = &stop_flag();
     const long budget = setup.settings.budget;
@@ -138,11 +142,13 @@ int run_tune(const TuneArgs& a, const std::string& command_line) {
       std::printf("wrote %s (%.1f s)\n", out.string().c_str(), r.wall_seconds);
     }
     if (const std::string w = validation_warning(r); !w.empty()) error("tune", "warning: " + w);
+    const std::string infeasible = infeasible_warning(setup, r);
+    if (!infeasible.empty()) error("tune", "warning: " + infeasible);
     if (interrupted) {
       error("tune", "interrupted: " + out.string() + " holds the best so far (marked interrupted)");
       return stop_exit_code();
     }
-    return kExitOk;
+    return infeasible.empty() ? kExitOk : kExitInfeasible;
   } catch (...) {
     return exit_code_of_current_exception("tune");
   }
@@ -187,6 +193,10 @@ Runner add_tune(CLI::App& app, const std::string& command_line) {
        "--threads", a->threads,
        "Threads for the scenarios of one candidate (default: all cores); results do not depend on it")
       ->check(DecimalInteger(0, 1024));
+  t->add_option("--constraint", a->constraints,
+                "METRIC[:CHANNEL]<=VALUE or >=VALUE on the training set, aggregated like the objective, e.g. "
+                "PEAK_TILT<=0.3, SAT:phi<=0.01, MIN_ALT>=0.5 (repeatable; replaces [tune] constraints)")
+      ->allow_extra_args(false);
   t->add_option("--params", a->params,
                 "Override file laid over the experiment (repeatable; e.g. identified.toml)")
       ->allow_extra_args(false);

@@ -1,5 +1,8 @@
 #include "experiments/workflows/settings.h"
 
+#include <algorithm>
+#include <charconv>
+#include <cmath>
 #include <limits>
 #include <span>
 #include <string>
@@ -34,6 +37,29 @@ std::string at_key(const toml::node* section, const std::string& prefix, const s
   const toml::table* t = section ? section->as_table() : nullptr;
   const toml::node* n = t ? t->get(key) : nullptr;
   return where(n ? n : section, file) + ": " + prefix + "." + err;
+}
+
+// Constraint::channel from its name ("all" included); -1 if unknown.
+int constraint_channel(const std::string& name) {
+  if (name == kAllChannelName) return kChAll;
+  return index_of(kChannelNames, name);
+}
+
+std::vector<std::string> constraint_channel_names() {
+  std::vector<std::string> out(kChannelNames.begin(), kChannelNames.end());
+  out.emplace_back(kAllChannelName);
+  return out;
+}
+
+// The channels a metric applies to, for messages: "x, y, z, phi, theta, psi".
+std::string channels_of(const Constraint& c) {
+  std::string out;
+  for (int ch = 0; ch <= kChAll; ++ch) {
+    const bool ok = c.requirement ? requirement_applies(c.metric, ch)
+                                  : ch < kChAll && !(c.metric == 6 && (ch == kChX || ch == kChY));
+    if (ok) out += (out.empty() ? "" : ", ") + std::string(requirement_channel_name(ch));
+  }
+  return out;
 }
 
 // [tune]: the parameters, objective, scenario sets and search of `quadtune tune` (README).
@@ -105,6 +131,10 @@ TuneSettings read_tune_section(const toml::node* node, const std::filesystem::pa
       t.params.push_back(p);
     }
   }
+  if (s.has("constraints")) {
+    const toml::node* n = s.node("constraints");
+    for (const auto& text : s.texts("constraints", {})) t.constraints.push_back(parse_constraint(text, where(n, file) + ": tune.constraints"));
+  }
   s.finish();
   std::string err;
   if (!t.IsValid(&err)) throw ConfigError(at_key(node, "tune", err, file));
@@ -166,6 +196,55 @@ CampaignSettings read_verify_section(const toml::node* node, const std::filesyst
 }
 
 }  // namespace
+
+std::vector<std::string> constraint_metric_names() {
+  std::vector<std::string> out(kMetricNames.begin(), kMetricNames.end());
+  out.insert(out.end(), kRequirementNames.begin(), kRequirementNames.end());
+  return out;
+}
+
+Constraint parse_constraint(const std::string& text, const std::string& where) {
+  const std::string head = where + " \"" + text + "\": ";
+  const std::string form = "expected METRIC[:CHANNEL]<=VALUE or METRIC[:CHANNEL]>=VALUE, e.g. PEAK_TILT<=0.3";
+  Constraint c;
+  c.text = text;
+  std::size_t op = text.find("<=");
+  c.at_most = op != std::string::npos;
+  if (!c.at_most) op = text.find(">=");
+  if (op == std::string::npos || op == 0) throw ConfigError(head + "no <= or >=; " + form);
+  const std::string lhs = text.substr(0, op), rhs = text.substr(op + 2);
+  const std::size_t colon = lhs.find(':');
+  const std::string metric = lhs.substr(0, colon);
+  const std::vector<std::string> metrics = constraint_metric_names();
+  const auto m = std::find(metrics.begin(), metrics.end(), metric);
+  if (m == metrics.end())
+    throw ConfigError(head + "unknown metric " + shown(metric) + "; expected one of " +
+                      names_with_suggestion(metric, metrics));
+  const int mi = static_cast<int>(m - metrics.begin());
+  c.requirement = mi >= static_cast<int>(kMetricNames.size());
+  c.metric = c.requirement ? mi - static_cast<int>(kMetricNames.size()) : mi;
+  if (colon == std::string::npos) {
+    c.channel = kChAll;
+  } else {
+    const std::string ch = lhs.substr(colon + 1);
+    c.channel = constraint_channel(ch);
+    if (c.channel < 0)
+      throw ConfigError(head + "unknown channel " + shown(ch) + "; expected one of " +
+                        names_with_suggestion(ch, constraint_channel_names()));
+  }
+  const bool applies = c.requirement ? requirement_applies(c.metric, c.channel)
+                                     : c.channel < kChAll && !(c.metric == 6 && c.channel < kChZ);
+  if (!applies)
+    throw ConfigError(head + metric + (colon == std::string::npos ? " needs a channel" : " has no channel " +
+                      std::string(requirement_channel_name(c.channel))) + "; write " + metric + ":CHANNEL with CHANNEL one of " +
+                      channels_of(c));
+  double v = 0.0;
+  const auto [end, ec] = std::from_chars(rhs.data(), rhs.data() + rhs.size(), v);
+  if (rhs.empty() || ec != std::errc() || end != rhs.data() + rhs.size() || !std::isfinite(v))
+    throw ConfigError(head + "value " + shown(rhs) + " is not a finite number; " + form);
+  c.value = v;
+  return c;
+}
 
 TuneSettings read_tune_settings(const Experiment& ex) {
   return read_tune_section(ex.document ? ex.document->root.at_path("tune").node() : nullptr, ex.path);

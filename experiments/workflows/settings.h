@@ -12,6 +12,13 @@
 namespace quadtune {
 
 TuneSettings read_tune_settings(const Experiment& ex);
+
+// A constraint of `tune` (tuning/constraint.h) from its text "METRIC[:CHANNEL]<=VALUE" or ">=".
+// Throws ConfigError "<where>: <what> "<text>": <what is wrong>; <what is allowed>", with the
+// nearest name for an unknown metric or channel. `where` names the flag or file:line.
+Constraint parse_constraint(const std::string& text, const std::string& where);
+// The constraints' metric names, tracking then requirement ("RMSE", ..., "SETTLE").
+std::vector<std::string> constraint_metric_names();
 CampaignSettings read_verify_settings(const Experiment& ex);
 
 // provenance (experiments/io/provenance.h) with the tuning libraries' versions (NLopt, Ceres):

@@ -51,6 +51,12 @@ TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings,
                                       settings.mass_factors);
   s.problem.objective = settings.objective;
   s.problem.threads = threads;
+  s.problem.constraints = settings.constraints;
+  for (const Constraint& c : settings.constraints)
+    for (const Experiment& e : s.experiments)
+      if (c.requirement && is_step_metric(c.metric) && !e.scenario.trajectory->step_time())
+        throw ConfigError("constraint \"" + c.text + "\": " + c.name() + " exists for step and hover trajectories only; " +
+                          e.path.string() + " flies another trajectory, so every candidate would be infeasible");
   SearchOptions& o = s.problem.search;
   o.algorithm = settings.algorithm;
   o.local_algorithm = settings.local_algorithm;
@@ -64,10 +70,12 @@ TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings,
   return s;
 }
 
-std::string history_header(const std::vector<TuneParameter>& params) {
+std::string history_header(const std::vector<TuneParameter>& params, std::span<const Constraint> constraints) {
   std::string h = "evaluation,stage";
   for (const auto& p : params) h += "," + p.key.name();
-  return h + ",cost,best_cost,n_diverged\n";
+  h += ",cost,best_cost,n_diverged";
+  for (const Constraint& c : constraints) h += ",violation:" + c.name();
+  return h + (constraints.empty() ? "\n" : ",feasible\n");
 }
 
 void append_history_row(std::string& out, const EvaluationRecord& r) {
@@ -82,8 +90,32 @@ void append_history_row(std::string& out, const EvaluationRecord& r) {
   append_number(out, r.eval.cost);
   out += ',';
   append_number(out, r.best_cost);
-  out += ',' + std::to_string(r.eval.n_diverged) + '\n';
+  out += ',' + std::to_string(r.eval.n_diverged);
+  for (double c : r.eval.constraints) {
+    out += ',';
+    append_number(out, c);
+  }
+  if (!r.eval.constraints.empty()) out += total_violation(r.eval) > 0.0 ? ",0" : ",1";
+  out += '\n';
 }
+
+std::string infeasible_warning(const TuneSetup& s, const TuneResult& r) {
+  if (s.problem.constraints.empty() || r.train_best.feasible()) return "";
+  std::string list;
+  for (const Constraint& c : s.problem.constraints) list += (list.empty() ? "" : ", ") + c.describe();
+  return "none of the " + std::to_string(r.search.evaluations) + " evaluated points met the constraints (" + list +
+         ") on the training scenarios: best.toml holds the least infeasible one, marked NOT FEASIBLE";
+}
+
+namespace {
+// best.toml's and report.md's line per constraint: the training value of the start and the best.
+std::string constraint_line(const Constraint& c, std::size_t j, const TuneResult& r) {
+  return c.describe() + ": training value start " + number_text(r.train_start.constraint_values[j], 6) +
+         ", best " + number_text(r.train_best.constraint_values[j], 6) + " (violation " +
+         number_text(r.train_best.constraint_violations[j], 6) + ", <= 0 feasible); validation best " +
+         number_text(r.validation_best.constraint_values[j], 6);
+}
+}  // namespace
 
 namespace {
 // The command without the options that cannot change the result (--threads, --quiet, --out), so
@@ -112,6 +144,8 @@ std::string best_toml(const TuneSetup& s, const TuneResult& r, const std::string
   Scenario best = s.experiments.front().scenario;
   apply(s.problem.params, r.best, best);
   std::string t;
+  if (const std::string w = infeasible_warning(s, r); !w.empty())
+    t += "# NOT FEASIBLE: " + w + ". Do not use these values as tuned parameters.\n";
   t += "# quadtune tune: the best parameters found, as an override file (quadtune simulate|verify --params "
        "best.toml).\n";
   t += "# command: " + result_command(command) + "\n";
@@ -124,6 +158,8 @@ std::string best_toml(const TuneSetup& s, const TuneResult& r, const std::string
        seeds_text(s.settings.validation_seed_first, s.settings.validation_seed_count) + "): start " +
        number_text(r.validation_start.cost) + ", best " + number_text(r.validation_best.cost) + "\n";
   t += "# evaluations: " + std::to_string(r.search.evaluations) + ", stop: " + r.search.stop_reason + "\n";
+  for (std::size_t j = 0; j < s.problem.constraints.size(); ++j)
+    t += "# constraint " + constraint_line(s.problem.constraints[j], j, r) + "\n";
   std::vector<const KeySpec*> written;
   for (const auto& p : s.problem.params) {
     if (std::find(written.begin(), written.end(), p.key.spec) != written.end()) continue;
@@ -183,6 +219,13 @@ std::string tune_report(const TuneSetup& s, const TuneResult& r, const std::stri
   line("training", r.train_start, r.train_best);
   line("validation", r.validation_start, r.validation_best);
   if (const std::string w = validation_warning(r); !w.empty()) o << "\n**Warning:** " << w << "\n";
+  if (!s.problem.constraints.empty()) {
+    o << "\n## Constraints\n\nAggregated like the objective over the training scenarios; a diverged flight "
+         "makes a candidate infeasible (tuning/constraint.h).\n\n";
+    for (std::size_t j = 0; j < s.problem.constraints.size(); ++j)
+      o << "- " << constraint_line(s.problem.constraints[j], j, r) << "\n";
+    if (const std::string w = infeasible_warning(s, r); !w.empty()) o << "\n**NOT FEASIBLE:** " << w << "\n";
+  }
   o << "\n## Parameters\n\n| key | lo | hi | scale | start | best |\n|---|---|---|---|---|---|\n";
   for (std::size_t i = 0; i < s.problem.params.size(); ++i) {
     const auto& p = s.problem.params[i];
@@ -234,6 +277,18 @@ nlohmann::json tune_manifest(const TuneSetup& s, const TuneResult& r, bool inter
   nlohmann::json files = nlohmann::json::array();
   for (const auto& e : s.experiments)
     files.push_back({{"file", e.path.string()}, {"config_sha256", e.config_sha256}});
+  nlohmann::json constraints = nlohmann::json::array();
+  for (std::size_t j = 0; j < s.problem.constraints.size(); ++j) {
+    const Constraint& c = s.problem.constraints[j];
+    constraints.push_back({{"text", c.text},
+                           {"name", c.name()},
+                           {"bound", c.at_most ? "<=" : ">="},
+                           {"value", c.value},
+                           {"train_start", r.train_start.constraint_values[j]},
+                           {"train_best", r.train_best.constraint_values[j]},
+                           {"train_best_violation", r.train_best.constraint_violations[j]},
+                           {"validation_best", r.validation_best.constraint_values[j]}});
+  }
   m["tune"] = {
       {"spaces", s.settings.spaces},
       {"parameters", params},
@@ -267,6 +322,8 @@ nlohmann::json tune_manifest(const TuneSetup& s, const TuneResult& r, bool inter
       {"validation_best", set_json(r.validation_best)},
       {"validation_worse", !validation_warning(r).empty()},
       {"threads", s.problem.threads},
+      {"constraints", constraints},
+      {"feasible", r.train_best.feasible()},
   };
   m["wall_seconds"] = r.wall_seconds;
   m["evaluations_per_second"] = r.search.evaluations / std::max(r.search.wall_time_s, 1e-9);

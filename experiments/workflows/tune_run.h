@@ -4,6 +4,7 @@
 #pragma once
 
 #include <filesystem>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -28,9 +29,16 @@ TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings,
                           const std::vector<std::string>& overrides,
                           const std::vector<std::filesystem::path>& params_files, int threads);
 
-// history.csv: evaluation,stage,<parameter keys>,cost,best_cost,n_diverged (no wall times).
-std::string history_header(const std::vector<TuneParameter>& params);
+// history.csv: evaluation,stage,<parameter keys>,cost,best_cost,n_diverged (no wall times), then
+// with constraints violation:<METRIC>:<channel> per constraint (c of tuning/constraint.h) and
+// feasible (1 or 0).
+std::string history_header(const std::vector<TuneParameter>& params,
+                           std::span<const Constraint> constraints = {});
 void append_history_row(std::string& out, const EvaluationRecord& r);
+
+// "" when the search found a feasible point (or had no constraints); else the sentence saying that
+// none of the evaluated points met the constraints, for the terminal, report.md and best.toml.
+std::string infeasible_warning(const TuneSetup& s, const TuneResult& r);
 
 // best.toml: the best parameters as an override file (every tuned key, a vector key whole), headed
 // by comments with the command and the costs. Deterministic: no dates, no wall times.
