@@ -66,6 +66,7 @@ quadtune_test(test_sim
 # tuning/: the searches, the objective, the tuning run and the tune command, plant identification.
 quadtune_test(test_tuning
   SOURCES tuning/test_search.cpp tuning/test_objective.cpp tuning/test_tune.cpp tuning/test_identify.cpp
+          tuning/test_constraints.cpp
   LIBS quadtune::experiments BIN)
 
 # verification/: statistics against published tables, the campaign's draws, repeated flights
