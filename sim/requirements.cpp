@@ -22,8 +22,9 @@ bool is_step_metric(int metric) {
 bool requirement_applies(int metric, int channel) {
   switch (metric) {
     case kReqPeak: return channel >= 0 && channel < kNumChannels;
-    case kReqSat: return channel == kChZ || channel == kChPhi || channel == kChTheta || channel == kChPsi ||
-                         channel == kChAll;
+    case kReqSat:
+      return channel == kChZ || channel == kChPhi || channel == kChTheta || channel == kChPsi ||
+             channel == kChAll;
     case kReqTiltSat:
     case kReqPeakTilt:
     case kReqMinAlt: return channel == kChAll;

@@ -103,11 +103,11 @@ class RequirementAccumulator {
   // The step response of one channel from row k0 on.
   struct Step {
     bool active = false;
-    double d = 0.0;                                // D
-    double t_low = -1.0, t_high = -1.0;            // first times p >= 0.1, 0.9 (-1: not yet)
-    double max_over = 0.0;                         // max(0, max p - 1)
-    double t_out = 0.0;                            // last time outside the band
-    bool last_out = false;                         // the latest row was outside the band
+    double d = 0.0;                      // D
+    double t_low = -1.0, t_high = -1.0;  // first times p >= 0.1, 0.9 (-1: not yet)
+    double max_over = 0.0;               // max(0, max p - 1)
+    double t_out = 0.0;                  // last time outside the band
+    bool last_out = false;               // the latest row was outside the band
   };
   void start_steps(const RequirementSample& s);
   std::optional<double> t0_;

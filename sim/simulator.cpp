@@ -379,7 +379,8 @@ void record_period(StepSink& sink, double t, const StateVector& state, const Ref
 
 // Step 4's row for the requirement metrics (sim/requirements.h).
 RequirementSample requirement_sample(double t, const std::array<double, kNumChannels>& e,
-                                     const ReferencePoint& ref, const PeriodValues& v, const StateVector& state) {
+                                     const ReferencePoint& ref, const PeriodValues& v,
+                                     const StateVector& state) {
   RequirementSample rs;
   rs.t = t;
   rs.e = e;

@@ -31,10 +31,10 @@ namespace quadtune {
 struct Constraint {
   bool requirement = false;  // metric indexes kRequirementNames (else kMetricNames)
   int metric = 0;
-  int channel = kChAll;       // 0 .. kNumChannels - 1, or kChAll (requirement metrics only)
-  bool at_most = true;        // METRIC <= value (else >=)
+  int channel = kChAll;  // 0 .. kNumChannels - 1, or kChAll (requirement metrics only)
+  bool at_most = true;   // METRIC <= value (else >=)
   double value = 0.0;
-  std::string text;           // as written, for messages
+  std::string text;  // as written, for messages
   // "PEAK_TILT:all", "RMSE:phi": names the history.csv column and the report's rows.
   std::string name() const;
   std::string describe() const;  // "PEAK_TILT:all <= 0.3"

@@ -110,7 +110,8 @@ class Engine {
     const long index = evaluations_++;
     last_ = f_(std::span<const double>(x_));
     if (last_.constraints.size() != options_.n_constraints)
-      throw std::runtime_error("run_search: the objective returned " + std::to_string(last_.constraints.size()) +
+      throw std::runtime_error("run_search: the objective returned " +
+                               std::to_string(last_.constraints.size()) +
                                " constraint values at evaluation " + std::to_string(index) + ", expected " +
                                std::to_string(options_.n_constraints));
     last_u_.assign(u, u + n());

@@ -133,7 +133,8 @@ TuneSettings read_tune_section(const toml::node* node, const std::filesystem::pa
   }
   if (s.has("constraints")) {
     const toml::node* n = s.node("constraints");
-    for (const auto& text : s.texts("constraints", {})) t.constraints.push_back(parse_constraint(text, where(n, file) + ": tune.constraints"));
+    for (const auto& text : s.texts("constraints", {}))
+      t.constraints.push_back(parse_constraint(text, where(n, file) + ": tune.constraints"));
   }
   s.finish();
   std::string err;
@@ -235,9 +236,11 @@ Constraint parse_constraint(const std::string& text, const std::string& where) {
   const bool applies = c.requirement ? requirement_applies(c.metric, c.channel)
                                      : c.channel < kChAll && !(c.metric == 6 && c.channel < kChZ);
   if (!applies)
-    throw ConfigError(head + metric + (colon == std::string::npos ? " needs a channel" : " has no channel " +
-                      std::string(requirement_channel_name(c.channel))) + "; write " + metric + ":CHANNEL with CHANNEL one of " +
-                      channels_of(c));
+    throw ConfigError(head + metric +
+                      (colon == std::string::npos
+                           ? " needs a channel"
+                           : " has no channel " + std::string(requirement_channel_name(c.channel))) +
+                      "; write " + metric + ":CHANNEL with CHANNEL one of " + channels_of(c));
   double v = 0.0;
   const auto [end, ec] = std::from_chars(rhs.data(), rhs.data() + rhs.size(), v);
   if (rhs.empty() || ec != std::errc() || end != rhs.data() + rhs.size() || !std::isfinite(v))

@@ -55,8 +55,9 @@ TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings,
   for (const Constraint& c : settings.constraints)
     for (const Experiment& e : s.experiments)
       if (c.requirement && is_step_metric(c.metric) && !e.scenario.trajectory->step_time())
-        throw ConfigError("constraint \"" + c.text + "\": " + c.name() + " exists for step and hover trajectories only; " +
-                          e.path.string() + " flies another trajectory, so every candidate would be infeasible");
+        throw ConfigError("constraint \"" + c.text + "\": " + c.name() +
+                          " exists for step and hover trajectories only; " + e.path.string() +
+                          " flies another trajectory, so every candidate would be infeasible");
   SearchOptions& o = s.problem.search;
   o.algorithm = settings.algorithm;
   o.local_algorithm = settings.local_algorithm;
@@ -70,7 +71,8 @@ TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings,
   return s;
 }
 
-std::string history_header(const std::vector<TuneParameter>& params, std::span<const Constraint> constraints) {
+std::string history_header(const std::vector<TuneParameter>& params,
+                           std::span<const Constraint> constraints) {
   std::string h = "evaluation,stage";
   for (const auto& p : params) h += "," + p.key.name();
   h += ",cost,best_cost,n_diverged";
@@ -103,8 +105,8 @@ std::string infeasible_warning(const TuneSetup& s, const TuneResult& r) {
   if (s.problem.constraints.empty() || r.train_best.feasible()) return "";
   std::string list;
   for (const Constraint& c : s.problem.constraints) list += (list.empty() ? "" : ", ") + c.describe();
-  return "none of the " + std::to_string(r.search.evaluations) + " evaluated points met the constraints (" + list +
-         ") on the training scenarios: best.toml holds the least infeasible one, marked NOT FEASIBLE";
+  return "none of the " + std::to_string(r.search.evaluations) + " evaluated points met the constraints (" +
+         list + ") on the training scenarios: best.toml holds the least infeasible one, marked NOT FEASIBLE";
 }
 
 namespace {

@@ -115,12 +115,12 @@ TEST(Requirements, RowsInTheirOrderOnlyWhereTheyApply) {
   const auto rows = requirement_rows(accumulate(hand_rows(), 1.0));
   std::vector<std::string> got;
   for (const auto& r : rows)
-    got.push_back(std::string(requirement_channel_name(r.channel)) + "/" + std::string(kRequirementNames[r.metric]));
+    got.push_back(std::string(requirement_channel_name(r.channel)) + "/" +
+                  std::string(kRequirementNames[r.metric]));
   const std::vector<std::string> expected = {
-      "x/PEAK",     "x/RISE",      "x/OVERSHOOT",   "x/SETTLE",      "y/PEAK",      "z/PEAK",
-      "z/SAT",      "phi/PEAK",    "phi/SAT",       "theta/PEAK",    "theta/SAT",   "psi/PEAK",
-      "psi/SAT",    "psi/RISE",    "psi/OVERSHOOT", "psi/SETTLE",    "all/SAT",     "all/TILT_SAT",
-      "all/PEAK_TILT", "all/MIN_ALT"};
+      "x/PEAK",        "x/RISE",     "x/OVERSHOOT", "x/SETTLE",     "y/PEAK",        "z/PEAK",     "z/SAT",
+      "phi/PEAK",      "phi/SAT",    "theta/PEAK",  "theta/SAT",    "psi/PEAK",      "psi/SAT",    "psi/RISE",
+      "psi/OVERSHOOT", "psi/SETTLE", "all/SAT",     "all/TILT_SAT", "all/PEAK_TILT", "all/MIN_ALT"};
   EXPECT_EQ(got, expected);
   // Without a step (conical, square, ...): no step rows at all.
   EXPECT_EQ(requirement_rows(accumulate(hand_rows(), std::nullopt)).size(), expected.size() - 6);

@@ -162,9 +162,10 @@ using ConstraintCli = TempDirTest;
 // `simulate --seed 101 --params best.toml` must give again.
 fs::path one_seed_experiment(const fs::path& dir, const std::string& tune_extra = "") {
   const fs::path exp = dir / "one.toml";
-  std::ofstream(exp) << "extends = \"" << kConical
-                     << "\"\n[experiment]\nduration = 3.0\n[tune]\ntrain_seed_count = 1\nvalidation_seed_count = 2\n"
-                     << tune_extra;
+  std::ofstream(exp)
+      << "extends = \"" << kConical
+      << "\"\n[experiment]\nduration = 3.0\n[tune]\ntrain_seed_count = 1\nvalidation_seed_count = 2\n"
+      << tune_extra;
   return exp;
 }
 
@@ -181,8 +182,8 @@ TEST_F(ConstraintCli, BestTomlIsFeasibleAndSimulateReplaysItsConstraintValue) {
   // The [tune] form; the start flies PEAK_TILT 0.057 rad and SAT 0.0033, and most points DIRECT
   // samples violate one of the two (history.csv: feasible 0).
   const fs::path exp = one_seed_experiment(dir_, "constraints = [\"PEAK_TILT<=0.07\", \"SAT:all<=0.01\"]\n");
-  const CommandResult r = run_tune_cmd("tune " + exp.string() + " --controller pid --budget 12 --quiet --out " +
-                                       (dir_ / "t").string());
+  const CommandResult r = run_tune_cmd(
+      "tune " + exp.string() + " --controller pid --budget 12 --quiet --out " + (dir_ / "t").string());
   ASSERT_EQ(r.rc, 0) << r.err;
   const auto m = nlohmann::json::parse(slurp(dir_ / "t" / "manifest.json"));
   EXPECT_TRUE(m["tune"]["feasible"].get<bool>());
@@ -190,12 +191,14 @@ TEST_F(ConstraintCli, BestTomlIsFeasibleAndSimulateReplaysItsConstraintValue) {
   const double g = m["tune"]["constraints"][0]["train_best"].get<double>();
   EXPECT_LE(g, 0.07);
   const std::string history = slurp(dir_ / "t" / "history.csv");
-  EXPECT_NE(history.find(",n_diverged,violation:PEAK_TILT:all,violation:SAT:all,feasible\n"), std::string::npos);
+  EXPECT_NE(history.find(",n_diverged,violation:PEAK_TILT:all,violation:SAT:all,feasible\n"),
+            std::string::npos);
   const std::string best = slurp(dir_ / "t" / "best.toml");
   EXPECT_EQ(best.find("NOT FEASIBLE"), std::string::npos);
   EXPECT_NE(best.find("# constraint PEAK_TILT:all <= 0.07: training value"), std::string::npos) << best;
-  const CommandResult s = run_tune_cmd("simulate " + exp.string() + " --controller pid --seed 101 --quiet --params " +
-                                       (dir_ / "t" / "best.toml").string() + " --out " + (dir_ / "s").string());
+  const CommandResult s =
+      run_tune_cmd("simulate " + exp.string() + " --controller pid --seed 101 --quiet --params " +
+                   (dir_ / "t" / "best.toml").string() + " --out " + (dir_ / "s").string());
   ASSERT_EQ(s.rc, 0) << s.err;
   EXPECT_EQ(metric_of(dir_ / "s" / "metrics.csv", "all,PEAK_TILT"), g);
   EXPECT_LE(metric_of(dir_ / "s" / "metrics.csv", "all,SAT"), 0.01);
@@ -203,9 +206,9 @@ TEST_F(ConstraintCli, BestTomlIsFeasibleAndSimulateReplaysItsConstraintValue) {
 
 TEST_F(ConstraintCli, NothingFeasibleExitsThreeAndSaysSoEverywhere) {
   const fs::path exp = one_seed_experiment(dir_);
-  const CommandResult r = run_tune_cmd("tune " + exp.string() +
-                                       " --controller pid --budget 4 --quiet --constraint 'PEAK_TILT<=1e-6' --out " +
-                                       (dir_ / "t").string());
+  const CommandResult r = run_tune_cmd(
+      "tune " + exp.string() + " --controller pid --budget 4 --quiet --constraint 'PEAK_TILT<=1e-6' --out " +
+      (dir_ / "t").string());
   EXPECT_EQ(r.rc, 3) << r.err;
   EXPECT_NE(r.err.find("none of the 4 evaluated points met the constraints (PEAK_TILT:all <= 1e-06)"),
             std::string::npos)
@@ -229,8 +232,8 @@ TEST_F(ConstraintCli, BadConstraintsExitTwoNamingTheTextAndWriteNothing) {
   const fs::path exp = one_seed_experiment(dir_);
   for (const auto& c : cases) {
     const fs::path out = dir_ / "out";
-    const CommandResult r =
-        run_tune_cmd("tune " + exp.string() + " --controller pid --budget 2 --quiet --out " + out.string() + " " + c.args);
+    const CommandResult r = run_tune_cmd(
+        "tune " + exp.string() + " --controller pid --budget 2 --quiet --out " + out.string() + " " + c.args);
     EXPECT_EQ(r.rc, 2) << c.args << ": " << r.err;
     EXPECT_NE(r.err.find(c.must), std::string::npos) << c.args << ": " << r.err;
     EXPECT_FALSE(fs::exists(out)) << c.args;
