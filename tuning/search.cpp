@@ -243,8 +243,8 @@ StageSummary run_nlopt(Engine& e, const std::string& name, std::vector<double> u
   if (step > 0) opt.set_initial_step(step);
   // No NLopt maxtime: max_time_s is checked before every call (Engine::may_evaluate), one mechanism
   // for every stage.
-  if (is_mlsl(name)) {
-    // NLopt's G_MLSL* need a local optimiser, GN_MLSL* would take one from global state.
+  if (runs_subsidiary(name)) {
+    // NLopt's G_MLSL* and AUGLAG need a local optimiser, GN_MLSL* would take one from global state.
     const std::string& inner = o.mlsl_local_algorithm.empty() ? o.local_algorithm : o.mlsl_local_algorithm;
     nlopt::opt local = make_opt(inner, n);
     local.set_xtol_rel(o.xtol_rel);
@@ -487,7 +487,7 @@ double ranked_cost(const Evaluation& e) {
 }
 
 bool constraints_are_native(std::string_view algorithm) {
-  return algorithm == "LN_COBYLA" || algorithm == "GN_ISRES";
+  return algorithm == "LN_COBYLA" || algorithm == "GN_ISRES" || algorithm == "AUGLAG";
 }
 
 double box_fraction(double x, double lo, double hi, bool log) {

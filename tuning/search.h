@@ -75,7 +75,8 @@ double total_violation(const Evaluation& e);
 // Algorithms with native constraints (constraints_are_native) get cost and the c_j themselves;
 // the others this penalised cost.
 double ranked_cost(const Evaluation& e);
-// LN_COBYLA and GN_ISRES take inequality constraints natively (NLopt add_inequality_constraint).
+// LN_COBYLA, GN_ISRES and AUGLAG (around the local algorithm) take inequality constraints natively
+// (NLopt add_inequality_constraint).
 bool constraints_are_native(std::string_view algorithm);
 using Objective = std::function<Evaluation(std::span<const double> x)>;
 
@@ -98,10 +99,11 @@ struct SearchOptions {
   // for no polish. Ignored when `algorithm` is itself local.
   std::string local_algorithm = "LN_BOBYQA";
   // The local optimiser MLSL runs from its promising points (algorithm = G_MLSL, G_MLSL_LDS,
-  // GN_MLSL, GN_MLSL_LDS): an LN_* algorithm; "" = local_algorithm (which must then be LN_*).
+  // GN_MLSL, GN_MLSL_LDS), or AUGLAG on each augmented-Lagrangian subproblem (algorithm =
+  // AUGLAG, from the start point): an LN_* algorithm; "" = local_algorithm (which must then be LN_*).
   std::string mlsl_local_algorithm = "";
-  // Evaluations per MLSL local run; 0 = automatic: max(20 (n + 1), first-stage budget / 10).
-  // MLSL also stops a local run at xtol_rel / ftol_rel and at its own remaining budget.
+  // Evaluations per MLSL local run (AUGLAG subproblem); 0 = automatic: max(20 (n + 1), first-stage
+  // budget / 10). Each also stops at xtol_rel / ftol_rel and at the stage's remaining budget.
   long mlsl_local_maxeval = 0;
   long budget = 200;  // total objective calls over all stages (>= 1), a hard cap
   // Evaluate the start point first (stage "start", one call of the first stage's share), so the

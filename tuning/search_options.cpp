@@ -19,8 +19,10 @@ namespace search_detail {
 namespace {
 
 // The NLopt names accepted, each checked by tests/test_search.cpp. Left out: the gradient-based
-// ones (LD_*, GD_*), LN_NEWUOA (no bounds), LN_AUGLAG* / AUGLAG* (constraint wrappers, pointless
-// here) and GN_AGS (not built into every NLopt, and it ignores a start point).
+// ones (LD_*, GD_*), LN_NEWUOA (no bounds), LN_AUGLAG* / AUGLAG_EQ (AUGLAG wraps the local
+// algorithm already, for tune's constraints) and GN_AGS (not built into every NLopt, and it
+// ignores a start point). AUGLAG sits with the global ones: like MLSL it runs a subsidiary
+// local algorithm and may be followed by a polish.
 constexpr const char* kGlobalNlopt[] = {
     "GN_DIRECT",
     "GN_DIRECT_L",
@@ -37,6 +39,7 @@ constexpr const char* kGlobalNlopt[] = {
     "GN_MLSL_LDS",
     "G_MLSL",
     "G_MLSL_LDS",
+    "AUGLAG",
 };
 constexpr const char* kLocalNlopt[] = {
     "LN_BOBYQA", "LN_SBPLX", "LN_NELDERMEAD", "LN_COBYLA", "LN_NEWUOA_BOUND", "LN_PRAXIS",
@@ -51,6 +54,7 @@ bool in_list(std::string_view name, std::span<const char* const> list) {
 bool is_global_nlopt(std::string_view name) { return in_list(name, kGlobalNlopt); }
 bool is_local_nlopt(std::string_view name) { return in_list(name, kLocalNlopt); }
 bool is_mlsl(std::string_view name) { return name.find("MLSL") != std::string_view::npos; }
+bool runs_subsidiary(std::string_view name) { return is_mlsl(name) || name == "AUGLAG"; }
 bool is_local(std::string_view name) { return is_local_nlopt(name) || name == kCeres; }
 bool no_polish(std::string_view name) { return name.empty() || name == "none"; }
 
@@ -125,13 +129,14 @@ bool SearchOptions::IsValid(const std::vector<SearchParameter>& params, std::str
   if (!no_polish(local_algorithm)) {
     if (std::string m = algorithm_error("local_algorithm", local_algorithm, true); !m.empty()) return fail(m);
   }
-  if (is_mlsl(algorithm)) {
+  if (runs_subsidiary(algorithm)) {
     const bool own = !mlsl_local_algorithm.empty();
     const std::string& inner = own ? mlsl_local_algorithm : local_algorithm;
     if (!is_local_nlopt(inner))
       return fail(std::string(own ? "mlsl_local_algorithm" : "local_algorithm") + " = '" + inner +
                   "': algorithm = " + algorithm +
-                  " runs it from its promising points, so it must be an NLopt local algorithm "
+                  (is_mlsl(algorithm) ? " runs it from its promising points" : " runs it on each subproblem") +
+                  ", so it must be an NLopt local algorithm "
                   "(LN_BOBYQA, LN_SBPLX, LN_NELDERMEAD, LN_COBYLA, LN_NEWUOA_BOUND, LN_PRAXIS)" +
                   (own ? "" : "; or set mlsl_local_algorithm"));
   } else if (!mlsl_local_algorithm.empty() &&

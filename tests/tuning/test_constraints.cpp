@@ -1,5 +1,5 @@
 // Constraints of `tune` (tuning/constraint.h): a known constrained optimum through run_search for
-// native (COBYLA, ISRES) and penalised (DIRECT + BOBYQA, Ceres) algorithms, the aggregation and
+// native (COBYLA, ISRES, AUGLAG around BOBYQA) and penalised (DIRECT + BOBYQA, Ceres) algorithms, the aggregation and
 // violation rules by hand, and the command end to end (feasible best.toml replayed by simulate,
 // nothing feasible, bad constraints exit 2 with nothing written).
 #include <cmath>
@@ -42,6 +42,7 @@ SearchSummary search_parabola(const std::string& algorithm, const std::string& p
   SearchOptions o;
   o.algorithm = algorithm;
   o.local_algorithm = polish;
+  o.mlsl_local_algorithm = "LN_BOBYQA";  // AUGLAG's subproblems (ignored by the others)
   o.budget = budget;
   o.n_constraints = 1;
   o.evaluate_start = true;
@@ -55,7 +56,8 @@ TEST(Constraints, EveryAlgorithmFamilyEndsFeasibleOnTheBoundary) {
     double tol;
   };
   for (const Case& c : {Case{"LN_COBYLA", "none", 60, 1e-4}, Case{"GN_ISRES", "LN_COBYLA", 300, 1e-3},
-                        Case{"GN_DIRECT_L", "LN_BOBYQA", 80, 1e-3}, Case{"GN_DIRECT_L", "none", 80, 1e-2}}) {
+                        Case{"GN_DIRECT_L", "LN_BOBYQA", 80, 1e-3}, Case{"GN_DIRECT_L", "none", 80, 1e-2},
+                        Case{"AUGLAG", "none", 200, 1e-3}, Case{"AUGLAG", "LN_BOBYQA", 200, 1e-3}}) {
     const SearchSummary s = search_parabola(c.algorithm, c.polish, c.budget);
     ASSERT_EQ(s.best_x.size(), 1u);
     EXPECT_TRUE(s.best_feasible) << c.algorithm;
