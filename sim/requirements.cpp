@@ -82,8 +82,9 @@ void RequirementAccumulator::add(const RequirementSample& s) {
   }
   any_clipped_ += any;
   tilt_clipped_ += s.tilt_clipped;
-  const double tilt = std::acos(std::clamp(std::cos(s.phi) * std::cos(s.theta), -1.0, 1.0));
-  peak_tilt_ = n_ == 0 ? tilt : std::max(peak_tilt_, tilt);
+  // acos is decreasing: the peak tilt is acos of the lowest cos(phi) cos(theta), taken at the end.
+  const double c = std::cos(s.phi) * std::cos(s.theta);
+  min_cos_tilt_ = n_ == 0 ? c : std::min(min_cos_tilt_, c);
   min_alt_ = n_ == 0 ? s.z : std::min(min_alt_, s.z);
   prev_ref_ = s.ref;
   ++n_;
@@ -100,7 +101,7 @@ RequirementMetrics RequirementAccumulator::finish() const {
   for (int i = 0; i < 4; ++i) m.value[kReqSat][sat_channel[i]] = static_cast<double>(clipped_[i]) / n;
   m.value[kReqSat][kChAll] = static_cast<double>(any_clipped_) / n;
   m.value[kReqTiltSat][kChAll] = static_cast<double>(tilt_clipped_) / n;
-  m.value[kReqPeakTilt][kChAll] = peak_tilt_;
+  m.value[kReqPeakTilt][kChAll] = std::acos(std::clamp(min_cos_tilt_, -1.0, 1.0));
   m.value[kReqMinAlt][kChAll] = min_alt_;
   for (int c = 0; c < kNumChannels; ++c) {
     const Step& st = step_[c];

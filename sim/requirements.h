@@ -116,7 +116,7 @@ class RequirementAccumulator {
   std::array<double, kNumChannels> peak_{};
   std::array<long, 4> clipped_{};
   long any_clipped_ = 0, tilt_clipped_ = 0;
-  double peak_tilt_ = 0.0, min_alt_ = 0.0;
+  double min_cos_tilt_ = 1.0, min_alt_ = 0.0;  // min cos(phi) cos(theta), min z
   std::array<Step, kNumChannels> step_{};
   long n_ = 0;
 };

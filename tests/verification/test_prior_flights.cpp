@@ -5,6 +5,7 @@
 // from their own stream (the held-out draws do not move); the records do not depend on the
 // thread count; PID flies its held-out flight alone; the bound is checked by the reader and the
 // flag. Flights are 3 s long (experiment.duration).
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <map>
@@ -227,11 +228,17 @@ TEST_F(PriorFlightsCli, VerifyEqualsSimulateChainByHand) {
   ASSERT_EQ(r.rc, 0) << r.err;
   const auto m = lines(slurp(dir_ / "held" / "metrics.csv"));
   ASSERT_GT(m.size(), 1u);
+  // Every tracking row (runs.csv holds those; the requirement rows after them are simulate's own).
+  std::size_t compared = 0;
   for (std::size_t i = 1; i < m.size(); ++i) {
     const auto f = split(m[i]);
     ASSERT_EQ(f.size(), 3u);
+    if (std::find(kMetricNames.begin(), kMetricNames.end(), f[1]) == kMetricNames.end()) continue;
     EXPECT_EQ(fel_value.at(f[0] + "/" + f[1]), f[2]) << m[i];
+    ++compared;
   }
+  EXPECT_EQ(compared, fel_value.size());
+  EXPECT_EQ(compared, 40u);
   // Frozen: the held-out flight ends with the weights it started from.
   const auto start = nlohmann::json::parse(slurp(weights))["weights"];
   const auto end = nlohmann::json::parse(slurp(dir_ / "held" / "fel_weights.json"))["weights"];
