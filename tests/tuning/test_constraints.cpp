@@ -1,7 +1,8 @@
 // Constraints of `tune` (tuning/constraint.h): a known constrained optimum through run_search for
 // native (COBYLA, ISRES, AUGLAG around BOBYQA) and penalised (DIRECT + BOBYQA, Ceres) algorithms, the aggregation and
-// violation rules by hand, and the command end to end (feasible best.toml replayed by simulate,
-// nothing feasible, bad constraints exit 2 with nothing written).
+// violation rules by hand, and the command end to end (a real step flight whose constrained
+// optimum is known, feasible best.toml replayed by simulate, nothing feasible, bad constraints exit
+// 2 with nothing written).
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -204,6 +205,42 @@ TEST_F(ConstraintCli, BestTomlIsFeasibleAndSimulateReplaysItsConstraintValue) {
   ASSERT_EQ(s.rc, 0) << s.err;
   EXPECT_EQ(metric_of(dir_ / "s" / "metrics.csv", "all,PEAK_TILT"), g);
   EXPECT_LE(metric_of(dir_ / "s" / "metrics.csv", "all,SAT"), 0.01);
+}
+
+// A real flight with a known constrained optimum: a 1 m step in x (4 s, no noise), tuning the x
+// position gain k1 in [0.2, 0.9] for RMSE(x) alone. Over that box RMSE(x) falls and PEAK_TILT rises
+// with k1 (k1 = 0.2: 0.576 m, 0.099 rad; 0.5: 0.479, 0.193; 0.9: 0.442, 0.292), so the
+// unconstrained best is the upper bound, and under PEAK_TILT <= 0.2 the optimum is the k1 where
+// PEAK_TILT = 0.2: 0.52264 (COBYLA, ISRES + COBYLA, AUGLAG and Ceres all end within 1e-3 of it).
+TEST_F(ConstraintCli, StepGainStopsWherePeakTiltReachesItsBound) {
+  const fs::path exp = dir_ / "step.toml";
+  std::ofstream(exp) << "extends = \"" << kConical
+                     << "\"\n[experiment]\nduration = 4.0\n[trajectory]\ntype = \"step\"\n[noise]\nenabled = false\n"
+                        "[position_controller]\nk1 = 0.3\n[tune]\ntrain_seed_count = 1\nvalidation_seed_count = 1\n"
+                        "constraints = [\"PEAK_TILT<=0.2\"]\n[[tune.terms]]\nchannel = \"x\"\nmetric = \"RMSE\"\n";
+  const std::string tune = "tune " + exp.string() + " --controller pid --param position_controller.k1=0.2:0.9 --quiet";
+  // Native (COBYLA): on the boundary.
+  ASSERT_EQ(run_tune_cmd(tune + " --algorithm LN_COBYLA --budget 12 --out " + (dir_ / "c").string()).rc, 0);
+  const std::string best = slurp(dir_ / "c" / "best.toml");
+  const auto at = best.find("position_controller.k1 = ");
+  ASSERT_NE(at, std::string::npos) << best;
+  const double k1 = std::stod(best.substr(at + 25));
+  EXPECT_NEAR(k1, 0.52264, 2e-4);
+  ASSERT_EQ(run_tune_cmd("simulate " + exp.string() + " --controller pid --quiet --timeseries none --params " +
+                         (dir_ / "c" / "best.toml").string() + " --out " + (dir_ / "s").string())
+                .rc,
+            0);
+  const double tilt = metric_of(dir_ / "s" / "metrics.csv", "all,PEAK_TILT");
+  EXPECT_LE(tilt, 0.2);
+  EXPECT_GT(tilt, 0.2 - 1e-6);
+  // Penalised (the default DIRECT + BOBYQA, small budget): feasible, below the boundary.
+  ASSERT_EQ(run_tune_cmd(tune + " --budget 16 --out " + (dir_ / "d").string()).rc, 0);
+  const auto m = nlohmann::json::parse(slurp(dir_ / "d" / "manifest.json"));
+  EXPECT_TRUE(m["tune"]["feasible"].get<bool>());
+  const double g = m["tune"]["constraints"][0]["train_best"].get<double>();
+  EXPECT_LE(g, 0.2);
+  EXPECT_GT(g, 0.18);
+  EXPECT_LT(m["tune"]["parameters"][0]["best"].get<double>(), 0.52264);
 }
 
 TEST_F(ConstraintCli, NothingFeasibleExitsThreeAndSaysSoEverywhere) {
