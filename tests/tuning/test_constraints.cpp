@@ -58,7 +58,8 @@ TEST(Constraints, EveryAlgorithmFamilyEndsFeasibleOnTheBoundary) {
   };
   for (const Case& c : {Case{"LN_COBYLA", "none", 60, 1e-4}, Case{"GN_ISRES", "LN_COBYLA", 300, 1e-3},
                         Case{"GN_DIRECT_L", "LN_BOBYQA", 80, 1e-3}, Case{"GN_DIRECT_L", "none", 80, 1e-2},
-                        Case{"AUGLAG", "none", 200, 1e-3}, Case{"AUGLAG", "LN_BOBYQA", 200, 1e-3}}) {
+                        Case{"AUGLAG", "none", 200, 1e-3}, Case{"AUGLAG", "LN_BOBYQA", 200, 1e-3},
+                        Case{"ceres", "none", 40, 1e-2}}) {
     const SearchSummary s = search_parabola(c.algorithm, c.polish, c.budget);
     ASSERT_EQ(s.best_x.size(), 1u);
     EXPECT_TRUE(s.best_feasible) << c.algorithm;
