@@ -133,12 +133,13 @@ bool SearchOptions::IsValid(const std::vector<SearchParameter>& params, std::str
     const bool own = !mlsl_local_algorithm.empty();
     const std::string& inner = own ? mlsl_local_algorithm : local_algorithm;
     if (!is_local_nlopt(inner))
-      return fail(std::string(own ? "mlsl_local_algorithm" : "local_algorithm") + " = '" + inner +
-                  "': algorithm = " + algorithm +
-                  (is_mlsl(algorithm) ? " runs it from its promising points" : " runs it on each subproblem") +
-                  ", so it must be an NLopt local algorithm "
-                  "(LN_BOBYQA, LN_SBPLX, LN_NELDERMEAD, LN_COBYLA, LN_NEWUOA_BOUND, LN_PRAXIS)" +
-                  (own ? "" : "; or set mlsl_local_algorithm"));
+      return fail(
+          std::string(own ? "mlsl_local_algorithm" : "local_algorithm") + " = '" + inner +
+          "': algorithm = " + algorithm +
+          (is_mlsl(algorithm) ? " runs it from its promising points" : " runs it on each subproblem") +
+          ", so it must be an NLopt local algorithm "
+          "(LN_BOBYQA, LN_SBPLX, LN_NELDERMEAD, LN_COBYLA, LN_NEWUOA_BOUND, LN_PRAXIS)" +
+          (own ? "" : "; or set mlsl_local_algorithm"));
   } else if (!mlsl_local_algorithm.empty() &&
              !algorithm_error("mlsl_local_algorithm", mlsl_local_algorithm, true).empty()) {
     return fail(algorithm_error("mlsl_local_algorithm", mlsl_local_algorithm, true));

@@ -175,10 +175,11 @@ Runner add_tune(CLI::App& app, const std::string& command_line) {
                 "Tune a key in [LO, HI], e.g. --param attitude.pid.phi.kp=0.001:0.5:log (repeatable; "
                 "replaces [tune] params)")
       ->allow_extra_args(false);
-  t->add_option("--algorithm", a->algorithm,
-                "Global stage: GN_DIRECT_L (default), GN_CRS2_LM, GN_ISRES, GN_ESCH, G_MLSL_LDS, AUGLAG (around "
-                "the local algorithm, for --constraint), or a local one alone: LN_BOBYQA, LN_SBPLX, "
-                "LN_NELDERMEAD, LN_COBYLA, ceres");
+  t->add_option(
+      "--algorithm", a->algorithm,
+      "Global stage: GN_DIRECT_L (default), GN_CRS2_LM, GN_ISRES, GN_ESCH, G_MLSL_LDS, AUGLAG (around "
+      "the local algorithm, for --constraint), or a local one alone: LN_BOBYQA, LN_SBPLX, "
+      "LN_NELDERMEAD, LN_COBYLA, ceres");
   t->add_option(
       "--local-algorithm", a->local_algorithm,
       "Polish from the global best: LN_BOBYQA (default), LN_SBPLX, LN_NELDERMEAD, LN_COBYLA, ceres, none");

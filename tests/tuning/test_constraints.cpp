@@ -1,8 +1,8 @@
 // Constraints of `tune` (tuning/constraint.h): a known constrained optimum through run_search for
-// native (COBYLA, ISRES, AUGLAG around BOBYQA) and penalised (DIRECT + BOBYQA, Ceres) algorithms, the aggregation and
-// violation rules by hand, and the command end to end (a real step flight whose constrained
-// optimum is known, feasible best.toml replayed by simulate, nothing feasible, bad constraints exit
-// 2 with nothing written).
+// native (COBYLA, ISRES, AUGLAG around BOBYQA) and penalised (DIRECT + BOBYQA, Ceres) algorithms,
+// the aggregation and violation rules by hand, and the command end to end (a real step flight whose
+// constrained optimum is known, feasible best.toml replayed by simulate, nothing feasible, bad constraints
+// exit 2 with nothing written).
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -215,11 +215,14 @@ TEST_F(ConstraintCli, BestTomlIsFeasibleAndSimulateReplaysItsConstraintValue) {
 // PEAK_TILT = 0.2: 0.52264 (COBYLA, ISRES + COBYLA, AUGLAG and Ceres all end within 1e-3 of it).
 TEST_F(ConstraintCli, StepGainStopsWherePeakTiltReachesItsBound) {
   const fs::path exp = dir_ / "step.toml";
-  std::ofstream(exp) << "extends = \"" << kConical
-                     << "\"\n[experiment]\nduration = 4.0\n[trajectory]\ntype = \"step\"\n[noise]\nenabled = false\n"
-                        "[position_controller]\nk1 = 0.3\n[tune]\ntrain_seed_count = 1\nvalidation_seed_count = 1\n"
-                        "constraints = [\"PEAK_TILT<=0.2\"]\n[[tune.terms]]\nchannel = \"x\"\nmetric = \"RMSE\"\n";
-  const std::string tune = "tune " + exp.string() + " --controller pid --param position_controller.k1=0.2:0.9 --quiet";
+  std::ofstream(exp) << "extends = \"" << kConical << "\"\n"
+                     << "[experiment]\nduration = 4.0\n[trajectory]\ntype = \"step\"\n"
+                     << "[noise]\nenabled = false\n[position_controller]\nk1 = 0.3\n"
+                     << "[tune]\ntrain_seed_count = 1\nvalidation_seed_count = 1\n"
+                     << "constraints = [\"PEAK_TILT<=0.2\"]\n"
+                     << "[[tune.terms]]\nchannel = \"x\"\nmetric = \"RMSE\"\n";
+  const std::string tune =
+      "tune " + exp.string() + " --controller pid --param position_controller.k1=0.2:0.9 --quiet";
   // Native (COBYLA): on the boundary.
   ASSERT_EQ(run_tune_cmd(tune + " --algorithm LN_COBYLA --budget 12 --out " + (dir_ / "c").string()).rc, 0);
   const std::string best = slurp(dir_ / "c" / "best.toml");
@@ -227,10 +230,11 @@ TEST_F(ConstraintCli, StepGainStopsWherePeakTiltReachesItsBound) {
   ASSERT_NE(at, std::string::npos) << best;
   const double k1 = std::stod(best.substr(at + 25));
   EXPECT_NEAR(k1, 0.52264, 2e-4);
-  ASSERT_EQ(run_tune_cmd("simulate " + exp.string() + " --controller pid --quiet --timeseries none --params " +
-                         (dir_ / "c" / "best.toml").string() + " --out " + (dir_ / "s").string())
-                .rc,
-            0);
+  ASSERT_EQ(
+      run_tune_cmd("simulate " + exp.string() + " --controller pid --quiet --timeseries none --params " +
+                   (dir_ / "c" / "best.toml").string() + " --out " + (dir_ / "s").string())
+          .rc,
+      0);
   const double tilt = metric_of(dir_ / "s" / "metrics.csv", "all,PEAK_TILT");
   EXPECT_LE(tilt, 0.2);
   EXPECT_GT(tilt, 0.2 - 1e-6);
