@@ -34,7 +34,8 @@ struct Constraint {
   int channel = kChAll;  // 0 .. kNumChannels - 1, or kChAll (requirement metrics only)
   bool at_most = true;   // METRIC <= value (else >=)
   double value = 0.0;
-  std::string text;  // as written, for messages
+  std::string text;    // as written, for messages
+  std::string origin;  // where it was written: "--constraint", "file:line: tune.constraints"
   // "PEAK_TILT:all", "RMSE:phi": names the history.csv column and the report's rows.
   std::string name() const;
   std::string describe() const;  // "PEAK_TILT:all <= 0.3"

@@ -209,6 +209,7 @@ Constraint parse_constraint(const std::string& text, const std::string& where) {
   const std::string form = "expected METRIC[:CHANNEL]<=VALUE or METRIC[:CHANNEL]>=VALUE, e.g. PEAK_TILT<=0.3";
   Constraint c;
   c.text = text;
+  c.origin = where;
   std::size_t op = text.find("<=");
   c.at_most = op != std::string::npos;
   if (!c.at_most) op = text.find(">=");

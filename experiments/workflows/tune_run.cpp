@@ -55,7 +55,7 @@ TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings,
   for (const Constraint& c : settings.constraints)
     for (const Experiment& e : s.experiments)
       if (c.requirement && is_step_metric(c.metric) && !e.scenario.trajectory->step_time())
-        throw ConfigError("constraint \"" + c.text + "\": " + c.name() +
+        throw ConfigError(c.origin + " \"" + c.text + "\": " + c.name() +
                           " exists for step and hover trajectories only; " + e.path.string() +
                           " flies another trajectory, so every candidate would be infeasible");
   SearchOptions& o = s.problem.search;

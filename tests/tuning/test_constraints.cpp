@@ -96,8 +96,8 @@ TEST(Constraints, RankingPutsEveryInfeasiblePointAboveEveryFeasibleOne) {
 }
 
 TEST(Constraints, AggregatedInTheDirectionOfViolationAndFailuresMakeItInfeasible) {
-  Constraint at_most{true, kReqPeakTilt, kChAll, true, 0.3, "PEAK_TILT<=0.3"};
-  Constraint at_least{true, kReqMinAlt, kChAll, false, 0.5, "MIN_ALT>=0.5"};
+  Constraint at_most{true, kReqPeakTilt, kChAll, true, 0.3, "PEAK_TILT<=0.3", "test"};
+  Constraint at_least{true, kReqMinAlt, kChAll, false, 0.5, "MIN_ALT>=0.5", "test"};
   ObjectiveOptions o;
   o.aggregation = Aggregation::kMax;
   const std::vector<double> v = {0.2, 0.4, 0.6};
@@ -271,7 +271,8 @@ TEST_F(ConstraintCli, BadConstraintsExitTwoNamingTheTextAndWriteNothing) {
       {"--constraint PEAK_TILTT\\<=0.3", "--constraint \"PEAK_TILTT<=0.3\": unknown metric"},
       {"--constraint PEAK\\<=0.3", "PEAK needs a channel"},
       {"--constraint SAT\\<0.3", "no <= or >="},
-      {"--constraint RISE:x\\<=1", "RISE:x exists for step and hover trajectories only"},
+      {"--constraint RISE:x\\<=1",
+       "--constraint \"RISE:x<=1\": RISE:x exists for step and hover trajectories only"},
   };
   const fs::path exp = one_seed_experiment(dir_);
   for (const auto& c : cases) {
