@@ -59,13 +59,14 @@ endif()
 # experiments, the key registry (with the key docs of experiments/cli/ it feeds).
 quadtune_test(test_sim
   SOURCES sim/test_plant.cpp sim/test_plant_derivative.cpp sim/test_trajectory.cpp sim/test_backstepping.cpp
-          sim/test_pid.cpp sim/test_fuzzy_pid.cpp sim/test_fel.cpp sim/test_metrics.cpp sim/test_disturbance.cpp
+          sim/test_pid.cpp sim/test_fuzzy_pid.cpp sim/test_fel.cpp sim/test_metrics.cpp sim/test_requirements.cpp sim/test_disturbance.cpp
           sim/test_simulator.cpp sim/test_convergence.cpp sim/test_closed_loop.cpp sim/test_keys.cpp
   LIBS quadtune::cli)
 
 # tuning/: the searches, the objective, the tuning run and the tune command, plant identification.
 quadtune_test(test_tuning
   SOURCES tuning/test_search.cpp tuning/test_objective.cpp tuning/test_tune.cpp tuning/test_identify.cpp
+          tuning/test_constraints.cpp
   LIBS quadtune::experiments BIN)
 
 # verification/: statistics against published tables, the campaign's draws, repeated flights

@@ -161,8 +161,31 @@ void apply(const std::vector<TuneParameter>& params, std::span<const double> x, 
   for (std::size_t i = 0; i < params.size(); ++i) set_number(s, params[i].key, x[i]);
 }
 
+bool SetScore::feasible() const {
+  return std::all_of(constraint_violations.begin(), constraint_violations.end(),
+                     [](double c) { return c <= 0.0; });
+}
+
+namespace {
+// g and c of each constraint (tuning/constraint.h) from the flights of a set; a scenario not flown
+// (invalid candidate) counts as failed.
+void score_constraints(std::span<const Constraint> constraints, const std::vector<RunResult>& results,
+                       std::size_t n_set, const ObjectiveOptions& o, SetScore& r) {
+  for (const Constraint& c : constraints) {
+    std::vector<double> values;
+    for (const RunResult& res : results)
+      if (const double v = flight_constraint_value(res, c); !std::isnan(v)) values.push_back(v);
+    const long n_failed = static_cast<long>(n_set - values.size());
+    const double g = aggregate_constraint(values, c, o);
+    r.constraint_values.push_back(g);
+    r.constraint_violations.push_back(normalised_violation(g, n_failed, static_cast<long>(n_set), c));
+  }
+}
+}  // namespace
+
 SetScore score(const std::vector<Scenario>& set, const std::vector<TuneParameter>& params,
-               std::span<const double> x, const ObjectiveOptions& o, int threads) {
+               std::span<const double> x, const ObjectiveOptions& o, int threads,
+               std::span<const Constraint> constraints) {
   SetScore r;
   std::vector<Scenario> flown;
   std::vector<std::size_t> which;  // index in `set` of each flown scenario
@@ -212,6 +235,7 @@ SetScore score(const std::vector<Scenario>& set, const std::vector<TuneParameter
       r.mean_metrics[ch][m] =
           n_ok ? sums[ch][m] / static_cast<double>(n_ok) : std::numeric_limits<double>::quiet_NaN();
   r.cost = aggregate(r.costs, o);
+  score_constraints(constraints, results, set.size(), o, r);
   return r;
 }
 
@@ -273,21 +297,29 @@ TuneResult run_tuning(const TuneProblem& p, const TuneObserver& observe,
   const RecordedEvaluation* answered = nullptr;  // the record that answered the last call, if any
   std::vector<double> terms;                     // aggregate_terms of the last call
   double wall = 0.0;
+  const std::span<const Constraint> k = p.constraints;
+  const double upper = p.constraints.empty() ? 0.0 : objective_upper_bound(p.training, p.objective);
   const Objective f = [&](std::span<const double> x) {
     const auto t = std::chrono::steady_clock::now();
     answered = record.next(x);
     if (answered) {
       terms = answered->terms;
       wall = 0.0;
-      return answered->eval;
+      Evaluation e = answered->eval;
+      e.infeasible_offset = upper;  // a function of the training set, not recorded
+      return e;
     }
-    SetScore s = score(p.training, p.params, x, p.objective, p.threads);
+    SetScore s = score(p.training, p.params, x, p.objective, p.threads, k);
     r.flights_flown += static_cast<long>(p.training.size());
     terms = aggregate_terms(s.costs, s.terms, p.objective);
     Evaluation e;
     e.cost = s.cost;
     e.n_diverged = s.n_diverged + s.n_invalid;
     e.residuals = std::move(s.terms);
+    e.constraints = std::move(s.constraint_violations);
+    e.infeasible_offset = upper;
+    // Ceres minimises 1/2 sum r^2: one more residual sqrt(2 P) adds the penalty P of ranked_cost.
+    if (!p.constraints.empty()) e.residuals.push_back(std::sqrt(2.0 * (ranked_cost(e) - e.cost)));
     wall = seconds_since(t);
     return e;
   };
@@ -300,27 +332,29 @@ TuneResult run_tuning(const TuneProblem& p, const TuneObserver& observe,
         validation = answered->validation_cost;
       } else {
         const auto t = std::chrono::steady_clock::now();
-        KeptScore k{{rec.x.begin(), rec.x.end()}, score(p.validation, p.params, rec.x, p.objective, p.threads)};
+        KeptScore kept{{rec.x.begin(), rec.x.end()}, score(p.validation, p.params, rec.x, p.objective, p.threads, k)};
         vs = seconds_since(t);
         r.flights_flown += static_cast<long>(p.validation.size());
-        validation = k.score.cost;
-        (rec.index == 0 ? first_best : last_best) = std::move(k);
+        validation = kept.score.cost;
+        (rec.index == 0 ? first_best : last_best) = std::move(kept);
       }
       r.bests.push_back({rec.index, rec.eval.cost, *validation});
     }
     if (answered) ++r.replayed;
     if (observe) observe(TuneEvaluation{rec, terms, validation, answered != nullptr, wall, vs});
   };
+  SearchOptions so = p.search;
+  so.n_constraints = p.constraints.size();
   for (const auto& q : p.params) r.start.push_back(q.start);
-  r.search = run_search(sp, f, p.search, on_evaluation);
+  r.search = run_search(sp, f, so, on_evaluation);
   r.best = r.search.best_x.empty() ? r.start : r.search.best_x;
   r.validation_flights = static_cast<long>(r.bests.size() * p.validation.size());
-  r.train_start = score(p.training, p.params, r.start, p.objective, p.threads);
-  r.train_best = score(p.training, p.params, r.best, p.objective, p.threads);
+  r.train_start = score(p.training, p.params, r.start, p.objective, p.threads, k);
+  r.train_best = score(p.training, p.params, r.best, p.objective, p.threads, k);
   auto validation_of = [&](const std::vector<double>& x) {
-    for (const auto* k : {&first_best, &last_best})
-      if (*k && same_bits((*k)->x, x)) return (*k)->score;
-    return score(p.validation, p.params, x, p.objective, p.threads);
+    for (const auto* kept : {&first_best, &last_best})
+      if (*kept && same_bits((*kept)->x, x)) return (*kept)->score;
+    return score(p.validation, p.params, x, p.objective, p.threads, k);
   };
   r.validation_start = validation_of(r.start);
   r.validation_best = validation_of(r.best);

@@ -25,7 +25,7 @@ namespace {
 struct TuneArgs {
   std::string experiment;
   std::string controller;
-  std::vector<std::string> spaces, params_flags, set, params;
+  std::vector<std::string> spaces, params_flags, set, params, constraints;
   std::optional<std::string> algorithm, local_algorithm;
   std::optional<long> budget;
   std::optional<double> max_time;
@@ -76,7 +76,7 @@ int search_and_write(TuneSetup& setup, TuneResume& resume, OutputFolder& folder,
                      const Experiment& ex, const std::string& command_line) {
   const std::string ctrl(to_string(setup.controller));
   const fs::path& out = folder.dir();
-  std::string history = history_header(setup.problem.params, setup.problem.objective);
+  std::string history = history_header(setup.problem.params, setup.problem.objective, setup.problem.constraints);
   std::string timing = timing_header(), record = record_header(resume.fingerprint_sha256);
   const bool residuals = record_residuals(setup);
   Progress progress(a.progress, !a.quiet, "tune " + ctrl);
@@ -122,12 +122,14 @@ int search_and_write(TuneSetup& setup, TuneResume& resume, OutputFolder& folder,
     std::printf("wrote %s (%.1f s)\n", out.string().c_str(), r.wall_seconds);
   }
   if (const std::string w = validation_warning(r); !w.empty()) error("tune", "warning: " + w);
+  const std::string infeasible = infeasible_warning(setup, r);
+  if (!infeasible.empty()) error("tune", "warning: " + infeasible);
   if (interrupted) {
     error("tune", "interrupted: " + out.string() + " holds the best so far (marked interrupted); continue with " +
                       "--resume (and the same settings)");
     return stop_exit_code();
   }
-  return kExitOk;
+  return infeasible.empty() ? kExitOk : kExitInfeasible;
 }
 
 int run_tune(const TuneArgs& a, const std::string& command_line) {
@@ -150,6 +152,10 @@ int run_tune(const TuneArgs& a, const std::string& command_line) {
     if (a.budget) t.budget = *a.budget;
     if (a.max_time) t.max_time_s = *a.max_time;
     if (a.seed) t.seed = static_cast<std::uint64_t>(*a.seed);
+    if (!a.constraints.empty()) {  // replaces [tune] constraints
+      t.constraints.clear();
+      for (const auto& c : a.constraints) t.constraints.push_back(parse_constraint(c, "--constraint"));
+    }
     if (a.budget && *a.budget < 1)
       throw ConfigError("--budget: found " + std::to_string(*a.budget) + ", expected an integer >= 1");
     setup = make_tune_setup(ex, t, overrides, params, a.threads);
@@ -200,9 +206,11 @@ Runner add_tune(CLI::App& app, const std::string& command_line) {
                 "Tune a key in [LO, HI], e.g. --param attitude.pid.phi.kp=0.001:0.5:log (repeatable; "
                 "replaces [tune] params)")
       ->allow_extra_args(false);
-  t->add_option("--algorithm", a->algorithm,
-                "Global stage: GN_DIRECT_L (default), GN_CRS2_LM, GN_ISRES, GN_ESCH, G_MLSL_LDS, or a local "
-                "one alone: LN_BOBYQA, LN_SBPLX, LN_NELDERMEAD, LN_COBYLA, ceres");
+  t->add_option(
+      "--algorithm", a->algorithm,
+      "Global stage: GN_DIRECT_L (default), GN_CRS2_LM, GN_ISRES, GN_ESCH, G_MLSL_LDS, AUGLAG (around "
+      "the local algorithm, for --constraint), or a local one alone: LN_BOBYQA, LN_SBPLX, "
+      "LN_NELDERMEAD, LN_COBYLA, ceres");
   t->add_option(
       "--local-algorithm", a->local_algorithm,
       "Polish from the global best: LN_BOBYQA (default), LN_SBPLX, LN_NELDERMEAD, LN_COBYLA, ceres, none");
@@ -218,6 +226,10 @@ Runner add_tune(CLI::App& app, const std::string& command_line) {
        "--threads", a->threads,
        "Threads for the scenarios of one candidate (default: all cores); results do not depend on it")
       ->check(DecimalInteger(0, 1024));
+  t->add_option("--constraint", a->constraints,
+                "METRIC[:CHANNEL]<=VALUE or >=VALUE on the training set, aggregated like the objective, e.g. "
+                "PEAK_TILT<=0.3, SAT:phi<=0.01, MIN_ALT>=0.5 (repeatable; replaces [tune] constraints)")
+      ->allow_extra_args(false);
   t->add_option("--params", a->params,
                 "Override file laid over the experiment (repeatable; e.g. identified.toml)")
       ->allow_extra_args(false);

@@ -70,13 +70,15 @@ bool parse_hex_list(std::string_view s, std::size_t n, std::vector<double>& v) {
 
 // Why `line` (without its newline) is not evaluation `index` of the record ("" when it is).
 std::string parse_line(std::string_view line, long index, std::size_t n_params, std::size_t n_terms,
-                       bool residuals, RecordedEvaluation& e) {
+                       bool residuals, std::size_t n_constraints, RecordedEvaluation& e) {
   const std::size_t cut = line.rfind(';');
   if (cut == std::string_view::npos || line.size() - cut - 1 != kCheckDigits ||
       sha256_hex(std::string(line.substr(0, cut))).compare(0, kCheckDigits, line.substr(cut + 1)) != 0)
     return "its check does not match its content";
   const auto f = split_view(line.substr(0, cut), ';');
-  if (f.size() != 7) return "expected 8 fields separated by ';', found " + std::to_string(f.size() + 1);
+  const std::size_t fields = n_constraints > 0 ? 8 : 7;
+  if (f.size() != fields)
+    return "expected " + std::to_string(fields + 1) + " fields separated by ';', found " + std::to_string(f.size() + 1);
   if (f[0] != std::to_string(index + 1)) return "expected evaluation " + std::to_string(index + 1);
   long nd = -1;
   const auto r = std::from_chars(f[3].data(), f[3].data() + f[3].size(), nd);
@@ -94,6 +96,8 @@ std::string parse_line(std::string_view line, long index, std::size_t n_params, 
   if (!parse_hex_list(f[6], residuals ? std::string_view::npos : 0, e.eval.residuals) ||
       (residuals && e.eval.residuals.empty()))
     return residuals ? "expected residuals (a Ceres stage)" : "expected no residuals";
+  if (n_constraints > 0 && !parse_hex_list(f[7], n_constraints, e.eval.constraints))
+    return "expected " + std::to_string(n_constraints) + " constraint violations";
   return "";
 }
 
@@ -161,6 +165,12 @@ nlohmann::json tune_fingerprint(const TuneSetup& s) {
   j["algorithm"] = t.algorithm;
   j["local_algorithm"] = t.local_algorithm;
   j["search_seed"] = t.seed;
+  // Only when given, so that an unconstrained search keeps its fingerprint.
+  if (!s.problem.constraints.empty()) {
+    nlohmann::json c = nlohmann::json::array();
+    for (const Constraint& k : s.problem.constraints) c.push_back(k.describe());
+    j["constraints"] = c;
+  }
   return j;
 }
 
@@ -187,13 +197,17 @@ std::string record_line(const TuneEvaluation& e, bool with_residuals) {
   if (e.validation_cost) trd::append_hex(l, *e.validation_cost);
   l += ';';
   if (with_residuals) trd::append_hex_list(l, e.search.eval.residuals);
+  if (!e.search.eval.constraints.empty()) {
+    l += ';';
+    trd::append_hex_list(l, e.search.eval.constraints);
+  }
   return l + ';' + sha256_hex(l).substr(0, trd::kCheckDigits) + '\n';
 }
 
 std::vector<RecordedEvaluation> parse_record(const std::string& text, const std::string& sha256,
                                              std::size_t n_params, std::size_t n_terms, bool residuals,
                                              const fs::path& file, bool torn_tail_ok,
-                                             std::size_t* complete_bytes) {
+                                             std::size_t* complete_bytes, std::size_t n_constraints) {
   const std::string header = record_header(sha256);
   if (text.compare(0, header.size(), header) != 0)
     throw ConfigError("--resume: " + file.string() +
@@ -209,7 +223,7 @@ std::vector<RecordedEvaluation> parse_record(const std::string& text, const std:
         nl == std::string::npos
             ? "no end of line"
             : trd::parse_line(std::string_view(text).substr(pos, nl - pos), static_cast<long>(out.size()), n_params,
-                         n_terms, residuals, e);
+                         n_terms, residuals, n_constraints, e);
     if (!why.empty()) {
       if (last && torn_tail_ok) break;  // the line a kill cut short
       throw ConfigError("--resume: " + file.string() + ": line " + std::to_string(out.size() + 2) + ": " + why +
@@ -327,7 +341,7 @@ struct Loaded {
 struct Expected {
   nlohmann::json fingerprint, resolved;
   std::string sha256;
-  std::size_t n_params = 0, n_terms = 0;
+  std::size_t n_params = 0, n_terms = 0, n_constraints = 0;
   bool residuals = false;
 };
 
@@ -363,7 +377,8 @@ std::optional<Loaded> read_checkpoint(const fs::path& out, const Expected& x) {
   Loaded l;
   l.text = trd::slurp(rec);
   std::size_t complete = 0;
-  l.evaluations = parse_record(l.text, x.sha256, x.n_params, x.n_terms, x.residuals, rec, true, &complete);
+  l.evaluations = parse_record(l.text, x.sha256, x.n_params, x.n_terms, x.residuals, rec, true, &complete,
+                               x.n_constraints);
   l.text.resize(complete);
   l.budget = saved["budget"].get<long>();
   l.source = "checkpoint";
@@ -399,7 +414,8 @@ std::optional<Loaded> read_output(const fs::path& out, const TuneSetup& s, const
   }
   Loaded l;
   l.text = trd::slurp(rec);
-  l.evaluations = parse_record(l.text, x.sha256, x.n_params, x.n_terms, x.residuals, rec, false);
+  l.evaluations = parse_record(l.text, x.sha256, x.n_params, x.n_terms, x.residuals, rec, false, nullptr,
+                               x.n_constraints);
   l.budget = t.value("budget", 0L);
   l.finished = !t.value("interrupted", true) && !t.value("time_limit_reached", true);
   l.source = "output folder";
@@ -421,6 +437,7 @@ TuneResume prepare_tune_resume(TuneSetup& s, const fs::path& out, bool resume, b
   x.resolved = tune_resolved(s);
   x.n_params = s.problem.params.size();
   x.n_terms = s.problem.objective.terms.size();
+  x.n_constraints = s.problem.constraints.size();
   x.residuals = record_residuals(s);
   TuneResume r;
   r.fingerprint = x.fingerprint;

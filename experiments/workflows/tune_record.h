@@ -35,7 +35,7 @@ inline constexpr const char* kTuneRecordFile = "evaluations.txt";
 
 // Everything that decides the sequence of evaluations and their costs except the budget: the
 // tool (version, git commit), each experiment's resolved configuration hash (experiment files,
-// --params, --set), the parameters (key, bounds, scale, start), the objective, the training and
+// --params, --set), the parameters (key, bounds, scale, start), the objective, the constraints, the training and
 // validation sets, the algorithms and the search seed. Not --budget, --max-time, --threads,
 // --quiet, --out.
 nlohmann::json tune_fingerprint(const TuneSetup& s);
@@ -47,7 +47,7 @@ bool record_residuals(const TuneSetup& s);
 // evaluations.txt: the header "quadtune-tune-record 1 <fingerprint SHA-256>\n", then one line per
 // evaluation, in order:
 //   <evaluation, 1-based>;<x>;<cost>;<n_diverged>;<terms>;<validation cost or empty>;<residuals or
-//   empty>;<check>
+//   empty>[;<constraint violations, with constraints only>];<check>
 // lists comma-separated, every double as a hex float (std::to_chars hex: exact, "inf", "nan"),
 // <check> the first 16 hex digits of the SHA-256 of the line before ";<check>".
 std::string record_header(const std::string& sha256);
@@ -58,7 +58,7 @@ std::string record_line(const TuneEvaluation& e, bool with_residuals);
 std::vector<RecordedEvaluation> parse_record(const std::string& text, const std::string& sha256,
                                              std::size_t n_params, std::size_t n_terms, bool residuals,
                                              const std::filesystem::path& file, bool torn_tail_ok,
-                                             std::size_t* complete_bytes = nullptr);
+                                             std::size_t* complete_bytes = nullptr, std::size_t n_constraints = 0);
 
 // The checkpoint folder of a running search (see the file comment). Its evaluations.txt stays open
 // for the search's lifetime: every write goes to the file created here.

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <filesystem>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -28,16 +29,20 @@ TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings,
                           const std::vector<std::string>& overrides,
                           const std::vector<std::filesystem::path>& params_files, int threads);
 
-// history.csv: evaluation,stage,<parameter keys>,cost,best_cost,n_diverged (no wall times).
+// history.csv's first columns: evaluation,stage,<parameter keys>,cost,best_cost,n_diverged (no
+// wall times).
 std::string history_header(const std::vector<TuneParameter>& params);
 void append_history_row(std::string& out, const EvaluationRecord& r);
 
 // history.csv as `tune` writes it (docs/outputs.md "tune"): the columns above, then one
 // `term:<metric>:<channel>` column per objective term (aggregate_terms: the weighted term,
 // aggregated over the training scenarios like the cost; a term given twice gets "#2", ...), then
-// `validation_cost` (a new best's cost on the validation set; empty on the other rows).
+// `validation_cost` (a new best's cost on the validation set; empty on the other rows), then with
+// constraints violation:<METRIC>:<channel> per constraint (c of tuning/constraint.h) and feasible
+// (1 or 0).
 std::vector<std::string> term_columns(const ObjectiveOptions& objective);
-std::string history_header(const std::vector<TuneParameter>& params, const ObjectiveOptions& objective);
+std::string history_header(const std::vector<TuneParameter>& params, const ObjectiveOptions& objective,
+                           std::span<const Constraint> constraints = {});
 void append_history_row(std::string& out, const TuneEvaluation& e);
 
 // timing.csv, the one file of a tune result that differs from run to run:
@@ -45,6 +50,9 @@ void append_history_row(std::string& out, const TuneEvaluation& e);
 // from the record by --resume, whose times are 0).
 std::string timing_header();
 void append_timing_row(std::string& out, const TuneEvaluation& e);
+// "" when the search found a feasible point (or had no constraints); else the sentence saying that
+// none of the evaluated points met the constraints, for the terminal, report.md and best.toml.
+std::string infeasible_warning(const TuneSetup& s, const TuneResult& r);
 
 // best.toml: the best parameters as an override file (every tuned key, a vector key whole), headed
 // by comments with the command and the costs. Deterministic: no dates, no wall times.

@@ -172,6 +172,33 @@ TEST_F(TuneResume, ACeresSearchExtendedReplaysItsRecordedResiduals) {
   EXPECT_NE(file("full", "history.csv").find(",ceres,"), std::string::npos);
 }
 
+// A constrained search replays its recorded violations: natively constrained (COBYLA) and
+// penalised (DIRECT then BOBYQA), each extended to the longer search; a changed constraint is
+// another search.
+TEST_F(TuneResume, AConstrainedSearchExtendedReplaysItsViolations) {
+  const std::vector<std::string> cobyla = {"--algorithm", "LN_COBYLA", "--constraint", "PEAK_TILT<=0.3",
+                                           "--constraint", "SAT:phi<=0.02"};
+  const std::vector<std::string> direct = {"--constraint", "PEAK_TILT<=0.3", "--constraint", "SAT:phi<=0.02"};
+  for (const auto* c : {&cobyla, &direct}) {
+    ASSERT_EQ(run(args("full", 16, 2, *c)).rc, 0);
+    ASSERT_EQ(run(args("ext", 8, 1, *c)).rc, 0);
+    std::vector<std::string> resume = *c;
+    resume.push_back("--resume");
+    ASSERT_EQ(run(args("ext", 16, 2, resume)).rc, 0);
+    expect_same_search("full", "ext");
+    EXPECT_NE(file("ext", "history.csv").find(",violation:SAT:phi,feasible\n"), std::string::npos);
+    EXPECT_GE(nlohmann::json::parse(file("ext", "manifest.json"))["tune"]["resume"]["replayed_evaluations"].get<long>(),
+              2);
+    fs::remove_all(dir_ / "full");
+    fs::remove_all(dir_ / "ext");
+  }
+  ASSERT_EQ(run(args("c", 8, 1, direct)).rc, 0);
+  std::vector<std::string> changed = {"--constraint", "PEAK_TILT<=0.25", "--constraint", "SAT:phi<=0.02", "--resume"};
+  const CommandResult r = run(args("c", 16, 1, changed));
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.err.find("constraints"), std::string::npos) << r.err;
+}
+
 TEST_F(TuneResume, AChangedSettingOrASmallerBudgetIsRefusedNamingItAndNothingIsWritten) {
   ASSERT_EQ(run(args("t", 12, 2)).rc, 0);
   const std::string manifest = file("t", "manifest.json");
