@@ -97,4 +97,13 @@ bool owned_by_user(const std::filesystem::path& p, bool folder, unsigned long lo
 // SHA-256 of a file's contents (hex).
 std::string file_sha256(const std::filesystem::path& p);
 
+// The primitives of the resume records (verify's checkpoint, tune's evaluations.txt), which write
+// through a descriptor they keep: "what: <strerror(errno)>"; fsync of a folder (best effort, so
+// that a rename or a new name in it survives a crash); every byte of `data` written to `fd`
+// (retrying EINTR; std::runtime_error naming `shown`); a file's bytes ("" when it cannot be read).
+std::string sys_error(const std::string& what);
+void fsync_dir(const std::filesystem::path& dir);
+void write_all(int fd, const std::string& data, const std::filesystem::path& shown);
+std::string read_bytes(const std::filesystem::path& p);
+
 }  // namespace quadtune

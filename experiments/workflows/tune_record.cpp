@@ -101,34 +101,6 @@ std::string parse_line(std::string_view line, long index, std::size_t n_params, 
   return "";
 }
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream b;
-  b << in.rdbuf();
-  return b.str();
-}
-
-std::string sys_error(const std::string& what) { return what + ": " + std::strerror(errno); }
-
-void fsync_dir(const fs::path& d) {
-  const int fd = ::open(d.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (fd >= 0) {
-    ::fsync(fd);
-    ::close(fd);
-  }
-}
-
-void write_all(int fd, const std::string& data, const fs::path& p) {
-  std::size_t done = 0;
-  while (done < data.size()) {
-    const ssize_t n = ::write(fd, data.data() + done, data.size() - done);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      throw std::runtime_error(sys_error(p.string() + ": write failed"));
-    }
-    done += static_cast<std::size_t>(n);
-  }
-}
 
 }  // namespace tune_record_detail
 namespace trd = tune_record_detail;
@@ -267,18 +239,18 @@ TuneCheckpoint TuneCheckpoint::create(const fs::path& out, const nlohmann::json&
                               "choose another --out)");
     for (const auto& f : leftovers) fs::remove(f, ec);
   } else if (::mkdir(c.dir_.c_str(), 0700) != 0) {
-    throw std::runtime_error(trd::sys_error(c.dir_.string() + ": cannot create the checkpoint folder"));
+    throw std::runtime_error(sys_error(c.dir_.string() + ": cannot create the checkpoint folder"));
   }
   // The record first, then the fingerprint: a kill in between leaves the old fingerprint with a
   // record whose header names the new one, which --resume refuses rather than misreads.
   const fs::path rec = c.dir_ / kTuneRecordFile;
   write_text_atomic(rec, record);
   write_text_atomic(c.dir_ / "fingerprint.json", info.dump(2) + "\n");
-  trd::fsync_dir(c.dir_);
-  trd::fsync_dir(c.dir_.parent_path());
+  fsync_dir(c.dir_);
+  fsync_dir(c.dir_.parent_path());
   c.fd_ = ::open(rec.c_str(), O_WRONLY | O_APPEND | O_NOFOLLOW | O_CLOEXEC);
   c.synced_ = std::chrono::steady_clock::now();
-  if (c.fd_ < 0) throw std::runtime_error(trd::sys_error(rec.string() + ": cannot open the checkpoint"));
+  if (c.fd_ < 0) throw std::runtime_error(sys_error(rec.string() + ": cannot open the checkpoint"));
   // Where each line ends, to cut the record back to a prefix.
   std::size_t pos = record.find('\n') + 1;
   c.ends_.push_back(pos);
@@ -303,14 +275,14 @@ void TuneCheckpoint::put(long index, const std::string& line) {
   const auto k = static_cast<std::size_t>(index);
   if (k + 1 < ends_.size()) {
     if (::ftruncate(fd_, static_cast<off_t>(ends_[k])) != 0)
-      throw std::runtime_error(trd::sys_error(rec.string() + ": cannot cut the record"));
+      throw std::runtime_error(sys_error(rec.string() + ": cannot cut the record"));
     ends_.resize(k + 1);
   }
-  trd::write_all(fd_, line, rec);
+  write_all(fd_, line, rec);
   ends_.push_back(ends_.back() + line.size());
   const auto now = std::chrono::steady_clock::now();
   if (now - synced_ >= kSyncInterval) {
-    if (::fdatasync(fd_) != 0) throw std::runtime_error(trd::sys_error(rec.string() + ": flush failed"));
+    if (::fdatasync(fd_) != 0) throw std::runtime_error(sys_error(rec.string() + ": flush failed"));
     synced_ = now;
   }
 }
@@ -320,7 +292,7 @@ void TuneCheckpoint::remove() {
   fd_ = -1;
   std::error_code ec;
   fs::remove_all(dir_, ec);
-  trd::fsync_dir(dir_.parent_path());
+  fsync_dir(dir_.parent_path());
 }
 
 
@@ -347,7 +319,7 @@ struct Expected {
 
 nlohmann::json read_json(const fs::path& p, const std::string& what) {
   try {
-    return nlohmann::json::parse(trd::slurp(p));
+    return nlohmann::json::parse(read_bytes(p));
   } catch (const nlohmann::json::exception& e) {
     throw ConfigError("--resume: " + p.string() + ": not " + what + " (" + e.what() +
                       "); run without --resume to start afresh");
@@ -375,7 +347,7 @@ std::optional<Loaded> read_checkpoint(const fs::path& out, const Expected& x) {
                                              saved.value("resolved", nlohmann::json()), x.resolved) +
                       ". Run with the original settings and --resume, or without --resume to start afresh");
   Loaded l;
-  l.text = trd::slurp(rec);
+  l.text = read_bytes(rec);
   std::size_t complete = 0;
   l.evaluations = parse_record(l.text, x.sha256, x.n_params, x.n_terms, x.residuals, rec, true, &complete,
                                x.n_constraints);
@@ -413,7 +385,7 @@ std::optional<Loaded> read_output(const fs::path& out, const TuneSetup& s, const
                       "; run without --resume to replace it");
   }
   Loaded l;
-  l.text = trd::slurp(rec);
+  l.text = read_bytes(rec);
   l.evaluations = parse_record(l.text, x.sha256, x.n_params, x.n_terms, x.residuals, rec, false, nullptr,
                                x.n_constraints);
   l.budget = t.value("budget", 0L);

@@ -137,34 +137,7 @@ std::string block_problem(const std::vector<RunRecord>& b, long first, long nc) 
   return "";
 }
 
-std::string sys_error(const std::string& what) { return what + ": " + std::strerror(errno); }
 
-void fsync_dir(const fs::path& d) {
-  const int fd = ::open(d.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (fd >= 0) {
-    ::fsync(fd);
-    ::close(fd);
-  }
-}
-
-void write_all(int fd, const std::string& data, const fs::path& p) {
-  std::size_t done = 0;
-  while (done < data.size()) {
-    const ssize_t n = ::write(fd, data.data() + done, data.size() - done);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      throw std::runtime_error(sys_error(p.string() + ": write failed"));
-    }
-    done += static_cast<std::size_t>(n);
-  }
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream b;
-  b << in.rdbuf();
-  return b.str();
-}
 // The complete blocks of records.bin from byte `pos` on, appended to `records`; returns where the
 // first incomplete block (a kill's torn write) starts, or the file's end. A complete block whose
 // records are out of place (block_problem) throws ConfigError.
@@ -291,7 +264,7 @@ std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::
   if (!rec_there || !fp_there) return std::nullopt;
   nlohmann::json saved;
   try {
-    saved = nlohmann::json::parse(slurp(fp));
+    saved = nlohmann::json::parse(read_bytes(fp));
   } catch (const nlohmann::json::exception& e) {
     throw ConfigError("--resume: " + fp.string() + ": not a verify checkpoint (" + e.what() +
                       "); run without --resume to start afresh");
@@ -304,7 +277,7 @@ std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::
                       fingerprint_difference(saved["fingerprint"], fingerprint,
                                              saved.value("resolved", nlohmann::json()), resolved) +
                       ". Run with the original command and --resume, or without --resume to start afresh");
-  const std::string bytes = slurp(rec);
+  const std::string bytes = read_bytes(rec);
   const std::string header = kCheckpointMagic + sha256 + "\n";
   if (bytes.compare(0, header.size(), header) != 0)
     throw ConfigError("--resume: " + rec.string() +
@@ -355,7 +328,7 @@ std::optional<Checkpoint> Checkpoint::from_result(const fs::path& out, const nlo
                                                   std::vector<RunRecord>* records) {
   const fs::path src = out / "records.bin";
   if (!fs::is_regular_file(fs::symlink_status(src))) return std::nullopt;
-  const std::string bytes = slurp(src);
+  const std::string bytes = read_bytes(src);
   const std::string header = kCheckpointMagic + sha256 + "\n";
   if (bytes.compare(0, header.size(), header) != 0) return std::nullopt;
   Checkpoint c = create(out, identity, sha256, resolved);
