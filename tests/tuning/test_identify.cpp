@@ -365,10 +365,19 @@ TEST(Identify, IndependentSegmentsAreBiasedInClosedLoop) {
 // spread near 1: the standard errors are honest. 6 s logs keep it quick (also under the
 // sanitizers); measured on these seeds: sd 0.84-1.17 at 6 s, 0.92-1.03 at 12 s, 0.80-0.97 at
 // 20 s; at 4 s the linearisation starts to show (Ix: 1.8).
+// The coverage statistics need the 20 seeds and run in the Release pass. Under the sanitizers
+// (every fit about 6x slower) 4 seeds check the same code for memory and undefined behaviour, and
+// each fit's covariance, without the statistics (tests/README.md, "Time").
+#ifdef QUADTUNE_SANITIZED_BUILD
+constexpr std::uint64_t kCoverageSeeds = 4;
+#else
+constexpr std::uint64_t kCoverageSeeds = 20;
+#endif
+
 TEST(Identify, StandardErrorsAreHonestOverTwentySeeds) {
   const std::vector<std::string> names = {"plant.mass", "plant.Ix", "plant.Iy", "plant.Iz"};
   std::vector<std::vector<double>> z(names.size());
-  for (std::uint64_t seed = 1; seed <= 20; ++seed) {
+  for (std::uint64_t seed = 1; seed <= kCoverageSeeds; ++seed) {
     Scenario sc = conical_scenario(6.0);
     sc.noise.enabled = true;
     sc.seed = seed;
@@ -382,6 +391,7 @@ TEST(Identify, StandardErrorsAreHonestOverTwentySeeds) {
       z[j].push_back((p.estimate - truth_of(names[j], sc.plant, {})) / p.std_error);
     }
   }
+  if (kCoverageSeeds < 20) return;  // the sanitizer pass: no statistics on 4 seeds
   std::vector<double> pooled;
   for (std::size_t j = 0; j < names.size(); ++j) {
     double mean = 0.0, ss = 0.0;
