@@ -258,7 +258,11 @@ std::string validation_best_note(const TuneResult& r) {
 }  // namespace
 
 std::string validation_warning(const TuneResult& r) {
-  if (!(r.validation_best.cost > r.validation_start.cost)) return "";
+  // Worse by more than rounding: when no evaluation beat the start, the best is the start mapped
+  // through the search's box and back, which may differ from it in the last bits (and its costs
+  // in the last digits), and that is no warning.
+  constexpr double kRelativeTolerance = 1e-9;
+  if (!(r.validation_best.cost > r.validation_start.cost * (1.0 + kRelativeTolerance))) return "";
   return "the best point's validation cost (" + number_text(r.validation_best.cost, 6) +
          ") is worse than the start's (" + number_text(r.validation_start.cost, 6) +
          ") on the held-out scenarios, while its training cost went from " +

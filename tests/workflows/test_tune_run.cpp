@@ -149,6 +149,11 @@ TEST(TuneRunValidation, AWorseValidationCostThanTheStartsIsAWarningAndOnlyThen) 
   EXPECT_NE(w.find("from 2 to 0.5"), std::string::npos) << w;
   r.validation_best.cost = 1.0;
   EXPECT_EQ(validation_warning(r), "");
+  // The start itself, mapped through the search's box: worse in the last bits only, no warning.
+  r.validation_best.cost = std::nextafter(std::nextafter(1.0, 2.0), 2.0);
+  EXPECT_EQ(validation_warning(r), "");
+  r.validation_best.cost = 1.0 + 1e-6;
+  EXPECT_NE(validation_warning(r), "");
   r.validation_best.cost = 0.75;
   EXPECT_EQ(validation_warning(r), "");
   TuneSetup s;
