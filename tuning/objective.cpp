@@ -158,7 +158,8 @@ std::vector<double> aggregate_terms(std::span<const double> costs, std::span<con
   std::iota(order.begin(), order.end(), std::size_t{0});
   std::size_t k = S;
   if (o.aggregation == Aggregation::kCvar || o.aggregation == Aggregation::kMax) {
-    std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return costs[a] > costs[b]; });
+    std::stable_sort(order.begin(), order.end(),
+                     [&](std::size_t a, std::size_t b) { return costs[a] > costs[b]; });
     k = o.aggregation == Aggregation::kMax
             ? 1
             : std::max<std::size_t>(

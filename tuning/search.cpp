@@ -125,7 +125,8 @@ class Engine {
       best_u_.assign(u, u + n());
       best_constraints_ = last_.constraints;
     }
-    if (observe_) observe_(EvaluationRecord{index, stage_, std::span<const double>(x_), last_, best_cost_, improved});
+    if (observe_)
+      observe_(EvaluationRecord{index, stage_, std::span<const double>(x_), last_, best_cost_, improved});
     return last_;
   }
 

@@ -87,7 +87,7 @@ struct EvaluationRecord {
   std::string_view stage;     // the algorithm that asked for it: "GN_DIRECT_L", "LN_BOBYQA", "ceres"
   std::span<const double> x;  // physical x
   const Evaluation& eval;
-  double best_cost;  // lowest cost so far, this evaluation included (ranked_cost with constraints)
+  double best_cost;       // lowest cost so far, this evaluation included (ranked_cost with constraints)
   bool new_best = false;  // this evaluation became the best (the first one always does)
 };
 using EvaluationObserver = std::function<void(const EvaluationRecord&)>;

@@ -332,7 +332,8 @@ TuneResult run_tuning(const TuneProblem& p, const TuneObserver& observe,
         validation = answered->validation_cost;
       } else {
         const auto t = std::chrono::steady_clock::now();
-        KeptScore kept{{rec.x.begin(), rec.x.end()}, score(p.validation, p.params, rec.x, p.objective, p.threads, k)};
+        KeptScore kept{{rec.x.begin(), rec.x.end()},
+                       score(p.validation, p.params, rec.x, p.objective, p.threads, k)};
         vs = seconds_since(t);
         r.flights_flown += static_cast<long>(p.validation.size());
         validation = kept.score.cost;

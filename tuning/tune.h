@@ -134,9 +134,9 @@ TuneResult run_tuning(const TuneProblem& p, const EvaluationObserver& observe = 
 // One evaluation as recorded for `tune --resume`: enough to answer the objective again bit for
 // bit (the residuals only when a Ceres stage may ask for them) and to write its history row.
 struct RecordedEvaluation {
-  std::vector<double> x;      // physical, as the search asked for it
-  Evaluation eval;            // cost, n_diverged, residuals (empty unless recorded)
-  std::vector<double> terms;  // aggregate_terms of the training set, one per objective term
+  std::vector<double> x;                  // physical, as the search asked for it
+  Evaluation eval;                        // cost, n_diverged, residuals (empty unless recorded)
+  std::vector<double> terms;              // aggregate_terms of the training set, one per objective term
   std::optional<double> validation_cost;  // a new best's validation cost (validate_bests)
 };
 

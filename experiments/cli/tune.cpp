@@ -76,7 +76,8 @@ int search_and_write(TuneSetup& setup, TuneResume& resume, OutputFolder& folder,
                      const Experiment& ex, const std::string& command_line) {
   const std::string ctrl(to_string(setup.controller));
   const fs::path& out = folder.dir();
-  std::string history = history_header(setup.problem.params, setup.problem.objective, setup.problem.constraints);
+  std::string history =
+      history_header(setup.problem.params, setup.problem.objective, setup.problem.constraints);
   std::string timing = timing_header(), record = record_header(resume.fingerprint_sha256);
   const bool residuals = record_residuals(setup);
   Progress progress(a.progress, !a.quiet, "tune " + ctrl);
@@ -89,7 +90,8 @@ int search_and_write(TuneSetup& setup, TuneResume& resume, OutputFolder& folder,
     append_history_row(history, e);
     append_timing_row(timing, e);
     char best[64];
-    std::snprintf(best, sizeof best, "best %.6g (%s)", e.search.best_cost, std::string(e.search.stage).c_str());
+    std::snprintf(best, sizeof best, "best %.6g (%s)", e.search.best_cost,
+                  std::string(e.search.stage).c_str());
     progress.update(e.search.index + 1, budget, best);
   };
   const TuneResult r = run_tuning(setup.problem, observe, resume.replay);
@@ -110,14 +112,14 @@ int search_and_write(TuneSetup& setup, TuneResume& resume, OutputFolder& folder,
   folder.commit(std::move(m));
   resume.checkpoint->remove();  // the result's evaluations.txt is the record from here on
   if (!a.quiet) {
-    std::printf("%s  controller=%s  %ld evaluations (%s)%s\n", ex.name.c_str(), ctrl.c_str(), r.search.evaluations,
-                r.search.stop_reason.c_str(), interrupted ? "  INTERRUPTED" : "");
+    std::printf("%s  controller=%s  %ld evaluations (%s)%s\n", ex.name.c_str(), ctrl.c_str(),
+                r.search.evaluations, r.search.stop_reason.c_str(), interrupted ? "  INTERRUPTED" : "");
     if (r.replayed > 0) std::printf("%ld of them replayed from the record (--resume)\n", r.replayed);
     std::printf("training cost   %.6g -> %.6g  (%zu scenarios)\n", r.train_start.cost, r.train_best.cost,
                 r.train_best.costs.size());
     std::printf("validation cost %.6g -> %.6g  (%zu scenarios; %zu new bests scored, %ld extra flights)\n",
-                r.validation_start.cost, r.validation_best.cost, r.validation_best.costs.size(), r.bests.size(),
-                r.validation_flights);
+                r.validation_start.cost, r.validation_best.cost, r.validation_best.costs.size(),
+                r.bests.size(), r.validation_flights);
     if (!plot_error.empty()) std::printf("note: convergence.png not drawn: %s\n", plot_error.c_str());
     std::printf("wrote %s (%.1f s)\n", out.string().c_str(), r.wall_seconds);
   }
@@ -125,7 +127,8 @@ int search_and_write(TuneSetup& setup, TuneResume& resume, OutputFolder& folder,
   const std::string infeasible = infeasible_warning(setup, r);
   if (!infeasible.empty()) error("tune", "warning: " + infeasible);
   if (interrupted) {
-    error("tune", "interrupted: " + out.string() + " holds the best so far (marked interrupted); continue with " +
+    error("tune", "interrupted: " + out.string() +
+                      " holds the best so far (marked interrupted); continue with " +
                       "--resume (and the same settings)");
     return stop_exit_code();
   }

@@ -78,7 +78,8 @@ std::string parse_line(std::string_view line, long index, std::size_t n_params, 
   const auto f = split_view(line.substr(0, cut), ';');
   const std::size_t fields = n_constraints > 0 ? 8 : 7;
   if (f.size() != fields)
-    return "expected " + std::to_string(fields + 1) + " fields separated by ';', found " + std::to_string(f.size() + 1);
+    return "expected " + std::to_string(fields + 1) + " fields separated by ';', found " +
+           std::to_string(f.size() + 1);
   if (f[0] != std::to_string(index + 1)) return "expected evaluation " + std::to_string(index + 1);
   long nd = -1;
   const auto r = std::from_chars(f[3].data(), f[3].data() + f[3].size(), nd);
@@ -100,7 +101,6 @@ std::string parse_line(std::string_view line, long index, std::size_t n_params, 
     return "expected " + std::to_string(n_constraints) + " constraint violations";
   return "";
 }
-
 
 }  // namespace tune_record_detail
 namespace trd = tune_record_detail;
@@ -131,8 +131,9 @@ nlohmann::json tune_fingerprint(const TuneSetup& s) {
                     {"std_weight", o.std_weight},
                     {"cvar_level", o.cvar_level}};
   const TuneSettings& t = s.settings;
-  j["training"] = {
-      {"seed_first", t.train_seed_first}, {"seed_count", t.train_seed_count}, {"mass_factors", t.mass_factors}};
+  j["training"] = {{"seed_first", t.train_seed_first},
+                   {"seed_count", t.train_seed_count},
+                   {"mass_factors", t.mass_factors}};
   j["validation"] = {{"seed_first", t.validation_seed_first}, {"seed_count", t.validation_seed_count}};
   j["algorithm"] = t.algorithm;
   j["local_algorithm"] = t.local_algorithm;
@@ -182,9 +183,8 @@ std::vector<RecordedEvaluation> parse_record(const std::string& text, const std:
                                              std::size_t* complete_bytes, std::size_t n_constraints) {
   const std::string header = record_header(sha256);
   if (text.compare(0, header.size(), header) != 0)
-    throw ConfigError("--resume: " + file.string() +
-                      ": its header is not that of this search's record (\"" + header.substr(0, header.size() - 1) +
-                      "\"); run without --resume to start afresh");
+    throw ConfigError("--resume: " + file.string() + ": its header is not that of this search's record (\"" +
+                      header.substr(0, header.size() - 1) + "\"); run without --resume to start afresh");
   std::vector<RecordedEvaluation> out;
   std::size_t pos = header.size();
   while (pos < text.size()) {
@@ -194,11 +194,12 @@ std::vector<RecordedEvaluation> parse_record(const std::string& text, const std:
     const std::string why =
         nl == std::string::npos
             ? "no end of line"
-            : trd::parse_line(std::string_view(text).substr(pos, nl - pos), static_cast<long>(out.size()), n_params,
-                         n_terms, residuals, n_constraints, e);
+            : trd::parse_line(std::string_view(text).substr(pos, nl - pos), static_cast<long>(out.size()),
+                              n_params, n_terms, residuals, n_constraints, e);
     if (!why.empty()) {
       if (last && torn_tail_ok) break;  // the line a kill cut short
-      throw ConfigError("--resume: " + file.string() + ": line " + std::to_string(out.size() + 2) + ": " + why +
+      throw ConfigError("--resume: " + file.string() + ": line " + std::to_string(out.size() + 2) + ": " +
+                        why +
                         "; the record was altered or is not this search's. Run without --resume to start "
                         "afresh");
     }
@@ -214,8 +215,8 @@ std::vector<RecordedEvaluation> parse_record(const std::string& text, const std:
 
 fs::path TuneCheckpoint::dir_for(const fs::path& out) { return Checkpoint::dir_for(out); }
 
-TuneCheckpoint TuneCheckpoint::create(const fs::path& out, const nlohmann::json& info, const std::string& record,
-                                      std::size_t lines) {
+TuneCheckpoint TuneCheckpoint::create(const fs::path& out, const nlohmann::json& info,
+                                      const std::string& record, std::size_t lines) {
   TuneCheckpoint c;
   c.dir_ = dir_for(out);
   if (const std::string why = unsafe_parent(c.dir_.parent_path()); !why.empty()) throw OutputFolderError(why);
@@ -229,14 +230,16 @@ TuneCheckpoint TuneCheckpoint::create(const fs::path& out, const nlohmann::json&
          it.increment(ec)) {
       const std::string f = it->path().filename().string();
       const bool tmp = f.rfind(".fingerprint.json.tmp-", 0) == 0 || f.rfind(".evaluations.txt.tmp-", 0) == 0;
-      ours = (f == "fingerprint.json" || f == kTuneRecordFile || tmp) && fs::is_regular_file(it->symlink_status());
+      ours = (f == "fingerprint.json" || f == kTuneRecordFile || tmp) &&
+             fs::is_regular_file(it->symlink_status());
       if (tmp) leftovers.push_back(it->path());
     }
     if (!ours || ec)
-      throw OutputFolderError(c.dir_.string() +
-                              ": exists and is not a tune checkpoint of this user (it may only hold "
-                              "fingerprint.json and evaluations.txt); refusing to replace it (move it away or "
-                              "choose another --out)");
+      throw OutputFolderError(
+          c.dir_.string() +
+          ": exists and is not a tune checkpoint of this user (it may only hold "
+          "fingerprint.json and evaluations.txt); refusing to replace it (move it away or "
+          "choose another --out)");
     for (const auto& f : leftovers) fs::remove(f, ec);
   } else if (::mkdir(c.dir_.c_str(), 0700) != 0) {
     throw std::runtime_error(sys_error(c.dir_.string() + ": cannot create the checkpoint folder"));
@@ -295,7 +298,6 @@ void TuneCheckpoint::remove() {
   fsync_dir(dir_.parent_path());
 }
 
-
 // ---------------------------------------------------------------------------------------------
 // --resume
 
@@ -328,7 +330,8 @@ nlohmann::json read_json(const fs::path& p, const std::string& what) {
 
 // The checkpoint beside `out`; nullopt when there is none (or a kill cut its creation short).
 std::optional<Loaded> read_checkpoint(const fs::path& out, const Expected& x) {
-  const fs::path dir = TuneCheckpoint::dir_for(out), fp = dir / "fingerprint.json", rec = dir / kTuneRecordFile;
+  const fs::path dir = TuneCheckpoint::dir_for(out), fp = dir / "fingerprint.json",
+                 rec = dir / kTuneRecordFile;
   if (!fs::exists(fs::symlink_status(dir))) return std::nullopt;
   const bool fp_there = fs::exists(fs::symlink_status(fp)), rec_there = fs::exists(fs::symlink_status(rec));
   if (!owned_by_user(dir, true) || (fp_there && !owned_by_user(fp, false)) ||
@@ -340,7 +343,8 @@ std::optional<Loaded> read_checkpoint(const fs::path& out, const Expected& x) {
   const nlohmann::json saved = read_json(fp, "a tune checkpoint");
   if (!saved.is_object() || !saved.contains("sha256") || !saved.contains("fingerprint") ||
       !saved.contains("budget") || !saved["budget"].is_number_integer())
-    throw ConfigError("--resume: " + fp.string() + ": not a tune checkpoint; run without --resume to start afresh");
+    throw ConfigError("--resume: " + fp.string() +
+                      ": not a tune checkpoint; run without --resume to start afresh");
   if (saved["sha256"] != x.sha256)
     throw ConfigError("--resume: the checkpoint " + dir.string() + " was made by a different search: " +
                       fingerprint_difference(saved["fingerprint"], x.fingerprint,
@@ -369,7 +373,8 @@ std::optional<Loaded> read_output(const fs::path& out, const TuneSetup& s, const
                       "), not of quadtune tune, and no checkpoint is beside it");
   const nlohmann::json& t = m["tune"];
   if (!t.contains("fingerprint_sha256") || !fs::exists(rec))
-    throw ConfigError("--resume: " + out.string() + " holds a tune result without its record (" + kTuneRecordFile +
+    throw ConfigError("--resume: " + out.string() + " holds a tune result without its record (" +
+                      kTuneRecordFile +
                       "; written since tune --resume exists); run without --resume to start afresh");
   if (t["fingerprint_sha256"] != x.sha256) {
     // The manifest keeps the first experiment's resolved configuration ("config"): by key when
@@ -379,10 +384,10 @@ std::optional<Loaded> read_output(const fs::path& out, const TuneSetup& s, const
       then = {{s.experiments.front().name, m["config"]}};
       now = x.resolved;
     }
-    throw ConfigError("--resume: " + out.string() + " holds a tune search with different settings: " +
-                      fingerprint_difference(t.value("fingerprint", nlohmann::json::object()), x.fingerprint, then,
-                                             now) +
-                      "; run without --resume to replace it");
+    throw ConfigError(
+        "--resume: " + out.string() + " holds a tune search with different settings: " +
+        fingerprint_difference(t.value("fingerprint", nlohmann::json::object()), x.fingerprint, then, now) +
+        "; run without --resume to replace it");
   }
   Loaded l;
   l.text = read_bytes(rec);
@@ -426,18 +431,18 @@ TuneResume prepare_tune_resume(TuneSetup& s, const fs::path& out, bool resume, b
       const long n = static_cast<long>(l->evaluations.size());
       if (!budget_given) set_budget(s, l->budget);
       if (s.settings.budget < n)
-        throw ConfigError("--budget " + std::to_string(s.settings.budget) + ": the record " + l->file.string() +
-                          " holds " + std::to_string(n) +
-                          " evaluations; a resumed search continues it, expected --budget >= " + std::to_string(n) +
-                          " (or run without --resume, into another --out)");
+        throw ConfigError("--budget " + std::to_string(s.settings.budget) + ": the record " +
+                          l->file.string() + " holds " + std::to_string(n) +
+                          " evaluations; a resumed search continues it, expected --budget >= " +
+                          std::to_string(n) + " (or run without --resume, into another --out)");
       if (l->finished && s.settings.budget == l->budget) {
         r.already_complete = true;
         r.note = out.string() + ": already complete (" + std::to_string(n) + " evaluations, budget " +
                  std::to_string(l->budget) + "); nothing to resume (a larger --budget extends it)";
         return r;
       }
-      r.note = "resuming from " + l->file.string() + ": " + std::to_string(n) + " evaluations recorded, budget " +
-               std::to_string(s.settings.budget);
+      r.note = "resuming from " + l->file.string() + ": " + std::to_string(n) +
+               " evaluations recorded, budget " + std::to_string(s.settings.budget);
       text = std::move(l->text);
       lines = l->evaluations.size();
       r.replay = std::move(l->evaluations);
@@ -458,7 +463,8 @@ TuneResume prepare_tune_resume(TuneSetup& s, const fs::path& out, bool resume, b
 nlohmann::json tune_record_manifest(const TuneResume& r, const TuneResult& result) {
   return {{"fingerprint", r.fingerprint},
           {"fingerprint_sha256", r.fingerprint_sha256},
-          {"resume", {{"source", r.source.empty() ? "none" : r.source}, {"replayed_evaluations", result.replayed}}}};
+          {"resume",
+           {{"source", r.source.empty() ? "none" : r.source}, {"replayed_evaluations", result.replayed}}}};
 }
 
 }  // namespace quadtune

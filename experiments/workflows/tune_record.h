@@ -35,8 +35,8 @@ inline constexpr const char* kTuneRecordFile = "evaluations.txt";
 
 // Everything that decides the sequence of evaluations and their costs except the budget: the
 // tool (version, git commit), each experiment's resolved configuration hash (experiment files,
-// --params, --set), the parameters (key, bounds, scale, start), the objective, the constraints, the training and
-// validation sets, the algorithms and the search seed. Not --budget, --max-time, --threads,
+// --params, --set), the parameters (key, bounds, scale, start), the objective, the constraints, the training
+// and validation sets, the algorithms and the search seed. Not --budget, --max-time, --threads,
 // --quiet, --out.
 nlohmann::json tune_fingerprint(const TuneSetup& s);
 // {experiment name: its resolved configuration}: names the changed keys when a resume is refused.
@@ -58,7 +58,8 @@ std::string record_line(const TuneEvaluation& e, bool with_residuals);
 std::vector<RecordedEvaluation> parse_record(const std::string& text, const std::string& sha256,
                                              std::size_t n_params, std::size_t n_terms, bool residuals,
                                              const std::filesystem::path& file, bool torn_tail_ok,
-                                             std::size_t* complete_bytes = nullptr, std::size_t n_constraints = 0);
+                                             std::size_t* complete_bytes = nullptr,
+                                             std::size_t n_constraints = 0);
 
 // The checkpoint folder of a running search (see the file comment). Its evaluations.txt stays open
 // for the search's lifetime: every write goes to the file created here.
@@ -108,7 +109,8 @@ struct TuneResume {
 // least the record's evaluation count; otherwise the record's (set into s). Throws ConfigError
 // (exit 2) for a record of another search (naming what changed), a foreign --out, a smaller
 // budget or a malformed record.
-TuneResume prepare_tune_resume(TuneSetup& s, const std::filesystem::path& out, bool resume, bool budget_given);
+TuneResume prepare_tune_resume(TuneSetup& s, const std::filesystem::path& out, bool resume,
+                               bool budget_given);
 
 // The manifest's part (under "tune"): fingerprint, its SHA-256, where the search resumed from.
 nlohmann::json tune_record_manifest(const TuneResume& r, const TuneResult& result);

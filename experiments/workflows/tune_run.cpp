@@ -110,7 +110,8 @@ std::vector<std::string> term_columns(const ObjectiveOptions& objective) {
   std::vector<std::string> names;
   std::map<std::string, int> seen;
   for (const auto& t : objective.terms) {
-    std::string n = "term:" + std::string(kMetricNames[t.metric]) + ":" + std::string(kChannelNames[t.channel]);
+    std::string n =
+        "term:" + std::string(kMetricNames[t.metric]) + ":" + std::string(kChannelNames[t.channel]);
     const int k = ++seen[n];
     names.push_back(k == 1 ? n : n + "#" + std::to_string(k));
   }
@@ -188,7 +189,8 @@ std::string result_command(const std::string& command) {
       skip_next = true;
       continue;
     }
-    if (w.rfind("--threads=", 0) == 0 || w.rfind("--out=", 0) == 0 || w == "--quiet" || w == "--resume") continue;
+    if (w.rfind("--threads=", 0) == 0 || w.rfind("--out=", 0) == 0 || w == "--quiet" || w == "--resume")
+      continue;
     out += (out.empty() ? "" : " ") + w;
   }
   return out;

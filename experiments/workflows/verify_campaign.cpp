@@ -137,7 +137,6 @@ std::string block_problem(const std::vector<RunRecord>& b, long first, long nc) 
   return "";
 }
 
-
 // The complete blocks of records.bin from byte `pos` on, appended to `records`; returns where the
 // first incomplete block (a kill's torn write) starts, or the file's end. A complete block whose
 // records are out of place (block_problem) throws ConfigError.

@@ -166,7 +166,6 @@ void write_timeseries(OutputFolder& folder, const VerifySetup& s, std::span<cons
   for (const auto& nm : names) folder.add(nm + "/timeseries.csv");
 }
 
-
 namespace {
 
 // report.md's header and settings table, ending with why the campaign stopped.

@@ -12,8 +12,8 @@
 #include <unistd.h>
 
 #include <chrono>
-#include <cstdlib>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -41,15 +41,24 @@ class TuneResume : public TempDirTest {
   // The search of every test: its settings, then --budget and the test's flags.
   std::vector<std::string> args(const std::string& out, long budget, int threads,
                                 std::vector<std::string> extra = {}) const {
-    std::vector<std::string> a = {"tune",     kTuneConical,
-                                  "--controller", "pid",
-                                  "--seed",   "3",
-                                  "--set",    "experiment.duration=2",
-                                  "--set",    "tune.train_seed_count=2",
-                                  "--set",    "tune.validation_seed_count=3",
-                                  "--quiet",  "--budget",
-                                  std::to_string(budget), "--threads",
-                                  std::to_string(threads), "--out",
+    std::vector<std::string> a = {"tune",
+                                  kTuneConical,
+                                  "--controller",
+                                  "pid",
+                                  "--seed",
+                                  "3",
+                                  "--set",
+                                  "experiment.duration=2",
+                                  "--set",
+                                  "tune.train_seed_count=2",
+                                  "--set",
+                                  "tune.validation_seed_count=3",
+                                  "--quiet",
+                                  "--budget",
+                                  std::to_string(budget),
+                                  "--threads",
+                                  std::to_string(threads),
+                                  "--out",
                                   out};
     a.insert(a.end(), extra.begin(), extra.end());
     return a;
@@ -159,8 +168,9 @@ TEST_F(TuneResume, ASearchKilledOrInterruptedResumesToTheUninterruptedSearch) {
 
 // Ceres asks for residuals, not costs: the record keeps them, so a Ceres stage replays too.
 TEST_F(TuneResume, ACeresSearchExtendedReplaysItsRecordedResiduals) {
-  const std::vector<std::string> ceres = {"--algorithm", "ceres", "--param", "attitude.pid.phi.kp=0.001:0.5:log",
-                                          "--param", "attitude.pid.theta.kp=0.001:0.5:log"};
+  const std::vector<std::string> ceres = {"--algorithm", "ceres",
+                                          "--param",     "attitude.pid.phi.kp=0.001:0.5:log",
+                                          "--param",     "attitude.pid.theta.kp=0.001:0.5:log"};
   ASSERT_EQ(run(args("full", 16, 2, ceres)).rc, 0);
   ASSERT_EQ(run(args("ext", 8, 1, ceres)).rc, 0);
   std::vector<std::string> resume = ceres;
@@ -168,7 +178,8 @@ TEST_F(TuneResume, ACeresSearchExtendedReplaysItsRecordedResiduals) {
   ASSERT_EQ(run(args("ext", 16, 2, resume)).rc, 0);
   expect_same_search("full", "ext");
   const auto m = nlohmann::json::parse(file("ext", "manifest.json"));
-  EXPECT_GE(m["tune"]["resume"]["replayed_evaluations"].get<long>(), 4) << "into the Ceres stage (a Jacobian)";
+  EXPECT_GE(m["tune"]["resume"]["replayed_evaluations"].get<long>(), 4)
+      << "into the Ceres stage (a Jacobian)";
   EXPECT_NE(file("full", "history.csv").find(",ceres,"), std::string::npos);
 }
 
@@ -176,8 +187,8 @@ TEST_F(TuneResume, ACeresSearchExtendedReplaysItsRecordedResiduals) {
 // penalised (DIRECT then BOBYQA), each extended to the longer search; a changed constraint is
 // another search.
 TEST_F(TuneResume, AConstrainedSearchExtendedReplaysItsViolations) {
-  const std::vector<std::string> cobyla = {"--algorithm", "LN_COBYLA", "--constraint", "PEAK_TILT<=0.3",
-                                           "--constraint", "SAT:phi<=0.02"};
+  const std::vector<std::string> cobyla = {"--algorithm",    "LN_COBYLA",    "--constraint",
+                                           "PEAK_TILT<=0.3", "--constraint", "SAT:phi<=0.02"};
   const std::vector<std::string> direct = {"--constraint", "PEAK_TILT<=0.3", "--constraint", "SAT:phi<=0.02"};
   for (const auto* c : {&cobyla, &direct}) {
     ASSERT_EQ(run(args("full", 16, 2, *c)).rc, 0);
@@ -187,13 +198,15 @@ TEST_F(TuneResume, AConstrainedSearchExtendedReplaysItsViolations) {
     ASSERT_EQ(run(args("ext", 16, 2, resume)).rc, 0);
     expect_same_search("full", "ext");
     EXPECT_NE(file("ext", "history.csv").find(",violation:SAT:phi,feasible\n"), std::string::npos);
-    EXPECT_GE(nlohmann::json::parse(file("ext", "manifest.json"))["tune"]["resume"]["replayed_evaluations"].get<long>(),
+    EXPECT_GE(nlohmann::json::parse(file("ext", "manifest.json"))["tune"]["resume"]["replayed_evaluations"]
+                  .get<long>(),
               2);
     fs::remove_all(dir_ / "full");
     fs::remove_all(dir_ / "ext");
   }
   ASSERT_EQ(run(args("c", 8, 1, direct)).rc, 0);
-  std::vector<std::string> changed = {"--constraint", "PEAK_TILT<=0.25", "--constraint", "SAT:phi<=0.02", "--resume"};
+  std::vector<std::string> changed = {"--constraint", "PEAK_TILT<=0.25", "--constraint", "SAT:phi<=0.02",
+                                      "--resume"};
   const CommandResult r = run(args("c", 16, 1, changed));
   EXPECT_EQ(r.rc, 2);
   EXPECT_NE(r.err.find("constraints"), std::string::npos) << r.err;

@@ -3,10 +3,10 @@
 // numbers), best.toml (comments with the command minus --threads/--out/--quiet, the costs and the
 // seeds; each tuned key once, a vector key whole) read back as an override file, and the
 // convergence script's columns.
-#include <filesystem>
-#include <fstream>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <limits>
 #include <string>
 #include <vector>
@@ -97,8 +97,10 @@ TEST(TuneRunRecord, LinesRoundTripBitExactAndAlteredOnesAreRefused) {
   e.residuals = {1e-300, -2.5};
   const std::string sha(64, 'a');
   std::string text = record_header(sha);
-  text += record_line(TuneEvaluation{EvaluationRecord{0, "start", x, e, e.cost, true}, terms, 0.7, false}, true);
-  text += record_line(TuneEvaluation{EvaluationRecord{1, "ceres", x, e, e.cost, false}, terms, {}, false}, true);
+  text +=
+      record_line(TuneEvaluation{EvaluationRecord{0, "start", x, e, e.cost, true}, terms, 0.7, false}, true);
+  text +=
+      record_line(TuneEvaluation{EvaluationRecord{1, "ceres", x, e, e.cost, false}, terms, {}, false}, true);
   const auto r = parse_record(text, sha, 3, 2, true, "rec.txt", false);
   ASSERT_EQ(r.size(), 2u);
   for (std::size_t j = 0; j < 3; ++j) EXPECT_EQ(std::memcmp(&r[0].x[j], &x[j], sizeof(double)), 0) << j;
