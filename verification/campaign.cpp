@@ -171,13 +171,21 @@ bool KeyDraw::IsValid(std::string* error) const {
 }
 
 double KeyDraw::sample(std::uint64_t run_seed, long run) const {
-  if (kind == Kind::kList) return list[static_cast<std::size_t>(run) % list.size()];
-  Rng rng = Rng::for_stream(run_seed, "draw/" + name());
-  if (kind == Kind::kUniform) return lo + (hi - lo) * rng.uniform01();
   double v;
-  do v = mean + std * rng.normal();
-  while (!(v >= lo && v <= hi));
-  return v;
+  if (kind == Kind::kList) {
+    v = list[static_cast<std::size_t>(run) % list.size()];
+  } else {
+    Rng rng = Rng::for_stream(run_seed, "draw/" + name());
+    if (kind == Kind::kUniform) {
+      v = lo + (hi - lo) * rng.uniform01();
+    } else {
+      do v = mean + std * rng.normal();
+      while (!(v >= lo && v <= hi));
+    }
+  }
+  // An integer key takes the nearest integer (as set_number does): the value recorded, written
+  // to runs.csv and given back to `simulate --set` is the one the run flew.
+  return key.spec && key.spec->type == KeyType::kInteger ? std::round(v) : v;
 }
 
 void CampaignSettings::add_draw(const KeyDraw& d) {

@@ -51,7 +51,8 @@ struct TimeDistribution {
 //   uniform:LO:HI               uniform in [LO, HI]
 //   normal:MEAN:STD[:LO:HI]     normal, truncated to [LO, HI] by rejection when bounds are given
 //   list:A,B,...                run i takes the (i mod n)-th value (cycled, like mass_factors)
-// for any numeric key of the registry (sim/keys.h) or element of a vector key. Run i's value comes
+// for any numeric key of the registry (sim/keys.h) or element of a vector key (an integer key
+// takes the drawn value rounded to the nearest integer: what is recorded). Run i's value comes
 // from the stream "draw/<key name>" of seed_i (one uniform, or normals until one is accepted), so
 // adding or removing a draw never shifts another. The drawn value replaces the key's value in
 // every variant's scenario of that run. plant.true_mass_factor and weight_change.time are not

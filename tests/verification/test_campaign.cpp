@@ -4,6 +4,7 @@
 // that seed's "mass_draw" stream, in that order; a list of mass factors is cycled; run_scenario
 // applies the draw and the campaign's noise and disturbance switches; the settings' checks name
 // the setting. No flight is flown except in the last test (two 1 s hovers).
+#include <cmath>
 #include <cstdint>
 #include <set>
 #include <string>
@@ -263,6 +264,13 @@ TEST(CampaignDraws, ABadSpecIsRefusedNamingItAndWhatIsAllowed) {
   EXPECT_EQ(error_of("trajectory.conical.z0", "normal:2:0.1"), "(accepted)");  // its range is unbounded
   EXPECT_NE(error_of("attitude.pid.phi.kp", "normal:0.007:0.001").find("give bounds"), std::string::npos);
   EXPECT_EQ(error_of("actuators.delay_steps", "list:0,1,2"), "(accepted)");  // an integer key, rounded
+  // An integer key's drawn value is the integer it flies with (runs.csv, the replay command).
+  const KeyDraw steps = parse_key_draw("actuators.delay_steps", "uniform:0:3");
+  for (long run = 0; run < 10; ++run) {
+    const double v = steps.sample(derive_seed(1, static_cast<std::uint64_t>(run)), run);
+    EXPECT_EQ(v, std::round(v));
+    EXPECT_TRUE(v >= 0.0 && v <= 3.0) << v;
+  }
 }
 
 // The tests' hover scenario (tests/scenarios.h) with the weight change inside its flight.
