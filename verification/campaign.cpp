@@ -106,6 +106,9 @@ KeyDraw parse_key_draw(std::string_view key, std::string_view spec) {
       "(e.g. plant.Ix=uniform:0.0020:0.0026)";
   KeyDraw d;
   d.key = parse_key_ref(key);
+  if (d.name() == "experiment.seed")
+    throw std::invalid_argument("experiment.seed: not drawn; every run's seed is derive_seed(campaign seed, run) "
+                                "(its noise and FEL streams), set by --seed");
   d.spec = std::string(spec);
   const std::string where = "\"" + d.name() + "=" + d.spec + "\"";
   const std::size_t colon = spec.find(':');
@@ -139,9 +142,13 @@ bool KeyDraw::IsValid(std::string* error) const {
   if (!key.spec || !key.spec->numeric()) return fail(error, "not a numeric key");
   // An integer key takes the drawn value rounded to the nearest integer (set_number).
   const bool integer = key.spec->type == KeyType::kInteger;
-  const KeyRange r = integer ? KeyRange{static_cast<double>(key.spec->int_lo),
-                                        static_cast<double>(key.spec->int_hi), true, true}
-                             : key.spec->range;
+  // An integer bound as a double inside it: 2^63 - 1 rounds up to 2^63, which no int64 holds.
+  auto bound = [](std::int64_t b) {
+    const double d = static_cast<double>(b);
+    return d >= 9223372036854775808.0 ? std::nextafter(d, 0.0) : d;
+  };
+  const KeyRange r =
+      integer ? KeyRange{bound(key.spec->int_lo), bound(key.spec->int_hi), true, true} : key.spec->range;
   auto outside = [&](double v) { return !r.contains(v); };
   const std::string range = key.spec->allowed();
   switch (kind) {
@@ -305,6 +312,9 @@ RunDraw draw_run(const CampaignSettings& c, const Scenario& base, long run) {
 
 Scenario run_scenario(const CampaignSettings& c, const Scenario& base, const RunDraw& d) {
   Scenario s = base;
+  // The drawn keys first: they stand for the experiment's values, which the campaign's switches
+  // then act on (noise_scale multiplies a drawn noise std too).
+  for (std::size_t k = 0; k < c.draws.size() && k < d.values.size(); ++k) set_number(s, c.draws[k].key, d.values[k]);
   s.seed = d.seed;
   s.true_mass_factor = d.mass_factor;
   s.weight_change.time_s = d.weight_change_time;
@@ -314,8 +324,6 @@ Scenario run_scenario(const CampaignSettings& c, const Scenario& base, const Run
   s.noise.velocity_std_mps *= c.noise_scale;
   s.noise.rate_std_radps *= c.noise_scale;
   s.disturbances_enabled = base.disturbances_enabled && c.disturbances;
-  for (std::size_t k = 0; k < c.draws.size() && k < d.values.size(); ++k)
-    set_number(s, c.draws[k].key, d.values[k]);
   return s;
 }
 

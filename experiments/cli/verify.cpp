@@ -161,7 +161,7 @@ int prepare(const VerifySetup& s, bool resume, bool quiet, std::unique_ptr<Outpu
   if (!quiet)
     std::fprintf(stderr, "quadtune verify: --resume: no checkpoint for %s; starting at run 0\n",
                  folder->dir().string().c_str());
-  ckpt = Checkpoint::create(s.out, s.fingerprint, s.fingerprint_sha256, resolved_configs(s));
+  ckpt = Checkpoint::create(s.out, s.identity, s.identity_sha256, resolved_configs(s));
   return kExitOk;
 }
 

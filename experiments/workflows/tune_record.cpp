@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cstring>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <stdexcept>
 
@@ -105,12 +106,33 @@ std::string parse_line(std::string_view line, long index, std::size_t n_params, 
 }  // namespace tune_record_detail
 namespace trd = tune_record_detail;
 
+namespace {
+// The experiments' names in the training set's order, the second of a name "name#2" and so on:
+// two files may share an [experiment] name, and each must be told apart.
+std::vector<std::string> unique_experiment_names(const TuneSetup& s) {
+  std::vector<std::string> out;
+  std::map<std::string, int> seen;
+  for (const auto& e : s.experiments) {
+    const int k = ++seen[e.name];
+    out.push_back(k == 1 ? e.name : e.name + "#" + std::to_string(k));
+  }
+  return out;
+}
+}  // namespace
+
 nlohmann::json tune_fingerprint(const TuneSetup& s) {
   nlohmann::json j;
   j["tool"] = {{"version", kVersion}, {"git_commit", kGitCommit}};
+  // Each experiment's configuration by its unique name, and their order (the training set's).
+  const std::vector<std::string> names = unique_experiment_names(s);
   nlohmann::json ex = nlohmann::json::object();
-  for (const auto& e : s.experiments) ex[e.name] = e.config_sha256;
+  std::string ex_order;
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    ex[names[i]] = s.experiments[i].config_sha256;
+    ex_order += (i ? "," : "") + names[i];
+  }
   j["experiment"] = ex;
+  j["experiment_order"] = ex_order;
   // One entry per key (a refusal names each changed or missing key once) and their order (x's).
   nlohmann::json params = nlohmann::json::object();
   std::string order;
@@ -148,8 +170,9 @@ nlohmann::json tune_fingerprint(const TuneSetup& s) {
 }
 
 nlohmann::json tune_resolved(const TuneSetup& s) {
+  const std::vector<std::string> names = unique_experiment_names(s);
   nlohmann::json r = nlohmann::json::object();
-  for (const auto& e : s.experiments) r[e.name] = e.resolved;
+  for (std::size_t i = 0; i < names.size(); ++i) r[names[i]] = s.experiments[i].resolved;
   return r;
 }
 

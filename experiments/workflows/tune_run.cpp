@@ -124,7 +124,12 @@ std::string history_header(const std::vector<TuneParameter>& params, const Objec
   h.pop_back();  // '\n'
   for (const auto& n : term_columns(objective)) h += "," + n;
   h += ",validation_cost";
-  for (const Constraint& c : constraints) h += ",violation:" + c.name();
+  std::map<std::string, int> seen;  // a constraint given twice on one metric gets "#2", as terms do
+  for (const Constraint& c : constraints) {
+    const std::string n = "violation:" + c.name();
+    const int k = ++seen[n];
+    h += "," + (k == 1 ? n : n + "#" + std::to_string(k));
+  }
   return h + (constraints.empty() ? "\n" : ",feasible\n");
 }
 
@@ -265,6 +270,9 @@ std::string validation_warning(const TuneResult& r) {
   // in the last digits), and that is no warning.
   constexpr double kRelativeTolerance = 1e-9;
   if (!(r.validation_best.cost > r.validation_start.cost * (1.0 + kRelativeTolerance))) return "";
+  // Overfitting is a training cost that fell while the validation cost rose. With constraints the
+  // best may cost more than the start on training, bought for feasibility: no warning then.
+  if (!(r.train_best.cost < r.train_start.cost)) return "";
   return "the best point's validation cost (" + number_text(r.validation_best.cost, 6) +
          ") is worse than the start's (" + number_text(r.validation_start.cost, 6) +
          ") on the held-out scenarios, while its training cost went from " +

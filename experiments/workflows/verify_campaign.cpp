@@ -414,7 +414,16 @@ class BatchLoop {
         throw std::runtime_error("rank 0 stopped the campaign after an error");
       }
       if (cmd == kEnd) break;
-      std::vector<RunRecord> batch = fly(first, last);
+      std::vector<RunRecord> batch;
+      try {
+        batch = fly(first, last);
+      } catch (...) {
+        // With other ranks, rank 0 keeps the error and decides kAbort, so that no rank is left
+        // waiting for the next decision; alone, it simply throws.
+        if (!root_ || comm_.size() == 1) throw;
+        failure_ = std::current_exception();
+        continue;
+      }
       if (root_) accept(std::move(batch), first, last);
     }
     if (root_) wait_pending();
@@ -493,18 +502,39 @@ class BatchLoop {
 
   // This rank's share of the batch flown (a contiguous block of runs, in rank order); on rank 0
   // the whole batch, gathered.
+  // With several ranks each sends a frame, u8 ok, u64 length, then its records (ok) or its error
+  // message: a rank whose flights failed (a drawn scenario that is invalid) still takes part in the
+  // gather, and rank 0 throws that rank's error (std::invalid_argument, exit 2, as alone).
   std::vector<RunRecord> fly(std::int64_t first, std::int64_t last) {
     const long len = last - first, k = comm_.size(), r = comm_.rank();
     const long my_first = first + r * len / k, my_last = first + (r + 1) * len / k;
-    std::vector<RunRecord> mine = fly_runs(c_, s_.bases, my_first, my_last, hooks_.threads, hooks_.flights);
-    std::vector<RunRecord> batch;
-    if (k > 1) {
-      const std::string all = comm_.gather(serialize_records(mine));
-      if (root_) batch = deserialize_records(all, c_.draws.size());
-    } else {
-      batch = std::move(mine);
+    if (k == 1) return fly_runs(c_, s_.bases, my_first, my_last, hooks_.threads, hooks_.flights);
+    std::string payload;
+    std::uint8_t ok = 1;
+    try {
+      payload = serialize_records(fly_runs(c_, s_.bases, my_first, my_last, hooks_.threads, hooks_.flights));
+    } catch (const std::exception& e) {
+      ok = 0;
+      payload = e.what();
     }
-    return batch;
+    std::string frame;
+    put<std::uint8_t>(frame, ok);
+    put<std::uint64_t>(frame, payload.size());
+    const std::string all = comm_.gather(frame + payload);
+    if (!root_) return {};
+    std::string records;
+    for (std::size_t pos = 0, rank = 0; pos < all.size(); ++rank) {
+      if (all.size() - pos < 9) throw std::runtime_error("campaign: a rank's batch came back cut short");
+      const char* p = all.data() + pos;
+      const auto rank_ok = take<std::uint8_t>(p);
+      const auto n = take<std::uint64_t>(p);
+      if (n > all.size() - pos - 9) throw std::runtime_error("campaign: a rank's batch came back cut short");
+      const std::string body = all.substr(pos + 9, n);
+      if (!rank_ok) throw std::invalid_argument((rank ? "rank " + std::to_string(rank) + ": " : std::string()) + body);
+      records += body;
+      pos += 9 + n;
+    }
+    return deserialize_records(records, c_.draws.size());
   }
 
   // Rank 0: the batch appended to the records and (on a helper thread) to the checkpoint.

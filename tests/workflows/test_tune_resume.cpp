@@ -254,6 +254,23 @@ TEST_F(TuneResume, AChangedSettingOrASmallerBudgetIsRefusedNamingItAndNothingIsW
   EXPECT_FALSE(fs::exists(dir_ / "u"));
 }
 
+// Two experiment files of one [experiment] name are told apart (the second is "sq#2"): a
+// change to either refuses the resume (it was accepted, and replayed the old costs).
+TEST_F(TuneResume, ExperimentsSharingANameAreEachPartOfTheFingerprint) {
+  const std::string sq = "extends = \"" + kTuneConical + "\"\n[experiment]\nname = \"sq\"\n";
+  for (const char* f : {"a.toml", "b.toml"}) write(f, sq);
+  write("main.toml", "extends = \"" + kTuneConical + "\"\n[tune]\nexperiments = [\"a.toml\", \"b.toml\"]\n");
+  std::vector<std::string> a = args("m", 4, 1);
+  a[1] = (dir_ / "main.toml").string();
+  ASSERT_EQ(run(a).rc, 0);
+  write("a.toml", sq + "[plant]\nmass = 0.45\n");  // the first of the two: the one that was lost
+  a = args("m", 6, 1, {"--resume"});
+  a[1] = (dir_ / "main.toml").string();
+  const CommandResult r = run(a);
+  EXPECT_EQ(r.rc, 2) << r.err;
+  EXPECT_NE(r.err.find("experiment.sq: "), std::string::npos) << r.err;
+}
+
 // history.csv's extension columns: the term columns of the mean aggregation sum to the cost,
 // and validation_cost is set exactly on the rows of a new best, the last of them the reported
 // validation cost of the best.

@@ -15,6 +15,7 @@
 
 #include "experiments/io/config.h"
 #include "experiments/io/config_error.h"
+#include "experiments/workflows/settings.h"
 #include "experiments/workflows/tune_record.h"
 #include "experiments/workflows/tune_run.h"
 #include "sim/keys.h"
@@ -40,6 +41,14 @@ TEST(TuneRunHistory, TheHeaderNamesEveryParameterBetweenStageAndCost) {
             "rate[2],cost,best_cost,"
             "n_diverged\n");
   EXPECT_EQ(history_header({}), "evaluation,stage,cost,best_cost,n_diverged\n");
+  // With constraints, after the term columns and validation_cost; one metric twice gets "#2".
+  ObjectiveOptions o;
+  o.terms = {{kChPhi, 0, 1.0}};
+  const std::vector<Constraint> c = {parse_constraint("PEAK_TILT<=0.3", "--constraint"),
+                                     parse_constraint("PEAK_TILT>=0.01", "--constraint")};
+  EXPECT_EQ(history_header({}, o, c),
+            "evaluation,stage,cost,best_cost,n_diverged,term:RMSE:phi,validation_cost,violation:PEAK_TILT:all,"
+            "violation:PEAK_TILT:all#2,feasible\n");
 }
 
 TEST(TuneRunHistory, RowsAreOneBasedWithShortestRoundTripNumbers) {
@@ -156,6 +165,11 @@ TEST(TuneRunValidation, AWorseValidationCostThanTheStartsIsAWarningAndOnlyThen) 
   EXPECT_EQ(validation_warning(r), "");
   r.validation_best.cost = 1.0 + 1e-6;
   EXPECT_NE(validation_warning(r), "");
+  // A best that costs more on training than the start (bought for feasibility under constraints)
+  // is no overfitting.
+  r.train_best.cost = 2.5;
+  EXPECT_EQ(validation_warning(r), "");
+  r.train_best.cost = 0.5;
   r.validation_best.cost = 0.75;
   EXPECT_EQ(validation_warning(r), "");
   TuneSetup s;

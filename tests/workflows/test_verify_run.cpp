@@ -396,6 +396,17 @@ TEST_F(Verify, InterruptedBySigintExits130AndResumes) {
   EXPECT_EQ(file("old", "runs.csv"), done);
 }
 
+// A campaign started with --resume (no checkpoint yet) and interrupted: the command it prints
+// continues it (its checkpoint was made with the full fingerprint, not the identity, and refused).
+TEST_F(Verify, ACampaignStartedWithResumeAndInterruptedResumes) {
+  const std::vector<std::string> args = {"--controllers", "pid", "--runs", "60", "--batch", "2",
+                                         "--threads",     "1",   "--ci",   "t",  "--resume"};
+  EXPECT_EQ(sigint_after_a_checkpoint("fresh", args), 130);
+  const Result r = verify("fresh", args);
+  EXPECT_EQ(r.rc, 0) << r.err;
+  EXPECT_TRUE(fs::exists(dir_ / "fresh" / "records.bin"));
+}
+
 // The command printed at an interruption works when --out held another command's result (issue
 // 19, item 5: the resume was refused with exit 2): the checkpoint beside --out decides.
 TEST_F(Verify, ResumeWorksWhereTheCampaignReplacesAnotherCommandsResult) {

@@ -186,6 +186,20 @@ TEST_F(VerifyVariants, AFinishedCampaignExtendedIsByteIdenticalToOneOfThatSize) 
                                  "--oversubscribe --allow-run-as-root -np 2 ");
   ASSERT_EQ(m.rc, 0) << m.err << m.out;
   expect_same_files("full", "ranks");
+  // A drawn run past the runs checked before the start (kDrawnRunsChecked) that is invalid, flown
+  // by rank 1: every rank stops and the error is rank 1's, exit 2 as in one process (it hung).
+  std::string steps = "list:0";
+  for (int i = 1; i < 1003; ++i) steps += ",0";
+  const CommandResult bad = run({"verify", (dir_ / "exp.toml").string(), "--out", "bad", "--quiet",
+                                 "--controllers", "pid", "--runs", "1004", "--batch", "1004", "--threads", "1",
+                                 "--set", "experiment.duration=0.05", "--draw", "limits.thrust_min=" + steps + ",7"},
+                                "ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 timeout 120 mpirun -x ASAN_OPTIONS "
+                                "--oversubscribe --allow-run-as-root -np 2 ");
+  EXPECT_EQ(bad.rc, 2) << bad.err;
+  EXPECT_NE(bad.err.find("rank 1: pid, run 1003: limits.thrust_max: expected > limits.thrust_min"),
+            std::string::npos)
+      << bad.err;
+  EXPECT_FALSE(fs::exists(dir_ / "bad"));
 #endif
 }
 
@@ -237,6 +251,7 @@ TEST_F(VerifyVariants, BadVariantsAndDrawsExit2NamingTheFlagAndWriteNothing) {
       {{"--draw", "plant.Ix=uniform:0.002:x"}, {"--draw", "\"x\" is not a finite number"}},
       {{"--draw", "plant.Ixx=uniform:1:2"}, {"--draw", "unknown key", "did you mean \"plant.Ix\"?"}},
       {{"--draw", "experiment.controller=list:1"}, {"--draw", "not a numeric key"}},
+      {{"--draw", "experiment.seed=list:5"}, {"--draw", "experiment.seed: not drawn", "--seed"}},
       {{"--draw", "plant.Ix=list:0.002", "--draw", "plant.Ix=list:0.003"}, {"--draw", "drawn twice"}},
       {{"--draw", "plant.true_mass_factor=normal:1:0.05"},
        {"--draw", "plant.true_mass_factor", "give bounds"}},
