@@ -55,7 +55,8 @@ struct TimeDistribution {
 // takes the drawn value rounded to the nearest integer: what is recorded). Run i's value comes
 // from the stream "draw/<key name>" of seed_i (one uniform, or normals until one is accepted), so
 // adding or removing a draw never shifts another. The drawn value replaces the key's value in
-// every variant's scenario of that run. plant.true_mass_factor and weight_change.time are not
+// every variant's scenario of that run, before the campaign's own settings act (noise_scale
+// multiplies a drawn noise std). experiment.seed is not drawn (the run seed is derived). plant.true_mass_factor and weight_change.time are not
 // KeyDraws: they set CampaignSettings::mass and weight_change_time (stream "mass_draw"), see
 // CampaignSettings::add_draw.
 struct KeyDraw {
