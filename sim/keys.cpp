@@ -28,6 +28,24 @@ std::string number_text(double v, int significant) {
   return buf;
 }
 
+bool parse_finite(std::string_view text, double* v) {
+  double x = 0.0;
+  const auto [p, ec] = std::from_chars(text.data(), text.data() + text.size(), x);
+  if (text.empty() || ec != std::errc() || p != text.data() + text.size() || !std::isfinite(x)) return false;
+  *v = x;
+  return true;
+}
+
+std::vector<std::string_view> split_text(std::string_view text, char sep) {
+  std::vector<std::string_view> out;
+  for (std::size_t start = 0;;) {
+    const std::size_t at = text.find(sep, start);
+    out.push_back(text.substr(start, at == std::string_view::npos ? std::string_view::npos : at - start));
+    if (at == std::string_view::npos) return out;
+    start = at + 1;
+  }
+}
+
 std::string_view to_string(KeyType t) {
   switch (t) {
     case KeyType::kNumber: return "number";

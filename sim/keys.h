@@ -103,6 +103,11 @@ std::string number_text(double v);
 // v with `significant` significant digits ("%.*g"; "inf", "-inf", "nan" when not finite): how
 // reports and tables show a number meant to be read rather than read back.
 std::string number_text(double v, int significant);
+// The inverse of number_text for the flags and specs that take a number: all of `text` a finite
+// number in std::from_chars' form ("0.002", "-1e-3"; no blanks, no "inf" or "nan").
+bool parse_finite(std::string_view text, double* v);
+// `text` cut at every `sep` (n separators: n + 1 pieces, empty ones kept), views into `text`.
+std::vector<std::string_view> split_text(std::string_view text, char sep);
 
 // Reads and writes a numeric value. An integer key is written rounded to the nearest integer.
 double get_number(const Scenario& s, const KeyRef& k);

@@ -70,29 +70,6 @@ bool TimeDistribution::IsValid(std::string* error) const {
 // Drawn keys
 
 namespace {
-std::vector<std::string> split(std::string_view s, char sep) {
-  std::vector<std::string> out;
-  std::size_t start = 0;
-  for (;;) {
-    const std::size_t at = s.find(sep, start);
-    out.emplace_back(s.substr(start, at == std::string_view::npos ? std::string_view::npos : at - start));
-    if (at == std::string_view::npos) return out;
-    start = at + 1;
-  }
-}
-
-// A finite number, all of the text.
-bool parse_number(const std::string& t, double* v) {
-  if (t.empty() || t.size() > 64) return false;
-  std::size_t used = 0;
-  try {
-    *v = std::stod(t, &used);
-  } catch (const std::exception&) {
-    return false;
-  }
-  return used == t.size() && std::isfinite(*v);
-}
-
 // The normal's mass inside [lo, hi].
 double normal_mass(double mean, double std, double lo, double hi) {
   const double a = (lo - mean) / std, b = (hi - mean) / std;
@@ -107,19 +84,21 @@ KeyDraw parse_key_draw(std::string_view key, std::string_view spec) {
   KeyDraw d;
   d.key = parse_key_ref(key);
   if (d.name() == "experiment.seed")
-    throw std::invalid_argument("experiment.seed: not drawn; every run's seed is derive_seed(campaign seed, run) "
-                                "(its noise and FEL streams), set by --seed");
+    throw std::invalid_argument(
+        "experiment.seed: not drawn; every run's seed is derive_seed(campaign seed, run) "
+        "(its noise and FEL streams), set by --seed");
   d.spec = std::string(spec);
   const std::string where = "\"" + d.name() + "=" + d.spec + "\"";
   const std::size_t colon = spec.find(':');
   const std::string kind(spec.substr(0, colon));
-  const std::vector<std::string> args = colon == std::string_view::npos
-                                            ? std::vector<std::string>{}
-                                            : split(spec.substr(colon + 1), kind == "list" ? ',' : ':');
+  const std::vector<std::string_view> args =
+      colon == std::string_view::npos ? std::vector<std::string_view>{}
+                                      : split_text(spec.substr(colon + 1), kind == "list" ? ',' : ':');
   std::vector<double> v(args.size());
   for (std::size_t i = 0; i < args.size(); ++i)
-    if (!parse_number(args[i], &v[i]))
-      throw std::invalid_argument(where + ": \"" + args[i] + "\" is not a finite number" + allowed);
+    if (!parse_finite(args[i], &v[i]))
+      throw std::invalid_argument(where + ": \"" + std::string(args[i]) + "\" is not a finite number" +
+                                  allowed);
   if (kind == "uniform" && v.size() == 2) {
     d.kind = KeyDraw::Kind::kUniform;
     d.lo = v[0], d.hi = v[1];
@@ -314,7 +293,8 @@ Scenario run_scenario(const CampaignSettings& c, const Scenario& base, const Run
   Scenario s = base;
   // The drawn keys first: they stand for the experiment's values, which the campaign's switches
   // then act on (noise_scale multiplies a drawn noise std too).
-  for (std::size_t k = 0; k < c.draws.size() && k < d.values.size(); ++k) set_number(s, c.draws[k].key, d.values[k]);
+  for (std::size_t k = 0; k < c.draws.size() && k < d.values.size(); ++k)
+    set_number(s, c.draws[k].key, d.values[k]);
   s.seed = d.seed;
   s.true_mass_factor = d.mass_factor;
   s.weight_change.time_s = d.weight_change_time;
@@ -327,6 +307,20 @@ Scenario run_scenario(const CampaignSettings& c, const Scenario& base, const Run
   return s;
 }
 
+void check_runs(const CampaignSettings& c, const std::vector<Scenario>& bases, long first, long last) {
+  const long check_last = c.draws.empty() ? std::min(first + 1, last) : last;
+  for (long run = first; run < check_last; ++run)
+    for (std::size_t j = 0; j < bases.size(); ++j) {
+      std::string err;
+      const RunDraw d = draw_run(c, bases[j], run);
+      if (run_scenario(c, bases[j], d).IsValid(&err)) continue;
+      std::string drawn;
+      for (std::size_t k = 0; k < c.draws.size(); ++k)
+        drawn += (k ? ", " : "; drawn: ") + c.draws[k].name() + "=" + number_text(d.values[k]);
+      throw std::invalid_argument(c.variant_name(j) + ", run " + std::to_string(run) + ": " + err + drawn);
+    }
+}
+
 std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Scenario>& bases, long first,
                                 long last, int threads, std::atomic<long>* flights_done) {
   const long nc = static_cast<long>(c.controllers.size());
@@ -335,24 +329,9 @@ std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Sce
   if (first < 0 || last < first) throw std::invalid_argument("fly_runs: bad run range");
   const long n = (last - first) * nc;
   std::vector<RunRecord> out(static_cast<std::size_t>(n));
-  // Validate before the parallel region: no exception may escape it. Without drawn keys every
-  // run is valid when one is (the other draws only set a seed, a mass factor > 0 and a time);
-  // drawn keys may combine into an invalid scenario (thrust_max below thrust_min), so then each run.
-  const long check_last = c.draws.empty() ? std::min(first + 1, last) : last;
-  for (long run = first; run < check_last; ++run)
-    for (long j = 0; j < nc; ++j) {
-      std::string err;
-      const RunDraw d = draw_run(c, bases[j], run);
-      Scenario probe = run_scenario(c, bases[j], d);
-      if (!probe.IsValid(&err)) {
-        std::string drawn;
-        for (std::size_t k = 0; k < c.draws.size(); ++k)
-          drawn += (k ? ", " : "; drawn: ") + c.draws[k].name() + "=" + number_text(d.values[k]);
-        throw std::invalid_argument(c.variant_name(static_cast<std::size_t>(j)) + ", run " +
-                                    std::to_string(run) + ": " + err + drawn);
-      }
-    }
-    // Each iteration writes only its own slot; the draws are functions of (campaign seed, run).
+  // Validate before the parallel region: no exception may escape it.
+  check_runs(c, bases, first, last);
+  // Each iteration writes only its own slot; the draws are functions of (campaign seed, run).
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads > 0 ? threads : omp_get_max_threads())
   for (long i = 0; i < n; ++i) {
     const long run = first + i / nc;

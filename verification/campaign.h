@@ -56,9 +56,9 @@ struct TimeDistribution {
 // from the stream "draw/<key name>" of seed_i (one uniform, or normals until one is accepted), so
 // adding or removing a draw never shifts another. The drawn value replaces the key's value in
 // every variant's scenario of that run, before the campaign's own settings act (noise_scale
-// multiplies a drawn noise std). experiment.seed is not drawn (the run seed is derived). plant.true_mass_factor and weight_change.time are not
-// KeyDraws: they set CampaignSettings::mass and weight_change_time (stream "mass_draw"), see
-// CampaignSettings::add_draw.
+// multiplies a drawn noise std). experiment.seed is not drawn (the run seed is derived).
+// plant.true_mass_factor and weight_change.time are not KeyDraws: they set CampaignSettings::mass and
+// weight_change_time (stream "mass_draw"), see CampaignSettings::add_draw.
 struct KeyDraw {
   enum class Kind { kList, kUniform, kNormal };
   KeyRef key;
@@ -147,6 +147,13 @@ struct RunRecord {
   Metrics metrics{};
   int prior_diverged = 0;  // of the run's prior flights (CampaignSettings::prior), how many diverged
 };
+
+// Checks the scenarios of runs [first, last) of every variant; throws std::invalid_argument
+// "<variant>, run <i>: <why>; drawn: <key>=<value>, ..." for the first invalid one. Without drawn
+// keys only run `first`: every run is valid when one is (the other draws only set a seed, a mass
+// factor > 0 and a time); drawn keys may combine into an invalid scenario (thrust_max below
+// thrust_min), so then every run.
+void check_runs(const CampaignSettings& c, const std::vector<Scenario>& bases, long first, long last);
 
 // Flies runs [first, last) of every controller (each held-out flight after its prior flights), in parallel
 // over (run, controller) with OpenMP; records indexed by (run - first) * n_controllers + controller, whatever

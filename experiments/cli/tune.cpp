@@ -38,9 +38,7 @@ struct TuneArgs {
 
 double parse_double(const std::string& text, const std::string& flag) {
   double v = 0.0;
-  const auto [p, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
-  if (ec != std::errc() || p != text.data() + text.size() || !std::isfinite(v))
-    throw ConfigError(flag + ": found \"" + text + "\", expected a finite number");
+  if (!parse_finite(text, &v)) throw ConfigError(flag + ": found \"" + text + "\", expected a finite number");
   return v;
 }
 

@@ -153,6 +153,25 @@ std::string unsafe_parent(const fs::path& parent) {
   return "";
 }
 
+bool is_own_resume_folder(const fs::path& dir, std::initializer_list<std::string_view> files,
+                          std::initializer_list<std::string_view> atomic,
+                          std::vector<fs::path>* temporaries) {
+  if (!owned_by_user(dir, true)) return false;
+  std::error_code ec;
+  for (auto it = fs::directory_iterator(dir, ec); !ec && it != fs::directory_iterator(); it.increment(ec)) {
+    const std::string f = it->path().filename().string();
+    bool tmp = false;
+    for (std::string_view a : atomic) {
+      const std::string prefix = "." + std::string(a) + ".tmp-";
+      tmp = tmp || (f.size() == prefix.size() + 6 && f.rfind(prefix, 0) == 0);
+    }
+    const bool named = std::find(files.begin(), files.end(), std::string_view(f)) != files.end();
+    if (!(named || tmp) || !fs::is_regular_file(it->symlink_status())) return false;
+    if (tmp && temporaries) temporaries->push_back(it->path());
+  }
+  return !ec;
+}
+
 bool owned_by_user(const fs::path& p, bool folder, unsigned long long* dev, unsigned long long* ino) {
   struct stat st {};
   if (::lstat(p.c_str(), &st) != 0 || st.st_uid != ::geteuid()) return false;

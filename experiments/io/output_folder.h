@@ -15,6 +15,7 @@
 #pragma once
 
 #include <filesystem>
+#include <initializer_list>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -105,5 +106,13 @@ std::string sys_error(const std::string& what);
 void fsync_dir(const std::filesystem::path& dir);
 void write_all(int fd, const std::string& data, const std::filesystem::path& shown);
 std::string read_bytes(const std::filesystem::path& p);
+// Whether `dir` is a resume folder of this user's that may be replaced: a real folder owned by
+// the user holding nothing but regular files named in `files` and the temporary files AtomicFile
+// leaves when a kill cuts a write of one of `atomic` short (".<name>.tmp-" and 6 characters),
+// which are added to `temporaries` when given. A folder of the user's that merely has the name is
+// not one.
+bool is_own_resume_folder(const std::filesystem::path& dir, std::initializer_list<std::string_view> files,
+                          std::initializer_list<std::string_view> atomic,
+                          std::vector<std::filesystem::path>* temporaries = nullptr);
 
 }  // namespace quadtune

@@ -275,8 +275,7 @@ Constraint parse_constraint(const std::string& text, const std::string& where) {
                            : " has no channel " + std::string(requirement_channel_name(c.channel))) +
                       "; write " + metric + ":CHANNEL with CHANNEL one of " + channels_of(c));
   double v = 0.0;
-  const auto [end, ec] = std::from_chars(rhs.data(), rhs.data() + rhs.size(), v);
-  if (rhs.empty() || ec != std::errc() || end != rhs.data() + rhs.size() || !std::isfinite(v))
+  if (!parse_finite(rhs, &v))
     throw ConfigError(head + "value " + shown(rhs) + " is not a finite number; " + form);
   c.value = v;
   return c;

@@ -47,21 +47,10 @@ bool parse_hex(std::string_view s, double& v) {
   return r.ec == std::errc() && r.ptr == s.data() + s.size();
 }
 
-std::vector<std::string_view> split_view(std::string_view s, char sep) {
-  std::vector<std::string_view> out;
-  std::size_t b = 0;
-  for (;;) {
-    const std::size_t e = s.find(sep, b);
-    out.push_back(s.substr(b, e == std::string_view::npos ? std::string_view::npos : e - b));
-    if (e == std::string_view::npos) return out;
-    b = e + 1;
-  }
-}
-
 bool parse_hex_list(std::string_view s, std::size_t n, std::vector<double>& v) {
   v.clear();
   if (s.empty()) return n == 0;
-  for (auto f : split_view(s, ',')) {
+  for (auto f : split_text(s, ',')) {
     double d;
     if (!parse_hex(f, d)) return false;
     v.push_back(d);
@@ -76,7 +65,7 @@ std::string parse_line(std::string_view line, long index, std::size_t n_params, 
   if (cut == std::string_view::npos || line.size() - cut - 1 != kCheckDigits ||
       sha256_hex(std::string(line.substr(0, cut))).compare(0, kCheckDigits, line.substr(cut + 1)) != 0)
     return "its check does not match its content";
-  const auto f = split_view(line.substr(0, cut), ';');
+  const auto f = split_text(line.substr(0, cut), ';');
   const std::size_t fields = n_constraints > 0 ? 8 : 7;
   if (f.size() != fields)
     return "expected " + std::to_string(fields + 1) + " fields separated by ';', found " +
@@ -247,17 +236,9 @@ TuneCheckpoint TuneCheckpoint::create(const fs::path& out, const nlohmann::json&
   if (fs::exists(fs::symlink_status(c.dir_))) {
     // Ours only: a real folder of this user's holding the checkpoint's files (and the temporary
     // files of AtomicFile a kill leaves), never a folder of the user's that has the name.
-    bool ours = owned_by_user(c.dir_, true);
     std::vector<fs::path> leftovers;  // temporary files of writes a kill cut short
-    for (auto it = fs::directory_iterator(c.dir_, ec); ours && !ec && it != fs::directory_iterator();
-         it.increment(ec)) {
-      const std::string f = it->path().filename().string();
-      const bool tmp = f.rfind(".fingerprint.json.tmp-", 0) == 0 || f.rfind(".evaluations.txt.tmp-", 0) == 0;
-      ours = (f == "fingerprint.json" || f == kTuneRecordFile || tmp) &&
-             fs::is_regular_file(it->symlink_status());
-      if (tmp) leftovers.push_back(it->path());
-    }
-    if (!ours || ec)
+    if (!is_own_resume_folder(c.dir_, {"fingerprint.json", kTuneRecordFile},
+                              {"fingerprint.json", kTuneRecordFile}, &leftovers))
       throw OutputFolderError(
           c.dir_.string() +
           ": exists and is not a tune checkpoint of this user (it may only hold "

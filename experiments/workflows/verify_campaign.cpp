@@ -199,23 +199,12 @@ Checkpoint Checkpoint::create(const fs::path& out, const nlohmann::json& fingerp
   // An earlier state is removed only when it is one: a real folder of this user holding nothing
   // but fingerprint.json and records.bin (and what a kill leaves of them). A folder of the user's
   // that happens to have the name (".<name>.resume") is refused, never deleted.
-  if (fs::exists(fs::symlink_status(c.dir_))) {
-    bool ours = owned_by_user(c.dir_, true);
-    for (auto it = fs::directory_iterator(c.dir_, ec); ours && !ec && it != fs::directory_iterator();
-         it.increment(ec)) {
-      const std::string f = it->path().filename().string();
-      // fingerprint.json, records.bin, and the temporary file of fingerprint.json that a kill
-      // during create() leaves (AtomicFile: ".fingerprint.json.tmp-" and 6 characters).
-      const bool tmp = f.size() == 28 && f.rfind(".fingerprint.json.tmp-", 0) == 0;
-      ours =
-          (f == "fingerprint.json" || f == "records.bin" || tmp) && fs::is_regular_file(it->symlink_status());
-    }
-    if (!ours || ec)
-      throw OutputFolderError(c.dir_.string() +
-                              ": exists and is not a verify checkpoint of this user (it may only hold "
-                              "fingerprint.json and records.bin); refusing to remove it (move it away or "
-                              "choose another --out)");
-  }
+  if (fs::exists(fs::symlink_status(c.dir_)) &&
+      !is_own_resume_folder(c.dir_, {"fingerprint.json", "records.bin"}, {"fingerprint.json"}))
+    throw OutputFolderError(c.dir_.string() +
+                            ": exists and is not a verify checkpoint of this user (it may only hold "
+                            "fingerprint.json and records.bin); refusing to remove it (move it away or "
+                            "choose another --out)");
   fs::remove_all(c.dir_, ec);
   // Private (0700) until removed: nobody else can plant a name inside it.
   if (::mkdir(c.dir_.c_str(), 0700) != 0)
@@ -330,9 +319,12 @@ std::optional<Checkpoint> Checkpoint::from_result(const fs::path& out, const nlo
   const std::string bytes = read_bytes(src);
   const std::string header = kCheckpointMagic + sha256 + "\n";
   if (bytes.compare(0, header.size(), header) != 0) return std::nullopt;
+  // Read and checked before the checkpoint is made: records out of place refuse the extension
+  // and leave nothing behind. The checkpoint then holds the complete blocks read.
+  const std::size_t end = read_blocks(bytes, header.size(), n_controllers, n_draws, src, records);
   Checkpoint c = create(out, identity, sha256, resolved);
-  c.append_bytes(bytes.substr(header.size()));
-  return open(out, identity, sha256, resolved, n_controllers, n_draws, records);
+  c.append_bytes(bytes.substr(header.size(), end - header.size()));
+  return c;
 }
 
 void Checkpoint::append(std::span<const RunRecord> records, long first, long last) {
@@ -530,7 +522,8 @@ class BatchLoop {
       const auto n = take<std::uint64_t>(p);
       if (n > all.size() - pos - 9) throw std::runtime_error("campaign: a rank's batch came back cut short");
       const std::string body = all.substr(pos + 9, n);
-      if (!rank_ok) throw std::invalid_argument((rank ? "rank " + std::to_string(rank) + ": " : std::string()) + body);
+      if (!rank_ok)
+        throw std::invalid_argument((rank ? "rank " + std::to_string(rank) + ": " : std::string()) + body);
       records += body;
       pos += 9 + n;
     }

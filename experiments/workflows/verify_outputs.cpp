@@ -394,23 +394,18 @@ std::string verify_report(const VerifySetup& s, const CampaignOutcome& o, std::s
   r << "## Figures\n\n![RMSE distributions](metrics.png)\n\n";
   if (!comparisons.empty()) r << "![RMSE improvements](improvements.png)\n\n";
   if (!plot_error.empty()) r << "(figures not drawn: " << plot_error << ")\n\n";
+  std::string draw_cols, draw_sets;  // runs.csv's drawn-key columns, and the replay's --set of each
+  for (const auto& d : c.draws) {
+    draw_cols += ", `" + d.name() + "`";
+    draw_sets += " --set " + d.name() + "=<" + d.name() + ">";
+  }
   r << "## Files\n\n- `runs.csv`: every run, controller, channel and metric (diverged runs keep their rows, "
        "values nan); "
     << "extension columns `weight_change_time`, `t_end`, `prior_flights`, `prior_learning`, "
        "`prior_diverged`"
-    <<
-      [&] {
-        std::string cols;
-        for (const auto& d : c.draws) cols += ", `" + d.name() + "`";
-        return cols.empty() ? std::string() : " and the drawn keys" + cols;
-      }()
+    << (draw_cols.empty() ? "" : " and the drawn keys" + draw_cols)
     << ". Replay run i alone: `quadtune simulate EXPERIMENT --controller C --seed <seed> "
-    << "--set plant.true_mass_factor=<mass_factor> --set weight_change.time=<weight_change_time>" <<
-      [&] {
-        std::string sets;
-        for (const auto& d : c.draws) sets += " --set " + d.name() + "=<" + d.name() + ">";
-        return sets;
-      }()
+    << "--set plant.true_mass_factor=<mass_factor> --set weight_change.time=<weight_change_time>" << draw_sets
     << "` (with the variant's override files as --params).\n"
     << "- `summary.csv`: n, mean, std and intervals per controller, channel, metric and method; failure "
        "rates.\n"

@@ -49,21 +49,6 @@ namespace {
 
 std::string ci_name(CiMethod m) { return m == CiMethod::kT ? "t" : m == CiMethod::kBca ? "bca" : "both"; }
 
-std::vector<std::string> split_commas(const std::string& s) {
-  std::vector<std::string> out;
-  std::string cur;
-  for (char c : s) {
-    if (c == ',') {
-      out.push_back(cur);
-      cur.clear();
-    } else {
-      cur += c;
-    }
-  }
-  out.push_back(cur);
-  return out;
-}
-
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
@@ -75,7 +60,8 @@ namespace {
 void apply_controllers(const std::vector<std::string>& lists, CampaignSettings& c) {
   c.controllers.clear();
   for (const auto& list : lists)
-    for (const auto& name : split_commas(list)) {
+    for (const std::string_view piece : split_text(list, ',')) {
+      const std::string name(piece);
       const auto k = controller_kind_from_string(name);
       if (!k)
         throw ConfigError("--controllers: found \"" + name + "\", expected a comma-separated list of " +
@@ -110,7 +96,7 @@ void apply_variants(const VerifyRequest& r, VerifySetup& s) {
                         did_you_mean(ctrl, controller_names()));
     std::vector<fs::path> files;
     if (colon != std::string::npos)
-      for (const auto& f : split_commas(rest.substr(colon + 1))) {
+      for (const std::string_view f : split_text(std::string_view(rest).substr(colon + 1), ',')) {
         if (f.empty()) throw ConfigError("--variant: an empty file name in \"" + v + "\", " + form);
         files.emplace_back(f);
       }
@@ -261,10 +247,10 @@ void read_save_timeseries(const VerifyRequest& r, VerifySetup& s) {
                           s.save_timeseries.end());
 }
 
-// One base per controller: --set and experiment.controller, --params then its --params-for file.
-void load_bases(const VerifyRequest& r, const std::vector<std::string>& names, VerifySetup& s) {
+// One base per variant: --set and experiment.controller, --params, the variant's files, then its --params-for
+// file.
+void load_bases(const VerifyRequest& r, VerifySetup& s) {
   const CampaignSettings& c = s.settings;
-  std::string err;
   for (std::size_t j = 0; j < c.controllers.size(); ++j) {
     std::vector<std::string> over = r.set;
     over.push_back("experiment.controller=\"" + std::string(to_string(c.controllers[j])) + "\"");
@@ -274,21 +260,13 @@ void load_bases(const VerifyRequest& r, const std::vector<std::string>& names, V
     if (!s.params_for[j].empty()) params.push_back(s.params_for[j]);
     s.experiments.push_back(load_checked_experiment(r.experiment, over, params));
     s.bases.push_back(s.experiments.back().scenario);
-    // Every run's scenario is valid when run 0's is: the draws only set the seed, a mass factor
-    // > 0 and a weight-change time, which IsValid accepts at any finite value. Drawn keys may
-    // combine into an invalid scenario (thrust_min above thrust_max): the first kDrawnRunsChecked
-    // runs are checked here, before anything is written; fly_runs checks every later one.
-    const long checked = c.draws.empty() ? 1 : std::min(s.max_runs(), kDrawnRunsChecked);
-    for (long run = 0; run < checked; ++run) {
-      const RunDraw d = draw_run(c, s.bases.back(), run);
-      if (!run_scenario(c, s.bases.back(), d).IsValid(&err)) {
-        std::string drawn;
-        for (std::size_t k = 0; k < c.draws.size(); ++k)
-          drawn += (k ? ", " : "; drawn: ") + c.draws[k].name() + "=" + number_text(d.values[k]);
-        throw ConfigError(r.experiment.string() + " (variant " + names[j] + ", run " + std::to_string(run) +
-                          "): " + err + drawn);
-      }
-    }
+  }
+  // Before anything is written: every run's scenario, with drawn keys the first kDrawnRunsChecked
+  // runs (fly_runs checks each batch again before it flies).
+  try {
+    check_runs(c, s.bases, 0, std::min(s.max_runs(), kDrawnRunsChecked));
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(r.experiment.string() + ": variant " + e.what());
   }
 }
 
@@ -311,7 +289,7 @@ VerifySetup make_verify_setup(const VerifyRequest& r) {
   for (std::size_t j = 0; j < c.controllers.size(); ++j) names.push_back(c.variant_name(j));
   read_params_for(r, names, s);
   read_save_timeseries(r, s);
-  load_bases(r, names, s);
+  load_bases(r, s);
 
   s.out = r.out.empty() ? fs::path("results") / "verify" / (first.name + "-seed" + std::to_string(c.seed))
                         : r.out;

@@ -141,8 +141,9 @@ class Checkpoint {
                                         std::size_t n_controllers, std::size_t n_draws,
                                         std::vector<RunRecord>* records);
   // A finished campaign's records.bin in `out` (the result of an earlier campaign of this
-  // identity) as a new checkpoint, which open() then reads: the extension of a finished campaign.
-  // nullopt when `out` holds no records.bin of this identity.
+  // identity) as a new checkpoint holding its complete blocks, read into `records`: the extension
+  // of a finished campaign. nullopt when `out` holds no records.bin of this identity; ConfigError
+  // (and no checkpoint) when its records are out of place.
   static std::optional<Checkpoint> from_result(const std::filesystem::path& out,
                                                const nlohmann::json& identity, const std::string& sha256,
                                                const nlohmann::json& resolved, std::size_t n_controllers,

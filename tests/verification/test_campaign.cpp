@@ -130,7 +130,7 @@ TEST(CampaignDraws, RunScenarioAppliesTheDrawAndTheCampaignsSwitches) {
   base.noise.attitude_std_rad = 0.2;
   base.noise.velocity_std_mps = 0.4;
   base.noise.rate_std_radps = 0.8;  // the gyro's rate noise (noise.rate_std) scales like the others
-  const RunDraw d{3, 123456789, 1.07, 4.5};
+  const RunDraw d{3, 123456789, 1.07, 4.5, {}};
   Scenario s = run_scenario(c, base, d);
   EXPECT_EQ(s.seed, 123456789u);
   EXPECT_EQ(s.true_mass_factor, 1.07);

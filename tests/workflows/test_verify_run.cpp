@@ -640,7 +640,7 @@ namespace {
 
 RunRecord record(long run, int controller, RunStatus status, double base) {
   RunRecord r;
-  r.draw = {run, 0x7FFFFFFFFFFFFFFFULL - static_cast<std::uint64_t>(run), 1.0 + base, 45.0 - base};
+  r.draw = {run, 0x7FFFFFFFFFFFFFFFULL - static_cast<std::uint64_t>(run), 1.0 + base, 45.0 - base, {}};
   r.controller = controller;
   r.status = status;
   r.t_end = 60.0 - base;
