@@ -12,6 +12,7 @@ option(QUADTUNE_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(QUADTUNE_BUILD_BENCHMARKS "Build the Google Benchmark targets" ON)
 option(QUADTUNE_PCH "Precompile the headers of the test files (tests/pch.h; build time only)" ON)
 option(QUADTUNE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(QUADTUNE_BUILD_PYTHON "Build the Python module (import quadtune; pybind11), when pybind11 is found" ON)
 # A unity build compiles each target's sources in batches of up to 8 per translation unit, so the
 # heavy headers (Ceres, Eigen, CLI11, toml++) are parsed and their templates instantiated once per
 # batch: a clean build takes about half the time (4 min 58 s -> 2 min 41 s on 2 cores, Release).
@@ -68,6 +69,30 @@ find_package(NLopt 2.7 REQUIRED)                 # NLopt::nlopt (C API; the C++ 
 find_package(Ceres 2 REQUIRED)                   # Ceres::ceres
 find_package(Boost 1.74 REQUIRED)                # Boost::headers (Boost.Math distributions)
 find_package(MPI COMPONENTS CXX)                 # optional: MPI::MPI_CXX for campaigns over several machines
+
+# The Python module (experiments/python/, docs/python.md): optional, and not in the sanitizer build
+# (an instrumented extension would need the sanitizer runtime preloaded into python). It is built
+# for Debian's python3 (/usr/bin/python3, which python3-numpy and python3-pytest install into)
+# unless -DPython_EXECUTABLE names another. A Python extension is a shared object, so every
+# library it links is compiled as position-independent code; -fno-semantic-interposition keeps
+# GCC inlining across the libraries' own functions as in a non-PIC build (same bytes either way).
+set(QUADTUNE_WITH_PYTHON OFF)
+if(QUADTUNE_BUILD_PYTHON AND NOT QUADTUNE_SANITIZE)
+  if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python_EXECUTABLE /usr/bin/python3)
+  endif()
+  set(PYBIND11_FINDPYTHON ON)
+  find_package(pybind11 2.6 CONFIG QUIET)
+  if(pybind11_FOUND)
+    set(QUADTUNE_WITH_PYTHON ON)
+    set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+    if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+      add_compile_options(-fno-semantic-interposition)
+    endif()
+  else()
+    message(STATUS "pybind11 not found: the Python module is not built (Debian: pybind11-dev python3-dev)")
+  endif()
+endif()
 
 # The git commit recorded in every manifest is read at build time: cmake/version.cmake.
 

@@ -37,6 +37,19 @@ BENCHMARK(BM_ConicalFlightPid)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ConicalFlightFuzzyPid)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ConicalFlightFel)->Unit(benchmark::kMillisecond);
 
+// 1,000 seeds of the conical PID flight through simulate_batch on 2 threads: the C++ side of the
+// Python module's cost (bench/python_batch.py flies the same batch through
+// quadtune.simulate_batch and prints the ratio).
+void BM_SimulateBatch1000Pid(benchmark::State& state) {
+  std::vector<Scenario> scenarios(1000, conical("pid"));
+  for (std::size_t i = 0; i < scenarios.size(); ++i) scenarios[i].seed = i + 1;
+  for (auto _ : state) {
+    auto r = simulate_batch(scenarios, 2);
+    benchmark::DoNotOptimize(r);
+  }
+}
+BENCHMARK(BM_SimulateBatch1000Pid)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
+
 void BM_PlantDerivative(benchmark::State& state) {
   PlantParams p;
   StateVector s;

@@ -22,6 +22,8 @@ packages=(
   gnuplot-nox            # convergence.png, residuals.png and the verify figures
   clang                  # the sanitizer pass's compiler (scripts/test.sh) and the fuzz build's
   libomp-14-dev          # OpenMP for clang (the simulator's batch runs)
+  pybind11-dev python3-dev  # the Python module (import quadtune; experiments/python/)
+  python3-numpy python3-pytest python3-matplotlib  # its arrays, its tests, docs/examples/sweep.py
 )
 
 fuzz_packages=(

@@ -18,6 +18,9 @@ include(GoogleTest)
 # test files at -O0 in a third of its -O1 time.
 function(quadtune_test_flags target)
   target_compile_options(${target} PRIVATE $<$<CONFIG:Release>:-O1> -Winvalid-pch)
+  # The precompiled header and the test files with the same code model (with the Python module
+  # the libraries are PIC, the test executables need not be): else GCC refuses the header.
+  set_target_properties(${target} PROPERTIES POSITION_INDEPENDENT_CODE OFF)
   if(QUADTUNE_SANITIZE)
     target_compile_options(${target} PRIVATE -O0)
   endif()
@@ -130,4 +133,19 @@ set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${CMAKE_CURRENT_SOURC
 option(QUADTUNE_FUZZ "Build the libFuzzer targets of tests/fuzz/ (clang, with QUADTUNE_SANITIZE; scripts/fuzz.sh)" OFF)
 if(QUADTUNE_FUZZ)
   add_subdirectory(fuzz)
+endif()
+
+# experiments/python/: the Python module, by pytest (tests/python/), and the example that sweeps a
+# gain (docs/examples/sweep.py), headless, on a few seeds. Only where the module is built (not in
+# the sanitizer build: CMakeLists.txt). Debian's python3 with python3-pytest, -numpy, -matplotlib.
+if(QUADTUNE_WITH_PYTHON)
+  set(quadtune_python_env
+      "PYTHONPATH=${PROJECT_BINARY_DIR}/python" "PYTHONDONTWRITEBYTECODE=1" "MPLBACKEND=Agg"
+      "QUADTUNE_BIN=$<TARGET_FILE:quadtune>" "QUADTUNE_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  add_test(NAME Python.Module
+           COMMAND "${Python_EXECUTABLE}" -m pytest -q -p no:cacheprovider "${CMAKE_CURRENT_SOURCE_DIR}/python")
+  add_test(NAME Python.SweepExample
+           COMMAND "${Python_EXECUTABLE}" "${PROJECT_SOURCE_DIR}/docs/examples/sweep.py" --points 3 --seeds 2
+                   --threads 1 --out "${CMAKE_CURRENT_BINARY_DIR}/sweep.png")
+  set_tests_properties(Python.Module Python.SweepExample PROPERTIES ENVIRONMENT "${quadtune_python_env}" TIMEOUT 600)
 endif()

@@ -15,3 +15,5 @@ add_executable(quadtune main.cpp)
 target_link_libraries(quadtune PRIVATE quadtune::cli)
 # Where the README's commands run it: build/experiments/quadtune.
 set_target_properties(quadtune PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/experiments")
+include(GNUInstallDirs)
+install(TARGETS quadtune RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -36,39 +36,6 @@ struct TuneArgs {
   ProgressOptions progress;
 };
 
-double parse_double(const std::string& text, const std::string& flag) {
-  double v = 0.0;
-  if (!parse_finite(text, &v)) throw ConfigError(flag + ": found \"" + text + "\", expected a finite number");
-  return v;
-}
-
-// --param KEY=LO:HI[:log]
-ParamSetting parse_param_flag(const std::string& s) {
-  const std::string flag = "--param " + s;
-  const auto eq = s.find('=');
-  if (eq == std::string::npos || eq == 0) throw ConfigError(flag + ": expected KEY=LO:HI or KEY=LO:HI:log");
-  ParamSetting p;
-  p.key = s.substr(0, eq);
-  p.origin = "--param";
-  std::vector<std::string> parts;
-  std::string rest = s.substr(eq + 1), cur;
-  for (char c : rest) {
-    if (c == ':') {
-      parts.push_back(cur);
-      cur.clear();
-    } else
-      cur += c;
-  }
-  parts.push_back(cur);
-  if (parts.size() < 2 || parts.size() > 3 ||
-      (parts.size() == 3 && parts[2] != "log" && parts[2] != "linear"))
-    throw ConfigError(flag + ": expected KEY=LO:HI or KEY=LO:HI:log");
-  p.lo = parse_double(parts[0], flag + " (LO)");
-  p.hi = parse_double(parts[1], flag + " (HI)");
-  p.log = parts.size() == 3 && parts[2] == "log";
-  return p;
-}
-
 // The search (replaying `resume`'s record first), then the result's files (docs/outputs.md "tune").
 int search_and_write(TuneSetup& setup, TuneResume& resume, OutputFolder& folder, const TuneArgs& a,
                      const Experiment& ex, const std::string& command_line) {
@@ -134,36 +101,29 @@ int search_and_write(TuneSetup& setup, TuneResume& resume, OutputFolder& folder,
 }
 
 int run_tune(const TuneArgs& a, const std::string& command_line) {
-  TuneSetup setup;
-  Experiment ex;
-  std::vector<std::string> overrides = a.set;
-  overrides.push_back("experiment.controller=\"" + a.controller + "\"");
-  const std::vector<fs::path> params(a.params.begin(), a.params.end());
+  TuneRequest request;
+  request.experiment = a.experiment;
+  request.controller = a.controller;
+  request.spaces = a.spaces;
+  request.params = a.params_flags;
+  request.set = a.set;
+  request.params_files.assign(a.params.begin(), a.params.end());
+  request.constraints = a.constraints;
+  request.algorithm = a.algorithm;
+  request.local_algorithm = a.local_algorithm;
+  request.budget = a.budget;
+  request.max_time = a.max_time;
+  request.seed = a.seed;
+  request.threads = a.threads;
+  TuneStart start;
   try {
-    ex = load_checked_experiment(a.experiment, overrides, params);
-    TuneSettings t = read_tune_settings(ex);
-    if (!a.spaces.empty()) t.spaces = a.spaces;
-    if (!a.params_flags.empty()) {
-      if (a.spaces.empty()) t.spaces.clear();  // --param alone: exactly these parameters
-      t.params.clear();
-      for (const auto& p : a.params_flags) t.params.push_back(parse_param_flag(p));
-    }
-    if (a.algorithm) t.algorithm = *a.algorithm;
-    if (a.local_algorithm) t.local_algorithm = *a.local_algorithm;
-    if (a.budget) t.budget = *a.budget;
-    if (a.max_time) t.max_time_s = *a.max_time;
-    if (a.seed) t.seed = static_cast<std::uint64_t>(*a.seed);
-    if (!a.constraints.empty()) {  // replaces [tune] constraints
-      t.constraints.clear();
-      for (const auto& c : a.constraints) t.constraints.push_back(parse_constraint(c, "--constraint"));
-    }
-    if (a.budget && *a.budget < 1)
-      throw ConfigError("--budget: found " + std::to_string(*a.budget) + ", expected an integer >= 1");
-    setup = make_tune_setup(ex, t, overrides, params, a.threads);
+    start = make_tune_start(request);
   } catch (const ConfigError& e) {
     error("tune", e.what());
     return kExitBadInput;
   }
+  TuneSetup& setup = start.setup;
+  const Experiment& ex = start.experiment;
   const std::string ctrl(to_string(setup.controller));
   const fs::path out = a.out.empty()
                            ? fs::path("results") / "tune" /

@@ -88,48 +88,63 @@ TimeseriesCsvSink::TimeseriesCsvSink(const std::filesystem::path& path, long eve
     throw std::invalid_argument("TimeseriesCsvSink: every must be >= 1, got " + std::to_string(every));
 }
 
+std::vector<std::string> timeseries_columns(std::span<const std::string> extra) {
+  std::vector<std::string> out;
+  for (std::string_view c : split_text(
+           "t,x,y,z,vx,vy,vz,phi,theta,psi,p,q,r,"
+           "x_ref,y_ref,z_ref,vx_ref,vy_ref,vz_ref,ax_ref,ay_ref,az_ref,psi_ref,phi_ref,theta_ref,"
+           "x_meas,y_meas,z_meas,phi_meas,theta_meas,psi_meas,T,tau_phi,tau_theta,tau_psi,"
+           "u_pid_phi,u_pid_theta,u_pid_psi,u_nn_phi,u_nn_theta,u_nn_psi,mass,d_z,d_phi,d_theta,d_psi,"
+           "T_cmd,tau_phi_cmd,tau_theta_cmd,tau_psi_cmd,phi_ref_cmd,theta_ref_cmd",
+           ','))
+    out.emplace_back(c);
+  out.insert(out.end(), extra.begin(), extra.end());
+  // Added later than the controller columns: columns are only appended.
+  for (const char* c : {"p_meas", "q_meas", "r_meas"}) out.emplace_back(c);
+  return out;
+}
+
+void append_timeseries_values(const StepRecord& r, std::span<const double> extra, std::vector<double>& out) {
+  out.push_back(r.t);
+  for (int i = 0; i < 12; ++i) out.push_back(r.state[i]);
+  for (int i = 0; i < 3; ++i) out.push_back(r.ref.pos[i]);
+  for (int i = 0; i < 3; ++i) out.push_back(r.ref.vel[i]);
+  for (int i = 0; i < 3; ++i) out.push_back(r.ref.acc[i]);
+  out.push_back(r.ref.psi);
+  out.push_back(r.phi_ref);
+  out.push_back(r.theta_ref);
+  out.insert(out.end(), r.meas.begin(), r.meas.end());
+  out.push_back(r.applied.thrust_N);
+  out.insert(out.end(), r.applied.torque_Nm.begin(), r.applied.torque_Nm.end());
+  out.insert(out.end(), r.attitude.u_fb.begin(), r.attitude.u_fb.end());
+  out.insert(out.end(), r.attitude.u_nn.begin(), r.attitude.u_nn.end());
+  out.push_back(r.mass);
+  out.push_back(r.disturbance.d_z);
+  out.insert(out.end(), r.disturbance.d_torque.begin(), r.disturbance.d_torque.end());
+  out.push_back(r.commanded.thrust_N);
+  out.insert(out.end(), r.commanded.torque_Nm.begin(), r.commanded.torque_Nm.end());
+  out.push_back(r.phi_ref_cmd);
+  out.push_back(r.theta_ref_cmd);
+  out.insert(out.end(), extra.begin(), extra.end());
+  out.insert(out.end(), r.rates_meas.begin(), r.rates_meas.end());
+}
+
 void TimeseriesCsvSink::begin(std::span<const std::string> extra) {
   seen_ = written_ = 0;
-  buf_ =
-      "t,x,y,z,vx,vy,vz,phi,theta,psi,p,q,r,"
-      "x_ref,y_ref,z_ref,vx_ref,vy_ref,vz_ref,ax_ref,ay_ref,az_ref,psi_ref,phi_ref,theta_ref,"
-      "x_meas,y_meas,z_meas,phi_meas,theta_meas,psi_meas,T,tau_phi,tau_theta,tau_psi,"
-      "u_pid_phi,u_pid_theta,u_pid_psi,u_nn_phi,u_nn_theta,u_nn_psi,mass,d_z,d_phi,d_theta,d_psi,"
-      "T_cmd,tau_phi_cmd,tau_theta_cmd,tau_psi_cmd,phi_ref_cmd,theta_ref_cmd";
-  for (const auto& c : extra) buf_ += "," + c;
-  buf_ += ",p_meas,q_meas,r_meas";  // added later than the controller columns: columns are only appended
+  buf_.clear();
+  for (const auto& c : timeseries_columns(extra)) buf_ += (buf_.empty() ? "" : ",") + c;
   buf_ += '\n';
 }
 
 void TimeseriesCsvSink::record(const StepRecord& r, std::span<const double> extra) {
   if (seen_++ % every_ != 0) return;
   ++written_;
-  auto put = [this](double v) {
+  row_.clear();
+  append_timeseries_values(r, extra, row_);
+  for (double v : row_) {
     append_number(buf_, v);
     buf_ += ',';
-  };
-  put(r.t);
-  for (int i = 0; i < 12; ++i) put(r.state[i]);
-  for (int i = 0; i < 3; ++i) put(r.ref.pos[i]);
-  for (int i = 0; i < 3; ++i) put(r.ref.vel[i]);
-  for (int i = 0; i < 3; ++i) put(r.ref.acc[i]);
-  put(r.ref.psi);
-  put(r.phi_ref);
-  put(r.theta_ref);
-  for (double m : r.meas) put(m);
-  put(r.applied.thrust_N);
-  for (double v : r.applied.torque_Nm) put(v);
-  for (double v : r.attitude.u_fb) put(v);
-  for (double v : r.attitude.u_nn) put(v);
-  put(r.mass);
-  put(r.disturbance.d_z);
-  for (double v : r.disturbance.d_torque) put(v);
-  put(r.commanded.thrust_N);
-  for (double v : r.commanded.torque_Nm) put(v);
-  put(r.phi_ref_cmd);
-  put(r.theta_ref_cmd);
-  for (double v : extra) put(v);
-  for (double v : r.rates_meas) put(v);
+  }
   buf_.back() = '\n';
   if (buf_.size() > (1u << 20)) {
     file_.write(buf_);
@@ -143,27 +158,29 @@ void TimeseriesCsvSink::commit() {
   file_.commit();
 }
 
-std::string metrics_csv(const RunResult& r) {
-  std::string out = "channel,metric,value\n";
+std::vector<MetricRow> metric_rows(const RunResult& r) {
+  std::vector<MetricRow> out;
   const bool ok = r.status == RunStatus::kOk;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
   for (int c = 0; c < kNumChannels; ++c) {
     const bool has_iac = c != kChX && c != kChY;
-    for (int m = 0; m < (has_iac ? 7 : 6); ++m) {
-      out += kChannelNames[c];
-      out += ',';
-      out += kMetricNames[m];
-      out += ',';
-      append_number(out, ok ? r.metrics.channel[c][m] : std::numeric_limits<double>::quiet_NaN());
-      out += '\n';
-    }
+    for (int m = 0; m < (has_iac ? 7 : 6); ++m)
+      out.push_back({kChannelNames[c], kMetricNames[m], ok ? r.metrics.channel[c][m] : nan});
   }
   // The requirement rows, after the tracking ones (columns and rows are only ever appended).
-  for (const RequirementRow& row : requirement_rows(r.requirements)) {
-    out += requirement_channel_name(row.channel);
+  for (const RequirementRow& row : requirement_rows(r.requirements))
+    out.push_back({requirement_channel_name(row.channel), kRequirementNames[row.metric], ok ? row.value : nan});
+  return out;
+}
+
+std::string metrics_csv(const RunResult& r) {
+  std::string out = "channel,metric,value\n";
+  for (const MetricRow& row : metric_rows(r)) {
+    out += row.channel;
     out += ',';
-    out += kRequirementNames[row.metric];
+    out += row.metric;
     out += ',';
-    append_number(out, ok ? row.value : std::numeric_limits<double>::quiet_NaN());
+    append_number(out, row.value);
     out += '\n';
   }
   return out;

@@ -5,7 +5,10 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <span>
 #include <string>
+#include <string_view>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -38,6 +41,13 @@ class AtomicFile {
 
 void write_text_atomic(const std::filesystem::path& path, const std::string& content);
 
+// timeseries.csv's columns (the names of the header, in order), given the controller's extra
+// columns, and a row's values in that order: the one declaration of the file's layout, which
+// TimeseriesCsvSink writes and the Python module's arrays (experiments/python/) hold.
+std::vector<std::string> timeseries_columns(std::span<const std::string> extra_columns);
+// Appends row `r`'s values (timeseries_columns(extra).size() of them) to `out`.
+void append_timeseries_values(const StepRecord& r, std::span<const double> extra, std::vector<double>& out);
+
 // The timeseries.csv columns of outputs.md, then quadtune's extensions: the commands before
 // saturation (T_cmd, tau_*_cmd, phi_ref_cmd, theta_ref_cmd) and the controller's extra columns.
 // `every` = N writes rows k with k % N == 0 only (`simulate --timeseries every N`; 1: every row).
@@ -53,6 +63,7 @@ class TimeseriesCsvSink final : public StepSink {
  private:
   AtomicFile file_;
   std::string buf_;
+  std::vector<double> row_;
   long every_ = 1;
   long seen_ = 0, written_ = 0;
 };
@@ -61,5 +72,11 @@ class TimeseriesCsvSink final : public StepSink {
 // (sim/requirements.h, requirement_rows). A diverged run's values are written as nan (its partial
 // metrics would reward flying less); the manifest says why and when it diverged.
 std::string metrics_csv(const RunResult& r);
+// metrics.csv's rows as values, in the file's order (channel and metric as the file names them).
+struct MetricRow {
+  std::string_view channel, metric;
+  double value = 0.0;
+};
+std::vector<MetricRow> metric_rows(const RunResult& r);
 
 }  // namespace quadtune

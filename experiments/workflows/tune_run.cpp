@@ -35,7 +35,56 @@ std::string seeds_text(std::int64_t first, long count) {
   return std::to_string(first) + ".." + std::to_string(first + count - 1);
 }
 
+double parse_flag_number(const std::string& text, const std::string& flag) {
+  double v = 0.0;
+  if (!parse_finite(text, &v)) throw ConfigError(flag + ": found \"" + text + "\", expected a finite number");
+  return v;
+}
+
 }  // namespace
+
+ParamSetting parse_param_flag(const std::string& s) {
+  const std::string flag = "--param " + s;
+  const auto eq = s.find('=');
+  if (eq == std::string::npos || eq == 0) throw ConfigError(flag + ": expected KEY=LO:HI or KEY=LO:HI:log");
+  ParamSetting p;
+  p.key = s.substr(0, eq);
+  p.origin = "--param";
+  const std::vector<std::string_view> parts = split_text(std::string_view(s).substr(eq + 1), ':');
+  if (parts.size() < 2 || parts.size() > 3 || (parts.size() == 3 && parts[2] != "log" && parts[2] != "linear"))
+    throw ConfigError(flag + ": expected KEY=LO:HI or KEY=LO:HI:log");
+  p.lo = parse_flag_number(std::string(parts[0]), flag + " (LO)");
+  p.hi = parse_flag_number(std::string(parts[1]), flag + " (HI)");
+  p.log = parts.size() == 3 && parts[2] == "log";
+  return p;
+}
+
+TuneStart make_tune_start(const TuneRequest& a) {
+  TuneStart out;
+  std::vector<std::string> overrides = a.set;
+  overrides.push_back("experiment.controller=\"" + a.controller + "\"");
+  out.experiment = load_checked_experiment(a.experiment, overrides, a.params_files);
+  TuneSettings t = read_tune_settings(out.experiment);
+  if (!a.spaces.empty()) t.spaces = a.spaces;
+  if (!a.params.empty()) {
+    if (a.spaces.empty()) t.spaces.clear();  // --param alone: exactly these parameters
+    t.params.clear();
+    for (const auto& p : a.params) t.params.push_back(parse_param_flag(p));
+  }
+  if (a.algorithm) t.algorithm = *a.algorithm;
+  if (a.local_algorithm) t.local_algorithm = *a.local_algorithm;
+  if (a.budget) t.budget = *a.budget;
+  if (a.max_time) t.max_time_s = *a.max_time;
+  if (a.seed) t.seed = static_cast<std::uint64_t>(*a.seed);
+  if (!a.constraints.empty()) {  // replaces [tune] constraints
+    t.constraints.clear();
+    for (const auto& c : a.constraints) t.constraints.push_back(parse_constraint(c, "--constraint"));
+  }
+  if (a.budget && *a.budget < 1)
+    throw ConfigError("--budget: found " + std::to_string(*a.budget) + ", expected an integer >= 1");
+  out.setup = make_tune_setup(out.experiment, t, overrides, a.params_files, a.threads);
+  return out;
+}
 
 TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings,
                           const std::vector<std::string>& overrides,

@@ -3,7 +3,9 @@
 // the manifest's tuning part.
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -28,6 +30,34 @@ struct TuneSetup {
 TuneSetup make_tune_setup(const Experiment& ex, const TuneSettings& settings,
                           const std::vector<std::string>& overrides,
                           const std::vector<std::filesystem::path>& params_files, int threads);
+
+// What the command line (or the Python module) asked for; each field that is set overrides the
+// [tune] section of the experiment file.
+struct TuneRequest {
+  std::filesystem::path experiment;
+  std::string controller;                     // --controller (required): experiment.controller
+  std::vector<std::string> spaces;            // --space NAME (replace the section's)
+  std::vector<std::string> params;            // --param KEY=LO:HI[:log] (alone: exactly these)
+  std::vector<std::string> set;               // --set k=v
+  std::vector<std::filesystem::path> params_files;  // --params FILE
+  std::vector<std::string> constraints;       // --constraint (replace the section's)
+  std::optional<std::string> algorithm, local_algorithm;
+  std::optional<long> budget;
+  std::optional<double> max_time;
+  std::optional<std::int64_t> seed;
+  int threads = 0;
+};
+
+// The experiment as tune loads it (--set plus experiment.controller, --params) and the setup.
+struct TuneStart {
+  Experiment experiment;
+  TuneSetup setup;
+};
+// Loads and checks everything before anything runs. Throws ConfigError naming the flag, key or
+// file (exit 2).
+TuneStart make_tune_start(const TuneRequest& request);
+// --param KEY=LO:HI[:log|:linear]. Throws ConfigError.
+ParamSetting parse_param_flag(const std::string& text);
 
 // history.csv's first columns: evaluation,stage,<parameter keys>,cost,best_cost,n_diverged (no
 // wall times).

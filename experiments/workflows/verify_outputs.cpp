@@ -27,9 +27,8 @@ using verify_detail::pct;
 // ---------------------------------------------------------------------------------------------
 // Files
 
-void write_runs_csv(const fs::path& path, const VerifySetup& s, std::span<const RunRecord> records,
-                    long runs) {
-  AtomicFile f(path);
+void runs_csv(const VerifySetup& s, std::span<const RunRecord> records, long runs,
+              const std::function<void(const std::string&)>& write) {
   std::string buf =
       "run,controller,seed,mass_factor,status,channel,metric,value,weight_change_time,t_end,prior_flights,"
       "prior_learning,"
@@ -73,11 +72,17 @@ void write_runs_csv(const fs::path& path, const VerifySetup& s, std::span<const 
       buf += tail;
     }
     if (buf.size() > (1u << 20)) {
-      f.write(buf);
+      write(buf);
       buf.clear();
     }
   }
-  f.write(buf);
+  write(buf);
+}
+
+void write_runs_csv(const fs::path& path, const VerifySetup& s, std::span<const RunRecord> records,
+                    long runs) {
+  AtomicFile f(path);
+  runs_csv(s, records, runs, [&f](const std::string& text) { f.write(text); });
   f.commit();
 }
 

@@ -220,6 +220,9 @@ void write_records_bin(const std::filesystem::path& path, const VerifySetup& s,
 // streamed to `path` (atomic).
 void write_runs_csv(const std::filesystem::path& path, const VerifySetup& s,
                     std::span<const RunRecord> records, long runs);
+// The same text handed to `write` in blocks of about 1 MiB (the Python module reads it in memory).
+void runs_csv(const VerifySetup& s, std::span<const RunRecord> records, long runs,
+              const std::function<void(const std::string&)>& write);
 // summary.csv: controller,channel,metric,n,mean,std,ci_low,ci_high,ci_method,confidence.
 std::string summary_csv(const VerifySetup& s, std::span<const SummaryRow> rows);
 // comparison.csv: baseline,candidate,channel,metric,n_pairs,improvement_pct,ci_low,ci_high,p_value.
