@@ -1,8 +1,7 @@
 # The Python module `quadtune` (docs/python.md): one thin binding per command over the library call
 # the command makes. Built into <build>/python/ (PYTHONPATH=<build>/python), installed by
 # `cmake --install` into QUADTUNE_PYTHON_INSTALL_DIR (Debian's dist-packages of the prefix).
-include(GNUInstallDirs)
-set(QUADTUNE_PYTHON_INSTALL_DIR "${CMAKE_INSTALL_LIBDIR}/python3/dist-packages"
+set(QUADTUNE_PYTHON_INSTALL_DIR "lib/python3/dist-packages"
     CACHE STRING "Where cmake --install puts the Python module (relative to the prefix)")
 pybind11_add_module(quadtune_python MODULE NO_EXTRAS  # NO_EXTRAS: no LTO (a slow link for nothing measurable)
   module.cpp   # the functions: load, simulate, simulate_batch, verify, tune

@@ -11,6 +11,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include <pybind11/numpy.h>
@@ -223,10 +224,23 @@ std::vector<std::string> pair_specs(const py::handle& value, const std::string& 
   return out;
 }
 
+// A keyword argument's value (None: not given), or TypeError naming the argument. A bool is not
+// taken for a number (runs=True is a mistake, not 1).
 template <typename T>
-std::optional<T> optional_of(const py::handle& v) {
+std::optional<T> optional_of(const py::handle& v, const char* name) {
   if (v.is_none()) return std::nullopt;
-  return v.cast<T>();
+  const bool number_wanted = !std::is_same_v<T, std::string>;
+  if (!(number_wanted && py::isinstance<py::bool_>(v))) {
+    try {
+      return v.cast<T>();
+    } catch (const py::cast_error&) {
+    }
+  }
+  throw py::type_error(std::string(name) + ": found a " +
+                       py::str(v.get_type().attr("__name__")).cast<std::string>() + ", expected " +
+                       (std::is_same_v<T, std::string> ? "a str"
+                        : std::is_integral_v<T>         ? "an int"
+                                                        : "a number"));
 }
 
 py::dict verify(const PyExperiment& e, const py::kwargs& kw) {
@@ -246,21 +260,21 @@ py::dict verify(const PyExperiment& e, const py::kwargs& kw) {
   if (!arg("controllers").is_none()) r.controllers = strings_of(arg("controllers"), "controllers");
   if (!arg("variants").is_none()) r.variants = variant_specs(arg("variants"));
   if (!arg("draws").is_none()) r.draws = pair_specs(arg("draws"), "draws");
-  r.runs = optional_of<long>(arg("runs"));
-  r.batch = optional_of<long>(arg("batch"));
-  r.max_runs = optional_of<long>(arg("max_runs"));
-  r.seed = optional_of<std::int64_t>(arg("seed"));
-  r.ci = optional_of<std::string>(arg("ci"));
-  r.confidence = optional_of<double>(arg("confidence"));
-  r.until_halfwidth = optional_of<double>(arg("until_halfwidth"));
-  r.prior_flights = optional_of<long>(arg("prior_flights"));
-  r.prior_learning = optional_of<std::string>(arg("prior_learning"));
+  r.runs = optional_of<long>(arg("runs"), "runs");
+  r.batch = optional_of<long>(arg("batch"), "batch");
+  r.max_runs = optional_of<long>(arg("max_runs"), "max_runs");
+  r.seed = optional_of<std::int64_t>(arg("seed"), "seed");
+  r.ci = optional_of<std::string>(arg("ci"), "ci");
+  r.confidence = optional_of<double>(arg("confidence"), "confidence");
+  r.until_halfwidth = optional_of<double>(arg("until_halfwidth"), "until_halfwidth");
+  r.prior_flights = optional_of<long>(arg("prior_flights"), "prior_flights");
+  r.prior_learning = optional_of<std::string>(arg("prior_learning"), "prior_learning");
   r.set = e.set;
   for (auto& s : overrides_of(arg("set"), "set")) r.set.push_back(std::move(s));
   r.params = e.params;
   for (const auto& p : strings_of(arg("params"), "params")) r.params.emplace_back(p);
   if (!arg("params_for").is_none()) r.params_for = pair_specs(arg("params_for"), "params_for");
-  const int threads = optional_of<int>(arg("threads")).value_or(0);
+  const int threads = optional_of<int>(arg("threads"), "threads").value_or(0);
   if (threads < 0) throw ConfigError("threads: found " + std::to_string(threads) + ", expected >= 0 (0: all cores)");
   const VerifySetup s = make_verify_setup(r);
   const StopGuard guard;
@@ -316,12 +330,12 @@ py::dict tune(const PyExperiment& e, const std::string& controller, const py::kw
   r.params_files = e.params;
   for (const auto& p : strings_of(arg("params"), "params")) r.params_files.emplace_back(p);
   r.constraints = strings_of(arg("constraints"), "constraints");
-  r.algorithm = optional_of<std::string>(arg("algorithm"));
-  r.local_algorithm = optional_of<std::string>(arg("local_algorithm"));
-  r.budget = optional_of<long>(arg("budget"));
-  r.max_time = optional_of<double>(arg("max_time"));
-  r.seed = optional_of<std::int64_t>(arg("seed"));
-  r.threads = optional_of<int>(arg("threads")).value_or(0);
+  r.algorithm = optional_of<std::string>(arg("algorithm"), "algorithm");
+  r.local_algorithm = optional_of<std::string>(arg("local_algorithm"), "local_algorithm");
+  r.budget = optional_of<long>(arg("budget"), "budget");
+  r.max_time = optional_of<double>(arg("max_time"), "max_time");
+  r.seed = optional_of<std::int64_t>(arg("seed"), "seed");
+  r.threads = optional_of<int>(arg("threads"), "threads").value_or(0);
   if (r.threads < 0)
     throw ConfigError("threads: found " + std::to_string(r.threads) + ", expected >= 0 (0: all cores)");
   TuneStart start = make_tune_start(r);
@@ -370,6 +384,15 @@ PYBIND11_MODULE(quadtune, m) {
   m.attr("git_commit") = quadtune::kGitCommit;
   m.attr("controllers") = quadtune::controller_names();
   py::register_exception<quadtune::ConfigError>(m, "ConfigError", PyExc_ValueError);
+  // A value of the wrong type inside a dict or list argument (a non-str draw spec, say) is a
+  // TypeError, as for a wrong top-level argument, not pybind11's RuntimeError.
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const py::cast_error& e) {
+      PyErr_SetString(PyExc_TypeError, e.what());
+    }
+  });
 
   py::class_<qp::PyExperiment>(m, "Experiment", "A loaded, validated experiment file (quadtune.load).")
       .def_property_readonly("name", [](const qp::PyExperiment& e) { return e.ex.name; })

@@ -93,7 +93,16 @@ KillCase seeded(std::vector<std::string> base, const fs::path& out) {
 // Runs run 1 to completion (timing it), then `moments` times a new run killed with SIGKILL at
 // moments spread over that time; after each kill the folder must be complete -- the previous
 // result or the new one. Then a run to completion removes every staging leftover.
+//
+// Under the sanitizers half the moments (rounded up): what a kill may leave is the file protocol's
+// business, checked at every moment in Release; the instrumented pass checks the same code paths
+// for memory errors, and these runs were a sixth of its test time (tests/README.md, "Time").
 void kill_at_many_moments(const KillCase& k, const fs::path& out) {
+#ifdef QUADTUNE_SANITIZED_BUILD
+  const int moments = (k.moments + 1) / 2;
+#else
+  const int moments = k.moments;
+#endif
   // T: the shorter of two complete runs (the first one also warms the caches: under the
   // sanitizers a first run of tune took twice as long as the next, and with T from it alone half
   // of the kills hit finished runs), so that under a loaded machine the kills still fall inside
@@ -106,10 +115,10 @@ void kill_at_many_moments(const KillCase& k, const fs::path& out) {
   }
   ASSERT_EQ(incomplete(out), "");
   int previous = 0, fresh = 0, killed = 0;
-  for (int i = 0; i < k.moments; ++i) {
+  for (int i = 0; i < moments; ++i) {
     const int before = k.id_of(out);
     const pid_t pid = spawn(k.args(100 + i));
-    const double at = T * 1.2 * i / k.moments;
+    const double at = T * 1.2 * i / moments;
     std::this_thread::sleep_for(std::chrono::duration<double>(at));
     ::kill(pid, SIGKILL);
     const int rc = wait_exit(pid);
@@ -127,8 +136,8 @@ void kill_at_many_moments(const KillCase& k, const fs::path& out) {
   }
   const std::vector<std::string> a = k.args(1);
   std::printf("%s: %.3f s a run; %d kills (%d while running): %d left the previous result, %d a new one\n",
-              a[0].c_str(), T, k.moments, killed, previous, fresh);
-  EXPECT_GE(killed, k.moments / 2);  // most kills hit a running process
+              a[0].c_str(), T, moments, killed, previous, fresh);
+  EXPECT_GE(killed, moments / 2);  // most kills hit a running process
   EXPECT_GE(previous, 1);
   // The next run succeeds and leaves no staging folder behind.
   ASSERT_EQ(wait_exit(spawn(k.args(7))), 0);

@@ -150,6 +150,12 @@ def test_bad_arguments_raise_the_cli_messages_and_change_nothing(exp, tmp_path):
         quadtune.verify(exp, run=3)
     with pytest.raises(TypeError):
         quadtune.load(CONICAL, set={"plant.mass": object()})
+    with pytest.raises(TypeError, match="runs: found a str, expected an int"):
+        quadtune.verify(exp, runs="10")
+    with pytest.raises(TypeError, match="budget: found a bool"):
+        quadtune.tune(exp, "pid", budget=True)
+    with pytest.raises(TypeError):
+        quadtune.verify(exp, draws={"plant.Ix": 3})
     assert exp["plant.mass"] == 0.429 and exp.set == ["experiment.duration=3.0"]
     assert list(tmp_path.iterdir()) == []  # nothing written by any of them
 
