@@ -1,8 +1,7 @@
-include(GoogleTest)
 # tests/ mirrors the sources: one folder per source folder, one GoogleTest executable per folder
 # (test_<folder>), one test file per unit inside it. One executable per folder rather than one per
 # file: each executable costs a link against every library it uses, and a few executables link in
-# a fraction of the time of two dozen; ctest still runs every test case as its own process.
+# a fraction of the time of two dozen; ctest runs each suite as one process, the long cases alone (tests/gtest_groups.cmake).
 #
 # quadtune_test(<executable> SOURCES <files>... LIBS <libraries>... [BIN])
 #   BIN: the tests run the quadtune binary (QUADTUNE_BIN), which is then built first.
@@ -42,7 +41,11 @@ function(quadtune_test name)
   if(QUADTUNE_PCH)
     target_precompile_headers(${name} REUSE_FROM quadtune_test_pch)
   endif()
-  gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  # Its ctest tests are defined when ctest starts (after the build, as gtest_discover_tests'
+  # PRE_TEST mode does): a suite per process, the long cases alone (tests/gtest_groups.cmake).
+  file(GENERATE OUTPUT "${CMAKE_CURRENT_BINARY_DIR}/${name}_tests.cmake"
+       CONTENT "set(quadtune_exe \"$<TARGET_FILE:${name}>\")\nset(quadtune_exe_name ${name})\nset(quadtune_workdir \"${CMAKE_CURRENT_BINARY_DIR}\")\ninclude(\"${CMAKE_CURRENT_SOURCE_DIR}/gtest_groups.cmake\")\n")
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${CMAKE_CURRENT_BINARY_DIR}/${name}_tests.cmake")
 endfunction()
 
 # One precompiled header for every test file: the standard library, GoogleTest, nlohmann_json and
@@ -126,9 +129,8 @@ quadtune_test(test_fuzz_replay
 # The layering rule of experiments/README.md: no folder includes one above it.
 add_test(NAME layers COMMAND "${CMAKE_COMMAND}" -DSRC=${PROJECT_SOURCE_DIR} -P "${PROJECT_SOURCE_DIR}/cmake/check_layers.cmake")
 
-# Scheduling: the longest tests start first so that ctest -j2 overlaps them with the short ones
-# (read after the discovered tests are defined: tests/test_costs.cmake).
-set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${CMAKE_CURRENT_SOURCE_DIR}/test_costs.cmake")
+# Scheduling: the longest cases start first so that ctest -j2 overlaps them with the short ones
+# (their costs: tests/test_costs.cmake, applied by tests/gtest_groups.cmake).
 
 option(QUADTUNE_FUZZ "Build the libFuzzer targets of tests/fuzz/ (clang, with QUADTUNE_SANITIZE; scripts/fuzz.sh)" OFF)
 if(QUADTUNE_FUZZ)
