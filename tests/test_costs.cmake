@@ -13,3 +13,15 @@ set(quadtune_test_costs
   "TempDir.SimulateKilledAtAnyMomentLeavesACompleteResult" 10
   "TempDir.SigintAndSigtermStopIdentifyWith130And143KeepingThePreviousResult" 5
 )
+
+# The longest suites (run as one process each, tests/gtest_groups.cmake), seconds in Release: a
+# cost, so that they too start before the short ones.
+set(quadtune_group_costs
+  "test_workflows:Verify" 8
+  "test_workflows:VerifyVariants" 5
+  "test_hardening:TempDir" 5
+  "test_tuning:TempDir" 4
+  "test_cli:Progress" 3
+  "test_sim:ClosedLoop" 3
+  "test_tuning:Identify" 3
+)
