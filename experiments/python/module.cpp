@@ -74,11 +74,11 @@ class ArraySink final : public StepSink {
 };
 
 // The overrides simulate's flags make (experiments/cli/simulate.cpp), after the experiment's own.
-std::vector<std::string> flight_overrides(const PyExperiment& e, const std::optional<std::string>& controller,
+std::vector<std::string> flight_overrides(const std::optional<std::string>& controller,
                                           const std::optional<std::int64_t>& seed,
                                           const std::optional<bool>& noise,
                                           const std::optional<bool>& disturbances) {
-  std::vector<std::string> o = e.set;
+  std::vector<std::string> o;
   if (controller) o.push_back("experiment.controller=\"" + *controller + "\"");
   if (seed) {
     if (*seed < 0) throw ConfigError("seed: found " + std::to_string(*seed) + ", expected an integer >= 0");
@@ -87,6 +87,22 @@ std::vector<std::string> flight_overrides(const PyExperiment& e, const std::opti
   if (noise) o.push_back(std::string("noise.enabled=") + (*noise ? "true" : "false"));
   if (disturbances) o.push_back(std::string("disturbances.enabled=") + (*disturbances ? "true" : "false"));
   return o;
+}
+
+// The commands read their files when they run; so do these functions. An Experiment whose files
+// changed since load() would then not be the one flown: refused, naming it.
+void check_unchanged(const PyExperiment& e) {
+  if (load_checked_experiment(e.ex.path, e.set, e.params).config_sha256 != e.ex.config_sha256)
+    throw ConfigError(e.ex.path.string() +
+                      ": changed since quadtune.load (its resolved configuration differs); load it again");
+}
+
+// The experiment as a command loads it: the file again, its overrides, then `more`.
+Experiment reload(const PyExperiment& e, const std::vector<std::string>& more) {
+  check_unchanged(e);
+  std::vector<std::string> o = e.set;
+  o.insert(o.end(), more.begin(), more.end());
+  return load_checked_experiment(e.ex.path, o, e.params);
 }
 
 PyExperiment load(const fs::path& path, const py::handle& params, const py::handle& set) {
@@ -100,8 +116,7 @@ PyExperiment load(const fs::path& path, const py::handle& params, const py::hand
 PyRun simulate_one(const PyExperiment& e, const std::optional<std::string>& controller,
                    const std::optional<std::int64_t>& seed, bool timeseries, const std::optional<bool>& noise,
                    const std::optional<bool>& disturbances) {
-  const Experiment ex = load_checked_experiment(
-      e.ex.path, flight_overrides(e, controller, seed, noise, disturbances), e.params);
+  const Experiment ex = reload(e, flight_overrides(controller, seed, noise, disturbances));
   const StopGuard guard;
   ArraySink sink(timeseries, guard.flag());
   RunResult r;
@@ -151,8 +166,7 @@ py::dict simulate_many(const PyExperiment& e, const std::vector<std::int64_t>& s
                        const std::optional<std::string>& controller, int threads,
                        const std::optional<bool>& noise, const std::optional<bool>& disturbances) {
   if (threads < 0) throw ConfigError("threads: found " + std::to_string(threads) + ", expected >= 0 (0: all cores)");
-  const Experiment ex =
-      load_checked_experiment(e.ex.path, flight_overrides(e, controller, std::nullopt, noise, disturbances), e.params);
+  const Experiment ex = reload(e, flight_overrides(controller, std::nullopt, noise, disturbances));
   std::vector<Scenario> scenarios(seeds.size(), ex.scenario);
   for (std::size_t i = 0; i < seeds.size(); ++i) {
     if (seeds[i] < 0)
@@ -276,6 +290,7 @@ py::dict verify(const PyExperiment& e, const py::kwargs& kw) {
   if (!arg("params_for").is_none()) r.params_for = pair_specs(arg("params_for"), "params_for");
   const int threads = optional_of<int>(arg("threads"), "threads").value_or(0);
   if (threads < 0) throw ConfigError("threads: found " + std::to_string(threads) + ", expected >= 0 (0: all cores)");
+  check_unchanged(e);
   const VerifySetup s = make_verify_setup(r);
   const StopGuard guard;
   CampaignOutcome o;
@@ -338,6 +353,7 @@ py::dict tune(const PyExperiment& e, const std::string& controller, const py::kw
   r.threads = optional_of<int>(arg("threads"), "threads").value_or(0);
   if (r.threads < 0)
     throw ConfigError("threads: found " + std::to_string(r.threads) + ", expected >= 0 (0: all cores)");
+  check_unchanged(e);
   TuneStart start = make_tune_start(r);
   TuneSetup& setup = start.setup;
   const StopGuard guard;

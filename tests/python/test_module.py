@@ -160,6 +160,18 @@ def test_bad_arguments_raise_the_cli_messages_and_change_nothing(exp, tmp_path):
     assert list(tmp_path.iterdir()) == []  # nothing written by any of them
 
 
+def test_an_experiment_whose_file_changed_since_load_is_refused(tmp_path):
+    f = tmp_path / "e.toml"
+    f.write_text(f'extends = "{CONICAL}"\n[experiment]\nduration = 1.0\n')
+    e = quadtune.load(f)
+    assert quadtune.simulate(e, timeseries=False).rows == 100
+    f.write_text(f'extends = "{CONICAL}"\n[experiment]\nduration = 2.0\n')
+    for call in (lambda: quadtune.simulate(e), lambda: quadtune.simulate_batch(e, [1]),
+                 lambda: quadtune.verify(e, runs=2), lambda: quadtune.tune(e, "pid", budget=1)):
+        with pytest.raises(quadtune.ConfigError, match="changed since quadtune.load"):
+            call()
+
+
 def test_ctrl_c_stops_a_long_call_with_keyboard_interrupt():
     script = textwrap.dedent(f"""
         import sys, time, quadtune
