@@ -10,6 +10,7 @@ add_library(quadtune_sim
   plant.cpp
   simulator.cpp
   flight_log.cpp
+  log_resample.cpp
   keys.cpp
   key_table.cpp
   trajectory.cpp

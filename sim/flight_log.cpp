@@ -26,10 +26,22 @@ bool FlightLog::IsValid(LogColumns columns, std::string* error) const {
     return fail(error, "log has " + std::to_string(t.size()) + " times, " + std::to_string(state.size()) +
                            " states and " + std::to_string(input.size()) + " inputs; expected equal counts");
   const double h = control_period_s;
+  for (std::size_t i = 0; i < piece_starts.size(); ++i)
+    if (piece_starts[i] == 0 || piece_starts[i] >= t.size() || (i > 0 && piece_starts[i] <= piece_starts[i - 1]))
+      return fail(error, "piece_starts[" + std::to_string(i) + "] = " + std::to_string(piece_starts[i]) +
+                             " must increase inside (0, " + std::to_string(t.size()) + ")");
+  std::size_t next_piece = 0;  // index into piece_starts
   for (std::size_t k = 0; k < t.size(); ++k) {
     const std::string row = "row " + std::to_string(k);
     if (!std::isfinite(t[k])) return fail(error, row + ": t must be finite, got " + number_text(t[k]));
-    if (k > 0) {
+    const bool starts_piece = next_piece < piece_starts.size() && piece_starts[next_piece] == k;
+    if (starts_piece) {
+      ++next_piece;
+      if (!(t[k] - t[k - 1] > h))
+        return fail(error, row + ": a piece after a gap must start more than the control period " +
+                               number_text(h) + " s after the last, got " + number_text(t[k - 1]) + " -> " +
+                               number_text(t[k]));
+    } else if (k > 0) {
       const double dt = t[k] - t[k - 1];
       const double tol = 1e-9 * h + 4.0 * std::numeric_limits<double>::epsilon() * std::abs(t[k]);
       if (!(std::abs(dt - h) <= tol))

@@ -7,6 +7,7 @@
 #include <string_view>
 #include <vector>
 
+#include "sim/mixer.h"
 #include "sim/plant.h"
 
 namespace quadtune {
@@ -33,10 +34,17 @@ struct FlightLog {
   // x y z phi theta psi are read (the others may be NaN).
   std::vector<StateVector> state;
   std::vector<ControlInput> input;  // T, tau_phi, tau_theta, tau_psi applied over [t_k, t_k + h)
+  // Rows where a new piece starts after a gap in the log (row 0 is not listed; increasing): t steps
+  // by h within a piece and by more than h from one piece to the next. Empty: one piece.
+  std::vector<std::size_t> piece_starts;
+  // Set when `input` came from rotor commands through the mixer (sim/mixer.h) with these
+  // coefficients: identify can then fit k_T, k_D and l (the inputs are linear in them).
+  std::optional<RotorParams> mixer;
 
   std::size_t rows() const { return t.size(); }
   // Sizes agree, h > 0, substeps in [1, 100000], t finite and stepping by h (within 1e-9 h plus
-  // rounding of t), inputs and the components `columns` observes finite.
+  // rounding of t) except from a piece to the next (a step of more than h), piece_starts
+  // increasing inside (0, rows), inputs and the components `columns` observes finite.
   bool IsValid(LogColumns columns, std::string* error) const;
 };
 

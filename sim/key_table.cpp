@@ -158,6 +158,24 @@ std::vector<KeySpec> build_keys() {
            [](Scenario& s) -> double& { return s.true_mass_factor; });
   r.number("plant.g", "m/s^2", positive(), "gravitational acceleration",
            [](Scenario& s) -> double& { return s.plant.g; });
+  // The rotor mixer (sim/mixer.h): read by identify on logs of rotor commands; the simulator
+  // applies T and tau (eq. 2-4) and never mixes.
+  r.text(
+      "plant.rotor_layout", {"x", "+"},
+      "rotor layout of the mixer: x (rotors on the diagonals) or + (on the body axes), sim/mixer.h",
+      [](const Scenario& s) { return std::string(to_string(s.rotors.layout)); },
+      [](Scenario& s, const std::string& v) { s.rotors.layout = *rotor_layout_from_string(v); });
+  r.number("plant.arm_length", "m", positive(), "l: centre to rotor axis (mixer; identify --fit)",
+           [](Scenario& s) -> double& { return s.rotors.arm_length_m; });
+  r.number("plant.thrust_coefficient", "N/(rad/s)^2", positive(),
+           "k_T: rotor thrust = k_T omega^2 (mixer; identify --fit)",
+           [](Scenario& s) -> double& { return s.rotors.thrust_coefficient; });
+  r.number("plant.drag_coefficient", "N m/(rad/s)^2", positive(),
+           "k_D: rotor drag torque = k_D omega^2 (mixer; identify --fit)",
+           [](Scenario& s) -> double& { return s.rotors.drag_coefficient; });
+  r.vector3("plant.command_to_speed", "rad/s", any(),
+            "c0, c1, c2 of omega = c0 + c1 c + c2 c^2 for normalised rotor commands c in [0, 1] (mixer)",
+            [](Scenario& s) { return s.rotors.command_to_speed.data(); });
 
   // [trajectory]
   r.text(

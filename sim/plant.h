@@ -102,6 +102,19 @@ struct PeriodCoefficientsT {
         az((u.torque_Nm[2] + f.d_torque_Nm[2]) / p.Iz),
         g(p.g),
         d_z(f.d_z) {}
+  // The same with the input as T: identify fits the mixer's coefficients (sim/mixer.h), on which
+  // T and tau depend.
+  PeriodCoefficientsT(const PlantParamsT<T>& p, const T& thrust_N, const std::array<T, 3>& torque_Nm,
+                      const PlantForcingT<T>& f)
+      : cx((p.Iy - p.Iz) / p.Ix),
+        cy((p.Iz - p.Ix) / p.Iy),
+        cz((p.Ix - p.Iy) / p.Iz),
+        a(thrust_N / f.mass_kg),
+        ax((torque_Nm[0] + f.d_torque_Nm[0]) / p.Ix),
+        ay((torque_Nm[1] + f.d_torque_Nm[1]) / p.Iy),
+        az((torque_Nm[2] + f.d_torque_Nm[2]) / p.Iz),
+        g(p.g),
+        d_z(f.d_z) {}
 };
 
 // sin and cos of the three Euler angles at once. The plant spends most of its time here (libm's

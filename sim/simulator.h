@@ -44,6 +44,7 @@
 #include "sim/fel.h"
 #include "sim/fuzzy_pid.h"
 #include "sim/metrics.h"
+#include "sim/mixer.h"
 #include "sim/pid.h"
 #include "sim/plant.h"
 #include "sim/requirements.h"
@@ -130,6 +131,7 @@ struct Scenario {
   std::string name = "experiment";          // names output folders; letters, digits, '-', '_', '.' (no "..")
   std::string description;
   PlantParams plant{};  // nominal plant; the controller always uses plant.mass
+  RotorParams rotors{};  // the mixer of logged rotor commands (identify only; the simulator applies T, tau)
   // True mass / nominal mass from t = 0 (a model error: a campaign's mass draw sets it); the
   // weight change multiplies on top of it.
   double true_mass_factor = 1.0;

@@ -23,6 +23,7 @@ namespace {
 
 using identify_detail::CachedSegmentCost;
 using identify_detail::initial_state_guess;
+using identify_detail::kNumMixerParams;
 using identify_detail::kNumParams;
 using identify_detail::kObserved;
 using identify_detail::LogData;
@@ -35,21 +36,25 @@ bool fail(std::string* error, const std::string& msg) {
 }
 bool positive(double v) { return std::isfinite(v) && v > 0.0; }
 
-std::array<double, kNumParams> to_array(const ModelParameters& m) {
-  return {m.plant.mass, m.plant.Ix,       m.plant.Iy,       m.plant.Iz,
-          m.d_z,        m.d_torque_Nm[0], m.d_torque_Nm[1], m.d_torque_Nm[2]};
+using Values = std::array<double, kNumMixerParams>;  // in the order of kIdentifyParameterNames
+
+Values to_array(const ModelParameters& m) {
+  return {m.plant.mass,       m.plant.Ix,       m.plant.Iy,       m.plant.Iz,
+          m.d_z,              m.d_torque_Nm[0], m.d_torque_Nm[1], m.d_torque_Nm[2],
+          m.rotors.thrust_coefficient, m.rotors.drag_coefficient, m.rotors.arm_length_m};
 }
-ModelParameters from_array(const std::array<double, kNumParams>& a, const PlantParams& base) {
-  ModelParameters m;
-  m.plant = base;
+ModelParameters from_array(const Values& a, const ModelParameters& base) {
+  ModelParameters m = base;
   m.plant.mass = a[0], m.plant.Ix = a[1], m.plant.Iy = a[2], m.plant.Iz = a[3];
   m.d_z = a[4];
   m.d_torque_Nm = {a[5], a[6], a[7]};
+  m.rotors.thrust_coefficient = a[8], m.rotors.drag_coefficient = a[9], m.rotors.arm_length_m = a[10];
   return m;
 }
+bool positive_parameter(int i) { return i < 4 || i >= kNumParams; }  // masses, inertias, mixer coefficients
 
 int parameter_index(std::string_view name) {
-  for (int i = 0; i < kNumParams; ++i)
+  for (int i = 0; i < kNumMixerParams; ++i)
     if (kIdentifyParameterNames[i] == name) return i;
   return -1;
 }
@@ -127,9 +132,8 @@ bool IdentifyOptions::IsValid(std::string* error) const {
 namespace {
 
 // The log and the starting values, checked; returns the start as an array (mass, Ix, Iy, Iz,
-// d_z, d_phi, d_theta, d_psi).
-std::array<double, kNumParams> checked_start(const FlightLog& log, const ModelParameters& start,
-                                             const IdentifyOptions& options) {
+// d_z, d_phi, d_theta, d_psi, k_T, k_D, l).
+Values checked_start(const FlightLog& log, const ModelParameters& start, const IdentifyOptions& options) {
   std::string err;
   if (!options.IsValid(&err)) throw std::invalid_argument("identify: " + err);
   if (!log.IsValid(options.columns, &err)) throw std::invalid_argument("identify: flight log: " + err);
@@ -139,11 +143,22 @@ std::array<double, kNumParams> checked_start(const FlightLog& log, const ModelPa
     throw std::invalid_argument("identify: flight log has " + std::to_string(rows) +
                                 " rows, fewer than one segment (segment_steps " + std::to_string(S) +
                                 " needs at least " + std::to_string(S + 1) + ")");
-  const std::array<double, kNumParams> start_values = to_array(start);
-  for (int i = 0; i < 4; ++i)
-    if (!positive(start_values[i]))
+  for (const auto& f : options.fit)
+    if (parameter_index(f) >= kNumParams && !log.mixer)
+      throw std::invalid_argument("identify: fit: " + f +
+                                  " needs a log of rotor commands (a log map with log.rotors), not of T and tau");
+  const Values start_values = to_array(start);
+  for (int i = 0; i < kNumMixerParams; ++i)
+    if (positive_parameter(i) && !positive(start_values[i]))
       throw std::invalid_argument("identify: starting " + std::string(kIdentifyParameterNames[i]) +
                                   " must be finite and > 0, got " + number_text(start_values[i]));
+  if (log.mixer) {
+    const RotorParams& m = *log.mixer;
+    for (double v : {m.thrust_coefficient, m.drag_coefficient, m.arm_length_m})
+      if (!positive(v))
+        throw std::invalid_argument("identify: the log's mixer coefficients must be finite and > 0, got " +
+                                    number_text(v));
+  }
   for (int i = 4; i < kNumParams; ++i)
     if (!std::isfinite(start_values[i]))
       throw std::invalid_argument("identify: starting " + std::string(kIdentifyParameterNames[i]) +
@@ -156,16 +171,19 @@ std::array<double, kNumParams> checked_start(const FlightLog& log, const ModelPa
 
 // Scaled parameters theta = value / scale: mass and inertias relative to their start, the
 // disturbances in units of 1 m/s^2 and 1e-3 N m (the size of the paper's eq. 43-47 terms).
-LogData log_data(const FlightLog& log, const ModelParameters& start,
-                 const std::array<double, kNumParams>& start_values, const IdentifyOptions& options,
-                 bool measured) {
+LogData log_data(const FlightLog& log, const ModelParameters& start, const Values& start_values,
+                 const IdentifyOptions& options, bool measured) {
   LogData d;
   d.h = log.control_period_s;
   d.substeps = log.integration_substeps;
   d.g = start.plant.g;
   d.state = &log.state;
   d.input = &log.input;
-  d.scale = {start_values[0], start_values[1], start_values[2], start_values[3], 1.0, 1e-3, 1e-3, 1e-3};
+  d.scale = {start_values[0], start_values[1], start_values[2], start_values[3], 1.0, 1e-3, 1e-3, 1e-3,
+             start_values[8], start_values[9], start_values[10]};
+  if (log.mixer)  // the mixer's scaled coefficients, relative to those the inputs were mixed with
+    d.input_gain = {start_values[8] / log.mixer->thrust_coefficient, start_values[9] / log.mixer->drag_coefficient,
+                    start_values[10] / log.mixer->arm_length_m};
   for (int i = 0; i < 12; ++i) d.inv_residual_scale[i] = 1.0 / options.true_state_scale;
   if (measured) {
     for (int i = 0; i < 3; ++i) d.inv_residual_scale[kX + i] = 1.0 / options.position_noise_std_m;
@@ -174,24 +192,30 @@ LogData log_data(const FlightLog& log, const ModelParameters& start,
   return d;
 }
 
-// Segments: S control periods each, the last taking the remainder.
+// Segments: S control periods each, the last of each piece of the log taking the remainder; a
+// piece shorter than one segment is left out (its rows counted in `unused`).
 struct Span {
   int k0, L;
+  bool next_in_piece;  // the next segment continues this one (no gap between them)
 };
-std::vector<Span> segment_spans(long rows, int S, bool measured) {
+std::vector<Span> segment_spans(const FlightLog& log, int S, bool measured, long& unused) {
   std::vector<Span> spans;
-  if (!measured) {
-    const long n_int = rows - 1;
-    const long n_seg = std::max<long>(1, n_int / S);
-    for (long s = 0; s < n_seg; ++s) {
-      const long k0 = s * S;
-      spans.push_back({static_cast<int>(k0), static_cast<int>(s + 1 == n_seg ? n_int - k0 : S)});
+  std::vector<std::size_t> starts = {0};
+  starts.insert(starts.end(), log.piece_starts.begin(), log.piece_starts.end());
+  unused = 0;
+  for (std::size_t p = 0; p < starts.size(); ++p) {
+    const long first = static_cast<long>(starts[p]);
+    const long rows = static_cast<long>(p + 1 < starts.size() ? starts[p + 1] : log.rows()) - first;
+    if (rows < S + 1) {
+      unused += rows;
+      continue;
     }
-  } else {
-    const long n_seg = std::max<long>(1, rows / S);
+    const long n_obs = measured ? rows : rows - 1;  // rows observed (measured) or intervals (true)
+    const long n_seg = n_obs / S;
     for (long s = 0; s < n_seg; ++s) {
       const long k0 = s * S;
-      spans.push_back({static_cast<int>(k0), static_cast<int>(s + 1 == n_seg ? rows - k0 : S)});
+      spans.push_back({static_cast<int>(first + k0), static_cast<int>(s + 1 == n_seg ? n_obs - k0 : S),
+                       s + 1 < n_seg});
     }
   }
   return spans;
@@ -207,7 +231,7 @@ long build_problem(ceres::Problem& problem, SegmentEvaluator& ev, const LogData&
   long m_obs = 0;
   for (int s = 0; s < n_seg; ++s) {
     const Span& sp = spans[s];
-    const bool to_next = linked && s + 1 < n_seg;
+    const bool to_next = linked && sp.next_in_piece;
     ev.add_segment(sp.k0, sp.L, to_next);
     m_obs += (measured ? 6 : 12) * sp.L;
     if (measured) x0[s] = initial_state_guess(d, sp.k0, sp.L);
@@ -222,12 +246,13 @@ long build_problem(ceres::Problem& problem, SegmentEvaluator& ev, const LogData&
       problem.AddResidualBlock(c, nullptr, theta, x0[s].data());
   }
   std::vector<int> constant;
-  for (int i = 0; i < kNumParams; ++i)
+  const int n_params = ev.n_params();
+  for (int i = 0; i < n_params; ++i)
     if (std::find(fit_index.begin(), fit_index.end(), i) == fit_index.end()) constant.push_back(i);
-  if (!constant.empty()) problem.SetManifold(theta, new ceres::SubsetManifold(kNumParams, constant));
-  // Mass and inertias stay positive: at least 1e-6 of their start.
+  if (!constant.empty()) problem.SetManifold(theta, new ceres::SubsetManifold(n_params, constant));
+  // Mass, inertias and mixer coefficients stay positive: at least 1e-6 of their start.
   for (int i : fit_index)
-    if (i < 4) problem.SetParameterLowerBound(theta, i, 1e-6);
+    if (positive_parameter(i)) problem.SetParameterLowerBound(theta, i, 1e-6);
   return m_obs;
 }
 
@@ -333,23 +358,28 @@ void solve_stages(ceres::Problem& problem, SegmentEvaluator& ev, const ceres::So
 }
 
 // Residuals and Jacobians at the estimate (the evaluator, threaded, each segment its own slots):
-// the RMS per state component and the residual variance SSR / (m - p).
+// the RMS per state component, the prediction per row and the residual variance SSR / (m - p).
 void residual_statistics(SegmentEvaluator& ev, const LogData& d, bool measured, IdentifyResult& res) {
   ev.evaluate_all(true);
   std::array<double, 12> sum_sq{};
   std::array<long, 12> count{};
   double ssr = 0.0;
+  const auto& logged = *d.state;
+  res.predicted.assign(logged.size(), StateVector::Constant(std::numeric_limits<double>::quiet_NaN()));
   for (int s = 0; s < ev.size(); ++s) {
     const auto& sg = ev.segment(s);
     if (!sg.ok)
       throw std::runtime_error("identify: residual evaluation failed at the estimate (segment " +
                                std::to_string(s) + ")");
+    if (!measured) res.predicted[sg.k0] = logged[sg.k0];  // the segment starts from the logged state
     const int n_obs = (measured ? 6 : 12) * sg.L;
     for (int k = 0; k < sg.rows; ++k) {
       ssr += sg.r[k] * sg.r[k];
       if (k >= n_obs) continue;
       const int i = measured ? kObserved[k % 6] : k % 12;
       const double e = sg.r[k] / d.inv_residual_scale[i];
+      const std::size_t row = sg.k0 + (measured ? k / 6 : k / 12 + 1);
+      res.predicted[row][i] = logged[row][i] + e;
       sum_sq[i] += e * e;
       ++count[i];
     }
@@ -507,8 +537,8 @@ Eigen::MatrixXd covariance_theta(const Eigen::MatrixXd& R, const std::vector<int
 // Each fitted parameter's estimate, standard error (sigma^2-scaled when scale_covariance),
 // 95 % interval, and the correlations among the identifiable ones.
 void parameter_estimates(const std::vector<int>& fit_index, const std::vector<char>& identifiable,
-                         const Eigen::MatrixXd& cov_theta, const std::array<double, kNumParams>& start_values,
-                         const std::array<double, kNumParams>& est, const LogData& d,
+                         const Eigen::MatrixXd& cov_theta, const Values& start_values, const Values& est,
+                         const LogData& d,
                          const IdentifyOptions& options, IdentifyResult& res) {
   const int n_fit = static_cast<int>(fit_index.size());
   const double var_scale = options.scale_covariance ? res.residual_variance : 1.0;
@@ -542,21 +572,26 @@ void parameter_estimates(const std::vector<int>& fit_index, const std::vector<ch
 // raised), residual statistics, R (the Schur complement of the initial states), identifiability,
 // covariance, estimates.
 IdentifyResult identify(const FlightLog& log, const ModelParameters& start, const IdentifyOptions& options) {
-  const std::array<double, kNumParams> start_values = checked_start(log, start, options);
+  const Values start_values = checked_start(log, start, options);
   const bool measured = options.columns == LogColumns::kMeasured;
   const LogData d = log_data(log, start, start_values, options, measured);
   std::vector<int> fit_index;
   for (const auto& n : options.fit) fit_index.push_back(parameter_index(n));
   const int n_fit = static_cast<int>(fit_index.size());
-  const std::vector<Span> spans =
-      segment_spans(static_cast<long>(log.rows()), options.segment_steps, measured);
+  long unused = 0;
+  const std::vector<Span> spans = segment_spans(log, options.segment_steps, measured, unused);
+  if (spans.empty())
+    throw std::invalid_argument("identify: flight log has no piece between its gaps of at least " +
+                                std::to_string(options.segment_steps + 1) + " rows (one segment of segment_steps " +
+                                std::to_string(options.segment_steps) + ")");
   const int n_seg = static_cast<int>(spans.size());
   const bool linked = measured && options.continuity_scale > 0.0 && n_seg > 1;
+  const int n_params = log.mixer ? kNumMixerParams : kNumParams;
 
-  double theta[kNumParams];
-  for (int i = 0; i < kNumParams; ++i) theta[i] = start_values[i] / d.scale[i];
+  double theta[kNumMixerParams];
+  for (int i = 0; i < kNumMixerParams; ++i) theta[i] = start_values[i] / d.scale[i];
   std::vector<std::array<double, 12>> x0(measured ? n_seg : 0);
-  SegmentEvaluator ev(d, measured, options.threads);
+  SegmentEvaluator ev(d, measured, options.threads, n_params);
   ev.bind(theta, &x0);
   ceres::Problem::Options po;
   po.evaluation_callback = &ev;
@@ -568,14 +603,15 @@ IdentifyResult identify(const FlightLog& log, const ModelParameters& start, cons
   solve_stages(problem, ev, solver_options(options, measured, &stop), stop, options, measured, linked, res);
   if (res.interrupted) return res;
   res.num_segments = n_seg;
+  res.num_rows_unused = unused;
   res.num_residuals = m_obs + (linked ? 12L * (n_seg - 1) : 0L);
   res.num_free_parameters = n_fit + (measured ? 12L * n_seg : 0L);
 
-  std::array<double, kNumParams> est{};
-  for (int i = 0; i < kNumParams; ++i)
+  Values est{};
+  for (int i = 0; i < kNumMixerParams; ++i)
     est[i] = (std::find(fit_index.begin(), fit_index.end(), i) == fit_index.end()) ? start_values[i]
                                                                                    : theta[i] * d.scale[i];
-  res.estimate = from_array(est, start.plant);
+  res.estimate = from_array(est, start);
   residual_statistics(ev, d, measured, res);
 
   // R (n_fit x n_fit) with R'R = the Schur complement of the initial states in J'J, by QR over

@@ -8,7 +8,9 @@
 // the code that is fitted is the code that flew.
 //
 // Multiple shooting. The log is cut into segments of `segment_steps` control periods (the last
-// segment takes the remainder). Each segment is propagated on its own from its initial state:
+// segment takes the remainder), each piece of it (FlightLog::piece_starts: the log's gaps) on its
+// own; a piece shorter than one segment is left out (num_rows_unused), and no continuity defect
+// crosses a gap. Each segment is propagated on its own from its initial state:
 //   columns = true:     the initial state is the logged state at the segment's first row; residuals
 //                       on all 12 components at the segment's other rows (each row but row 0 is
 //                       used once: a segment ends on the row the next one starts from);
@@ -80,11 +82,22 @@ struct ModelParameters {
   PlantParams plant{};  // mass (kg), Ix, Iy, Iz (kg m^2); g is never fitted
   double d_z = 0.0;     // constant acceleration added to dv_z/dt (m/s^2)
   Axes d_torque_Nm{};   // constant torques added to tau_phi, tau_theta, tau_psi (N m)
+  // k_T, k_D, l of the mixer (sim/mixer.h): fitted only on a log whose inputs came through it
+  // (FlightLog::mixer, which holds the coefficients the inputs were mixed with); then these are the
+  // starting values, and the model's inputs are the logged ones times k_T / k_T,log (T),
+  // k_T l / (k_T l)_log (tau_phi, tau_theta) and k_D / k_D,log (tau_psi): exact, since the mixer
+  // is linear in each at fixed rotor speeds. The layout and command curve are never fitted.
+  RotorParams rotors{};
 };
 
-// Names of the fittable parameters (as in experiment files and PlantForcing).
-inline constexpr std::array<std::string_view, 8> kIdentifyParameterNames = {
-    "plant.mass", "plant.Ix", "plant.Iy", "plant.Iz", "d_z", "d_phi", "d_theta", "d_psi"};
+// Names of the fittable parameters (as in experiment files and PlantForcing). The last three need
+// a log of rotor commands (FlightLog::mixer).
+// Identifiability: from states alone only k_T / m (eq. 2), k_T l / I_x, k_T l / I_y (eq. 4) and
+// k_D / I_z are seen, so fit the thrust coefficient with the mass held (weighed) and the drag
+// coefficient or I_z, not both; a fit of both reports the pair as not identifiable.
+inline constexpr std::array<std::string_view, 11> kIdentifyParameterNames = {
+    "plant.mass", "plant.Ix", "plant.Iy", "plant.Iz", "d_z", "d_phi", "d_theta", "d_psi",
+    "plant.thrust_coefficient", "plant.drag_coefficient", "plant.arm_length"};
 
 struct IdentifyOptions {
   // Parameters to fit, by name (kIdentifyParameterNames), no duplicates, at least one. The others
@@ -142,9 +155,15 @@ struct IdentifyResult {
   Eigen::MatrixXd correlation;  // parameters x parameters; rows/columns of non-identifiable ones NaN
   // RMS of predicted - logged per state component (its unit), NaN for unobserved components.
   std::array<double, 12> residual_rms{};
+  // The fitted model's prediction at every row (the log's rows): from each segment's start (the
+  // logged state in true mode, the fitted initial state in measured mode), NaN where a component
+  // is not observed or a row is in no segment; in true mode a segment's first row is the logged
+  // state itself.
+  std::vector<StateVector> predicted;
   long num_residuals = 0;        // m (observations plus continuity defects)
   long num_free_parameters = 0;  // p: fitted parameters plus 12 per segment in measured mode
   long num_segments = 0;
+  long num_rows_unused = 0;  // rows of pieces shorter than one segment, left out
   double final_cost = 0.0;         // SSR / 2 of the scaled residuals
   double residual_variance = 0.0;  // sigma^2 = SSR / (m - p)
   bool converged = false;          // Ceres ended with CONVERGENCE

@@ -17,6 +17,9 @@
 namespace quadtune::identify_detail {
 
 inline constexpr int kNumParams = 8;  // mass, Ix, Iy, Iz, d_z, d_phi, d_theta, d_psi
+// ... and k_T, k_D, l of the mixer, on a log of rotor commands (FlightLog::mixer): the Jets carry
+// 11 parameters only then (3/8 more work per Jet operation otherwise spent on nothing).
+inline constexpr int kNumMixerParams = 11;
 inline constexpr int kObserved[6] = {kX, kY, kZ, kPhi, kTheta, kPsi};  // measured mode
 
 // What every segment's residual reads: the log, held read-only and shared by all threads.
@@ -26,9 +29,28 @@ struct LogData {
   double g = 9.81;
   const std::vector<StateVector>* state = nullptr;
   const std::vector<ControlInput>* input = nullptr;
-  std::array<double, kNumParams> scale{};  // physical value = scale * theta
+  std::array<double, kNumMixerParams> scale{};  // physical value = scale * theta
   std::array<double, 12> inv_residual_scale{};
+  // Mixer logs: the logged T, tau are scaled by k_T / k_T,log and so on (tuning/identify.h); these
+  // are scale / (the coefficient the log was mixed with) for k_T, k_D and l.
+  std::array<double, 3> input_gain{1.0, 1.0, 1.0};
 };
+
+// The period's coefficients of eq. (2)-(4) for input u: with P = kNumMixerParams the inputs scale
+// with the mixer's coefficients in theta[8..10]; with P = kNumParams they are the logged ones.
+template <int P, class T>
+PeriodCoefficientsT<T> period_coefficients(const LogData& d, const T* theta, const PlantParamsT<T>& p,
+                                           const ControlInput& u, const PlantForcingT<T>& f) {
+  if constexpr (P == kNumParams) {
+    return PeriodCoefficientsT<T>(p, u, f);
+  } else {
+    const T kt = theta[8] * d.input_gain[0];
+    const T tilt = kt * (theta[10] * d.input_gain[2]);
+    const std::array<T, 3> tau = {u.torque_Nm[0] * tilt, u.torque_Nm[1] * tilt,
+                                  u.torque_Nm[2] * (theta[9] * d.input_gain[1])};
+    return PeriodCoefficientsT<T>(p, u.thrust_N * kt, tau, f);
+  }
+}
 
 // The model with scalar T from the scaled parameters theta (physical = scale * theta).
 template <class T>
@@ -55,6 +77,7 @@ bool all_finite(const StateVectorT<T>& s) {
 
 // columns = true: the segment starts from the logged state at row k0 and is compared on all 12
 // components at rows k0+1 .. k0+L.
+template <int P>
 struct TrueSegment {
   const LogData* d;
   int k0, L;
@@ -66,7 +89,7 @@ struct TrueSegment {
     StateVectorT<T> s;
     for (int i = 0; i < 12; ++i) s[i] = T(x[k0][i]);
     for (int j = 1; j <= L; ++j) {
-      const PeriodCoefficientsT<T> c(p, (*d->input)[k0 + j - 1], f);
+      const PeriodCoefficientsT<T> c = period_coefficients<P>(*d, theta, p, (*d->input)[k0 + j - 1], f);
       integrate_period_t(c, d->h, d->substeps, s);
       const StateVector& obs = x[k0 + j];
       for (int i = 0; i < 12; ++i) residual[(j - 1) * 12 + i] = (s[i] - obs[i]) * d->inv_residual_scale[i];
@@ -78,6 +101,7 @@ struct TrueSegment {
 // columns = measured: the segment starts from its free initial state x0 at row k0 and is compared
 // on the 6 observed components at rows k0 .. k0+L-1; with `to_next`, out[6 L ..] is then the
 // state predicted at row k0+L (where the next segment starts).
+template <int P>
 struct MeasuredSegment {
   const LogData* d;
   int k0, L;
@@ -91,7 +115,7 @@ struct MeasuredSegment {
     for (int i = 0; i < 12; ++i) s[i] = x0[i];
     for (int j = 0; j < L; ++j) {
       if (j > 0) {
-        const PeriodCoefficientsT<T> c(p, (*d->input)[k0 + j - 1], f);
+        const PeriodCoefficientsT<T> c = period_coefficients<P>(*d, theta, p, (*d->input)[k0 + j - 1], f);
         integrate_period_t(c, d->h, d->substeps, s);
       }
       const StateVector& obs = x[k0 + j];
@@ -101,7 +125,7 @@ struct MeasuredSegment {
       }
     }
     if (to_next) {
-      const PeriodCoefficientsT<T> c(p, (*d->input)[k0 + L - 1], f);
+      const PeriodCoefficientsT<T> c = period_coefficients<P>(*d, theta, p, (*d->input)[k0 + L - 1], f);
       integrate_period_t(c, d->h, d->substeps, s);
       for (int i = 0; i < 12; ++i) out[6 * L + i] = s[i];
     }
@@ -141,7 +165,7 @@ using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::Ro
 
 // Residuals and Jacobians of every segment, computed for all segments at once before Ceres asks
 // for them (ceres::EvaluationCallback), in parallel, each segment into its own slots.
-//   block layout of segment s: theta (8), and in measured mode x0_s (12) and, when it has a
+//   block layout of segment s: theta (8, or 11 with the mixer), and in measured mode x0_s (12) and, when it has a
 //   junction, x0_{s+1} (12); rows: observations, then the 12 defects of the junction.
 class SegmentEvaluator final : public ceres::EvaluationCallback {
  public:
@@ -150,31 +174,30 @@ class SegmentEvaluator final : public ceres::EvaluationCallback {
     bool linked = false;                         // measured: has a junction to segment s+1
     std::unique_ptr<ceres::CostFunction> model;  // autodiff of TrueSegment / MeasuredSegment
     int rows = 0;                                // residuals Ceres sees
-    // Cache at the last point: residuals, d/dtheta (rows x 8), d/dx0 (rows x 12).
+    // Cache at the last point: residuals, d/dtheta (rows x 8 or 11), d/dx0 (rows x 12).
     std::vector<double> r;
     RowMajor jt, jx;
     bool ok = false, has_jac = false;
   };
 
-  SegmentEvaluator(const LogData& d, bool measured, int threads)
-      : d_(d), measured_(measured), threads_(threads) {}
+  // n_params: kNumParams, or kNumMixerParams on a log of rotor commands.
+  SegmentEvaluator(const LogData& d, bool measured, int threads, int n_params)
+      : d_(d), measured_(measured), threads_(threads), n_params_(n_params) {}
 
   void add_segment(int k0, int L, bool linked) {
     Segment sg;
     sg.k0 = k0, sg.L = L, sg.linked = linked;
     if (measured_) {
       const int n_out = 6 * L + (linked ? 12 : 0);
-      sg.model =
-          std::make_unique<ceres::AutoDiffCostFunction<MeasuredSegment, ceres::DYNAMIC, kNumParams, 12>>(
-              new MeasuredSegment{&d_, k0, L, linked}, n_out);
+      sg.model = n_params_ == kNumParams ? measured_model<kNumParams>(k0, L, linked, n_out)
+                                         : measured_model<kNumMixerParams>(k0, L, linked, n_out);
       sg.rows = n_out;
     } else {
-      sg.model = std::make_unique<ceres::AutoDiffCostFunction<TrueSegment, ceres::DYNAMIC, kNumParams>>(
-          new TrueSegment{&d_, k0, L}, 12 * L);
+      sg.model = n_params_ == kNumParams ? true_model<kNumParams>(k0, L) : true_model<kNumMixerParams>(k0, L);
       sg.rows = 12 * L;
     }
     sg.r.assign(sg.rows, 0.0);
-    sg.jt.setZero(sg.rows, kNumParams);
+    sg.jt.setZero(sg.rows, n_params_);
     if (measured_) sg.jx.setZero(sg.rows, 12);
     segments_.push_back(std::move(sg));
   }
@@ -199,8 +222,20 @@ class SegmentEvaluator final : public ceres::EvaluationCallback {
 
   const Segment& segment(int s) const { return segments_[s]; }
   int size() const { return static_cast<int>(segments_.size()); }
+  int n_params() const { return n_params_; }
 
  private:
+  template <int P>
+  std::unique_ptr<ceres::CostFunction> measured_model(int k0, int L, bool linked, int n_out) const {
+    return std::make_unique<ceres::AutoDiffCostFunction<MeasuredSegment<P>, ceres::DYNAMIC, P, 12>>(
+        new MeasuredSegment<P>{&d_, k0, L, linked}, n_out);
+  }
+  template <int P>
+  std::unique_ptr<ceres::CostFunction> true_model(int k0, int L) const {
+    return std::make_unique<ceres::AutoDiffCostFunction<TrueSegment<P>, ceres::DYNAMIC, P>>(
+        new TrueSegment<P>{&d_, k0, L}, 12 * L);
+  }
+
   void evaluate(int s, bool jacobians) {
     Segment& sg = segments_[s];
     const int n_out = sg.model->num_residuals();
@@ -222,6 +257,7 @@ class SegmentEvaluator final : public ceres::EvaluationCallback {
   const LogData& d_;
   bool measured_;
   int threads_;
+  int n_params_;
   double* theta_ = nullptr;
   std::vector<std::array<double, 12>>* x0_ = nullptr;
   double defect_weight_ = 0.0;
@@ -235,7 +271,7 @@ class CachedSegmentCost final : public ceres::CostFunction {
   CachedSegmentCost(SegmentEvaluator* ev, int s, bool measured) : ev_(ev), s_(s) {
     const auto& sg = ev->segment(s);
     set_num_residuals(sg.rows);
-    mutable_parameter_block_sizes()->push_back(kNumParams);
+    mutable_parameter_block_sizes()->push_back(ev->n_params());
     if (measured) mutable_parameter_block_sizes()->push_back(12);
     if (sg.linked) mutable_parameter_block_sizes()->push_back(12);
   }

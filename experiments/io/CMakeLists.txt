@@ -15,6 +15,7 @@ add_library(quadtune_io
   input_file.cpp      # reading input files (regular, within a size limit) and hashing them
   csv.cpp             # the CSV reader (libfccp): waypoints, flight logs, timeseries for figures
   flight_log.cpp      # timeseries.csv -> FlightLog (identify)
+  log_map.cpp         # log maps: columns, units, several files -> FlightLog (identify)
   output.cpp          # numbers, CSV sinks, metrics.csv
   output_folder.cpp   # staged, locked, swapped output folders
   plot.cpp            # gnuplot figures

@@ -37,7 +37,7 @@ struct Experiment {
 
 // Top-level tables of an experiment file that are not scenario keys: each is read by the layer that
 // owns it (experiments/workflows/settings.h), from Experiment::document.
-inline constexpr std::array<const char*, 2> kNonScenarioTables = {"tune", "verify"};
+inline constexpr std::array<const char*, 3> kNonScenarioTables = {"tune", "verify", "log"};  // log: experiments/io/log_map.h
 
 // Loads `path` (and the file its top-level `extends = "base.toml"` names, which it overlays), lays
 // each override file of `params_files` over it (same key space; the later wins), then `overrides`

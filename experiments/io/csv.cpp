@@ -68,6 +68,8 @@ struct CsvReader::Impl {
   std::vector<std::size_t> at;          // header cell of each column asked for
   std::vector<std::string_view> row;    // the current row's cells of the columns asked for
   std::size_t header_cells = 0;
+  std::vector<std::string> header;  // the header's cells
+  std::string header_line;          // as messages show it
   long line = 1, last_line = 1;
 
   std::string where(long l) const { return file + ":" + std::to_string(l) + ": "; }
@@ -103,10 +105,17 @@ struct CsvReader::Impl {
     if (empty) throw ConfigError(where(1) + "found an empty file, expected " + header_expected);
     split(header_text.data(), cells);
     header_cells = cells.size();
+    this->header.assign(cells.begin(), cells.end());
+    this->header_line = header_line;
+    find_columns(header_expected);
+  }
+
+  // Each column asked for in the header, once.
+  void find_columns(const std::string& header_expected) {
     at.assign(columns.size(), header_cells);
     for (std::size_t c = 0; c < columns.size(); ++c) {
       for (std::size_t i = 0; i < header_cells; ++i) {
-        if (cells[i] != columns[c]) continue;
+        if (header[i] != columns[c]) continue;
         if (at[c] != header_cells)
           throw ConfigError(where(1) + columns[c] + ": found the column twice (header cells " +
                             std::to_string(at[c] + 1) + " and " + std::to_string(i + 1) +
@@ -186,6 +195,11 @@ double CsvReader::number(std::size_t c, const CsvNumberWords& words) const {
                     expected);
 }
 
+void CsvReader::select(std::vector<std::string> columns, const std::string& header_expected) {
+  impl_->columns = std::move(columns);
+  impl_->find_columns(header_expected);
+}
+const std::vector<std::string>& CsvReader::header() const { return impl_->header; }
 const std::string& CsvReader::file() const { return impl_->file; }
 std::size_t CsvReader::header_cells() const { return impl_->header_cells; }
 long CsvReader::line() const { return impl_->line; }

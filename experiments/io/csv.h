@@ -69,6 +69,12 @@ class CsvReader {
   // "file:line: <column>: found <cell>, expected <words>".
   double number(std::size_t c, const CsvNumberWords& words = {}) const;
 
+  // Reads `columns` (cell(c) is columns[c]) instead of those given to the constructor, before the
+  // first row; a reader opened with no columns reads the header only, for header(). Throws
+  // ConfigError as the constructor does.
+  void select(std::vector<std::string> columns, const std::string& header_expected);
+  const std::vector<std::string>& header() const;  // the header's cells, trimmed
+
   const std::string& file() const;
   std::size_t header_cells() const;  // cells of the header (= of every row)
   long line() const;                 // the current row's line (the header is line 1)
