@@ -55,7 +55,8 @@ bool FlightLog::IsValid(LogColumns columns, std::string* error) const {
     for (int i = 0; i < 12; ++i) {
       const bool observed = columns == LogColumns::kTrue || i == kX || i == kY || i == kZ || i == kPhi ||
                             i == kTheta || i == kPsi;
-      if (observed && !std::isfinite(state[k][i]))
+      const bool unobserved = columns == LogColumns::kMeasured && std::isnan(state[k][i]);
+      if (observed && !unobserved && !std::isfinite(state[k][i]))
         return fail(error, row + ": state component " + std::to_string(i) + " must be finite, got " +
                                number_text(state[k][i]));
     }

@@ -31,7 +31,8 @@ struct FlightLog {
   int integration_substeps = 4;    // RK4 steps per control period used to predict the states
   std::vector<double> t;           // t_k (s), stepping by h
   // x y z vx vy vz phi theta psi p q r at t_k (m, m/s, rad, rad/s). In measured mode only
-  // x y z phi theta psi are read (the others may be NaN).
+  // x y z phi theta psi are read (the others may be NaN), and NaN among them marks a component
+  // not observed at that row (a topic slower than the grid, sim/log_resample.h).
   std::vector<StateVector> state;
   std::vector<ControlInput> input;  // T, tau_phi, tau_theta, tau_psi applied over [t_k, t_k + h)
   // Rows where a new piece starts after a gap in the log (row 0 is not listed; increasing): t steps
@@ -44,7 +45,8 @@ struct FlightLog {
   std::size_t rows() const { return t.size(); }
   // Sizes agree, h > 0, substeps in [1, 100000], t finite and stepping by h (within 1e-9 h plus
   // rounding of t) except from a piece to the next (a step of more than h), piece_starts
-  // increasing inside (0, rows), inputs and the components `columns` observes finite.
+  // increasing inside (0, rows), inputs finite, the components `columns` observes finite (true)
+  // or finite or NaN (measured: NaN = not observed at that row; +-inf refused).
   bool IsValid(LogColumns columns, std::string* error) const;
 };
 

@@ -43,13 +43,14 @@ void channel_on_grid(const LogChannel& c, double t0, double h, double max_gap, s
                      std::vector<double>& out, std::vector<char>& dropped) {
   out.assign(n, 0.0);
   const std::size_t last = c.t.size() - 1;
+  const double eps = 1e-9 * h;  // a grid time this close to a sample is at the sample (rounding of t0 + k h)
   std::size_t j = 0;
   for (std::size_t k = 0; k < n; ++k) {
     const double tk = t0 + static_cast<double>(k) * h;
     if (c.rule == ResampleRule::kHold) {
       while (j < last && c.t[j + 1] <= tk + 0.5 * h) ++j;
       out[k] = c.v[j];
-      if (j < last && c.t[j + 1] - c.t[j] > max_gap && tk > c.t[j]) dropped[k] = 1;
+      if (j < last && c.t[j + 1] - c.t[j] > max_gap && tk > c.t[j] + eps) dropped[k] = 1;
       continue;
     }
     while (j < last && c.t[j + 1] <= tk) ++j;
@@ -58,7 +59,13 @@ void channel_on_grid(const LogChannel& c, double t0, double h, double max_gap, s
       continue;
     }
     const double dt = c.t[j + 1] - c.t[j];
-    if (dt > max_gap) dropped[k] = 1;
+    if (dt > max_gap && tk > c.t[j] + eps && tk < c.t[j + 1] - eps) dropped[k] = 1;
+    // Observed only within half a period of a sample: a slower topic leaves rows between its
+    // samples unobserved (NaN) instead of inventing correlated values there.
+    if (std::min(tk - c.t[j], c.t[j + 1] - tk) > 0.5 * h + eps) {
+      out[k] = std::numeric_limits<double>::quiet_NaN();
+      continue;
+    }
     const double w = (tk - c.t[j]) / dt;
     out[k] = c.v[j] + w * (c.v[j + 1] - c.v[j]);
   }

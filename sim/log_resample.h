@@ -6,13 +6,17 @@
 //   grid      t_k = t_0 + k h, t_0 = the latest first sample over all channels, up to the earliest
 //             last sample;
 //   states    (kInterpolate) linear interpolation between the two samples around t_k (a sample at
-//             t_k exactly is taken as it is);
+//             t_k exactly is taken as it is), when one of them lies within h/2 of t_k; otherwise
+//             (a topic slower than the grid, between its samples) the row leaves the channel
+//             unobserved (NaN): interpolated values would carry the same noise twice, and the
+//             fit's standard errors, which take every row's noise as independent, would be too
+//             small (measured: z-scores spread 1.5-2.5x with a 50 Hz position on a 100 Hz grid);
 //   inputs    (kHold) zero-order hold: the latest sample at or before t_k + h/2. The half period
 //             absorbs a logger's clock jitter (a command logged 0.2 ms after the period began
 //             still belongs to that period), and it is what the simulator's own log means: row k's
 //             input acts over [t_k, t_k + h);
 //   gaps      two consecutive samples of a channel farther apart than max_gap_s leave every grid
-//             time strictly between them out; the grid is cut there into pieces
+//             time strictly between them (by more than 1e-9 h, the rounding of t_0 + k h) out; the grid is cut there into pieces
 //             (FlightLog::piece_starts), which identify fits separately instead of failing.
 // Throws std::invalid_argument for invalid options or channels (the message names the channel).
 #pragma once

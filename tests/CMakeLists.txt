@@ -61,6 +61,7 @@ quadtune_test(test_sim
   SOURCES sim/test_plant.cpp sim/test_plant_derivative.cpp sim/test_trajectory.cpp sim/test_backstepping.cpp
           sim/test_pid.cpp sim/test_fuzzy_pid.cpp sim/test_fel.cpp sim/test_metrics.cpp sim/test_requirements.cpp sim/test_disturbance.cpp
           sim/test_simulator.cpp sim/test_convergence.cpp sim/test_closed_loop.cpp sim/test_keys.cpp
+          sim/test_mixer.cpp sim/test_log_resample.cpp
   LIBS quadtune::cli)
 
 # tuning/: the searches, the objective, the tuning run and the tune command, plant identification.
@@ -78,6 +79,7 @@ quadtune_test(test_verification
 # experiments/io/: experiment files, provenance, plots.
 quadtune_test(test_io
   SOURCES io/test_config.cpp io/test_csv.cpp io/test_toml_guard.cpp io/test_provenance.cpp io/test_plot.cpp
+          io/test_log_map.cpp
   LIBS quadtune::experiments)
 
 # experiments/workflows/: the tune run's files, the verify run (its files and the verify command

@@ -233,7 +233,9 @@ long build_problem(ceres::Problem& problem, SegmentEvaluator& ev, const LogData&
     const Span& sp = spans[s];
     const bool to_next = linked && sp.next_in_piece;
     ev.add_segment(sp.k0, sp.L, to_next);
-    m_obs += (measured ? 6 : 12) * sp.L;
+    if (!measured) m_obs += 12L * sp.L;
+    for (int j = 0; measured && j < sp.L; ++j)  // the observed components only (NaN: not observed)
+      for (int i : kObserved) m_obs += std::isnan((*d.state)[sp.k0 + j][i]) ? 0 : 1;
     if (measured) x0[s] = initial_state_guess(d, sp.k0, sp.L);
   }
   for (int s = 0; s < n_seg; ++s) {
@@ -357,29 +359,42 @@ void solve_stages(ceres::Problem& problem, SegmentEvaluator& ev, const ceres::So
   res.final_cost = summary.final_cost;
 }
 
+// The model's state at every row of every segment, at the estimate.
+void predictions(const SegmentEvaluator& ev, const LogData& d, bool measured, const double* theta,
+                 const std::vector<std::array<double, 12>>& x0, IdentifyResult& res) {
+  const auto& logged = *d.state;
+  res.predicted.assign(logged.size(), StateVector::Constant(std::numeric_limits<double>::quiet_NaN()));
+  for (int s = 0; s < ev.size(); ++s) {
+    const auto& sg = ev.segment(s);
+    const StateVector start = measured ? StateVector(Eigen::Map<const StateVector>(x0[s].data())) : logged[sg.k0];
+    const int n = measured ? sg.L : sg.L + 1;
+    const std::vector<StateVector> p = ev.n_params() == kNumParams
+                                           ? identify_detail::predict_rows<kNumParams>(d, theta, start, sg.k0, n)
+                                           : identify_detail::predict_rows<kNumMixerParams>(d, theta, start, sg.k0, n);
+    for (int j = 0; j < n; ++j) res.predicted[sg.k0 + j] = p[j];
+  }
+}
+
 // Residuals and Jacobians at the estimate (the evaluator, threaded, each segment its own slots):
-// the RMS per state component, the prediction per row and the residual variance SSR / (m - p).
+// the RMS per state component and the residual variance SSR / (m - p).
 void residual_statistics(SegmentEvaluator& ev, const LogData& d, bool measured, IdentifyResult& res) {
   ev.evaluate_all(true);
   std::array<double, 12> sum_sq{};
   std::array<long, 12> count{};
   double ssr = 0.0;
-  const auto& logged = *d.state;
-  res.predicted.assign(logged.size(), StateVector::Constant(std::numeric_limits<double>::quiet_NaN()));
   for (int s = 0; s < ev.size(); ++s) {
     const auto& sg = ev.segment(s);
     if (!sg.ok)
       throw std::runtime_error("identify: residual evaluation failed at the estimate (segment " +
                                std::to_string(s) + ")");
-    if (!measured) res.predicted[sg.k0] = logged[sg.k0];  // the segment starts from the logged state
     const int n_obs = (measured ? 6 : 12) * sg.L;
     for (int k = 0; k < sg.rows; ++k) {
       ssr += sg.r[k] * sg.r[k];
       if (k >= n_obs) continue;
       const int i = measured ? kObserved[k % 6] : k % 12;
-      const double e = sg.r[k] / d.inv_residual_scale[i];
       const std::size_t row = sg.k0 + (measured ? k / 6 : k / 12 + 1);
-      res.predicted[row][i] = logged[row][i] + e;
+      if (std::isnan((*d.state)[row][i])) continue;  // not observed
+      const double e = sg.r[k] / d.inv_residual_scale[i];
       sum_sq[i] += e * e;
       ++count[i];
     }
@@ -613,6 +628,7 @@ IdentifyResult identify(const FlightLog& log, const ModelParameters& start, cons
                                                                                    : theta[i] * d.scale[i];
   res.estimate = from_array(est, start);
   residual_statistics(ev, d, measured, res);
+  predictions(ev, d, measured, theta, x0, res);
 
   // R (n_fit x n_fit) with R'R = the Schur complement of the initial states in J'J, by QR over
   // the segments in order.

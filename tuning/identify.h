@@ -155,10 +155,9 @@ struct IdentifyResult {
   Eigen::MatrixXd correlation;  // parameters x parameters; rows/columns of non-identifiable ones NaN
   // RMS of predicted - logged per state component (its unit), NaN for unobserved components.
   std::array<double, 12> residual_rms{};
-  // The fitted model's prediction at every row (the log's rows): from each segment's start (the
-  // logged state in true mode, the fitted initial state in measured mode), NaN where a component
-  // is not observed or a row is in no segment; in true mode a segment's first row is the logged
-  // state itself.
+  // The fitted model's state at every row of the log, propagated from each segment's start (the
+  // logged state in true mode, the fitted initial state in measured mode; a segment's rows from
+  // its start to its last residual), all 12 components; NaN in rows of no segment.
   std::vector<StateVector> predicted;
   long num_residuals = 0;        // m (observations plus continuity defects)
   long num_free_parameters = 0;  // p: fitted parameters plus 12 per segment in measured mode

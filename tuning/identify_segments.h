@@ -119,9 +119,9 @@ struct MeasuredSegment {
         integrate_period_t(c, d->h, d->substeps, s);
       }
       const StateVector& obs = x[k0 + j];
-      for (int o = 0; o < 6; ++o) {
+      for (int o = 0; o < 6; ++o) {  // NaN: not observed at this row (a slower topic), no residual
         const int i = kObserved[o];
-        out[j * 6 + o] = (s[i] - obs[i]) * d->inv_residual_scale[i];
+        out[j * 6 + o] = std::isnan(obs[i]) ? T(0.0) : (s[i] - obs[i]) * d->inv_residual_scale[i];
       }
     }
     if (to_next) {
@@ -134,20 +134,24 @@ struct MeasuredSegment {
 };
 
 // A starting state for a measured segment: a least-squares quadratic in time through the
-// segment's positions and angles gives the values and first derivatives at its first row; the
-// Euler-angle rates become body rates by inverting eq. (3).
+// segment's positions and angles (the rows where each is observed) gives the values and first
+// derivatives at its first row; the Euler-angle rates become body rates by inverting eq. (3).
 inline std::array<double, 12> initial_state_guess(const LogData& d, int k0, int L) {
-  Eigen::MatrixXd A(L, 3);
-  for (int j = 0; j < L; ++j) {
-    const double tj = j * d.h;
-    A(j, 0) = 1.0, A(j, 1) = tj, A(j, 2) = tj * tj;
-  }
-  const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(A);
   double value[12] = {}, rate[12] = {};
   for (int i : kObserved) {
-    Eigen::VectorXd b(L);
-    for (int j = 0; j < L; ++j) b[j] = (*d.state)[k0 + j][i];
-    const Eigen::Vector3d c = qr.solve(b);
+    std::vector<int> rows;
+    for (int j = 0; j < L; ++j)
+      if (!std::isnan((*d.state)[k0 + j][i])) rows.push_back(j);
+    const int n = static_cast<int>(rows.size());
+    if (n == 0) continue;  // never observed in this segment: 0 (the fit moves it)
+    Eigen::MatrixXd A(n, 3);
+    Eigen::VectorXd b(n);
+    for (int r = 0; r < n; ++r) {
+      const double tj = rows[r] * d.h;
+      A(r, 0) = 1.0, A(r, 1) = tj, A(r, 2) = tj * tj;
+      b[r] = (*d.state)[k0 + rows[r]][i];
+    }
+    const Eigen::VectorXd c = Eigen::ColPivHouseholderQR<Eigen::MatrixXd>(A).solve(b);  // minimum norm if n < 3
     value[i] = c[0], rate[i] = c[1];
   }
   std::array<double, 12> s{};
@@ -159,6 +163,21 @@ inline std::array<double, 12> initial_state_guess(const LogData& d, int k0, int 
   s[kQ] = std::cos(phi) * dth + std::sin(phi) * std::cos(th) * dpsi;
   s[kR] = -std::sin(phi) * dth + std::cos(phi) * std::cos(th) * dpsi;
   return s;
+}
+
+// The state the model predicts at rows k0 .. k0 + n - 1 of a segment that starts at x0 (theta
+// scaled), with the integrator and inputs of the residuals: for the report's residuals.png.
+template <int P>
+std::vector<StateVector> predict_rows(const LogData& d, const double* theta, const StateVector& x0, int k0, int n) {
+  const PlantParamsT<double> p = model_params(d, theta);
+  const PlantForcingT<double> f = model_forcing(d, theta);
+  std::vector<StateVector> out;
+  StateVectorT<double> s = x0;
+  for (int j = 0; j < n; ++j) {
+    if (j > 0) integrate_period_t(period_coefficients<P>(d, theta, p, (*d.input)[k0 + j - 1], f), d.h, d.substeps, s);
+    out.push_back(s);
+  }
+  return out;
 }
 
 using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;

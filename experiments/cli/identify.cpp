@@ -131,7 +131,8 @@ std::string report(const IdentifyResult& r, const IdentifyArgs& a, const FlightL
 }
 
 // For gnuplot: per row in a segment, t, then per fitted state the logged value, the prediction and
-// logged - predicted; a blank line where the rows are not consecutive (gnuplot breaks the line).
+// logged - predicted ("nan" where the state was not observed: gnuplot skips it); a blank line
+// where the rows are not consecutive (gnuplot breaks the line there).
 std::string prediction_csv(const FlightLog& log, const IdentifyResult& r, const std::vector<int>& states) {
   std::string out = "t";
   for (int i : states) out += std::string(",") + kStateNames[i] + "," + kStateNames[i] + "_pred," + kStateNames[i] + "_res";
@@ -159,7 +160,7 @@ std::string prediction_csv(const FlightLog& log, const IdentifyResult& r, const 
 std::string residual_plot_script(const std::vector<int>& states, double zoom_from, double zoom_to) {
   const bool full = states.size() == 12;
   std::string s = png_terminal("residuals.png", full ? 1500 : 1100, 1300);
-  s += "set datafile separator ','\nset grid\nset key top right\nset multiplot layout 6," +
+  s += "set datafile separator ','\nset grid\nset multiplot layout 6," +
        std::string(full ? "3" : "2") + " title 'residuals: logged - predicted by the fitted model (left" +
        (full ? ", right" : "") + "); logged (grey) vs predicted (blue), " + number_text(zoom_from, 4) + " to " +
        number_text(zoom_to, 4) + " s (middle)'\n";
@@ -169,14 +170,14 @@ std::string residual_plot_script(const std::vector<int>& states, double zoom_fro
   auto residual = [&](int i) {
     return std::string("set autoscale x\nset xlabel 't (s)'\nset ylabel '") + kStateNames[i] + " residual (" +
            kStateUnits[i] + ")'\nplot '.pred.csv' using 1:" + std::to_string(col(i) + 2) +
-           " with lines lw 1 lc rgb '#d62728' notitle\n";
+           " with points pt 7 ps 0.3 lc rgb '#d62728' notitle\n";
   };
   for (int i : {0, 1, 2, 6, 7, 8}) {
     s += residual(i);
     s += "set xrange [" + number_text(zoom_from) + ":" + number_text(zoom_to) + "]\nset ylabel '" +
          kStateNames[i] + " (" + kStateUnits[i] + ")'\nplot '.pred.csv' using 1:" + std::to_string(col(i)) +
-         " with lines lw 3 lc rgb '#bbbbbb' title 'logged', '' using 1:" + std::to_string(col(i) + 1) +
-         " with lines lw 1 lc rgb '#1f77b4' title 'predicted'\n";
+          " with points pt 7 ps 0.5 lc rgb '#999999' notitle, '' using 1:" + std::to_string(col(i) + 1) +
+         " with lines lw 2 lc rgb '#1f77b4' notitle\n";
     if (full) s += residual(i + 3);
   }
   return s + "unset multiplot\n";
@@ -221,6 +222,11 @@ IdentifyInputs read_identify_inputs(const IdentifyArgs& a) {
   q.options.min_rows = opt.segment_steps + 1;
   in.log = read_identify_log(q);
   opt.columns = in.log.columns;
+  for (const auto& f : opt.fit)
+    if ((f == "plant.thrust_coefficient" || f == "plant.drag_coefficient" || f == "plant.arm_length") &&
+        !in.log.log.mixer)
+      throw ConfigError("--fit: found " + f + ", expected it only on a log of rotor commands (a log map with "
+                        "log.rotors); this log gives T and tau");
   std::string err;
   if (!opt.IsValid(&err)) throw ConfigError(err);
   in.start.plant = sc.plant;
