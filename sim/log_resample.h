@@ -10,7 +10,8 @@
 //             (a topic slower than the grid, between its samples) the row leaves the channel
 //             unobserved (NaN): interpolated values would carry the same noise twice, and the
 //             fit's standard errors, which take every row's noise as independent, would be too
-//             small (measured: z-scores spread 1.5-2.5x with a 50 Hz position on a 100 Hz grid);
+//             small (measured with interpolated rows: mass errors up to 5.8 standard errors over
+//             six seeds of a 6 s flight with a 50 Hz position on a 100 Hz grid);
 //   inputs    (kHold) zero-order hold: the latest sample at or before t_k + h/2. The half period
 //             absorbs a logger's clock jitter (a command logged 0.2 ms after the period began
 //             still belongs to that period), and it is what the simulator's own log means: row k's

@@ -28,7 +28,9 @@ using identify_detail::kNumParams;
 using identify_detail::kObserved;
 using identify_detail::LogData;
 using identify_detail::RowMajor;
+using identify_detail::segment_spans;
 using identify_detail::SegmentEvaluator;
+using identify_detail::Span;
 
 bool fail(std::string* error, const std::string& msg) {
   if (error) *error = msg;
@@ -192,35 +194,6 @@ LogData log_data(const FlightLog& log, const ModelParameters& start, const Value
   return d;
 }
 
-// Segments: S control periods each, the last of each piece of the log taking the remainder; a
-// piece shorter than one segment is left out (its rows counted in `unused`).
-struct Span {
-  int k0, L;
-  bool next_in_piece;  // the next segment continues this one (no gap between them)
-};
-std::vector<Span> segment_spans(const FlightLog& log, int S, bool measured, long& unused) {
-  std::vector<Span> spans;
-  std::vector<std::size_t> starts = {0};
-  starts.insert(starts.end(), log.piece_starts.begin(), log.piece_starts.end());
-  unused = 0;
-  for (std::size_t p = 0; p < starts.size(); ++p) {
-    const long first = static_cast<long>(starts[p]);
-    const long rows = static_cast<long>(p + 1 < starts.size() ? starts[p + 1] : log.rows()) - first;
-    if (rows < S + 1) {
-      unused += rows;
-      continue;
-    }
-    const long n_obs = measured ? rows : rows - 1;  // rows observed (measured) or intervals (true)
-    const long n_seg = n_obs / S;
-    for (long s = 0; s < n_seg; ++s) {
-      const long k0 = s * S;
-      spans.push_back({static_cast<int>(first + k0), static_cast<int>(s + 1 == n_seg ? n_obs - k0 : S),
-                       s + 1 < n_seg});
-    }
-  }
-  return spans;
-}
-
 // The problem: theta (8, unfitted entries held by a SubsetManifold) and, measured, x0 per
 // segment. Returns the number of observation residuals.
 long build_problem(ceres::Problem& problem, SegmentEvaluator& ev, const LogData& d,
@@ -357,22 +330,6 @@ void solve_stages(ceres::Problem& problem, SegmentEvaluator& ev, const ceres::So
   res.termination = ceres::TerminationTypeToString(summary.termination_type);
   res.converged = summary.termination_type == ceres::CONVERGENCE;
   res.final_cost = summary.final_cost;
-}
-
-// The model's state at every row of every segment, at the estimate.
-void predictions(const SegmentEvaluator& ev, const LogData& d, bool measured, const double* theta,
-                 const std::vector<std::array<double, 12>>& x0, IdentifyResult& res) {
-  const auto& logged = *d.state;
-  res.predicted.assign(logged.size(), StateVector::Constant(std::numeric_limits<double>::quiet_NaN()));
-  for (int s = 0; s < ev.size(); ++s) {
-    const auto& sg = ev.segment(s);
-    const StateVector start = measured ? StateVector(Eigen::Map<const StateVector>(x0[s].data())) : logged[sg.k0];
-    const int n = measured ? sg.L : sg.L + 1;
-    const std::vector<StateVector> p = ev.n_params() == kNumParams
-                                           ? identify_detail::predict_rows<kNumParams>(d, theta, start, sg.k0, n)
-                                           : identify_detail::predict_rows<kNumMixerParams>(d, theta, start, sg.k0, n);
-    for (int j = 0; j < n; ++j) res.predicted[sg.k0 + j] = p[j];
-  }
 }
 
 // Residuals and Jacobians at the estimate (the evaluator, threaded, each segment its own slots):
@@ -628,7 +585,7 @@ IdentifyResult identify(const FlightLog& log, const ModelParameters& start, cons
                                                                                    : theta[i] * d.scale[i];
   res.estimate = from_array(est, start);
   residual_statistics(ev, d, measured, res);
-  predictions(ev, d, measured, theta, x0, res);
+  res.predicted = ev.predictions(theta, x0);
 
   // R (n_fit x n_fit) with R'R = the Schur complement of the initial states in J'J, by QR over
   // the segments in order.

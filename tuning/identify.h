@@ -15,7 +15,8 @@
 //                       on all 12 components at the segment's other rows (each row but row 0 is
 //                       used once: a segment ends on the row the next one starts from);
 //   columns = measured: only positions and Euler angles are observed (x_meas..psi_meas of
-//                       timeseries.csv); the initial state of each segment is free (12 extra
+//                       timeseries.csv; a NaN among them is a component not observed at that row,
+//                       which gives no residual); the initial state of each segment is free (12 extra
 //                       parameters, started from a quadratic fit to the segment's positions and
 //                       angles) and residuals are on the 6 observed components at every row of
 //                       the segment, the first included (each row is used once). Consecutive

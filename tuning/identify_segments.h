@@ -6,12 +6,14 @@
 
 #include <array>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <vector>
 
 #include <ceres/ceres.h>
 #include <Eigen/Dense>
 
+#include "sim/flight_log.h"
 #include "sim/plant.h"
 
 namespace quadtune::identify_detail {
@@ -180,6 +182,35 @@ std::vector<StateVector> predict_rows(const LogData& d, const double* theta, con
   return out;
 }
 
+// Segments: S control periods each, the last of each piece of the log taking the remainder; a
+// piece shorter than one segment is left out (its rows counted in `unused`).
+struct Span {
+  int k0, L;
+  bool next_in_piece;  // the next segment continues this one (no gap between them)
+};
+inline std::vector<Span> segment_spans(const FlightLog& log, int S, bool measured, long& unused) {
+  std::vector<Span> spans;
+  std::vector<std::size_t> starts = {0};
+  starts.insert(starts.end(), log.piece_starts.begin(), log.piece_starts.end());
+  unused = 0;
+  for (std::size_t p = 0; p < starts.size(); ++p) {
+    const long first = static_cast<long>(starts[p]);
+    const long rows = static_cast<long>(p + 1 < starts.size() ? starts[p + 1] : log.rows()) - first;
+    if (rows < S + 1) {
+      unused += rows;
+      continue;
+    }
+    const long n_obs = measured ? rows : rows - 1;  // rows observed (measured) or intervals (true)
+    const long n_seg = n_obs / S;
+    for (long s = 0; s < n_seg; ++s) {
+      const long k0 = s * S;
+      spans.push_back({static_cast<int>(first + k0), static_cast<int>(s + 1 == n_seg ? n_obs - k0 : S),
+                       s + 1 < n_seg});
+    }
+  }
+  return spans;
+}
+
 using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 // Residuals and Jacobians of every segment, computed for all segments at once before Ceres asks
@@ -242,6 +273,21 @@ class SegmentEvaluator final : public ceres::EvaluationCallback {
   const Segment& segment(int s) const { return segments_[s]; }
   int size() const { return static_cast<int>(segments_.size()); }
   int n_params() const { return n_params_; }
+
+  // The model's state at every row of every segment (NaN in rows of none), from each segment's
+  // start: the logged state (true mode) or x0 (measured mode). theta scaled, as bound.
+  std::vector<StateVector> predictions(const double* theta, const std::vector<std::array<double, 12>>& x0) const {
+    std::vector<StateVector> out(d_.state->size(), StateVector::Constant(std::numeric_limits<double>::quiet_NaN()));
+    for (std::size_t s = 0; s < segments_.size(); ++s) {
+      const Segment& sg = segments_[s];
+      const StateVector start = measured_ ? StateVector(Eigen::Map<const StateVector>(x0[s].data())) : (*d_.state)[sg.k0];
+      const int n = measured_ ? sg.L : sg.L + 1;
+      const std::vector<StateVector> p = n_params_ == kNumParams ? predict_rows<kNumParams>(d_, theta, start, sg.k0, n)
+                                                                 : predict_rows<kNumMixerParams>(d_, theta, start, sg.k0, n);
+      for (int j = 0; j < n; ++j) out[sg.k0 + j] = p[j];
+    }
+    return out;
+  }
 
  private:
   template <int P>

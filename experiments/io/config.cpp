@@ -91,13 +91,7 @@ toml::table parse_experiment_text(const std::string& text, const fs::path& path,
                                   Layers& layers) {
   const std::string file = path.string();
   chain.push_back(path);
-  toml::table t;
-  try {
-    t = parse_toml_text(text, file);
-  } catch (const toml::parse_error& e) {
-    throw ConfigError(file + ":" + std::to_string(e.source().begin.line) + ": found invalid TOML (" +
-                      std::string(e.description()) + "), expected a TOML file (https://toml.io)");
-  }
+  toml::table t = parse_toml_file_text(text, file);
   const toml::node* ext = t.get("extends");
   if (!ext) {
     layers.push_back(file);

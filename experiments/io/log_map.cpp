@@ -157,14 +157,7 @@ LogMap read_log_map(const toml::table& log, const std::string& file) {
 }
 
 LogMap read_log_map_file(const fs::path& file) {
-  const std::string text = read_text_file(file, "a log map (TOML)");
-  toml::table t;
-  try {
-    t = parse_toml_text(text, file.string());
-  } catch (const toml::parse_error& e) {
-    throw ConfigError(file.string() + ":" + std::to_string(e.source().begin.line) + ": found invalid TOML (" +
-                      std::string(e.description()) + "), expected a TOML file (https://toml.io)");
-  }
+  const toml::table t = parse_toml_file_text(read_text_file(file, "a log map (TOML)"), file.string());
   for (const auto& [k, v] : t)
     if (k.str() != "log")
       throw ConfigError(toml_section::where(&v, file.string()) + ": " + std::string(k.str()) +

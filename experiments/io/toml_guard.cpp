@@ -141,4 +141,13 @@ toml::table parse_toml_text(std::string_view text, const std::string& source) {
   return toml::parse(text, source);
 }
 
+toml::table parse_toml_file_text(std::string_view text, const std::string& file) {
+  try {
+    return parse_toml_text(text, file);
+  } catch (const toml::parse_error& e) {
+    throw ConfigError(file + ":" + std::to_string(e.source().begin.line) + ": found invalid TOML (" +
+                      std::string(e.description()) + "), expected a TOML file (https://toml.io)");
+  }
+}
+
 }  // namespace quadtune

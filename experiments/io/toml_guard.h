@@ -34,5 +34,8 @@ std::optional<DeepTomlKey> find_deep_toml_key(std::string_view text);
 // config.h) "<source>:<line>: found a key of more than 64 components, expected at most 64".
 // toml::parse_error passes through for the caller to word.
 toml::table parse_toml_text(std::string_view text, const std::string& source);
+// The same for a whole file's text (an experiment file, a log map): invalid TOML throws ConfigError
+// "<file>:<line>: found invalid TOML (<what toml++ says>), expected a TOML file (https://toml.io)".
+toml::table parse_toml_file_text(std::string_view text, const std::string& file);
 
 }  // namespace quadtune

@@ -49,7 +49,7 @@ std::size_t replay(const std::string& name, Target target) {
 TEST(FuzzReplay, Experiment) { EXPECT_GE(replay("experiment", quadtune_fuzz_experiment), 8u); }
 TEST(FuzzReplay, Waypoints) { EXPECT_GE(replay("waypoints", quadtune_fuzz_waypoints), 6u); }
 TEST(FuzzReplay, Weights) { EXPECT_GE(replay("weights", quadtune_fuzz_weights), 6u); }
-TEST(FuzzReplay, FlightLog) { EXPECT_GE(replay("flight_log", quadtune_fuzz_flight_log), 6u); }
+TEST(FuzzReplay, FlightLog) { EXPECT_GE(replay("flight_log", quadtune_fuzz_flight_log), 14u); }
 
 }  // namespace
 }  // namespace quadtune::fuzz
