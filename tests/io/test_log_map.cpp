@@ -185,6 +185,33 @@ TEST_F(LogMapTest, WithoutAMapAMeasuredTimeseriesIsFittedAsMeasuredAndSaysSo) {
   EXPECT_NE(config_error([&] { read_identify_log(q); }).find("columns found: time, a"), std::string::npos);
 }
 
+TEST_F(LogMapTest, TheMapMayBeTheExperimentsLogTableAndAMapFileWins) {
+  const std::string flight = std::string(QUADTUNE_SOURCE_DIR) + "/tests/data/export/flight.toml";
+  put("exp.toml", "extends = \"" + flight + "\"\n[log]\ntime_unit = \"ms\"\n" + kPoseKeys);
+  const Experiment ex = load_experiment(dir_ / "exp.toml");
+  ASSERT_TRUE(ex.document);
+  IdentifyLogRequest q;
+  q.files = {put("log.csv", "t,px,py,pz,r,p,yw,T,a,b,c\n0,0,0,1,0,0,0,4,0,0,0\n10,0,0,1,0,0,0,4,0,0,0\n")};
+  q.experiment_log = ex.document->root["log"].as_table();
+  q.experiment_file = (dir_ / "exp.toml").string();
+  q.options = options();
+  const IdentifyLog r = read_identify_log(q);
+  EXPECT_EQ(r.map, q.experiment_file + " [log]");
+  EXPECT_EQ(r.log.rows(), 2u);  // t in ms: 0 and 10 ms
+  EXPECT_NE(r.note.find("--columns measured"), std::string::npos);
+  // A [log] table is not an experiment key: an override file (--params) may not carry one.
+  put("over.toml", "[log]\nx = \"px\"\n");
+  EXPECT_NE(config_error([&] { load_experiment(dir_ / "exp.toml", {}, {dir_ / "over.toml"}); }).find("[log]"),
+            std::string::npos);
+  // --map wins over the experiment's table: t in s, the two rows 10 s apart, a gap: two pieces.
+  q.map_file = put("map.toml", "[log]\ntime_unit = \"s\"\n" + kPoseKeys);
+  const IdentifyLog m = read_identify_log(q);
+  EXPECT_EQ(m.map, q.map_file.string());
+  ASSERT_EQ(m.log.rows(), 2u);
+  EXPECT_DOUBLE_EQ(m.log.t[1], 10.0);
+  EXPECT_EQ(m.log.piece_starts, std::vector<std::size_t>{1});
+}
+
 // ---- End to end: simulated flights exported as a logger would, fitted back --------------------
 
 struct Export {
