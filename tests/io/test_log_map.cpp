@@ -336,22 +336,24 @@ void fit_back(const std::filesystem::path& dir, const Flight& f, const Export& e
 
 TEST_F(LogMapTest, JitteredMultiRateAndRotorExportsAreFittedBackWithinThreeStandardErrors) {
 #ifdef QUADTUNE_SANITIZED_BUILD
-  const double duration = 3.0;  // the instrumented fit is ~17x slower: one short flight, two variants
+  // The instrumented fit is ~17x slower: a 5 s flight and the rotor variant only (the shipped
+  // jittered two-rate export is fitted under the sanitizers by tests/cli/test_identify.cpp).
+  const double duration = 5.0;
 #else
   const double duration = 6.0;
 #endif
   const Flight f = fly(duration);
-  // Jittered (+-0.2 ms) and at two rates (position 50 Hz, attitude and inputs 100 Hz).
-  Export multi;
-  multi.jitter_s = 2e-4;
-  multi.position_every = 2;
-  fit_back(dir_, f, multi, {"plant.mass", "plant.Ix", "plant.Iy", "plant.Iz"}, 1);
-  // Normalised rotor commands, jittered: the thrust coefficient with the mass held.
+  // Normalised rotor commands, jittered (+-0.2 ms): the thrust coefficient with the mass held.
   Export rotors;
   rotors.jitter_s = 2e-4;
   rotors.rotor_commands = true;
   fit_back(dir_, f, rotors, {"plant.thrust_coefficient", "plant.Ix", "plant.Iy"}, 1);
 #ifndef QUADTUNE_SANITIZED_BUILD
+  // Jittered and at two rates (position 50 Hz, attitude and inputs 100 Hz).
+  Export multi;
+  multi.jitter_s = 2e-4;
+  multi.position_every = 2;
+  fit_back(dir_, f, multi, {"plant.mass", "plant.Ix", "plant.Iy", "plant.Iz"}, 1);
   // Jittered, one rate, with a 0.3 s pause of the logger after the first third: two pieces.
   Export paused;
   paused.jitter_s = 2e-4;
