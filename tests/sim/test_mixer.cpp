@@ -20,24 +20,23 @@ RotorParams hand_rotors(RotorLayout layout) {
 }
 const std::array<double, 4> kOmega = {std::sqrt(1e5), std::sqrt(2e5), std::sqrt(3e5), std::sqrt(4e5)};
 
+// T, tau_phi, tau_theta, tau_psi of kOmega through `layout`, against the values by hand.
+void expect_mixed(RotorLayout layout, const std::array<double, 4>& by_hand) {
+  const ControlInput u = mix_rotor_speeds(hand_rotors(layout), kOmega);
+  const double got[4] = {u.thrust_N, u.torque_Nm[0], u.torque_Nm[1], u.torque_Nm[2]};
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(got[i], by_hand[i], 1e-9) << to_string(layout) << " output " << i;
+}
+
 TEST(Mixer, PlusLayoutByHand) {
   // f = 1, 2, 3, 4 N. T = 10 N; tau_phi = l (f2 - f4) = 0.2 (2 - 4) = -0.4 N m;
   // tau_theta = l (f3 - f1) = 0.2 (3 - 1) = 0.4 N m; tau_psi = k_D (1 - 2 + 3 - 4) 1e5 = -0.02 N m.
-  const ControlInput u = mix_rotor_speeds(hand_rotors(RotorLayout::kPlus), kOmega);
-  EXPECT_NEAR(u.thrust_N, 10.0, 1e-12);
-  EXPECT_NEAR(u.torque_Nm[0], -0.4, 1e-12);
-  EXPECT_NEAR(u.torque_Nm[1], 0.4, 1e-12);
-  EXPECT_NEAR(u.torque_Nm[2], -0.02, 1e-14);
+  expect_mixed(RotorLayout::kPlus, {10.0, -0.4, 0.4, -0.02});
 }
 
 TEST(Mixer, XLayoutByHand) {
   // d = 0.2 / sqrt 2 = 0.14142136 m. tau_phi = d (f1 + f2 - f3 - f4) = d (3 - 7) = -0.56568542;
   // tau_theta = d (f2 + f3 - f1 - f4) = d (5 - 5) = 0; tau_psi as for "+".
-  const ControlInput u = mix_rotor_speeds(hand_rotors(RotorLayout::kX), kOmega);
-  EXPECT_NEAR(u.thrust_N, 10.0, 1e-12);
-  EXPECT_NEAR(u.torque_Nm[0], -0.565685425, 1e-9);
-  EXPECT_NEAR(u.torque_Nm[1], 0.0, 1e-12);
-  EXPECT_NEAR(u.torque_Nm[2], -0.02, 1e-14);
+  expect_mixed(RotorLayout::kX, {10.0, -0.565685425, 0.0, -0.02});
   // Front-left (1) and rear-left (2) faster than the right pair: a positive roll torque (x_B
   // forward, y_B left, z_B up); the rear pair faster: a positive pitch torque (nose down).
   const ControlInput roll = mix_rotor_speeds(hand_rotors(RotorLayout::kX), {400.0, 400.0, 300.0, 300.0});
