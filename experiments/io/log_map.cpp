@@ -288,11 +288,19 @@ FlightLog flight_log_of(const std::vector<LogChannel>& ch, const std::vector<int
     for (std::size_t k = 0; k < n; ++k) log.input[k] = mix_rotor_speeds(o.rotors, omega[k]);
     log.mixer = o.rotors;
   }
-  if (static_cast<long>(n) < o.min_rows)
-    throw ConfigError(m.source + ": found " + std::to_string(n) + " rows on the control-period grid (" +
-                      std::to_string(r.grid_points_dropped) + " more in gaps longer than log.max_gap " +
-                      number_text(m.max_gap_s) + " s), expected at least " + std::to_string(o.min_rows) +
-                      " (one shooting segment)");
+  std::size_t longest = 0, from = 0;  // the longest piece between gaps
+  for (std::size_t p = 0; p <= log.piece_starts.size(); ++p) {
+    const std::size_t to = p < log.piece_starts.size() ? log.piece_starts[p] : n;
+    longest = std::max(longest, to - from);
+    from = to;
+  }
+  if (static_cast<long>(longest) < o.min_rows)
+    throw ConfigError(m.source + ": found " + std::to_string(n) + " rows on the control-period grid in " +
+                      std::to_string(log.piece_starts.size() + 1) + " piece(s) of at most " +
+                      std::to_string(longest) + " (" + std::to_string(r.grid_points_dropped) +
+                      " grid times in gaps longer than log.max_gap " + number_text(m.max_gap_s) +
+                      " s), expected a piece of at least " + std::to_string(o.min_rows) +
+                      " rows (one shooting segment)");
   return log;
 }
 

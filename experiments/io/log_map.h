@@ -75,7 +75,7 @@ struct MappedLogOptions {
   double control_period_s = 0.01;  // the experiment's h (s)
   int integration_substeps = 4;    // copied into the FlightLog
   RotorParams rotors{};            // the mixer for rotor commands (the experiment's plant.* keys)
-  long min_rows = 2;               // fewer rows after resampling is an error
+  long min_rows = 2;               // no piece (between gaps) of this many rows is an error
 };
 
 // Reads `files` by `map` and resamples them onto the grid t_0 + k h (sim/log_resample.h). Throws

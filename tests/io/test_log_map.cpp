@@ -151,6 +151,12 @@ TEST_F(LogMapTest, EveryBadLogNamesTheFileTheColumnWithItsMapKeyAndTheRow) {
     const std::string e = config_error([&] { read_mapped_log({f}, m, options()); });
     EXPECT_NE(e.find(c.must), std::string::npos) << c.text << "\n" << e;
   }
+  // A gap (0.01 -> 1 s) leaves two pieces of 2 rows: none holds one segment of 3 rows.
+  MappedLogOptions three = options();
+  three.min_rows = 3;
+  const auto gap = put("gap.csv", head + "0" + row + "0.01" + row + "1" + row + "1.01" + row);
+  EXPECT_NE(config_error([&] { read_mapped_log({gap}, m, three); }).find("in 2 piece(s) of at most 2"),
+            std::string::npos);
   // A missing column lists what was found; a file the map reads nothing from is named.
   const auto f = put("bad.csv", cases[0].text);
   const std::string missing = config_error([&] { read_mapped_log({f}, m, options()); });
