@@ -211,6 +211,7 @@ TEST_F(LogMapTest, TheMapMayBeTheExperimentsLogTableAndAMapFileWins) {
             std::string::npos);
   // --map wins over the experiment's table: t in s, the two rows 10 s apart, a gap: two pieces.
   q.map_file = put("map.toml", "[log]\ntime_unit = \"s\"\n" + kPoseKeys);
+  q.options.min_rows = 1;  // pieces of one row
   const IdentifyLog m = read_identify_log(q);
   EXPECT_EQ(m.map, q.map_file.string());
   ASSERT_EQ(m.log.rows(), 2u);
