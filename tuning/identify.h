@@ -36,9 +36,10 @@
 // solve runs in two stages: defects scaled like the measurement noise first (loose tolerances),
 // then at continuity_scale, warm-started.
 //
-// Parameters. Ceres works on theta = value / scale: mass and inertias relative to their starting
-// values, d_z in 1 m/s^2, the torques in 1e-3 N m (the size of eq. 43-47's terms), so that every
-// column of J is of order one. Mass and inertias are bounded below by 1e-6 of their start; a
+// Parameters. Ceres works on theta = value / scale: mass, inertias and (on a log of rotor
+// commands) k_T, k_D, l relative to their starting values, d_z in 1 m/s^2, the torques in 1e-3 N m
+// (the size of eq. 43-47's terms), so that every column of J is of order one. Mass, inertias and
+// the mixer's coefficients are bounded below by 1e-6 of their start; a
 // trial step whose prediction is not finite counts as a failed step.
 //
 // Uncertainty. The covariance of the fitted parameters is the inverse of J'J at the estimate with
