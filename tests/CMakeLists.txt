@@ -91,8 +91,8 @@ quadtune_test(test_io
 # experiments/workflows/: the tune run's files, the verify run (its files and the verify command
 # end to end, MPI included).
 quadtune_test(test_workflows
-  SOURCES workflows/test_tune_run.cpp workflows/test_tune_resume.cpp workflows/test_verify_run.cpp
-          workflows/test_verify_variants.cpp
+  SOURCES workflows/test_tune_run.cpp workflows/test_tune_resume.cpp workflows/test_tune_ranks.cpp
+          workflows/test_verify_run.cpp workflows/test_verify_variants.cpp
   LIBS quadtune::experiments BIN)
 if(MPI_CXX_FOUND)
   target_compile_definitions(test_workflows PRIVATE QUADTUNE_HAVE_MPI)  # the binary runs under mpirun

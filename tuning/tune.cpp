@@ -183,23 +183,33 @@ void score_constraints(std::span<const Constraint> constraints, const std::vecto
 }
 }  // namespace
 
-SetScore score(const std::vector<Scenario>& set, const std::vector<TuneParameter>& params,
-               std::span<const double> x, const ObjectiveOptions& o, int threads,
-               std::span<const Constraint> constraints) {
-  SetScore r;
+std::vector<Scenario> candidate_scenarios(const std::vector<Scenario>& set, const std::vector<TuneParameter>& params,
+                                          std::span<const double> x, std::vector<bool>* valid) {
   std::vector<Scenario> flown;
-  std::vector<std::size_t> which;  // index in `set` of each flown scenario
-  std::vector<bool> valid(set.size());
+  valid->assign(set.size(), false);
   for (std::size_t i = 0; i < set.size(); ++i) {
     Scenario s = set[i];
     apply(params, x, s);
-    valid[i] = s.IsValid(nullptr);
-    if (valid[i]) {
-      flown.push_back(std::move(s));
-      which.push_back(i);
-    }
+    (*valid)[i] = s.IsValid(nullptr);
+    if ((*valid)[i]) flown.push_back(std::move(s));
   }
-  const std::vector<RunResult> results = simulate_batch(flown, threads);
+  return flown;
+}
+
+SetScore score(const std::vector<Scenario>& set, const std::vector<TuneParameter>& params,
+               std::span<const double> x, const ObjectiveOptions& o, int threads,
+               std::span<const Constraint> constraints, SetFlier* flier, int set_index) {
+  SetScore r;
+  std::vector<bool> valid;
+  const std::vector<Scenario> flown = candidate_scenarios(set, params, x, &valid);
+  std::vector<std::size_t> which;  // index in `set` of each flown scenario
+  for (std::size_t i = 0; i < set.size(); ++i)
+    if (valid[i]) which.push_back(i);
+  const std::vector<RunResult> results =
+      flier ? flier->fly(set_index, x, flown, threads) : simulate_batch(flown, threads);
+  if (results.size() != flown.size())
+    throw std::runtime_error("score: " + std::to_string(results.size()) + " results for " +
+                             std::to_string(flown.size()) + " flights");
   r.costs.assign(set.size(), 0.0);
   const std::size_t nt = o.terms.size();
   r.terms.assign(set.size() * nt, 0.0);
@@ -309,7 +319,7 @@ TuneResult run_tuning(const TuneProblem& p, const TuneObserver& observe,
       e.infeasible_offset = upper;  // a function of the training set, not recorded
       return e;
     }
-    SetScore s = score(p.training, p.params, x, p.objective, p.threads, k);
+    SetScore s = score(p.training, p.params, x, p.objective, p.threads, k, p.flier, 0);
     r.flights_flown += static_cast<long>(p.training.size());
     terms = aggregate_terms(s.costs, s.terms, p.objective);
     Evaluation e;
@@ -333,7 +343,7 @@ TuneResult run_tuning(const TuneProblem& p, const TuneObserver& observe,
       } else {
         const auto t = std::chrono::steady_clock::now();
         KeptScore kept{{rec.x.begin(), rec.x.end()},
-                       score(p.validation, p.params, rec.x, p.objective, p.threads, k)};
+                       score(p.validation, p.params, rec.x, p.objective, p.threads, k, p.flier, 1)};
         vs = seconds_since(t);
         r.flights_flown += static_cast<long>(p.validation.size());
         validation = kept.score.cost;
@@ -350,12 +360,12 @@ TuneResult run_tuning(const TuneProblem& p, const TuneObserver& observe,
   r.search = run_search(sp, f, so, on_evaluation);
   r.best = r.search.best_x.empty() ? r.start : r.search.best_x;
   r.validation_flights = static_cast<long>(r.bests.size() * p.validation.size());
-  r.train_start = score(p.training, p.params, r.start, p.objective, p.threads, k);
-  r.train_best = score(p.training, p.params, r.best, p.objective, p.threads, k);
+  r.train_start = score(p.training, p.params, r.start, p.objective, p.threads, k, p.flier, 0);
+  r.train_best = score(p.training, p.params, r.best, p.objective, p.threads, k, p.flier, 0);
   auto validation_of = [&](const std::vector<double>& x) {
     for (const auto* kept : {&first_best, &last_best})
       if (*kept && same_bits((*kept)->x, x)) return (*kept)->score;
-    return score(p.validation, p.params, x, p.objective, p.threads, k);
+    return score(p.validation, p.params, x, p.objective, p.threads, k, p.flier, 1);
   };
   r.validation_start = validation_of(r.start);
   r.validation_best = validation_of(r.best);

@@ -94,9 +94,27 @@ struct SetScore {
   std::vector<double> constraint_values, constraint_violations;
   bool feasible() const;  // every c <= 0 (true without constraints)
 };
+// The scenarios of `set` with x applied that a candidate can start (Scenario::IsValid), in set
+// order: what score() flies. `valid[i]`: whether set[i] is among them.
+std::vector<Scenario> candidate_scenarios(const std::vector<Scenario>& set, const std::vector<TuneParameter>& params,
+                                          std::span<const double> x, std::vector<bool>* valid);
+
+// Who flies a candidate's scenarios for score(). None (nullptr): simulate_batch in this process.
+// experiments/workflows/tune_ranks.h spreads them over MPI ranks, each of which builds the same
+// candidate_scenarios from the same problem. Each result depends on its scenario alone, so the
+// scores are the same bytes whoever flies them.
+class SetFlier {
+ public:
+  virtual ~SetFlier() = default;
+  // One result per scenario of `flown` (= candidate_scenarios(set, params, x)), in order.
+  // `set_index`: 0 for the problem's training set, 1 for its validation set.
+  virtual std::vector<RunResult> fly(int set_index, std::span<const double> x,
+                                     const std::vector<Scenario>& flown, int threads) = 0;
+};
+
 SetScore score(const std::vector<Scenario>& set, const std::vector<TuneParameter>& params,
                std::span<const double> x, const ObjectiveOptions& o, int threads,
-               std::span<const Constraint> constraints = {});
+               std::span<const Constraint> constraints = {}, SetFlier* flier = nullptr, int set_index = 0);
 
 struct TuneProblem {
   std::vector<Scenario> training, validation;
@@ -110,6 +128,7 @@ struct TuneProblem {
   // Feasible iff each holds on the training set; the search gets them natively or as the
   // penalty of tuning/constraint.h (search.n_constraints is set from them).
   std::vector<Constraint> constraints;
+  SetFlier* flier = nullptr;  // who flies the candidates' scenarios (none: this process)
 };
 
 struct TuneResult {

@@ -1,9 +1,14 @@
 #include "experiments/cli/common.h"
+#include "experiments/workflows/verify_run.h"
+#ifdef QUADTUNE_HAVE_MPI
+#include "experiments/cli/mpi_comm.h"
+#endif
 
 #include <charconv>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <cstdlib>
 #include <stdexcept>
 #include <string_view>
@@ -237,6 +242,29 @@ std::string command_line(int argc, char** argv) {
   std::string out;
   for (int i = 0; i < argc; ++i) out += (i ? " " : "") + quote(argv[i]);
   return out;
+}
+
+std::unique_ptr<CampaignComm> make_comm() {
+#ifdef QUADTUNE_HAVE_MPI
+  if (launched_by_mpi()) return make_mpi_comm();
+#endif
+  return std::make_unique<CampaignComm>();
+}
+
+int agree_on_setup(CampaignComm& comm, const std::string& command, int code, const std::string& setup_error) {
+  const bool root = comm.rank() == 0;
+  const std::string codes = comm.gather(std::string(reinterpret_cast<const char*>(&code), sizeof code));
+  int worst = code;
+  for (std::size_t i = 0; i + sizeof(int) <= codes.size(); i += sizeof(int)) {
+    int c;
+    std::memcpy(&c, codes.data() + i, sizeof c);
+    if (c != kExitOk) worst = c;
+  }
+  const int root_code = broadcast_int(comm, code);
+  worst = broadcast_int(comm, worst);
+  if (code != kExitOk && (root || root_code == kExitOk))
+    error(command, (root ? "" : "rank " + std::to_string(comm.rank()) + ": ") + setup_error);
+  return worst;
 }
 
 }  // namespace quadtune::cli

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 #include <mutex>
 #include <string>
 
@@ -15,6 +16,10 @@ namespace CLI {
 class App;
 class Validator;
 }  // namespace CLI
+
+namespace quadtune {
+class CampaignComm;
+}  // namespace quadtune
 
 namespace quadtune::cli {
 
@@ -105,6 +110,15 @@ void error(const std::string& command, const std::string& message);
 // std::invalid_argument) and for an output folder that is locked or not quadtune's
 // (OutputFolderError), kExitIoError for anything else.
 int exit_code_of_current_exception(const std::string& command, bool report = true);
+
+// The ranks of this process (verify and tune under mpirun): MPI_COMM_WORLD when an MPI launcher
+// started it (experiments/cli/mpi_comm.h, built when CMake finds MPI), else one process. Throws
+// std::runtime_error when MPI cannot start.
+std::unique_ptr<CampaignComm> make_comm();
+// Every rank read the files itself: all go on only if all could (a file missing on one machine
+// must not leave the others waiting). Rank 0 reports its own error; another rank reports its
+// error when rank 0 had none. Returns the worst exit code of all ranks, on every rank.
+int agree_on_setup(CampaignComm& comm, const std::string& command, int code, const std::string& setup_error);
 
 // The command line as one shell-quoted string (for manifests).
 std::string command_line(int argc, char** argv);

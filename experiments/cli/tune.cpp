@@ -15,6 +15,7 @@
 #include "experiments/io/plot.h"
 #include "experiments/io/provenance.h"
 #include "experiments/workflows/settings.h"
+#include "experiments/workflows/tune_ranks.h"
 #include "experiments/workflows/tune_record.h"
 #include "experiments/workflows/tune_run.h"
 
@@ -38,7 +39,7 @@ struct TuneArgs {
 
 // The search (replaying `resume`'s record first), then the result's files (docs/outputs.md "tune").
 int search_and_write(TuneSetup& setup, TuneResume& resume, OutputFolder& folder, const TuneArgs& a,
-                     const Experiment& ex, const std::string& command_line) {
+                     const Experiment& ex, const std::string& command_line, int ranks) {
   const std::string ctrl(to_string(setup.controller));
   const fs::path& out = folder.dir();
   std::string history =
@@ -74,6 +75,7 @@ int search_and_write(TuneSetup& setup, TuneResume& resume, OutputFolder& folder,
   m["params_files"] = a.params;
   m.update(tune_manifest(setup, r, interrupted));
   m["tune"].update(tune_record_manifest(resume, r));
+  m["mpi_ranks"] = ranks;
   folder.commit(std::move(m));
   resume.checkpoint->remove();  // the result's evaluations.txt is the record from here on
   if (!a.quiet) {
@@ -101,6 +103,13 @@ int search_and_write(TuneSetup& setup, TuneResume& resume, OutputFolder& folder,
 }
 
 int run_tune(const TuneArgs& a, const std::string& command_line) {
+  std::unique_ptr<CampaignComm> comm;
+  try {
+    comm = make_comm();
+  } catch (const std::exception& e) {
+    error("tune", e.what());
+    return kExitIoError;
+  }
   TuneRequest request;
   request.experiment = a.experiment;
   request.controller = a.controller;
@@ -116,12 +125,27 @@ int run_tune(const TuneArgs& a, const std::string& command_line) {
   request.seed = a.seed;
   request.threads = a.threads;
   TuneStart start;
+  int code = kExitOk;
+  std::string setup_error;
   try {
     start = make_tune_start(request);
   } catch (const ConfigError& e) {
-    error("tune", e.what());
-    return kExitBadInput;
+    setup_error = e.what();
+    code = kExitBadInput;
   }
+  // Under mpirun every rank builds the same problem from the files; rank 0 searches and writes,
+  // the others fly their shares of each candidate (experiments/workflows/tune_ranks.h).
+  if (const int worst = agree_on_setup(*comm, "tune", code, setup_error); worst != kExitOk) return worst;
+  if (comm->rank() != 0) {
+    try {
+      serve_tune_ranks(start.setup.problem, *comm);
+    } catch (...) {
+      return exit_code_of_current_exception("tune");
+    }
+    return kExitOk;
+  }
+  RankFlier flier(*comm);  // releases the other ranks however rank 0 ends
+  if (comm->size() > 1) start.setup.problem.flier = &flier;
   TuneSetup& setup = start.setup;
   const Experiment& ex = start.experiment;
   const std::string ctrl(to_string(setup.controller));
@@ -140,7 +164,7 @@ int run_tune(const TuneArgs& a, const std::string& command_line) {
     }
     if (!a.quiet && !resume->note.empty()) error("tune", resume->note);
     if (resume->already_complete) return kExitOk;
-    return search_and_write(setup, *resume, folder, a, ex, command_line);
+    return search_and_write(setup, *resume, folder, a, ex, command_line, comm->size());
   } catch (...) {
     return exit_code_of_current_exception("tune");
   }

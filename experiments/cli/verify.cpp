@@ -23,9 +23,6 @@
 #include "experiments/io/provenance.h"
 #include "experiments/workflows/settings.h"
 #include "experiments/workflows/verify_run.h"
-#ifdef QUADTUNE_HAVE_MPI
-#include "experiments/cli/mpi_comm.h"
-#endif
 
 namespace quadtune::cli {
 namespace fs = std::filesystem;
@@ -68,13 +65,6 @@ VerifyRequest request_of(const VerifyArgs& a) {
   r.params_for = a.params_for;
   r.out = a.out;
   return r;
-}
-
-std::unique_ptr<CampaignComm> make_comm() {
-#ifdef QUADTUNE_HAVE_MPI
-  if (launched_by_mpi()) return make_mpi_comm();
-#endif
-  return std::make_unique<CampaignComm>();
 }
 
 constexpr int kAlreadyComplete = -1;
@@ -207,25 +197,6 @@ int write_results(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& 
   return plot_error.empty() ? kExitOk : -2;
 }
 
-// Every rank read the files itself: all go on only if all could (a file missing on one machine
-// must not leave the others waiting). Rank 0 reports its own error; another rank reports its
-// error when rank 0 had none. Returns the worst exit code of all ranks, on every rank.
-int agree_on_setup(CampaignComm& comm, int code, const std::string& setup_error) {
-  const bool root = comm.rank() == 0;
-  const std::string codes = comm.gather(std::string(reinterpret_cast<const char*>(&code), sizeof code));
-  int worst = code;
-  for (std::size_t i = 0; i + sizeof(int) <= codes.size(); i += sizeof(int)) {
-    int c;
-    std::memcpy(&c, codes.data() + i, sizeof c);
-    if (c != kExitOk) worst = c;
-  }
-  const int root_code = broadcast_int(comm, code);
-  worst = broadcast_int(comm, worst);
-  if (code != kExitOk && (root || root_code == kExitOk))
-    error("verify", (root ? "" : "rank " + std::to_string(comm.rank()) + ": ") + setup_error);
-  return worst;
-}
-
 // Rank 0 after the loop: an interrupted campaign says how to resume; a finished one writes its
 // files, removes its checkpoint and says what it did. Returns the exit code.
 int finish(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& folder, Checkpoint& ckpt,
@@ -341,7 +312,7 @@ int run_verify(const VerifyArgs& a, const std::string& command_line) {
     setup_error = e.what();
     code = kExitBadInput;
   }
-  const int worst = agree_on_setup(*comm, code, setup_error);
+  const int worst = agree_on_setup(*comm, "verify", code, setup_error);
   if (worst != kExitOk) return worst;
 
   std::unique_ptr<OutputFolder> folder;

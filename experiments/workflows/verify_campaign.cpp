@@ -1,6 +1,7 @@
 // `quadtune verify`'s batch loop (experiments/workflows/verify_run.h): run records as bytes, the
 // checkpoint (resume), and the loop itself (batches, ranks, sequential stopping).
 #include "experiments/workflows/verify_run.h"
+#include "experiments/workflows/bytes.h"
 
 #include <algorithm>
 #include <bit>
@@ -32,21 +33,8 @@ using verify_detail::g;
 // Records as bytes
 
 namespace {
-template <class T>
-void put(std::string& out, T v) {
-  static_assert(std::is_trivially_copyable_v<T>);
-  char b[sizeof(T)];
-  std::memcpy(b, &v, sizeof(T));
-  out.append(b, sizeof(T));
-}
-template <class T>
-T take(const char*& p) {
-  T v;
-  std::memcpy(&v, p, sizeof(T));
-  p += sizeof(T);
-  return v;
-}
-static_assert(std::endian::native == std::endian::little, "the checkpoint format is little-endian");
+using bytes::put;
+using bytes::take;
 }  // namespace
 
 std::string serialize_records(std::span<const RunRecord> records) {
