@@ -10,8 +10,10 @@
 namespace quadtune {
 namespace {
 
-static_assert(std::is_trivially_copyable_v<Metrics> && std::is_trivially_copyable_v<RequirementMetrics> &&
-              std::is_trivially_copyable_v<SaturationCounts>);
+// Written field by field where a struct has padding (RequirementMetrics: its bools), so that the
+// bytes are a function of the values alone.
+static_assert(std::has_unique_object_representations_v<SaturationCounts>);
+static_assert(sizeof(Metrics) == sizeof(Metrics::channel) + sizeof(long));
 
 using bytes::put;
 
@@ -54,7 +56,8 @@ std::string serialize_results(std::span<const RunResult> results) {
     put(out, static_cast<std::int64_t>(r.rows));
     put(out, r.t_end);
     put(out, r.metrics);
-    put(out, r.requirements);
+    put(out, r.requirements.value);
+    put(out, r.requirements.stepped);
     put(out, r.saturation);
     for (int i = 0; i < 12; ++i) put(out, r.final_state[i]);
     put(out, static_cast<std::uint64_t>(r.reason.size()));
@@ -74,7 +77,8 @@ std::vector<RunResult> deserialize_results(const std::string& bytes) {
     r.rows = static_cast<long>(take_from<std::int64_t>(bytes, at));
     r.t_end = take_from<double>(bytes, at);
     r.metrics = take_from<Metrics>(bytes, at);
-    r.requirements = take_from<RequirementMetrics>(bytes, at);
+    r.requirements.value = take_from<decltype(r.requirements.value)>(bytes, at);
+    r.requirements.stepped = take_from<decltype(r.requirements.stepped)>(bytes, at);
     r.saturation = take_from<SaturationCounts>(bytes, at);
     for (int i = 0; i < 12; ++i) r.final_state[i] = take_from<double>(bytes, at);
     const auto n = take_from<std::uint64_t>(bytes, at);

@@ -143,8 +143,13 @@ TEST(TuneRanks, ResultsRoundTripAsBytesBitForBit) {
     EXPECT_EQ(back[i].reason, r[i].reason);
     EXPECT_EQ(back[i].rows, r[i].rows);
     EXPECT_TRUE(bits_equal(back[i].t_end, r[i].t_end));
-    EXPECT_EQ(std::memcmp(&back[i].metrics, &r[i].metrics, sizeof(Metrics)), 0);
-    EXPECT_EQ(std::memcmp(&back[i].requirements, &r[i].requirements, sizeof(RequirementMetrics)), 0);
+    EXPECT_EQ(back[i].metrics.rows, r[i].metrics.rows);
+    for (int c = 0; c < kNumChannels; ++c)
+      for (int m = 0; m < 7; ++m) EXPECT_TRUE(bits_equal(back[i].metrics.channel[c][m], r[i].metrics.channel[c][m]));
+    for (std::size_t m = 0; m < r[i].requirements.value.size(); ++m)
+      for (int c = 0; c <= kNumChannels; ++c)
+        EXPECT_TRUE(bits_equal(back[i].requirements.value[m][c], r[i].requirements.value[m][c]));
+    EXPECT_EQ(back[i].requirements.stepped, r[i].requirements.stepped);
     EXPECT_EQ(std::memcmp(&back[i].saturation, &r[i].saturation, sizeof(SaturationCounts)), 0);
     for (int k = 0; k < 12; ++k) EXPECT_TRUE(bits_equal(back[i].final_state[k], r[i].final_state[k]));
   }
