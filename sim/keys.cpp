@@ -46,6 +46,15 @@ std::vector<std::string_view> split_text(std::string_view text, char sep) {
   }
 }
 
+std::string join_text(const std::vector<std::string>& pieces, std::string_view sep) {
+  std::string out;
+  for (std::size_t i = 0; i < pieces.size(); ++i) {
+    if (i > 0) out += sep;
+    out += pieces[i];
+  }
+  return out;
+}
+
 std::string_view to_string(KeyType t) {
   switch (t) {
     case KeyType::kNumber: return "number";

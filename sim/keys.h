@@ -108,6 +108,8 @@ std::string number_text(double v, int significant);
 bool parse_finite(std::string_view text, double* v);
 // `text` cut at every `sep` (n separators: n + 1 pieces, empty ones kept), views into `text`.
 std::vector<std::string_view> split_text(std::string_view text, char sep);
+// The inverse: the pieces with `sep` between them ("" for none).
+std::string join_text(const std::vector<std::string>& pieces, std::string_view sep);
 
 // Reads and writes a numeric value. An integer key is written rounded to the nearest integer.
 double get_number(const Scenario& s, const KeyRef& k);

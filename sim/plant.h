@@ -35,11 +35,17 @@ using StateVector = Eigen::Matrix<double, 12, 1>;
 
 // Indices into StateVector.
 enum StateIndex : int { kX = 0, kY, kZ, kVx, kVy, kVz, kPhi, kTheta, kPsi, kP, kQ, kR };
+// Their names, in that order: the state columns of timeseries.csv and flight logs, the keys of a
+// log map, and how messages name a component.
+inline constexpr const char* kStateNames[12] = {"x",   "y",     "z",   "vx", "vy", "vz",
+                                                "phi", "theta", "psi", "p",  "q",  "r"};
 
 struct ControlInput {
   double thrust_N = 0.0;  // T (N)
   Axes torque_Nm{};       // tau_phi, tau_theta, tau_psi (N m)
 };
+// The inputs' names, T then the torques: their columns in timeseries.csv and flight logs.
+inline constexpr const char* kInputNames[4] = {"T", "tau_phi", "tau_theta", "tau_psi"};
 
 // What acts on the plant over one control period besides the command.
 struct PlantForcing {

@@ -196,11 +196,9 @@ constexpr double kSingularCos = 1e-6;
 
 // The components of a state that are not finite ("theta, q").
 std::string non_finite_components(const StateVector& s) {
-  static constexpr const char* names[12] = {"x",   "y",     "z",   "vx", "vy", "vz",
-                                            "phi", "theta", "psi", "p",  "q",  "r"};
   std::string out;
   for (int i = 0; i < 12; ++i)
-    if (!std::isfinite(s[i])) out += (out.empty() ? "" : ", ") + std::string(names[i]);
+    if (!std::isfinite(s[i])) out += (out.empty() ? "" : ", ") + std::string(kStateNames[i]);
   return out;
 }
 

@@ -33,8 +33,6 @@ struct IdentifyArgs {
   ProgressOptions progress;
 };
 
-constexpr const char* kStateNames[12] = {"x",   "y",     "z",   "vx", "vy", "vz",
-                                         "phi", "theta", "psi", "p",  "q",  "r"};
 constexpr const char* kStateUnits[12] = {"m", "m", "m", "m/s", "m/s", "m/s", "rad", "rad", "rad", "rad/s", "rad/s", "rad/s"};
 
 // The state components the fit observed: all 12 with the true state, the pose in measured mode.

@@ -37,16 +37,13 @@ FlightLog read_flight_log_csv(const std::filesystem::path& file, const FlightLog
   if (!options.IsValid(&err)) throw std::invalid_argument("read_flight_log_csv: " + err);
   // The columns read: t, the 12 state components (true) or the 6 measured ones, the 4 inputs.
   const bool measured = options.columns == LogColumns::kMeasured;
-  static constexpr const char* kTrueNames[12] = {"x",   "y",     "z",   "vx", "vy", "vz",
-                                                 "phi", "theta", "psi", "p",  "q",  "r"};
   static constexpr const char* kMeasNames[6] = {"x_meas",   "y_meas",     "z_meas",
                                                 "phi_meas", "theta_meas", "psi_meas"};
   static constexpr int kMeasIndex[6] = {kX, kY, kZ, kPhi, kTheta, kPsi};
-  static constexpr const char* kInputNames[4] = {"T", "tau_phi", "tau_theta", "tau_psi"};
   std::vector<std::string> names = {"t"};
   std::vector<int> target = {-1};  // -1 t, 0..11 state, 100+a input a
   for (int i = 0; i < (measured ? 6 : 12); ++i) {
-    names.push_back(measured ? kMeasNames[i] : kTrueNames[i]);
+    names.push_back(measured ? kMeasNames[i] : kStateNames[i]);
     target.push_back(measured ? kMeasIndex[i] : i);
   }
   for (int a = 0; a < 4; ++a) {

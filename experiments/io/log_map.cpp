@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <stdexcept>
 
 #include "experiments/io/csv.h"
@@ -18,10 +19,7 @@ using toml_section::shown;
 
 namespace {
 
-constexpr const char* kStateKeys[12] = {"x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r"};
-constexpr const char* kInputKeys[4] = {"T", "tau_phi", "tau_theta", "tau_psi"};
 constexpr int kPose[6] = {kX, kY, kZ, kPhi, kTheta, kPsi};
-constexpr double kMapPi = 3.14159265358979323846;
 
 const CsvNumberWords kMapNumberWords = {"a finite number", "a number", "a finite number",
                                      "a finite number (out of the double range)"};
@@ -43,15 +41,15 @@ std::vector<Wanted> wanted_columns(const LogMap& m) {
   std::vector<Wanted> w;
   for (int i = 0; i < 12; ++i)
     if (!m.state[i].empty())
-      w.push_back({m.state[i], kStateKeys[i], i,
+      w.push_back({m.state[i], kStateNames[i], i,
                    (i < kPhi ? m.position_unit_m : m.angle_unit_rad) * (m.frd && frd_flips(i) ? -1.0 : 1.0)});
   for (int i = 0; i < 4; ++i)
     if (!m.quaternion[i].empty())
       w.push_back({m.quaternion[i], "quaternion[" + std::to_string(i) + "]", 300 + i, 1.0});
   for (int a = 0; a < 4; ++a)
     if (!m.inputs[a].empty())
-      w.push_back({m.inputs[a], kInputKeys[a], 100 + a, (m.frd && (a == 2 || a == 3)) ? -1.0 : 1.0});
-  const double rotor_scale = m.rotor_unit == RotorUnit::kRpm ? 2.0 * kMapPi / 60.0 : 1.0;
+      w.push_back({m.inputs[a], kInputNames[a], 100 + a, (m.frd && (a == 2 || a == 3)) ? -1.0 : 1.0});
+  const double rotor_scale = m.rotor_unit == RotorUnit::kRpm ? 2.0 * std::numbers::pi / 60.0 : 1.0;
   for (int i = 0; i < 4; ++i)
     if (!m.rotors[i].empty())
       w.push_back({m.rotors[i], "rotors[" + std::to_string(i) + "]", 200 + i, rotor_scale});
@@ -63,8 +61,8 @@ void unwrap(std::vector<double>& v) {
   double offset = 0.0;
   for (std::size_t j = 1; j < v.size(); ++j) {
     const double raw = v[j] + offset, step = raw - v[j - 1];
-    if (step > kMapPi) offset -= 2.0 * kMapPi * std::round(step / (2.0 * kMapPi));
-    if (step < -kMapPi) offset += 2.0 * kMapPi * std::round(-step / (2.0 * kMapPi));
+    if (step > std::numbers::pi) offset -= 2.0 * std::numbers::pi * std::round(step / (2.0 * std::numbers::pi));
+    if (step < -std::numbers::pi) offset += 2.0 * std::numbers::pi * std::round(-step / (2.0 * std::numbers::pi));
     v[j] += offset;
   }
 }
@@ -100,11 +98,11 @@ LogMap timeseries_log_map(LogColumns columns) {
   m.source = "the timeseries.csv names (no --map)";
   for (int i = 0; i < 12; ++i) {
     if (columns == LogColumns::kTrue)
-      m.state[i] = kStateKeys[i];
+      m.state[i] = kStateNames[i];
     else if (i < 3 || (i >= kPhi && i <= kPsi))
-      m.state[i] = std::string(kStateKeys[i]) + "_meas";
+      m.state[i] = std::string(kStateNames[i]) + "_meas";
   }
-  for (int a = 0; a < 4; ++a) m.inputs[a] = kInputKeys[a];
+  for (int a = 0; a < 4; ++a) m.inputs[a] = kInputNames[a];
   return m;
 }
 
@@ -116,10 +114,10 @@ LogMap read_log_map(const toml::table& log, const std::string& file) {
   const std::string tu = s.text("time_unit", "s", {"s", "ms", "us"});
   m.time_unit_s = tu == "s" ? 1.0 : tu == "ms" ? 1e-3 : 1e-6;
   m.position_unit_m = s.text("position_unit", "m", {"m", "mm"}) == "m" ? 1.0 : 1e-3;
-  m.angle_unit_rad = s.text("angle_unit", "rad", {"rad", "deg"}) == "rad" ? 1.0 : kMapPi / 180.0;
+  m.angle_unit_rad = s.text("angle_unit", "rad", {"rad", "deg"}) == "rad" ? 1.0 : std::numbers::pi / 180.0;
   m.frd = s.text("frame", "flu", {"flu", "frd"}) == "frd";
-  for (int i = 0; i < 12; ++i) m.state[i] = s.text(kStateKeys[i], "");
-  for (int a = 0; a < 4; ++a) m.inputs[a] = s.text(kInputKeys[a], "");
+  for (int i = 0; i < 12; ++i) m.state[i] = s.text(kStateNames[i], "");
+  for (int a = 0; a < 4; ++a) m.inputs[a] = s.text(kInputNames[a], "");
   auto four = [&](const std::string& key, std::array<std::string, 4>& out) {
     if (!s.has(key)) return;
     const std::vector<std::string> v = s.texts(key, {});
@@ -134,20 +132,20 @@ LogMap read_log_map(const toml::table& log, const std::string& file) {
   s.finish();
   // The pose: x, y, z and the angles or a quaternion; one kind of input.
   for (int i : {kX, kY, kZ})
-    if (m.state[i].empty()) s.fail(nullptr, kStateKeys[i], "no column", "the column of " + std::string(kStateKeys[i]));
+    if (m.state[i].empty()) s.fail(nullptr, kStateNames[i], "no column", "the column of " + std::string(kStateNames[i]));
   const bool euler = !m.state[kPhi].empty() || !m.state[kTheta].empty() || !m.state[kPsi].empty();
   if (euler == !m.quaternion[0].empty())
     s.fail(nullptr, euler ? "quaternion" : "phi", euler ? "both Euler angles and a quaternion" : "no attitude",
            "phi, theta and psi, or quaternion = [w, x, y, z]");
   for (int i : {kPhi, kTheta, kPsi})
     if (euler && m.state[i].empty())
-      s.fail(nullptr, kStateKeys[i], "no column", "all three of phi, theta, psi");
+      s.fail(nullptr, kStateNames[i], "no column", "all three of phi, theta, psi");
   const bool forces = !m.inputs[0].empty() || !m.inputs[1].empty() || !m.inputs[2].empty() || !m.inputs[3].empty();
   if (forces == m.rotor_inputs())
     s.fail(nullptr, forces ? "rotors" : "T", forces ? "both T/tau_* and rotors" : "no inputs",
            "T, tau_phi, tau_theta and tau_psi, or rotors = [r1, r2, r3, r4]");
   for (int a = 0; a < 4; ++a)
-    if (forces && m.inputs[a].empty()) s.fail(nullptr, kInputKeys[a], "no column", "all four of T and tau_*");
+    if (forces && m.inputs[a].empty()) s.fail(nullptr, kInputNames[a], "no column", "all four of T and tau_*");
   int rates = 0;
   for (int i : {kVx, kVy, kVz, kP, kQ, kR}) rates += !m.state[i].empty();
   if (rates != 0 && (rates != 6 || !euler))
@@ -174,19 +172,13 @@ std::vector<std::string> csv_header(const fs::path& file) {
 
 namespace {
 
-std::string joined_names(const std::vector<std::string>& v) {
-  std::string s;
-  for (const auto& x : v) s += (s.empty() ? "" : ", ") + x;
-  return s;
-}
-
 // Which file holds each wanted column; ConfigError when none or two do, or a file holds none.
 std::vector<std::size_t> find_files(const std::vector<fs::path>& files,
                                     const std::vector<std::vector<std::string>>& headers,
                                     const std::vector<Wanted>& wanted, const LogMap& m) {
   std::string found;
   for (std::size_t f = 0; f < files.size(); ++f)
-    found += (found.empty() ? "" : "; ") + files[f].string() + ": " + joined_names(headers[f]);
+    found += (found.empty() ? "" : "; ") + files[f].string() + ": " + join_text(headers[f], ", ");
   std::vector<std::size_t> owner;
   for (const auto& w : wanted) {
     std::size_t at = files.size();
@@ -207,10 +199,10 @@ std::vector<std::size_t> find_files(const std::vector<fs::path>& files,
     if (std::find(headers[f].begin(), headers[f].end(), m.time) == headers[f].end())
       throw ConfigError(files[f].string() + ":1: " + m.time + " (" + map_key_text(m, "time") +
                         "): found no such column, expected the time column in every file; columns found: " +
-                        joined_names(headers[f]));
+                        join_text(headers[f], ", "));
     if (std::find(owner.begin(), owner.end(), f) == owner.end())
       throw ConfigError(files[f].string() + ":1: found none of the map's columns (columns found: " +
-                        joined_names(headers[f]) + "), expected a file that the map (" + m.source + ") reads from");
+                        join_text(headers[f], ", ") + "), expected a file that the map (" + m.source + ") reads from");
   }
   return owner;
 }
@@ -378,12 +370,12 @@ IdentifyLog read_timeseries_log(const IdentifyLogRequest& q) {
       out.columns = LogColumns::kTrue;
     } else if (no_meas.empty()) {
       out.columns = LogColumns::kMeasured;
-      out.note = file.string() + " has no true-state columns (missing " + joined_names(no_true) +
+      out.note = file.string() + " has no true-state columns (missing " + join_text(no_true, ", ") +
                  "): fitting the measured x_meas..psi_meas, as --columns measured";
     } else {
-      throw ConfigError(file.string() + ":1: found neither the true state x..r (missing " + joined_names(no_true) +
-                        ") nor the measured pose x_meas..psi_meas (missing " + joined_names(no_meas) +
-                        "); columns found: " + joined_names(header) +
+      throw ConfigError(file.string() + ":1: found neither the true state x..r (missing " + join_text(no_true, ", ") +
+                        ") nor the measured pose x_meas..psi_meas (missing " + join_text(no_meas, ", ") +
+                        "); columns found: " + join_text(header, ", ") +
                         "; expected the columns of quadtune's timeseries.csv, or a log map (--map) naming "
                         "this file's columns (README \"Logs from other tools\")");
     }

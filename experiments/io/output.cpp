@@ -131,9 +131,7 @@ void append_timeseries_values(const StepRecord& r, std::span<const double> extra
 
 void TimeseriesCsvSink::begin(std::span<const std::string> extra) {
   seen_ = written_ = 0;
-  buf_.clear();
-  for (const auto& c : timeseries_columns(extra)) buf_ += (buf_.empty() ? "" : ",") + c;
-  buf_ += '\n';
+  buf_ = join_text(timeseries_columns(extra), ",") + '\n';
 }
 
 void TimeseriesCsvSink::record(const StepRecord& r, std::span<const double> extra) {

@@ -16,7 +16,6 @@ namespace quadtune {
 namespace fs = std::filesystem;
 using verify_detail::ctrl_name;
 using verify_detail::g;
-using verify_detail::join;
 using verify_detail::pct;
 namespace {
 const char* colour_of(ControllerKind k) {
@@ -137,7 +136,7 @@ FiguresResult draw_script(const fs::path& dir, const std::string& script,
   std::string err = run_gnuplot(dir, script);
   remove_quietly(dir / ".metrics.dat");
   remove_quietly(dir / ".improvements.dat");
-  if (!err.empty()) return FiguresResult{join(pngs, ", ") + ": " + err, {}};
+  if (!err.empty()) return FiguresResult{join_text(pngs, ", ") + ": " + err, {}};
   return FiguresResult{"", pngs};
 }
 

@@ -13,6 +13,5 @@ namespace quadtune::verify_detail {
 std::string g(double v, int precision = 4);  // "%.*g"; "nan"
 std::string pct(double v);  // a percentage for the tables: two decimals, or two digits below 0.1
 std::string ctrl_name(const VerifySetup& s, int j);  // controller j's name
-std::string join(const std::vector<std::string>& v, const std::string& sep);
 
 }  // namespace quadtune::verify_detail

@@ -21,7 +21,6 @@ namespace quadtune {
 namespace fs = std::filesystem;
 using verify_detail::ctrl_name;
 using verify_detail::g;
-using verify_detail::join;
 using verify_detail::pct;
 
 // ---------------------------------------------------------------------------------------------
@@ -179,7 +178,7 @@ void report_settings(std::ostringstream& r, const VerifySetup& s, const Campaign
                      const std::string& command) {
   const CampaignSettings& c = s.settings;
   const long nc = static_cast<long>(c.controllers.size());
-  r << "# quadtune verify: " << s.experiments.front().name << ", " << join(names, ", ") << "\n\n";
+  r << "# quadtune verify: " << s.experiments.front().name << ", " << join_text(names, ", ") << "\n\n";
   r << "Command: `" << command << "`\n\n";
   r << "Monte Carlo campaign of " << o.runs << " runs per controller (" << o.runs * nc
     << " flights), common random numbers: "

@@ -33,16 +33,10 @@ std::string ctrl_name(const VerifySetup& s, int j) {
   return s.settings.variant_name(static_cast<std::size_t>(j));
 }
 
-std::string join(const std::vector<std::string>& v, const std::string& sep) {
-  std::string o;
-  for (std::size_t i = 0; i < v.size(); ++i) o += (i ? sep : "") + v[i];
-  return o;
-}
 }  // namespace verify_detail
 
 using verify_detail::ctrl_name;
 using verify_detail::g;
-using verify_detail::join;
 using verify_detail::pct;
 
 namespace {
@@ -224,7 +218,7 @@ void read_params_for(const VerifyRequest& r, const std::vector<std::string>& nam
     const auto it = std::find(names.begin(), names.end(), name);
     if (it == names.end())
       throw ConfigError("--params-for: found \"" + name + "\" (" + pf +
-                        "), which is not in --controllers or --variant; allowed: " + join(names, ", ") +
+                        "), which is not in --controllers or --variant; allowed: " + join_text(names, ", ") +
                         did_you_mean(name, names));
     const std::size_t j = static_cast<std::size_t>(it - names.begin());
     if (!s.params_for[j].empty()) throw ConfigError("--params-for: controller \"" + name + "\" given twice");
@@ -391,7 +385,7 @@ std::vector<std::string> config_differences(const nlohmann::json& then, const nl
     by_change[change].push_back(path.substr(1, slash - 1));
   }
   std::vector<std::string> out;
-  for (const auto& c : order) out.push_back(c + " (" + join(by_change[c], ", ") + ")");
+  for (const auto& c : order) out.push_back(c + " (" + join_text(by_change[c], ", ") + ")");
   return out;
 }
 }  // namespace
@@ -424,7 +418,7 @@ std::string fingerprint_difference(const nlohmann::json& then, const nlohmann::j
     diffs.resize(6);
     diffs.push_back("and " + std::to_string(more) + " more");
   }
-  return join(diffs, "; ");
+  return join_text(diffs, "; ");
 }
 
 }  // namespace quadtune
