@@ -6,6 +6,7 @@
 // touches the disk but reading the experiment files. Long calls release the GIL and stop on
 // Ctrl-C (StopGuard) with KeyboardInterrupt and no partial result.
 #include <algorithm>
+#include <initializer_list>
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -89,6 +90,11 @@ std::vector<std::string> flight_overrides(const std::optional<std::string>& cont
   return o;
 }
 
+// The threads of a call: 0 (every core) or more.
+void check_threads(int threads) {
+  if (threads < 0) throw ConfigError("threads: found " + std::to_string(threads) + ", expected >= 0 (0: all cores)");
+}
+
 // The commands read their files when they run; so do these functions. An Experiment whose files
 // changed since load() would then not be the one flown: refused, naming it.
 void check_unchanged(const PyExperiment& e) {
@@ -165,7 +171,7 @@ std::vector<RunResult> fly_batch(const std::vector<Scenario>& scenarios, int thr
 py::dict simulate_many(const PyExperiment& e, const std::vector<std::int64_t>& seeds,
                        const std::optional<std::string>& controller, int threads,
                        const std::optional<bool>& noise, const std::optional<bool>& disturbances) {
-  if (threads < 0) throw ConfigError("threads: found " + std::to_string(threads) + ", expected >= 0 (0: all cores)");
+  check_threads(threads);
   const Experiment ex = reload(e, flight_overrides(controller, std::nullopt, noise, disturbances));
   std::vector<Scenario> scenarios(seeds.size(), ex.scenario);
   for (std::size_t i = 0; i < seeds.size(); ++i) {
@@ -257,18 +263,31 @@ std::optional<T> optional_of(const py::handle& v, const char* name) {
                                                         : "a number"));
 }
 
-py::dict verify(const PyExperiment& e, const py::kwargs& kw) {
-  const auto arg = [&kw](const char* name) -> py::object {
-    if (kw.contains(name)) return kw[name];
-    return py::none();
-  };
-  for (const auto& [k, v] : kw) {
-    static const std::vector<std::string> known = {
-        "controllers", "variants", "draws", "runs", "batch", "max_runs", "seed", "ci", "confidence",
-        "until_halfwidth", "prior_flights", "prior_learning", "set", "params", "params_for", "threads"};
-    if (std::find(known.begin(), known.end(), k.cast<std::string>()) == known.end())
-      throw py::type_error("verify() got an unexpected keyword argument '" + k.cast<std::string>() + "'");
+// The keyword arguments of verify() or tune(): each of the names the function takes (None when not
+// given); any other name is a TypeError in Python's own words.
+class Keywords {
+ public:
+  Keywords(const py::kwargs& kw, const std::string& function, std::initializer_list<const char*> names) : kw_(kw) {
+    for (const auto& [k, v] : kw) {
+      const std::string name = k.cast<std::string>();
+      if (std::none_of(names.begin(), names.end(), [&name](const char* n) { return name == n; }))
+        throw py::type_error(function + "() got an unexpected keyword argument '" + name + "'");
+    }
   }
+  py::object operator()(const char* name) const {
+    if (kw_.contains(name)) return kw_[name];
+    return py::none();
+  }
+
+ private:
+  const py::kwargs& kw_;
+};
+
+py::dict verify(const PyExperiment& e, const py::kwargs& kw) {
+  const Keywords arg(kw, "verify",
+                     {"controllers", "variants", "draws", "runs", "batch", "max_runs", "seed", "ci", "confidence",
+                      "until_halfwidth", "prior_flights", "prior_learning", "set", "params", "params_for",
+                      "threads"});
   VerifyRequest r;
   r.experiment = e.ex.path;
   if (!arg("controllers").is_none()) r.controllers = strings_of(arg("controllers"), "controllers");
@@ -289,7 +308,7 @@ py::dict verify(const PyExperiment& e, const py::kwargs& kw) {
   for (const auto& p : strings_of(arg("params"), "params")) r.params.emplace_back(p);
   if (!arg("params_for").is_none()) r.params_for = pair_specs(arg("params_for"), "params_for");
   const int threads = optional_of<int>(arg("threads"), "threads").value_or(0);
-  if (threads < 0) throw ConfigError("threads: found " + std::to_string(threads) + ", expected >= 0 (0: all cores)");
+  check_threads(threads);
   check_unchanged(e);
   const VerifySetup s = make_verify_setup(r);
   const StopGuard guard;
@@ -325,16 +344,9 @@ py::dict verify(const PyExperiment& e, const py::kwargs& kw) {
 }
 
 py::dict tune(const PyExperiment& e, const std::string& controller, const py::kwargs& kw) {
-  const auto arg = [&kw](const char* name) -> py::object {
-    if (kw.contains(name)) return kw[name];
-    return py::none();
-  };
-  for (const auto& [k, v] : kw) {
-    static const std::vector<std::string> known = {"budget", "algorithm", "local_algorithm", "seed", "spaces",
-                                                   "param", "constraints", "max_time", "set", "params", "threads"};
-    if (std::find(known.begin(), known.end(), k.cast<std::string>()) == known.end())
-      throw py::type_error("tune() got an unexpected keyword argument '" + k.cast<std::string>() + "'");
-  }
+  const Keywords arg(kw, "tune",
+                     {"budget", "algorithm", "local_algorithm", "seed", "spaces", "param", "constraints", "max_time",
+                      "set", "params", "threads"});
   TuneRequest r;
   r.experiment = e.ex.path;
   r.controller = controller;
@@ -351,8 +363,7 @@ py::dict tune(const PyExperiment& e, const std::string& controller, const py::kw
   r.max_time = optional_of<double>(arg("max_time"), "max_time");
   r.seed = optional_of<std::int64_t>(arg("seed"), "seed");
   r.threads = optional_of<int>(arg("threads"), "threads").value_or(0);
-  if (r.threads < 0)
-    throw ConfigError("threads: found " + std::to_string(r.threads) + ", expected >= 0 (0: all cores)");
+  check_threads(r.threads);
   check_unchanged(e);
   TuneStart start = make_tune_start(r);
   TuneSetup& setup = start.setup;
