@@ -2,6 +2,8 @@
 // running a command with its output captured, a fresh folder per test.
 #pragma once
 
+#include <bit>
+#include <cstdint>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -26,6 +28,12 @@ namespace quadtune::test_support {
 
 // The shipped conical experiment (experiments/conical.toml), which most end-to-end tests fly.
 inline const std::string kConical = std::string(QUADTUNE_SOURCE_DIR) + "/experiments/conical.toml";
+
+// Whether two doubles are the same bits (a NaN equals only the same NaN; 0 and -0 differ): how
+// the determinism tests compare numbers.
+inline bool same_bits(double a, double b) {
+  return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
+}
 
 // The whole file as bytes ("" when it cannot be opened).
 inline std::string slurp(const std::filesystem::path& p) {

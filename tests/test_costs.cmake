@@ -1,5 +1,6 @@
 # The long test cases, each with its cost: read by tests/gtest_groups.cmake, which gives each its
-# own ctest test (the other cases run a suite per process) with this COST. ctest -j starts the tests of highest COST first; without a history (a fresh build folder has no
+# own ctest test (the other cases run a suite per process) with this COST. ctest -j starts the
+# tests of highest COST first; without a history (a fresh build folder has no
 # Testing/Temporary/CTestCostData.txt) every test costs the same and the longest may start last,
 # leaving one core idle at the end. The costs are seconds measured in the Release build, raised
 # for the two tests that the sanitizer build slows most (identification 17x, the million-row CSV 11x).

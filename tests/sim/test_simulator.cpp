@@ -22,6 +22,7 @@ namespace quadtune {
 namespace {
 
 using test_support::kConical;
+using test_support::same_bits;
 
 class StoreSink final : public StepSink {
  public:
@@ -48,9 +49,6 @@ Scenario conical(double duration) {
   return s;
 }
 
-bool same_bits(double a, double b) {
-  return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
-}
 
 void expect_same_metrics(const Metrics& a, const Metrics& b) {
   EXPECT_EQ(a.rows, b.rows);

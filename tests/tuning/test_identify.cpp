@@ -28,14 +28,14 @@
 #include "sim/simulator.h"
 #include "tuning/identify.h"
 
+#include "tests/support.h"
+
 namespace quadtune {
 namespace {
 
 namespace fs = std::filesystem;
 
-bool same_bits(double a, double b) {
-  return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
-}
+using test_support::same_bits;
 
 // ---- The templated plant ---------------------------------------------------------------------
 

@@ -16,6 +16,8 @@
 
 #include "sim/rng.h"
 
+#include "tests/support.h"
+
 namespace quadtune::stats {
 namespace {
 
@@ -31,7 +33,7 @@ void expect_invalid(const std::function<void()>& f, std::initializer_list<std::s
   }
 }
 
-bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+using test_support::same_bits;
 
 std::vector<double> lognormal_sample(Rng& g, int n, double sigma) {
   std::vector<double> x(n);

@@ -23,9 +23,9 @@ namespace quadtune {
 namespace {
 
 namespace fs = std::filesystem;
-const fs::path kRanksExperiment = fs::path(QUADTUNE_SOURCE_DIR) / "experiments" / "conical.toml";
 
-bool bits_equal(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+using test_support::kConical;
+using test_support::same_bits;
 
 // Two ranks in one process: rank 0's broadcasts and rank 1's gathers through one mailbox.
 struct Mailbox {
@@ -74,7 +74,7 @@ class ThreadComm final : public CampaignComm {
 
 TuneSetup small_setup(const std::vector<std::string>& more) {
   TuneRequest r;
-  r.experiment = kRanksExperiment;
+  r.experiment = kConical;
   r.controller = "pid";
   r.set = {"experiment.duration=2.0", "tune.train_seed_count=5", "tune.validation_seed_count=3"};
   r.set.insert(r.set.end(), more.begin(), more.end());
@@ -96,19 +96,19 @@ Run search(const TuneProblem& p) {
 
 void expect_same(const Run& a, const Run& b) {
   ASSERT_EQ(a.costs.size(), b.costs.size());
-  for (std::size_t i = 0; i < a.costs.size(); ++i) EXPECT_TRUE(bits_equal(a.costs[i], b.costs[i])) << i;
+  for (std::size_t i = 0; i < a.costs.size(); ++i) EXPECT_TRUE(same_bits(a.costs[i], b.costs[i])) << i;
   ASSERT_EQ(a.result.best.size(), b.result.best.size());
-  for (std::size_t i = 0; i < a.result.best.size(); ++i) EXPECT_TRUE(bits_equal(a.result.best[i], b.result.best[i]));
+  for (std::size_t i = 0; i < a.result.best.size(); ++i) EXPECT_TRUE(same_bits(a.result.best[i], b.result.best[i]));
   for (SetScore TuneResult::*s : {&TuneResult::train_start, &TuneResult::train_best, &TuneResult::validation_start,
                         &TuneResult::validation_best}) {
-    EXPECT_TRUE(bits_equal((a.result.*s).cost, (b.result.*s).cost));
+    EXPECT_TRUE(same_bits((a.result.*s).cost, (b.result.*s).cost));
     ASSERT_EQ((a.result.*s).costs.size(), (b.result.*s).costs.size());
     for (std::size_t i = 0; i < (a.result.*s).costs.size(); ++i)
-      EXPECT_TRUE(bits_equal((a.result.*s).costs[i], (b.result.*s).costs[i]));
+      EXPECT_TRUE(same_bits((a.result.*s).costs[i], (b.result.*s).costs[i]));
   }
   ASSERT_EQ(a.result.bests.size(), b.result.bests.size());
   for (std::size_t i = 0; i < a.result.bests.size(); ++i)
-    EXPECT_TRUE(bits_equal(a.result.bests[i].validation_cost, b.result.bests[i].validation_cost));
+    EXPECT_TRUE(same_bits(a.result.bests[i].validation_cost, b.result.bests[i].validation_cost));
 }
 
 // The search flown by two ranks equals the one of one process.
@@ -142,16 +142,16 @@ TEST(TuneRanks, ResultsRoundTripAsBytesBitForBit) {
     EXPECT_EQ(back[i].status, r[i].status);
     EXPECT_EQ(back[i].reason, r[i].reason);
     EXPECT_EQ(back[i].rows, r[i].rows);
-    EXPECT_TRUE(bits_equal(back[i].t_end, r[i].t_end));
+    EXPECT_TRUE(same_bits(back[i].t_end, r[i].t_end));
     EXPECT_EQ(back[i].metrics.rows, r[i].metrics.rows);
     for (int c = 0; c < kNumChannels; ++c)
-      for (int m = 0; m < 7; ++m) EXPECT_TRUE(bits_equal(back[i].metrics.channel[c][m], r[i].metrics.channel[c][m]));
+      for (int m = 0; m < 7; ++m) EXPECT_TRUE(same_bits(back[i].metrics.channel[c][m], r[i].metrics.channel[c][m]));
     for (std::size_t m = 0; m < r[i].requirements.value.size(); ++m)
       for (int c = 0; c <= kNumChannels; ++c)
-        EXPECT_TRUE(bits_equal(back[i].requirements.value[m][c], r[i].requirements.value[m][c]));
+        EXPECT_TRUE(same_bits(back[i].requirements.value[m][c], r[i].requirements.value[m][c]));
     EXPECT_EQ(back[i].requirements.stepped, r[i].requirements.stepped);
     EXPECT_EQ(std::memcmp(&back[i].saturation, &r[i].saturation, sizeof(SaturationCounts)), 0);
-    for (int k = 0; k < 12; ++k) EXPECT_TRUE(bits_equal(back[i].final_state[k], r[i].final_state[k]));
+    for (int k = 0; k < 12; ++k) EXPECT_TRUE(same_bits(back[i].final_state[k], r[i].final_state[k]));
   }
   EXPECT_EQ(serialize_results(back), bytes);
   EXPECT_THROW(deserialize_results(bytes.substr(0, bytes.size() - 3)), std::runtime_error);
@@ -173,7 +173,7 @@ TEST_F(TuneRanksCli, MpirunWritesTheFilesOfOneProcess) {
   const fs::path& dir = dir_;
   if (test_support::run_in(dir, "/bin/sh", {"-c", "command -v mpirun"}).rc != 0)
     GTEST_SKIP() << "mpirun is not on PATH";
-  const std::vector<std::string> args = {"tune", kRanksExperiment.string(), "--controller", "pid", "--budget", "6",
+  const std::vector<std::string> args = {"tune", kConical, "--controller", "pid", "--budget", "6",
                                          "--set", "experiment.duration=2.0", "--threads", "1", "--quiet"};
   auto with_out = [&](const char* out) {
     std::vector<std::string> a = args;

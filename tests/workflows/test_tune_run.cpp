@@ -26,7 +26,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using test_support::lines;
-const fs::path kConical = fs::path(QUADTUNE_SOURCE_DIR) / "experiments" / "conical.toml";
+using test_support::kConical;
 
 // k5 on a linear scale; elements 0 and 2 of FEL's learning rate on a log scale.
 std::vector<TuneParameter> three_params() {

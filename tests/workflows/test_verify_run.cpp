@@ -659,7 +659,6 @@ RunRecord record(long run, int controller, RunStatus status, double base) {
   return r;
 }
 
-bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 
 TEST(VerifyRunRecords, BytesRoundTripBitExactAtAFixedSizePerRecord) {
   const std::vector<RunRecord> in = {record(0, 0, RunStatus::kOk, 0.25),
