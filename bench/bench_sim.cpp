@@ -4,6 +4,7 @@
 #include <benchmark/benchmark.h>
 
 #include "experiments/io/config.h"
+#include "sim/plant_lanes.h"
 #include "sim/simulator.h"
 
 namespace {
@@ -49,6 +50,30 @@ void BM_SimulateBatch1000Pid(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_SimulateBatch1000Pid)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
+
+// 256 seeds of one controller on one thread with W flights in lockstep (sim/plant_lanes.h):
+// what the lanes gain per flight. Arguments: controller (0 pid, 1 fuzzy_pid, 2 fel), W.
+void BM_BatchLanes(benchmark::State& state) {
+  static constexpr const char* kinds[3] = {"pid", "fuzzy_pid", "fel"};
+  const int lanes = static_cast<int>(state.range(1));
+  if (!lanes_supported(lanes)) {
+    state.SkipWithError("this processor does not run that width");
+    return;
+  }
+  std::vector<Scenario> scenarios(256, conical(kinds[state.range(0)]));
+  for (std::size_t i = 0; i < scenarios.size(); ++i) scenarios[i].seed = i + 1;
+  for (auto _ : state) {
+    auto r = simulate_batch(scenarios, 1, {.lanes = lanes});
+    benchmark::DoNotOptimize(r);
+  }
+  state.counters["us_per_flight"] =
+      benchmark::Counter(static_cast<double>(scenarios.size()) * 1e-6,
+                         benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_BatchLanes)
+    ->ArgsProduct({{0, 1, 2}, {1, 2, 4, 8}})
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(2);
 
 void BM_PlantDerivative(benchmark::State& state) {
   PlantParams p;

@@ -8,6 +8,7 @@ packages=(
   cmake g++ make git
   ninja-build            # the build tool scripts/build.sh uses (make works too, slower)
   libeigen3-dev          # Eigen3::Eigen
+  libxsimd-dev           # xsimd (flights in SIMD lanes: sim/plant_lanes.h)
   libtomlplusplus-dev    # tomlplusplus::tomlplusplus (experiment files)
   libcli11-dev           # CLI11::CLI11 (command line)
   nlohmann-json3-dev     # nlohmann_json::nlohmann_json (manifests)

@@ -8,10 +8,6 @@
 namespace quadtune {
 namespace {
 
-bool fail(std::string* error, const std::string& msg) {
-  if (error) *error = msg;
-  return false;
-}
 bool positive(double v) { return std::isfinite(v) && v > 0.0; }
 
 }  // namespace

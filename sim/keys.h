@@ -111,6 +111,12 @@ std::vector<std::string_view> split_text(std::string_view text, char sep);
 // The inverse: the pieces with `sep` between them ("" for none).
 std::string join_text(const std::vector<std::string>& pieces, std::string_view sep);
 
+// The IsValid convention: puts `message` into `*error` (when given) and returns false.
+inline bool fail(std::string* error, const std::string& message) {
+  if (error) *error = message;
+  return false;
+}
+
 // Reads and writes a numeric value. An integer key is written rounded to the nearest integer.
 double get_number(const Scenario& s, const KeyRef& k);
 void set_number(Scenario& s, const KeyRef& k, double v);

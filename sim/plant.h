@@ -98,6 +98,8 @@ struct PeriodCoefficientsT {
   T a;           // T/m (m/s^2)
   T ax, ay, az;  // (tau + d)/I per axis (rad/s^2)
   T g, d_z;      // m/s^2
+  // Field by field (the lanes of sim/plant_lanes.h gather them from each flight's double ones).
+  PeriodCoefficientsT() = default;
   PeriodCoefficientsT(const PlantParamsT<T>& p, const ControlInput& u, const PlantForcingT<T>& f)
       : cx((p.Iy - p.Iz) / p.Ix),
         cy((p.Iz - p.Ix) / p.Iy),
@@ -123,59 +125,80 @@ struct PeriodCoefficientsT {
         d_z(f.d_z) {}
 };
 
+// fdlibm's minimax kernels __kernel_sin(x, 0, 0) and __kernel_cos(x, 0) (Sun fdlibm 5.3) for
+// |x| <= pi/4, on any T with +, - and * (double, or a SIMD batch of lanes: sim/plant_lanes.h).
+// Plain IEEE operations only, so a lane of a batch gets exactly the bits of the double path.
+template <class T>
+inline void fdlibm_sincos_kernel(const T& x, T& sn, T& cs) {
+  constexpr double S1 = -1.66666666666666324348e-01, S2 = 8.33333333332248946124e-03,
+                   S3 = -1.98412698298579493134e-04, S4 = 2.75573137070700676789e-06,
+                   S5 = -2.50507602534068634195e-08, S6 = 1.58969099521155010221e-10;
+  constexpr double C1 = 4.16666666666666019037e-02, C2 = -1.38888888888741095749e-03,
+                   C3 = 2.48015872894767294178e-05, C4 = -2.75573143513906633035e-07,
+                   C5 = 2.08757232129817482790e-09, C6 = -1.13596475577881948265e-11;
+  const T z = x * x;
+  const T v = z * x;
+  // The polynomials in z are evaluated in Estrin's form: the RK4 stages are sequential, so the
+  // latency of this chain (not the operation count) sets the speed of the plant.
+  const T z2 = z * z, z4 = z2 * z2;
+  // __kernel_sin(x, 0, 0): x + v (S1 + z S2 + ... + z^5 S6)
+  const T ps = (S1 + z * S2) + z2 * (S3 + z * S4) + z4 * (S5 + z * S6);
+  sn = x + v * ps;
+  // __kernel_cos(x, 0) for |x| <= pi/4: with hz = z/2 and w = 1 - hz, w + ((1 - w - hz) + z r)
+  const T r = z * ((C1 + z * C2) + z2 * (C3 + z * C4) + z4 * (C5 + z * C6));
+  const T hz = 0.5 * z;
+  const T w = 1.0 - hz;
+  cs = w + (((1.0 - w) - hz) + z * r);
+}
+
+// The kernels' interval, |x| <= pi/4.
+inline constexpr double kSinCosKernelBound = 0.78539816339744830962;
+
 // sin and cos of the three Euler angles at once. The plant spends most of its time here (libm's
 // sincos was 46 % of the 60 s conical flight), so while all three angles lie in [-pi/4, pi/4] --
-// normal flight -- they are evaluated together, branch-free, with fdlibm's minimax kernels
-// __kernel_sin/__kernel_cos (Sun fdlibm 5.3; within 4e-16 of libm on that interval, checked against
-// libm by tests/test_plant_derivative.cpp); otherwise with libm. Measured: RK4 control period
-// (4 substeps) 614 -> 500 ns, 60 s conical PID flight 4.8 -> 4.5 ms. Plain IEEE operations
-// only (no FMA contraction), so every path gives the same bits on every run and thread.
+// normal flight -- they are evaluated together, branch-free, with the fdlibm kernels above
+// (within 4e-16 of libm on that interval, checked against libm by tests/sim/test_plant_derivative.cpp);
+// otherwise with libm. Measured: RK4 control period (4 substeps) 614 -> 500 ns, 60 s conical PID
+// flight 4.8 -> 4.5 ms. Plain IEEE operations only (no FMA contraction), so every path gives the
+// same bits on every run and thread.
 // Any other T (a Jet) takes the type's own sin and cos (found by ADL): differentiating the kernel
 // polynomials instead made the identification's Jacobians 1.5x as slow, for the same derivative.
-template <class T>
-inline void euler_sincos(const T& phi, const T& theta, const T& psi, T* sn, T* cs) {
-  using std::sin, std::cos;
-  if constexpr (!std::is_same_v<T, double>) {
+// A batch of lanes has its own specialisation (sim/plant_lanes_impl.h): the same kernels per
+// lane, and libm for a lane whose angles leave the interval, so each lane gets the double bits.
+template <class T, class Enable = void>
+struct EulerSinCos {
+  static void eval(const T& phi, const T& theta, const T& psi, T* sn, T* cs) {
+    using std::sin, std::cos;
     sn[0] = sin(phi), cs[0] = cos(phi);
     sn[1] = sin(theta), cs[1] = cos(theta);
     sn[2] = sin(psi), cs[2] = cos(psi);
-  } else {
-    constexpr double kPio4 = 0.78539816339744830962;
-    if (!(std::abs(phi) <= kPio4 && std::abs(theta) <= kPio4 && std::abs(psi) <= kPio4)) {
+  }
+};
+
+template <>
+struct EulerSinCos<double> {
+  static void eval(double phi, double theta, double psi, double* sn, double* cs) {
+    constexpr double b = kSinCosKernelBound;
+    if (!(std::abs(phi) <= b && std::abs(theta) <= b && std::abs(psi) <= b)) {
       sn[0] = std::sin(phi), cs[0] = std::cos(phi);
       sn[1] = std::sin(theta), cs[1] = std::cos(theta);
       sn[2] = std::sin(psi), cs[2] = std::cos(psi);
       return;
     }
-    constexpr double S1 = -1.66666666666666324348e-01, S2 = 8.33333333332248946124e-03,
-                     S3 = -1.98412698298579493134e-04, S4 = 2.75573137070700676789e-06,
-                     S5 = -2.50507602534068634195e-08, S6 = 1.58969099521155010221e-10;
-    constexpr double C1 = 4.16666666666666019037e-02, C2 = -1.38888888888741095749e-03,
-                     C3 = 2.48015872894767294178e-05, C4 = -2.75573143513906633035e-07,
-                     C5 = 2.08757232129817482790e-09, C6 = -1.13596475577881948265e-11;
     const double a[4] = {phi, theta, psi, 0.0};
-    for (int i = 0; i < 4; ++i) {
-      const double x = a[i];
-      const double z = x * x;
-      const double v = z * x;
-      // The polynomials in z are evaluated in Estrin's form: the RK4 stages are sequential, so the
-      // latency of this chain (not the operation count) sets the speed of the plant.
-      const double z2 = z * z, z4 = z2 * z2;
-      // __kernel_sin(x, 0, 0): x + v (S1 + z S2 + ... + z^5 S6)
-      const double ps = (S1 + z * S2) + z2 * (S3 + z * S4) + z4 * (S5 + z * S6);
-      sn[i] = x + v * ps;
-      // __kernel_cos(x, 0) for |x| <= pi/4: with hz = z/2 and w = 1 - hz, w + ((1 - w - hz) + z r)
-      const double r = z * ((C1 + z * C2) + z2 * (C3 + z * C4) + z4 * (C5 + z * C6));
-      const double hz = 0.5 * z;
-      const double w = 1.0 - hz;
-      cs[i] = w + (((1.0 - w) - hz) + z * r);
-    }
+    for (int i = 0; i < 4; ++i) fdlibm_sincos_kernel(a[i], sn[i], cs[i]);
   }
+};
+
+template <class T>
+inline void euler_sincos(const T& phi, const T& theta, const T& psi, T* sn, T* cs) {
+  EulerSinCos<T>::eval(phi, theta, psi, sn, cs);
 }
 
-// ds/dt of eq. (1)-(4) with the period's coefficients.
-template <class T>
-inline StateVectorT<T> plant_derivative_t(const PeriodCoefficientsT<T>& c, const StateVectorT<T>& s) {
+// ds/dt of eq. (1)-(4) with the period's coefficients. S is any 12-component state indexed by
+// StateIndex: StateVectorT<T>, or an array of batches (the lanes of sim/plant_lanes.h).
+template <class T, class S = StateVectorT<T>>
+inline S plant_derivative_t(const PeriodCoefficientsT<T>& c, const S& s) {
   const T phi = s[kPhi], theta = s[kTheta], psi = s[kPsi];
   const T pr = s[kP], qr = s[kQ], rr = s[kR];
   T sn[4], cs[4];
@@ -184,7 +207,7 @@ inline StateVectorT<T> plant_derivative_t(const PeriodCoefficientsT<T>& c, const
   const T inv_cth = 1.0 / cth;
   const T tth = sth * inv_cth;
 
-  StateVectorT<T> d;
+  S d;
   // eq. (1)
   d[kX] = s[kVx];
   d[kY] = s[kVy];
@@ -211,19 +234,26 @@ inline StateVectorT<T> plant_derivative_t(const PlantParamsT<T>& p, const StateV
   return plant_derivative_t(PeriodCoefficientsT<T>(p, u, f), s);
 }
 
-// One classical RK4 step of length dt.
-template <class T>
-inline void rk4_step_t(const PeriodCoefficientsT<T>& c, double dt, StateVectorT<T>& s) {
-  const StateVectorT<T> k1 = plant_derivative_t<T>(c, s);
-  const StateVectorT<T> k2 = plant_derivative_t<T>(c, s + (0.5 * dt) * k1);
-  const StateVectorT<T> k3 = plant_derivative_t<T>(c, s + (0.5 * dt) * k2);
-  const StateVectorT<T> k4 = plant_derivative_t<T>(c, s + dt * k3);
-  s += (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+// One classical RK4 step of length dt (D: double, or a batch of the lanes' steps). Written
+// component by component, in the order of the vector form s + dt/6 (k1 + 2 k2 + 2 k3 + k4), so
+// that every state type S gives the same operations, hence the same bits per lane.
+template <class T, class S, class D>
+inline void rk4_step_t(const PeriodCoefficientsT<T>& c, const D& dt, S& s) {
+  const D half = 0.5 * dt, sixth = dt / 6.0;
+  S y;
+  const S k1 = plant_derivative_t<T, S>(c, s);
+  for (int i = 0; i < 12; ++i) y[i] = s[i] + half * k1[i];
+  const S k2 = plant_derivative_t<T, S>(c, y);
+  for (int i = 0; i < 12; ++i) y[i] = s[i] + half * k2[i];
+  const S k3 = plant_derivative_t<T, S>(c, y);
+  for (int i = 0; i < 12; ++i) y[i] = s[i] + dt * k3[i];
+  const S k4 = plant_derivative_t<T, S>(c, y);
+  for (int i = 0; i < 12; ++i) s[i] = s[i] + sixth * (((k1[i] + 2.0 * k2[i]) + 2.0 * k3[i]) + k4[i]);
 }
 
 // One control period h in `substeps` RK4 steps (zero-order hold on the input and the forcing).
-template <class T>
-inline void integrate_period_t(const PeriodCoefficientsT<T>& c, double h, int substeps, StateVectorT<T>& s) {
+template <class T, class S>
+inline void integrate_period_t(const PeriodCoefficientsT<T>& c, double h, int substeps, S& s) {
   const double dt = h / substeps;
   for (int i = 0; i < substeps; ++i) rk4_step_t(c, dt, s);
 }

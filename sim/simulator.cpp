@@ -1,6 +1,8 @@
 #include "sim/simulator.h"
 
 #include <algorithm>
+#include <atomic>
+#include <optional>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -8,6 +10,7 @@
 #include <omp.h>
 
 #include "sim/keys.h"
+#include "sim/plant_lanes.h"
 #include "sim/rng.h"
 
 namespace quadtune {
@@ -31,13 +34,6 @@ std::optional<ControllerKind> controller_kind_from_string(std::string_view s) {
 std::string_view to_string(RunStatus s) { return s == RunStatus::kOk ? "ok" : "diverged"; }
 
 long Scenario::steps() const { return std::lround(duration_s / control_period_s); }  // IsValid bounds it
-
-namespace {
-bool fail(std::string* error, const std::string& msg) {
-  if (error) *error = msg;
-  return false;
-}
-}  // namespace
 
 bool Scenario::IsValid(std::string* error) const {
   // Each key against its declared range (sim/keys.cpp), then what relates keys to each other.
@@ -404,109 +400,248 @@ std::string lost_command(const PeriodValues& v, double t) {
 
 }  // namespace
 
+namespace {
+
+// One flight of the loop in simulate(), period by period: control() does steps 1-5 up to the
+// plant and hands over the period's coefficients; the caller advances state() over the period
+// (integrate_lanes, W flights at a time); advance() does step 6. fly() is the driver.
+class Flight {
+ public:
+  // `sc` must be valid (Scenario::IsValid) and outlive the flight.
+  Flight(const Scenario& sc, StepSink* sink)
+      : sc_(sc),
+        sink_(sink),
+        h_(sc.control_period_s),
+        traj_(*sc.trajectory),
+        ctrl_(make_controller(sc)),
+        rng_(sc.seed),
+        actuators_(sc.actuators, h_),
+        req_(traj_.step_time()),
+        state_(sc.initial_state),
+        // References at t_k, t_{k+1}, t_{k+2} (eq. 29 looks two control steps ahead).
+        lookahead_(sc.controller.kind == ControllerKind::kFel),
+        ring_{sample(traj_, 0.0, sc.plant.g, lookahead_), sample(traj_, h_, sc.plant.g, lookahead_),
+              sample(traj_, 2.0 * h_, sc.plant.g, lookahead_)},
+        dist_(sc.disturbances_enabled
+                  ? acting_disturbances(sc.disturbances, sc.plant, sc.disturbance_angular_unit)
+                  : std::vector<DisturbanceTerm>{}) {
+    const std::vector<std::string> extra_names = ctrl_->extra_column_names();
+    extra_.resize(extra_names.size());
+    if (sink_) sink_->begin(extra_names);
+    // Numerical faults end the run as diverged, with the reason and the time, like any divergence:
+    // a start that cannot be flown, a non-finite reference, eq. (22)/(27)-(28) or the command
+    // overflowing.
+    fault_ = unflyable(state_, " at t=0 s (the initial state)");
+    n_fly_ = fault_.empty() ? sc.steps() : 0;
+  }
+
+  // Whether another period is to be flown.
+  bool flying() const { return !ended_ && k_ < n_fly_; }
+  int substeps() const { return sc_.integration_substeps; }
+
+  // Steps 1-5 of period k up to the plant. True when the plant is to move over [t_k, t_k + h),
+  // with `c` its coefficients and state() the state to advance; false when the period ends the run.
+  bool control(PeriodCoefficientsT<double>& c) {
+    const double t = static_cast<double>(k_) * h_;
+    const RefSample& now = ring_[0];
+    if (!finite(now.ref)) {
+      fault_ = "non-finite reference at t=" + number_text(t) + " s";
+      res_.t_end = t;
+      ended_ = true;
+      return false;
+    }
+    const PeriodValues v =
+        control_period(sc_, t, state_, ring_, rng_, *ctrl_, actuators_, dist_, res_.saturation);  // 1.-3.
+
+    // 4. log row k and accumulate the metrics (e = reference - true state).
+    const std::array<double, kNumChannels> e = {now.ref.pos.x() - state_[kX], now.ref.pos.y() - state_[kY],
+                                                now.ref.pos.z() - state_[kZ], v.phi_ref - state_[kPhi],
+                                                v.theta_ref - state_[kTheta], now.ref.psi - state_[kPsi]};
+    const std::array<double, kNumChannels> effort = {
+        0.0, 0.0, v.u.thrust_N, v.u.torque_Nm[0], v.u.torque_Nm[1], v.u.torque_Nm[2]};
+    acc_.add(t, e, effort);
+    req_.add(requirement_sample(t, e, now.ref, v, state_));
+    if (sink_) record_period(*sink_, t, state_, now, v, *ctrl_, row_, extra_);
+    res_.rows = k_ + 1;
+
+    // 5. the plant moves over [t_k, t_k + h), unless the command itself is already lost.
+    std::string reason = lost_command(v, t);
+    if (!reason.empty()) {
+      res_.t_end = t;
+      end(std::move(reason));
+      return false;
+    }
+    c = PeriodCoefficientsT<double>(to_scalar_params(sc_.plant), v.u, to_scalar_forcing(v.forcing));
+    return true;
+  }
+
+  StateVector& state() { return state_; }
+  double period_s() const { return h_; }
+
+  // Step 6, once state() has been advanced over period k: the divergence check at t_{k+1}.
+  void advance() {
+    ring_[0] = ring_[1];
+    ring_[1] = ring_[2];
+    ring_[2] = sample(traj_, static_cast<double>(k_ + 3) * h_, sc_.plant.g, lookahead_);
+    res_.t_end = static_cast<double>(k_ + 1) * h_;
+    std::string reason = divergence_reason(state_, ring_[0].ref, sc_.divergence, res_.t_end);
+    if (!reason.empty()) end(std::move(reason));
+    ++k_;
+  }
+
+  // The result, once flying() is false.
+  RunResult finish() {
+    RunResult res = std::move(res_);
+    if (!fault_.empty()) {
+      res.status = RunStatus::kDiverged;
+      res.reason = std::move(fault_);
+    }
+    res.metrics = acc_.finish(h_);
+    res.requirements = req_.finish();
+    // Policy: a diverged run has no metrics (its partial sums would reward flying less).
+    if (res.status == RunStatus::kDiverged) {
+      res.metrics = Metrics::undefined(res.metrics.rows);
+      res.requirements = res.requirements.undefined();
+    }
+    res.final_state = state_;
+    if (auto* fel = dynamic_cast<const FelAttitude*>(ctrl_.get())) res.fel_final_weights = fel->weights();
+    return res;
+  }
+
+ private:
+  void end(std::string reason) {
+    res_.status = RunStatus::kDiverged;
+    res_.reason = std::move(reason);
+    ended_ = true;
+  }
+
+  const Scenario& sc_;
+  StepSink* sink_;
+  double h_;
+  const Trajectory& traj_;
+  // Per-run state: the controller, the random streams, the actuators, the metric sums.
+  std::unique_ptr<AttitudeController> ctrl_;
+  NoiseStreams rng_;
+  Actuators actuators_;
+  MetricsAccumulator acc_;
+  RequirementAccumulator req_;
+  StateVector state_;
+  bool lookahead_;
+  RefSample ring_[3];
+  std::vector<DisturbanceTerm> dist_;
+  std::vector<double> extra_;
+  StepRecord row_;
+  RunResult res_;
+  std::string fault_;
+  long n_fly_ = 0;
+  long k_ = 0;
+  bool ended_ = false;
+};
+
+// Flies scenarios[i] into out[i] for every i taken from `next`, `width` flights in lockstep: each
+// period, every lane's controller runs (scalar), then the lanes' plants move together
+// (integrate_lanes). A lane whose flight ends takes the next scenario at once, so the lanes stay
+// full until the queue is empty. Flights never interact, so out[i] does not depend on the lane, the
+// batch-mates, the width or the order in which threads take scenarios.
+void fly_lanes(std::span<const Scenario> scenarios, std::span<RunResult> out, int width,
+               std::atomic<long>& next, std::atomic<long>* flights_done) {
+  const long n = static_cast<long>(scenarios.size());
+  std::vector<std::optional<Flight>> lane(static_cast<std::size_t>(width));
+  std::vector<long> index(static_cast<std::size_t>(width), -1);
+  std::vector<PeriodCoefficientsT<double>> coeff(static_cast<std::size_t>(width));
+  std::vector<LanePeriod> periods;
+  std::vector<int> moving;  // lanes whose plant moves this period
+  periods.reserve(static_cast<std::size_t>(width));
+  const auto done = [&](std::size_t l) {
+    out[static_cast<std::size_t>(index[l])] = lane[l]->finish();
+    lane[l].reset();
+    if (flights_done) flights_done->fetch_add(1, std::memory_order_relaxed);
+  };
+  // Puts the next scenario that has a period to fly into lane l; false when the queue is empty.
+  const auto refill = [&](std::size_t l) {
+    for (long i = next.fetch_add(1, std::memory_order_relaxed); i < n;
+         i = next.fetch_add(1, std::memory_order_relaxed)) {
+      index[l] = i;
+      lane[l].emplace(scenarios[static_cast<std::size_t>(i)], nullptr);
+      if (lane[l]->flying()) return true;
+      done(l);
+    }
+    return false;
+  };
+  for (std::size_t l = 0; l < lane.size(); ++l) refill(l);
+  for (;;) {
+    moving.clear();
+    for (std::size_t l = 0; l < lane.size(); ++l) {
+      while (lane[l] && !lane[l]->control(coeff[l])) {
+        done(l);
+        refill(l);
+      }
+      if (lane[l]) moving.push_back(static_cast<int>(l));
+    }
+    if (moving.empty()) return;
+    // The lanes move together when their substeps agree (the usual case); otherwise in groups.
+    for (std::size_t first = 0; first < moving.size();) {
+      const int substeps = lane[static_cast<std::size_t>(moving[first])]->substeps();
+      periods.clear();
+      for (const int l : moving)
+        if (l >= 0 && lane[static_cast<std::size_t>(l)]->substeps() == substeps)
+          periods.push_back({&coeff[static_cast<std::size_t>(l)],
+                             lane[static_cast<std::size_t>(l)]->period_s(),
+                             lane[static_cast<std::size_t>(l)]->state().data()});
+      integrate_lanes(width, substeps, periods);
+      for (int& l : moving)
+        if (l >= 0 && lane[static_cast<std::size_t>(l)]->substeps() == substeps) {
+          lane[static_cast<std::size_t>(l)]->advance();
+          if (!lane[static_cast<std::size_t>(l)]->flying()) {
+            done(static_cast<std::size_t>(l));
+            refill(static_cast<std::size_t>(l));
+          }
+          l = -1;  // moved
+        }
+      while (first < moving.size() && moving[first] < 0) ++first;
+    }
+  }
+}
+
+int lane_width(int lanes) {
+  if (lanes == 0) return machine_lanes();
+  if (!lanes_supported(lanes))
+    throw std::invalid_argument("lanes: " + std::to_string(lanes) +
+                                " is not a width this processor runs (0 = the machine's widest, " +
+                                std::to_string(machine_lanes()) + " here; 1, 2, 4 or 8 where supported)");
+  return lanes;
+}
+
+}  // namespace
+
 RunResult simulate(const Scenario& sc, StepSink* sink) {
   std::string err;
   if (!sc.IsValid(&err)) throw std::invalid_argument(err);
-
-  const double h = sc.control_period_s;
-  const long n_steps = sc.steps();
-  const PlantParams& plant = sc.plant;
-  const Trajectory& traj = *sc.trajectory;
-
-  // Per-run state: the controller, the random streams, the metric sums.
-  const std::unique_ptr<AttitudeController> ctrl = make_controller(sc);
-  NoiseStreams rng(sc.seed);
-  Actuators actuators(sc.actuators, h);
-  const std::vector<std::string> extra_names = ctrl->extra_column_names();
-  std::vector<double> extra(extra_names.size());
-  if (sink) sink->begin(extra_names);
-
-  RunResult res;
-  MetricsAccumulator acc;
-  RequirementAccumulator req(traj.step_time());
-  StateVector state = sc.initial_state;
-  StepRecord row;
-  // References at t_k, t_{k+1}, t_{k+2} (eq. 29 looks two control steps ahead).
-  const bool lookahead = sc.controller.kind == ControllerKind::kFel;
-  RefSample ring[3] = {sample(traj, 0.0, plant.g, lookahead), sample(traj, h, plant.g, lookahead),
-                       sample(traj, 2.0 * h, plant.g, lookahead)};
-  const std::vector<DisturbanceTerm> dist =
-      sc.disturbances_enabled ? acting_disturbances(sc.disturbances, plant, sc.disturbance_angular_unit)
-                              : std::vector<DisturbanceTerm>{};
-
-  // Numerical faults end the run as diverged, with the reason and the time, like any divergence: a
-  // start that cannot be flown, a non-finite reference, eq. (22)/(27)-(28) or the command overflowing.
-  std::string fault = unflyable(state, " at t=0 s (the initial state)");
-  const long n_fly = fault.empty() ? n_steps : 0;
-  for (long k = 0; k < n_fly; ++k) {
-    const double t = static_cast<double>(k) * h;
-    const RefSample& now = ring[0];
-    if (!finite(now.ref)) {
-      fault = "non-finite reference at t=" + number_text(t) + " s";
-      res.t_end = t;
-      break;
-    }
-    const PeriodValues v =
-        control_period(sc, t, state, ring, rng, *ctrl, actuators, dist, res.saturation);  // 1.-3.
-
-    // 4. log row k and accumulate the metrics (e = reference - true state).
-    const std::array<double, kNumChannels> e = {now.ref.pos.x() - state[kX], now.ref.pos.y() - state[kY],
-                                                now.ref.pos.z() - state[kZ], v.phi_ref - state[kPhi],
-                                                v.theta_ref - state[kTheta], now.ref.psi - state[kPsi]};
-    const std::array<double, kNumChannels> effort = {
-        0.0, 0.0, v.u.thrust_N, v.u.torque_Nm[0], v.u.torque_Nm[1], v.u.torque_Nm[2]};
-    acc.add(t, e, effort);
-    req.add(requirement_sample(t, e, now.ref, v, state));
-    if (sink) record_period(*sink, t, state, now, v, *ctrl, row, extra);
-    res.rows = k + 1;
-
-    // 5. integrate over [t_k, t_k + h), unless the command itself is already lost.
-    std::string reason = lost_command(v, t);
-    if (!reason.empty()) {
-      res.t_end = t;
-    } else {
-      integrate_period(plant, v.u, v.forcing, h, sc.integration_substeps, state);
-      ring[0] = ring[1];
-      ring[1] = ring[2];
-      ring[2] = sample(traj, static_cast<double>(k + 3) * h, plant.g, lookahead);
-      // 6. divergence check at t_{k+1}.
-      res.t_end = static_cast<double>(k + 1) * h;
-      reason = divergence_reason(state, ring[0].ref, sc.divergence, res.t_end);
-    }
-    if (!reason.empty()) {
-      res.status = RunStatus::kDiverged;
-      res.reason = std::move(reason);
-      break;
-    }
+  // One flight: lanes of width 1, the same loop as a batch.
+  Flight flight(sc, sink);
+  PeriodCoefficientsT<double> c;
+  while (flight.flying() && flight.control(c)) {
+    const LanePeriod period{&c, flight.period_s(), flight.state().data()};
+    integrate_lanes(1, flight.substeps(), std::span<const LanePeriod>(&period, 1));
+    flight.advance();
   }
-  if (!fault.empty()) {
-    res.status = RunStatus::kDiverged;
-    res.reason = std::move(fault);
-  }
-  res.metrics = acc.finish(h);
-  res.requirements = req.finish();
-  // Policy: a diverged run has no metrics (its partial sums would reward flying less).
-  if (res.status == RunStatus::kDiverged) {
-    res.metrics = Metrics::undefined(res.metrics.rows);
-    res.requirements = res.requirements.undefined();
-  }
-  res.final_state = state;
-  if (auto* fel = dynamic_cast<const FelAttitude*>(ctrl.get())) res.fel_final_weights = fel->weights();
-  return res;
+  return flight.finish();
 }
 
-std::vector<RunResult> simulate_batch(std::span<const Scenario> scenarios, int threads) {
+std::vector<RunResult> simulate_batch(std::span<const Scenario> scenarios, int threads, const BatchOptions& options) {
   // Validate first: an exception must not escape an OpenMP region.
+  const int width = lane_width(options.lanes);
   for (std::size_t i = 0; i < scenarios.size(); ++i) {
     std::string err;
     if (!scenarios[i].IsValid(&err))
       throw std::invalid_argument("scenario " + std::to_string(i) + ": " + err);
   }
   std::vector<RunResult> out(scenarios.size());
-  const long n = static_cast<long>(scenarios.size());
-  // Each iteration writes only its own slot: the output does not depend on the schedule.
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads > 0 ? threads : omp_get_max_threads())
-  for (long i = 0; i < n; ++i) out[i] = simulate(scenarios[i]);
+  std::atomic<long> next{0};
+  // Each thread keeps `width` lanes full from the shared queue; each flight writes only its own
+  // slot, so the output does not depend on the schedule.
+#pragma omp parallel num_threads(threads > 0 ? threads : omp_get_max_threads())
+  fly_lanes(scenarios, out, width, next, options.flights_done);
   return out;
 }
 

@@ -30,6 +30,7 @@
 #pragma once
 
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -217,7 +218,18 @@ struct RunResult {
 // std::invalid_argument for an invalid scenario (see Scenario::IsValid).
 RunResult simulate(const Scenario& scenario, StepSink* sink = nullptr);
 
-// Runs many scenarios with OpenMP; result i belongs to scenario i whatever the thread count.
-std::vector<RunResult> simulate_batch(std::span<const Scenario> scenarios, int threads);
+// How simulate_batch flies.
+struct BatchOptions {
+  // Flights in lockstep per thread, their plants in SIMD lanes (sim/plant_lanes.h): 0 = the
+  // machine's widest (machine_lanes()), or 1, 2, 4, 8 where supported. The results do not depend on it.
+  int lanes = 0;
+  std::atomic<long>* flights_done = nullptr;  // counts finished flights (progress), if set
+};
+
+// Runs many scenarios with OpenMP threads, each keeping `options.lanes` flights in lockstep;
+// result i belongs to scenario i, bit for bit the same whatever the thread count and lanes.
+// Throws std::invalid_argument (before flying) for an invalid scenario or an unsupported width.
+std::vector<RunResult> simulate_batch(std::span<const Scenario> scenarios, int threads,
+                                      const BatchOptions& options = {});
 
 }  // namespace quadtune

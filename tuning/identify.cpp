@@ -32,10 +32,6 @@ using identify_detail::segment_spans;
 using identify_detail::SegmentEvaluator;
 using identify_detail::Span;
 
-bool fail(std::string* error, const std::string& msg) {
-  if (error) *error = msg;
-  return false;
-}
 bool positive(double v) { return std::isfinite(v) && v > 0.0; }
 
 using Values = std::array<double, kNumMixerParams>;  // in the order of kIdentifyParameterNames

@@ -12,12 +12,6 @@
 #include "sim/rng.h"
 
 namespace quadtune {
-namespace {
-bool fail(std::string* error, const std::string& m) {
-  if (error) *error = m;
-  return false;
-}
-}  // namespace
 
 bool MassDistribution::IsValid(std::string* error) const {
   if (kind == Kind::kList) {

@@ -1,0 +1,51 @@
+// Flights in lanes: the plant of eq. (1)-(4) advanced for W flights at once, in structure-of-arrays
+// form, one flight per SIMD lane (xsimd batches: W = 2 with SSE2, 4 with AVX2, 8 with AVX-512).
+//
+// A lane computes exactly the operations of the one-flight path, integrate_period_t<double>
+// (sim/plant.h): the same RK4 template, the same fdlibm kernels for sin and cos, libm for a lane
+// whose angles leave the kernels' interval, only IEEE +, -, *, / (which SIMD and scalar units
+// round alike) and no FMA contraction (-ffp-contract=off for the whole build). So a flight's
+// state after a period is bit-identical whatever its lane, its batch-mates and W
+// (tests/sim/test_plant_lanes.cpp). Nothing crosses lanes: there is no horizontal operation.
+//
+// The widths are compiled in their own translation units with their instruction sets
+// (sim/plant_lanes_*.cpp) and chosen at run time, so the binary still runs on any x86-64.
+#pragma once
+
+#include <span>
+
+#include "sim/plant.h"
+
+namespace quadtune {
+
+// One flight's period for the lanes: its coefficients (inputs held over the period), its control
+// period h (s) and its state (the 12 doubles of a StateVector, StateIndex order), advanced in
+// place. Plain pointers: the kernels' units use no Eigen code (see sim/plant_lanes_impl.h).
+struct LanePeriod {
+  const PeriodCoefficientsT<double>* c = nullptr;
+  double h = 0.0;
+  double* state = nullptr;
+};
+
+// The widest lane count this machine runs: 8 with AVX-512F/DQ (and FMA, which
+// Eigen's headers require beside them), 4 with AVX2, 2 on any other
+// x86-64 (SSE2), 1 on other processors.
+int machine_lanes();
+
+// Whether `width` can run here: 1 always, 2/4/8 when the processor has the instruction set.
+bool lanes_supported(int width);
+
+// Advances every flight of `periods` over its control period in `substeps` RK4 steps (as
+// integrate_period_t), `width` flights at a time; the last group is padded with copies of its first
+// flight, whose results are dropped. Throws std::invalid_argument for a width not supported here.
+void integrate_lanes(int width, int substeps, std::span<const LanePeriod> periods);
+
+namespace lanes_detail {
+// The widths' entry points, one per translation unit (sim/plant_lanes_sse2.cpp, _avx2.cpp,
+// _avx512.cpp); integrate_lanes() picks one.
+void integrate_sse2(std::span<const LanePeriod> periods, int substeps);
+void integrate_avx2(std::span<const LanePeriod> periods, int substeps);
+void integrate_avx512(std::span<const LanePeriod> periods, int substeps);
+}  // namespace lanes_detail
+
+}  // namespace quadtune

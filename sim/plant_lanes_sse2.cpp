@@ -1,0 +1,11 @@
+// The lane kernel for xsimd::sse2 (sim/plant_lanes_impl.h), compiled with every x86-64 (no flags)
+// (sim/CMakeLists.txt); integrate_lanes() calls it only where the processor has it.
+#include "sim/plant_lanes_impl.h"
+
+namespace quadtune::lanes_detail {
+
+void integrate_sse2(std::span<const LanePeriod> periods, int substeps) {
+  integrate_all<xsimd::sse2>(periods, substeps);
+}
+
+}  // namespace quadtune::lanes_detail
