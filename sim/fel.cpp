@@ -74,12 +74,13 @@ FelNetwork::FelNetwork(int hidden, double output_scale, double init_range, doubl
 
 namespace {
 
-// tanh over an array: the bulk of the cost of a step. On x86-64 a second AVX2 copy of this and
-// the other per-unit loops is selected at load time when the CPU has it; it vectorises 4-wide instead of
-// 2-wide and uses no FMA, so each element goes through the same IEEE operations and the results are
-// identical.
+// tanh over an array: the bulk of the cost of a step. On x86-64 AVX-512 and AVX2 copies of this
+// and the other per-unit loops are selected at load time when the CPU has them; they vectorise 8-
+// and 4-wide instead of 2-wide and use no FMA (-ffp-contract=off), so each element goes through the
+// same IEEE operations and the results are identical (a 60 s conical FEL flight's timeseries.csv,
+// metrics.csv and fel_weights.json compared byte for byte between the AVX2 and AVX-512 copies).
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__AVX2__)
-#define QUADTUNE_FEL_CLONES __attribute__((target_clones("avx2", "default")))
+#define QUADTUNE_FEL_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
 #else
 #define QUADTUNE_FEL_CLONES
 #endif

@@ -323,23 +323,45 @@ std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Sce
   if (first < 0 || last < first) throw std::invalid_argument("fly_runs: bad run range");
   const long n = (last - first) * nc;
   std::vector<RunRecord> out(static_cast<std::size_t>(n));
-  // Validate before the parallel region: no exception may escape it.
+  // Validate before the parallel regions: no exception may escape them.
   check_runs(c, bases, first, last);
-  // Each iteration writes only its own slot; the draws are functions of (campaign seed, run).
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads > 0 ? threads : omp_get_max_threads())
+  // The draws are functions of (campaign seed, run). The runs that are one flight each fly as a
+  // batch, in lanes (simulate_batch); FEL runs after prior flights fly one chain per run.
+  std::vector<Scenario> single;
+  std::vector<long> single_slot, chained_slot;
   for (long i = 0; i < n; ++i) {
     const long run = first + i / nc;
     const int j = static_cast<int>(i % nc);
     RunRecord& r = out[static_cast<std::size_t>(i)];
     r.draw = draw_run(c, bases[static_cast<std::size_t>(j)], run);
     r.controller = j;
-    PriorOutcome prior;
-    const RunResult res =
-        fly_after_prior(run_scenario(c, bases[static_cast<std::size_t>(j)], r.draw), c.prior, &prior);
-    r.prior_diverged = prior.diverged;
+    Scenario s = run_scenario(c, bases[static_cast<std::size_t>(j)], r.draw);
+    if (needs_prior_flights(s, c.prior)) {
+      chained_slot.push_back(i);
+    } else {
+      single.push_back(std::move(s));
+      single_slot.push_back(i);
+    }
+  }
+  const auto keep = [&](long i, const RunResult& res, int prior_diverged) {
+    RunRecord& r = out[static_cast<std::size_t>(i)];
+    r.prior_diverged = prior_diverged;
     r.status = res.status;
     r.t_end = res.t_end;
     r.metrics = res.metrics;
+  };
+  const std::vector<RunResult> flown = simulate_batch(single, threads, {.flights_done = flights_done});
+  for (std::size_t k = 0; k < flown.size(); ++k) keep(single_slot[k], flown[k], 0);
+  const long n_chained = static_cast<long>(chained_slot.size());
+  // Each iteration writes only its own slot.
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads > 0 ? threads : omp_get_max_threads())
+  for (long k = 0; k < n_chained; ++k) {
+    const long i = chained_slot[static_cast<std::size_t>(k)];
+    const RunRecord& r = out[static_cast<std::size_t>(i)];
+    PriorOutcome prior;
+    const RunResult res = fly_after_prior(run_scenario(c, bases[static_cast<std::size_t>(r.controller)], r.draw),
+                                          c.prior, &prior);
+    keep(i, res, prior.diverged);
     if (flights_done) flights_done->fetch_add(1, std::memory_order_relaxed);
   }
   return out;

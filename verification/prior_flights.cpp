@@ -46,11 +46,14 @@ std::uint64_t prior_flight_seed(std::uint64_t run_seed, long k) {
   return derive_seed(run_seed ^ fnv1a64(kStreamPriorFlights), static_cast<std::uint64_t>(k));
 }
 
+bool needs_prior_flights(const Scenario& held_out, const PriorFlights& p) {
+  return held_out.controller.kind == ControllerKind::kFel && (p.count > 0 || p.learning != PriorLearning::kOn);
+}
+
 RunResult fly_after_prior(const Scenario& held_out, const PriorFlights& p, PriorOutcome* outcome,
                           StepSink* sink) {
   PriorOutcome o;
-  if (held_out.controller.kind != ControllerKind::kFel ||
-      (p.count == 0 && p.learning == PriorLearning::kOn)) {
+  if (!needs_prior_flights(held_out, p)) {
     if (outcome) *outcome = o;
     return simulate(held_out, sink);
   }

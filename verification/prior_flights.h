@@ -58,6 +58,10 @@ std::uint64_t prior_flight_seed(std::uint64_t run_seed, long k);
 // FEL, K flights carrying the weights, then the held-out one from their weights (eta = 0 when
 // frozen); for PID and fuzzy PID (or K = 0 with learning on) simulate(held_out) itself. `sink` sees the
 // held-out flight only. Throws as simulate().
+// Whether fly_after_prior flies anything before `held_out` or changes it: FEL with K > 0, or with
+// learning frozen. Otherwise the run is simulate(held_out) itself, which a batch may fly in lanes.
+bool needs_prior_flights(const Scenario& held_out, const PriorFlights& p);
+
 RunResult fly_after_prior(const Scenario& held_out, const PriorFlights& p, PriorOutcome* outcome = nullptr,
                           StepSink* sink = nullptr);
 
