@@ -5,6 +5,7 @@
 #include <boost/version.hpp>
 
 #include "experiments/version.h"
+#include "sim/plant_lanes.h"
 
 namespace quadtune {
 
@@ -13,6 +14,9 @@ nlohmann::json provenance(const std::string& command_line, const nlohmann::json&
   m["tool"] = {{"name", "quadtune"}, {"version", kVersion}, {"git_commit", kGitCommit}};
   m["build"] = {{"compiler", std::string(__VERSION__)},
                 {"cxx_standard", static_cast<long>(__cplusplus)},
+                // Flights in lockstep per thread on this machine (sim/plant_lanes.h); the results
+                // do not depend on it.
+                {"simd_lanes", machine_lanes()},
                 {"libraries",
                  {{"eigen", std::to_string(EIGEN_WORLD_VERSION) + "." + std::to_string(EIGEN_MAJOR_VERSION) +
                                 "." + std::to_string(EIGEN_MINOR_VERSION)},

@@ -11,6 +11,7 @@
 
 #include "experiments/io/config.h"
 #include "experiments/io/provenance.h"
+#include "sim/plant_lanes.h"
 #include "sim/fuzzy_pid.h"
 
 namespace quadtune {
@@ -31,6 +32,8 @@ TEST(Provenance, ToolBuildAndCommandWithTheLibrariesOfTheLayersAbove) {
   EXPECT_EQ(m["command"], "quadtune simulate conical.toml --seed 7");
   EXPECT_GE(m["build"]["cxx_standard"].get<long>(), 202002L);  // C++20
   EXPECT_FALSE(m["build"]["compiler"].get<std::string>().empty());
+  EXPECT_EQ(m["build"]["simd_lanes"].get<int>(), machine_lanes());
+  EXPECT_TRUE(lanes_supported(m["build"]["simd_lanes"].get<int>()));
   const json& libs = m["build"]["libraries"];
   for (const char* lib : {"eigen", "nlohmann_json", "tomlplusplus", "boost"}) {
     ASSERT_TRUE(libs.contains(lib)) << lib << " in " << libs;
