@@ -407,10 +407,12 @@ namespace {
 // (integrate_lanes, W flights at a time); advance() does step 6. fly() is the driver.
 class Flight {
  public:
-  // `sc` must be valid (Scenario::IsValid) and outlive the flight.
-  Flight(const Scenario& sc, StepSink* sink)
+  // `sc` must be valid (Scenario::IsValid) and outlive the flight, as must `table`: its reference
+  // samples on the control grid when the batch computed them (ReferenceTables), else null.
+  Flight(const Scenario& sc, StepSink* sink, const std::vector<RefSample>* table = nullptr)
       : sc_(sc),
         sink_(sink),
+        table_(table),
         h_(sc.control_period_s),
         traj_(*sc.trajectory),
         ctrl_(make_controller(sc)),
@@ -420,8 +422,7 @@ class Flight {
         state_(sc.initial_state),
         // References at t_k, t_{k+1}, t_{k+2} (eq. 29 looks two control steps ahead).
         lookahead_(sc.controller.kind == ControllerKind::kFel),
-        ring_{sample(traj_, 0.0, sc.plant.g, lookahead_), sample(traj_, h_, sc.plant.g, lookahead_),
-              sample(traj_, 2.0 * h_, sc.plant.g, lookahead_)},
+        ring_{reference(0), reference(1), reference(2)},
         dist_(sc.disturbances_enabled
                   ? acting_disturbances(sc.disturbances, sc.plant, sc.disturbance_angular_unit)
                   : std::vector<DisturbanceTerm>{}) {
@@ -482,7 +483,7 @@ class Flight {
   void advance() {
     ring_[0] = ring_[1];
     ring_[1] = ring_[2];
-    ring_[2] = sample(traj_, static_cast<double>(k_ + 3) * h_, sc_.plant.g, lookahead_);
+    ring_[2] = reference(k_ + 3);
     res_.t_end = static_cast<double>(k_ + 1) * h_;
     std::string reason = divergence_reason(state_, ring_[0].ref, sc_.divergence, res_.t_end);
     if (!reason.empty()) end(std::move(reason));
@@ -509,6 +510,12 @@ class Flight {
   }
 
  private:
+  // The reference at t_j = j h: the batch's table, or computed (the same function of j either way).
+  RefSample reference(long j) const {
+    if (table_ && j < static_cast<long>(table_->size())) return (*table_)[static_cast<std::size_t>(j)];
+    return sample(traj_, static_cast<double>(j) * h_, sc_.plant.g, lookahead_);
+  }
+
   void end(std::string reason) {
     res_.status = RunStatus::kDiverged;
     res_.reason = std::move(reason);
@@ -517,6 +524,7 @@ class Flight {
 
   const Scenario& sc_;
   StepSink* sink_;
+  const std::vector<RefSample>* table_;
   double h_;
   const Trajectory& traj_;
   // Per-run state: the controller, the random streams, the actuators, the metric sums.
@@ -538,13 +546,61 @@ class Flight {
   bool ended_ = false;
 };
 
+// The reference samples of a batch's flights on their control grids, computed once per trajectory
+// and shared: the flights of a campaign or a tuning evaluation mostly fly one trajectory, and the
+// reference (with FEL's feed-forward attitude) is a function of t_j = j h alone, so a table entry
+// is the sample the flight would compute. Built before the parallel region, read-only in it.
+class ReferenceTables {
+ public:
+  explicit ReferenceTables(std::span<const Scenario> scenarios) : of_(scenarios.size(), -1) {
+    for (std::size_t i = 0; i < scenarios.size(); ++i) {
+      const Scenario& s = scenarios[i];
+      const Key key{s.trajectory.get(), s.control_period_s, s.plant.g, s.controller.kind == ControllerKind::kFel};
+      std::size_t t = 0;
+      while (t < keys_.size() && !(keys_[t] == key)) ++t;
+      if (t == keys_.size()) {
+        keys_.push_back(key);
+        length_.push_back(0);
+        users_.push_back(0);
+      }
+      length_[t] = std::max(length_[t], s.steps() + 3);  // t_0 .. t_{N+2}: the ring's last look-ahead
+      ++users_[t];
+      of_[i] = static_cast<long>(t);
+    }
+    tables_.resize(keys_.size());
+    for (std::size_t t = 0; t < keys_.size(); ++t) {
+      if (users_[t] < 2) continue;  // one flight computes its own, at the same cost
+      const Key& k = keys_[t];
+      tables_[t].reserve(static_cast<std::size_t>(length_[t]));
+      for (long j = 0; j < length_[t]; ++j)
+        tables_[t].push_back(sample(*k.traj, static_cast<double>(j) * k.h, k.g, k.lookahead));
+    }
+  }
+  // Scenario i's table, or null when it flies alone on its trajectory.
+  const std::vector<RefSample>* of(std::size_t i) const {
+    const std::vector<RefSample>& t = tables_[static_cast<std::size_t>(of_[i])];
+    return t.empty() ? nullptr : &t;
+  }
+
+ private:
+  struct Key {
+    const Trajectory* traj;
+    double h, g;
+    bool lookahead;
+    bool operator==(const Key&) const = default;
+  };
+  std::vector<Key> keys_;
+  std::vector<long> length_, users_, of_;
+  std::vector<std::vector<RefSample>> tables_;
+};
+
 // Flies scenarios[i] into out[i] for every i taken from `next`, `width` flights in lockstep: each
 // period, every lane's controller runs (scalar), then the lanes' plants move together
 // (integrate_lanes). A lane whose flight ends takes the next scenario at once, so the lanes stay
 // full until the queue is empty. Flights never interact, so out[i] does not depend on the lane, the
 // batch-mates, the width or the order in which threads take scenarios.
-void fly_lanes(std::span<const Scenario> scenarios, std::span<RunResult> out, int width,
-               std::atomic<long>& next, std::atomic<long>* flights_done) {
+void fly_lanes(std::span<const Scenario> scenarios, const ReferenceTables& tables, std::span<RunResult> out,
+               int width, std::atomic<long>& next, std::atomic<long>* flights_done) {
   const long n = static_cast<long>(scenarios.size());
   std::vector<std::optional<Flight>> lane(static_cast<std::size_t>(width));
   std::vector<long> index(static_cast<std::size_t>(width), -1);
@@ -562,7 +618,7 @@ void fly_lanes(std::span<const Scenario> scenarios, std::span<RunResult> out, in
     for (long i = next.fetch_add(1, std::memory_order_relaxed); i < n;
          i = next.fetch_add(1, std::memory_order_relaxed)) {
       index[l] = i;
-      lane[l].emplace(scenarios[static_cast<std::size_t>(i)], nullptr);
+      lane[l].emplace(scenarios[static_cast<std::size_t>(i)], nullptr, tables.of(static_cast<std::size_t>(i)));
       if (lane[l]->flying()) return true;
       done(l);
     }
@@ -637,11 +693,12 @@ std::vector<RunResult> simulate_batch(std::span<const Scenario> scenarios, int t
       throw std::invalid_argument("scenario " + std::to_string(i) + ": " + err);
   }
   std::vector<RunResult> out(scenarios.size());
+  const ReferenceTables tables(scenarios);
   std::atomic<long> next{0};
   // Each thread keeps `width` lanes full from the shared queue; each flight writes only its own
   // slot, so the output does not depend on the schedule.
 #pragma omp parallel num_threads(threads > 0 ? threads : omp_get_max_threads())
-  fly_lanes(scenarios, out, width, next, options.flights_done);
+  fly_lanes(scenarios, tables, out, width, next, options.flights_done);
   return out;
 }
 

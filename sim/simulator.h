@@ -2,10 +2,12 @@
 // -> attitude controller (PID eq. 38, fuzzy PID, or FEL eq. 29-39) -> saturation -> plant (eq. 1-4)
 // under disturbances (eq. 43-47), a sudden weight change and measurement noise.
 //
-// simulate() is the one path through the code: the `simulate` command, the tuner and the Monte
-// Carlo campaign all call it. It touches no file: a scenario goes in, metrics and an exit status
-// come out, and an optional StepSink sees every row. Each call owns its controller, its noise
-// stream and its network, so calls may run concurrently and give the same bytes.
+// One loop flies every flight: simulate() is that loop with one lane, simulate_batch() the same
+// loop with W flights in lockstep per thread, their plants in SIMD lanes (step 5, sim/plant_lanes.h;
+// the controllers run per flight). The `simulate` command, the tuner and the Monte Carlo campaign
+// all fly through them. They touch no file: a scenario goes in, metrics and an exit status come
+// out, and an optional StepSink sees every row. Each flight owns its controller, its noise stream
+// and its network, so flights may run concurrently, in any lane, and give the same bytes.
 //
 // Step k (t_k = k h), in order:
 //   1. measure: position and attitude + Gaussian noise (stream "measurement_noise", six draws per
