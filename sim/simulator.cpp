@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <bit>
 #include <optional>
 #include <cmath>
 #include <sstream>
@@ -309,7 +310,7 @@ AttitudeInput attitude_input(double t, double phi_ref, double theta_ref, const R
 // controller, saturation (counted in `sat`) and the actuators; then the forcing of the period.
 PeriodValues control_period(const Scenario& sc, double t, const StateVector& state,
                             const RefSample (&ring)[3], NoiseStreams& rng, AttitudeController& ctrl,
-                            Actuators& actuators, const std::vector<DisturbanceTerm>& dist,
+                            Actuators& actuators, const DisturbanceValue& dv,
                             SaturationCounts& sat) {
   const PlantParams& plant = sc.plant;
   const ActuatorLimits& limits = sc.limits;
@@ -341,9 +342,7 @@ PeriodValues control_period(const Scenario& sc, double t, const StateVector& sta
 
   const bool changed = sc.weight_change.enabled && t >= sc.weight_change.time_s;
   v.forcing.mass_kg = plant.mass * sc.true_mass_factor * (changed ? sc.weight_change.factor : 1.0);
-  // Sampled at the middle of the period: a window (a, b) of eq. (43)-(47) whose ends lie on the
-  // control grid then acts over exactly [a, b).
-  v.dv = evaluate_disturbances(dist, t + 0.5 * h);
+  v.dv = dv;  // the disturbances at t + h/2 (Flight::disturbance)
   v.forcing.d_z = v.dv.d_z;
   v.forcing.d_torque_Nm = v.dv.d_torque;
   return v;
@@ -402,17 +401,113 @@ std::string lost_command(const PeriodValues& v, double t) {
 
 namespace {
 
+// The samples of a batch's flights that are functions of t_j = j h alone, computed once per
+// batch and shared read-only: the reference (with FEL's feed-forward attitude) per trajectory, and
+// the disturbances per set of acting terms. The flights of a campaign or a tuning evaluation
+// mostly fly one trajectory under one set of disturbances. An entry is the very value the flight
+// would compute, so the bits do not change. Built before the parallel region.
+class SharedSamples {
+ public:
+  // What one flight reads (null: it computes its own, as a flight alone on its key does).
+  struct Of {
+    const std::vector<RefSample>* reference = nullptr;
+    const std::vector<DisturbanceValue>* disturbance = nullptr;
+  };
+
+  explicit SharedSamples(std::span<const Scenario> scenarios) : of_(scenarios.size()) {
+    std::vector<long> ref_of(scenarios.size()), dist_of(scenarios.size(), -1);
+    for (std::size_t i = 0; i < scenarios.size(); ++i) {
+      const Scenario& s = scenarios[i];
+      const double h = s.control_period_s;
+      ref_of[i] = find_or_add(ref_keys_, RefKey{s.trajectory.get(), h, s.plant.g,
+                                                 s.controller.kind == ControllerKind::kFel},
+                              s.steps() + 3);  // t_0 .. t_{N+2}: the ring's last look-ahead
+      if (s.disturbances_enabled && !s.disturbances.empty())
+        dist_of[i] = find_or_add(dist_keys_,
+                                 DistKey{acting_disturbances(s.disturbances, s.plant, s.disturbance_angular_unit), h},
+                                 s.steps());
+    }
+    refs_.resize(ref_keys_.size());
+    for (std::size_t t = 0; t < ref_keys_.size(); ++t) {
+      const auto& [k, n, users] = ref_keys_[t];
+      if (users < 2) continue;
+      for (long j = 0; j < n; ++j) refs_[t].push_back(sample(*k.traj, static_cast<double>(j) * k.h, k.g, k.lookahead));
+    }
+    dists_.resize(dist_keys_.size());
+    for (std::size_t t = 0; t < dist_keys_.size(); ++t) {
+      const auto& [k, n, users] = dist_keys_[t];
+      if (users < 2) continue;
+      for (long j = 0; j < n; ++j)
+        dists_[t].push_back(evaluate_disturbances(k.terms, static_cast<double>(j) * k.h + 0.5 * k.h));
+    }
+    for (std::size_t i = 0; i < scenarios.size(); ++i) {
+      const auto& r = refs_[static_cast<std::size_t>(ref_of[i])];
+      if (!r.empty()) of_[i].reference = &r;
+      if (dist_of[i] >= 0) {
+        const auto& d = dists_[static_cast<std::size_t>(dist_of[i])];
+        if (!d.empty()) of_[i].disturbance = &d;
+      }
+    }
+  }
+  const Of& of(std::size_t i) const { return of_[i]; }
+
+ private:
+  struct RefKey {
+    const Trajectory* traj;
+    double h, g;
+    bool lookahead;
+    bool operator==(const RefKey&) const = default;
+  };
+  struct DistKey {
+    std::vector<DisturbanceTerm> terms;
+    double h;
+    bool operator==(const DistKey& o) const {
+      if (!same(h, o.h) || terms.size() != o.terms.size()) return false;
+      for (std::size_t i = 0; i < terms.size(); ++i) {
+        const DisturbanceTerm &a = terms[i], &b = o.terms[i];
+        if (a.channel != b.channel || a.shape != b.shape || !same(a.amplitude, b.amplitude) ||
+            !same(a.omega1, b.omega1) || !same(a.omega2, b.omega2) || !same(a.phase, b.phase) ||
+            !same(a.t_start, b.t_start) || !same(a.t_end, b.t_end))
+          return false;
+      }
+      return true;
+    }
+    static bool same(double a, double b) { return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b); }
+  };
+  template <class Key>
+  struct Entry {
+    Key key;
+    long length = 0;  // samples: the longest flight's
+    long users = 0;   // flights on this key
+  };
+  // The index of `key` in `keys`, added if new; its length raised to `length`.
+  template <class Key>
+  static long find_or_add(std::vector<Entry<Key>>& keys, Key key, long length) {
+    std::size_t t = 0;
+    while (t < keys.size() && !(keys[t].key == key)) ++t;
+    if (t == keys.size()) keys.push_back({std::move(key), 0, 0});
+    keys[t].length = std::max(keys[t].length, length);
+    ++keys[t].users;
+    return static_cast<long>(t);
+  }
+  std::vector<Entry<RefKey>> ref_keys_;
+  std::vector<Entry<DistKey>> dist_keys_;
+  std::vector<std::vector<RefSample>> refs_;
+  std::vector<std::vector<DisturbanceValue>> dists_;
+  std::vector<Of> of_;
+};
+
 // One flight of the loop in simulate(), period by period: control() does steps 1-5 up to the
 // plant and hands over the period's coefficients; the caller advances state() over the period
 // (integrate_lanes, W flights at a time); advance() does step 6. fly() is the driver.
 class Flight {
  public:
-  // `sc` must be valid (Scenario::IsValid) and outlive the flight, as must `table`: its reference
-  // samples on the control grid when the batch computed them (ReferenceTables), else null.
-  Flight(const Scenario& sc, StepSink* sink, const std::vector<RefSample>* table = nullptr)
+  // `sc` must be valid (Scenario::IsValid) and outlive the flight, as must `shared`: its reference
+  // and disturbance samples on the control grid when the batch computed them (SharedSamples).
+  Flight(const Scenario& sc, StepSink* sink, const SharedSamples::Of& shared = {})
       : sc_(sc),
         sink_(sink),
-        table_(table),
+        shared_(shared),
         h_(sc.control_period_s),
         traj_(*sc.trajectory),
         ctrl_(make_controller(sc)),
@@ -451,8 +546,8 @@ class Flight {
       ended_ = true;
       return false;
     }
-    const PeriodValues v =
-        control_period(sc_, t, state_, ring_, rng_, *ctrl_, actuators_, dist_, res_.saturation);  // 1.-3.
+    const PeriodValues v = control_period(sc_, t, state_, ring_, rng_, *ctrl_, actuators_, disturbance(k_),
+                                          res_.saturation);  // 1.-3.
 
     // 4. log row k and accumulate the metrics (e = reference - true state).
     const std::array<double, kNumChannels> e = {now.ref.pos.x() - state_[kX], now.ref.pos.y() - state_[kY],
@@ -512,8 +607,16 @@ class Flight {
  private:
   // The reference at t_j = j h: the batch's table, or computed (the same function of j either way).
   RefSample reference(long j) const {
-    if (table_ && j < static_cast<long>(table_->size())) return (*table_)[static_cast<std::size_t>(j)];
+    if (shared_.reference && j < static_cast<long>(shared_.reference->size()))
+      return (*shared_.reference)[static_cast<std::size_t>(j)];
     return sample(traj_, static_cast<double>(j) * h_, sc_.plant.g, lookahead_);
+  }
+  // The disturbances over period j, sampled at its middle, t_j + h/2: a window (a, b) of eq.
+  // (43)-(47) whose ends lie on the control grid then acts over exactly [a, b).
+  DisturbanceValue disturbance(long j) const {
+    if (shared_.disturbance && j < static_cast<long>(shared_.disturbance->size()))
+      return (*shared_.disturbance)[static_cast<std::size_t>(j)];
+    return evaluate_disturbances(dist_, static_cast<double>(j) * h_ + 0.5 * h_);
   }
 
   void end(std::string reason) {
@@ -524,7 +627,7 @@ class Flight {
 
   const Scenario& sc_;
   StepSink* sink_;
-  const std::vector<RefSample>* table_;
+  SharedSamples::Of shared_;
   double h_;
   const Trajectory& traj_;
   // Per-run state: the controller, the random streams, the actuators, the metric sums.
@@ -546,60 +649,12 @@ class Flight {
   bool ended_ = false;
 };
 
-// The reference samples of a batch's flights on their control grids, computed once per trajectory
-// and shared: the flights of a campaign or a tuning evaluation mostly fly one trajectory, and the
-// reference (with FEL's feed-forward attitude) is a function of t_j = j h alone, so a table entry
-// is the sample the flight would compute. Built before the parallel region, read-only in it.
-class ReferenceTables {
- public:
-  explicit ReferenceTables(std::span<const Scenario> scenarios) : of_(scenarios.size(), -1) {
-    for (std::size_t i = 0; i < scenarios.size(); ++i) {
-      const Scenario& s = scenarios[i];
-      const Key key{s.trajectory.get(), s.control_period_s, s.plant.g, s.controller.kind == ControllerKind::kFel};
-      std::size_t t = 0;
-      while (t < keys_.size() && !(keys_[t] == key)) ++t;
-      if (t == keys_.size()) {
-        keys_.push_back(key);
-        length_.push_back(0);
-        users_.push_back(0);
-      }
-      length_[t] = std::max(length_[t], s.steps() + 3);  // t_0 .. t_{N+2}: the ring's last look-ahead
-      ++users_[t];
-      of_[i] = static_cast<long>(t);
-    }
-    tables_.resize(keys_.size());
-    for (std::size_t t = 0; t < keys_.size(); ++t) {
-      if (users_[t] < 2) continue;  // one flight computes its own, at the same cost
-      const Key& k = keys_[t];
-      tables_[t].reserve(static_cast<std::size_t>(length_[t]));
-      for (long j = 0; j < length_[t]; ++j)
-        tables_[t].push_back(sample(*k.traj, static_cast<double>(j) * k.h, k.g, k.lookahead));
-    }
-  }
-  // Scenario i's table, or null when it flies alone on its trajectory.
-  const std::vector<RefSample>* of(std::size_t i) const {
-    const std::vector<RefSample>& t = tables_[static_cast<std::size_t>(of_[i])];
-    return t.empty() ? nullptr : &t;
-  }
-
- private:
-  struct Key {
-    const Trajectory* traj;
-    double h, g;
-    bool lookahead;
-    bool operator==(const Key&) const = default;
-  };
-  std::vector<Key> keys_;
-  std::vector<long> length_, users_, of_;
-  std::vector<std::vector<RefSample>> tables_;
-};
-
 // Flies scenarios[i] into out[i] for every i taken from `next`, `width` flights in lockstep: each
 // period, every lane's controller runs (scalar), then the lanes' plants move together
 // (integrate_lanes). A lane whose flight ends takes the next scenario at once, so the lanes stay
 // full until the queue is empty. Flights never interact, so out[i] does not depend on the lane, the
 // batch-mates, the width or the order in which threads take scenarios.
-void fly_lanes(std::span<const Scenario> scenarios, const ReferenceTables& tables, std::span<RunResult> out,
+void fly_lanes(std::span<const Scenario> scenarios, const SharedSamples& shared, std::span<RunResult> out,
                int width, std::atomic<long>& next, std::atomic<long>* flights_done) {
   const long n = static_cast<long>(scenarios.size());
   std::vector<std::optional<Flight>> lane(static_cast<std::size_t>(width));
@@ -618,7 +673,7 @@ void fly_lanes(std::span<const Scenario> scenarios, const ReferenceTables& table
     for (long i = next.fetch_add(1, std::memory_order_relaxed); i < n;
          i = next.fetch_add(1, std::memory_order_relaxed)) {
       index[l] = i;
-      lane[l].emplace(scenarios[static_cast<std::size_t>(i)], nullptr, tables.of(static_cast<std::size_t>(i)));
+      lane[l].emplace(scenarios[static_cast<std::size_t>(i)], nullptr, shared.of(static_cast<std::size_t>(i)));
       if (lane[l]->flying()) return true;
       done(l);
     }
@@ -693,12 +748,12 @@ std::vector<RunResult> simulate_batch(std::span<const Scenario> scenarios, int t
       throw std::invalid_argument("scenario " + std::to_string(i) + ": " + err);
   }
   std::vector<RunResult> out(scenarios.size());
-  const ReferenceTables tables(scenarios);
+  const SharedSamples shared(scenarios);
   std::atomic<long> next{0};
   // Each thread keeps `width` lanes full from the shared queue; each flight writes only its own
   // slot, so the output does not depend on the schedule.
 #pragma omp parallel num_threads(threads > 0 ? threads : omp_get_max_threads())
-  fly_lanes(scenarios, tables, out, width, next, options.flights_done);
+  fly_lanes(scenarios, shared, out, width, next, options.flights_done);
   return out;
 }
 

@@ -140,6 +140,8 @@ void expect_same_flight(const RunResult& a, const RunResult& b) {
 
 TEST(SimulatorLanes, EveryWidthAndThreadCountGivesSimulatesBitsOnEveryController) {
   const Scenario base = load_checked_experiment(kConical).scenario;
+  ASSERT_TRUE(base.disturbances_enabled);
+  ASSERT_FALSE(base.disturbances.empty());
   std::vector<Scenario> batch;
   for (const ControllerKind kind : {ControllerKind::kPid, ControllerKind::kFuzzyPid, ControllerKind::kFel})
     for (std::uint64_t seed = 1; seed <= 6; ++seed) {
@@ -154,6 +156,11 @@ TEST(SimulatorLanes, EveryWidthAndThreadCountGivesSimulatesBitsOnEveryController
       if (seed == 4) s.integration_substeps = 2;  // moves in a group of its own
       if (seed == 5) s.control_period_s = 0.005;  // another h in the same group
       if (seed == 6) s.initial_state[kTheta] = 1.0;  // starts beyond pi/4: libm in its lane
+      // Flights that share the batch's reference and disturbance samples, and some that do not:
+      // another disturbance set, none, another trajectory object.
+      if (seed == 3 && kind == ControllerKind::kPid) s.disturbances.at(0).amplitude *= 2.0;
+      if (seed == 3 && kind == ControllerKind::kFuzzyPid) s.disturbances_enabled = false;
+      if (seed == 1 && kind == ControllerKind::kFel) s.trajectory = make_trajectory(s.trajectory_spec);
       batch.push_back(s);
     }
   std::vector<RunResult> expected;
