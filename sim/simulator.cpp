@@ -661,23 +661,22 @@ void fly_lanes(std::span<const Scenario> scenarios, const SharedSamples& shared,
   std::vector<long> index(static_cast<std::size_t>(width), -1);
   std::vector<PeriodCoefficientsT<double>> coeff(static_cast<std::size_t>(width));
   std::vector<LanePeriod> periods;
-  std::vector<int> moving;  // lanes whose plant moves this period
+  std::vector<std::size_t> moving, group, rest;  // lanes whose plant moves this period
   periods.reserve(static_cast<std::size_t>(width));
   const auto done = [&](std::size_t l) {
     out[static_cast<std::size_t>(index[l])] = lane[l]->finish();
     lane[l].reset();
     if (flights_done) flights_done->fetch_add(1, std::memory_order_relaxed);
   };
-  // Puts the next scenario that has a period to fly into lane l; false when the queue is empty.
+  // Puts the next scenario that has a period to fly into lane l; leaves it empty at the queue's end.
   const auto refill = [&](std::size_t l) {
     for (long i = next.fetch_add(1, std::memory_order_relaxed); i < n;
          i = next.fetch_add(1, std::memory_order_relaxed)) {
       index[l] = i;
       lane[l].emplace(scenarios[static_cast<std::size_t>(i)], nullptr, shared.of(static_cast<std::size_t>(i)));
-      if (lane[l]->flying()) return true;
+      if (lane[l]->flying()) return;
       done(l);
     }
-    return false;
   };
   for (std::size_t l = 0; l < lane.size(); ++l) refill(l);
   for (;;) {
@@ -687,29 +686,26 @@ void fly_lanes(std::span<const Scenario> scenarios, const SharedSamples& shared,
         done(l);
         refill(l);
       }
-      if (lane[l]) moving.push_back(static_cast<int>(l));
+      if (lane[l]) moving.push_back(l);
     }
     if (moving.empty()) return;
-    // The lanes move together when their substeps agree (the usual case); otherwise in groups.
-    for (std::size_t first = 0; first < moving.size();) {
-      const int substeps = lane[static_cast<std::size_t>(moving[first])]->substeps();
+    // The lanes move together when their substeps agree (the usual case); otherwise a group per count.
+    while (!moving.empty()) {
+      const int substeps = lane[moving.front()]->substeps();
+      group.clear();
+      rest.clear();
+      for (const std::size_t l : moving) (lane[l]->substeps() == substeps ? group : rest).push_back(l);
       periods.clear();
-      for (const int l : moving)
-        if (l >= 0 && lane[static_cast<std::size_t>(l)]->substeps() == substeps)
-          periods.push_back({&coeff[static_cast<std::size_t>(l)],
-                             lane[static_cast<std::size_t>(l)]->period_s(),
-                             lane[static_cast<std::size_t>(l)]->state().data()});
+      for (const std::size_t l : group) periods.push_back({&coeff[l], lane[l]->period_s(), lane[l]->state().data()});
       integrate_lanes(width, substeps, periods);
-      for (int& l : moving)
-        if (l >= 0 && lane[static_cast<std::size_t>(l)]->substeps() == substeps) {
-          lane[static_cast<std::size_t>(l)]->advance();
-          if (!lane[static_cast<std::size_t>(l)]->flying()) {
-            done(static_cast<std::size_t>(l));
-            refill(static_cast<std::size_t>(l));
-          }
-          l = -1;  // moved
+      for (const std::size_t l : group) {
+        lane[l]->advance();
+        if (!lane[l]->flying()) {
+          done(l);
+          refill(l);
         }
-      while (first < moving.size() && moving[first] < 0) ++first;
+      }
+      moving.swap(rest);
     }
   }
 }
