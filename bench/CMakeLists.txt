@@ -11,3 +11,10 @@ target_link_libraries(quadtune_naive_probe PRIVATE quadtune::io)
 target_compile_definitions(quadtune_naive_probe PRIVATE QUADTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_options(quadtune_naive_probe PRIVATE $<$<CONFIG:Release>:-O2>)
 set_target_properties(quadtune_naive_probe PROPERTIES UNITY_BUILD OFF)
+if(QUADTUNE_BUILD_TESTS)
+  # A smoke run: the probe and the verify command it times both fly (3 runs; no timing checked).
+  add_test(NAME Bench.NaiveProbeSmoke
+           COMMAND quadtune_naive_probe --runs 3 --quadtune $<TARGET_FILE:quadtune>
+           WORKING_DIRECTORY "${PROJECT_SOURCE_DIR}")
+  set_tests_properties(Bench.NaiveProbeSmoke PROPERTIES PASS_REGULAR_EXPRESSION "ratio quadtune/probe")
+endif()
