@@ -9,6 +9,7 @@
 #include "experiments/cli/common.h"
 #include "experiments/io/output_folder.h"
 #include "experiments/study/reproduce.h"
+#include "experiments/workflows/verify_run.h"
 
 namespace quadtune::cli {
 namespace fs = std::filesystem;
@@ -23,18 +24,32 @@ struct ReproduceArgs {
 };
 
 int run_reproduce_command(const ReproduceArgs& a, const std::string& command_line) {
+  std::unique_ptr<CampaignComm> comm;
+  try {
+    comm = make_comm();
+  } catch (const std::exception& e) {
+    error("reproduce", e.what());
+    return kExitIoError;
+  }
+  const bool root = comm->rank() == 0;
   ReproduceOptions o;
+  int code = kExitOk;
+  std::string setup_error;
   try {
     o.config = load_study_config(a.config, a.quick);
   } catch (const ConfigError& e) {
-    error("reproduce", e.what());
-    return kExitBadInput;
+    setup_error = e.what();
+    code = kExitBadInput;
   }
+  // Under mpirun every rank reads the configuration and walks the study; rank 0 writes
+  // (experiments/study/reproduce.h, "MPI ranks").
+  if (const int worst = agree_on_setup(*comm, "reproduce", code, setup_error); worst != kExitOk) return worst;
   o.out = !a.out.empty() ? fs::path(a.out) : fs::path("results") / (a.quick ? "paper-quick" : "paper");
   o.threads = a.threads;
   o.command_line = command_line;
   o.stop = &stop_flag();
-  Progress progress(a.progress, !a.quiet,
+  o.comm = comm.get();
+  Progress progress(a.progress, root && !a.quiet,
                     std::string("reproduce") + (a.quick ? " --quick" : "") + " (per mille)");
   // Per mille of the estimated work (flights weighted by their cost), so that the ETA covers the
   // whole study, not the current step.
@@ -48,21 +63,22 @@ int run_reproduce_command(const ReproduceArgs& a, const std::string& command_lin
     r = run_reproduce(o);
   } catch (...) {
     progress.finish();
-    return exit_code_of_current_exception("reproduce");
+    code = exit_code_of_current_exception("reproduce", root);  // rank 0 reports, also another rank's error
   }
   progress.finish();
-  if (r.interrupted) {
-    error("reproduce", "interrupted; " + o.out.string() + " keeps its previous result (nothing was written)");
-    return stop_exit_code();
+  if (root && code == kExitOk) {
+    if (r.interrupted) {
+      error("reproduce", "interrupted; " + o.out.string() + " keeps its previous result (nothing was written)");
+      code = stop_exit_code();
+    } else if (!a.quiet) {
+      std::printf("%s", r.table1_md.c_str());
+      std::printf(
+          "\nwrote %s in %.1f s: README.md, table1.md, table2.md, conditions.md (and their .csv), figures/\n",
+          o.out.string().c_str(), r.wall_seconds);
+      for (const auto& e : r.figure_errors) std::printf("note: figure not drawn: %s\n", e.c_str());
+    }
   }
-  if (!a.quiet) {
-    std::printf("%s", r.table1_md.c_str());
-    std::printf(
-        "\nwrote %s in %.1f s: README.md, table1.md, table2.md, conditions.md (and their .csv), figures/\n",
-        o.out.string().c_str(), r.wall_seconds);
-    for (const auto& e : r.figure_errors) std::printf("note: figure not drawn: %s\n", e.c_str());
-  }
-  return kExitOk;
+  return broadcast_int(*comm, code);  // every rank ends with rank 0's status
 }
 
 }  // namespace

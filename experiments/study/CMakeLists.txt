@@ -10,6 +10,7 @@ add_library(quadtune_study
   study_figures.cpp     # the figures' flights and the paper's figures per trajectory
   study_readme.cpp      # README.md
   study_manifest.cpp    # manifest.json's reproduce part
+  study_ranks.cpp       # the study over MPI ranks: the messages of its steps
 )
 add_library(quadtune::study ALIAS quadtune_study)
 quadtune_cold_library(quadtune_study)

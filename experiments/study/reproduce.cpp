@@ -29,14 +29,18 @@ ReproduceOutcome Study::run() {
   verify_all();
   stamp("verification", t);
   t = std::chrono::steady_clock::now();
-  for (const auto& cr : main_) figure_flights(cr);
-  draw_figures();
+  if (root()) {  // the figures and tables are files only: rank 0's
+    for (const auto& cr : main_) figure_flights(cr);
+    draw_figures();
+  }
   stamp("figures", t);
 
   // 3. Tables 1 and 2.
   t = std::chrono::steady_clock::now();
-  tables(out);
-  table3();
+  if (root()) {
+    tables(out);
+    table3();
+  }
   stamp("tables", t);
 
   // 4. Conditions.
@@ -46,11 +50,12 @@ ReproduceOutcome Study::run() {
 
   // 5. README, manifest.
   check_stop();
-  folder_.write("README.md", readme());
+  if (!root()) return out;
+  folder_->write("README.md", readme());
   seconds_["total"] = since_start();
   out.figure_errors = figure_errors_;
   out.wall_seconds = since_start();
-  folder_.commit(manifest());
+  folder_->commit(manifest());
   return out;
 }
 
@@ -138,14 +143,42 @@ void Study::plan() {
 }  // namespace study_detail
 
 ReproduceOutcome run_reproduce(const ReproduceOptions& options) {
-  OutputFolder folder(options.out);
-  study_detail::Study study(options, folder);
+  study_detail::StudyRanks ranks(options.comm);
+  ReproduceOutcome interrupted;
+  interrupted.interrupted = true;
+  if (!ranks.root()) {
+    ReproduceOptions mine = options;  // rank 0 decides when to stop and shows the progress
+    mine.stop = nullptr;
+    mine.progress = nullptr;
+    study_detail::Study study(mine, nullptr, ranks);
+    try {
+      ReproduceOutcome o = study.run();
+      ranks.end_wait();
+      return o;
+    } catch (const study_detail::Stop&) {
+      return interrupted;
+    } catch (const StudyRanksEnded&) {
+      throw;
+    } catch (const std::exception& e) {
+      ranks.drain(e.what(), dynamic_cast<const ConfigError*>(&e) || dynamic_cast<const std::invalid_argument*>(&e));
+      throw;
+    } catch (...) {
+      ranks.drain("unknown error", false);
+      throw;
+    }
+  }
   try {
-    return study.run();
-  } catch (const study_detail::Stop&) {
-    ReproduceOutcome o;
-    o.interrupted = true;
+    OutputFolder folder(options.out);
+    study_detail::Study study(options, &folder, ranks);
+    ReproduceOutcome o = study.run();
+    ranks.end('d');
     return o;
+  } catch (const study_detail::Stop&) {
+    ranks.end('s');
+    return interrupted;
+  } catch (...) {
+    ranks.end('a');
+    throw;
   }
 }
 

@@ -23,8 +23,18 @@
 // values, the paper's Tables 1-2) is experiments/paper.toml, every value with its source.
 //
 // Determinism: every table and CSV is a function of the configuration only (not of --threads, of
-// the clock or of the output folder): the searches and campaigns are (tuning/tune.h,
-// verification/campaign.h), and every bootstrap draws from a stream named by its table.
+// the clock, of the output folder or of the number of MPI ranks): the searches and campaigns are
+// (tuning/tune.h, verification/campaign.h), and every bootstrap draws from a stream named by its
+// table.
+//
+// MPI ranks (ReproduceOptions::comm, `mpirun -np K quadtune reproduce`): every rank walks the same
+// steps in the same order, each from its own reading of the same files, and takes part in each
+// stage in turn: in a tuning stage rank 0 drives the search and the others fly their shares of
+// every candidate (experiments/workflows/tune_ranks.h), then rank 0 sends the stage's best to all;
+// in a campaign each batch of runs is cut into K contiguous shares and the records are gathered
+// to rank 0 and sent back to every rank, so that the later steps (a gain sweep's stop, the
+// flights reused between campaigns) decide alike everywhere. Only rank 0 writes, draws the
+// figures and computes the tables. The protocol and its error handling: study_ranks.cpp.
 #pragma once
 
 #include <array>
@@ -34,6 +44,7 @@
 #include <functional>
 #include <limits>
 #include <span>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -41,6 +52,8 @@
 #include "verification/campaign.h"
 
 namespace quadtune {
+
+class CampaignComm;  // experiments/workflows/verify_run.h
 
 // The paper's Tables 1-2: [channel roll, pitch, yaw][metric RMSE .. IAC], percent, positive =
 // FEL better.
@@ -171,6 +184,9 @@ struct ReproduceOptions {
   const std::atomic<bool>* stop = nullptr;  // polled between evaluations and batches
   // Progress in work units (estimated single-thread flight milliseconds): done, total, what.
   std::function<void(long done, long total, const std::string& what)> progress;
+  // The ranks (null: one process). Every rank calls run_reproduce with the same configuration;
+  // `stop` and `progress` are read on rank 0 only.
+  CampaignComm* comm = nullptr;
 };
 
 struct ReproduceOutcome {
@@ -183,6 +199,14 @@ struct ReproduceOutcome {
 // Runs the whole study into options.out (one OutputFolder). Throws ConfigError (bad experiment
 // files or settings), OutputFolderError (the folder is locked or not quadtune's), or
 // std::runtime_error (I/O). Interrupted (options.stop): returns with interrupted = true.
+// Under ranks: rank 0 throws its own error or that of another rank ("rank R: ..."); the other
+// ranks then throw StudyRanksEnded (rank 0 reports, they need not), or the error that ended
+// them; every rank returns, none is left waiting.
 ReproduceOutcome run_reproduce(const ReproduceOptions& options);
+
+// Thrown on a rank other than 0 when rank 0 ended the study with an error (it reports it).
+struct StudyRanksEnded : std::runtime_error {
+  StudyRanksEnded() : std::runtime_error("rank 0 ended the study with an error") {}
+};
 
 }  // namespace quadtune

@@ -34,7 +34,7 @@ void Study::run_conditions() {
   model_error_conditions();  // (f)-(k), study_model_error.cpp
   label_ = step("conditions: tables and figures");
   report("");
-  conditions_outputs();
+  if (root()) conditions_outputs();
 }
 
 // (a) the noise std at each level, both controllers as tuned.
@@ -172,7 +172,7 @@ ConditionLevel Study::condition_level(const std::string& factor, double level,
     }
   }
   // The bootstrap stream of the tuned arm keeps its old name, so the conditions (a)-(e) keep their bytes.
-  L.cells = averaged(ptrs, ControllerKind::kPid, ControllerKind::kFel, "conditions/" + name);
+  if (root()) L.cells = averaged(ptrs, ControllerKind::kPid, ControllerKind::kFel, "conditions/" + name);
   return L;
 }
 
@@ -192,7 +192,7 @@ Study::Figure Study::condition_figure(const std::string& factor, const std::stri
     const std::string arm = levels[i]->fel_arm == "tuned" ? "" : " " + levels[i]->fel_arm;
     xt += (i ? ", " : "") + std::string("'") + levels[i]->label() + arm + "' " + std::to_string(i);
   }
-  write_text_atomic(folder_.path(dat), d);
+  write_text_atomic(folder_->path(dat), d);
   std::string s = png_terminal(png, 1000, 1100);
   s += "set datafile missing 'nan'\nset grid\nset key outside right top\nset termoption noenhanced\n";
   s += "set xtics (" + xt +
@@ -226,12 +226,12 @@ Study::Figure Study::condition_figure(const std::string& factor, const std::stri
 void Study::draw_figures_here(const std::vector<Figure>& figures) {
   std::vector<std::string> scripts;
   for (const auto& f : figures) scripts.push_back(f.script);
-  const std::vector<std::string> errors = run_gnuplot_batch(folder_.path(""), scripts);
+  const std::vector<std::string> errors = run_gnuplot_batch(folder_->path(""), scripts);
   for (std::size_t i = 0; i < figures.size(); ++i) {
     std::error_code ec;
-    fs::remove(folder_.path(figures[i].data), ec);
+    fs::remove(folder_->path(figures[i].data), ec);
     if (errors[i].empty())
-      folder_.add(figures[i].png);
+      folder_->add(figures[i].png);
     else
       figure_errors_.push_back(figures[i].png + ": " + errors[i]);
   }
@@ -255,8 +255,8 @@ void Study::conditions_outputs() {
       }
     by += L.by_trajectory_csv;
   }
-  folder_.write("conditions.csv", csv);
-  folder_.write("conditions_by_trajectory.csv", by);
+  folder_->write("conditions.csv", csv);
+  folder_->write("conditions_by_trajectory.csv", by);
 
   std::ostringstream md;
   md << "# Conditions: when does FEL beat the PID it is built on?\n\n"
@@ -304,7 +304,7 @@ void Study::conditions_outputs() {
   md << "Every cell of every level: `conditions.csv`; per trajectory with BCa intervals and p-values: "
         "`conditions_by_trajectory.csv`; "
         "each campaign's summary.csv and comparison.csv: `conditions/<factor>/<level>/<trajectory>/`.\n";
-  folder_.write("conditions.md", md.str());
+  folder_->write("conditions.md", md.str());
 }
 
 }  // namespace quadtune::study_detail

@@ -32,7 +32,7 @@ void Study::figure_flights(const CampaignResult& cr) {
     const std::string dir = cr.dir + "/runs/" + std::to_string(run) + "-" + ctrl(ks[uj]);
     try {
       const RunRecord& rec = cr.records[static_cast<std::size_t>(run * nc + j)];
-      TimeseriesCsvSink sink(folder_.path(dir + "/timeseries.csv"));
+      TimeseriesCsvSink sink(folder_->path(dir + "/timeseries.csv"));
       const RunResult res = fly_after_prior(run_scenario(cr.setup.settings, cr.setup.bases[uj], rec.draw),
                                             cr.setup.settings.prior, nullptr, &sink);
       sink.commit();
@@ -91,7 +91,7 @@ void Study::draw_figures() {
     for (std::size_t i = next++; i < jobs.size(); i = next++) {
       Job& j = jobs[i];
       try {
-        j.names = draw_trajectory_figures(folder_.path(j.scratch), traj_[i], j.title, j.series, j.summary,
+        j.names = draw_trajectory_figures(folder_->path(j.scratch), traj_[i], j.title, j.series, j.summary,
                                           j.h, j.errors);
       } catch (const std::exception& e) {
         j.errors.push_back(e.what());
@@ -105,25 +105,25 @@ void Study::draw_figures() {
   for (const auto& j : jobs) {
     for (const auto& n : j.names) {
       std::error_code ec;
-      fs::rename(folder_.path(j.scratch + "/" + n), folder_.path("figures/" + n), ec);
+      fs::rename(folder_->path(j.scratch + "/" + n), folder_->path("figures/" + n), ec);
       if (ec)
-        throw std::runtime_error(folder_.shown("figures/" + n).string() +
+        throw std::runtime_error(folder_->shown("figures/" + n).string() +
                                  ": cannot move into place: " + ec.message());
-      folder_.add("figures/" + n);
+      folder_->add("figures/" + n);
     }
     for (const auto& e : j.errors) figure_errors_.push_back("figures/" + e);
     std::error_code ec;
-    fs::remove_all(folder_.path(j.scratch), ec);
+    fs::remove_all(folder_->path(j.scratch), ec);
   }
   for (const auto& cr : main_)
     for (auto k : cr.setup.settings.controllers) {
       const std::string dir = cr.dir + "/runs/" + std::to_string(run) + "-" + ctrl(k);
       if (c_.study.keep_timeseries) {
-        folder_.add(dir + "/timeseries.csv");
+        folder_->add(dir + "/timeseries.csv");
       } else {
         std::error_code ec;
-        fs::remove_all(folder_.path(dir), ec);
-        fs::remove(folder_.path(cr.dir + "/runs"), ec);  // once empty
+        fs::remove_all(folder_->path(dir), ec);
+        fs::remove(folder_->path(cr.dir + "/runs"), ec);  // once empty
       }
     }
   done_ += static_cast<long>(main_.size()) * 3 * 30;

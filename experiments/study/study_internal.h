@@ -11,6 +11,7 @@
 //   study_figures.cpp     the figures' flights and the paper's figures per trajectory
 //   study_readme.cpp      README.md
 //   study_manifest.cpp    manifest.json's reproduce part
+//   study_ranks.cpp       the study over MPI ranks: StudyRanks
 #pragma once
 
 #include <array>
@@ -224,10 +225,48 @@ inline const std::vector<ControllerKind> kPidFel = {ControllerKind::kPid, Contro
 inline bool is_base_noise(double level, const Scenario& s) {
   return level == s.noise.attitude_std_rad && level == s.noise.position_std_m;
 }
+// The study's messages between ranks (study_ranks.cpp); with no comm (one process) every call
+// only does the local part. Every wait of a rank other than 0 starts with a broadcast from rank 0
+// whose first byte says what follows, so that rank 0 can always end the study: a rank that is
+// waiting for its next step receives the end instead.
+class StudyRanks {
+ public:
+  explicit StudyRanks(CampaignComm* comm) : comm_(comm) {}
+  bool root() const;
+  int size() const;
+  CampaignComm* comm() const { return comm_; }
+  // Every rank reached this step (e.g. built the same tuning stage from its files); rank 0 throws
+  // the error of a rank that did not.
+  void sync();
+  // Runs [first, last) of a campaign: this rank's contiguous share flown by fly(a, b), every
+  // share gathered to rank 0 and all records sent back to every rank, in run order. Rank 0
+  // throws its own error first, then that of the lowest rank that failed.
+  std::vector<RunRecord> fly_batch(long first, long last, std::size_t n_draws,
+                                   const std::function<std::vector<RunRecord>(long, long)>& fly);
+  // A tuning stage's outcome, rank 0's on every rank: the best point and the training scores
+  // that later steps read (the rest of a TuneResult is for rank 0's files only).
+  void share_stage(TuneResult& r);
+  // Rank 0, once: the study ended ('d' done, 's' stopped, 'a' failed); the others wait for it
+  // after their last step (end_wait: Stop for 's', StudyRanksEnded for 'a').
+  void end(char how);
+  void end_wait();
+  // A rank other than 0 whose step threw: answers rank 0 (its error for every gather) until rank
+  // 0 ends the study.
+  void drain(const std::string& error, bool bad_input);
+
+ private:
+  std::string receive();  // ranks other than 0: rank 0's next message (throws on an end)
+  CampaignComm* comm_;
+  bool ended_ = false;
+};
+
 // The study's state and steps; one instance per run_reproduce. Stop unwinds it without committing.
+// `folder` is null on ranks other than 0: they write nothing and skip the steps that only write
+// (tables, figures, README, manifest).
 class Study {
  public:
-  Study(const ReproduceOptions& o, OutputFolder& folder) : o_(o), c_(o.config), folder_(folder) {}
+  Study(const ReproduceOptions& o, OutputFolder* folder, StudyRanks& ranks)
+      : o_(o), c_(o.config), folder_(folder), ranks_(ranks) {}
 
   ReproduceOutcome run();
 
@@ -237,9 +276,10 @@ class Study {
     if (o_.progress)
       o_.progress(done_, std::max(total_, done_), label_ + (detail.empty() ? "" : ", " + detail));
   }
-  void check_stop() {
-    if (o_.stop && o_.stop->load()) throw Stop{};
+  void check_stop() {  // rank 0 decides; the others learn it at their next step (StudyRanks)
+    if (ranks_.root() && o_.stop && o_.stop->load()) throw Stop{};
   }
+  bool root() const { return ranks_.root(); }
   long n_train() const { return c_.tune.train_seed_count * static_cast<long>(c_.tune.mass_factors.size()); }
   long n_validation() const {
     return c_.tune.validation_seed_count * static_cast<long>(c_.tune.mass_factors.size());
@@ -253,9 +293,10 @@ class Study {
     return u;
   }
   void mkdir(const std::string& dir) {
+    if (!folder_) return;
     std::error_code ec;
-    fs::create_directories(folder_.path(dir), ec);
-    if (ec) throw std::runtime_error(folder_.shown(dir).string() + ": cannot create: " + ec.message());
+    fs::create_directories(folder_->path(dir), ec);
+    if (ec) throw std::runtime_error(folder_->shown(dir).string() + ": cannot create: " + ec.message());
   }
   double since_start() const {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
@@ -358,7 +399,8 @@ class Study {
 
   const ReproduceOptions& o_;
   const StudyConfig& c_;
-  OutputFolder& folder_;
+  OutputFolder* folder_;
+  StudyRanks& ranks_;
   std::chrono::steady_clock::time_point t0_ = std::chrono::steady_clock::now();
   long done_ = 0, total_ = 0;
   std::string label_;

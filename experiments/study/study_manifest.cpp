@@ -89,7 +89,8 @@ nlohmann::json Study::manifest() const {
       {"figure_errors", figure_errors_},
   };
   m["wall_seconds"] = seconds_;
-  m["threads"] = o_.threads > 0 ? o_.threads : omp_get_max_threads();
+  m["threads"] = o_.threads > 0 ? o_.threads : omp_get_max_threads();  // per rank
+  m["mpi_ranks"] = ranks_.size();
   m["status"] = "ok";
   return m;
 }

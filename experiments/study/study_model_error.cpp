@@ -156,8 +156,8 @@ void Study::table3() {
       md << "| " << kTableChannels[c] << " | " << kMetricNames[m] << " | " << pct(a.improvement_pct) << " | "
          << interval(a.ci_low, a.ci_high) << " | " << a.n_pairs << " |\n";
     }
-  folder_.write("table3.csv", csv);
-  folder_.write("table3.md", md.str());
+  folder_->write("table3.csv", csv);
+  folder_->write("table3.md", md.str());
 }
 
 }  // namespace quadtune::study_detail

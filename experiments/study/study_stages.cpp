@@ -1,11 +1,13 @@
 // The study's tuning stages and verification campaigns. A campaign takes the flights an earlier
 // campaign already flew (same resolved configuration, same draws) instead of flying them again.
 #include <algorithm>
+#include <optional>
 
 #include "experiments/io/output.h"
 #include "experiments/io/plot.h"
 #include "experiments/study/study_internal.h"
 #include "experiments/workflows/settings.h"
+#include "experiments/workflows/tune_ranks.h"
 
 namespace quadtune::study_detail {
 namespace {
@@ -80,29 +82,27 @@ TunedStage Study::tune_stage(const std::string& name, const std::string& dir, co
   TunedStage s;
   s.name = name;
   s.dir = dir;
-  s.result = run_tuning(setup.problem, [&](const EvaluationRecord& rec) {
-    append_history_row(history, rec);
-    done_ = base_done + std::min(planned, (rec.index + 1) * per_eval);
-    report("evaluation " + std::to_string(rec.index + 1) + "/" + std::to_string(budget) + ", best " +
-           g4(rec.best_cost));
-  });
-  if (s.result.search.interrupted) throw Stop{};
-  check_stop();
+  ranks_.sync();  // every rank built this stage from its files
+  if (root()) {
+    // Under ranks rank 0 searches and the others fly their shares of every candidate.
+    std::optional<RankFlier> flier;
+    if (ranks_.size() > 1) setup.problem.flier = &flier.emplace(*ranks_.comm());
+    s.result = run_tuning(setup.problem, [&](const EvaluationRecord& rec) {
+      append_history_row(history, rec);
+      done_ = base_done + std::min(planned, (rec.index + 1) * per_eval);
+      report("evaluation " + std::to_string(rec.index + 1) + "/" + std::to_string(budget) + ", best " +
+             g4(rec.best_cost));
+    });
+    flier.reset();  // the other ranks stop serving
+    if (s.result.search.interrupted) throw Stop{};
+    check_stop();
+  } else {
+    serve_tune_ranks(setup.problem, *ranks_.comm());
+  }
+  ranks_.share_stage(s.result);
   done_ = base_done + planned;
   s.params = setup.problem.params;
   s.objective = setup.problem.objective.describe();
-  const std::string command =
-      "quadtune reproduce" + std::string(c_.quick ? " --quick" : "") + " (stage " + name + ")";
-  mkdir(dir);
-  folder_.write(dir + "/history.csv", history);
-  folder_.write(dir + "/best.toml", best_toml(setup, s.result, command));
-  const std::string plot_error =
-      run_gnuplot(folder_.path(dir), convergence_plot_script(setup.problem.params));
-  if (plot_error.empty())
-    folder_.add(dir + "/convergence.png");
-  else
-    figure_errors_.push_back(dir + "/convergence.png: " + plot_error);
-  folder_.write(dir + "/report.md", tune_report(setup, s.result, command, false, plot_error));
   s.best = ex.scenario;
   apply(setup.problem.params, s.result.best, s.best);
   std::vector<const KeySpec*> written;
@@ -111,6 +111,19 @@ TunedStage Study::tune_stage(const std::string& name, const std::string& dir, co
     written.push_back(p.key.spec);
     put(s.tuned, p.key.spec->name, format_value(s.best, *p.key.spec));
   }
+  if (!root()) return s;  // its files and manifest entry are rank 0's
+  const std::string command =
+      "quadtune reproduce" + std::string(c_.quick ? " --quick" : "") + " (stage " + name + ")";
+  mkdir(dir);
+  folder_->write(dir + "/history.csv", history);
+  folder_->write(dir + "/best.toml", best_toml(setup, s.result, command));
+  const std::string plot_error =
+      run_gnuplot(folder_->path(dir), convergence_plot_script(setup.problem.params));
+  if (plot_error.empty())
+    folder_->add(dir + "/convergence.png");
+  else
+    figure_errors_.push_back(dir + "/convergence.png: " + plot_error);
+  folder_->write(dir + "/report.md", tune_report(setup, s.result, command, false, plot_error));
   nlohmann::json m = tune_manifest(setup, s.result, false);
   m["name"] = name;
   m["folder"] = dir;
@@ -210,7 +223,7 @@ void Study::verify_all() {
                      merged(merged(pos_, pid_[i].tuned), fel_[i].tuned)};
     main_.push_back(campaign("main " + traj_[i], "verify/" + traj_[i], i, kAllKinds, main_over_[i],
                              c_.verify.runs, true));
-    write_params_files(i);
+    if (root()) write_params_files(i);
   }
 }
 
@@ -229,7 +242,7 @@ void Study::write_params_files(std::size_t i) {
         " --set plant.true_mass_factor=<mass_factor>, with run i's seed and mass_factor from verify/" +
         traj_[i] + "/runs.csv of this study.\n";
     for (const auto& [k, v] : main_over_[i][j]) p += k + " = " + v + "\n";
-    folder_.write("tuning/" + traj_[i] + "/" + ctrl(all[j]) + "/params.toml", p);
+    folder_->write("tuning/" + traj_[i] + "/" + ctrl(all[j]) + "/params.toml", p);
   }
 }
 
@@ -329,12 +342,14 @@ void Study::fly_missing(const CampaignResult& cr, const std::vector<std::string>
   for (long first = 0; first < runs; first += cs.batch) {
     check_stop();
     const long last = std::min(runs, first + cs.batch);
-    std::vector<RunRecord> part;
-    try {
-      part = fly_runs(sub, missing_bases, first, last, o_.threads);
-    } catch (const std::invalid_argument& e) {
-      throw ConfigError(cr.name + ": " + e.what());
-    }
+    // Under ranks each flies its share of the batch; every rank gets all its records.
+    const std::vector<RunRecord> part = ranks_.fly_batch(first, last, sub.draws.size(), [&](long a, long b) {
+      try {
+        return fly_runs(sub, missing_bases, a, b, o_.threads);
+      } catch (const std::invalid_argument& e) {
+        throw ConfigError(cr.name + ": " + e.what());
+      }
+    });
     got.insert(got.end(), part.begin(), part.end());
     done_ += campaign_units(last - first, missing);
     report("runs " + std::to_string(last) + "/" + std::to_string(runs));
@@ -363,15 +378,16 @@ void Study::campaign_outputs(CampaignResult& cr, const std::vector<std::string>&
       rec.controller = static_cast<int>(j);
       cr.records[static_cast<std::size_t>(r * nc + j)] = rec;
     }
+  if (!root()) return;  // the records are what the later steps read; the rest is rank 0's files
   cr.summary = summarize(cs, cr.records, runs, o_.threads);
   cr.comparisons = compare_controllers(cs, cr.records, runs, o_.threads);
   mkdir(dir);
   if (runs_csv) {
-    write_runs_csv(folder_.path(dir + "/runs.csv"), s, cr.records, runs);
-    folder_.add(dir + "/runs.csv");
+    write_runs_csv(folder_->path(dir + "/runs.csv"), s, cr.records, runs);
+    folder_->add(dir + "/runs.csv");
   }
-  folder_.write(dir + "/summary.csv", summary_csv(s, cr.summary));
-  folder_.write(dir + "/comparison.csv", comparison_csv(s, cr.comparisons));
+  folder_->write(dir + "/summary.csv", summary_csv(s, cr.summary));
+  folder_->write(dir + "/comparison.csv", comparison_csv(s, cr.comparisons));
 }
 
 // The campaign's entry in the manifest's "campaigns".

@@ -160,20 +160,20 @@ void Study::tables(ReproduceOutcome& out) {
   for (const auto& cr : main_) mp.push_back(&cr);
   table1_ = averaged(mp, ControllerKind::kPid, ControllerKind::kFel, "table1");
   table2_ = averaged(mp, ControllerKind::kFuzzyPid, ControllerKind::kFel, "table2");
-  folder_.write("table1.csv", table_csv(table1_, c_.table1));
-  folder_.write("table2.csv", table_csv(table2_, c_.table2));
+  folder_->write("table1.csv", table_csv(table1_, c_.table1));
+  folder_->write("table2.csv", table_csv(table2_, c_.table2));
   out.table1_md = table_md("Table 1: FEL against the fixed-gain PID", table1_, c_.table1, "pid");
   out.table2_md =
       table_md("Table 2: FEL against the fuzzy gain-scheduled PID", table2_, c_.table2, "fuzzy_pid");
-  folder_.write("table1.md", out.table1_md);
-  folder_.write("table2.md", out.table2_md);
-  folder_.write("table1_by_trajectory.csv",
+  folder_->write("table1.md", out.table1_md);
+  folder_->write("table2.md", out.table2_md);
+  folder_->write("table1_by_trajectory.csv",
                 by_trajectory(main_, ControllerKind::kPid, ControllerKind::kFel, c_.table1, false));
-  folder_.write("table2_by_trajectory.csv",
+  folder_->write("table2_by_trajectory.csv",
                 by_trajectory(main_, ControllerKind::kFuzzyPid, ControllerKind::kFel, c_.table2, false));
-  folder_.write("table1_by_trajectory.md",
+  folder_->write("table1_by_trajectory.md",
                 by_trajectory(main_, ControllerKind::kPid, ControllerKind::kFel, c_.table1, true));
-  folder_.write("table2_by_trajectory.md",
+  folder_->write("table2_by_trajectory.md",
                 by_trajectory(main_, ControllerKind::kFuzzyPid, ControllerKind::kFel, c_.table2, true));
 }
 
