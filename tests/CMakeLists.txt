@@ -99,10 +99,13 @@ if(MPI_CXX_FOUND)
 endif()
 
 # experiments/study/: the averaged tables' bootstrap, paper.toml, reproduce --quick end to end,
-# the figures' data.
+# the figures' data, the study over ranks (MPI included).
 quadtune_test(test_study
-  SOURCES study/test_reproduce.cpp study/test_paper_figures.cpp
+  SOURCES study/test_reproduce.cpp study/test_paper_figures.cpp study/test_study_ranks.cpp
   LIBS quadtune::experiments BIN)
+if(MPI_CXX_FOUND)
+  target_compile_definitions(test_study PRIVATE QUADTUNE_HAVE_MPI)  # the binary runs under mpirun
+endif()
 find_package(ZLIB)  # optional: the test decodes the figures to check that they show data
 if(ZLIB_FOUND)
   target_link_libraries(test_study PRIVATE ZLIB::ZLIB)

@@ -3,11 +3,8 @@
 // a CampaignComm in memory) gives every evaluation, best and validation score of one process,
 // also with a Ceres stage and constraints; and `mpirun -np 2 quadtune tune` writes the files of
 // one process byte for byte.
-#include <condition_variable>
 #include <cstring>
 #include <filesystem>
-#include <mutex>
-#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -18,6 +15,7 @@
 #include "experiments/workflows/tune_ranks.h"
 #include "experiments/workflows/tune_run.h"
 #include "tests/support.h"
+#include "tests/thread_ranks.h"
 
 namespace quadtune {
 namespace {
@@ -26,51 +24,6 @@ namespace fs = std::filesystem;
 
 using test_support::kConical;
 using test_support::same_bits;
-
-// Two ranks in one process: rank 0's broadcasts and rank 1's gathers through one mailbox.
-struct Mailbox {
-  std::mutex m;
-  std::condition_variable cv;
-  long sent = 0;  // broadcasts made by rank 0
-  std::string message;
-  std::optional<std::string> from_rank1;
-};
-
-class ThreadComm final : public CampaignComm {
- public:
-  ThreadComm(Mailbox& box, int rank) : box_(box), rank_(rank) {}
-  int rank() const override { return rank_; }
-  int size() const override { return 2; }
-  void broadcast(std::string& bytes) override {
-    std::unique_lock<std::mutex> lock(box_.m);
-    if (rank_ == 0) {
-      box_.message = bytes;
-      ++box_.sent;
-      box_.cv.notify_all();
-      return;
-    }
-    box_.cv.wait(lock, [&] { return box_.sent > seen_; });
-    seen_ = box_.sent;
-    bytes = box_.message;
-  }
-  std::string gather(const std::string& mine) override {
-    std::unique_lock<std::mutex> lock(box_.m);
-    if (rank_ == 1) {
-      box_.from_rank1 = mine;
-      box_.cv.notify_all();
-      return "";
-    }
-    box_.cv.wait(lock, [&] { return box_.from_rank1.has_value(); });
-    std::string all = mine + *box_.from_rank1;
-    box_.from_rank1.reset();
-    return all;
-  }
-
- private:
-  Mailbox& box_;
-  int rank_;
-  long seen_ = 0;
-};
 
 TuneSetup small_setup(const std::vector<std::string>& more) {
   TuneRequest r;
@@ -116,8 +69,8 @@ void expect_two_ranks_same(const std::vector<std::string>& more) {
   TuneSetup one = small_setup(more);
   const Run alone = search(one.problem);
   TuneSetup two = small_setup(more), other = small_setup(more);
-  Mailbox box;
-  ThreadComm rank0(box, 0), rank1(box, 1);
+  test_support::TwoRankMailbox box;
+  test_support::ThreadRank rank0(box, 0), rank1(box, 1);
   std::thread server([&] { serve_tune_ranks(other.problem, rank1); });
   Run ranked;
   {
