@@ -1,8 +1,9 @@
 #!/bin/bash
-# A Slurm batch job for quadtune's two MPI commands (README, "MPI" under tune and verify): a tune
-# whose candidates are flown by every rank, then a verify campaign of the tuned gains against the
-# shipped ones, shared by the same ranks. Rank 0 writes every file; the results are the bytes of
-# one process. Submit from a clone built with MPI (scripts/build.sh; CMake finds libopenmpi-dev):
+# A Slurm batch job for quadtune's three MPI commands (README, "MPI" under tune, verify and
+# reproduce): a tune whose candidates are flown by every rank, a verify campaign of the tuned gains
+# against the shipped ones, shared by the same ranks, then the paper's study on a few of them.
+# Rank 0 writes every file; the results are the bytes of one process. Submit from a clone built
+# with MPI (scripts/build.sh; CMake finds libopenmpi-dev):
 #   sbatch docs/examples/slurm.sh
 #SBATCH --job-name=quadtune
 #SBATCH --nodes=2
@@ -22,3 +23,7 @@ srun "$q" tune experiments/conical.toml --controller pid --budget 400 --threads 
 srun "$q" verify experiments/conical.toml --runs 100000 --batch 512 --threads "$threads" --quiet \
   --variant shipped=pid --variant tuned=pid:results/slurm/tune-pid/best.toml \
   --out results/slurm/verify-pid
+# The paper's study: every tuning stage and campaign in turn over the ranks. Its shares are small
+# (24 training flights per evaluation, 25 runs per batch: README, reproduce's "MPI"), so it takes 3
+# ranks of the allocation, 24 threads in all; more would mostly wait.
+srun --ntasks=3 --nodes=1 "$q" reproduce --threads "$threads" --quiet --out results/slurm/paper

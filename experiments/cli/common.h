@@ -111,8 +111,8 @@ void error(const std::string& command, const std::string& message);
 // (OutputFolderError), kExitIoError for anything else.
 int exit_code_of_current_exception(const std::string& command, bool report = true);
 
-// The ranks of this process (verify and tune under mpirun): MPI_COMM_WORLD when an MPI launcher
-// started it (experiments/cli/mpi_comm.h, built when CMake finds MPI), else one process. Throws
+// The ranks of this process (verify, tune and reproduce under mpirun): MPI_COMM_WORLD when an
+// MPI launcher started it (experiments/cli/mpi_comm.h, built when CMake finds MPI), else one process. Throws
 // std::runtime_error when MPI cannot start.
 std::unique_ptr<CampaignComm> make_comm();
 // Every rank read the files itself: all go on only if all could (a file missing on one machine

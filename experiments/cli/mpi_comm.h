@@ -1,6 +1,7 @@
-// MPI for `quadtune verify` (built when CMake finds MPI: QUADTUNE_HAVE_MPI). `mpirun -np K
-// quadtune verify ...` runs K ranks: each flies its share of every batch, rank 0 gathers the
-// records and writes the files (experiments/workflows/verify_run.h, "The loop").
+// MPI for `quadtune verify`, `tune` and `reproduce` (built when CMake finds MPI:
+// QUADTUNE_HAVE_MPI). `mpirun -np K quadtune verify ...` runs K ranks: each flies its share of
+// every batch, rank 0 gathers the records and writes the files (experiments/workflows/verify_run.h,
+// "The loop"); tune: experiments/workflows/tune_ranks.h; reproduce: experiments/study/reproduce.h.
 //
 // MPI is initialised only when an MPI launcher started the process (its environment names the
 // job size: OMPI_COMM_WORLD_SIZE for Open MPI, PMI_SIZE for MPICH/Hydra, PMIX_RANK for PMIx), so a
