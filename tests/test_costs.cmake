@@ -18,6 +18,7 @@ set(quadtune_test_costs
 # The longest suites (run as one process each, tests/gtest_groups.cmake), seconds in Release: a
 # cost, so that they too start before the short ones.
 set(quadtune_group_costs
+  "test_study:StudyRanks" 20
   "test_workflows:Verify" 8
   "test_workflows:VerifyVariants" 5
   "test_hardening:TempDir" 5
