@@ -80,6 +80,7 @@ quadtune_test(test_tuning
 # (the campaign against the chain flown by hand, through the library and the binary).
 quadtune_test(test_verification
   SOURCES verification/test_statistics.cpp verification/test_campaign.cpp verification/test_prior_flights.cpp
+          verification/test_summary.cpp
   LIBS quadtune::experiments BIN)
 
 # experiments/io/: experiment files, provenance, plots.
@@ -92,7 +93,7 @@ quadtune_test(test_io
 # end to end, MPI included).
 quadtune_test(test_workflows
   SOURCES workflows/test_tune_run.cpp workflows/test_tune_resume.cpp workflows/test_tune_ranks.cpp
-          workflows/test_verify_run.cpp workflows/test_verify_variants.cpp
+          workflows/test_verify_run.cpp workflows/test_verify_variants.cpp workflows/test_verify_records.cpp
   LIBS quadtune::experiments BIN)
 if(MPI_CXX_FOUND)
   target_compile_definitions(test_workflows PRIVATE QUADTUNE_HAVE_MPI)  # the binary runs under mpirun

@@ -1,5 +1,6 @@
 #include "verification/summary.h"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -66,38 +67,80 @@ std::uint64_t bootstrap_seed(std::uint64_t campaign_seed, std::string_view tag) 
   return splitmix64(x);
 }
 
+RecordPass records_in_memory(std::span<const RunRecord> records, long runs, long n_controllers) {
+  return [records, n = static_cast<std::size_t>(std::max(0L, runs) * n_controllers)](
+             const RecordChunk& chunk) { chunk(records.first(std::min(n, records.size()))); };
+}
+
 std::vector<SummaryRow> summarize(const CampaignSettings& s, std::span<const RunRecord> records, long runs,
                                   int threads) {
   check_records(s, records, runs);
+  return summarize(s, records_in_memory(records, runs, static_cast<long>(s.controllers.size())), runs,
+                   threads);
+}
+
+namespace {
+
+// One group of tasks [first, last): `collect(first, last, record, j)` sees every record of one
+// pass (j its controller), then `reduce(task)` runs for each task of the group in parallel. The
+// callers hold one group's columns at a time, and each task's result is a function of its column
+// alone: the same bits for any group size and thread count.
+template <class Collect, class Reduce>
+void one_group(const RecordPass& pass, long runs, long nc, long first, long last, int threads,
+               Collect&& collect, Reduce&& reduce) {
+  long seen = 0;
+  pass([&](std::span<const RunRecord> chunk) {
+    for (const RunRecord& r : chunk) {
+      if (seen < runs * nc) collect(first, last, r, static_cast<int>(seen % nc));
+      ++seen;
+    }
+  });
+  if (seen < runs * nc)
+    throw std::invalid_argument("summary: " + std::to_string(seen) + " records for " + std::to_string(runs) +
+                                " runs x " + std::to_string(nc) + " controllers");
+  parallel_tasks(last - first, threads, [&](long t) { reduce(first + t); });
+}
+
+}  // namespace
+
+std::vector<SummaryRow> summarize(const CampaignSettings& s, const RecordPass& pass, long runs, int threads) {
   const std::vector<MetricCell> cells = metric_cells();
   const long nc = static_cast<long>(s.controllers.size()), ncell = static_cast<long>(cells.size());
+  if (runs < 0) throw std::invalid_argument("summary: " + std::to_string(runs) + " runs");
   const bool want_t = s.ci != CiMethod::kBca, want_bca = s.ci != CiMethod::kT;
   const long per_cell = (want_t ? 1 : 0) + (want_bca ? 1 : 0);
   // Slots: controller j holds ncell * per_cell metric rows, then its failure-rate row.
   const long per_controller = ncell * per_cell + 1;
   std::vector<SummaryRow> rows(static_cast<std::size_t>(nc * per_controller));
 
-  parallel_tasks(nc * ncell, threads, [&](long task) {
+  // Task j * ncell + c: controller j's cell c; its column x[task - first] holds the values of the
+  // ok runs with a finite value, in run order.
+  const long group = thread_count(threads);
+  std::vector<std::vector<double>> x(static_cast<std::size_t>(group));
+  auto collect = [&](long first, long last, const RunRecord& r, int j) {
+    for (long task = std::max(first, j * ncell); task < std::min(last, (j + 1) * ncell); ++task) {
+      double v;
+      if (ok_value(r, cells[static_cast<std::size_t>(task % ncell)], &v))
+        x[static_cast<std::size_t>(task - first)].push_back(v);
+    }
+  };
+  long group_first = 0;
+  auto reduce = [&](long task) {
+    std::vector<double>& xs = x[static_cast<std::size_t>(task - group_first)];
     const int j = static_cast<int>(task / ncell);
     const MetricCell& cell = cells[static_cast<std::size_t>(task % ncell)];
-    std::vector<double> x;
-    x.reserve(static_cast<std::size_t>(runs));
-    for (long r = 0; r < runs; ++r) {
-      double v;
-      if (ok_value(records[static_cast<std::size_t>(r * nc + j)], cell, &v)) x.push_back(v);
-    }
     SummaryRow base;
     base.controller = j;
     base.channel = cell.channel;
     base.metric = cell.metric;
-    base.n = static_cast<long>(x.size());
-    base.mean = stats::mean(x);
-    base.std = stats::sample_std(x);
+    base.n = static_cast<long>(xs.size());
+    base.mean = stats::mean(xs);
+    base.std = stats::sample_std(xs);
     SummaryRow* out = &rows[static_cast<std::size_t>(j * per_controller + (task % ncell) * per_cell)];
     if (want_t) {
       *out = base;
       out->method = "t";
-      const stats::Interval iv = stats::t_interval(x, s.confidence);
+      const stats::Interval iv = stats::t_interval(xs, s.confidence);
       out->ci_low = iv.low;
       out->ci_high = iv.high;
       ++out;
@@ -108,17 +151,37 @@ std::vector<SummaryRow> summarize(const CampaignSettings& s, std::span<const Run
       const stats::BootstrapOptions opt{
           s.bootstrap_resamples,
           bootstrap_seed(s.seed, "summary/" + controller_name(s, j) + "/" + cell_tag(cell))};
-      const stats::Interval iv = stats::bca_interval(x, s.confidence, opt);
+      const stats::Interval iv = stats::bca_interval(xs, s.confidence, opt);
       out->ci_low = iv.low;
       out->ci_high = iv.high;
     }
-  });
+    std::vector<double>().swap(xs);  // the column's memory goes back before the next group
+  };
+  const long n_tasks = nc * ncell;
+  for (long first = 0; first < n_tasks; first += group) {
+    group_first = first;
+    for (long t = 0; t < std::min(group, n_tasks - first); ++t)
+      x[static_cast<std::size_t>(t)].reserve(static_cast<std::size_t>(runs));
+    one_group(pass, runs, nc, first, std::min(n_tasks, first + group), threads, collect, reduce);
+  }
 
+  // The failure indicators, one byte per run and controller, then each controller's 0/1 column.
+  std::vector<std::uint8_t> failed(static_cast<std::size_t>(runs * nc));
+  long seen = 0;
+  pass([&](std::span<const RunRecord> chunk) {
+    for (const RunRecord& r : chunk) {
+      if (seen < runs * nc) failed[static_cast<std::size_t>(seen)] = r.status != RunStatus::kOk;
+      ++seen;
+    }
+  });
+  if (seen < runs * nc)
+    throw std::invalid_argument("summary: " + std::to_string(seen) + " records for " + std::to_string(runs) +
+                                " runs x " + std::to_string(nc) + " controllers");
   for (long j = 0; j < nc; ++j) {
     std::vector<double> fail(static_cast<std::size_t>(runs));
     long k = 0;
     for (long r = 0; r < runs; ++r) {
-      const bool f = records[static_cast<std::size_t>(r * nc + j)].status != RunStatus::kOk;
+      const bool f = failed[static_cast<std::size_t>(r * nc + j)] != 0;
       fail[static_cast<std::size_t>(r)] = f ? 1.0 : 0.0;
       k += f ? 1 : 0;
     }
@@ -139,26 +202,48 @@ std::vector<SummaryRow> summarize(const CampaignSettings& s, std::span<const Run
 std::vector<ComparisonRow> compare_controllers(const CampaignSettings& s, std::span<const RunRecord> records,
                                                long runs, int threads) {
   check_records(s, records, runs);
+  return compare_controllers(s, records_in_memory(records, runs, static_cast<long>(s.controllers.size())),
+                             runs, threads);
+}
+
+std::vector<ComparisonRow> compare_controllers(const CampaignSettings& s, const RecordPass& pass, long runs,
+                                               int threads) {
   const std::vector<MetricCell> cells = metric_cells();
   const long nc = static_cast<long>(s.controllers.size()), ncell = static_cast<long>(cells.size());
+  if (runs < 0) throw std::invalid_argument("summary: " + std::to_string(runs) + " runs");
   std::vector<std::pair<int, int>> pairs;
   for (int i = 0; i < nc; ++i)
     for (int j = i + 1; j < nc; ++j) pairs.emplace_back(i, j);
   std::vector<ComparisonRow> rows(pairs.size() * static_cast<std::size_t>(ncell));
-  parallel_tasks(static_cast<long>(rows.size()), threads, [&](long task) {
-    const auto [bi, ci] = pairs[static_cast<std::size_t>(task / ncell)];
-    const MetricCell& cell = cells[static_cast<std::size_t>(task % ncell)];
-    std::vector<double> b, c;
-    b.reserve(static_cast<std::size_t>(runs));
-    c.reserve(static_cast<std::size_t>(runs));
-    for (long r = 0; r < runs; ++r) {
-      double vb, vc;
-      if (ok_value(records[static_cast<std::size_t>(r * nc + bi)], cell, &vb) &&
-          ok_value(records[static_cast<std::size_t>(r * nc + ci)], cell, &vc)) {
-        b.push_back(vb);
-        c.push_back(vc);
+  const long n_tasks = static_cast<long>(rows.size());
+  if (n_tasks == 0) return rows;
+  // Task p * ncell + c: pair p's cell c; b and c hold the values of the runs ok (and finite) for
+  // both, in run order. A run's baseline value waits in `held` until its candidate's record.
+  const long group = thread_count(threads);
+  std::vector<std::vector<double>> b(static_cast<std::size_t>(group)), c(b.size());
+  std::vector<double> held(static_cast<std::size_t>(group));
+  std::vector<std::uint8_t> held_ok(held.size());
+  long group_first = 0;
+  auto collect = [&](long first, long last, const RunRecord& r, int j) {
+    for (long task = first; task < last; ++task) {
+      const auto [bi, ci] = pairs[static_cast<std::size_t>(task / ncell)];
+      if (j != bi && j != ci) continue;
+      const std::size_t t = static_cast<std::size_t>(task - first);
+      double v = 0.0;
+      const bool ok = ok_value(r, cells[static_cast<std::size_t>(task % ncell)], &v);
+      if (j == bi) {
+        held[t] = v;
+        held_ok[t] = ok;
+      } else if (ok && held_ok[t]) {  // the baseline's record comes first: bi < ci
+        b[t].push_back(held[t]);
+        c[t].push_back(v);
       }
     }
+  };
+  auto reduce = [&](long task) {
+    const std::size_t t = static_cast<std::size_t>(task - group_first);
+    const auto [bi, ci] = pairs[static_cast<std::size_t>(task / ncell)];
+    const MetricCell& cell = cells[static_cast<std::size_t>(task % ncell)];
     ComparisonRow& row = rows[static_cast<std::size_t>(task)];
     row.baseline = bi;
     row.candidate = ci;
@@ -166,8 +251,18 @@ std::vector<ComparisonRow> compare_controllers(const CampaignSettings& s, std::s
     const stats::BootstrapOptions opt{
         s.bootstrap_resamples, bootstrap_seed(s.seed, "compare/" + controller_name(s, bi) + "/" +
                                                           controller_name(s, ci) + "/" + cell_tag(cell))};
-    row.result = stats::compare_paired(b, c, s.confidence, opt);
-  });
+    row.result = stats::compare_paired(b[t], c[t], s.confidence, opt);
+    std::vector<double>().swap(b[t]);
+    std::vector<double>().swap(c[t]);
+  };
+  for (long first = 0; first < n_tasks; first += group) {
+    group_first = first;
+    for (long t = 0; t < std::min(group, n_tasks - first); ++t) {
+      b[static_cast<std::size_t>(t)].reserve(static_cast<std::size_t>(runs));
+      c[static_cast<std::size_t>(t)].reserve(static_cast<std::size_t>(runs));
+    }
+    one_group(pass, runs, nc, first, std::min(n_tasks, first + group), threads, collect, reduce);
+  }
   return rows;
 }
 

@@ -6,6 +6,12 @@
 // Records layout: records[run * n_controllers + j] for runs 0..runs-1, controller j in the order
 // of CampaignSettings::controllers (what fly_runs returns, batch after batch).
 //
+// Memory: the records may come as a RecordPass (read back from disk, a chunk at a time), and the
+// reductions then hold columns, not records: at most `threads` cells' values at a time (8 bytes
+// per run each), since the bootstrap resamples a whole column (random access to every value);
+// a summary cell adds its deviations from the mean (8 bytes per run), a comparison cell its pairs
+// and their differences (about 64 bytes per pair). The rows are the same bits whatever the source.
+//
 // Bootstrap seeds are functions of (campaign seed, cell) only, never of a thread or of the order
 // of the controllers:
 //   summary cell:    bootstrap_seed(S, "summary/<controller>/<channel>/<metric>")
@@ -15,6 +21,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <span>
 #include <string>
 #include <string_view>
@@ -35,6 +42,14 @@ std::vector<MetricCell> metric_cells();
 
 std::uint64_t bootstrap_seed(std::uint64_t campaign_seed, std::string_view tag);
 
+// A campaign's records of runs [0, runs) in the layout above, handed to `chunk` in run order, a
+// whole number of runs per call; each call of a RecordPass is one pass over them (in memory, or
+// read back from a file by experiments/workflows/verify_run.h).
+using RecordChunk = std::function<void(std::span<const RunRecord>)>;
+using RecordPass = std::function<void(const RecordChunk& chunk)>;
+// The first `runs` runs of `records` (n_controllers records each) as one chunk.
+RecordPass records_in_memory(std::span<const RunRecord> records, long runs, long n_controllers);
+
 inline constexpr int kFailureRateMetric = -1;  // SummaryRow::metric of the failure-rate row
 
 struct SummaryRow {
@@ -52,6 +67,8 @@ struct SummaryRow {
 // std = sample std of the 0/1 failure indicators, Clopper-Pearson interval at settings.confidence.
 std::vector<SummaryRow> summarize(const CampaignSettings& settings, std::span<const RunRecord> records,
                                   long runs, int threads);
+std::vector<SummaryRow> summarize(const CampaignSettings& settings, const RecordPass& records, long runs,
+                                  int threads);
 
 struct ComparisonRow {
   int baseline = 0, candidate = 0;  // indices into CampaignSettings::controllers, baseline < candidate
@@ -64,6 +81,8 @@ struct ComparisonRow {
 // Wilcoxon signed-rank p-value).
 std::vector<ComparisonRow> compare_controllers(const CampaignSettings& settings,
                                                std::span<const RunRecord> records, long runs, int threads);
+std::vector<ComparisonRow> compare_controllers(const CampaignSettings& settings, const RecordPass& records,
+                                               long runs, int threads);
 
 // Sequential stopping (--until-halfwidth X): met when every metric interval of `rows` with n >= 2
 // has (ci_high - ci_low) / 2 < X |mean|. The failure rate is excluded (a rate of 0 has mean 0 and

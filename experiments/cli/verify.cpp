@@ -81,8 +81,9 @@ void check_not_larger(const VerifySetup& s, std::size_t recorded, const fs::path
 }
 
 // Rank 0, under the output folder's lock: what --resume continues from (or a fresh checkpoint).
+// The checkpoint's records stay on disk (run_campaign reads its opened() tally).
 int prepare(const VerifySetup& s, bool resume, bool quiet, std::unique_ptr<OutputFolder>& folder,
-            std::optional<Checkpoint>& ckpt, std::vector<RunRecord>& initial) {
+            std::optional<Checkpoint>& ckpt) {
   if (!resume) {
     folder = std::make_unique<OutputFolder>(s.out);
     if (!quiet && fs::exists(Checkpoint::dir_for(s.out)))
@@ -113,11 +114,11 @@ int prepare(const VerifySetup& s, bool resume, bool quiet, std::unique_ptr<Outpu
   if (!foreign.empty() && !fs::exists(Checkpoint::dir_for(s.out))) throw ConfigError(foreign);
   folder = std::make_unique<OutputFolder>(s.out);
   const std::size_t nc = s.settings.controllers.size(), nd = s.settings.draws.size();
-  ckpt = Checkpoint::open(s.out, s.identity, s.identity_sha256, resolved_configs(s), nc, nd, &initial);
+  ckpt = Checkpoint::open(s.out, s.identity, s.identity_sha256, resolved_configs(s), nc, nd, nullptr);
   if (!ckpt && !foreign.empty()) throw ConfigError(foreign);
   if (ckpt) {
-    check_not_larger(s, initial.size() / nc, ckpt->dir());
-    if (!quiet) std::fprintf(stderr, "quadtune verify: resuming after run %zu\n", initial.size() / nc);
+    check_not_larger(s, static_cast<std::size_t>(ckpt->opened().runs), ckpt->dir());
+    if (!quiet) std::fprintf(stderr, "quadtune verify: resuming after run %ld\n", ckpt->opened().runs);
     return kExitOk;
   }
   if (manifest.is_object() && manifest.contains("verify")) {
@@ -132,15 +133,15 @@ int prepare(const VerifySetup& s, bool resume, bool quiet, std::unique_ptr<Outpu
     if (sha256_hex(identity_of(v.value("fingerprint", nlohmann::json::object())).dump()) ==
         s.identity_sha256) {
       check_not_larger(s, static_cast<std::size_t>(std::max(0L, v.value("runs", 0L))), s.out);
-      ckpt = Checkpoint::from_result(s.out, s.identity, s.identity_sha256, resolved_configs(s), nc, nd,
-                                     &initial);
+      ckpt =
+          Checkpoint::from_result(s.out, s.identity, s.identity_sha256, resolved_configs(s), nc, nd, nullptr);
       if (!ckpt)
         throw ConfigError("--resume: " + s.out.string() +
                           " holds this campaign without its records.bin (written by an earlier quadtune, or "
                           "removed), so it cannot be extended; run without --resume to fly it afresh");
       if (!quiet)
-        std::fprintf(stderr, "quadtune verify: extending the finished campaign of %zu runs in %s\n",
-                     initial.size() / nc, s.out.string().c_str());
+        std::fprintf(stderr, "quadtune verify: extending the finished campaign of %ld runs in %s\n",
+                     ckpt->opened().runs, s.out.string().c_str());
       return kExitOk;
     }
     throw ConfigError(
@@ -160,24 +161,27 @@ int write_results(const VerifySetup& s, const CampaignOutcome& o, OutputFolder& 
   using clock = std::chrono::steady_clock;
   auto since = [](clock::time_point t) { return std::chrono::duration<double>(clock::now() - t).count(); };
   auto t = clock::now();
-  const auto summary = summarize(s.settings, o.records, o.runs, threads);
-  const auto comparisons = compare_controllers(s.settings, o.records, o.runs, threads);
+  // The records are read back from the checkpoint's file by every writer (outcome_records): memory
+  // holds a block of records and the columns being reduced, never the campaign.
+  const RecordPass records = outcome_records(s, o);
+  const auto summary = summarize(s.settings, records, o.runs, threads);
+  const auto comparisons = compare_controllers(s.settings, records, o.runs, threads);
   const double t_stats = since(t);
   *table = paired_rmse_table(s, comparisons);
   t = clock::now();
   // gnuplot draws in its own process while this one writes the CSV files and the time series.
   auto figures = std::async(std::launch::async, [&] {
-    return draw_verify_figures(folder.path(""), s, o.records, o.runs, comparisons);
+    return draw_verify_figures(folder.path(""), s, records, o.runs, comparisons);
   });
-  write_runs_csv(folder.path("runs.csv"), s, o.records, o.runs);
+  write_runs_csv(folder.path("runs.csv"), s, records, o.runs);
   folder.add("runs.csv");
-  write_records_bin(folder.path("records.bin"), s, o.records, o.runs);
+  write_records_bin(folder.path("records.bin"), s, records, o.runs);
   folder.add("records.bin");
   folder.write("summary.csv", summary_csv(s, summary));
   folder.write("comparison.csv", comparison_csv(s, comparisons));
   const double t_files = since(t);
   t = clock::now();
-  write_timeseries(folder, s, o.records, threads);
+  write_timeseries(folder, s, records, threads);
   const double t_series = since(t);
   t = clock::now();
   const FiguresResult drawn = figures.get();
@@ -317,10 +321,9 @@ int run_verify(const VerifyArgs& a, const std::string& command_line) {
 
   std::unique_ptr<OutputFolder> folder;
   std::optional<Checkpoint> ckpt;
-  std::vector<RunRecord> initial;
   if (root) {
     try {
-      code = prepare(s, a.resume, a.quiet, folder, ckpt, initial);
+      code = prepare(s, a.resume, a.quiet, folder, ckpt);
     } catch (...) {
       code = exit_code_of_current_exception("verify");
     }
@@ -336,9 +339,10 @@ int run_verify(const VerifyArgs& a, const std::string& command_line) {
   CampaignOutcome o;
   {
     RunTicker ticker(progress, hooks, static_cast<long>(s.settings.controllers.size()),
-                     static_cast<long>(initial.size()), s.max_runs(), root && !a.quiet);
+                     ckpt ? ckpt->opened().runs * static_cast<long>(s.settings.controllers.size()) : 0,
+                     s.max_runs(), root && !a.quiet);
     try {
-      o = run_campaign(s, std::move(initial), ckpt ? &*ckpt : nullptr, *comm, hooks);
+      o = run_campaign(s, {}, ckpt ? &*ckpt : nullptr, *comm, hooks);
     } catch (...) {
       code = exit_code_of_current_exception("verify", root);  // rank 0 reports
     }

@@ -125,36 +125,47 @@ std::string block_problem(const std::vector<RunRecord>& b, long first, long nc) 
   return "";
 }
 
-// The complete blocks of records.bin from byte `pos` on, appended to `records`; returns where the
-// first incomplete block (a kill's torn write) starts, or the file's end. A complete block whose
-// records are out of place (block_problem) throws ConfigError.
-std::size_t read_blocks(const std::string& bytes, std::size_t pos, std::size_t n_controllers,
-                        std::size_t n_draws, const fs::path& rec, std::vector<RunRecord>* records) {
-  const std::size_t size = record_bytes(n_draws);
-  records->clear();
+// The blocks of records.bin from byte `pos` of `in` (`size` bytes long) on, one at a time: each
+// complete block's records go to `block(records, first, last)` (in run order); returns where the
+// first incomplete block (a kill's torn write) starts, or the file's end. With `check`, a complete
+// block is a block whose SHA-256 matches, and one whose records are out of place (block_problem)
+// throws ConfigError; without it (a file this process wrote, read back) the layout alone decides.
+// One block is in memory at a time, never the file.
+std::size_t read_blocks(std::istream& in, std::size_t pos, std::size_t size, std::size_t n_controllers,
+                        std::size_t n_draws, const fs::path& rec, bool check,
+                        const std::function<void(std::vector<RunRecord>&, long, long)>& block) {
+  const std::size_t record_size = record_bytes(n_draws);
   long next = 0;
+  std::string head, data, hash;
+  in.seekg(static_cast<std::streamoff>(pos));
   for (;;) {
     constexpr std::size_t kHead = 8 * 4;
-    if (bytes.size() - pos < kHead) break;
-    const char* p = bytes.data() + pos;
+    if (size - pos < kHead) break;
+    head.resize(kHead);
+    if (!in.read(head.data(), kHead)) break;
+    const char* p = head.data();
     const auto magic = take<std::uint64_t>(p);
     const auto first = take<std::int64_t>(p), last = take<std::int64_t>(p), n = take<std::int64_t>(p);
     if (magic != kBlockMagic || first != next || last <= first ||
         n != (last - first) * static_cast<std::int64_t>(n_controllers))
       break;
-    // n is at most (size of the file) / size here, so the product does not overflow.
-    if (static_cast<std::size_t>(n) > (bytes.size() - pos - kHead) / size) break;
-    const std::size_t payload = static_cast<std::size_t>(n) * size;
-    if (bytes.size() - pos - kHead < payload + kBlockHashBytes) break;
-    const std::string data = bytes.substr(pos + kHead, payload);
-    if (bytes.compare(pos + kHead + payload, kBlockHashBytes, sha256_hex(data)) != 0) break;
+    // n is at most (size of the file) / record_size here, so the product does not overflow.
+    if (static_cast<std::size_t>(n) > (size - pos - kHead) / record_size) break;
+    const std::size_t payload = static_cast<std::size_t>(n) * record_size;
+    if (size - pos - kHead < payload + kBlockHashBytes) break;
+    data.resize(payload);
+    hash.resize(kBlockHashBytes);
+    if (!in.read(data.data(), static_cast<std::streamsize>(payload)) ||
+        !in.read(hash.data(), kBlockHashBytes))
+      break;
+    if (check && hash != sha256_hex(data)) break;
     // A complete block with a matching hash: from here on, anything out of place is not a torn
     // write but an altered or foreign file, and is refused rather than read.
     std::vector<RunRecord> batch;
     std::string problem;
     try {
       batch = deserialize_records(data, n_draws);
-      problem = block_problem(batch, first, static_cast<long>(n_controllers));
+      if (check) problem = block_problem(batch, first, static_cast<long>(n_controllers));
     } catch (const std::runtime_error& e) {
       problem = e.what();
     }
@@ -162,11 +173,39 @@ std::size_t read_blocks(const std::string& bytes, std::size_t pos, std::size_t n
       throw ConfigError("--resume: " + rec.string() + ": " + problem +
                         "; the checkpoint was altered or is not this campaign's. Run without --resume to "
                         "start afresh");
-    records->insert(records->end(), batch.begin(), batch.end());
+    block(batch, first, last);
     next = last;
     pos += kHead + payload + kBlockHashBytes;
   }
   return pos;
+}
+
+// records.bin opened for reading, with its size; throws std::runtime_error when it cannot be.
+std::ifstream open_records(const fs::path& rec, std::size_t* size) {
+  std::ifstream in(rec, std::ios::binary);
+  std::error_code ec;
+  *size = static_cast<std::size_t>(fs::file_size(rec, ec));
+  if (!in || ec) throw std::runtime_error(rec.string() + ": cannot read");
+  return in;
+}
+
+// Whether the file starts with `header`.
+bool starts_with(std::istream& in, const std::string& header) {
+  std::string got(header.size(), '\0');
+  in.seekg(0);
+  return in.read(got.data(), static_cast<std::streamsize>(got.size())) && got == header;
+}
+
+// What `read_blocks` hands over, kept in `records` when given, always tallied.
+std::function<void(std::vector<RunRecord>&, long, long)> keep_and_tally(std::vector<RunRecord>* records,
+                                                                        RecordTally* tally) {
+  if (records) records->clear();
+  *tally = {};
+  return [records, tally](std::vector<RunRecord>& batch, long, long last) {
+    for (const auto& r : batch) tally->prior_diverged += r.prior_diverged;
+    tally->runs = last;
+    if (records) records->insert(records->end(), batch.begin(), batch.end());
+  };
 }
 
 }  // namespace
@@ -253,14 +292,17 @@ std::optional<Checkpoint> Checkpoint::open(const fs::path& out, const nlohmann::
                       fingerprint_difference(saved["fingerprint"], fingerprint,
                                              saved.value("resolved", nlohmann::json()), resolved) +
                       ". Run with the original command and --resume, or without --resume to start afresh");
-  const std::string bytes = read_bytes(rec);
+  std::size_t size = 0;
+  std::ifstream in = open_records(rec, &size);
   const std::string header = kCheckpointMagic + sha256 + "\n";
-  if (bytes.compare(0, header.size(), header) != 0)
+  if (!starts_with(in, header))
     throw ConfigError("--resume: " + rec.string() +
                       ": its header does not match fingerprint.json; run without --resume to start afresh");
-  const std::size_t pos = read_blocks(bytes, header.size(), n_controllers, n_draws, rec, records);
+  const std::size_t pos = read_blocks(in, header.size(), size, n_controllers, n_draws, rec, true,
+                                      keep_and_tally(records, &c.opened_));
+  in.close();
   // Drop a block cut short by a kill, so that the next append follows the last complete one.
-  if (pos != bytes.size()) {
+  if (pos != size) {
     const int fd = ::open(rec.c_str(), O_WRONLY | O_NOFOLLOW | O_CLOEXEC);
     const bool ok = same_file(fd, c.dev_, c.ino_) && ::ftruncate(fd, static_cast<off_t>(pos)) == 0;
     if (fd >= 0) ::close(fd);
@@ -286,15 +328,31 @@ std::string block_bytes(std::span<const RunRecord> records, long first, long las
 
 void write_records_bin(const fs::path& path, const VerifySetup& s, std::span<const RunRecord> records,
                        long runs) {
+  write_records_bin(path, s,
+                    records_in_memory(records, runs, static_cast<long>(s.settings.controllers.size())), runs);
+}
+
+void write_records_bin(const fs::path& path, const VerifySetup& s, const RecordPass& records, long runs) {
   AtomicFile f(path);
   f.write(kCheckpointMagic + s.identity_sha256 + "\n");
   const long nc = static_cast<long>(s.settings.controllers.size());
-  for (long first = 0; first < runs; first += s.settings.batch) {
-    const long last = std::min(runs, first + s.settings.batch);
-    f.write(block_bytes(
-        records.subspan(static_cast<std::size_t>(first * nc), static_cast<std::size_t>((last - first) * nc)),
-        first, last));
-  }
+  // One block per `batch` runs, whatever the chunks: a block waits in `block` until it is whole.
+  std::vector<RunRecord> block;
+  long first = 0;
+  auto flush = [&] {
+    const long last = first + static_cast<long>(block.size()) / nc;
+    f.write(block_bytes(block, first, last));
+    block.clear();
+    first = last;
+  };
+  records([&](std::span<const RunRecord> chunk) {
+    for (const RunRecord& r : chunk) {
+      if (first + static_cast<long>(block.size()) / nc >= runs) return;
+      block.push_back(r);
+      if (static_cast<long>(block.size()) == s.settings.batch * nc) flush();
+    }
+  });
+  if (!block.empty()) flush();
   f.commit();
 }
 
@@ -304,15 +362,53 @@ std::optional<Checkpoint> Checkpoint::from_result(const fs::path& out, const nlo
                                                   std::vector<RunRecord>* records) {
   const fs::path src = out / "records.bin";
   if (!fs::is_regular_file(fs::symlink_status(src))) return std::nullopt;
-  const std::string bytes = read_bytes(src);
+  std::size_t size = 0;
+  std::ifstream in = open_records(src, &size);
   const std::string header = kCheckpointMagic + sha256 + "\n";
-  if (bytes.compare(0, header.size(), header) != 0) return std::nullopt;
+  if (!starts_with(in, header)) return std::nullopt;
   // Read and checked before the checkpoint is made: records out of place refuse the extension
-  // and leave nothing behind. The checkpoint then holds the complete blocks read.
-  const std::size_t end = read_blocks(bytes, header.size(), n_controllers, n_draws, src, records);
+  // and leave nothing behind. The checkpoint then holds the complete blocks read, copied a piece
+  // at a time.
+  RecordTally tally;
+  const std::size_t end = read_blocks(in, header.size(), size, n_controllers, n_draws, src, true,
+                                      keep_and_tally(records, &tally));
   Checkpoint c = create(out, identity, sha256, resolved);
-  c.append_bytes(bytes.substr(header.size(), end - header.size()));
+  constexpr std::size_t kPiece = std::size_t{64} << 20;
+  in.clear();
+  in.seekg(static_cast<std::streamoff>(header.size()));
+  std::string piece;
+  for (std::size_t at = header.size(); at < end; at += piece.size()) {
+    piece.resize(std::min(kPiece, end - at));
+    if (!in.read(piece.data(), static_cast<std::streamsize>(piece.size())))
+      throw std::runtime_error(src.string() + ": cannot read");
+    c.append_bytes(piece);
+  }
+  c.opened_ = tally;
   return c;
+}
+
+RecordPass records_in_file(const fs::path& path, std::size_t n_controllers, std::size_t n_draws, long runs) {
+  return [=](const RecordChunk& chunk) {
+    std::size_t size = 0;
+    std::ifstream in = open_records(path, &size);
+    std::string line;  // the header: the magic line, then the identity's SHA-256
+    std::getline(in, line);
+    std::getline(in, line);
+    if (!in) throw std::runtime_error(path.string() + ": not a records file");
+    const auto start = static_cast<std::size_t>(in.tellg());
+    const long nc = static_cast<long>(n_controllers);
+    long done = 0;
+    read_blocks(
+        in, start, size, n_controllers, n_draws, path, false,
+        [&](std::vector<RunRecord>& batch, long first, long last) {
+          if (first >= runs) return;
+          done = std::min(last, runs);
+          chunk(std::span<const RunRecord>(batch).first(static_cast<std::size_t>((done - first) * nc)));
+        });
+    if (done < runs)
+      throw std::runtime_error(path.string() + ": holds " + std::to_string(done) + " runs, expected " +
+                               std::to_string(runs) + " (changed while the campaign ran?)");
+  };
 }
 
 void Checkpoint::append(std::span<const RunRecord> records, long first, long last) {
@@ -374,10 +470,17 @@ class BatchLoop {
         comm_(comm),
         hooks_(hooks),
         nc_(static_cast<long>(c_.controllers.size())),
-        root_(comm.rank() == 0) {
-    if (root_) {
+        root_(comm.rank() == 0),
+        on_disk_(checkpoint != nullptr) {
+    if (root_ && on_disk_) {
+      if (!initial.empty())
+        throw std::invalid_argument("run_campaign: with a checkpoint, the records are the checkpoint's");
+      o_.resumed_runs = checkpoint_->opened().runs;
+      o_.prior_diverged = checkpoint_->opened().prior_diverged;
+    } else if (root_) {
       o_.records = std::move(initial);
       o_.resumed_runs = static_cast<long>(o_.records.size()) / nc_;
+      for (const auto& r : o_.records) o_.prior_diverged += r.prior_diverged;
     }
     done_ = o_.resumed_runs;
     total_ = s.max_runs();
@@ -408,6 +511,7 @@ class BatchLoop {
     }
     if (root_) wait_pending();
     o_.runs = done_;
+    if (root_ && on_disk_) o_.records_file = checkpoint_->records_file();
     return std::move(o_);
   }
 
@@ -447,12 +551,17 @@ class BatchLoop {
     // the criterion fails whatever the BCa intervals say, and they cost a bootstrap each.
     CampaignSettings t_only = c_;
     t_only.ci = CiMethod::kT;
-    o_.last_check = check_halfwidth(
-        c_, summarize(c_.ci == CiMethod::kBoth ? t_only : c_, o_.records, done_, hooks_.threads),
-        c_.until_halfwidth);
+    // On disk, the records so far are the checkpoint's once its last write is done.
+    if (on_disk_) wait_pending();
+    const RecordPass records = on_disk_
+                                   ? records_in_file(checkpoint_->records_file(),
+                                                     static_cast<std::size_t>(nc_), c_.draws.size(), done_)
+                                   : records_in_memory(o_.records, done_, nc_);
+    o_.last_check =
+        check_halfwidth(c_, summarize(c_.ci == CiMethod::kBoth ? t_only : c_, records, done_, hooks_.threads),
+                        c_.until_halfwidth);
     if (c_.ci == CiMethod::kBoth && o_.last_check->met)
-      o_.last_check =
-          check_halfwidth(c_, summarize(c_, o_.records, done_, hooks_.threads), c_.until_halfwidth);
+      o_.last_check = check_halfwidth(c_, summarize(c_, records, done_, hooks_.threads), c_.until_halfwidth);
     if (o_.last_check->met)
       o_.stop_reason = "every interval's half-width < " + g(c_.until_halfwidth) + " |mean| after " +
                        std::to_string(done_) + " runs (" + std::to_string(o_.last_check->cells) +
@@ -524,15 +633,16 @@ class BatchLoop {
     try {
       if (static_cast<long>(batch.size()) != len * nc_)
         throw std::runtime_error("campaign: a batch came back incomplete");
+      for (const auto& r : batch) o_.prior_diverged += r.prior_diverged;
+      if (!on_disk_) o_.records.insert(o_.records.end(), batch.begin(), batch.end());
       if (checkpoint_) {
         // The batch is written and flushed while the next one flies; one write at a time, in
         // batch order. A kill loses at most the batches not yet flushed: --resume flies them again.
+        // Its records are then the checkpoint's alone: memory holds two batches, not the campaign.
         wait_pending();
-        pending_ = std::async(std::launch::async, [checkpoint = checkpoint_, b = batch, first, last] {
-          checkpoint->append(b, first, last);
-        });
+        pending_ = std::async(std::launch::async, [checkpoint = checkpoint_, b = std::move(batch), first,
+                                                   last] { checkpoint->append(b, first, last); });
       }
-      o_.records.insert(o_.records.end(), batch.begin(), batch.end());
       done_ = last;
       if (hooks_.progress) hooks_.progress(done_ - o_.resumed_runs, total_ - o_.resumed_runs);
     } catch (...) {
@@ -547,6 +657,7 @@ class BatchLoop {
   const CampaignHooks& hooks_;
   const long nc_;
   const bool root_;
+  const bool on_disk_;  // the records go to the checkpoint's file only, not to o_.records
   CampaignOutcome o_;
   long done_ = 0, total_ = 0;
   std::exception_ptr failure_;
@@ -554,6 +665,12 @@ class BatchLoop {
 };
 
 }  // namespace
+
+RecordPass outcome_records(const VerifySetup& s, const CampaignOutcome& o) {
+  const long nc = static_cast<long>(s.settings.controllers.size());
+  if (o.records_file.empty()) return records_in_memory(o.records, o.runs, nc);
+  return records_in_file(o.records_file, static_cast<std::size_t>(nc), s.settings.draws.size(), o.runs);
+}
 
 CampaignOutcome run_campaign(const VerifySetup& s, std::vector<RunRecord> initial, Checkpoint* checkpoint,
                              CampaignComm& comm, const CampaignHooks& hooks) {

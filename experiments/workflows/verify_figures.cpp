@@ -43,22 +43,32 @@ void remove_quietly(const fs::path& p) {
 
 // metrics.png's script; writes its data file .metrics.dat (one row per run; column 1 + j * 6 +
 // c + 1 is controller j's RMSE on channel c).
-std::string metrics_script(const fs::path& dir, const VerifySetup& s, std::span<const RunRecord> records,
-                           long runs) {
+std::string metrics_script(const fs::path& dir, const VerifySetup& s, const RecordPass& records, long runs) {
   const long nc = static_cast<long>(s.settings.controllers.size());
+  // Written as the records pass, a MiB at a time: the data of a million runs never sits in memory.
+  AtomicFile f(dir / ".metrics.dat");  // a data file for gnuplot only: not an output
   std::string dat = "# run, then RMSE per controller and channel (quadtune verify); nan = diverged\n";
-  for (long r = 0; r < runs; ++r) {
-    dat += std::to_string(r);
-    for (long j = 0; j < nc; ++j) {
-      const RunRecord& rec = records[static_cast<std::size_t>(r * nc + j)];
+  long seen = 0;
+  records([&](std::span<const RunRecord> chunk) {
+    for (const RunRecord& rec : chunk) {
+      const long r = seen / nc, j = seen % nc;
+      if (seen++ >= runs * nc) return;
+      if (j == 0) dat += std::to_string(r);
       for (int ch = 0; ch < kNumChannels; ++ch) {
         dat += ' ';
         append_number(dat, rec.status == RunStatus::kOk ? rec.metrics.channel[ch].rmse : stats::kNaN);
       }
+      if (j == nc - 1) {
+        dat += '\n';
+        if (dat.size() > (1u << 20)) {
+          f.write(dat);
+          dat.clear();
+        }
+      }
     }
-    dat += '\n';
-  }
-  write_text_atomic(dir / ".metrics.dat", dat);  // a data file for gnuplot only: not an output
+  });
+  f.write(dat);
+  f.commit();
   std::string xt;
   for (long j = 0; j < nc; ++j)
     xt +=
@@ -142,9 +152,8 @@ FiguresResult draw_script(const fs::path& dir, const std::string& script,
 
 }  // namespace
 
-FiguresResult draw_verify_figures(const fs::path& dir, const VerifySetup& s,
-                                  std::span<const RunRecord> records, long runs,
-                                  std::span<const ComparisonRow> comparisons) {
+FiguresResult draw_verify_figures(const fs::path& dir, const VerifySetup& s, const RecordPass& records,
+                                  long runs, std::span<const ComparisonRow> comparisons) {
   // Both figures in one gnuplot process (its start-up is most of a figure's cost).
   const std::string sc = metrics_script(dir, s, records, runs);
   if (comparisons.empty()) return draw_script(dir, sc, {"metrics.png"});

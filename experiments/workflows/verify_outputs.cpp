@@ -28,6 +28,12 @@ using verify_detail::pct;
 
 void runs_csv(const VerifySetup& s, std::span<const RunRecord> records, long runs,
               const std::function<void(const std::string&)>& write) {
+  runs_csv(s, records_in_memory(records, runs, static_cast<long>(s.settings.controllers.size())), runs,
+           write);
+}
+
+void runs_csv(const VerifySetup& s, const RecordPass& records, long runs,
+              const std::function<void(const std::string&)>& write) {
   std::string buf =
       "run,controller,seed,mass_factor,status,channel,metric,value,weight_change_time,t_end,prior_flights,"
       "prior_learning,"
@@ -38,48 +44,56 @@ void runs_csv(const VerifySetup& s, std::span<const RunRecord> records, long run
   const std::string prior_learning(to_string(s.settings.prior.learning));
   const long nc = static_cast<long>(s.settings.controllers.size());
   const auto cells = metric_cells();
-  for (long i = 0; i < runs * nc; ++i) {
-    const RunRecord& r = records[static_cast<std::size_t>(i)];
-    std::string head = std::to_string(r.draw.run) + "," + ctrl_name(s, r.controller) + "," +
-                       std::to_string(r.draw.seed) + ",";
-    append_number(head, r.draw.mass_factor);
-    head += ",";
-    head += to_string(r.status);
-    head += ",";
-    std::string tail = ",";
-    append_number(tail, r.draw.weight_change_time);
-    tail += ",";
-    append_number(tail, r.t_end);
-    // FEL alone carries anything from a prior flight: the others' held-out flights are flown alone.
-    const bool is_fel =
-        s.settings.controllers[static_cast<std::size_t>(r.controller)] == ControllerKind::kFel;
-    tail += "," + std::to_string(is_fel ? n_prior : 0) + "," +
-            (is_fel ? prior_learning : std::string("none")) + "," + std::to_string(r.prior_diverged);
-    for (double v : r.draw.values) {
+  long seen = 0;
+  records([&](std::span<const RunRecord> chunk) {
+    for (const RunRecord& r : chunk) {
+      if (seen++ >= runs * nc) break;
+      std::string head = std::to_string(r.draw.run) + "," + ctrl_name(s, r.controller) + "," +
+                         std::to_string(r.draw.seed) + ",";
+      append_number(head, r.draw.mass_factor);
+      head += ",";
+      head += to_string(r.status);
+      head += ",";
+      std::string tail = ",";
+      append_number(tail, r.draw.weight_change_time);
       tail += ",";
-      append_number(tail, v);
+      append_number(tail, r.t_end);
+      // FEL alone carries anything from a prior flight: the others' held-out flights are flown alone.
+      const bool is_fel =
+          s.settings.controllers[static_cast<std::size_t>(r.controller)] == ControllerKind::kFel;
+      tail += "," + std::to_string(is_fel ? n_prior : 0) + "," +
+              (is_fel ? prior_learning : std::string("none")) + "," + std::to_string(r.prior_diverged);
+      for (double v : r.draw.values) {
+        tail += ",";
+        append_number(tail, v);
+      }
+      tail += "\n";
+      const bool ok = r.status == RunStatus::kOk;
+      for (const auto& cell : cells) {
+        buf += head;
+        buf += kChannelNames[cell.channel];
+        buf += ',';
+        buf += kMetricNames[cell.metric];
+        buf += ',';
+        append_number(buf, ok ? r.metrics.channel[cell.channel][cell.metric] : stats::kNaN);
+        buf += tail;
+      }
+      if (buf.size() > (1u << 20)) {
+        write(buf);
+        buf.clear();
+      }
     }
-    tail += "\n";
-    const bool ok = r.status == RunStatus::kOk;
-    for (const auto& cell : cells) {
-      buf += head;
-      buf += kChannelNames[cell.channel];
-      buf += ',';
-      buf += kMetricNames[cell.metric];
-      buf += ',';
-      append_number(buf, ok ? r.metrics.channel[cell.channel][cell.metric] : stats::kNaN);
-      buf += tail;
-    }
-    if (buf.size() > (1u << 20)) {
-      write(buf);
-      buf.clear();
-    }
-  }
+  });
   write(buf);
 }
 
 void write_runs_csv(const fs::path& path, const VerifySetup& s, std::span<const RunRecord> records,
                     long runs) {
+  write_runs_csv(path, s, records_in_memory(records, runs, static_cast<long>(s.settings.controllers.size())),
+                 runs);
+}
+
+void write_runs_csv(const fs::path& path, const VerifySetup& s, const RecordPass& records, long runs) {
   AtomicFile f(path);
   runs_csv(s, records, runs, [&f](const std::string& text) { f.write(text); });
   f.commit();
@@ -131,10 +145,22 @@ bool same_metrics(const Metrics& a, const Metrics& b) {
 }
 }  // namespace
 
-void write_timeseries(OutputFolder& folder, const VerifySetup& s, std::span<const RunRecord> records,
-                      int threads) {
+void write_timeseries(OutputFolder& folder, const VerifySetup& s, const RecordPass& records, int threads) {
   const long nc = static_cast<long>(s.settings.controllers.size());
   const long n = static_cast<long>(s.save_timeseries.size()) * nc;
+  if (n == 0) return;
+  // The saved runs' records, in save_timeseries order (sorted), gathered in one pass.
+  std::vector<RunRecord> saved;
+  saved.reserve(static_cast<std::size_t>(n));
+  long seen = 0;
+  records([&](std::span<const RunRecord> chunk) {
+    for (const RunRecord& r : chunk) {
+      const long run = seen++ / nc;
+      if (std::binary_search(s.save_timeseries.begin(), s.save_timeseries.end(), run)) saved.push_back(r);
+    }
+  });
+  if (static_cast<long>(saved.size()) != n)
+    throw std::runtime_error("--save-timeseries: the campaign's records lack a saved run (internal error)");
   std::vector<std::string> names(static_cast<std::size_t>(n)), errors(static_cast<std::size_t>(n));
   for (long i = 0; i < n; ++i) {
     const long run = s.save_timeseries[static_cast<std::size_t>(i / nc)];
@@ -150,9 +176,8 @@ void write_timeseries(OutputFolder& folder, const VerifySetup& s, std::span<cons
   for (long i = 0; i < n; ++i) {
     const auto ui = static_cast<std::size_t>(i);
     try {
-      const long run = s.save_timeseries[ui / static_cast<std::size_t>(nc)];
       const int j = static_cast<int>(i % nc);
-      const RunRecord& rec = records[static_cast<std::size_t>(run * nc + j)];
+      const RunRecord& rec = saved[ui];
       TimeseriesCsvSink sink(folder.path(names[ui] + "/timeseries.csv"));
       const RunResult res =
           fly_after_prior(run_scenario(s.settings, s.bases[static_cast<std::size_t>(j)], rec.draw),
@@ -456,11 +481,9 @@ nlohmann::json verify_manifest(const VerifySetup& s, const CampaignOutcome& o,
   m["noise"] = c.noise && s.bases.front().noise.enabled;
   m["disturbances"] = c.disturbances && s.bases.front().disturbances_enabled;
   m["params_for"] = params_for;
-  long prior_diverged = 0;
-  for (const auto& r : o.records) prior_diverged += r.prior_diverged;
   m["prior_flights"] = {{"count", c.prior.count},
                         {"learning", to_string(c.prior.learning)},
-                        {"diverged", prior_diverged},
+                        {"diverged", o.prior_diverged},
                         {"rule", prior_flights_text(c.prior)}};
   nlohmann::json failures = nlohmann::json::object();
   for (const auto& r : summary)

@@ -11,6 +11,10 @@
 //   3. the records are gathered to rank 0 bit-exactly (serialize_records) and appended, with
 //      fsync, to the checkpoint (on a helper thread while the next batch flies; the loop waits for
 //      every write before it returns, also when interrupted).
+//   4. with a checkpoint (rank 0 of the command), the batch is then dropped: the checkpoint's
+//      records.bin is the campaign's only copy of its records, read back a block at a time by
+//      everything that needs them (records_in_file: the sequential-stopping test, then every file
+//      of the result), so memory never holds the campaign (README, "verify", Memory).
 // Every decision is a function of the records so far, so the run count, the records and so every
 // byte of runs.csv, summary.csv and comparison.csv are the same for any --threads, any number of
 // ranks, and a campaign interrupted and resumed.
@@ -122,6 +126,13 @@ inline constexpr std::size_t record_bytes(std::size_t n_draws) { return kRecordB
 std::string serialize_records(std::span<const RunRecord> records);
 std::vector<RunRecord> deserialize_records(const std::string& bytes, std::size_t n_draws = 0);
 
+// What a records.bin held when it was read: its complete runs and, summed over their records, the
+// prior flights that diverged (the manifest's prior_flights.diverged).
+struct RecordTally {
+  long runs = 0;
+  long prior_diverged = 0;
+};
+
 // The checkpoint of a campaign (see the file comment). Used on rank 0 only, under the output
 // folder's lock.
 class Checkpoint {
@@ -132,8 +143,9 @@ class Checkpoint {
   // names the keys that changed when a resume is refused) and the header of records.bin.
   static Checkpoint create(const std::filesystem::path& out, const nlohmann::json& fingerprint,
                            const std::string& sha256, const nlohmann::json& resolved);
-  // Opens an existing state and reads its complete batches into `records` (in run order); an
-  // incomplete trailing block is dropped. nullopt when there is none. Throws ConfigError when its
+  // Opens an existing state and reads its complete batches, one block in memory at a time, into
+  // `records` (in run order; nullptr: checked and tallied in opened() only, what run_campaign
+  // needs); an incomplete trailing block is dropped. nullopt when there is none. Throws ConfigError when its
   // fingerprint differs from `fingerprint`, naming the parts that differ, and when a complete
   // block holds a record out of place or out of range (an altered or foreign checkpoint).
   static std::optional<Checkpoint> open(const std::filesystem::path& out, const nlohmann::json& fingerprint,
@@ -141,7 +153,8 @@ class Checkpoint {
                                         std::size_t n_controllers, std::size_t n_draws,
                                         std::vector<RunRecord>* records);
   // A finished campaign's records.bin in `out` (the result of an earlier campaign of this
-  // identity) as a new checkpoint holding its complete blocks, read into `records`: the extension
+  // identity) as a new checkpoint holding its complete blocks, read into `records` (nullptr: as
+  // for open) and copied a piece at a time: the extension
   // of a finished campaign. nullopt when `out` holds no records.bin of this identity; ConfigError
   // (and no checkpoint) when its records are out of place.
   static std::optional<Checkpoint> from_result(const std::filesystem::path& out,
@@ -152,6 +165,9 @@ class Checkpoint {
   void append(std::span<const RunRecord> records, long first, long last);
   void remove();
   const std::filesystem::path& dir() const { return dir_; }
+  std::filesystem::path records_file() const { return dir_ / "records.bin"; }
+  // What records.bin held when the checkpoint was opened or made (appends do not change it).
+  const RecordTally& opened() const { return opened_; }
 
  private:
   // Appends whole blocks to records.bin (write, fdatasync), through the file created or opened.
@@ -160,7 +176,15 @@ class Checkpoint {
   // records.bin as created or opened: an append checks that the name still holds this file (a
   // link or another file swapped in meanwhile is refused, never written through).
   unsigned long long dev_ = 0, ino_ = 0;
+  RecordTally opened_;
 };
+
+// The records of runs [0, runs) of a records.bin (a checkpoint's or a result's) as a RecordPass
+// (verification/summary.h): each pass reads the file again, one block in memory at a time. The
+// blocks' layout is checked, not their hashes (the file was checked when opened, or written by
+// this process since). A pass throws std::runtime_error when the file holds fewer runs.
+RecordPass records_in_file(const std::filesystem::path& path, std::size_t n_controllers, std::size_t n_draws,
+                           long runs);
 
 // Each controller's resolved configuration by name ({"pid": {...}, ...}): Experiment::resolved.
 nlohmann::json resolved_configs(const VerifySetup& s);
@@ -199,29 +223,45 @@ struct CampaignOutcome {
   bool interrupted = false;
   std::string stop_reason;
   std::optional<HalfwidthCheck> last_check;  // --until-halfwidth: the last test
-  std::vector<RunRecord> records;            // rank 0: records[run * n_controllers + j]
+  // Rank 0: records[run * n_controllers + j], or empty with the records in records_file (a
+  // campaign with a checkpoint: see run_campaign); outcome_records reads either.
+  std::vector<RunRecord> records;
+  std::filesystem::path records_file;
+  long prior_diverged = 0;                   // rank 0: summed over every record
   double wall_seconds = 0.0;                 // the batch loop (flights, gathers, checkpoints)
   double checkpoint_seconds =
       0.0;  // of which waiting for checkpoint writes (rank 0; they overlap the flights)
 };
 
-// The batch loop. `initial` holds the records read from a checkpoint (rank 0; a whole number of
-// runs); `checkpoint` is appended after each batch (rank 0; null on the others). All ranks call it.
+// The batch loop. All ranks call it. `checkpoint` (rank 0; null on the others) is appended after
+// each batch, and then holds the records: those it held when opened (its opened() runs are the
+// resumed ones; `initial` must be empty) and each batch flown, which memory keeps only until
+// written (the outcome's records_file is its records.bin, removed with the checkpoint). Without a
+// checkpoint (the Python module) the records are kept in the outcome's `records`, after
+// `initial` (a whole number of runs).
 CampaignOutcome run_campaign(const VerifySetup& s, std::vector<RunRecord> initial, Checkpoint* checkpoint,
                              CampaignComm& comm, const CampaignHooks& hooks);
+// Rank 0: the outcome's records, in memory or in its records_file; `o` must outlive the pass.
+RecordPass outcome_records(const VerifySetup& s, const CampaignOutcome& o);
 
 // records.bin of a result: the checkpoint's format, one block per `batch` runs (canonical: the same
 // bytes however the campaign was interrupted, resumed or extended).
 void write_records_bin(const std::filesystem::path& path, const VerifySetup& s,
                        std::span<const RunRecord> records, long runs);
+void write_records_bin(const std::filesystem::path& path, const VerifySetup& s, const RecordPass& records,
+                       long runs);
 
 // runs.csv: run,controller,seed,mass_factor,status,channel,metric,value (outputs.md), then the
 // extension columns weight_change_time,t_end,prior_flights,prior_learning,prior_diverged;
 // streamed to `path` (atomic).
 void write_runs_csv(const std::filesystem::path& path, const VerifySetup& s,
                     std::span<const RunRecord> records, long runs);
+void write_runs_csv(const std::filesystem::path& path, const VerifySetup& s, const RecordPass& records,
+                    long runs);
 // The same text handed to `write` in blocks of about 1 MiB (the Python module reads it in memory).
 void runs_csv(const VerifySetup& s, std::span<const RunRecord> records, long runs,
+              const std::function<void(const std::string&)>& write);
+void runs_csv(const VerifySetup& s, const RecordPass& records, long runs,
               const std::function<void(const std::string&)>& write);
 // summary.csv: controller,channel,metric,n,mean,std,ci_low,ci_high,ci_method,confidence.
 std::string summary_csv(const VerifySetup& s, std::span<const SummaryRow> rows);
@@ -231,8 +271,7 @@ std::string comparison_csv(const VerifySetup& s, std::span<const ComparisonRow> 
 // Re-flies run `run` of controller j through simulate() with a TimeseriesCsvSink into
 // folder.path("runs/<run>-<controller>/timeseries.csv") (its scenario is exactly the campaign's:
 // the metrics must come out bit-equal to the record, else std::runtime_error).
-void write_timeseries(OutputFolder& folder, const VerifySetup& s, std::span<const RunRecord> records,
-                      int threads);
+void write_timeseries(OutputFolder& folder, const VerifySetup& s, const RecordPass& records, int threads);
 
 // Draws metrics.png and improvements.png (one gnuplot process) in `dir`, the staging folder; its
 // data files are written there and removed again. Touches nothing else, so it may run beside the
@@ -243,7 +282,7 @@ struct FiguresResult {
   std::vector<std::string> files;
 };
 FiguresResult draw_verify_figures(const std::filesystem::path& dir, const VerifySetup& s,
-                                  std::span<const RunRecord> records, long runs,
+                                  const RecordPass& records, long runs,
                                   std::span<const ComparisonRow> comparisons);
 
 // The paired RMSE comparisons as a text table for the terminal: one row per (baseline, candidate)
@@ -254,7 +293,8 @@ std::string verify_report(const VerifySetup& s, const CampaignOutcome& o, std::s
                           std::span<const ComparisonRow> comparisons, const std::string& command,
                           const std::string& plot_error);
 
-// The manifest's verify part: settings, fingerprint, runs, stopping, failures, bootstrap seeding.
+// The manifest's verify part: settings, fingerprint, runs, stopping, failures, bootstrap seeding
+// (prior flights diverged: the outcome's prior_diverged).
 nlohmann::json verify_manifest(const VerifySetup& s, const CampaignOutcome& o,
                                std::span<const SummaryRow> summary);
 
