@@ -373,7 +373,7 @@ std::optional<Checkpoint> Checkpoint::from_result(const fs::path& out, const nlo
   const std::size_t end = read_blocks(in, header.size(), size, n_controllers, n_draws, src, true,
                                       keep_and_tally(records, &tally));
   Checkpoint c = create(out, identity, sha256, resolved);
-  constexpr std::size_t kPiece = std::size_t{64} << 20;
+  constexpr std::size_t kPiece = std::size_t{4} << 20;  // in memory at a time; one fdatasync each
   in.clear();
   in.seekg(static_cast<std::streamoff>(header.size()));
   std::string piece;
