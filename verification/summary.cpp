@@ -81,6 +81,13 @@ std::vector<SummaryRow> summarize(const CampaignSettings& s, std::span<const Run
 
 namespace {
 
+// A pass handed over `seen` records: at least those of `runs` runs of nc controllers.
+void check_passed(long seen, long runs, long nc) {
+  if (seen < runs * nc)
+    throw std::invalid_argument("summary: " + std::to_string(seen) + " records for " + std::to_string(runs) +
+                                " runs x " + std::to_string(nc) + " controllers");
+}
+
 // One group of tasks [first, last): `collect(first, last, record, j)` sees every record of one
 // pass (j its controller), then `reduce(task)` runs for each task of the group in parallel. The
 // callers hold one group's columns at a time, and each task's result is a function of its column
@@ -95,9 +102,7 @@ void one_group(const RecordPass& pass, long runs, long nc, long first, long last
       ++seen;
     }
   });
-  if (seen < runs * nc)
-    throw std::invalid_argument("summary: " + std::to_string(seen) + " records for " + std::to_string(runs) +
-                                " runs x " + std::to_string(nc) + " controllers");
+  check_passed(seen, runs, nc);
   parallel_tasks(last - first, threads, [&](long t) { reduce(first + t); });
 }
 
@@ -174,9 +179,7 @@ std::vector<SummaryRow> summarize(const CampaignSettings& s, const RecordPass& p
       ++seen;
     }
   });
-  if (seen < runs * nc)
-    throw std::invalid_argument("summary: " + std::to_string(seen) + " records for " + std::to_string(runs) +
-                                " runs x " + std::to_string(nc) + " controllers");
+  check_passed(seen, runs, nc);
   for (long j = 0; j < nc; ++j) {
     std::vector<double> fail(static_cast<std::size_t>(runs));
     long k = 0;
