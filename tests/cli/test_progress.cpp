@@ -31,9 +31,10 @@ std::vector<std::string> lines_of(const std::string& text) {
 }
 
 // A campaign long enough for several lines at a 0.02-s interval: 200 runs of 3 controllers over
-// 4-s flights, in batches of 100 (the lines between two batch ends count runs as they land).
+// 20-s flights, in batches of 100 (the lines between two batch ends count runs as they land; a
+// batch of 4-s flights in lanes took 0.09 s, less than the 0.1 s between two redraws).
 std::string campaign() {  // a function, not a global: kConical may not be initialised yet
-  return "verify " + kConical + " --runs 200 --batch 100 --threads 1 --set experiment.duration=4 --ci t";
+  return "verify " + kConical + " --runs 200 --batch 100 --threads 1 --set experiment.duration=20 --ci t";
 }
 
 TEST_F(Progress, PlainLinesAtTheIntervalCountRunsAsTheyLandAndEndWithALastLine) {
