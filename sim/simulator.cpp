@@ -314,7 +314,6 @@ PeriodValues control_period(const Scenario& sc, double t, const StateVector& sta
                             SaturationCounts& sat) {
   const PlantParams& plant = sc.plant;
   const ActuatorLimits& limits = sc.limits;
-  const double h = sc.control_period_s;
   PeriodValues v;
   v.meas = measure(state, sc.noise, rng.pose, rng.velocity, rng.rate);      // 1.
   v.pc = backstepping(plant.mass, plant.g, sc.position_gains, ring[0].ref,  // 2.
