@@ -117,11 +117,25 @@ void kill_at_many_moments(const KillCase& k, const fs::path& out) {
   int previous = 0, fresh = 0, killed = 0;
   for (int i = 0; i < moments; ++i) {
     const int before = k.id_of(out);
+    const auto t0 = std::chrono::steady_clock::now();
     const pid_t pid = spawn(k.args(100 + i));
     const double at = T * 1.2 * i / moments;
-    std::this_thread::sleep_for(std::chrono::duration<double>(at));
-    ::kill(pid, SIGKILL);
-    const int rc = wait_exit(pid);
+    // Wait until the moment, watching the run: one that ends before it shows that the machine got
+    // faster than when T was measured (a loaded ctest -j2 makes T vary 2x), and T follows, so that
+    // the later moments still fall inside the runs.
+    int st = 0;
+    pid_t ended = 0;
+    while ((ended = ::waitpid(pid, &st, WNOHANG)) == 0 &&
+           std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < at)
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    int rc = 0;
+    if (ended == pid) {
+      T = std::min(T, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    } else {
+      ::kill(pid, SIGKILL);
+      rc = wait_exit(pid);
+    }
     killed += rc == 128 + SIGKILL;
     const std::string what = incomplete(out);
     ASSERT_EQ(what, "") << "killed after " << at << " s of " << T << " s";
