@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <atomic>
 #include <bit>
+#include <deque>
+#include <map>
 #include <optional>
 #include <cmath>
 #include <sstream>
@@ -404,7 +406,9 @@ namespace {
 // batch and shared read-only: the reference (with FEL's feed-forward attitude) per trajectory, and
 // the disturbances per set of acting terms. The flights of a campaign or a tuning evaluation
 // mostly fly one trajectory under one set of disturbances. An entry is the very value the flight
-// would compute, so the bits do not change. Built before the parallel region.
+// would compute, so the bits do not change. Built before the parallel region; the flights are
+// grouped through ordered maps on their keys' bits, so a batch of n distinct keys (a drawn inertia
+// changes the acting terms of every run) costs n log n, not n^2.
 class SharedSamples {
  public:
   // What one flight reads (null: it computes its own, as a flight alone on its key does).
@@ -414,91 +418,65 @@ class SharedSamples {
   };
 
   explicit SharedSamples(std::span<const Scenario> scenarios) : of_(scenarios.size()) {
-    std::vector<long> ref_of(scenarios.size()), dist_of(scenarios.size(), -1);
+    std::map<std::vector<std::uint64_t>, Group> refs, dists;
+    std::vector<std::vector<DisturbanceTerm>> terms(scenarios.size());
     for (std::size_t i = 0; i < scenarios.size(); ++i) {
       const Scenario& s = scenarios[i];
       const double h = s.control_period_s;
-      ref_of[i] = find_or_add(ref_keys_, RefKey{s.trajectory.get(), h, s.plant.g,
-                                                 s.controller.kind == ControllerKind::kFel},
-                              s.steps() + 3);  // t_0 .. t_{N+2}: the ring's last look-ahead
-      if (s.disturbances_enabled && !s.disturbances.empty())
-        dist_of[i] = find_or_add(dist_keys_,
-                                 DistKey{acting_disturbances(s.disturbances, s.plant, s.disturbance_angular_unit), h},
-                                 s.steps());
+      // t_0 .. t_{N+2}: the ring's last look-ahead.
+      join(refs[{reinterpret_cast<std::uintptr_t>(s.trajectory.get()), bits(h), bits(s.plant.g), lookahead(s)}], i,
+           s.steps() + 3);
+      if (!s.disturbances_enabled || s.disturbances.empty()) continue;
+      terms[i] = acting_disturbances(s.disturbances, s.plant, s.disturbance_angular_unit);
+      std::vector<std::uint64_t> key = {bits(h)};
+      for (const DisturbanceTerm& d : terms[i])  // the fields evaluate_disturbances reads
+        key.insert(key.end(), {static_cast<std::uint64_t>(d.channel), static_cast<std::uint64_t>(d.shape),
+                               bits(d.amplitude), bits(d.omega1), bits(d.omega2), bits(d.phase), bits(d.t_start),
+                               bits(d.t_end)});
+      join(dists[std::move(key)], i, s.steps());
     }
-    refs_.resize(ref_keys_.size());
-    for (std::size_t t = 0; t < ref_keys_.size(); ++t) {
-      const auto& [k, n, users] = ref_keys_[t];
-      if (users < 2) continue;
-      for (long j = 0; j < n; ++j) refs_[t].push_back(sample(*k.traj, static_cast<double>(j) * k.h, k.g, k.lookahead));
+    for (const auto& [key, g] : refs) {
+      if (g.users.size() < 2) continue;  // one flight computes its own, at the same cost
+      const Scenario& s = scenarios[g.users.front()];
+      std::vector<RefSample>& table = refs_.emplace_back();
+      for (long j = 0; j < g.length; ++j)
+        table.push_back(sample(*s.trajectory, static_cast<double>(j) * s.control_period_s, s.plant.g, lookahead(s)));
+      for (const std::size_t i : g.users) of_[i].reference = &table;
     }
-    dists_.resize(dist_keys_.size());
-    for (std::size_t t = 0; t < dist_keys_.size(); ++t) {
-      const auto& [k, n, users] = dist_keys_[t];
-      if (users < 2) continue;
-      for (long j = 0; j < n; ++j)
-        dists_[t].push_back(evaluate_disturbances(k.terms, static_cast<double>(j) * k.h + 0.5 * k.h));
-    }
-    for (std::size_t i = 0; i < scenarios.size(); ++i) {
-      const auto& r = refs_[static_cast<std::size_t>(ref_of[i])];
-      if (!r.empty()) of_[i].reference = &r;
-      if (dist_of[i] >= 0) {
-        const auto& d = dists_[static_cast<std::size_t>(dist_of[i])];
-        if (!d.empty()) of_[i].disturbance = &d;
-      }
+    for (const auto& [key, g] : dists) {
+      if (g.users.size() < 2) continue;
+      const double h = scenarios[g.users.front()].control_period_s;
+      std::vector<DisturbanceValue>& table = dists_.emplace_back();
+      for (long j = 0; j < g.length; ++j)
+        table.push_back(evaluate_disturbances(terms[g.users.front()], static_cast<double>(j) * h + 0.5 * h));
+      for (const std::size_t i : g.users) of_[i].disturbance = &table;
     }
   }
   const Of& of(std::size_t i) const { return of_[i]; }
 
+  // Whether a flight of `s` computes FEL's feed-forward attitude with its reference.
+  static bool lookahead(const Scenario& s) { return s.controller.kind == ControllerKind::kFel; }
+
  private:
-  struct RefKey {
-    const Trajectory* traj;
-    double h, g;
-    bool lookahead;
-    bool operator==(const RefKey&) const = default;
+  // The flights on one key and the samples the longest of them needs.
+  struct Group {
+    std::vector<std::size_t> users;
+    long length = 0;
   };
-  struct DistKey {
-    std::vector<DisturbanceTerm> terms;
-    double h;
-    bool operator==(const DistKey& o) const {
-      if (!same(h, o.h) || terms.size() != o.terms.size()) return false;
-      for (std::size_t i = 0; i < terms.size(); ++i) {
-        const DisturbanceTerm &a = terms[i], &b = o.terms[i];
-        if (a.channel != b.channel || a.shape != b.shape || !same(a.amplitude, b.amplitude) ||
-            !same(a.omega1, b.omega1) || !same(a.omega2, b.omega2) || !same(a.phase, b.phase) ||
-            !same(a.t_start, b.t_start) || !same(a.t_end, b.t_end))
-          return false;
-      }
-      return true;
-    }
-    static bool same(double a, double b) { return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b); }
-  };
-  template <class Key>
-  struct Entry {
-    Key key;
-    long length = 0;  // samples: the longest flight's
-    long users = 0;   // flights on this key
-  };
-  // The index of `key` in `keys`, added if new; its length raised to `length`.
-  template <class Key>
-  static long find_or_add(std::vector<Entry<Key>>& keys, Key key, long length) {
-    std::size_t t = 0;
-    while (t < keys.size() && !(keys[t].key == key)) ++t;
-    if (t == keys.size()) keys.push_back({std::move(key), 0, 0});
-    keys[t].length = std::max(keys[t].length, length);
-    ++keys[t].users;
-    return static_cast<long>(t);
+  static void join(Group& g, std::size_t i, long length) {
+    g.users.push_back(i);
+    g.length = std::max(g.length, length);
   }
-  std::vector<Entry<RefKey>> ref_keys_;
-  std::vector<Entry<DistKey>> dist_keys_;
-  std::vector<std::vector<RefSample>> refs_;
-  std::vector<std::vector<DisturbanceValue>> dists_;
+  static std::uint64_t bits(double v) { return std::bit_cast<std::uint64_t>(v); }
+
+  std::deque<std::vector<RefSample>> refs_;  // a deque: the flights hold pointers into it
+  std::deque<std::vector<DisturbanceValue>> dists_;
   std::vector<Of> of_;
 };
 
-// One flight of the loop in simulate(), period by period: control() does steps 1-5 up to the
-// plant and hands over the period's coefficients; the caller advances state() over the period
-// (integrate_lanes, W flights at a time); advance() does step 6. fly() is the driver.
+// One flight of the loop, period by period: control() does steps 1-5 up to the plant and hands
+// over the period's coefficients; the caller advances state() over the period (integrate_lanes,
+// W flights at a time); advance() does step 6. simulate() and fly_lanes() drive it.
 class Flight {
  public:
   // `sc` must be valid (Scenario::IsValid) and outlive the flight, as must `shared`: its reference
@@ -515,7 +493,7 @@ class Flight {
         req_(traj_.step_time()),
         state_(sc.initial_state),
         // References at t_k, t_{k+1}, t_{k+2} (eq. 29 looks two control steps ahead).
-        lookahead_(sc.controller.kind == ControllerKind::kFel),
+        lookahead_(SharedSamples::lookahead(sc)),
         ring_{reference(0), reference(1), reference(2)},
         dist_(sc.disturbances_enabled
                   ? acting_disturbances(sc.disturbances, sc.plant, sc.disturbance_angular_unit)

@@ -325,10 +325,26 @@ std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Sce
   std::vector<RunRecord> out(static_cast<std::size_t>(n));
   // Validate before the parallel regions: no exception may escape them.
   check_runs(c, bases, first, last);
-  // The draws are functions of (campaign seed, run). The runs that are one flight each fly as a
-  // batch, in lanes (simulate_batch); FEL runs after prior flights fly one chain per run.
-  std::vector<Scenario> single;
-  std::vector<long> single_slot, chained_slot;
+  const auto keep = [&](long i, const RunResult& res, int prior_diverged) {
+    RunRecord& r = out[static_cast<std::size_t>(i)];
+    r.prior_diverged = prior_diverged;
+    r.status = res.status;
+    r.t_end = res.t_end;
+    r.metrics = res.metrics;
+  };
+  // The draws are functions of (campaign seed, run). The runs that are one flight each fly as
+  // batches, in lanes (simulate_batch), of at most kFlightChunk: a chunk's scenarios and results (a
+  // FEL result holds its ~12 KB of final weights) live only while it flies, so a batch of runs
+  // holds its records, not its flights. FEL runs after prior flights fly one chain per run.
+  constexpr std::size_t kFlightChunk = 4096;
+  std::vector<Scenario> chunk;
+  std::vector<long> chunk_slot, chained_slot;
+  const auto fly_chunk = [&] {
+    const std::vector<RunResult> flown = simulate_batch(chunk, threads, {.flights_done = flights_done});
+    for (std::size_t k = 0; k < flown.size(); ++k) keep(chunk_slot[k], flown[k], 0);
+    chunk.clear();
+    chunk_slot.clear();
+  };
   for (long i = 0; i < n; ++i) {
     const long run = first + i / nc;
     const int j = static_cast<int>(i % nc);
@@ -338,20 +354,13 @@ std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Sce
     Scenario s = run_scenario(c, bases[static_cast<std::size_t>(j)], r.draw);
     if (needs_prior_flights(s, c.prior)) {
       chained_slot.push_back(i);
-    } else {
-      single.push_back(std::move(s));
-      single_slot.push_back(i);
+      continue;
     }
+    chunk.push_back(std::move(s));
+    chunk_slot.push_back(i);
+    if (chunk.size() == kFlightChunk) fly_chunk();
   }
-  const auto keep = [&](long i, const RunResult& res, int prior_diverged) {
-    RunRecord& r = out[static_cast<std::size_t>(i)];
-    r.prior_diverged = prior_diverged;
-    r.status = res.status;
-    r.t_end = res.t_end;
-    r.metrics = res.metrics;
-  };
-  const std::vector<RunResult> flown = simulate_batch(single, threads, {.flights_done = flights_done});
-  for (std::size_t k = 0; k < flown.size(); ++k) keep(single_slot[k], flown[k], 0);
+  if (!chunk.empty()) fly_chunk();
   const long n_chained = static_cast<long>(chained_slot.size());
   // Each iteration writes only its own slot.
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads > 0 ? threads : omp_get_max_threads())
