@@ -20,6 +20,7 @@
 #include <Eigen/Core>
 
 #include "sim/attitude_controller.h"
+#include "sim/lane_math.h"
 
 namespace quadtune {
 
@@ -125,34 +126,6 @@ struct PeriodCoefficientsT {
         d_z(f.d_z) {}
 };
 
-// fdlibm's minimax kernels __kernel_sin(x, 0, 0) and __kernel_cos(x, 0) (Sun fdlibm 5.3) for
-// |x| <= pi/4, on any T with +, - and * (double, or a SIMD batch of lanes: sim/plant_lanes.h).
-// Plain IEEE operations only, so a lane of a batch gets exactly the bits of the double path.
-template <class T>
-inline void fdlibm_sincos_kernel(const T& x, T& sn, T& cs) {
-  constexpr double S1 = -1.66666666666666324348e-01, S2 = 8.33333333332248946124e-03,
-                   S3 = -1.98412698298579493134e-04, S4 = 2.75573137070700676789e-06,
-                   S5 = -2.50507602534068634195e-08, S6 = 1.58969099521155010221e-10;
-  constexpr double C1 = 4.16666666666666019037e-02, C2 = -1.38888888888741095749e-03,
-                   C3 = 2.48015872894767294178e-05, C4 = -2.75573143513906633035e-07,
-                   C5 = 2.08757232129817482790e-09, C6 = -1.13596475577881948265e-11;
-  const T z = x * x;
-  const T v = z * x;
-  // The polynomials in z are evaluated in Estrin's form: the RK4 stages are sequential, so the
-  // latency of this chain (not the operation count) sets the speed of the plant.
-  const T z2 = z * z, z4 = z2 * z2;
-  // __kernel_sin(x, 0, 0): x + v (S1 + z S2 + ... + z^5 S6)
-  const T ps = (S1 + z * S2) + z2 * (S3 + z * S4) + z4 * (S5 + z * S6);
-  sn = x + v * ps;
-  // __kernel_cos(x, 0) for |x| <= pi/4: with hz = z/2 and w = 1 - hz, w + ((1 - w - hz) + z r)
-  const T r = z * ((C1 + z * C2) + z2 * (C3 + z * C4) + z4 * (C5 + z * C6));
-  const T hz = 0.5 * z;
-  const T w = 1.0 - hz;
-  cs = w + (((1.0 - w) - hz) + z * r);
-}
-
-// The kernels' interval, |x| <= pi/4.
-inline constexpr double kSinCosKernelBound = 0.78539816339744830962;
 
 // sin and cos of the three Euler angles at once. The plant spends most of its time here (libm's
 // sincos was 46 % of the 60 s conical flight), so while all three angles lie in [-pi/4, pi/4] --

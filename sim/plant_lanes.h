@@ -15,6 +15,8 @@
 #include <span>
 
 #include "sim/plant.h"
+#include "sim/position_law.h"
+#include "sim/rng.h"
 
 namespace quadtune {
 
@@ -35,10 +37,38 @@ int machine_lanes();
 // Whether `width` can run here: 1 always, 2/4/8 when the processor has the instruction set.
 bool lanes_supported(int width);
 
+// Throws std::invalid_argument, naming this processor's widths, unless lanes_supported(width).
+void require_lanes(int width);
+
 // Advances every flight of `periods` over its control period in `substeps` RK4 steps (as
 // integrate_period_t), `width` flights at a time; the last group is padded with copies of its first
 // flight, whose results are dropped. Throws std::invalid_argument for a width not supported here.
 void integrate_lanes(int width, int substeps, std::span<const LanePeriod> periods);
+
+// One flight's position stage for the lanes: eq. (22)-(28) on its measurements (sim/position_law.h)
+// and the cosine of its true tilt at t_k, for the requirement metrics. Plain doubles, no Eigen.
+struct PositionLane {
+  PositionLawIn<double> in{};
+  double true_phi = 0.0, true_theta = 0.0;  // the state's roll and pitch (rad)
+  PositionLawOut<double> out{};
+  double cos_tilt = 0.0;  // tilt_cosine_t(true_phi, true_theta)
+};
+
+// The position stage of every flight of `lanes`, `width` at a time (out and cos_tilt written), with
+// the bits of width 1 in every lane. Throws std::invalid_argument for a width not supported here.
+void position_lanes(int width, std::span<PositionLane> lanes);
+
+// One flight's measurement noise of a period for the lanes: the position and attitude draws of
+// step 1 (x y z phi theta psi, N(0, 1)), three polar pairs from its stream (Rng::normal_pair_t).
+inline constexpr int kNoisePerPeriod = 6;
+struct NoiseLane {
+  Rng* rng = nullptr;  // its stream; no pair half-drawn (has_spare() false)
+  double z[kNoisePerPeriod] = {};
+};
+
+// The draws of every flight of `lanes`, `width` at a time, each lane exactly its stream's own
+// (the double path's draws and words). Throws std::invalid_argument for a width not supported here.
+void noise_lanes(int width, std::span<NoiseLane> lanes);
 
 namespace lanes_detail {
 // The widths' entry points, one per translation unit (sim/plant_lanes_sse2.cpp, _avx2.cpp,
@@ -46,6 +76,12 @@ namespace lanes_detail {
 void integrate_sse2(std::span<const LanePeriod> periods, int substeps);
 void integrate_avx2(std::span<const LanePeriod> periods, int substeps);
 void integrate_avx512(std::span<const LanePeriod> periods, int substeps);
+void position_sse2(std::span<PositionLane> lanes);
+void position_avx2(std::span<PositionLane> lanes);
+void position_avx512(std::span<PositionLane> lanes);
+void noise_sse2(std::span<NoiseLane> lanes);
+void noise_avx2(std::span<NoiseLane> lanes);
+void noise_avx512(std::span<NoiseLane> lanes);
 }  // namespace lanes_detail
 
 }  // namespace quadtune

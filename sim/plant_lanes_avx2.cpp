@@ -8,4 +8,7 @@ void integrate_avx2(std::span<const LanePeriod> periods, int substeps) {
   integrate_all<xsimd::avx2>(periods, substeps);
 }
 
+void position_avx2(std::span<PositionLane> lanes) { position_all<xsimd::avx2>(lanes); }
+void noise_avx2(std::span<NoiseLane> lanes) { noise_all<xsimd::avx2>(lanes); }
+
 }  // namespace quadtune::lanes_detail

@@ -8,4 +8,7 @@ void integrate_avx512(std::span<const LanePeriod> periods, int substeps) {
   integrate_all<xsimd::avx512f>(periods, substeps);
 }
 
+void position_avx512(std::span<PositionLane> lanes) { position_all<xsimd::avx512f>(lanes); }
+void noise_avx512(std::span<NoiseLane> lanes) { noise_all<xsimd::avx512f>(lanes); }
+
 }  // namespace quadtune::lanes_detail

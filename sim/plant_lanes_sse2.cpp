@@ -8,4 +8,7 @@ void integrate_sse2(std::span<const LanePeriod> periods, int substeps) {
   integrate_all<xsimd::sse2>(periods, substeps);
 }
 
+void position_sse2(std::span<PositionLane> lanes) { position_all<xsimd::sse2>(lanes); }
+void noise_sse2(std::span<NoiseLane> lanes) { noise_all<xsimd::sse2>(lanes); }
+
 }  // namespace quadtune::lanes_detail

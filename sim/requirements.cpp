@@ -83,8 +83,7 @@ void RequirementAccumulator::add(const RequirementSample& s) {
   any_clipped_ += any;
   tilt_clipped_ += s.tilt_clipped;
   // acos is decreasing: the peak tilt is acos of the lowest cos(phi) cos(theta), taken at the end.
-  const double c = std::cos(s.phi) * std::cos(s.theta);
-  min_cos_tilt_ = n_ == 0 ? c : std::min(min_cos_tilt_, c);
+  min_cos_tilt_ = n_ == 0 ? s.cos_tilt : std::min(min_cos_tilt_, s.cos_tilt);
   min_alt_ = n_ == 0 ? s.z : std::min(min_alt_, s.z);
   prev_ref_ = s.ref;
   ++n_;

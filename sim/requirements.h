@@ -86,7 +86,8 @@ struct RequirementSample {
   double t = 0.0;                          // t_k (s)
   std::array<double, kNumChannels> e{};    // reference - true state, as for MetricsAccumulator
   std::array<double, kNumChannels> ref{};  // x_r, y_r, z_r, phi_ref, theta_ref, psi_r
-  double phi = 0.0, theta = 0.0, z = 0.0;  // true roll, pitch (rad) and altitude (m)
+  double cos_tilt = 1.0;                   // cos(phi) cos(theta) of the true roll and pitch (tilt_cosine_t)
+  double z = 0.0;                          // true altitude (m)
   std::array<bool, 4> clipped{};           // T, tau_phi, tau_theta, tau_psi clipped at this step
   bool tilt_clipped = false;               // phi_ref or theta_ref clipped at this step
 };

@@ -130,15 +130,17 @@ struct Measurement {
   Eigen::Vector3d velocity = Eigen::Vector3d::Zero();
   std::array<double, 3> rates{};  // p q r (rad/s), body frame
 };
-Measurement measure(const StateVector& s, const NoiseOptions& n, Rng& noise, Rng& vnoise, Rng& rnoise) {
+// `pose_noise`: the period's six N(0, 1) draws of the position and attitude stream (noise_lanes).
+Measurement measure(const StateVector& s, const NoiseOptions& n, const double (&pose_noise)[kNoisePerPeriod],
+                    Rng& vnoise, Rng& rnoise) {
   Measurement m;
   for (int i = 0; i < 3; ++i) m.pose[i] = s[kX + i];
   for (int i = 0; i < 3; ++i) m.pose[3 + i] = s[kPhi + i];
   m.velocity = {s[kVx], s[kVy], s[kVz]};
   for (int i = 0; i < 3; ++i) m.rates[i] = s[kP + i];
   if (!n.enabled) return m;
-  for (int i = 0; i < 3; ++i) m.pose[i] += n.position_std_m * noise.normal();
-  for (int i = 0; i < 3; ++i) m.pose[3 + i] += n.attitude_std_rad * noise.normal();
+  for (int i = 0; i < 3; ++i) m.pose[i] += n.position_std_m * pose_noise[i];
+  for (int i = 0; i < 3; ++i) m.pose[3 + i] += n.attitude_std_rad * pose_noise[3 + i];
   if (n.velocity_std_mps > 0.0)
     for (int i = 0; i < 3; ++i) m.velocity[i] += n.velocity_std_mps * vnoise.normal();
   if (n.rate_std_radps > 0.0)
@@ -217,7 +219,7 @@ std::string position_fault(const PositionCommand& pc, double phi_meas, double th
                            const std::string& at) {
   if (!std::isfinite(pc.thrust_N))
     return "non-finite thrust T = " + number_text(pc.thrust_N) +
-           " from eq. (22) (cos(phi) cos(theta) = " + number_text(std::cos(phi_meas) * std::cos(theta_meas)) +
+           " from eq. (22) (cos(phi) cos(theta) = " + number_text(tilt_cosine_t(phi_meas, theta_meas)) +
            ")" + at;
   if (!std::isfinite(pc.phi_ref) || !std::isfinite(pc.theta_ref))
     return "non-finite attitude reference phi_ref = " + number_text(pc.phi_ref) +
@@ -308,19 +310,41 @@ AttitudeInput attitude_input(double t, double phi_ref, double theta_ref, const R
   return ai;
 }
 
-// Steps 1-3 at t_k: measurement, position controller (eq. 22-28) with the tilt limit, attitude
-// controller, saturation (counted in `sat`) and the actuators; then the forcing of the period.
-PeriodValues control_period(const Scenario& sc, double t, const StateVector& state,
-                            const RefSample (&ring)[3], NoiseStreams& rng, AttitudeController& ctrl,
-                            Actuators& actuators, const DisturbanceValue& dv,
-                            SaturationCounts& sat) {
+// The position stage's inputs at t_k (sim/plant_lanes.h): eq. (22)-(28) on the measurement, and
+// the true roll and pitch for the requirement metrics' tilt.
+void position_inputs(const Scenario& sc, const ReferencePoint& ref, const Measurement& meas, const StateVector& state,
+                     PositionLane& p) {
+  const PositionGains& k = sc.position_gains;
+  PositionLawIn<double>& in = p.in;
+  in.mass = sc.plant.mass;
+  in.g = sc.plant.g;
+  const double gains[6] = {k.k1, k.k2, k.k3, k.k4, k.k5, k.k6};
+  for (int i = 0; i < 6; ++i) in.k[i] = gains[i];
+  for (int i = 0; i < 3; ++i) {
+    in.ref_pos[i] = ref.pos[i];
+    in.ref_vel[i] = ref.vel[i];
+    in.ref_acc[i] = ref.acc[i];
+    in.pos[i] = meas.pose[i];
+    in.vel[i] = meas.velocity[i];
+  }
+  in.ref_psi = ref.psi;
+  in.phi = meas.pose[3];
+  in.theta = meas.pose[4];
+  p.true_phi = state[kPhi];
+  p.true_theta = state[kTheta];
+}
+
+// Steps 2-3 at t_k after the position stage (`pos`, for the measurement `meas` of step 1): the tilt
+// limit, the attitude controller, saturation (counted in `sat`) and the actuators; then the forcing
+// of the period.
+PeriodValues control_period(const Scenario& sc, double t, const RefSample (&ring)[3], const Measurement& meas,
+                            const PositionLane& pos, AttitudeController& ctrl, Actuators& actuators,
+                            const DisturbanceValue& dv, SaturationCounts& sat) {
   const PlantParams& plant = sc.plant;
   const ActuatorLimits& limits = sc.limits;
   PeriodValues v;
-  v.meas = measure(state, sc.noise, rng.pose, rng.velocity, rng.rate);      // 1.
-  v.pc = backstepping(plant.mass, plant.g, sc.position_gains, ring[0].ref,  // 2.
-                      Eigen::Vector3d(v.meas.pose[0], v.meas.pose[1], v.meas.pose[2]), v.meas.velocity,
-                      v.meas.pose[3], v.meas.pose[4]);
+  v.meas = meas;                                                                        // 1.
+  v.pc = {pos.out.thrust, pos.out.ux, pos.out.uy, pos.out.phi_ref, pos.out.theta_ref};  // 2.
   v.phi_ref = v.pc.phi_ref;
   v.theta_ref = v.pc.theta_ref;
   const bool tilt_phi = clip(v.phi_ref, -limits.tilt_max_rad, limits.tilt_max_rad);
@@ -374,13 +398,12 @@ void record_period(StepSink& sink, double t, const StateVector& state, const Ref
 // Step 4's row for the requirement metrics (sim/requirements.h).
 RequirementSample requirement_sample(double t, const std::array<double, kNumChannels>& e,
                                      const ReferencePoint& ref, const PeriodValues& v,
-                                     const StateVector& state) {
+                                     const StateVector& state, double cos_tilt) {
   RequirementSample rs;
   rs.t = t;
   rs.e = e;
   rs.ref = {ref.pos.x(), ref.pos.y(), ref.pos.z(), v.phi_ref, v.theta_ref, ref.psi};
-  rs.phi = state[kPhi];
-  rs.theta = state[kTheta];
+  rs.cos_tilt = cos_tilt;
   rs.z = state[kZ];
   rs.clipped = v.clipped;
   rs.tilt_clipped = v.tilt_clipped;
@@ -515,16 +538,42 @@ class Flight {
   // Steps 1-5 of period k up to the plant. True when the plant is to move over [t_k, t_k + h),
   // with `c` its coefficients and state() the state to advance; false when the period ends the run.
   bool control(PeriodCoefficientsT<double>& c) {
-    const double t = static_cast<double>(k_) * h_;
+    PositionLane p;
+    if (!begin_control(nullptr, p)) return false;
+    position_lanes(1, std::span<PositionLane>(&p, 1));
+    return end_control(p, c);
+  }
+
+  // control() in stages, for lanes. The period's noise draws (noise_lanes) when the flight has noise;
+  // step 1 and the position stage's inputs (false when the period ends the run), with the draws of
+  // `noise` (nullptr: drawn here); then, once position_lanes() has computed `p`, steps 2-5.
+  bool noisy() const { return sc_.noise.enabled; }
+  NoiseLane noise_lane() { return {&rng_.pose, {}}; }
+  bool begin_control(const NoiseLane* noise, PositionLane& p) {
     const RefSample& now = ring_[0];
     if (!finite(now.ref)) {
+      const double t = static_cast<double>(k_) * h_;
       fault_ = "non-finite reference at t=" + number_text(t) + " s";
       res_.t_end = t;
       ended_ = true;
       return false;
     }
-    const PeriodValues v = control_period(sc_, t, state_, ring_, rng_, *ctrl_, actuators_, disturbance(k_),
-                                          res_.saturation);  // 1.-3.
+    NoiseLane own;
+    if (noisy() && !noise) {
+      own = noise_lane();
+      noise_lanes(1, std::span<NoiseLane>(&own, 1));
+      noise = &own;
+    }
+    static constexpr double kQuiet[kNoisePerPeriod] = {};
+    meas_ = measure(state_, sc_.noise, noise ? noise->z : kQuiet, rng_.velocity, rng_.rate);  // 1.
+    position_inputs(sc_, now.ref, meas_, state_, p);
+    return true;
+  }
+  bool end_control(const PositionLane& p, PeriodCoefficientsT<double>& c) {
+    const double t = static_cast<double>(k_) * h_;
+    const RefSample& now = ring_[0];
+    const PeriodValues v = control_period(sc_, t, ring_, meas_, p, *ctrl_, actuators_, disturbance(k_),
+                                          res_.saturation);  // 2.-3.
 
     // 4. log row k and accumulate the metrics (e = reference - true state).
     const std::array<double, kNumChannels> e = {now.ref.pos.x() - state_[kX], now.ref.pos.y() - state_[kY],
@@ -533,7 +582,7 @@ class Flight {
     const std::array<double, kNumChannels> effort = {
         0.0, 0.0, v.u.thrust_N, v.u.torque_Nm[0], v.u.torque_Nm[1], v.u.torque_Nm[2]};
     acc_.add(t, e, effort);
-    req_.add(requirement_sample(t, e, now.ref, v, state_));
+    req_.add(requirement_sample(t, e, now.ref, v, state_, p.cos_tilt));
     if (sink_) record_period(*sink_, t, state_, now, v, *ctrl_, row_, extra_);
     res_.rows = k_ + 1;
 
@@ -616,6 +665,7 @@ class Flight {
   StateVector state_;
   bool lookahead_;
   RefSample ring_[3];
+  Measurement meas_;  // step 1's, between begin_control() and end_control()
   std::vector<DisturbanceTerm> dist_;
   std::vector<double> extra_;
   StepRecord row_;
@@ -638,7 +688,10 @@ void fly_lanes(std::span<const Scenario> scenarios, const SharedSamples& shared,
   std::vector<long> index(static_cast<std::size_t>(width), -1);
   std::vector<PeriodCoefficientsT<double>> coeff(static_cast<std::size_t>(width));
   std::vector<LanePeriod> periods;
-  std::vector<std::size_t> moving, group, rest;  // lanes whose plant moves this period
+  std::vector<PositionLane> position(static_cast<std::size_t>(width));
+  std::vector<NoiseLane> noise(static_cast<std::size_t>(width));
+  std::vector<const NoiseLane*> noise_of(static_cast<std::size_t>(width));
+  std::vector<std::size_t> staged, moving, group, rest;  // lanes staged for the position stage; moving
   periods.reserve(static_cast<std::size_t>(width));
   const auto done = [&](std::size_t l) {
     out[static_cast<std::size_t>(index[l])] = lane[l]->finish();
@@ -656,14 +709,45 @@ void fly_lanes(std::span<const Scenario> scenarios, const SharedSamples& shared,
     }
   };
   for (std::size_t l = 0; l < lane.size(); ++l) refill(l);
+  // A lane whose flight ends takes the next scenario, which controls its period alone (width 1:
+  // the same bits) when the batch's position stage has already run.
+  const auto control_alone = [&](std::size_t l) {
+    while (lane[l] && !lane[l]->control(coeff[l])) {
+      done(l);
+      refill(l);
+    }
+    if (lane[l]) moving.push_back(l);
+  };
   for (;;) {
     moving.clear();
+    staged.clear();
+    // The noise of every flight that has it, in lanes; then step 1 and the position stage.
+    std::size_t noisy = 0;
     for (std::size_t l = 0; l < lane.size(); ++l) {
-      while (lane[l] && !lane[l]->control(coeff[l])) {
+      noise_of[l] = nullptr;
+      if (lane[l] && lane[l]->noisy()) noise[noisy++] = lane[l]->noise_lane();
+    }
+    noise_lanes(width, std::span<NoiseLane>(noise.data(), noisy));
+    for (std::size_t l = 0, i = 0; l < lane.size(); ++l)
+      if (lane[l] && lane[l]->noisy()) noise_of[l] = &noise[i++];
+    for (std::size_t l = 0; l < lane.size(); ++l) {
+      // A flight refilled here draws its own noise (begin_control with nullptr).
+      for (const NoiseLane* z = noise_of[l]; lane[l] && !lane[l]->begin_control(z, position[staged.size()]); z = nullptr) {
         done(l);
         refill(l);
       }
-      if (lane[l]) moving.push_back(l);
+      if (lane[l]) staged.push_back(l);
+    }
+    position_lanes(width, std::span<PositionLane>(position.data(), staged.size()));
+    for (std::size_t i = 0; i < staged.size(); ++i) {
+      const std::size_t l = staged[i];
+      if (lane[l]->end_control(position[i], coeff[l])) {
+        moving.push_back(l);
+        continue;
+      }
+      done(l);
+      refill(l);
+      control_alone(l);
     }
     if (moving.empty()) return;
     // The lanes move together when their substeps agree (the usual case); otherwise a group per count.
@@ -687,12 +771,10 @@ void fly_lanes(std::span<const Scenario> scenarios, const SharedSamples& shared,
   }
 }
 
+// BatchOptions::lanes: 0 = the machine's widest.
 int lane_width(int lanes) {
   if (lanes == 0) return machine_lanes();
-  if (!lanes_supported(lanes))
-    throw std::invalid_argument("lanes: " + std::to_string(lanes) +
-                                " is not a width this processor runs (0 = the machine's widest, " +
-                                std::to_string(machine_lanes()) + " here; 1, 2, 4 or 8 where supported)");
+  require_lanes(lanes);
   return lanes;
 }
 

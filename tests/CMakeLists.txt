@@ -67,7 +67,7 @@ quadtune_test(test_sim
   SOURCES sim/test_plant.cpp sim/test_plant_derivative.cpp sim/test_trajectory.cpp sim/test_backstepping.cpp
           sim/test_pid.cpp sim/test_fuzzy_pid.cpp sim/test_fel.cpp sim/test_metrics.cpp sim/test_requirements.cpp sim/test_disturbance.cpp
           sim/test_simulator.cpp sim/test_convergence.cpp sim/test_closed_loop.cpp sim/test_keys.cpp
-          sim/test_mixer.cpp sim/test_log_resample.cpp sim/test_plant_lanes.cpp
+          sim/test_mixer.cpp sim/test_log_resample.cpp sim/test_plant_lanes.cpp sim/test_lane_math.cpp
   LIBS quadtune::cli)
 
 # tuning/: the searches, the objective, the tuning run and the tune command, plant identification.

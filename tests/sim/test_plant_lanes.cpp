@@ -96,6 +96,74 @@ TEST(PlantLanes, EveryWidthGivesEachFlightTheBitsOfTheOneFlightPath) {
   EXPECT_FALSE(hot.allFinite());
 }
 
+// The position stage (eq. 22-28 and the tilt's cosine) across lanes: yaw references in every
+// quadrant and beyond the reduction (libm for that lane), clamped arcsines, the thrust floor, a
+// NaN measurement, a true roll beyond pi/4.
+std::vector<PositionLane> position_cases() {
+  std::vector<PositionLane> out;
+  for (int i = 0; i < 29; ++i) {
+    PositionLane p;
+    PositionLawIn<double>& in = p.in;
+    in.mass = 0.429 * (1.0 + 0.01 * i);
+    in.g = 9.81;
+    for (int j = 0; j < 6; ++j) in.k[j] = 0.5 + 0.1 * ((i + j) % 7);
+    for (int j = 0; j < 3; ++j) {
+      in.ref_pos[j] = 0.1 * (i - j);
+      in.ref_vel[j] = 0.05 * (j - i % 5);
+      in.ref_acc[j] = 0.02 * ((i * (j + 1)) % 9) - 0.08;
+      in.pos[j] = in.ref_pos[j] + 0.01 * ((i + 2 * j) % 5 - 2);
+      in.vel[j] = in.ref_vel[j] - 0.02 * ((i + j) % 3 - 1);
+    }
+    in.ref_psi = -4.0 + 0.3 * i;
+    in.phi = 0.02 * (i % 9) - 0.08;
+    in.theta = -0.015 * (i % 7) + 0.04;
+    p.true_phi = in.phi + 0.003;
+    p.true_theta = in.theta - 0.002;
+    if (i == 3) in.ref_psi = 2e5;                                     // beyond the reduction: libm
+    if (i == 7) in.phi = std::numeric_limits<double>::quiet_NaN();    // a lost measurement
+    if (i == 9) in.ref_acc[2] = -30.0;                                // a free-fall demand: the floor
+    if (i == 12) in.pos[0] = in.ref_pos[0] - 40.0;                    // |U_x| > 1: the arcsine clamps
+    if (i == 15) in.theta = 1.2;                                      // beyond pi/4
+    if (i == 20) p.true_phi = 3.0;
+    out.push_back(p);
+  }
+  return out;
+}
+
+TEST(PlantLanes, PositionStageGivesEveryLaneTheBitsOfWidthOne) {
+  const std::vector<PositionLane> cases = position_cases();
+  std::vector<PositionLane> expected = cases;
+  position_lanes(1, expected);
+  for (const int width : supported_widths()) {
+    for (const bool reversed : {false, true}) {
+      SCOPED_TRACE("width " + std::to_string(width) + (reversed ? ", reversed" : ""));
+      std::vector<PositionLane> lanes;
+      for (std::size_t i = 0; i < cases.size(); ++i) lanes.push_back(cases[reversed ? cases.size() - 1 - i : i]);
+      position_lanes(width, lanes);
+      for (std::size_t i = 0; i < cases.size(); ++i) {
+        const PositionLane& a = lanes[reversed ? cases.size() - 1 - i : i];
+        const PositionLane& b = expected[i];
+        EXPECT_TRUE(same_bits(a.out.thrust, b.out.thrust) && same_bits(a.out.ux, b.out.ux) &&
+                    same_bits(a.out.uy, b.out.uy) && same_bits(a.out.phi_ref, b.out.phi_ref) &&
+                    same_bits(a.out.theta_ref, b.out.theta_ref) && same_bits(a.cos_tilt, b.cos_tilt))
+            << "case " << i;
+      }
+    }
+  }
+  // Width 1 is the law itself, and the cases reach its branches.
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    const PositionLawOut<double> law = position_law_t(cases[i].in);
+    EXPECT_TRUE(same_bits(law.thrust, expected[i].out.thrust) && same_bits(law.phi_ref, expected[i].out.phi_ref));
+  }
+  EXPECT_TRUE(std::isnan(expected[7].out.thrust));
+  EXPECT_LT(expected[9].out.thrust, 0.0);
+  EXPECT_TRUE(std::isfinite(expected[9].out.ux));
+  const double half_pi = lane_asin(1.0);  // a clamped arcsine
+  EXPECT_TRUE(std::fabs(expected[12].out.phi_ref) == half_pi || std::fabs(expected[12].out.theta_ref) == half_pi)
+      << expected[12].out.phi_ref << " " << expected[12].out.theta_ref;
+  EXPECT_THROW(position_lanes(3, std::span<PositionLane>(expected.data(), 1)), std::invalid_argument);
+}
+
 TEST(PlantLanes, WidthsAreOfThisMachine) {
   EXPECT_TRUE(lanes_supported(1));
   EXPECT_TRUE(lanes_supported(machine_lanes()));

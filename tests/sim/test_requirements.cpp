@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include "sim/position_law.h"
 #include "sim/requirements.h"
 #include "sim/simulator.h"
 #include "tests/scenarios.h"
@@ -67,8 +68,7 @@ RequirementMetrics accumulate(const std::vector<HandRow>& rows, std::optional<do
       s.ref[c] = h.r[c];
       s.e[c] = h.r[c] - h.y[c];
     }
-    s.phi = h.phi;
-    s.theta = h.theta;
+    s.cos_tilt = tilt_cosine_t(h.phi, h.theta);
     s.z = h.z;
     s.clipped = h.clipped;
     s.tilt_clipped = h.tilt;
