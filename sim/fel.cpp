@@ -1,6 +1,7 @@
 #include "sim/fel.h"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 #include "sim/keys.h"
@@ -62,7 +63,7 @@ FelNetwork::FelNetwork(int hidden, double output_scale, double init_range, doubl
   }
   stride_ = round_up8(hidden);
   buf_.assign(static_cast<std::size_t>(5) * stride_, 0.0);
-  scratch_.assign(3 * static_cast<std::size_t>(stride_), 0.0);
+  scratch_.assign(static_cast<std::size_t>(stride_), 0.0);
   const double r1 = init_range, r2 = init_output_range;
   for (int i = 0; i < hidden_; ++i) {
     for (int j = 0; j < 3; ++j) w1c(j)[i] = rng.uniform(-r1, r1);
@@ -74,13 +75,15 @@ FelNetwork::FelNetwork(int hidden, double output_scale, double init_range, doubl
 
 namespace {
 
-// tanh over an array: the bulk of the cost of a step. On x86-64 AVX-512 and AVX2 copies of this
-// and the other per-unit loops are selected at load time when the CPU has them; they vectorise 8-
-// and 4-wide instead of 2-wide and use no FMA (-ffp-contract=off), so each element goes through the
-// same IEEE operations and the results are identical (a 60 s conical FEL flight's timeseries.csv,
-// metrics.csv and fel_weights.json compared byte for byte between the AVX2 and AVX-512 copies).
+// tanh over an array: the bulk of the cost of a step. On x86-64, x86-64-v4 (AVX-512) and -v3
+// (AVX2 and FMA) copies of this and the other per-unit loops are selected at load time when the
+// CPU has them; they vectorise 8- and 4-wide instead of 2-wide, and their multiply-adds are the
+// explicit std::fma of the source (-ffp-contract=off contracts nothing else), one rounding each:
+// the instruction in those copies, libm's exact software fma in the default one. So each element
+// goes through the same correctly rounded IEEE operations in every copy, and the copies agree by
+// construction (a process runs one copy, the CPU's, so no test here can run two side by side).
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__AVX2__)
-#define QUADTUNE_FEL_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#define QUADTUNE_FEL_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #else
 #define QUADTUNE_FEL_CLONES
 #endif
@@ -98,107 +101,135 @@ QUADTUNE_FEL_CLONES void hidden_net(const double* __restrict w0, const double* _
                                     const double* __restrict w2c, const double* __restrict b,
                                     double* __restrict net, int n, const std::array<double, 3>& x) {
   const double x0 = x[0], x1 = x[1], x2 = x[2];
-  for (int i = 0; i < n; ++i) net[i] = w0[i] * x0 + w1[i] * x1 + w2c[i] * x2 + b[i];
+  for (int i = 0; i < n; ++i) net[i] = std::fma(w0[i], x0, std::fma(w1[i], x1, std::fma(w2c[i], x2, b[i])));
 }
 
-// sum_i a[i] b[i] (n a multiple of 4) in a fixed order: four interleaved partial sums, then
-// (s0 + s1) + (s2 + s3). The order is part of the result, so it is spelled out rather than left
-// to the compiler (which may not reassociate without -ffast-math anyway).
-QUADTUNE_FEL_CLONES double dot4(const double* __restrict a, const double* __restrict b, int n) {
-  double s[4] = {0.0, 0.0, 0.0, 0.0};
-  for (int i = 0; i < n; i += 4) {
-    for (int j = 0; j < 4; ++j) s[j] += a[i + j] * b[i + j];
-  }
-  return (s[0] + s[1]) + (s[2] + s[3]);
-}
+// The eight partial sums of a fixed-order sum, added in a fixed tree.
+inline double sum8(const double (&s)[8]) { return ((s[0] + s[1]) + (s[2] + s[3])) + ((s[4] + s[5]) + (s[6] + s[7])); }
 
-// The update (33), (35), (37) of one step, element-wise over hidden units; on exit net holds
-// net1 with the updated weights (the rank-one shortcut).
-QUADTUNE_FEL_CLONES void update_units(double* __restrict w0, double* __restrict w1, double* __restrict w2c,
-                                      double* __restrict b, double* __restrict v, double* __restrict net,
-                                      const double* __restrict o, int n, double x0, double x1, double x2,
-                                      double g, double eta, double xx1, double* __restrict delta) {
-  const double eg = eta * g;
-  for (int i = 0; i < n; ++i) {
-    const double d = g * v[i] * (1.0 - o[i] * o[i]);  // dE/dnet1_i with the old W2, eq. (35)
-    const double ed = eta * d;
-    v[i] -= eg * o[i];  // eq. (33), (37)
-    w0[i] -= ed * x0;   // eq. (35), (37): row i of W1 moves along x
-    w1[i] -= ed * x1;
-    w2c[i] -= ed * x2;
-    b[i] -= ed;
-    delta[i] = -ed * xx1;
-    net[i] += delta[i];  // W1_new x + b1_new without the product
-  }
-}
+// What pass A of a step sums over the hidden units, each as eight partial sums by unit mod 8
+// (n a multiple of 8, so the chains of dependent additions are n/8 long) added by sum8.
+struct ForwardSums {
+  double y = 0.0;      // sum_i v_i o_i: the output before s and b2
+  double k = 0.0;      // K / s^2 = 1 + sum_i o_i^2 + xx1 sum_i (v_i (1 - o_i^2))^2
+  double max_d = 0.0;  // max_i |v_i (1 - o_i^2)|
+};
 
-// K / s^2 = 1 + sum_i o_i^2 + xx1 sum_i (v_i (1 - o_i^2))^2 (n a multiple of 4), fixed order as dot4.
-QUADTUNE_FEL_CLONES double kernel_over_s2(const double* __restrict v, const double* __restrict o, int n,
-                                          double xx1) {
-  double a[4] = {0.0, 0.0, 0.0, 0.0}, b[4] = {0.0, 0.0, 0.0, 0.0};
-  for (int i = 0; i < n; i += 4) {
-    for (int j = 0; j < 4; ++j) {
-      const double oi = o[i + j], d = v[i + j] * (1.0 - oi * oi);
-      a[j] += oi * oi;
-      b[j] += d * d;
+// Pass A: the forward pass with W(k), o = tanh(W1 x + b1) (stored: pass B reads it), the output
+// and the kernel of the normalised step (header), and the largest |dE/dnet1| / |s g|: one read of
+// the weights.
+template <bool Fast>
+QUADTUNE_FEL_CLONES ForwardSums forward_pass(const double* __restrict w0, const double* __restrict w1,
+                                            const double* __restrict w2c, const double* __restrict b,
+                                            const double* __restrict v, double* __restrict o, int n,
+                                            const std::array<double, 3>& x, double xx1) {
+  const double x0 = x[0], x1 = x[1], x2 = x[2];
+  double sy[8] = {}, so[8] = {}, sd[8] = {}, md[8] = {};
+  for (int i = 0; i < n; i += 8) {
+    for (int j = 0; j < 8; ++j) {
+      const int u = i + j;
+      const double net = std::fma(w0[u], x0, std::fma(w1[u], x1, std::fma(w2c[u], x2, b[u])));
+      const double oi = Fast ? fast_tanh(net) : std::tanh(net);
+      const double d = v[u] * std::fma(-oi, oi, 1.0);
+      o[u] = oi;
+      sy[j] = std::fma(v[u], oi, sy[j]);
+      so[j] = std::fma(oi, oi, so[j]);
+      sd[j] = std::fma(d, d, sd[j]);
+      md[j] = std::max(md[j], std::fabs(d));
     }
   }
-  return 1.0 + ((a[0] + a[1]) + (a[2] + a[3])) + xx1 * ((b[0] + b[1]) + (b[2] + b[3]));
+  ForwardSums f;
+  f.y = sum8(sy);
+  f.k = 1.0 + sum8(so) + xx1 * sum8(sd);
+  f.max_d = std::max(std::max(std::max(md[0], md[1]), std::max(md[2], md[3])),
+                     std::max(std::max(md[4], md[5]), std::max(md[6], md[7])));
+  return f;
 }
 
-// After update_units, o = tanh(net_old) and net = net_old + delta. When every shift is small,
-// tanh(net_new) follows from o without another tanh:
-//  - |delta| <= 2^-20: the Taylor series tanh(a + d) = o + (1 - o^2) d (1 - o d) + R with
-//    |R| <= |d|^3 / 3 <= 3e-19 (the third derivative of tanh is at most 2 in magnitude):
-//    exact to double precision, and no division;
-//  - |delta| <= 2^-10: tanh(a + d) = (o + tanh d) / (1 + o tanh d), with the odd series
+// How pass B gets tanh(net1) with W(k+1) from o = tanh(net1) with W(k), net1 moving by
+// delta_i = -eta_k g v_i (1 - o_i^2) xx1 (the rank-one update), |delta_i| <= bound:
+//  - kTaylor (bound <= 2^-20): tanh(a + d) = o + (1 - o^2) d (1 - o d) + R, |R| <= |d|^3 / 3
+//    <= 3e-19 (the third derivative of tanh is at most 2 in magnitude): exact to double precision;
+//  - kAddition (bound <= 2^-10): tanh(a + d) = (o + tanh d) / (1 + o tanh d), with the odd series
 //    tanh d = d - d^3/3 + 2 d^5/15 - 17 d^7/315 exact to double precision (the next term,
-//    62 d^9/2835, is below 2.2e-29 |d|).
-// Either result is within a few ulp of tanh(net_new) (tests/test_fel.cpp bounds the whole step
-// against a naive reference). Returns false, leaving o as it was, if some |delta| is larger:
-// then the caller evaluates tanh again.
-QUADTUNE_FEL_CLONES bool tanh_after_small_shift(const double* __restrict delta, double* __restrict o, int n) {
-  int medium = 0, big = 0;
-  for (int i = 0; i < n; ++i) {
-    const double ad = std::fabs(delta[i]);
-    medium |= ad > 0x1p-20;
-    big |= ad > 0x1p-10;
-  }
-  if (big) return false;
-  if (!medium) {
-    for (int i = 0; i < n; ++i) {
-      const double d = delta[i], oi = o[i];
-      o[i] = oi + (1.0 - oi * oi) * d * (1.0 - oi * d);
-    }
-    return true;
-  }
+//    62 d^9/2835, is below 2.2e-29 |d|);
+//  - kFresh: a forward pass with W(k+1) (also without fast_tanh).
+// Either shortcut is within a few ulp of tanh(net_new) (tests/sim/test_fel.cpp bounds the whole
+// step against a naive reference).
+enum class NextTanh { kTaylor, kAddition, kFresh };
+
+// Pass B: the update (33), (35), (37) of one step, element-wise over hidden units, and for the
+// shortcuts the output sum_i v_new,i tanh(net1_new,i) (eight partial sums, as pass A), one read
+// and one write of the weights. For kFresh it returns 0 and the caller runs pass A anew.
+template <NextTanh next>
+QUADTUNE_FEL_CLONES double update_pass(double* __restrict w0, double* __restrict w1, double* __restrict w2c,
+                                       double* __restrict b, double* __restrict v, const double* __restrict o,
+                                       int n, const std::array<double, 3>& x, double g, double eta, double xx1) {
+  const double x0 = x[0], x1 = x[1], x2 = x[2];
+  const double eg = eta * g;
   constexpr double c3 = -1.0 / 3.0, c5 = 2.0 / 15.0, c7 = -17.0 / 315.0;
-  for (int i = 0; i < n; ++i) {
-    const double d = delta[i], d2 = d * d;
-    const double t = d + d * d2 * (c3 + d2 * (c5 + d2 * c7));
-    o[i] = (o[i] + t) / (1.0 + o[i] * t);
+  double sy[8] = {};
+  for (int i = 0; i < n; i += 8) {
+    for (int j = 0; j < 8; ++j) {
+      const int u = i + j;
+      const double oi = o[u];
+      const double d = g * (v[u] * std::fma(-oi, oi, 1.0));  // dE/dnet1_i with the old W2, eq. (35)
+      const double ed = eta * d;
+      const double vn = std::fma(-eg, oi, v[u]);  // eq. (33), (37)
+      v[u] = vn;
+      w0[u] = std::fma(-ed, x0, w0[u]);  // eq. (35), (37): row i of W1 moves along x
+      w1[u] = std::fma(-ed, x1, w1[u]);
+      w2c[u] = std::fma(-ed, x2, w2c[u]);
+      b[u] -= ed;
+      if constexpr (next == NextTanh::kFresh) continue;
+      const double dn = -ed * xx1;  // the shift of net1 (W1_new x + b1_new without the product)
+      double on;
+      if constexpr (next == NextTanh::kTaylor) {
+        on = std::fma(std::fma(-oi, oi, 1.0) * dn, std::fma(-oi, dn, 1.0), oi);
+      } else {
+        const double d2 = dn * dn;
+        const double t = std::fma(dn * d2, std::fma(d2, std::fma(d2, c7, c5), c3), dn);
+        on = (oi + t) / std::fma(oi, t, 1.0);
+      }
+      sy[j] = std::fma(vn, on, sy[j]);
+    }
   }
-  return true;
+  return next == NextTanh::kFresh ? 0.0 : sum8(sy);
+}
+
+ForwardSums forward(const double* w0, const double* w1, const double* w2c, const double* b, const double* v,
+                    double* o, int n, const std::array<double, 3>& x, double xx1, bool fast) {
+  return fast ? forward_pass<true>(w0, w1, w2c, b, v, o, n, x, xx1)
+              : forward_pass<false>(w0, w1, w2c, b, v, o, n, x, xx1);
+}
+double update(double* w0, double* w1, double* w2c, double* b, double* v, const double* o, int n,
+              const std::array<double, 3>& x, double g, double eta, double xx1, NextTanh next) {
+  switch (next) {
+    case NextTanh::kTaylor: return update_pass<NextTanh::kTaylor>(w0, w1, w2c, b, v, o, n, x, g, eta, xx1);
+    case NextTanh::kAddition: return update_pass<NextTanh::kAddition>(w0, w1, w2c, b, v, o, n, x, g, eta, xx1);
+    case NextTanh::kFresh: break;
+  }
+  return update_pass<NextTanh::kFresh>(w0, w1, w2c, b, v, o, n, x, g, eta, xx1);
 }
 
 }  // namespace
 
 double FelNetwork::output(const std::array<double, 3>& x) const {
   // Blocks of 64 units on the stack keep output() const and allocation-free; the sum order is
-  // that of dot4 over the whole array, as in step().
+  // that of dot8 over the whole array, as in step().
   constexpr int kBlock = 64;
   double net[kBlock], o[kBlock];
-  double s[4] = {0.0, 0.0, 0.0, 0.0};
+  double s[8] = {};
   for (int i0 = 0; i0 < stride_; i0 += kBlock) {
     const int n = std::min(kBlock, stride_ - i0);
     hidden_net(w1c(0) + i0, w1c(1) + i0, w1c(2) + i0, b1() + i0, net, n, x);
     tanh_array(net, o, n, fast_);
     const double* v = w2() + i0;
-    for (int i = 0; i < n; i += 4) {
-      for (int j = 0; j < 4; ++j) s[j] += v[i + j] * o[i + j];
+    for (int i = 0; i < n; i += 8) {
+      for (int j = 0; j < 8; ++j) s[j] = std::fma(v[i + j], o[i + j], s[j]);
     }
   }
-  return scale_ * (((s[0] + s[1]) + (s[2] + s[3])) + b2_);
+  return scale_ * (sum8(s) + b2_);
 }
 
 void FelNetwork::gradient(const std::array<double, 3>& x, double e, FelGradient& g) const {
@@ -236,21 +267,22 @@ double FelNetwork::kernel(const std::array<double, 3>& x) const {
 
 double FelNetwork::step(const std::array<double, 3>& x, double e, double eta) {
   const double xx1 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + 1.0;
-  double* net = scratch_.data();
-  double* o = net + stride_;
-  hidden_net(w1c(0), w1c(1), w1c(2), b1(), net, stride_, x);  // forward with W(k)
-  tanh_array(net, o, stride_, fast_);
+  double* o = scratch_.data();
+  const ForwardSums f = forward(w1c(0), w1c(1), w1c(2), b1(), w2(), o, stride_, x, xx1, fast_);  // W(k)
   // The normalised step (header): eta_k dE/dnet2 = (eta / (s^2 K')) (-s e) = (eta / K') (-e / s),
   // K' = K / s^2 >= 1, so that s^2 never has to be formed (it may underflow).
-  const double k_over_s2 = kernel_over_s2(w2(), o, stride_, xx1);
-  last_kernel_ = scale_ * scale_ * k_over_s2;
-  const double g = -e / scale_, eta_k = eta / k_over_s2;
-  double* delta = o + stride_;
-  update_units(w1c(0), w1c(1), w1c(2), b1(), w2(), net, o, stride_, x[0], x[1], x[2], g, eta_k, xx1, delta);
+  last_kernel_ = scale_ * scale_ * f.k;
+  const double g = -e / scale_, eta_k = eta / f.k;
+  // The largest shift of net1 decides how pass B continues the forward pass with W(k+1).
+  const double bound = std::fabs(eta_k * g) * xx1 * f.max_d;
+  const NextTanh next = !fast_ ? NextTanh::kFresh
+                        : bound <= 0x1p-20 ? NextTanh::kTaylor
+                        : bound <= 0x1p-10 ? NextTanh::kAddition
+                                           : NextTanh::kFresh;
+  double y = update(w1c(0), w1c(1), w1c(2), b1(), w2(), o, stride_, x, g, eta_k, xx1, next);
   b2_ -= eta_k * g;
-  // Forward with W(k+1): from the shift of net1 where it is small (fast mode), else anew.
-  if (!(fast_ && tanh_after_small_shift(delta, o, stride_))) tanh_array(net, o, stride_, fast_);
-  return scale_ * (dot4(w2(), o, stride_) + b2_);
+  if (next == NextTanh::kFresh) y = forward(w1c(0), w1c(1), w1c(2), b1(), w2(), o, stride_, x, xx1, fast_).y;
+  return scale_ * (y + b2_);
 }
 
 FelWeights FelNetwork::weights() const {

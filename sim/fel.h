@@ -51,8 +51,9 @@
 namespace quadtune {
 
 // ---------------------------------------------------------------------------------------------
-// Fast tanh: branch-free, vectorisable with plain SSE2/AVX (no gathers, no tables, no library
-// calls), pure IEEE arithmetic (no FMA needed), deterministic. With y = 2|x|:
+// Fast tanh: branch-free, vectorisable (no gathers, no tables), IEEE arithmetic with explicit
+// fused multiply-adds (std::fma: one rounding, so the same bits with the instruction or libm's
+// software fma on a processor without it), deterministic. With y = 2|x|:
 //   tanh|x| = expm1(y) / (expm1(y) + 2),
 //   expm1(y) = 2^n expm1(r) + (2^n - 1),  n = round(y / ln 2),  r = y - n ln 2 (Cody-Waite,
 //   |r| <= ln2/2),  expm1(r) = r P(r), P a degree-12 Taylor polynomial (Estrin's scheme),
@@ -80,9 +81,9 @@ inline double fast_tanh(double x) {
   // NaN fails the comparison and propagates.
   const double y2 = 2.0 * std::fabs(x);
   const double y = y2 > 40.0 ? std::copysign(40.0, x) : y2;
-  const double z = y * kLog2e + kShift;
+  const double z = std::fma(y, kLog2e, kShift);
   const double n = z - kShift;  // round(y / ln 2), exact, |n| <= 58
-  const double r = (y - n * kLn2Hi) - n * kLn2Lo;
+  const double r = std::fma(-n, kLn2Lo, std::fma(-n, kLn2Hi, y));
   // expm1(r) = r P(r), P = sum_{k=0}^{12} r^k / (k+1)! the Taylor polynomial of (e^r - 1)/r
   // (truncation < 1.3e-17 relative for |r| <= ln2/2), by Estrin's scheme: a dependency chain
   // about 8 operations deep instead of Horner's 24, which is what bounds the throughput here.
@@ -90,16 +91,16 @@ inline double fast_tanh(double x) {
                    c6 = 1.0 / 5040.0, c7 = 1.0 / 40320.0, c8 = 1.0 / 362880.0, c9 = 1.0 / 3628800.0,
                    c10 = 1.0 / 39916800.0, c11 = 1.0 / 479001600.0, c12 = 1.0 / 6227020800.0;
   const double r2 = r * r, r4 = r2 * r2, r8 = r4 * r4;
-  const double p01 = c0 + c1 * r, p23 = c2 + c3 * r, p45 = c4 + c5 * r, p67 = c6 + c7 * r, p89 = c8 + c9 * r,
-               p1011 = c10 + c11 * r;
-  const double p03 = p01 + p23 * r2, p47 = p45 + p67 * r2, p811 = p89 + p1011 * r2;
-  const double p07 = p03 + p47 * r4, p812 = p811 + c12 * r4;
-  const double p = p07 + p812 * r8;
+  const double p01 = std::fma(c1, r, c0), p23 = std::fma(c3, r, c2), p45 = std::fma(c5, r, c4),
+               p67 = std::fma(c7, r, c6), p89 = std::fma(c9, r, c8), p1011 = std::fma(c11, r, c10);
+  const double p03 = std::fma(p23, r2, p01), p47 = std::fma(p67, r2, p45), p811 = std::fma(p1011, r2, p89);
+  const double p07 = std::fma(p47, r4, p03), p812 = std::fma(c12, r4, p811);
+  const double p = std::fma(p812, r8, p07);
   const double q = r * p;
   // 2^n: the low mantissa bits of z hold n (two's complement), and (n + 1023) << 52 is the IEEE
   // bit pattern of 2^n; the shift discards z's exponent bits.
   const double scale = std::bit_cast<double>((std::bit_cast<std::uint64_t>(z) + 1023u) << 52);
-  const double em = scale * q + (scale - 1.0);  // expm1(y); scale - 1 is exact for |n| <= 53
+  const double em = std::fma(scale, q, scale - 1.0);  // expm1(y); scale - 1 is exact for |n| <= 53
   return std::copysign(em / (em + 2.0), x);
 }
 
@@ -184,12 +185,14 @@ class FelNetwork {
 
   // One control step in the paper's order: forward pass on x(k) with W(k), K(k), gradient with
   // the learning signal e(k) (normalised units), W(k+1) = W(k) - (eta / K(k)) grad (37), and
-  // returns y(k) computed with W(k+1). W1 is read once: after the rank-one update of W1, b1,
+  // returns y(k) computed with W(k+1). Two passes over the units (sim/fel.cpp): A, the forward
+  // pass with the kernel's sums; B, the update, which also continues the forward pass with W(k+1)
+  // from the rank-one shift of net1,
   //   net1_new = W1_new x + b1_new = net1 - eta_k delta (|x|^2 + 1),  delta = dE/db1,
-  // so the second forward pass needs no product with W1. This differs from a literal second
-  // pass only by rounding (tests: <= 1e-12 relative over a 6000-step run; seen ~1e-15).
-  // The tanh loops run as AVX2 on x86-64 CPUs that have it (runtime dispatch, no FMA), with
-  // the same IEEE operations per element as the SSE2 code, so results do not depend on it.
+  // with a shortcut for tanh(net1_new) when every shift is small (fast_tanh only), else pass A
+  // again. This differs from a literal second pass only by rounding (tests: <= 1e-12 relative over
+  // a 6000-step run). The loops' x86-64-v4 and -v3 copies (runtime dispatch) compute the same
+  // correctly rounded operations as the default one, so results do not depend on the CPU.
   double step(const std::array<double, 3>& x, double e, double eta);
   // K(k) of the last step() (0 before the first): for diagnostics.
   double last_kernel() const { return last_kernel_; }
@@ -212,7 +215,7 @@ class FelNetwork {
   double scale_;  // s (normalised command units per unit of net2)
   bool fast_;
   std::vector<double> buf_;      // [W1 col 0 | W1 col 1 | W1 col 2 | b1 | W2], each stride_ long
-  std::vector<double> scratch_;  // [net1 | o1 | delta net1], each stride_ long: per-step work space
+  std::vector<double> scratch_;  // o1 = tanh(net1) of pass A, stride_ long: per-step work space
   double b2_ = 0.0;
   double last_kernel_ = 0.0;
 };

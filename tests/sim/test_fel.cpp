@@ -346,12 +346,15 @@ TEST(FelNetwork, OutputBitIdenticalToScalarFormula) {
     FelNetwork net(h, 0.3, 1.0, 1.0, rng, fast);
     const FelWeights w = net.weights();
     const X x = {0.7, -0.4, 0.2};
-    double lane[4] = {0.0, 0.0, 0.0, 0.0};
+    // net_i = W1_i0 x0 + (W1_i1 x1 + (W1_i2 x2 + b_i)) in fused multiply-adds; eight partial sums
+    // of W2_i o_i by i mod 8, added in a fixed tree (sim/fel.cpp).
+    double lane[8] = {};
     for (int i = 0; i < h; ++i) {
-      const double n = w.w1[3 * i] * x[0] + w.w1[3 * i + 1] * x[1] + w.w1[3 * i + 2] * x[2] + w.b1[i];
-      lane[i % 4] += w.w2[i] * (fast ? fast_tanh(n) : std::tanh(n));
+      const double n = std::fma(w.w1[3 * i], x[0], std::fma(w.w1[3 * i + 1], x[1], std::fma(w.w1[3 * i + 2], x[2], w.b1[i])));
+      lane[i % 8] = std::fma(w.w2[i], fast ? fast_tanh(n) : std::tanh(n), lane[i % 8]);
     }
-    const double expected = 0.3 * (((lane[0] + lane[1]) + (lane[2] + lane[3])) + w.b2);
+    const double sum = ((lane[0] + lane[1]) + (lane[2] + lane[3])) + ((lane[4] + lane[5]) + (lane[6] + lane[7]));
+    const double expected = 0.3 * (sum + w.b2);
     EXPECT_EQ(net.output(x), expected) << "fast=" << fast;
   }
 }

@@ -89,7 +89,9 @@ TEST(LaneMath, AsinWithinOneUlpOfLibmOnEveryBranch) {
   for (const double x : xs) {
     const double a = lane_asin(x);
     worst = std::max(worst, ulps(a, std::asin(x)));
-    if (x == 0.0) EXPECT_TRUE(same_bits(a, x));
+    if (x == 0.0) {
+      EXPECT_TRUE(same_bits(a, x));
+    }
   }
   EXPECT_LE(worst, 1.0);
   EXPECT_TRUE(std::isnan(lane_asin(kNan)));
