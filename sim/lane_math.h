@@ -5,7 +5,8 @@
 // its batch-mates and W: the kernels behind "the same bytes" of flights in lanes. libm is not used
 // where a lane can run, because its results differ from any vector kernel's in the last bit.
 //   lane_sincos, lane_cos  fdlibm's kernels after a three-part Cody-Waite reduction by pi/2
-//   lane_asin              fdlibm's e_asin.c, every branch computed and selected
+//   lane_asin              fdlibm's e_asin.c (a batch computes every branch and selects per lane;
+//                          a double takes its own branch only, through the same operations)
 //   lane_log               fdlibm's e_log.c for positive normal arguments
 // Each gives up (libm) outside its domain, per lane, so the double and lane paths still agree.
 // Accuracy against libm: tests/sim/test_lane_math.cpp.
@@ -14,6 +15,7 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <type_traits>
 
 namespace quadtune {
 
@@ -109,7 +111,7 @@ inline T lane_cos(const T& x) {
 
 // asin x for |x| <= 1 (fdlibm 5.3 e_asin.c): x + x R(x^2) below 0.5; above, with t = (1 - |x|)/2
 // and s = sqrt(t), pi/2 - 2 (s + s R(t)) from 0.975, else fdlibm's split of s into a high part
-// and a correction. Every branch is computed and the lane's selected. NaN for NaN and |x| > 1.
+// and a correction. NaN for NaN and |x| > 1.
 template <class T>
 inline T lane_asin(const T& x) {
   using O = LaneOps<T>;
@@ -126,16 +128,24 @@ inline T lane_asin(const T& x) {
     return p / q;
   };
   const T ax = O::abs(x);
-  const T small = x + x * rational(x * x);  // |x| < 0.5
+  const auto small = [&] { return x + x * rational(x * x); };  // |x| < 0.5
   const T t = (1.0 - ax) * 0.5;
   const T w = rational(t);
   const T s = O::sqrt(t);
-  const T near1 = kPio2Hi - (2.0 * (s + s * w) - kPio2Lo);  // |x| >= 0.975
-  const T f = O::from_bits(O::bits(s) & typename O::U(0xFFFFFFFF00000000ULL));  // s's high word
-  const T c = (t - f * f) / (s + f);
-  const T mid = kPio4Hi - ((2.0 * s * w - (kPio2Lo - 2.0 * c)) - (kPio4Hi - 2.0 * f));
-  const T big = O::sel(ax >= 0.975, near1, mid);
-  return O::sel(ax < 0.5, small, O::sel(x < 0.0, -big, big));
+  const auto near1 = [&] { return kPio2Hi - (2.0 * (s + s * w) - kPio2Lo); };  // |x| >= 0.975
+  const auto mid = [&] {
+    const T f = O::from_bits(O::bits(s) & typename O::U(0xFFFFFFFF00000000ULL));  // s's high word
+    const T c = (t - f * f) / (s + f);
+    return kPio4Hi - ((2.0 * s * w - (kPio2Lo - 2.0 * c)) - (kPio4Hi - 2.0 * f));
+  };
+  if constexpr (std::is_same_v<T, double>) {  // one flight: only its branch (the same operations)
+    if (ax < 0.5) return small();
+    const double big = ax >= 0.975 ? near1() : mid();
+    return x < 0.0 ? -big : big;
+  } else {
+    const T big = O::sel(ax >= 0.975, near1(), mid());
+    return O::sel(ax < 0.5, small(), O::sel(x < 0.0, -big, big));
+  }
 }
 
 // log x for positive normal x (fdlibm 5.3 e_log.c without its |f| < 2^-20 shortcut): x = 2^k (1 + f)
@@ -167,13 +177,20 @@ inline T lane_log(const T& x) {
   // fdlibm's i | j > 0: the top mantissa bits m in [0x6147a, 0x6b851], compared as doubles in [1, 2).
   const T mant = O::from_bits((b & U(0x000FFFFFFFFFFFFFULL)) | U(0x3FF0000000000000ULL));
   const auto mid = (mant >= O::from_bits(U(0x3FF6147A00000000ULL))) & (mant <= O::from_bits(U(0x3FF6B851FFFFFFFFULL)));
-  const T hfsq = 0.5 * f * f;
-  const T with_hfsq = dk * kLn2Hi - ((hfsq - (s * (hfsq + R) + dk * kLn2Lo)) - f);
-  const T without = dk * kLn2Hi - ((s * (f - R) - dk * kLn2Lo) - f);
-  T y = O::sel(mid, with_hfsq, without);
+  const auto with_hfsq = [&] {
+    const T hfsq = 0.5 * f * f;
+    return dk * kLn2Hi - ((hfsq - (s * (hfsq + R) + dk * kLn2Lo)) - f);
+  };
+  const auto without = [&] { return dk * kLn2Hi - ((s * (f - R) - dk * kLn2Lo) - f); };
   const auto ok = (x >= 0x1p-1022) & (x <= 0x1.fffffffffffffp1023);  // false for NaN
-  if (!O::all(ok)) O::log_libm(!ok, x, y);
-  return y;
+  if constexpr (std::is_same_v<T, double>) {  // one flight: only its branch (the same operations)
+    if (!ok) return std::log(x);
+    return mid ? with_hfsq() : without();
+  } else {
+    T y = O::sel(mid, with_hfsq(), without());
+    if (!O::all(ok)) O::log_libm(!ok, x, y);
+    return y;
+  }
 }
 
 }  // namespace quadtune

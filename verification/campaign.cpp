@@ -6,8 +6,6 @@
 #include <sstream>
 #include <stdexcept>
 
-#include <omp.h>
-
 #include "sim/keys.h"
 #include "sim/rng.h"
 
@@ -332,18 +330,25 @@ std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Sce
     r.t_end = res.t_end;
     r.metrics = res.metrics;
   };
-  // The draws are functions of (campaign seed, run). The runs that are one flight each fly as
-  // batches, in lanes (simulate_batch), of at most kFlightChunk: a chunk's scenarios and results (a
-  // FEL result holds its ~12 KB of final weights) live only while it flies, so a batch of runs
-  // holds its records, not its flights. FEL runs after prior flights fly one chain per run.
+  // The draws are functions of (campaign seed, run). The runs fly as batches, in lanes
+  // (simulate_batch), of at most kFlightChunk: a chunk's scenarios and results (a FEL result holds
+  // its ~12 KB of final weights) live only while it flies, so a batch of runs holds its records, not
+  // its flights. FEL runs after prior flights fly their chains stage by stage (fly_after_prior_batch).
   constexpr std::size_t kFlightChunk = 4096;
-  std::vector<Scenario> chunk;
+  std::vector<Scenario> chunk, chained;
   std::vector<long> chunk_slot, chained_slot;
   const auto fly_chunk = [&] {
     const std::vector<RunResult> flown = simulate_batch(chunk, threads, {.flights_done = flights_done});
     for (std::size_t k = 0; k < flown.size(); ++k) keep(chunk_slot[k], flown[k], 0);
     chunk.clear();
     chunk_slot.clear();
+  };
+  const auto fly_chained = [&] {
+    std::vector<PriorOutcome> prior;
+    const std::vector<RunResult> flown = fly_after_prior_batch(chained, c.prior, threads, &prior, flights_done);
+    for (std::size_t k = 0; k < flown.size(); ++k) keep(chained_slot[k], flown[k], prior[k].diverged);
+    chained.clear();
+    chained_slot.clear();
   };
   for (long i = 0; i < n; ++i) {
     const long run = first + i / nc;
@@ -352,27 +357,14 @@ std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Sce
     r.draw = draw_run(c, bases[static_cast<std::size_t>(j)], run);
     r.controller = j;
     Scenario s = run_scenario(c, bases[static_cast<std::size_t>(j)], r.draw);
-    if (needs_prior_flights(s, c.prior)) {
-      chained_slot.push_back(i);
-      continue;
-    }
-    chunk.push_back(std::move(s));
-    chunk_slot.push_back(i);
+    const bool prior = needs_prior_flights(s, c.prior);
+    (prior ? chained : chunk).push_back(std::move(s));
+    (prior ? chained_slot : chunk_slot).push_back(i);
     if (chunk.size() == kFlightChunk) fly_chunk();
+    if (chained.size() == kFlightChunk) fly_chained();
   }
   if (!chunk.empty()) fly_chunk();
-  const long n_chained = static_cast<long>(chained_slot.size());
-  // Each iteration writes only its own slot.
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads > 0 ? threads : omp_get_max_threads())
-  for (long k = 0; k < n_chained; ++k) {
-    const long i = chained_slot[static_cast<std::size_t>(k)];
-    const RunRecord& r = out[static_cast<std::size_t>(i)];
-    PriorOutcome prior;
-    const RunResult res = fly_after_prior(run_scenario(c, bases[static_cast<std::size_t>(r.controller)], r.draw),
-                                          c.prior, &prior);
-    keep(i, res, prior.diverged);
-    if (flights_done) flights_done->fetch_add(1, std::memory_order_relaxed);
-  }
+  if (!chained.empty()) fly_chained();
   return out;
 }
 

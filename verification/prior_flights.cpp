@@ -1,5 +1,6 @@
 #include "verification/prior_flights.h"
 
+#include <atomic>
 #include <cmath>
 #include <utility>
 
@@ -50,6 +51,21 @@ bool needs_prior_flights(const Scenario& held_out, const PriorFlights& p) {
   return held_out.controller.kind == ControllerKind::kFel && (p.count > 0 || p.learning != PriorLearning::kOn);
 }
 
+namespace {
+// After prior flight `r` of a chain: count it, and carry its weights into `s` (a flight whose
+// weights went non-finite, a numerical fault, passes on the weights it started from).
+void carry(Scenario& s, RunResult& r, PriorOutcome& o) {
+  ++o.flown;
+  if (r.status != RunStatus::kOk) ++o.diverged;
+  if (r.fel_final_weights && all_finite(*r.fel_final_weights)) s.controller.fel_initial_weights = std::move(r.fel_final_weights);
+}
+// The held-out flight of the chain: its own seed, eta = 0 when frozen.
+void to_held_out(Scenario& s, const Scenario& held_out, const PriorFlights& p) {
+  s.seed = held_out.seed;
+  if (p.learning == PriorLearning::kFrozen) s.controller.fel.learning_rate = {0.0, 0.0, 0.0};
+}
+}  // namespace
+
 RunResult fly_after_prior(const Scenario& held_out, const PriorFlights& p, PriorOutcome* outcome,
                           StepSink* sink) {
   PriorOutcome o;
@@ -61,16 +77,34 @@ RunResult fly_after_prior(const Scenario& held_out, const PriorFlights& p, Prior
   for (long k = 0; k < p.count; ++k) {
     s.seed = prior_flight_seed(held_out.seed, k);
     RunResult r = simulate(s);
-    ++o.flown;
-    if (r.status != RunStatus::kOk) ++o.diverged;
-    // A flight whose weights went non-finite (a numerical fault) passes on the weights it started from.
-    if (r.fel_final_weights && all_finite(*r.fel_final_weights))
-      s.controller.fel_initial_weights = std::move(r.fel_final_weights);
+    carry(s, r, o);
   }
-  s.seed = held_out.seed;
-  if (p.learning == PriorLearning::kFrozen) s.controller.fel.learning_rate = {0.0, 0.0, 0.0};
+  to_held_out(s, held_out, p);
   if (outcome) *outcome = o;
   return simulate(s, sink);
+}
+
+std::vector<RunResult> fly_after_prior_batch(std::span<const Scenario> held_out, const PriorFlights& p, int threads,
+                                             std::vector<PriorOutcome>* outcomes, std::atomic<long>* flights_done) {
+  const std::size_t n = held_out.size();
+  std::vector<Scenario> s(held_out.begin(), held_out.end());
+  std::vector<PriorOutcome> o(n);
+  std::vector<std::size_t> chained;
+  for (std::size_t i = 0; i < n; ++i)
+    if (needs_prior_flights(held_out[i], p)) chained.push_back(i);
+  std::vector<Scenario> stage;
+  for (long k = 0; k < p.count && !chained.empty(); ++k) {
+    stage.clear();
+    for (const std::size_t i : chained) {
+      stage.push_back(s[i]);
+      stage.back().seed = prior_flight_seed(held_out[i].seed, k);
+    }
+    std::vector<RunResult> r = simulate_batch(stage, threads);
+    for (std::size_t j = 0; j < chained.size(); ++j) carry(s[chained[j]], r[j], o[chained[j]]);
+  }
+  for (const std::size_t i : chained) to_held_out(s[i], held_out[i], p);
+  if (outcomes) *outcomes = std::move(o);
+  return simulate_batch(s, threads, {.flights_done = flights_done});
 }
 
 }  // namespace quadtune

@@ -21,9 +21,12 @@
 // PID and fuzzy PID carry nothing from flight to flight: their held-out flight is flown alone.
 #pragma once
 
+#include <atomic>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "sim/simulator.h"
 
@@ -64,5 +67,13 @@ bool needs_prior_flights(const Scenario& held_out, const PriorFlights& p);
 
 RunResult fly_after_prior(const Scenario& held_out, const PriorFlights& p, PriorOutcome* outcome = nullptr,
                           StepSink* sink = nullptr);
+
+// fly_after_prior of every scenario of `held_out`, stage by stage: prior flight k of every chain
+// flies in one simulate_batch (in lanes), then the held-out flights, so result i and outcome i are
+// fly_after_prior(held_out[i], p)'s bit for bit. `flights_done` counts held-out flights. Throws as
+// simulate_batch().
+std::vector<RunResult> fly_after_prior_batch(std::span<const Scenario> held_out, const PriorFlights& p, int threads,
+                                             std::vector<PriorOutcome>* outcomes = nullptr,
+                                             std::atomic<long>* flights_done = nullptr);
 
 }  // namespace quadtune

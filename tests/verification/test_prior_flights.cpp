@@ -139,6 +139,38 @@ TEST(PriorFlights, CarriesWeightsDeterministicallyAndLeavesThePidAlone) {
   }
 }
 
+// The chains stage by stage in lanes (fly_after_prior_batch, what campaigns fly) are
+// fly_after_prior's one by one, bit for bit, outcomes included; PID runs fly alone in the batch.
+TEST(PriorFlights, BatchOfChainsEqualsEachChainAlone) {
+  std::vector<Scenario> held;
+  for (int i = 0; i < 5; ++i) {
+    Scenario s = short_flight(i == 2 ? "pid" : "fel");
+    s.seed = 100 + static_cast<std::uint64_t>(i);
+    s.true_mass_factor = 1.0 + 0.01 * i;
+    held.push_back(s);
+  }
+  for (const PriorLearning learning : {PriorLearning::kOn, PriorLearning::kFrozen}) {
+    const PriorFlights p{2, learning};
+    std::vector<PriorOutcome> outcomes;
+    const std::vector<RunResult> batch = fly_after_prior_batch(held, p, 2, &outcomes);
+    ASSERT_EQ(batch.size(), held.size());
+    for (std::size_t i = 0; i < held.size(); ++i) {
+      PriorOutcome o;
+      const RunResult alone = fly_after_prior(held[i], p, &o);
+      const std::string what = std::string(to_string(learning)) + " run " + std::to_string(i);
+      EXPECT_EQ(batch[i].status, alone.status) << what;
+      expect_same_metrics(batch[i].metrics, alone.metrics, what);
+      EXPECT_EQ(outcomes[i].flown, o.flown) << what;
+      EXPECT_EQ(outcomes[i].diverged, o.diverged) << what;
+      EXPECT_EQ(o.flown, i == 2 ? 0 : 2) << what;
+      ASSERT_EQ(batch[i].fel_final_weights.has_value(), alone.fel_final_weights.has_value());
+      if (alone.fel_final_weights) {
+        EXPECT_TRUE(same_weights(*batch[i].fel_final_weights, *alone.fel_final_weights));
+      }
+    }
+  }
+}
+
 TEST(PriorFlights, BoundIsChecked) {
   PriorFlights p{kMaxPriorFlights, PriorLearning::kOn};
   std::string err;
