@@ -32,7 +32,7 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
   # -mfma only because Eigen's headers refuse -mavx512f without it; nothing here is contracted
   # (-ffp-contract=off) and xsimd's operators never emit FMA.
   # -Wno-uninitialized: GCC 12 warns inside its own avx512fintrin.h (_mm512_undefined_pd as the
-  # pass-through of xsimd's unmasked floor and sqrt), not in this code.
+  # pass-through of xsimd's unmasked sqrt), not in this code.
   set_source_files_properties(plant_lanes_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-mavx512dq;-mfma;-Wno-uninitialized")
   target_compile_definitions(quadtune_sim PRIVATE QUADTUNE_X86_LANES)
   # xsimd's headers only: Debian's xsimd target names an `xtl` library it does not provide (its

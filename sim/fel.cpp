@@ -118,8 +118,9 @@ struct ForwardSums {
 // Pass A: the forward pass with W(k), o = tanh(W1 x + b1) (stored: pass B reads it), the output
 // and the kernel of the normalised step (header), and the largest |dE/dnet1| / |s g|: one read of
 // the weights.
+// (A template body, inlined into the per-CPU copies below: clang clones no templates.)
 template <bool Fast>
-QUADTUNE_FEL_CLONES ForwardSums forward_pass(const double* __restrict w0, const double* __restrict w1,
+[[gnu::always_inline]] inline ForwardSums forward_pass(const double* __restrict w0, const double* __restrict w1,
                                             const double* __restrict w2c, const double* __restrict b,
                                             const double* __restrict v, double* __restrict o, int n,
                                             const std::array<double, 3>& x, double xx1) {
@@ -162,7 +163,7 @@ enum class NextTanh { kTaylor, kAddition, kFresh };
 // shortcuts the output sum_i v_new,i tanh(net1_new,i) (eight partial sums, as pass A), one read
 // and one write of the weights. For kFresh it returns 0 and the caller runs pass A anew.
 template <NextTanh next>
-QUADTUNE_FEL_CLONES double update_pass(double* __restrict w0, double* __restrict w1, double* __restrict w2c,
+[[gnu::always_inline]] inline double update_pass(double* __restrict w0, double* __restrict w1, double* __restrict w2c,
                                        double* __restrict b, double* __restrict v, const double* __restrict o,
                                        int n, const std::array<double, 3>& x, double g, double eta, double xx1) {
   const double x0 = x[0], x1 = x[1], x2 = x[2];
@@ -197,19 +198,43 @@ QUADTUNE_FEL_CLONES double update_pass(double* __restrict w0, double* __restrict
   return next == NextTanh::kFresh ? 0.0 : sum8(sy);
 }
 
+// The per-CPU copies of the passes, one per template argument.
+QUADTUNE_FEL_CLONES ForwardSums forward_fast(const double* w0, const double* w1, const double* w2c, const double* b,
+                                            const double* v, double* o, int n, const std::array<double, 3>& x,
+                                            double xx1) {
+  return forward_pass<true>(w0, w1, w2c, b, v, o, n, x, xx1);
+}
+QUADTUNE_FEL_CLONES ForwardSums forward_libm(const double* w0, const double* w1, const double* w2c, const double* b,
+                                            const double* v, double* o, int n, const std::array<double, 3>& x,
+                                            double xx1) {
+  return forward_pass<false>(w0, w1, w2c, b, v, o, n, x, xx1);
+}
+QUADTUNE_FEL_CLONES double update_taylor(double* w0, double* w1, double* w2c, double* b, double* v, const double* o,
+                                         int n, const std::array<double, 3>& x, double g, double eta, double xx1) {
+  return update_pass<NextTanh::kTaylor>(w0, w1, w2c, b, v, o, n, x, g, eta, xx1);
+}
+QUADTUNE_FEL_CLONES double update_addition(double* w0, double* w1, double* w2c, double* b, double* v,
+                                           const double* o, int n, const std::array<double, 3>& x, double g,
+                                           double eta, double xx1) {
+  return update_pass<NextTanh::kAddition>(w0, w1, w2c, b, v, o, n, x, g, eta, xx1);
+}
+QUADTUNE_FEL_CLONES double update_fresh(double* w0, double* w1, double* w2c, double* b, double* v, const double* o,
+                                        int n, const std::array<double, 3>& x, double g, double eta, double xx1) {
+  return update_pass<NextTanh::kFresh>(w0, w1, w2c, b, v, o, n, x, g, eta, xx1);
+}
+
 ForwardSums forward(const double* w0, const double* w1, const double* w2c, const double* b, const double* v,
                     double* o, int n, const std::array<double, 3>& x, double xx1, bool fast) {
-  return fast ? forward_pass<true>(w0, w1, w2c, b, v, o, n, x, xx1)
-              : forward_pass<false>(w0, w1, w2c, b, v, o, n, x, xx1);
+  return fast ? forward_fast(w0, w1, w2c, b, v, o, n, x, xx1) : forward_libm(w0, w1, w2c, b, v, o, n, x, xx1);
 }
 double update(double* w0, double* w1, double* w2c, double* b, double* v, const double* o, int n,
               const std::array<double, 3>& x, double g, double eta, double xx1, NextTanh next) {
   switch (next) {
-    case NextTanh::kTaylor: return update_pass<NextTanh::kTaylor>(w0, w1, w2c, b, v, o, n, x, g, eta, xx1);
-    case NextTanh::kAddition: return update_pass<NextTanh::kAddition>(w0, w1, w2c, b, v, o, n, x, g, eta, xx1);
+    case NextTanh::kTaylor: return update_taylor(w0, w1, w2c, b, v, o, n, x, g, eta, xx1);
+    case NextTanh::kAddition: return update_addition(w0, w1, w2c, b, v, o, n, x, g, eta, xx1);
     case NextTanh::kFresh: break;
   }
-  return update_pass<NextTanh::kFresh>(w0, w1, w2c, b, v, o, n, x, g, eta, xx1);
+  return update_fresh(w0, w1, w2c, b, v, o, n, x, g, eta, xx1);
 }
 
 }  // namespace

@@ -28,9 +28,10 @@ template <>
 struct LaneOps<double> {
   using U = std::uint64_t;  // the bits of a lane
   static double sel(bool m, double a, double b) { return m ? a : b; }
+  static bool both(bool a, bool b) { return a && b; }  // masks: && and || on one flight's
+  static bool either(bool a, bool b) { return a || b; }
   static double abs(double x) { return std::fabs(x); }
   static double sqrt(double x) { return std::sqrt(x); }
-  static double floor(double x) { return std::floor(x); }
   static U sel_bits(bool m, U a, U b) { return m ? a : b; }
   static double exact_double(U u) { return static_cast<double>(u); }  // u < 2^53: exact
   static U bits(double x) { return std::bit_cast<U>(x); }
@@ -89,15 +90,18 @@ inline void lane_sincos(const T& x, T& s, T& c) {
   constexpr double kPio2_2 = 6.07710050630396597660e-11;   // second 33 bits
   constexpr double kPio2_3 = 2.02226624871116645580e-21;   // third 33 bits
   constexpr double kShift = 0x1.8p52;                      // adding it rounds to an integer
-  const T n = (x * kInvPio2 + kShift) - kShift;            // round(x 2/pi), ties to even, exact
+  const T z = x * kInvPio2 + kShift;
+  const T n = z - kShift;  // round(x 2/pi), ties to even, exact
   const T r = ((x - n * kPio2_1) - n * kPio2_2) - n * kPio2_3;
   T ks, kc;
   fdlibm_sincos_kernel(r, ks, kc);
-  const T q = n - 4.0 * O::floor(n * 0.25);  // n mod 4, exactly 0, 1, 2 or 3
-  const auto swap = (q == 1.0) | (q == 3.0);
+  // n mod 4 (0, 1, 2 or 3): z's low mantissa bits hold n in two's complement.
+  using U = typename O::U;
+  const T q = O::from_bits((O::bits(z) & U(3)) | U(0x4330000000000000ULL)) - 0x1p52;
+  const auto swap = O::either(q == 1.0, q == 3.0);
   const T s0 = O::sel(swap, kc, ks), c0 = O::sel(swap, ks, kc);
   s = O::sel(q >= 2.0, -s0, s0);
-  c = O::sel((q == 1.0) | (q == 2.0), -c0, c0);
+  c = O::sel(O::either(q == 1.0, q == 2.0), -c0, c0);
   const auto ok = O::abs(x) <= kSinCosReduceBound;  // false for NaN
   if (!O::all(ok)) O::sincos_libm(!ok, x, s, c);
 }
@@ -176,13 +180,13 @@ inline T lane_log(const T& x) {
   const T R = t2 + t1;
   // fdlibm's i | j > 0: the top mantissa bits m in [0x6147a, 0x6b851], compared as doubles in [1, 2).
   const T mant = O::from_bits((b & U(0x000FFFFFFFFFFFFFULL)) | U(0x3FF0000000000000ULL));
-  const auto mid = (mant >= O::from_bits(U(0x3FF6147A00000000ULL))) & (mant <= O::from_bits(U(0x3FF6B851FFFFFFFFULL)));
+  const auto mid = O::both(mant >= O::from_bits(U(0x3FF6147A00000000ULL)), mant <= O::from_bits(U(0x3FF6B851FFFFFFFFULL)));
   const auto with_hfsq = [&] {
     const T hfsq = 0.5 * f * f;
     return dk * kLn2Hi - ((hfsq - (s * (hfsq + R) + dk * kLn2Lo)) - f);
   };
   const auto without = [&] { return dk * kLn2Hi - ((s * (f - R) - dk * kLn2Lo) - f); };
-  const auto ok = (x >= 0x1p-1022) & (x <= 0x1.fffffffffffffp1023);  // false for NaN
+  const auto ok = O::both(x >= 0x1p-1022, x <= 0x1.fffffffffffffp1023);  // false for NaN
   if constexpr (std::is_same_v<T, double>) {  // one flight: only its branch (the same operations)
     if (!ok) return std::log(x);
     return mid ? with_hfsq() : without();

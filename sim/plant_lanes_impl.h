@@ -21,9 +21,10 @@ struct LaneOps<xsimd::batch<double, A>> {
   using M = xsimd::batch_bool<double, A>;
   static constexpr std::size_t W = B::size;
   static B sel(const M& m, const B& a, const B& b) { return xsimd::select(m, a, b); }
+  static M both(const M& a, const M& b) { return a & b; }
+  static M either(const M& a, const M& b) { return a | b; }
   static B abs(const B& x) { return xsimd::abs(x); }
   static B sqrt(const B& x) { return xsimd::sqrt(x); }
-  static B floor(const B& x) { return xsimd::floor(x); }
   static U sel_bits(const M& m, const U& a, const U& b) {
     return xsimd::bitwise_cast<U>(xsimd::select(m, xsimd::bitwise_cast<B>(a), xsimd::bitwise_cast<B>(b)));
   }

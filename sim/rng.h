@@ -123,13 +123,13 @@ class Rng {
       const T du = 2.0 * (O::exact_double(next_t(w) >> 11) * 0x1.0p-53) - 1.0;
       const T dv = 2.0 * (O::exact_double(next_t(w) >> 11) * 0x1.0p-53) - 1.0;
       const T dq = du * du + dv * dv;
-      const auto ok = (dq < 1.0) & (dq != 0.0);
-      const auto take = ok & !accepted;
+      const auto ok = O::both(dq < 1.0, dq != 0.0);
+      const auto take = O::both(ok, !accepted);
       for (int i = 0; i < 4; ++i) s[i] = O::sel_bits(accepted, s[i], w[i]);
       u = O::sel(take, du, u);
       v = O::sel(take, dv, v);
       q = O::sel(take, dq, q);
-      accepted = accepted | ok;
+      accepted = O::either(accepted, ok);
       if (O::all(accepted)) break;
     }
     const T f = O::sqrt(-2.0 * lane_log(q) / q);
