@@ -122,6 +122,13 @@ void integrate_group(const LanePeriod* periods, int n, int substeps) {
   }
 }
 
+// group(first, n) for each run of W items of `items` (the last one n <= W long).
+template <class A, class T, class F>
+void in_groups(std::span<T> items, F&& group) {
+  constexpr std::size_t W = xsimd::batch<double, A>::size;
+  for (std::size_t i = 0; i < items.size(); i += W) group(items.data() + i, static_cast<int>(std::min(W, items.size() - i)));
+}
+
 // The position stage of lanes[0..n) (n <= W) together; lanes n..W-1 compute a copy of lane 0's.
 template <class A>
 void position_group(PositionLane* lanes, int n) {
@@ -156,9 +163,7 @@ void position_group(PositionLane* lanes, int n) {
 
 template <class A>
 void position_all(std::span<PositionLane> lanes) {
-  constexpr std::size_t W = xsimd::batch<double, A>::size;
-  for (std::size_t i = 0; i < lanes.size(); i += W)
-    position_group<A>(lanes.data() + i, static_cast<int>(std::min(W, lanes.size() - i)));
+  in_groups<A>(lanes, [](auto* g, int n) { position_group<A>(g, n); });
 }
 
 // Three normal pairs from each of lanes[0..n) (n <= W); lanes n..W-1 draw a copy of lane 0's.
@@ -191,17 +196,13 @@ void noise_group(NoiseLane* lanes, int n) {
 
 template <class A>
 void noise_all(std::span<NoiseLane> lanes) {
-  constexpr std::size_t W = xsimd::batch<double, A>::size;
-  for (std::size_t i = 0; i < lanes.size(); i += W)
-    noise_group<A>(lanes.data() + i, static_cast<int>(std::min(W, lanes.size() - i)));
+  in_groups<A>(lanes, [](auto* g, int n) { noise_group<A>(g, n); });
 }
 
 // All of `periods`, W at a time.
 template <class A>
 void integrate_all(std::span<const LanePeriod> periods, int substeps) {
-  constexpr std::size_t W = xsimd::batch<double, A>::size;
-  for (std::size_t i = 0; i < periods.size(); i += W)
-    integrate_group<A>(periods.data() + i, static_cast<int>(std::min(W, periods.size() - i)), substeps);
+  in_groups<A>(periods, [substeps](const LanePeriod* g, int n) { integrate_group<A>(g, n, substeps); });
 }
 
 }  // namespace lanes_detail
