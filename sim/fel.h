@@ -61,9 +61,9 @@ namespace quadtune {
 // The sign is restored with copysign, so fast_tanh(-x) = -fast_tanh(x) bit for bit, +-0 and
 // denormals map to themselves, +-inf to +-1, NaN to NaN.
 // Error against glibc's tanh: |fast_tanh(x) - tanh(x)| <= kFastTanhMaxAbsError and
-// <= kFastTanhMaxRelError |tanh(x)|. Largest seen: 3.3e-16 absolute, 7.9e-16 (3.6 ulp)
-// relative, over 2e8 random points, the 2e6-point grid on [-20, 20] and the special values
-// checked by tests/test_fel.cpp. The relative bound leaves room for the ~4 roundings of the
+// <= kFastTanhMaxRelError |tanh(x)|. Largest seen before the fused multiply-adds: 3.3e-16
+// absolute, 7.9e-16 (3.6 ulp) relative, over 2e8 random points; tests/sim/test_fel.cpp checks
+// both bounds on the 2e6-point grid on [-20, 20], random points and the special values. The relative bound leaves room for the ~4 roundings of the
 // small-|x| path plus the reference's own error.
 inline constexpr double kFastTanhMaxAbsError = 5e-16;
 inline constexpr double kFastTanhMaxRelError = 1.5e-15;

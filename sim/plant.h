@@ -10,7 +10,7 @@
 // T = ceres::Jet so that automatic differentiation sees exactly the equations the simulator runs.
 // Any T with +, -, *, / (also mixed with double) and ADL-visible sin, cos works. A Jet's scalar
 // part agrees with the double path to a few ulp, not bit for bit: it takes libm's sin and cos
-// where double takes the fdlibm kernels below, and ceres::Jet divides through the reciprocal.
+// where double takes the fdlibm kernels (sim/lane_math.h), and ceres::Jet divides through the reciprocal.
 #pragma once
 
 #include <array>
@@ -129,7 +129,7 @@ struct PeriodCoefficientsT {
 
 // sin and cos of the three Euler angles at once. The plant spends most of its time here (libm's
 // sincos was 46 % of the 60 s conical flight), so while all three angles lie in [-pi/4, pi/4] --
-// normal flight -- they are evaluated together, branch-free, with the fdlibm kernels above
+// normal flight -- they are evaluated together, branch-free, with the fdlibm kernels (sim/lane_math.h)
 // (within 4e-16 of libm on that interval, checked against libm by tests/sim/test_plant_derivative.cpp);
 // otherwise with libm. Measured: RK4 control period (4 substeps) 614 -> 500 ns, 60 s conical PID
 // flight 4.8 -> 4.5 ms. Plain IEEE operations only (no FMA contraction), so every path gives the

@@ -1,12 +1,15 @@
-// Flights in lanes: the plant of eq. (1)-(4) advanced for W flights at once, in structure-of-arrays
-// form, one flight per SIMD lane (xsimd batches: W = 2 with SSE2, 4 with AVX2, 8 with AVX-512).
+// Flights in lanes: W flights at once, in structure-of-arrays form, one flight per SIMD lane (xsimd
+// batches: W = 2 with SSE2, 4 with AVX2, 8 with AVX-512) -- the plant of eq. (1)-(4) over a control
+// period (integrate_lanes), the position stage of eq. (22)-(28) (position_lanes) and the period's
+// measurement-noise draws (noise_lanes).
 //
-// A lane computes exactly the operations of the one-flight path, integrate_period_t<double>
-// (sim/plant.h): the same RK4 template, the same fdlibm kernels for sin and cos, libm for a lane
-// whose angles leave the kernels' interval, only IEEE +, -, *, / (which SIMD and scalar units
-// round alike) and no FMA contraction (-ffp-contract=off for the whole build). So a flight's
-// state after a period is bit-identical whatever its lane, its batch-mates and W
-// (tests/sim/test_plant_lanes.cpp). Nothing crosses lanes: there is no horizontal operation.
+// A lane computes exactly the operations of the one-flight path: the same templates (the RK4 step
+// of sim/plant.h, the law of sim/position_law.h, the polar method of sim/rng.h) and the same
+// kernels for sin, cos, asin and log (sim/lane_math.h; libm for a lane outside their domains, as
+// the double path does), only IEEE +, -, *, /, sqrt and bit operations (which SIMD and scalar
+// units round alike) and no FMA contraction (-ffp-contract=off for the whole build). So a flight's
+// results are bit-identical whatever its lane, its batch-mates and W (tests/sim/test_plant_lanes.cpp).
+// Nothing crosses lanes: there is no horizontal operation.
 //
 // The widths are compiled in their own translation units with their instruction sets
 // (sim/plant_lanes_*.cpp) and chosen at run time, so the binary still runs on any x86-64.
