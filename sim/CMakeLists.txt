@@ -2,7 +2,6 @@
 # scenario (experiment + controller config + seed) into metrics and an exit status.
 add_library(quadtune_sim
   backstepping.cpp
-  control_period.cpp
   disturbance.cpp
   fel.cpp
   fuzzy_pid.cpp

@@ -323,6 +323,15 @@ class Flight {
   bool ended_ = false;
 };
 
+// The narrowest width of at most `width` that holds n flights in one group (`width` for more): a
+// batch's last flights, or a rank's share of 12 in 8 lanes, then move in 4 lanes, not in 8 half
+// empty (a wider batch costs more per operation). The bits do not depend on it.
+int fit_width(int width, std::size_t n) {
+  for (const int w : {1, 2, 4, 8})
+    if (w <= width && static_cast<std::size_t>(w) >= n && lanes_supported(w)) return w;
+  return width;
+}
+
 // Flies scenarios[i] into out[i] for every i taken from `next`, `width` flights in lockstep: each
 // period, every lane's controller runs (scalar), then the lanes' plants move together
 // (integrate_lanes). A lane whose flight ends takes the next scenario at once, so the lanes stay
@@ -374,7 +383,7 @@ void fly_lanes(std::span<const Scenario> scenarios, const SharedSamples& shared,
       noise_of[l] = nullptr;
       if (lane[l] && lane[l]->noisy()) noise[noisy++] = lane[l]->noise_lane();
     }
-    noise_lanes(width, std::span<NoiseLane>(noise.data(), noisy));
+    noise_lanes(fit_width(width, noisy), std::span<NoiseLane>(noise.data(), noisy));
     for (std::size_t l = 0, i = 0; l < lane.size(); ++l)
       if (lane[l] && lane[l]->noisy()) noise_of[l] = &noise[i++];
     for (std::size_t l = 0; l < lane.size(); ++l) {
@@ -385,7 +394,7 @@ void fly_lanes(std::span<const Scenario> scenarios, const SharedSamples& shared,
       }
       if (lane[l]) staged.push_back(l);
     }
-    position_lanes(width, std::span<PositionLane>(position.data(), staged.size()));
+    position_lanes(fit_width(width, staged.size()), std::span<PositionLane>(position.data(), staged.size()));
     for (std::size_t i = 0; i < staged.size(); ++i) {
       const std::size_t l = staged[i];
       if (lane[l]->end_control(position[i], coeff[l])) {
@@ -405,7 +414,7 @@ void fly_lanes(std::span<const Scenario> scenarios, const SharedSamples& shared,
       for (const std::size_t l : moving) (lane[l]->substeps() == substeps ? group : rest).push_back(l);
       periods.clear();
       for (const std::size_t l : group) periods.push_back({&coeff[l], lane[l]->period_s(), lane[l]->state().data()});
-      integrate_lanes(width, substeps, periods);
+      integrate_lanes(fit_width(width, periods.size()), substeps, periods);
       for (const std::size_t l : group) {
         lane[l]->advance();
         if (!lane[l]->flying()) {

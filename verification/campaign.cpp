@@ -6,7 +6,10 @@
 #include <sstream>
 #include <stdexcept>
 
+#include <omp.h>
+
 #include "sim/keys.h"
+#include "sim/plant_lanes.h"
 #include "sim/rng.h"
 
 namespace quadtune {
@@ -333,8 +336,12 @@ std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Sce
   // The draws are functions of (campaign seed, run). The runs fly as batches, in lanes
   // (simulate_batch), of at most kFlightChunk: a chunk's scenarios and results (a FEL result holds
   // its ~12 KB of final weights) live only while it flies, so a batch of runs holds its records, not
-  // its flights. FEL runs after prior flights fly their chains stage by stage (fly_after_prior_batch).
+  // its flights. FEL runs after prior flights fly their chains stage by stage (fly_after_prior_batch)
+  // in chunks of 8 runs per lane of every thread: progress counts a run once its held-out flight
+  // is done, so a chunk's K + 1 stages pass between two counts, and 8 rounds keep the lanes full.
   constexpr std::size_t kFlightChunk = 4096;
+  const std::size_t chain_chunk = static_cast<std::size_t>(
+      8 * machine_lanes() * (threads > 0 ? threads : omp_get_max_threads()));
   std::vector<Scenario> chunk, chained;
   std::vector<long> chunk_slot, chained_slot;
   const auto fly_chunk = [&] {
@@ -361,7 +368,7 @@ std::vector<RunRecord> fly_runs(const CampaignSettings& c, const std::vector<Sce
     (prior ? chained : chunk).push_back(std::move(s));
     (prior ? chained_slot : chunk_slot).push_back(i);
     if (chunk.size() == kFlightChunk) fly_chunk();
-    if (chained.size() == kFlightChunk) fly_chained();
+    if (chained.size() == chain_chunk) fly_chained();
   }
   if (!chunk.empty()) fly_chunk();
   if (!chained.empty()) fly_chained();
