@@ -381,11 +381,11 @@ void fly_lanes(std::span<const Scenario> scenarios, const SharedSamples& shared,
     std::size_t noisy = 0;
     for (std::size_t l = 0; l < lane.size(); ++l) {
       noise_of[l] = nullptr;
-      if (lane[l] && lane[l]->noisy()) noise[noisy++] = lane[l]->noise_lane();
+      if (!lane[l] || !lane[l]->noisy()) continue;
+      noise[noisy] = lane[l]->noise_lane();  // `noise` holds `width` entries: no reallocation
+      noise_of[l] = &noise[noisy++];
     }
     noise_lanes(fit_width(width, noisy), std::span<NoiseLane>(noise.data(), noisy));
-    for (std::size_t l = 0, i = 0; l < lane.size(); ++l)
-      if (lane[l] && lane[l]->noisy()) noise_of[l] = &noise[i++];
     for (std::size_t l = 0; l < lane.size(); ++l) {
       // A flight refilled here draws its own noise (begin_control with nullptr).
       for (const NoiseLane* z = noise_of[l]; lane[l] && !lane[l]->begin_control(z, position[staged.size()]); z = nullptr) {
